@@ -1,0 +1,101 @@
+//! Criterion benchmarks of the simulator's hot paths: one exact DP evaluation, one step with 4
+//! and with 15 UAVs, and a batch of environments stepped across threads.
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+use std::path::Path;
+use std::sync::Arc;
+use terrasweep::scenario::{Mission, Scenario};
+use terrasweep::sim::Env;
+use terrasweep::sim::batch::EnvBatch;
+
+fn mission(uavs: usize) -> Arc<Mission> {
+    let mut scenario = Scenario::default();
+    scenario.fleet.uavs = uavs;
+    Arc::new(Mission::new(scenario, Path::new(".")).expect("the paper's mission loads"))
+}
+
+fn random_actions(count: usize, seed: u64) -> Vec<[f64; 3]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..count)
+        .map(|_| [0; 3].map(|_| rng.random_range(-1.0..=1.0)))
+        .collect()
+}
+
+fn dp_evaluation(c: &mut Criterion) {
+    let m = mission(4);
+    let env = Env::new(m.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let probes: Vec<([usize; 2], [f64; 3])> = (0..256)
+        .map(|_| {
+            let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
+            let plot = env.detector().plot_at(2000.0, x, y);
+            (
+                plot,
+                [
+                    x,
+                    y,
+                    m.terrain.elevation_m(x, y) + rng.random_range(50.0..=100.0),
+                ],
+            )
+        })
+        .collect();
+    let mut group = c.benchmark_group("detection");
+    group.throughput(Throughput::Elements(1));
+    let mut k = 0;
+    group.bench_function("exact_dp_10000_cells", |b| {
+        b.iter(|| {
+            k = (k + 1) % probes.len();
+            let (plot, uav) = probes[k];
+            black_box(env.detector().evaluate(&m.terrain, plot, uav))
+        })
+    });
+    group.finish();
+}
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    for uavs in [4, 15] {
+        let mut env = Env::new(mission(uavs));
+        let actions = random_actions(uavs * 10, 3);
+        let mut k = 0;
+        group.throughput(Throughput::Elements(uavs as u64));
+        group.bench_function(format!("{uavs}_uavs"), |b| {
+            b.iter(|| {
+                // New actions every detection cycle, a new episode when one ends.
+                let cycle = (k / 10) % 10;
+                k += 1;
+                if env.step(&actions[cycle * uavs..(cycle + 1) * uavs]) {
+                    env.reset(k as u64);
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
+fn batch(c: &mut Criterion) {
+    let (envs, uavs) = (64, 4);
+    let m = mission(uavs);
+    let actions = random_actions(envs * uavs, 5);
+    let mut finished = Vec::new();
+    let mut group = c.benchmark_group("batch");
+    group.throughput(Throughput::Elements((envs * uavs * 10) as u64));
+    group.bench_function("64_envs_4_uavs", |b| {
+        b.iter_batched_ref(
+            || EnvBatch::new(m.clone(), envs, 0),
+            |batch| {
+                for _ in 0..10 {
+                    batch.step(&actions, &mut finished);
+                }
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.finish();
+}
+
+criterion_group!(benches, dp_evaluation, step, batch);
+criterion_main!(benches);

@@ -1,0 +1,141 @@
+//! `terrasweep bench sim`: simulator throughput and the cost of one exact DP evaluation.
+
+use crate::cli::print_json;
+use crate::scenario::{Mission, Scenario};
+use crate::sim::Env;
+use crate::sim::batch::EnvBatch;
+use clap::Args;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct SimBenchArgs {
+    /// UAVs per environment.
+    #[arg(long, default_value_t = 4)]
+    uavs: usize,
+    /// Environments stepped together.
+    #[arg(long, default_value_t = 64)]
+    envs: usize,
+    /// Steps per environment in the all-threads run (the one-thread run does a quarter).
+    #[arg(long, default_value_t = 4000)]
+    steps: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct SimBench {
+    uav_steps_per_s: f64,
+    uav_steps_per_s_1thread: f64,
+    dp_eval_us: f64,
+    threads: usize,
+    uavs: usize,
+    envs: usize,
+    steps: u64,
+    terrain: String,
+}
+
+pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.envs >= 1, "--envs must be at least 1");
+    anyhow::ensure!(args.steps >= 10, "--steps must be at least 10");
+    let mut scenario = Scenario::default();
+    scenario.fleet.uavs = args.uavs;
+    let mission = Arc::new(Mission::new(scenario, Path::new("."))?);
+    let threads = rayon::current_num_threads();
+
+    let bar = super::progress(args.steps + args.steps / 4, "benchmarking");
+    let all = run_batch(&mission, args.envs, args.steps, &|done| {
+        bar.set_position(done)
+    });
+    let one_pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let one = one_pool.install(|| {
+        run_batch(&mission, args.envs, args.steps / 4, &|done| {
+            bar.set_position(args.steps + done)
+        })
+    });
+    bar.finish_and_clear();
+    let dp_eval_us = dp_eval_us(&mission);
+
+    let report = SimBench {
+        uav_steps_per_s: all,
+        uav_steps_per_s_1thread: one,
+        dp_eval_us,
+        threads,
+        uavs: args.uavs,
+        envs: args.envs,
+        steps: args.steps,
+        terrain: mission.terrain.name.clone(),
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    println!(
+        "{} envs x {} UAVs on {}, random actions, all models on",
+        args.envs, args.uavs, report.terrain
+    );
+    println!(
+        "  {threads} threads  {:>12.0} UAV-steps/s",
+        report.uav_steps_per_s
+    );
+    println!(
+        "  1 thread   {:>12.0} UAV-steps/s",
+        report.uav_steps_per_s_1thread
+    );
+    println!(
+        "  exact DP evaluation ({} cells): {:.2} us",
+        100 * 100,
+        report.dp_eval_us
+    );
+    Ok(())
+}
+
+/// Steps a batch with random actions redrawn every detection cycle; UAV-steps per second.
+fn run_batch(mission: &Arc<Mission>, envs: usize, steps: u64, progress: &dyn Fn(u64)) -> f64 {
+    let mut batch = EnvBatch::new(mission.clone(), envs, 0);
+    let uavs = mission.scenario.fleet.uavs;
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut actions = vec![[0.0; 3]; envs * uavs];
+    let mut finished = Vec::new();
+    let start = Instant::now();
+    for k in 0..steps {
+        if k % 10 == 0 {
+            for a in &mut actions {
+                *a = [0; 3].map(|_| rng.random_range(-1.0..=1.0));
+            }
+            progress(k);
+        }
+        batch.step(&actions, &mut finished);
+    }
+    (steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Mean time of one exact DP evaluation at random positions over the mission's terrain.
+fn dp_eval_us(mission: &Arc<Mission>) -> f64 {
+    const EVALUATIONS: usize = 20_000;
+    let env = Env::new(mission.clone());
+    let size = mission.scenario.terrain.size_m;
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let probes: Vec<([usize; 2], [f64; 3])> = (0..EVALUATIONS)
+        .map(|_| {
+            let (x, y) = (rng.random_range(0.0..size), rng.random_range(0.0..size));
+            let h = rng.random_range(50.0..=100.0);
+            let plot = env.detector().plot_at(size, x, y);
+            (plot, [x, y, mission.terrain.elevation_m(x, y) + h])
+        })
+        .collect();
+    let mut passed = 0u64;
+    let start = Instant::now();
+    for (plot, uav) in &probes {
+        passed += env
+            .detector()
+            .evaluate(&mission.terrain, *plot, *uav)
+            .passed as u64;
+    }
+    let elapsed = start.elapsed();
+    std::hint::black_box(passed);
+    elapsed.as_secs_f64() * 1e6 / EVALUATIONS as f64
+}

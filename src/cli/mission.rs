@@ -1,0 +1,232 @@
+//! `terrasweep detect` and `terrasweep simulate`.
+
+use crate::cli::{DetectArgs, MissionArgs, SimulateArgs, print_json};
+use crate::planner::{PlannerKind, fly};
+use crate::scenario::{Mission, Scenario};
+use crate::sim::{Env, EpisodeMetrics};
+use crate::terrain::TerrainSpec;
+use anyhow::Context;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The scenario named on the command line (or the paper's), with the overrides applied, and
+/// the folder its relative DEM paths resolve against.
+pub fn scenario_from(
+    args: &MissionArgs,
+    edit: impl FnOnce(&mut Scenario),
+) -> anyhow::Result<(Scenario, PathBuf)> {
+    let (mut scenario, base_dir) = match &args.scenario {
+        Some(path) => (
+            Scenario::load(path)?,
+            path.parent().map(Path::to_path_buf).unwrap_or_default(),
+        ),
+        None => (Scenario::default(), PathBuf::from(".")),
+    };
+    if let Some(spec) = &args.terrain {
+        // A DEM named on the command line is relative to the working directory.
+        let spec = match spec {
+            TerrainSpec::Dem { path, .. } => TerrainSpec::Dem {
+                path: std::path::absolute(path).unwrap_or_else(|_| path.clone()),
+                centre_lonlat: None,
+            },
+            other => other.clone(),
+        };
+        scenario.terrain.source = spec.to_string();
+        scenario.terrain.centre_lonlat = None;
+    }
+    edit(&mut scenario);
+    scenario.validate()?;
+    Ok((scenario, base_dir))
+}
+
+pub fn load_mission(
+    args: &MissionArgs,
+    edit: impl FnOnce(&mut Scenario),
+) -> anyhow::Result<Arc<Mission>> {
+    let (scenario, base_dir) = scenario_from(args, edit)?;
+    Ok(Arc::new(Mission::new(scenario, &base_dir)?))
+}
+
+#[derive(Serialize)]
+struct DetectReport {
+    quality: f64,
+    cells: u32,
+    too_far: u32,
+    too_oblique: u32,
+    occluded: u32,
+    plot: [usize; 2],
+    uav_m: [f64; 3],
+    ground_m: f64,
+}
+
+pub fn detect(args: DetectArgs) -> anyhow::Result<()> {
+    let mission = load_mission(&args.mission, |_| {})?;
+    let size = mission.scenario.terrain.size_m;
+    for (name, v) in [("--x", args.x), ("--y", args.y)] {
+        anyhow::ensure!(
+            v.is_finite() && (0.0..=size).contains(&v),
+            "{name} {v} is outside the task space: allowed 0 to {size}"
+        );
+    }
+    anyhow::ensure!(
+        args.height.is_finite() && (0.0..=10_000.0).contains(&args.height),
+        "--height {} is out of range: allowed 0 to 10000 m above the ground",
+        args.height
+    );
+    let env = Env::new(mission.clone());
+    let ground_m = mission.terrain.elevation_m(args.x, args.y);
+    let uav_m = [args.x, args.y, ground_m + args.height];
+    let plot = env.detector().plot_at(size, args.x, args.y);
+    let c = env.detector().evaluate(&mission.terrain, plot, uav_m);
+    let report = DetectReport {
+        quality: c.quality(),
+        cells: c.cells,
+        too_far: c.too_far,
+        too_oblique: c.too_oblique,
+        occluded: c.occluded,
+        plot,
+        uav_m,
+        ground_m,
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    println!(
+        "DP {:?} on {}: quality {:.4} ({} of {} cells; {} too far, {} too oblique, {} occluded)",
+        plot,
+        mission.terrain.name,
+        report.quality,
+        c.passed,
+        c.cells,
+        c.too_far,
+        c.too_oblique,
+        c.occluded
+    );
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct SimulateReport<'a> {
+    #[serde(flatten)]
+    metrics: &'a EpisodeMetrics,
+    terrain: &'a str,
+    planner: String,
+    uavs: usize,
+    seed: u64,
+}
+
+pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
+    let mission = load_mission(&args.mission, |s| {
+        if let Some(n) = args.uavs {
+            s.fleet.uavs = n;
+        }
+        if let Some(seed) = args.seed {
+            s.fleet.seed = seed;
+        }
+    })?;
+    let mut env = Env::new(mission.clone());
+    let mut pilot = args.planner.pilot(mission.scenario.fleet.seed);
+    let mut trajectory = args.trajectory.as_ref().map(|_| TrajectoryCsv::new(&env));
+    let bar = super::progress(env.end_step(), "simulating");
+    fly(&mut env, pilot.as_mut(), |env| {
+        if let Some(t) = trajectory.as_mut() {
+            t.record(env);
+        }
+        bar.set_position(env.step_index());
+    });
+    bar.finish_and_clear();
+    if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
+        crate::io::write_atomically(path, t.text.as_bytes())
+            .with_context(|| format!("cannot write the trajectory to {}", path.display()))?;
+    }
+    let metrics = env.metrics();
+    if args.json {
+        return print_json(&SimulateReport {
+            metrics: &metrics,
+            terrain: &mission.terrain.name,
+            planner: args.planner.to_string(),
+            uavs: env.uav_count(),
+            seed: env.seed(),
+        });
+    }
+    print_summary(&env, args.planner, &metrics);
+    Ok(())
+}
+
+fn print_summary(env: &Env, planner: PlannerKind, m: &EpisodeMetrics) {
+    println!(
+        "{} UAVs, {planner} planner, on {} (seed {})",
+        env.uav_count(),
+        env.terrain().name,
+        env.seed()
+    );
+    let completion = match m.completion_time_s {
+        Some(t) => format!("{t:.0} s"),
+        None => "not reached".into(),
+    };
+    println!(
+        "  coverage          {:.4} ({} DPs sensed)",
+        m.coverage, m.sensed_plots
+    );
+    println!("  completion time   {completion} ({} steps)", m.steps);
+    println!("  reward per agent  {:.2}", m.reward_per_agent);
+    let energy: Vec<String> = m.energy_j.iter().map(|e| format!("{:.0}", e)).collect();
+    println!("  energy            {} J", energy.join(", "));
+    println!(
+        "  detections        {} ({} redundant), {} fly-outs, {} near events, {} collisions",
+        m.detections, m.redundant, m.flyouts, m.near_events, m.collisions
+    );
+    let c = &m.comm;
+    println!(
+        "  communication     {} broadcasts sent, {} received; records {} delivered, {} relayed, {} lost",
+        c.broadcasts_sent,
+        c.broadcasts_received,
+        c.records_delivered,
+        c.records_relayed,
+        c.records_lost
+    );
+}
+
+/// The trajectory as CSV: one row per UAV per step, step 0 included.
+pub struct TrajectoryCsv {
+    text: String,
+}
+
+pub const TRAJECTORY_HEADER: &str =
+    "step,time_s,uav,x_m,y_m,z_m,height_agl_m,lon,lat,alt_amsl_m,battery_j,active,coverage";
+
+impl TrajectoryCsv {
+    pub fn new(env: &Env) -> TrajectoryCsv {
+        let mut t = TrajectoryCsv {
+            text: format!("{TRAJECTORY_HEADER}\n"),
+        };
+        t.record(env);
+        t
+    }
+
+    pub fn record(&mut self, env: &Env) {
+        let terrain = env.terrain();
+        for (i, u) in env.uavs().iter().enumerate() {
+            let [x, y, z] = u.position_m;
+            let geo = match terrain.georef {
+                Some(g) => {
+                    let [lon, lat] = g.lonlat_from_local([x, y]);
+                    format!("{lon:.8},{lat:.8},{:.2}", z + terrain.base_elevation_m)
+                }
+                None => ",,".into(),
+            };
+            let _ = writeln!(
+                self.text,
+                "{},{},{i},{x:.3},{y:.3},{z:.3},{:.3},{geo},{:.1},{},{:.6}",
+                env.step_index(),
+                env.time_s(),
+                u.height_agl_m,
+                u.battery_j,
+                u.active as u8,
+                env.coverage()
+            );
+        }
+    }
+}

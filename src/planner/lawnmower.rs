@@ -1,0 +1,522 @@
+//! The classical reference planner (SPEC 12): a terrain-following boustrophedon.
+//!
+//! The DPs are ordered as one snake through the task space (rows from the south, alternating
+//! direction) and the snake is cut into as many equal runs as there are UAVs. Each UAV gets the
+//! run whose nearer end it can reach soonest, chosen so the slowest UAV's transit is as short as
+//! possible (a bottleneck assignment), and flies the run from that end, from DP centre to DP
+//! centre at mid-band height, arriving on a detection step: at 10 m/s a 100 m lane takes exactly
+//! one 10 s cycle, so one DP is sensed per UAV per cycle. DPs its belief map already shows as
+//! sensed are skipped; with its run done, a UAV heads for the nearest DP it believes unsensed.
+//!
+//! Height: each step the UAV looks ahead along its straight path to the next waypoint and keeps a
+//! height it can hold within the flight band under the vertical speed limit (a backward pass over
+//! the feasible bands), as close to mid-band as that allows; where even that cannot work it slows
+//! down, so it never leaves R^3.
+
+use crate::planner::Pilot;
+use crate::sim::Env;
+use std::collections::VecDeque;
+
+/// Steps of look-ahead for the height profile, and the waypoints it may reach across.
+const HORIZON_STEPS: usize = 30;
+const LOOKAHEAD_WAYPOINTS: usize = 3;
+/// Distance from the band's edges the planner keeps, metres.
+const BAND_MARGIN_M: f64 = 1.0;
+/// A UAV within this of a waypoint's centre is over it.
+const ARRIVED_M: f64 = 0.5;
+
+/// Heights above ground tried for each DP, between the band's edges.
+const HEIGHT_CHOICES: usize = 11;
+
+#[derive(Debug, Clone, Default)]
+pub struct Lawnmower {
+    routes: Vec<VecDeque<[usize; 2]>>,
+    /// Per DP (row-major), the height above its centre's ground that sees it best.
+    detection_height_m: Vec<f64>,
+}
+
+impl Lawnmower {
+    /// The height above ground from which the DP centre is seen best.
+    pub fn detection_height_m(&self, plot: [usize; 2], plots_per_side: usize) -> Option<f64> {
+        self.detection_height_m
+            .get(plot[1] * plots_per_side + plot[0])
+            .copied()
+    }
+
+    /// The waypoints (DP columns and rows) UAV `uav` has still to fly.
+    pub fn route(&self, uav: usize) -> impl Iterator<Item = [usize; 2]> + '_ {
+        self.routes.get(uav).into_iter().flatten().copied()
+    }
+}
+
+/// The DPs as one snake: rows from the south, west to east on even rows, east to west on odd.
+pub fn snake(plots_per_side: usize) -> Vec<[usize; 2]> {
+    (0..plots_per_side)
+        .flat_map(|row| {
+            (0..plots_per_side).map(move |i| {
+                let col = if row % 2 == 0 {
+                    i
+                } else {
+                    plots_per_side - 1 - i
+                };
+                [col, row]
+            })
+        })
+        .collect()
+}
+
+/// Cuts `order` into `parts` contiguous runs whose lengths differ by at most one.
+pub fn split(order: &[[usize; 2]], parts: usize) -> Vec<Vec<[usize; 2]>> {
+    let n = order.len();
+    (0..parts)
+        .map(|p| order[p * n / parts..(p + 1) * n / parts].to_vec())
+        .collect()
+}
+
+/// The orders in which a run of the snake can be flown: forwards and backwards, and for a run of
+/// whole rows, the same two mirrored east-west.
+pub fn ways_to_fly(run: &[[usize; 2]], plots_per_side: usize) -> Vec<Vec<[usize; 2]>> {
+    let reversed = |way: &[[usize; 2]]| way.iter().rev().copied().collect::<Vec<_>>();
+    let mut ways = vec![run.to_vec(), reversed(run)];
+    let whole_rows = run.len().is_multiple_of(plots_per_side)
+        && run
+            .first()
+            .is_some_and(|p| p[0] == 0 || p[0] == plots_per_side - 1);
+    if whole_rows {
+        let mirrored: Vec<[usize; 2]> = run
+            .iter()
+            .map(|p| [plots_per_side - 1 - p[0], p[1]])
+            .collect();
+        ways.push(reversed(&mirrored));
+        ways.push(mirrored);
+    }
+    ways
+}
+
+/// The quickest way to fly a run from `from`: one of its `ways`, entered at some DP of it,
+/// flown on to its end, then back from the DP before the entry to its start. Returns the time
+/// to fly it all, the way and the entry index.
+pub fn quickest_entry(
+    ways: &[Vec<[usize; 2]>],
+    from: [f64; 3],
+    transit_s: impl Fn([f64; 3], [usize; 2]) -> f64,
+    leg_s: impl Fn([usize; 2], [usize; 2]) -> f64,
+) -> (f64, &[[usize; 2]], usize) {
+    let mut best: (f64, &[[usize; 2]], usize) = (f64::INFINITY, &[], 0);
+    for way in ways {
+        let len = way.len();
+        if len == 0 {
+            continue;
+        }
+        // Along the way every leg joins neighbours; only the jump back differs.
+        let along = |a: usize, b: usize| (a..b).map(|i| leg_s(way[i], way[i + 1])).sum::<f64>();
+        let whole = along(0, len - 1);
+        for start in 0..len {
+            let mut t = transit_s(from, way[start]) + whole;
+            if start > 0 {
+                t += leg_s(way[len - 1], way[start - 1]) - leg_s(way[start - 1], way[start]);
+            }
+            if t < best.0 {
+                best = (t, way, start);
+            }
+        }
+    }
+    best
+}
+
+/// Assigns each row (UAV) a distinct column (run) so the largest cost is as small as possible;
+/// among such assignments, pairwise swaps lower the total.
+pub fn bottleneck_assignment(cost: &[Vec<f64>]) -> Vec<usize> {
+    let n = cost.len();
+    let mut values: Vec<f64> = cost.iter().flatten().copied().collect();
+    values.sort_by(f64::total_cmp);
+    values.dedup();
+    let (mut lo, mut hi) = (0, values.len() - 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if perfect_matching(cost, values[mid]).is_some() {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    let bound = values[lo];
+    let mut assignment = perfect_matching(cost, bound).unwrap_or_else(|| (0..n).collect());
+    let mut improved = true;
+    while improved {
+        improved = false;
+        for a in 0..n {
+            for b in a + 1..n {
+                let (ca, cb) = (assignment[a], assignment[b]);
+                let swapped = cost[a][cb] + cost[b][ca];
+                if cost[a][cb] <= bound
+                    && cost[b][ca] <= bound
+                    && swapped < cost[a][ca] + cost[b][cb] - 1e-9
+                {
+                    assignment.swap(a, b);
+                    improved = true;
+                }
+            }
+        }
+    }
+    assignment
+}
+
+/// Kuhn's augmenting paths over the edges costing at most `bound`.
+fn perfect_matching(cost: &[Vec<f64>], bound: f64) -> Option<Vec<usize>> {
+    let n = cost.len();
+    let mut column_owner: Vec<Option<usize>> = vec![None; n];
+    fn augment(
+        row: usize,
+        cost: &[Vec<f64>],
+        bound: f64,
+        seen: &mut [bool],
+        owner: &mut [Option<usize>],
+    ) -> bool {
+        for col in 0..cost.len() {
+            if cost[row][col] > bound || seen[col] {
+                continue;
+            }
+            seen[col] = true;
+            if owner[col].is_none_or(|other| augment(other, cost, bound, seen, owner)) {
+                owner[col] = Some(row);
+                return true;
+            }
+        }
+        false
+    }
+    for row in 0..n {
+        let mut seen = vec![false; n];
+        if !augment(row, cost, bound, &mut seen, &mut column_owner) {
+            return None;
+        }
+    }
+    let mut assignment = vec![0; n];
+    for (col, owner) in column_owner.iter().enumerate() {
+        assignment[(*owner)?] = col;
+    }
+    Some(assignment)
+}
+
+impl Pilot for Lawnmower {
+    fn reset(&mut self, env: &Env) {
+        let n = env.plots_per_side();
+        let plot_m = env.detector().plot_size_m;
+        let speed = env.scenario().flight.max_speed_horizontal_mps;
+        // Flight times: each horizontal velocity component is limited on its own.
+        let transit_s = |from: [f64; 3], plot: [usize; 2]| {
+            let c = plot_centre(plot, plot_m);
+            (c[0] - from[0]).abs().max((c[1] - from[1]).abs()) / speed
+        };
+        let leg_s = |a: [usize; 2], b: [usize; 2]| {
+            a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])) as f64 * plot_m / speed
+        };
+        // Lanes east-west or north-south, whichever lets the fleet finish its runs sooner.
+        let plan = |north_south: bool| {
+            let to_plot = |p: [usize; 2]| if north_south { [p[1], p[0]] } else { p };
+            let ways: Vec<Vec<Vec<[usize; 2]>>> = split(&snake(n), env.uav_count())
+                .iter()
+                .map(|run| {
+                    ways_to_fly(run, n)
+                        .into_iter()
+                        .map(|way| way.into_iter().map(to_plot).collect())
+                        .collect()
+                })
+                .collect();
+            let quickest =
+                |from: [f64; 3], r: usize| quickest_entry(&ways[r], from, transit_s, leg_s);
+            let cost: Vec<Vec<f64>> = env
+                .uavs()
+                .iter()
+                .map(|u| {
+                    (0..ways.len())
+                        .map(|r| quickest(u.position_m, r).0)
+                        .collect()
+                })
+                .collect();
+            let assignment = bottleneck_assignment(&cost);
+            let times: Vec<f64> = (0..cost.len()).map(|i| cost[i][assignment[i]]).collect();
+            let score = (
+                times.iter().copied().fold(0.0, f64::max),
+                times.iter().sum::<f64>(),
+            );
+            let routes: Vec<VecDeque<[usize; 2]>> = env
+                .uavs()
+                .iter()
+                .zip(&assignment)
+                .map(|(u, &r)| {
+                    let (_, way, start) = quickest(u.position_m, r);
+                    way[start..]
+                        .iter()
+                        .chain(way[..start].iter().rev())
+                        .copied()
+                        .collect()
+                })
+                .collect();
+            (score, routes)
+        };
+        let (east_west, north_south) = (plan(false), plan(true));
+        let better = if north_south.0 < east_west.0 {
+            north_south
+        } else {
+            east_west
+        };
+        self.routes = better.1;
+        self.detection_height_m = best_heights(env);
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
+        let s = env.scenario();
+        let plot_m = env.detector().plot_size_m;
+        let n = env.plots_per_side();
+        let q_th = s.detection.quality_threshold as f32;
+        let just_detected =
+            env.step_index() > 0 && env.step_index().is_multiple_of(env.detection_every());
+        for (i, action) in actions.iter_mut().enumerate() {
+            let uav = &env.uavs()[i];
+            let p = uav.position_m;
+            let belief = env.network().belief_map(i);
+            let sensed = |plot: [usize; 2]| belief[plot[1] * n + plot[0]] >= q_th;
+            let route = &mut self.routes[i];
+            while let Some(&next) = route.front() {
+                let c = plot_centre(next, plot_m);
+                let over = (c[0] - p[0]).hypot(c[1] - p[1]) <= ARRIVED_M;
+                if sensed(next) || (over && just_detected) {
+                    route.pop_front();
+                } else {
+                    break;
+                }
+            }
+            if route.is_empty() {
+                // Help with what is left: the nearest DP this UAV believes unsensed.
+                let nearest = (0..n * n)
+                    .map(|k| [k % n, k / n])
+                    .filter(|&plot| !sensed(plot))
+                    .min_by(|&a, &b| {
+                        let (ca, cb) = (plot_centre(a, plot_m), plot_centre(b, plot_m));
+                        let da = (ca[0] - p[0]).abs().max((ca[1] - p[1]).abs());
+                        let db = (cb[0] - p[0]).abs().max((cb[1] - p[1]).abs());
+                        da.total_cmp(&db)
+                    });
+                if let Some(plot) = nearest {
+                    route.push_back(plot);
+                }
+            }
+            let targets: Vec<([f64; 2], f64)> = route
+                .iter()
+                .take(LOOKAHEAD_WAYPOINTS)
+                .map(|&plot| {
+                    (
+                        plot_centre(plot, plot_m),
+                        self.detection_height_m[plot[1] * n + plot[0]],
+                    )
+                })
+                .collect();
+            *action = steer(env, p, &targets);
+        }
+    }
+}
+
+/// For every DP, the height above the ground at its centre, among evenly spaced heights in the
+/// band, that gives the best exact detection quality there; ties go to the one nearest mid-band.
+fn best_heights(env: &Env) -> Vec<f64> {
+    let s = env.scenario();
+    let f = &s.flight;
+    let (lo, hi) = (f.band_min_m + BAND_MARGIN_M, f.band_max_m - BAND_MARGIN_M);
+    let mid = (f.band_min_m + f.band_max_m) / 2.0;
+    let mut choices: Vec<f64> = (0..HEIGHT_CHOICES)
+        .map(|k| lo + (hi - lo) * k as f64 / (HEIGHT_CHOICES - 1) as f64)
+        .collect();
+    choices.push(mid);
+    choices.sort_by(|a, b| (a - mid).abs().total_cmp(&(b - mid).abs()));
+    let n = env.plots_per_side();
+    let plot_m = env.detector().plot_size_m;
+    let terrain = env.terrain();
+    (0..n * n)
+        .map(|k| {
+            let plot = [k % n, k / n];
+            let [x, y] = plot_centre(plot, plot_m);
+            let ground = terrain.elevation_m(x, y);
+            let mut best = (f64::NEG_INFINITY, mid);
+            for &h in &choices {
+                let q = env.detector().quality(terrain, plot, [x, y, ground + h]);
+                if q > best.0 {
+                    best = (q, h);
+                }
+            }
+            best.1
+        })
+        .collect()
+}
+
+fn plot_centre(plot: [usize; 2], plot_m: f64) -> [f64; 2] {
+    [
+        (plot[0] as f64 + 0.5) * plot_m,
+        (plot[1] as f64 + 0.5) * plot_m,
+    ]
+}
+
+/// The action that flies from `p` along `targets` (DP centres, each with the height above the
+/// ground to fly at; hovering at mid-band without any): straight to the first, arriving in as few
+/// steps as the speed limits allow, at a height that stays inside the band over the next legs.
+fn steer(env: &Env, p: [f64; 3], targets: &[([f64; 2], f64)]) -> [f64; 3] {
+    let s = env.scenario();
+    let f = &s.flight;
+    let dt = s.time.step_s;
+    let max_step_m = f.max_speed_horizontal_mps * dt;
+    let climb_m = f.max_speed_vertical_mps * dt;
+    let mid = (f.band_min_m + f.band_max_m) / 2.0;
+    let Some(&(first, height)) = targets.first() else {
+        let ground = env.terrain().elevation_m(p[0], p[1]);
+        return [0.0, 0.0, ((ground + mid - p[2]) / climb_m).clamp(-1.0, 1.0)];
+    };
+    let (dx, dy) = (first[0] - p[0], first[1] - p[1]);
+    let mut steps = (dx.abs().max(dy.abs()) / max_step_m).ceil().max(1.0) as usize;
+    // Slow down (halving the speed) only when no height works at the faster one.
+    for _ in 0..6 {
+        let step_xy = [dx / steps as f64, dy / steps as f64];
+        let path = lookahead(p, step_xy, steps, targets, max_step_m);
+        if let Some(z) = feasible_height(env, p[2], &path, height) {
+            return [
+                step_xy[0] / max_step_m,
+                step_xy[1] / max_step_m,
+                ((z - p[2]) / climb_m).clamp(-1.0, 1.0),
+            ];
+        }
+        steps *= 2;
+    }
+    let ground = env.terrain().elevation_m(p[0], p[1]);
+    [0.0, 0.0, ((ground + mid - p[2]) / climb_m).clamp(-1.0, 1.0)]
+}
+
+/// Horizontal positions at the next steps: `steps` steps of `step_xy` to the first target, then
+/// on to the next targets at full speed, up to the look-ahead horizon.
+fn lookahead(
+    p: [f64; 3],
+    step_xy: [f64; 2],
+    steps: usize,
+    targets: &[([f64; 2], f64)],
+    max_step_m: f64,
+) -> Vec<[f64; 2]> {
+    let mut path: Vec<[f64; 2]> = (1..=steps.min(HORIZON_STEPS))
+        .map(|j| [p[0] + step_xy[0] * j as f64, p[1] + step_xy[1] * j as f64])
+        .collect();
+    for leg in targets.windows(2) {
+        let (from, to) = (leg[0].0, leg[1].0);
+        let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+        let leg_steps = (dx.abs().max(dy.abs()) / max_step_m).ceil().max(1.0) as usize;
+        for j in 1..=leg_steps {
+            if path.len() >= HORIZON_STEPS {
+                return path;
+            }
+            let t = j as f64 / leg_steps as f64;
+            path.push([from[0] + dx * t, from[1] + dy * t]);
+        }
+    }
+    path
+}
+
+/// The next height, from `z_m`, such that the band can be held at every point of `path` under
+/// the vertical speed limit, as near `height_m` above the ground at the next point as that
+/// allows. None when no height is reachable.
+fn feasible_height(env: &Env, z_m: f64, path: &[[f64; 2]], height_m: f64) -> Option<f64> {
+    let s = env.scenario();
+    let f = &s.flight;
+    let climb_m = f.max_speed_vertical_mps * s.time.step_s;
+    let size = s.terrain.size_m;
+    let ground = |q: [f64; 2]| {
+        env.terrain()
+            .elevation_m(q[0].clamp(0.0, size), q[1].clamp(0.0, size))
+    };
+    let band = |g: f64| {
+        (
+            g + f.band_min_m + BAND_MARGIN_M,
+            g + f.band_max_m - BAND_MARGIN_M,
+        )
+    };
+    // Backward pass: the heights at each point from which the rest of the path stays in band.
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for &q in path.iter().rev() {
+        let (blo, bhi) = band(ground(q));
+        lo = blo.max(lo - climb_m);
+        hi = bhi.min(hi + climb_m);
+        if lo > hi {
+            return None;
+        }
+    }
+    let (lo, hi) = (lo.max(z_m - climb_m), hi.min(z_m + climb_m));
+    if lo > hi {
+        return None;
+    }
+    let next_ground = path.first().map_or(0.0, |&q| ground(q));
+    Some((next_ground + height_m).clamp(lo, hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_snake_visits_every_plot_once_between_neighbours() {
+        let order = snake(20);
+        assert_eq!(order.len(), 400);
+        let mut seen = std::collections::HashSet::new();
+        for w in order.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            assert_eq!(
+                a[0].abs_diff(b[0]) + a[1].abs_diff(b[1]),
+                1,
+                "{a:?} -> {b:?}"
+            );
+        }
+        order.iter().for_each(|p| assert!(seen.insert(*p)));
+    }
+
+    #[test]
+    fn runs_are_equal_to_within_one() {
+        let order = snake(20);
+        for parts in [1, 3, 4, 7, 15, 64] {
+            let runs = split(&order, parts);
+            let lens: Vec<usize> = runs.iter().map(Vec::len).collect();
+            assert_eq!(lens.iter().sum::<usize>(), 400);
+            assert!(
+                lens.iter().max().unwrap() - lens.iter().min().unwrap() <= 1,
+                "{lens:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn whole_row_runs_can_be_flown_from_any_corner() {
+        let runs = split(&snake(4), 2);
+        let ways = ways_to_fly(&runs[0], 4);
+        assert_eq!(ways.len(), 4);
+        let starts: std::collections::HashSet<[usize; 2]> = ways.iter().map(|w| w[0]).collect();
+        assert_eq!(starts.len(), 4, "{starts:?}");
+        for way in &ways {
+            let mut sorted = way.clone();
+            sorted.sort();
+            let mut expected = runs[0].clone();
+            expected.sort();
+            assert_eq!(sorted, expected);
+            for w in way.windows(2) {
+                assert_eq!(w[0][0].abs_diff(w[1][0]) + w[0][1].abs_diff(w[1][1]), 1);
+            }
+        }
+        // A run that ends mid-row can only be flown forwards or backwards.
+        assert_eq!(ways_to_fly(&split(&snake(4), 3)[0], 4).len(), 2);
+    }
+
+    #[test]
+    fn bottleneck_assignment_minimises_the_worst_cost() {
+        // Greedy row by row would give row 0 column 0 (cost 1) and row 1 column 1 (cost 10).
+        let cost = vec![vec![1.0, 2.0], vec![3.0, 10.0]];
+        assert_eq!(bottleneck_assignment(&cost), vec![1, 0]);
+        let cost = vec![
+            vec![5.0, 1.0, 9.0],
+            vec![1.0, 5.0, 9.0],
+            vec![9.0, 9.0, 2.0],
+        ];
+        assert_eq!(bottleneck_assignment(&cost), vec![1, 0, 2]);
+    }
+}

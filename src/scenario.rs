@@ -1,0 +1,708 @@
+//! The scenario file: one TOML document describing a whole mission. Every key is optional and
+//! defaults to the paper's value (SPEC.md); an unknown key or an out-of-range value is an error
+//! that names the key.
+
+use crate::terrain::{TaskTerrain, TerrainError, TerrainSpec};
+use serde::{Deserialize, Serialize};
+use std::ops::RangeInclusive;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Terrain(#[from] TerrainError),
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    pub name: String,
+    pub terrain: TerrainSection,
+    pub fleet: FleetSection,
+    pub time: TimeSection,
+    pub flight: FlightSection,
+    pub energy: EnergySection,
+    pub comm: CommSection,
+    pub base_station: BaseStationSection,
+    pub detection: DetectionSection,
+    pub reward: RewardSection,
+    pub observation: ObservationSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainSection {
+    /// `fuji:N`, `flat`, `plane:SLOPE_DEG`, `procedural:SEED[:RELIEF_M]` or `dem:FILE` (relative
+    /// to the scenario file).
+    pub source: String,
+    /// With `dem:`, centre the task space here instead of on the DEM's centre.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centre_lonlat: Option<[f64; 2]>,
+    /// Side of the square task space.
+    pub size_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FleetSection {
+    pub uavs: usize,
+    /// Seeds the random start positions (and anything else random in a run).
+    pub seed: u64,
+    /// Start positions `[x_m, y_m]` (at mid-band) or `[x_m, y_m, height_above_ground_m]`, one
+    /// per UAV; empty for seeded-random starts inside the task space at mid-band.
+    pub starts: Vec<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeSection {
+    pub step_s: f64,
+    pub end_s: f64,
+    /// Detection and broadcast cycle t_d.
+    pub detection_cycle_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlightSection {
+    /// Bound on each horizontal velocity component.
+    pub max_speed_horizontal_mps: f64,
+    pub max_speed_vertical_mps: f64,
+    /// Flight band, height above ground.
+    pub band_min_m: f64,
+    pub band_max_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnergySection {
+    pub mass_kg: f64,
+    pub gravity_mps2: f64,
+    pub air_density_kgpm3: f64,
+    pub drag_coefficient: f64,
+    pub fuselage_area_m2: f64,
+    pub propellers: u32,
+    pub propeller_radius_m: f64,
+    pub mechanical_efficiency: f64,
+    /// Below this speed the UAV hovers.
+    pub hover_threshold_mps: f64,
+    pub static_power_w: f64,
+    pub voltage_v: f64,
+    pub clock_hz: f64,
+    pub activity_factor: f64,
+    pub load_capacitance_f: f64,
+    pub battery_j: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommSection {
+    pub carrier_ghz: f64,
+    pub tx_power_dbm: f64,
+    pub tx_gain_dbi: f64,
+    pub rx_gain_dbi: f64,
+    /// L of P_comm = P_TX (1 + G_t G_r / L).
+    pub system_loss: f64,
+    pub bandwidth_hz: f64,
+    pub temperature_k: f64,
+    pub boltzmann_jpk: f64,
+    pub snr_threshold_db: f64,
+    /// t_f: wait before retrying a record the base station did not acknowledge.
+    pub retry_interval_s: f64,
+    /// n_f: retries before relaying through another UAV.
+    pub retries: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaseStationSection {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub height_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionSection {
+    /// d_DP: side of a detection plot.
+    pub plot_size_m: f64,
+    /// n_grid: cells along each side of a plot.
+    pub grid: usize,
+    pub distance_threshold_m: f64,
+    pub fov_deg: f64,
+    /// Q_th: a plot is successfully sensed at this quality.
+    pub quality_threshold: f64,
+    /// M_th: the mission ends at this coverage.
+    pub coverage_threshold: f64,
+    /// Beyond the paper: cells hidden from the UAV by terrain score 0.
+    pub occlusion: bool,
+    /// Height above a cell from which its occlusion ray starts.
+    pub occlusion_clearance_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationSection {
+    /// Side, in DPs, of the window of the belief map around the UAV's DP that it observes (odd).
+    pub window_plots: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeightPenalty {
+    /// PH |h - mid-band| each step (the SPEC's reading).
+    Deviation,
+    /// PH |h_d(k) - h_d(k-1)| each step (Eq. 21 literally).
+    Variation,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardSection {
+    pub a1: f64,
+    pub a2: f64,
+    pub pr: f64,
+    pub ph: f64,
+    pub po: f64,
+    pub pn: f64,
+    pub pc: f64,
+    pub safety_distance_m: f64,
+    pub collision_distance_m: f64,
+    pub height_penalty: HeightPenalty,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "paper".into(),
+            terrain: TerrainSection::default(),
+            fleet: FleetSection::default(),
+            time: TimeSection::default(),
+            flight: FlightSection::default(),
+            energy: EnergySection::default(),
+            comm: CommSection::default(),
+            base_station: BaseStationSection::default(),
+            detection: DetectionSection::default(),
+            reward: RewardSection::default(),
+            observation: ObservationSection::default(),
+        }
+    }
+}
+
+impl Default for TerrainSection {
+    fn default() -> Self {
+        TerrainSection {
+            source: "fuji:0".into(),
+            centre_lonlat: None,
+            size_m: 2000.0,
+        }
+    }
+}
+
+impl Default for FleetSection {
+    fn default() -> Self {
+        FleetSection {
+            uavs: 4,
+            seed: 0,
+            starts: Vec::new(),
+        }
+    }
+}
+
+impl Default for TimeSection {
+    fn default() -> Self {
+        TimeSection {
+            step_s: 1.0,
+            end_s: 2000.0,
+            detection_cycle_s: 10.0,
+        }
+    }
+}
+
+impl Default for FlightSection {
+    fn default() -> Self {
+        FlightSection {
+            max_speed_horizontal_mps: 10.0,
+            max_speed_vertical_mps: 5.0,
+            band_min_m: 50.0,
+            band_max_m: 100.0,
+        }
+    }
+}
+
+impl Default for EnergySection {
+    fn default() -> Self {
+        EnergySection {
+            mass_kg: 0.2,
+            gravity_mps2: 9.8,
+            air_density_kgpm3: 1.225,
+            drag_coefficient: 0.5,
+            fuselage_area_m2: 0.01,
+            propellers: 4,
+            propeller_radius_m: 0.1,
+            mechanical_efficiency: 0.8,
+            hover_threshold_mps: 1.0,
+            static_power_w: 4.0,
+            voltage_v: 5.0,
+            clock_hz: 200e6,
+            activity_factor: 0.5,
+            load_capacitance_f: 6.4e-9,
+            battery_j: 311_040.0,
+        }
+    }
+}
+
+impl Default for CommSection {
+    fn default() -> Self {
+        CommSection {
+            carrier_ghz: 3.5,
+            tx_power_dbm: 17.0,
+            tx_gain_dbi: 2.0,
+            rx_gain_dbi: 2.0,
+            system_loss: 2.0,
+            bandwidth_hz: 10e3,
+            temperature_k: 298.0,
+            boltzmann_jpk: 1.38e-23,
+            snr_threshold_db: 13.0,
+            retry_interval_s: 1.0,
+            retries: 3,
+        }
+    }
+}
+
+impl Default for BaseStationSection {
+    fn default() -> Self {
+        BaseStationSection {
+            x_m: 0.0,
+            y_m: 0.0,
+            height_m: 10.0,
+        }
+    }
+}
+
+impl Default for DetectionSection {
+    fn default() -> Self {
+        DetectionSection {
+            plot_size_m: 100.0,
+            grid: 100,
+            distance_threshold_m: 150.0,
+            fov_deg: 45.0,
+            quality_threshold: 0.8,
+            coverage_threshold: 0.85,
+            occlusion: false,
+            occlusion_clearance_m: 2.0,
+        }
+    }
+}
+
+impl Default for ObservationSection {
+    fn default() -> Self {
+        ObservationSection { window_plots: 5 }
+    }
+}
+
+impl Default for RewardSection {
+    fn default() -> Self {
+        RewardSection {
+            a1: 20.0,
+            a2: 0.001,
+            pr: 5.0,
+            ph: 0.02,
+            po: 50.0,
+            pn: 0.01,
+            pc: 50.0,
+            safety_distance_m: 100.0,
+            collision_distance_m: 5.0,
+            height_penalty: HeightPenalty::Deviation,
+        }
+    }
+}
+
+/// Largest fleet a scenario may have.
+pub const MAX_UAVS: usize = 64;
+/// Largest n_grid: the detection kernel keeps a row of cells on the stack.
+pub const MAX_GRID: usize = 500;
+
+fn check(key: &str, value: f64, allowed: RangeInclusive<f64>) -> Result<(), ScenarioError> {
+    if value.is_finite() && allowed.contains(&value) {
+        Ok(())
+    } else {
+        Err(ScenarioError::Invalid(format!(
+            "{key} = {value} is out of range: allowed {} to {}",
+            allowed.start(),
+            allowed.end()
+        )))
+    }
+}
+
+/// True when `a` is a whole multiple of `b` (within rounding).
+fn is_multiple(a: f64, b: f64) -> bool {
+    let ratio = a / b;
+    (ratio - ratio.round()).abs() < 1e-9 && ratio.round() >= 1.0
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let scenario = Self::parse(&text).map_err(|e| match e {
+            ScenarioError::Invalid(message) | ScenarioError::Parse { message, .. } => {
+                ScenarioError::Parse {
+                    path: path.to_path_buf(),
+                    message,
+                }
+            }
+            e => e,
+        })?;
+        Ok(scenario)
+    }
+
+    pub fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: PathBuf::new(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    pub fn to_toml(&self) -> String {
+        // Serialising plain data with string keys cannot fail.
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    pub fn terrain_spec(&self) -> Result<TerrainSpec, ScenarioError> {
+        let mut spec: TerrainSpec = self
+            .terrain
+            .source
+            .parse()
+            .map_err(|e| ScenarioError::Invalid(format!("terrain.source: {e}")))?;
+        match (&mut spec, self.terrain.centre_lonlat) {
+            (TerrainSpec::Dem { centre_lonlat, .. }, Some(ll)) => *centre_lonlat = Some(ll),
+            (_, Some(_)) => {
+                return Err(ScenarioError::Invalid(
+                    "terrain.centre_lonlat is only for dem: sources".into(),
+                ));
+            }
+            _ => {}
+        }
+        Ok(spec)
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let size = self.terrain.size_m;
+        check("terrain.size_m", size, 200.0..=20_000.0)?;
+        self.terrain_spec()?;
+        if let Some([lon, lat]) = self.terrain.centre_lonlat {
+            check("terrain.centre_lonlat[0]", lon, -180.0..=180.0)?;
+            check("terrain.centre_lonlat[1]", lat, -85.0..=85.0)?;
+        }
+
+        let f = &self.fleet;
+        check("fleet.uavs", f.uavs as f64, 1.0..=MAX_UAVS as f64)?;
+        if !f.starts.is_empty() && f.starts.len() != f.uavs {
+            return Err(ScenarioError::Invalid(format!(
+                "fleet.starts has {} positions for {} UAVs: give one per UAV, or none for random \
+                 starts",
+                f.starts.len(),
+                f.uavs
+            )));
+        }
+        for (i, s) in f.starts.iter().enumerate() {
+            if !(2..=3).contains(&s.len()) {
+                return Err(ScenarioError::Invalid(format!(
+                    "fleet.starts[{i}] has {} values: expected [x_m, y_m] or [x_m, y_m, height_m]",
+                    s.len()
+                )));
+            }
+            check(&format!("fleet.starts[{i}][0]"), s[0], 0.0..=size)?;
+            check(&format!("fleet.starts[{i}][1]"), s[1], 0.0..=size)?;
+            if let Some(&h) = s.get(2) {
+                check(
+                    &format!("fleet.starts[{i}][2]"),
+                    h,
+                    self.flight.band_min_m..=self.flight.band_max_m,
+                )?;
+            }
+        }
+
+        let t = &self.time;
+        check("time.step_s", t.step_s, 0.01..=60.0)?;
+        check("time.end_s", t.end_s, t.step_s..=1e6)?;
+        check(
+            "time.detection_cycle_s",
+            t.detection_cycle_s,
+            t.step_s..=t.end_s,
+        )?;
+        for (key, value) in [
+            ("time.end_s", t.end_s),
+            ("time.detection_cycle_s", t.detection_cycle_s),
+            ("comm.retry_interval_s", self.comm.retry_interval_s),
+        ] {
+            if !is_multiple(value, t.step_s) {
+                return Err(ScenarioError::Invalid(format!(
+                    "{key} = {value} must be a whole number of steps (time.step_s = {})",
+                    t.step_s
+                )));
+            }
+        }
+
+        let fl = &self.flight;
+        check(
+            "flight.max_speed_horizontal_mps",
+            fl.max_speed_horizontal_mps,
+            0.1..=100.0,
+        )?;
+        check(
+            "flight.max_speed_vertical_mps",
+            fl.max_speed_vertical_mps,
+            0.1..=50.0,
+        )?;
+        check("flight.band_min_m", fl.band_min_m, 1.0..=1000.0)?;
+        check("flight.band_max_m", fl.band_max_m, fl.band_min_m..=2000.0)?;
+
+        let e = &self.energy;
+        check("energy.mass_kg", e.mass_kg, 0.01..=100.0)?;
+        check("energy.gravity_mps2", e.gravity_mps2, 0.1..=30.0)?;
+        check("energy.air_density_kgpm3", e.air_density_kgpm3, 0.1..=2.0)?;
+        check("energy.drag_coefficient", e.drag_coefficient, 0.0..=5.0)?;
+        check("energy.fuselage_area_m2", e.fuselage_area_m2, 0.0..=10.0)?;
+        check("energy.propellers", e.propellers as f64, 1.0..=16.0)?;
+        check(
+            "energy.propeller_radius_m",
+            e.propeller_radius_m,
+            0.01..=5.0,
+        )?;
+        check(
+            "energy.mechanical_efficiency",
+            e.mechanical_efficiency,
+            0.05..=1.0,
+        )?;
+        check(
+            "energy.hover_threshold_mps",
+            e.hover_threshold_mps,
+            0.01..=10.0,
+        )?;
+        check("energy.static_power_w", e.static_power_w, 0.0..=1000.0)?;
+        check("energy.voltage_v", e.voltage_v, 0.0..=100.0)?;
+        check("energy.clock_hz", e.clock_hz, 0.0..=1e10)?;
+        check("energy.activity_factor", e.activity_factor, 0.0..=1.0)?;
+        check(
+            "energy.load_capacitance_f",
+            e.load_capacitance_f,
+            0.0..=1e-3,
+        )?;
+        check("energy.battery_j", e.battery_j, 1.0..=1e9)?;
+
+        let c = &self.comm;
+        check("comm.carrier_ghz", c.carrier_ghz, 0.1..=100.0)?;
+        check("comm.tx_power_dbm", c.tx_power_dbm, -30.0..=60.0)?;
+        check("comm.tx_gain_dbi", c.tx_gain_dbi, -20.0..=40.0)?;
+        check("comm.rx_gain_dbi", c.rx_gain_dbi, -20.0..=40.0)?;
+        check("comm.system_loss", c.system_loss, 0.01..=1e6)?;
+        check("comm.bandwidth_hz", c.bandwidth_hz, 1.0..=1e10)?;
+        check("comm.temperature_k", c.temperature_k, 1.0..=1000.0)?;
+        check("comm.boltzmann_jpk", c.boltzmann_jpk, 1e-24..=1e-22)?;
+        check("comm.snr_threshold_db", c.snr_threshold_db, -50.0..=100.0)?;
+        check(
+            "comm.retry_interval_s",
+            c.retry_interval_s,
+            t.step_s..=t.end_s,
+        )?;
+        check("comm.retries", c.retries as f64, 0.0..=100.0)?;
+
+        let b = &self.base_station;
+        check("base_station.x_m", b.x_m, 0.0..=size)?;
+        check("base_station.y_m", b.y_m, 0.0..=size)?;
+        check("base_station.height_m", b.height_m, 0.0..=1000.0)?;
+
+        let d = &self.detection;
+        check("detection.plot_size_m", d.plot_size_m, 1.0..=size)?;
+        if !is_multiple(size, d.plot_size_m) {
+            return Err(ScenarioError::Invalid(format!(
+                "detection.plot_size_m = {} must divide terrain.size_m = {size}",
+                d.plot_size_m
+            )));
+        }
+        check("detection.grid", d.grid as f64, 1.0..=MAX_GRID as f64)?;
+        check(
+            "detection.distance_threshold_m",
+            d.distance_threshold_m,
+            0.0..=10_000.0,
+        )?;
+        check("detection.fov_deg", d.fov_deg, 0.0..=89.9)?;
+        check(
+            "detection.quality_threshold",
+            d.quality_threshold,
+            0.0..=1.0,
+        )?;
+        check(
+            "detection.coverage_threshold",
+            d.coverage_threshold,
+            0.0..=1.0,
+        )?;
+        check(
+            "detection.occlusion_clearance_m",
+            d.occlusion_clearance_m,
+            0.0..=100.0,
+        )?;
+
+        let r = &self.reward;
+        for (key, value) in [
+            ("reward.a1", r.a1),
+            ("reward.a2", r.a2),
+            ("reward.pr", r.pr),
+            ("reward.ph", r.ph),
+            ("reward.po", r.po),
+            ("reward.pn", r.pn),
+            ("reward.pc", r.pc),
+        ] {
+            check(key, value, 0.0..=1e6)?;
+        }
+        check("reward.safety_distance_m", r.safety_distance_m, 0.0..=size)?;
+        check(
+            "reward.collision_distance_m",
+            r.collision_distance_m,
+            0.0..=r.safety_distance_m,
+        )?;
+
+        let w = self.observation.window_plots;
+        check("observation.window_plots", w as f64, 1.0..=15.0)?;
+        if w.is_multiple_of(2) {
+            return Err(ScenarioError::Invalid(format!(
+                "observation.window_plots = {w} must be odd, so the window centres on the UAV's DP"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A validated scenario with its terrain loaded: what simulators are built from.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    pub scenario: Scenario,
+    pub terrain: Arc<TaskTerrain>,
+}
+
+impl Mission {
+    /// Loads the scenario's terrain; relative DEM paths resolve against `base_dir`.
+    pub fn new(scenario: Scenario, base_dir: &Path) -> Result<Mission, ScenarioError> {
+        scenario.validate()?;
+        let spec = scenario.terrain_spec()?;
+        let terrain = TaskTerrain::load(&spec, scenario.terrain.size_m, base_dir)?;
+        Ok(Mission {
+            scenario,
+            terrain: Arc::new(terrain),
+        })
+    }
+
+    /// The same mission over another, already loaded terrain.
+    pub fn with_terrain(
+        scenario: Scenario,
+        terrain: Arc<TaskTerrain>,
+    ) -> Result<Mission, ScenarioError> {
+        scenario.validate()?;
+        if (terrain.size_m - scenario.terrain.size_m).abs() > 1e-9 {
+            return Err(ScenarioError::Invalid(format!(
+                "the terrain is {} m across but terrain.size_m is {}",
+                terrain.size_m, scenario.terrain.size_m
+            )));
+        }
+        Ok(Mission { scenario, terrain })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_paper() {
+        let s = Scenario::parse("").unwrap();
+        assert_eq!(s, Scenario::default());
+        assert_eq!(s.fleet.uavs, 4);
+        assert_eq!(s.reward.pr, 5.0);
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let mut s = Scenario::default();
+        s.fleet.starts = vec![
+            vec![10.0, 20.0],
+            vec![30.0, 40.0, 60.0],
+            vec![1.0, 1.0],
+            vec![2.0, 2.0],
+        ];
+        s.reward.height_penalty = HeightPenalty::Variation;
+        assert_eq!(Scenario::parse(&s.to_toml()).unwrap(), s);
+    }
+
+    #[test]
+    fn an_unknown_key_is_named() {
+        let err = Scenario::parse("[reward]\npx = 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("px"), "{err}");
+        let err = Scenario::parse("colour = 1\n").unwrap_err().to_string();
+        assert!(err.contains("colour"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_key_and_the_range() {
+        for (text, key) in [
+            ("[fleet]\nuavs = 0", "fleet.uavs"),
+            ("[fleet]\nuavs = 65", "fleet.uavs"),
+            ("[detection]\ngrid = 0", "detection.grid"),
+            ("[detection]\nfov_deg = 120", "detection.fov_deg"),
+            ("[reward]\npr = -1", "reward.pr"),
+            (
+                "[flight]\nband_min_m = 100\nband_max_m = 50",
+                "flight.band_max_m",
+            ),
+            ("[base_station]\nx_m = 5000", "base_station.x_m"),
+            ("[energy]\nbattery_j = nan", "energy.battery_j"),
+            (
+                "[fleet]\nuavs = 2\nstarts = [[0, 0], [3000, 0]]",
+                "fleet.starts[1][0]",
+            ),
+        ] {
+            let err = Scenario::parse(text).unwrap_err().to_string();
+            assert!(err.contains(key), "{text}: {err}");
+            assert!(
+                err.contains("allowed") || err.contains("must"),
+                "{text}: {err}"
+            );
+        }
+    }
+
+    #[test]
+    fn wrong_types_and_bad_sources_are_errors() {
+        assert!(Scenario::parse("[fleet]\nuavs = \"four\"").is_err());
+        let err = Scenario::parse("[terrain]\nsource = \"moon\"")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("terrain.source"), "{err}");
+        let err = Scenario::parse("[time]\ndetection_cycle_s = 2.5")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("whole number of steps"), "{err}");
+        let err = Scenario::parse("[fleet]\nuavs = 2\nstarts = [[1, 1]]")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("one per UAV"), "{err}");
+    }
+}

@@ -1,0 +1,479 @@
+//! Communication (SPEC 5, paper Sec 4.2): 3GPP TR 36.777 path loss, line of sight against the
+//! terrain, SNR, and the protocol: broadcasts that keep each UAV's belief of the map and of the
+//! others' positions, and detection records sent to the base station with retries and relay.
+
+use crate::scenario::CommSection;
+use crate::sim::energy::EnergyModel;
+use crate::terrain::TaskTerrain;
+use serde::Serialize;
+
+/// Link budget constants derived once from a scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkModel {
+    pub carrier_ghz: f64,
+    /// S before path loss: 10 log10(P_comm / 1 mW).
+    pub transmit_dbm: f64,
+    /// P_thermal = k_B T B_w, in dBm.
+    pub noise_dbm: f64,
+    pub snr_threshold_db: f64,
+}
+
+/// One evaluated link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Link {
+    pub line_of_sight: bool,
+    pub distance_m: f64,
+    pub path_loss_db: f64,
+    pub snr_db: f64,
+    pub up: bool,
+}
+
+impl LinkModel {
+    pub fn new(comm: &CommSection, energy: &EnergyModel) -> LinkModel {
+        let noise_w = comm.boltzmann_jpk * comm.temperature_k * comm.bandwidth_hz;
+        LinkModel {
+            carrier_ghz: comm.carrier_ghz,
+            transmit_dbm: 10.0 * (energy.communication_w / 1e-3).log10(),
+            noise_dbm: 10.0 * (noise_w / 1e-3).log10(),
+            snr_threshold_db: comm.snr_threshold_db,
+        }
+    }
+
+    /// 3GPP TR 36.777 UMa-AV path loss (dB) over a 3D distance; `aerial_height_m` is the height
+    /// above ground of the aerial end, used by the NLoS form.
+    pub fn path_loss_db(&self, distance_m: f64, line_of_sight: bool, aerial_height_m: f64) -> f64 {
+        let d = distance_m.max(1.0);
+        let fc = self.carrier_ghz;
+        if line_of_sight {
+            28.0 + 22.0 * d.log10() + 20.0 * fc.log10()
+        } else {
+            let h = aerial_height_m.max(1.0);
+            -17.5
+                + (46.0 - 7.0 * h.log10()) * d.log10()
+                + 20.0 * (40.0 * std::f64::consts::PI * fc / 3.0).log10()
+        }
+    }
+
+    /// SNR = S - P_thermal with S = 10 log10(P_comm / 1 mW) - PL.
+    pub fn snr_db(&self, path_loss_db: f64) -> f64 {
+        self.transmit_dbm - path_loss_db - self.noise_dbm
+    }
+
+    /// Whether the link between two points is up. The same decision as [`LinkModel::link`]'s,
+    /// but the terrain ray cast is only made when LoS and NLoS would decide differently.
+    pub fn is_up(
+        &self,
+        terrain: &TaskTerrain,
+        a: [f64; 3],
+        b: [f64; 3],
+        aerial_height_m: f64,
+    ) -> bool {
+        let d = crate::sim::distance(a, b);
+        let snr_los = self.snr_db(self.path_loss_db(d, true, aerial_height_m));
+        let snr_nlos = self.snr_db(self.path_loss_db(d, false, aerial_height_m));
+        let threshold = self.snr_threshold_db;
+        match (snr_los >= threshold, snr_nlos >= threshold) {
+            (true, true) => true,
+            (false, false) => false,
+            (los_up, _) => los_up != terrain.collider.blocks(a, b),
+        }
+    }
+
+    /// The link between two points (local metres); blocked by terrain means NLoS.
+    pub fn link(
+        &self,
+        terrain: &TaskTerrain,
+        a: [f64; 3],
+        b: [f64; 3],
+        aerial_height_m: f64,
+    ) -> Link {
+        let distance_m = crate::sim::distance(a, b);
+        let line_of_sight = !terrain.collider.blocks(a, b);
+        let path_loss_db = self.path_loss_db(distance_m, line_of_sight, aerial_height_m);
+        let snr_db = self.snr_db(path_loss_db);
+        Link {
+            line_of_sight,
+            distance_m,
+            path_loss_db,
+            snr_db,
+            up: snr_db >= self.snr_threshold_db,
+        }
+    }
+}
+
+/// Counters of the protocol over an episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CommCounters {
+    /// One per UAV per detection cycle.
+    pub broadcasts_sent: u64,
+    /// One per (receiver, sender) pair whose link was up.
+    pub broadcasts_received: u64,
+    /// Records the base station acknowledged from their UAV, first try or a retry.
+    pub records_delivered: u64,
+    /// Records another UAV forwarded after the retries failed.
+    pub records_relayed: u64,
+    /// Records that found no way to the base station.
+    pub records_lost: u64,
+    /// Sum of the delivered and relayed records' latencies, in steps.
+    pub record_latency_total_steps: u64,
+}
+
+/// A detection record still waiting for the base station's acknowledgement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PendingRecord {
+    pub uav: usize,
+    pub created_step: u64,
+    pub retries_done: u32,
+    pub next_try_step: u64,
+}
+
+/// How a record ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RecordOutcome {
+    Delivered,
+    Relayed {
+        via: usize,
+    },
+    Lost,
+    /// Still waiting for a retry.
+    Pending,
+}
+
+/// The protocol's state: what each UAV believes, the records in flight, and this step's links.
+#[derive(Debug, Clone)]
+pub struct Network {
+    model: LinkModel,
+    uavs: usize,
+    plots: usize,
+    base_station_m: [f64; 3],
+    retry_steps: u64,
+    retries: u32,
+    /// Row i: UAV i's belief of the visitation map.
+    belief_maps: Vec<f32>,
+    /// Sum of each belief map, kept up to date as the maps change.
+    belief_sums: Vec<f64>,
+    snapshot: Vec<f32>,
+    /// `[i * uavs + j]`: where UAV i last heard UAV j was.
+    known_positions: Vec<[f64; 3]>,
+    pending: Vec<PendingRecord>,
+    pub counters: CommCounters,
+    /// Links evaluated this step, stamped with the step they belong to: whether each UAV pair's
+    /// is up, and each UAV's link to the base station.
+    pair_up: Vec<(u64, bool)>,
+    base_links: Vec<(u64, Link)>,
+    step: u64,
+}
+
+/// What the network needs to know of a UAV.
+#[derive(Debug, Clone, Copy)]
+pub struct Node {
+    pub position_m: [f64; 3],
+    pub height_agl_m: f64,
+    pub active: bool,
+}
+
+const NO_LINK: Link = Link {
+    line_of_sight: false,
+    distance_m: 0.0,
+    path_loss_db: f64::INFINITY,
+    snr_db: f64::NEG_INFINITY,
+    up: false,
+};
+
+impl Network {
+    pub fn new(
+        model: LinkModel,
+        comm: &CommSection,
+        step_s: f64,
+        uavs: usize,
+        plots: usize,
+        base_station_m: [f64; 3],
+    ) -> Network {
+        Network {
+            model,
+            uavs,
+            plots,
+            base_station_m,
+            retry_steps: (comm.retry_interval_s / step_s).round() as u64,
+            retries: comm.retries,
+            belief_maps: vec![0.0; uavs * plots],
+            belief_sums: vec![0.0; uavs],
+            snapshot: vec![0.0; uavs * plots],
+            known_positions: vec![[0.0; 3]; uavs * uavs],
+            pending: Vec::new(),
+            counters: CommCounters::default(),
+            pair_up: vec![(u64::MAX, false); uavs * uavs],
+            base_links: vec![(u64::MAX, NO_LINK); uavs],
+            step: 0,
+        }
+    }
+
+    /// Back to the start of an episode: empty beliefs, everyone's start position known.
+    pub fn reset(&mut self, nodes: &[Node]) {
+        self.belief_maps.fill(0.0);
+        self.belief_sums.fill(0.0);
+        for i in 0..self.uavs {
+            for (j, node) in nodes.iter().enumerate() {
+                self.known_positions[i * self.uavs + j] = node.position_m;
+            }
+        }
+        self.pending.clear();
+        self.counters = CommCounters::default();
+        self.pair_up.fill((u64::MAX, false));
+        self.base_links.fill((u64::MAX, NO_LINK));
+        self.step = 0;
+    }
+
+    pub fn model(&self) -> &LinkModel {
+        &self.model
+    }
+
+    pub fn base_station_m(&self) -> [f64; 3] {
+        self.base_station_m
+    }
+
+    /// Links are evaluated at most once per step; a new step forgets the last one's.
+    pub fn begin_step(&mut self, step: u64) {
+        self.step = step;
+    }
+
+    pub fn belief_map(&self, uav: usize) -> &[f32] {
+        &self.belief_maps[uav * self.plots..(uav + 1) * self.plots]
+    }
+
+    /// Where `uav` believes `other` is.
+    pub fn known_position(&self, uav: usize, other: usize) -> [f64; 3] {
+        self.known_positions[uav * self.uavs + other]
+    }
+
+    /// The mean of a UAV's belief map: the coverage it believes the fleet has reached.
+    pub fn belief_coverage(&self, uav: usize) -> f64 {
+        self.belief_sums[uav] / self.plots as f64
+    }
+
+    /// A UAV's own detection enters its own belief at once.
+    pub fn note_detection(&mut self, uav: usize, plot: usize, quality: f32) {
+        let b = &mut self.belief_maps[uav * self.plots + plot];
+        if quality > *b {
+            self.belief_sums[uav] += (quality - *b) as f64;
+            *b = quality;
+        }
+    }
+
+    /// Whether the link between two UAVs is up this step (symmetric).
+    pub fn pair_up(&mut self, terrain: &TaskTerrain, nodes: &[Node], i: usize, j: usize) -> bool {
+        let key = i.min(j) * self.uavs + i.max(j);
+        if self.pair_up[key].0 != self.step {
+            let (a, b) = (nodes[i], nodes[j]);
+            // Both ends are aerial; the NLoS form takes the higher one's height, so the link
+            // is the same both ways.
+            let h = a.height_agl_m.max(b.height_agl_m);
+            let up = self.model.is_up(terrain, a.position_m, b.position_m, h);
+            self.pair_up[key] = (self.step, up);
+        }
+        self.pair_up[key].1
+    }
+
+    /// The link between a UAV and the base station this step.
+    pub fn base_link(&mut self, terrain: &TaskTerrain, nodes: &[Node], i: usize) -> Link {
+        if self.base_links[i].0 != self.step {
+            let n = nodes[i];
+            self.base_links[i] = (
+                self.step,
+                self.model
+                    .link(terrain, n.position_m, self.base_station_m, n.height_agl_m),
+            );
+        }
+        self.base_links[i].1
+    }
+
+    /// Every active UAV sends its position and belief map; each receiver whose link is up
+    /// merges the map (per plot maximum) and records the position. Receivers merge the maps as
+    /// they were before this round, so the result does not depend on the order of the UAVs.
+    pub fn broadcast(&mut self, terrain: &TaskTerrain, nodes: &[Node]) {
+        self.snapshot.copy_from_slice(&self.belief_maps);
+        let n = self.uavs;
+        for sender in 0..n {
+            if !nodes[sender].active {
+                continue;
+            }
+            self.counters.broadcasts_sent += 1;
+            for receiver in 0..n {
+                if receiver == sender
+                    || !nodes[receiver].active
+                    || !self.pair_up(terrain, nodes, sender, receiver)
+                {
+                    continue;
+                }
+                self.counters.broadcasts_received += 1;
+                self.known_positions[receiver * n + sender] = nodes[sender].position_m;
+                let from = &self.snapshot[sender * self.plots..(sender + 1) * self.plots];
+                let into =
+                    &mut self.belief_maps[receiver * self.plots..(receiver + 1) * self.plots];
+                let mut gain = 0.0f32;
+                for (b, &s) in into.iter_mut().zip(from) {
+                    gain += (s - *b).max(0.0);
+                    *b = b.max(s);
+                }
+                self.belief_sums[receiver] += gain as f64;
+            }
+        }
+    }
+
+    /// A UAV sends the record of a detection it just made.
+    pub fn send_record(
+        &mut self,
+        terrain: &TaskTerrain,
+        nodes: &[Node],
+        uav: usize,
+    ) -> RecordOutcome {
+        let record = PendingRecord {
+            uav,
+            created_step: self.step,
+            retries_done: 0,
+            next_try_step: self.step,
+        };
+        self.attempt(terrain, nodes, record)
+    }
+
+    /// Retries the records due this step, relaying those that have used up their retries.
+    pub fn process_retries(&mut self, terrain: &TaskTerrain, nodes: &[Node]) {
+        let due: Vec<PendingRecord> = self
+            .pending
+            .iter()
+            .filter(|r| r.next_try_step == self.step)
+            .copied()
+            .collect();
+        self.pending.retain(|r| r.next_try_step != self.step);
+        for record in due {
+            self.attempt(terrain, nodes, record);
+        }
+    }
+
+    fn attempt(
+        &mut self,
+        terrain: &TaskTerrain,
+        nodes: &[Node],
+        mut record: PendingRecord,
+    ) -> RecordOutcome {
+        let i = record.uav;
+        if !nodes[i].active {
+            self.counters.records_lost += 1;
+            return RecordOutcome::Lost;
+        }
+        if self.base_link(terrain, nodes, i).up {
+            self.counters.records_delivered += 1;
+            self.counters.record_latency_total_steps += self.step - record.created_step;
+            return RecordOutcome::Delivered;
+        }
+        if record.retries_done < self.retries {
+            record.retries_done += 1;
+            record.next_try_step = self.step + self.retry_steps;
+            self.pending.push(record);
+            return RecordOutcome::Pending;
+        }
+        // Out of retries: relay through the nearest UAV that hears this one and the base.
+        let mut best: Option<(f64, usize)> = None;
+        for j in 0..self.uavs {
+            if j == i || !nodes[j].active {
+                continue;
+            }
+            let d = crate::sim::distance(nodes[i].position_m, nodes[j].position_m);
+            if best.is_none_or(|(nearest, _)| d < nearest)
+                && self.pair_up(terrain, nodes, i, j)
+                && self.base_link(terrain, nodes, j).up
+            {
+                best = Some((d, j));
+            }
+        }
+        match best {
+            Some((_, via)) => {
+                self.counters.records_relayed += 1;
+                self.counters.record_latency_total_steps += self.step - record.created_step;
+                RecordOutcome::Relayed { via }
+            }
+            None => {
+                self.counters.records_lost += 1;
+                RecordOutcome::Lost
+            }
+        }
+    }
+
+    /// The episode is over: records still waiting for a retry are lost.
+    pub fn finish(&mut self) {
+        self.counters.records_lost += self.pending.len() as u64;
+        self.pending.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::EnergySection;
+    use crate::terrain::{TaskTerrain, TerrainSpec};
+    use std::path::Path;
+
+    fn paper(bandwidth_hz: f64) -> LinkModel {
+        let comm = CommSection {
+            bandwidth_hz,
+            ..CommSection::default()
+        };
+        LinkModel::new(&comm, &EnergyModel::new(&EnergySection::default(), &comm))
+    }
+
+    #[test]
+    fn path_loss_los_at_known_distances() {
+        let m = paper(10e3);
+        // 28 + 22 log10(1000) + 20 log10(3.5) = 28 + 66 + 10.881 = 104.881 dB.
+        assert!((m.path_loss_db(1000.0, true, 75.0) - 104.881).abs() < 1e-3);
+        // At 100 m: 28 + 44 + 10.881.
+        assert!((m.path_loss_db(100.0, true, 75.0) - 82.881).abs() < 1e-3);
+    }
+
+    #[test]
+    fn path_loss_nlos_at_known_distances() {
+        let m = paper(10e3);
+        // -17.5 + (46 - 7 log10 75) * 3 + 20 log10(40 pi 3.5 / 3) = -17.5 + 98.624 + 43.323.
+        let expected = -17.5 + (46.0 - 7.0 * 75f64.log10()) * 3.0 + 20.0 * (146.608f64).log10();
+        assert!((m.path_loss_db(1000.0, false, 75.0) - expected).abs() < 1e-3);
+        assert!((expected - 124.447).abs() < 1e-2, "{expected}");
+        // Higher aerial ends lose less.
+        assert!(m.path_loss_db(1000.0, false, 100.0) < m.path_loss_db(1000.0, false, 50.0));
+    }
+
+    #[test]
+    fn snr_matches_the_spec_at_both_bandwidths() {
+        let narrow = paper(10e3);
+        // Noise k T B = 1.38e-23 * 298 * 1e4 W = -133.86 dBm; S = 20.53 dBm.
+        assert!(
+            (narrow.noise_dbm + 133.86).abs() < 0.01,
+            "{}",
+            narrow.noise_dbm
+        );
+        assert!(
+            (narrow.transmit_dbm - 20.533).abs() < 0.01,
+            "{}",
+            narrow.transmit_dbm
+        );
+        // 130 dB of path loss leaves 24.4 dB.
+        assert!((narrow.snr_db(130.0) - 24.39).abs() < 0.01);
+        let wide = paper(20e6);
+        assert!((wide.noise_dbm + 100.85).abs() < 0.01, "{}", wide.noise_dbm);
+        assert!(wide.snr_db(130.0) < wide.snr_threshold_db);
+    }
+
+    #[test]
+    fn a_hill_turns_a_link_nlos() {
+        let flat = TaskTerrain::load(&TerrainSpec::Flat, 2000.0, Path::new(".")).unwrap();
+        let m = paper(10e3);
+        let l = m.link(&flat, [100.0, 100.0, 75.0], [1100.0, 100.0, 75.0], 75.0);
+        assert!(l.line_of_sight && l.up);
+        assert!((l.distance_m - 1000.0).abs() < 1e-9);
+        let ridge = TaskTerrain::synthetic("ridge".into(), 2000.0, |x, _| {
+            if (x - 600.0).abs() < 40.0 { 200.0 } else { 0.0 }
+        });
+        let l = m.link(&ridge, [100.0, 100.0, 75.0], [1100.0, 100.0, 75.0], 75.0);
+        assert!(!l.line_of_sight);
+        assert!((l.path_loss_db - m.path_loss_db(1000.0, false, 75.0)).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,111 @@
+//! Reward (SPEC 7, Eq. 33): per UAV per step, a weighted sum of raw terms. The terms are kept
+//! apart from the weights so a weight changed mid-mission applies from the next step and the
+//! episode's terms can be re-weighted at any time.
+
+use crate::scenario::RewardSection;
+use serde::{Deserialize, Serialize};
+
+/// One UAV's raw reward terms for one step (or summed over steps), unweighted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct RewardTerms {
+    /// m_V: increase of the summed visitation map this UAV's detection caused, in DP units.
+    pub coverage_gain: f64,
+    /// 1 when the UAV detected a DP that was already successfully sensed.
+    pub redundant: f64,
+    /// |h_d| (deviation) or |h_d(k) - h_d(k-1)| (variation), metres.
+    pub height_m: f64,
+    /// 1 when the move was clamped back into R^3.
+    pub flyout: f64,
+    /// [d_UAV < d_safety] max(0, d_UAV(k-1) - d_UAV(k)), metres.
+    pub near_m: f64,
+    /// 1 when d_UAV < d_collision.
+    pub collision: f64,
+    /// E(i,k), joules.
+    pub energy_j: f64,
+}
+
+impl RewardTerms {
+    pub fn accumulate(&mut self, t: &RewardTerms) {
+        self.coverage_gain += t.coverage_gain;
+        self.redundant += t.redundant;
+        self.height_m += t.height_m;
+        self.flyout += t.flyout;
+        self.near_m += t.near_m;
+        self.collision += t.collision;
+        self.energy_j += t.energy_j;
+    }
+}
+
+/// The weights and penalties of Eq. 33 (Table 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RewardWeights {
+    pub a1: f64,
+    pub a2: f64,
+    pub pr: f64,
+    pub ph: f64,
+    pub po: f64,
+    pub pn: f64,
+    pub pc: f64,
+}
+
+impl RewardWeights {
+    pub fn new(r: &RewardSection) -> RewardWeights {
+        RewardWeights {
+            a1: r.a1,
+            a2: r.a2,
+            pr: r.pr,
+            ph: r.ph,
+            po: r.po,
+            pn: r.pn,
+            pc: r.pc,
+        }
+    }
+
+    /// r = a1 m_V - PR [redundant] - PH |h_d| - PO [fly-out] - PN [near] dd - PC [collision]
+    /// - a2 E.
+    pub fn reward(&self, t: &RewardTerms) -> f64 {
+        self.a1 * t.coverage_gain
+            - self.pr * t.redundant
+            - self.ph * t.height_m
+            - self.po * t.flyout
+            - self.pn * t.near_m
+            - self.pc * t.collision
+            - self.a2 * t.energy_j
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn only(f: impl FnOnce(&mut RewardTerms)) -> RewardTerms {
+        let mut t = RewardTerms::default();
+        f(&mut t);
+        t
+    }
+
+    #[test]
+    fn each_term_alone_carries_its_weight() {
+        let w = RewardWeights::new(&RewardSection::default());
+        assert_eq!(w.reward(&RewardTerms::default()), 0.0);
+        assert_eq!(w.reward(&only(|t| t.coverage_gain = 0.5)), 10.0);
+        assert_eq!(w.reward(&only(|t| t.redundant = 1.0)), -5.0);
+        assert_eq!(w.reward(&only(|t| t.height_m = 25.0)), -0.5);
+        assert_eq!(w.reward(&only(|t| t.flyout = 1.0)), -50.0);
+        assert_eq!(w.reward(&only(|t| t.near_m = 8.0)), -0.08);
+        assert_eq!(w.reward(&only(|t| t.collision = 1.0)), -50.0);
+        assert!((w.reward(&only(|t| t.energy_j = 63.0)) + 0.063).abs() < 1e-12);
+    }
+
+    #[test]
+    fn terms_accumulate() {
+        let mut sum = RewardTerms::default();
+        let step = only(|t| {
+            t.energy_j = 2.0;
+            t.flyout = 1.0
+        });
+        sum.accumulate(&step);
+        sum.accumulate(&step);
+        assert_eq!((sum.energy_j, sum.flyout), (4.0, 2.0));
+    }
+}

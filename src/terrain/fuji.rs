@@ -1,0 +1,187 @@
+//! The bundled Mt Fuji DEM and the ten task spaces of the paper cut from it.
+//!
+//! The DEM (`terrain/fuji_utm54n_30m.tif`, see terrain/README.md) is compiled into the binary.
+//!
+//! # How the ten task spaces are chosen
+//! 1. Candidates: 2 km squares aligned with the UTM grid whose south-west corners lie on a 250 m
+//!    lattice of UTM coordinates and which lie wholly inside the paper's box, lon 138.6-138.8 E,
+//!    lat 35.3-35.4 N.
+//! 2. Each candidate's relief is its highest minus its lowest point (bilinear surface).
+//! 3. Ten target reliefs, geometrically spaced from [`RELIEF_MIN_M`] to [`RELIEF_MAX_M`]: gentle to
+//!    steep.
+//! 4. For each target in turn, from the gentlest, the candidate that overlaps no tile chosen so
+//!    far and whose relief is nearest the target (ties: the more southern, then the more western
+//!    corner) becomes the next tile. Tile N is the N-th target's.
+
+use crate::terrain::raster::Raster;
+use crate::terrain::{TaskTerrain, TerrainError, geotiff, local_grid};
+use serde::Serialize;
+use std::sync::OnceLock;
+
+static DEM_TIFF: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/terrain/fuji_utm54n_30m.tif"
+));
+
+pub const TILE_COUNT: usize = 10;
+pub const TILE_SIZE_M: f64 = 2000.0;
+pub const RELIEF_MIN_M: f64 = 150.0;
+pub const RELIEF_MAX_M: f64 = 550.0;
+const LATTICE_M: f64 = 250.0;
+/// The paper's region: `[min_lon, min_lat, max_lon, max_lat]`.
+pub const PAPER_BOX_LONLAT: [f64; 4] = [138.6, 35.3, 138.8, 35.4];
+
+/// One of the ten task spaces.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FujiTile {
+    pub index: usize,
+    /// South-west corner, UTM zone 54N easting and northing.
+    pub corner_utm_m: [f64; 2],
+    /// South-west corner as longitude/latitude.
+    pub corner_lonlat: [f64; 2],
+    pub centre_lonlat: [f64; 2],
+    pub relief_m: f64,
+    pub mean_slope_deg: f64,
+    /// Lowest point, metres above the geoid.
+    pub base_elevation_m: f64,
+}
+
+impl FujiTile {
+    pub fn centre_utm_m(&self) -> [f64; 2] {
+        [
+            self.corner_utm_m[0] + TILE_SIZE_M / 2.0,
+            self.corner_utm_m[1] + TILE_SIZE_M / 2.0,
+        ]
+    }
+}
+
+/// The bundled DEM, decoded once.
+pub fn dem() -> Result<&'static Raster, TerrainError> {
+    static DEM: OnceLock<Result<Raster, String>> = OnceLock::new();
+    DEM.get_or_init(|| {
+        geotiff::read_geotiff(std::io::Cursor::new(DEM_TIFF)).map_err(|e| e.to_string())
+    })
+    .as_ref()
+    .map_err(|e| TerrainError::Invalid(format!("the bundled Fuji DEM is unreadable: {e}")))
+}
+
+/// The ten task spaces, chosen by the rule in this module's documentation.
+pub fn tiles() -> Result<&'static [FujiTile], TerrainError> {
+    static TILES: OnceLock<Result<Vec<FujiTile>, String>> = OnceLock::new();
+    TILES
+        .get_or_init(|| select_tiles(dem().map_err(|e| e.to_string())?).map_err(|e| e.to_string()))
+        .as_deref()
+        .map_err(|e| TerrainError::Invalid(e.clone()))
+}
+
+pub fn tile(index: usize) -> Result<FujiTile, TerrainError> {
+    tiles()?.get(index).copied().ok_or_else(|| {
+        TerrainError::Invalid(format!(
+            "there is no Fuji tile {index}: tiles are 0..={}",
+            TILE_COUNT - 1
+        ))
+    })
+}
+
+struct Candidate {
+    corner: [f64; 2],
+    relief_m: f64,
+}
+
+fn inside_paper_box(raster: &Raster, corner: [f64; 2]) -> bool {
+    // The box's edges are curved in UTM: test points along each side of the square.
+    const PER_SIDE: usize = 8;
+    let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
+    (0..=PER_SIDE).all(|k| {
+        let t = k as f64 / PER_SIDE as f64 * TILE_SIZE_M;
+        [(t, 0.0), (t, TILE_SIZE_M), (0.0, t), (TILE_SIZE_M, t)]
+            .iter()
+            .all(|&(dx, dy)| {
+                let [lon, lat] = raster.crs.lonlat_from_xy([corner[0] + dx, corner[1] + dy]);
+                (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat)
+            })
+    })
+}
+
+fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
+    let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
+    let corners = [[lon0, lat0], [lon1, lat0], [lon0, lat1], [lon1, lat1]]
+        .map(|ll| raster.crs.xy_from_lonlat(ll));
+    let min_e = corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min);
+    let max_e = corners
+        .iter()
+        .map(|c| c[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let min_n = corners.iter().map(|c| c[1]).fold(f64::INFINITY, f64::min);
+    let max_n = corners
+        .iter()
+        .map(|c| c[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut out = Vec::new();
+    let mut n = (min_n / LATTICE_M).floor() * LATTICE_M;
+    while n + TILE_SIZE_M <= max_n {
+        let mut e = (min_e / LATTICE_M).floor() * LATTICE_M;
+        while e + TILE_SIZE_M <= max_e {
+            let corner = [e, n];
+            if inside_paper_box(raster, corner) {
+                let centre = [e + TILE_SIZE_M / 2.0, n + TILE_SIZE_M / 2.0];
+                let (hf, _) = local_grid(raster, centre, TILE_SIZE_M, 0.0)?;
+                let (lo, hi) = hf.range_over([0.0, 0.0], [TILE_SIZE_M, TILE_SIZE_M]);
+                out.push(Candidate {
+                    corner,
+                    relief_m: hi - lo,
+                });
+            }
+            e += LATTICE_M;
+        }
+        n += LATTICE_M;
+    }
+    Ok(out)
+}
+
+fn overlaps(a: [f64; 2], b: [f64; 2]) -> bool {
+    (a[0] - b[0]).abs() < TILE_SIZE_M && (a[1] - b[1]).abs() < TILE_SIZE_M
+}
+
+/// Applies the selection rule to a DEM in a UTM CRS.
+pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
+    let candidates = candidates(raster)?;
+    let mut chosen: Vec<[f64; 2]> = Vec::with_capacity(TILE_COUNT);
+    for k in 0..TILE_COUNT {
+        let target =
+            RELIEF_MIN_M * (RELIEF_MAX_M / RELIEF_MIN_M).powf(k as f64 / (TILE_COUNT - 1) as f64);
+        let best = candidates
+            .iter()
+            .filter(|c| chosen.iter().all(|&t| !overlaps(t, c.corner)))
+            .min_by(|a, b| {
+                let da = (a.relief_m - target).abs();
+                let db = (b.relief_m - target).abs();
+                da.total_cmp(&db)
+                    .then(a.corner[1].total_cmp(&b.corner[1]))
+                    .then(a.corner[0].total_cmp(&b.corner[0]))
+            })
+            .ok_or_else(|| {
+                TerrainError::Invalid(format!(
+                    "only {k} non-overlapping task spaces fit inside the paper's box"
+                ))
+            })?;
+        chosen.push(best.corner);
+    }
+    chosen
+        .iter()
+        .enumerate()
+        .map(|(index, &corner)| {
+            let centre = [corner[0] + TILE_SIZE_M / 2.0, corner[1] + TILE_SIZE_M / 2.0];
+            let t = TaskTerrain::from_raster(String::new(), raster, centre, TILE_SIZE_M)?;
+            Ok(FujiTile {
+                index,
+                corner_utm_m: corner,
+                corner_lonlat: raster.crs.lonlat_from_xy(corner),
+                centre_lonlat: raster.crs.lonlat_from_xy(centre),
+                relief_m: t.relief_m(),
+                mean_slope_deg: t.mean_slope_deg(),
+                base_elevation_m: t.base_elevation_m,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,211 @@
+//! GeoTIFF DEM reader on the `tiff` crate.
+//!
+//! One band of int8/16/32, uint8/16/32 or float32/64 samples, stripped or tiled, in any
+//! compression the crate decodes; geo-referenced by ModelPixelScale + ModelTiepoint or by a
+//! non-rotated ModelTransformation, with the CRS from the GeoKey directory and voids from the
+//! GDAL no-data tag (42113).
+
+use crate::terrain::TerrainError;
+use crate::terrain::crs::Crs;
+use crate::terrain::raster::{MAX_POSTS, PostTransform, Raster};
+use std::io::{Read, Seek};
+use tiff::decoder::{Decoder, DecodingResult, Limits};
+use tiff::tags::Tag;
+
+const GEOKEY_MODEL_TYPE: u16 = 1024;
+const GEOKEY_RASTER_TYPE: u16 = 1025;
+const GEOKEY_GEOGRAPHIC_TYPE: u16 = 2048;
+const GEOKEY_PROJECTED_CS_TYPE: u16 = 3072;
+const MODEL_TYPE_PROJECTED: u16 = 1;
+const MODEL_TYPE_GEOGRAPHIC: u16 = 2;
+const RASTER_PIXEL_IS_POINT: u16 = 2;
+const USER_DEFINED: u16 = 32767;
+
+/// Reads a GeoTIFF DEM from any seekable source.
+pub fn read_geotiff<R: Read + Seek>(source: R) -> Result<Raster, TerrainError> {
+    let mut limits = Limits::default();
+    // Room for the largest accepted raster in float64, and no more.
+    limits.decoding_buffer_size = (MAX_POSTS * 8) as usize;
+    let mut decoder = Decoder::new(source)?.with_limits(limits);
+
+    let (width, height) = decoder.dimensions()?;
+    Raster::check_dimensions(width as u64, height as u64)?;
+    let bands = decoder
+        .find_tag_unsigned::<u32>(Tag::SamplesPerPixel)?
+        .unwrap_or(1);
+    if bands != 1 {
+        return Err(TerrainError::Invalid(format!(
+            "the image has {bands} bands; a DEM must have exactly one"
+        )));
+    }
+
+    let geokeys = GeoKeys::read(&mut decoder)?;
+    let crs = geokeys.crs()?;
+    let pixel_is_point = geokeys.get(GEOKEY_RASTER_TYPE) == Some(RASTER_PIXEL_IS_POINT);
+    let transform = read_transform(&mut decoder, pixel_is_point)?;
+    let nodata = read_nodata(&mut decoder)?;
+
+    let samples = match decoder.read_image()? {
+        DecodingResult::U8(v) => to_f32(v),
+        DecodingResult::I8(v) => to_f32(v),
+        DecodingResult::U16(v) => to_f32(v),
+        DecodingResult::I16(v) => to_f32(v),
+        DecodingResult::U32(v) => v.into_iter().map(|s| s as f32).collect(),
+        DecodingResult::I32(v) => v.into_iter().map(|s| s as f32).collect(),
+        DecodingResult::F32(v) => v,
+        DecodingResult::F64(v) => v.into_iter().map(|s| s as f32).collect(),
+        _ => {
+            return Err(TerrainError::Invalid(
+                "unsupported sample type: expected int8/16/32, uint8/16/32 or float32/64".into(),
+            ));
+        }
+    };
+    let elevations_m = samples
+        .into_iter()
+        .map(|s| match nodata {
+            Some(nd) if s as f64 == nd || (nd.is_nan() && s.is_nan()) => f32::NAN,
+            _ if !s.is_finite() => f32::NAN,
+            _ => s,
+        })
+        .collect();
+    Raster::new(
+        width as usize,
+        height as usize,
+        elevations_m,
+        crs,
+        transform,
+    )
+}
+
+fn to_f32<T: Into<f32>>(v: Vec<T>) -> Vec<f32> {
+    v.into_iter().map(Into::into).collect()
+}
+
+fn read_f64_tag<R: Read + Seek>(
+    decoder: &mut Decoder<R>,
+    tag: Tag,
+) -> Result<Option<Vec<f64>>, TerrainError> {
+    Ok(match decoder.find_tag(tag)? {
+        Some(value) => Some(value.into_f64_vec()?),
+        None => None,
+    })
+}
+
+/// The centre of post (0, 0) and the step between posts, from the model tags.
+fn read_transform<R: Read + Seek>(
+    decoder: &mut Decoder<R>,
+    pixel_is_point: bool,
+) -> Result<PostTransform, TerrainError> {
+    let (corner, step) = if let Some(m) = read_f64_tag(decoder, Tag::ModelTransformationTag)? {
+        if m.len() < 16 {
+            return Err(TerrainError::Invalid(format!(
+                "ModelTransformation has {} values, expected 16",
+                m.len()
+            )));
+        }
+        if m[1] != 0.0 || m[4] != 0.0 {
+            return Err(TerrainError::Invalid(
+                "the ModelTransformation rotates the raster; only north-up DEMs are supported"
+                    .into(),
+            ));
+        }
+        ([m[3], m[7]], [m[0], m[5]])
+    } else {
+        let scale = read_f64_tag(decoder, Tag::ModelPixelScaleTag)?.ok_or_else(|| {
+            TerrainError::Invalid(
+                "no geo-referencing: neither ModelTransformation nor ModelPixelScale is present"
+                    .into(),
+            )
+        })?;
+        let tie = read_f64_tag(decoder, Tag::ModelTiepointTag)?.ok_or_else(|| {
+            TerrainError::Invalid("ModelPixelScale without a ModelTiepoint".into())
+        })?;
+        if scale.len() < 2 || tie.len() < 6 {
+            return Err(TerrainError::Invalid(format!(
+                "ModelPixelScale has {} values and ModelTiepoint {}; expected 3 and 6",
+                scale.len(),
+                tie.len()
+            )));
+        }
+        // Raster point (i, j) maps to model point (x, y); rows advance southwards.
+        let step = [scale[0], -scale[1]];
+        ([tie[3] - tie[0] * step[0], tie[4] - tie[1] * step[1]], step)
+    };
+    // PixelIsArea: the model point of raster (0, 0) is the outer corner of the first post's
+    // cell, so its centre is half a step further; PixelIsPoint: it is the post itself.
+    let half = if pixel_is_point { 0.0 } else { 0.5 };
+    Ok(PostTransform {
+        origin: [corner[0] + half * step[0], corner[1] + half * step[1]],
+        step,
+    })
+}
+
+fn read_nodata<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<Option<f64>, TerrainError> {
+    let Some(value) = decoder.find_tag(Tag::GdalNodata)? else {
+        return Ok(None);
+    };
+    let text = value.into_string()?;
+    let text = text.trim_matches(|c: char| c.is_whitespace() || c == '\0');
+    if text.eq_ignore_ascii_case("nan") {
+        return Ok(Some(f64::NAN));
+    }
+    text.parse::<f64>().map(Some).map_err(|_| {
+        TerrainError::Invalid(format!(
+            "the GDAL no-data tag holds {text:?}, which is not a number"
+        ))
+    })
+}
+
+/// The GeoKey directory (tag 34735), short values only: all this reader needs.
+struct GeoKeys(Vec<(u16, u16)>);
+
+impl GeoKeys {
+    fn read<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<GeoKeys, TerrainError> {
+        let Some(value) = decoder.find_tag(Tag::GeoKeyDirectoryTag)? else {
+            return Err(TerrainError::Invalid(
+                "no GeoKey directory: the file is a TIFF but not a GeoTIFF".into(),
+            ));
+        };
+        let raw = value.into_u16_vec()?;
+        if raw.len() < 4 {
+            return Err(TerrainError::Invalid(
+                "the GeoKey directory is truncated".into(),
+            ));
+        }
+        let count = raw[3] as usize;
+        let entries = raw[4..]
+            .chunks_exact(4)
+            .take(count)
+            // Location 0: the value is stored in the entry itself.
+            .filter(|e| e[1] == 0)
+            .map(|e| (e[0], e[3]))
+            .collect();
+        Ok(GeoKeys(entries))
+    }
+
+    fn get(&self, key: u16) -> Option<u16> {
+        self.0.iter().find(|(k, _)| *k == key).map(|(_, v)| *v)
+    }
+
+    fn crs(&self) -> Result<Crs, TerrainError> {
+        let projected = self
+            .get(GEOKEY_PROJECTED_CS_TYPE)
+            .filter(|&c| c != USER_DEFINED);
+        let geographic = self
+            .get(GEOKEY_GEOGRAPHIC_TYPE)
+            .filter(|&c| c != USER_DEFINED);
+        match (self.get(GEOKEY_MODEL_TYPE), projected, geographic) {
+            (_, Some(code), _) => Crs::from_epsg(code as u32),
+            (Some(MODEL_TYPE_GEOGRAPHIC), _, Some(code)) | (None, None, Some(code)) => {
+                Crs::from_epsg(code as u32)
+            }
+            (Some(MODEL_TYPE_GEOGRAPHIC), _, None) => Ok(Crs::WGS84),
+            (Some(MODEL_TYPE_PROJECTED), None, _) => Err(TerrainError::UnsupportedCrs(
+                "a user-defined projection (only EPSG-coded UTM zones are supported)".into(),
+            )),
+            (model, _, _) => Err(TerrainError::UnsupportedCrs(format!(
+                "GeoKeys name no EPSG code (model type {model:?})"
+            ))),
+        }
+    }
+}

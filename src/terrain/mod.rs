@@ -1,0 +1,496 @@
+//! Terrain: DEM readers, the local metric grid of a task space, and its line-of-sight collider.
+//!
+//! A [`TaskTerrain`] is what the simulator flies over: a square task space `[0, size]^2` in local
+//! metres (x east, y north, z up), with elevations shifted so the task space's lowest point is
+//! 0 m, some surrounding terrain beyond it, and the geo-reference back to longitude/latitude.
+
+pub mod collider;
+pub mod crs;
+pub mod fuji;
+pub mod geotiff;
+pub mod heightfield;
+pub mod hgt;
+pub mod procedural;
+pub mod raster;
+
+use crate::terrain::collider::TerrainCollider;
+use crate::terrain::crs::Crs;
+use crate::terrain::heightfield::Heightfield;
+use crate::terrain::raster::Raster;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TerrainError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error("unsupported coordinate reference system: {0}")]
+    UnsupportedCrs(String),
+    #[error("not a readable TIFF: {0}")]
+    Tiff(#[from] tiff::TiffError),
+    #[error("{path}: {source}")]
+    File {
+        path: PathBuf,
+        source: Box<TerrainError>,
+    },
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+impl TerrainError {
+    fn in_file(self, path: &Path) -> TerrainError {
+        match self {
+            e @ (TerrainError::File { .. } | TerrainError::Io { .. }) => e,
+            e => TerrainError::File {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+        }
+    }
+}
+
+/// Reads a DEM file: SRTM `.hgt` by its extension, GeoTIFF otherwise.
+pub fn read_dem(path: &Path) -> Result<Raster, TerrainError> {
+    let bytes = std::fs::read(path).map_err(|source| TerrainError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let is_hgt = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("hgt"));
+    let result = if is_hgt {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        hgt::read_hgt(&bytes, name)
+    } else {
+        geotiff::read_geotiff(std::io::Cursor::new(bytes))
+    };
+    result.map_err(|e| e.in_file(path))
+}
+
+/// Maps local task-space metres to the DEM's CRS and to longitude/latitude:
+/// `local = (crs_xy - origin_crs) * metres_per_unit`. For a projected DEM the scale is 1; for a
+/// geographic one it is the equirectangular scale about the task space's centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Georef {
+    pub crs: Crs,
+    pub origin_crs: [f64; 2],
+    pub metres_per_unit: [f64; 2],
+}
+
+impl Georef {
+    pub fn crs_from_local(&self, local_m: [f64; 2]) -> [f64; 2] {
+        [
+            self.origin_crs[0] + local_m[0] / self.metres_per_unit[0],
+            self.origin_crs[1] + local_m[1] / self.metres_per_unit[1],
+        ]
+    }
+
+    pub fn local_from_crs(&self, xy: [f64; 2]) -> [f64; 2] {
+        [
+            (xy[0] - self.origin_crs[0]) * self.metres_per_unit[0],
+            (xy[1] - self.origin_crs[1]) * self.metres_per_unit[1],
+        ]
+    }
+
+    pub fn lonlat_from_local(&self, local_m: [f64; 2]) -> [f64; 2] {
+        self.crs.lonlat_from_xy(self.crs_from_local(local_m))
+    }
+
+    pub fn local_from_lonlat(&self, lonlat: [f64; 2]) -> [f64; 2] {
+        self.local_from_crs(self.crs.xy_from_lonlat(lonlat))
+    }
+}
+
+/// Which terrain a mission flies over; the `--terrain` syntax.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TerrainSpec {
+    /// `fuji:N`: task space N of the bundled Mt Fuji DEM.
+    Fuji { tile: usize },
+    /// `flat`: level ground.
+    Flat,
+    /// `plane:SLOPE_DEG`: a plane rising along +x.
+    Plane { slope_deg: f64 },
+    /// `procedural:SEED[:RELIEF_M]`: seeded fractal hills.
+    Procedural { seed: u64, relief_m: f64 },
+    /// `dem:FILE`: a GeoTIFF or .hgt DEM, the task space centred on `centre_lonlat` or, without
+    /// it, on the DEM's centre.
+    Dem {
+        path: PathBuf,
+        centre_lonlat: Option<[f64; 2]>,
+    },
+}
+
+impl FromStr for TerrainSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let usage =
+            "expected fuji:N, flat, plane:SLOPE_DEG, procedural:SEED[:RELIEF_M] or dem:FILE";
+        let (kind, arg) = s.split_once(':').unwrap_or((s, ""));
+        let number = |what: &str, text: &str| -> Result<f64, String> {
+            text.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("{s:?}: {what} {text:?} is not a number ({usage})"))
+        };
+        match kind {
+            "fuji" => {
+                let tile = arg.parse::<usize>().ok().filter(|&t| t < fuji::TILE_COUNT);
+                tile.map(|tile| TerrainSpec::Fuji { tile }).ok_or_else(|| {
+                    format!(
+                        "{s:?}: the Fuji tile must be 0..={} ({usage})",
+                        fuji::TILE_COUNT - 1
+                    )
+                })
+            }
+            "flat" if arg.is_empty() => Ok(TerrainSpec::Flat),
+            "plane" => {
+                let slope_deg = number("the slope", arg)?;
+                if !(0.0..=60.0).contains(&slope_deg) {
+                    return Err(format!("{s:?}: the slope must be 0..=60 degrees"));
+                }
+                Ok(TerrainSpec::Plane { slope_deg })
+            }
+            "procedural" => {
+                let (seed, relief) = arg.split_once(':').unwrap_or((arg, "300"));
+                let seed = seed
+                    .parse::<u64>()
+                    .map_err(|_| format!("{s:?}: the seed {seed:?} is not a whole number"))?;
+                let relief_m = number("the relief", relief)?;
+                if !(0.0..=3000.0).contains(&relief_m) {
+                    return Err(format!("{s:?}: the relief must be 0..=3000 m"));
+                }
+                Ok(TerrainSpec::Procedural { seed, relief_m })
+            }
+            "dem" if !arg.is_empty() => Ok(TerrainSpec::Dem {
+                path: PathBuf::from(arg),
+                centre_lonlat: None,
+            }),
+            _ => Err(format!("{s:?}: {usage}")),
+        }
+    }
+}
+
+impl fmt::Display for TerrainSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TerrainSpec::Fuji { tile } => write!(f, "fuji:{tile}"),
+            TerrainSpec::Flat => write!(f, "flat"),
+            TerrainSpec::Plane { slope_deg } => write!(f, "plane:{slope_deg}"),
+            TerrainSpec::Procedural { seed, relief_m } => write!(f, "procedural:{seed}:{relief_m}"),
+            TerrainSpec::Dem { path, .. } => write!(f, "dem:{}", path.display()),
+        }
+    }
+}
+
+/// Terrain shown and sampled beyond the task space's edges, where the source has it.
+pub const SURROUNDINGS_M: f64 = 2000.0;
+/// Post spacing of the generated terrains.
+const SYNTHETIC_SPACING_M: f64 = 20.0;
+
+/// The terrain of one task space, in local metres.
+#[derive(Debug, Clone)]
+pub struct TaskTerrain {
+    /// The spec it was made from, as text.
+    pub name: String,
+    /// Side of the square task space.
+    pub size_m: f64,
+    /// Elevations over the task space and its surroundings, shifted so the task space's lowest
+    /// point is 0 m.
+    pub heightfield: Heightfield,
+    /// Elevation in the source DEM's datum (metres above the geoid for the Fuji DEM) of local
+    /// z = 0.
+    pub base_elevation_m: f64,
+    /// None for generated terrain, which lies nowhere.
+    pub georef: Option<Georef>,
+    /// Line of sight over the task space.
+    pub collider: TerrainCollider,
+}
+
+impl TaskTerrain {
+    /// Builds the terrain a spec names. Relative DEM paths are resolved against `base_dir`.
+    pub fn load(
+        spec: &TerrainSpec,
+        size_m: f64,
+        base_dir: &Path,
+    ) -> Result<TaskTerrain, TerrainError> {
+        let name = spec.to_string();
+        match spec {
+            TerrainSpec::Fuji { tile } => {
+                let t = fuji::tile(*tile)?;
+                Self::from_raster(name, fuji::dem()?, t.centre_utm_m(), size_m)
+            }
+            TerrainSpec::Flat => Ok(Self::synthetic(name, size_m, |_, _| 0.0)),
+            TerrainSpec::Plane { slope_deg } => {
+                let rise = slope_deg.to_radians().tan();
+                Ok(Self::synthetic(name, size_m, |x, _| rise * x))
+            }
+            TerrainSpec::Procedural { seed, relief_m } => {
+                let hills = procedural::Hills::new(*seed, size_m, *relief_m);
+                Ok(Self::synthetic(name, size_m, |x, y| {
+                    hills.elevation_m(x, y)
+                }))
+            }
+            TerrainSpec::Dem {
+                path,
+                centre_lonlat,
+            } => {
+                let path = base_dir.join(path);
+                let raster = read_dem(&path)?;
+                let centre = match centre_lonlat {
+                    Some(ll) => raster.crs.xy_from_lonlat(*ll),
+                    None => raster.transform.xy(
+                        (raster.width as f64 - 1.0) / 2.0,
+                        (raster.height as f64 - 1.0) / 2.0,
+                    ),
+                };
+                Self::from_raster(name, &raster, centre, size_m).map_err(|e| e.in_file(&path))
+            }
+        }
+    }
+
+    /// A task space of side `size_m` centred on `centre_crs` (the raster's CRS), with the
+    /// raster's posts, no resampling. Voids are filled.
+    pub fn from_raster(
+        name: String,
+        raster: &Raster,
+        centre_crs: [f64; 2],
+        size_m: f64,
+    ) -> Result<TaskTerrain, TerrainError> {
+        let (hf, georef) = local_grid(raster, centre_crs, size_m, SURROUNDINGS_M)?;
+        Ok(Self::shifted(name, size_m, hf, Some(georef)))
+    }
+
+    /// Generated terrain sampled on a regular grid over the task space and its surroundings.
+    pub fn synthetic(name: String, size_m: f64, elevation_m: impl Fn(f64, f64) -> f64) -> Self {
+        let hf = Heightfield::from_fn(
+            [-SURROUNDINGS_M, -SURROUNDINGS_M],
+            [size_m + SURROUNDINGS_M, size_m + SURROUNDINGS_M],
+            SYNTHETIC_SPACING_M,
+            elevation_m,
+        );
+        Self::shifted(name, size_m, hf, None)
+    }
+
+    /// Shifts the heightfield so the task space's lowest point is 0 m.
+    fn shifted(name: String, size_m: f64, mut hf: Heightfield, georef: Option<Georef>) -> Self {
+        let (lowest, _) = hf.range_over([0.0, 0.0], [size_m, size_m]);
+        hf.offset(-lowest);
+        let collider = TerrainCollider::new(&hf.window([0.0, 0.0], [size_m, size_m]));
+        TaskTerrain {
+            name,
+            size_m,
+            heightfield: hf,
+            base_elevation_m: lowest,
+            georef,
+            collider,
+        }
+    }
+
+    pub fn elevation_m(&self, x: f64, y: f64) -> f64 {
+        self.heightfield.elevation_m(x, y)
+    }
+
+    /// Highest minus lowest point of the task space.
+    pub fn relief_m(&self) -> f64 {
+        let (lo, hi) = self
+            .heightfield
+            .range_over([0.0, 0.0], [self.size_m, self.size_m]);
+        hi - lo
+    }
+
+    /// Mean slope angle over the task space, sampled on a 10 m grid.
+    pub fn mean_slope_deg(&self) -> f64 {
+        const STEP_M: f64 = 10.0;
+        let n = (self.size_m / STEP_M).round().max(1.0) as usize;
+        let mut sum = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                let x = (i as f64 + 0.5) * self.size_m / n as f64;
+                let y = (j as f64 + 0.5) * self.size_m / n as f64;
+                let [gx, gy] = self.heightfield.gradient(x, y);
+                sum += gx.hypot(gy).atan().to_degrees();
+            }
+        }
+        sum / (n * n) as f64
+    }
+}
+
+/// The raster's posts over a task space of side `size_m` centred on `centre_crs` and up to
+/// `surroundings_m` beyond it, in local metres (unshifted), with voids filled.
+pub fn local_grid(
+    raster: &Raster,
+    centre_crs: [f64; 2],
+    size_m: f64,
+    surroundings_m: f64,
+) -> Result<(Heightfield, Georef), TerrainError> {
+    let metres_per_unit = raster.crs.metres_per_unit(centre_crs);
+    let half = [
+        size_m / 2.0 / metres_per_unit[0],
+        size_m / 2.0 / metres_per_unit[1],
+    ];
+    let georef = Georef {
+        crs: raster.crs,
+        origin_crs: [centre_crs[0] - half[0], centre_crs[1] - half[1]],
+        metres_per_unit,
+    };
+    // Posts in local metres: x = a_x + col * s_x, y = a_y + row * s_y (s_y < 0 north-up).
+    let post0 = georef.local_from_crs(raster.transform.origin);
+    let step = [
+        raster.transform.step[0] * metres_per_unit[0],
+        raster.transform.step[1] * metres_per_unit[1],
+    ];
+    let index_range = |axis: usize, count: usize, lo_m: f64, hi_m: f64| {
+        let (a, b) = (
+            (lo_m - post0[axis]) / step[axis],
+            (hi_m - post0[axis]) / step[axis],
+        );
+        let (first, last) = (a.min(b).floor(), a.max(b).ceil());
+        let clamp = |i: f64| i.clamp(0.0, count as f64 - 1.0) as usize;
+        let inside = first >= 0.0 && last <= count as f64 - 1.0;
+        (clamp(first), clamp(last), inside)
+    };
+    let (_, _, x_inside) = index_range(0, raster.width, 0.0, size_m);
+    let (_, _, y_inside) = index_range(1, raster.height, 0.0, size_m);
+    if !(x_inside && y_inside) {
+        let ll = raster.crs.lonlat_from_xy(centre_crs);
+        return Err(TerrainError::Invalid(format!(
+            "a {size_m} m task space centred at lon {:.5}, lat {:.5} does not fit inside the DEM",
+            ll[0], ll[1]
+        )));
+    }
+    let (c0, c1, _) = index_range(0, raster.width, -surroundings_m, size_m + surroundings_m);
+    let (r0, r1, _) = index_range(1, raster.height, -surroundings_m, size_m + surroundings_m);
+    let (cols, rows) = (c1 - c0 + 1, r1 - r0 + 1);
+    // Local rows run south to north; flip the raster's rows when they run north to south.
+    let north_up = step[1] < 0.0;
+    let mut heights = Vec::with_capacity(cols * rows);
+    for r in 0..rows {
+        let src_row = if north_up { r1 - r } else { r0 + r };
+        heights.extend((c0..=c1).map(|c| raster.at(c, src_row)));
+    }
+    let mut window = Raster::new(cols, rows, heights, raster.crs, raster.transform)?;
+    if window.void_count() > 0 {
+        window.fill_voids()?;
+    }
+    let south_row = if north_up { r1 } else { r0 };
+    let origin = [
+        post0[0] + c0 as f64 * step[0],
+        post0[1] + south_row as f64 * step[1],
+    ];
+    let hf = Heightfield::new(
+        cols,
+        rows,
+        origin,
+        [step[0].abs(), step[1].abs()],
+        window.elevations_m,
+    );
+    Ok((hf, georef))
+}
+
+impl Heightfield {
+    /// The posts covering `[min, max]`, with one more post on every side where there is one.
+    pub fn window(&self, min_m: [f64; 2], max_m: [f64; 2]) -> Heightfield {
+        let origin = self.origin_m();
+        let spacing = self.spacing_m();
+        let range = |axis: usize, count: usize| {
+            let lo = ((min_m[axis] - origin[axis]) / spacing[axis]).floor() - 1.0;
+            let hi = ((max_m[axis] - origin[axis]) / spacing[axis]).ceil() + 1.0;
+            let clamp = |i: f64| i.clamp(0.0, count as f64 - 1.0) as usize;
+            (clamp(lo), clamp(hi).max(clamp(lo) + 1))
+        };
+        let (c0, c1) = range(0, self.cols());
+        let (r0, r1) = range(1, self.rows());
+        let heights = (r0..=r1)
+            .flat_map(|r| (c0..=c1).map(move |c| (c, r)))
+            .map(|(c, r)| self.post(c, r))
+            .collect();
+        Heightfield::new(
+            c1 - c0 + 1,
+            r1 - r0 + 1,
+            self.post_xy(c0, r0),
+            spacing,
+            heights,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::raster::PostTransform;
+
+    #[test]
+    fn specs_parse_and_print_back() {
+        for text in [
+            "fuji:3",
+            "flat",
+            "plane:12.5",
+            "procedural:7:250",
+            "dem:a/b.tif",
+        ] {
+            let spec: TerrainSpec = text.parse().unwrap();
+            assert_eq!(spec.to_string(), text);
+        }
+        assert_eq!(
+            "procedural:9".parse::<TerrainSpec>().unwrap(),
+            TerrainSpec::Procedural {
+                seed: 9,
+                relief_m: 300.0
+            }
+        );
+        for bad in [
+            "fuji:10", "fuji:x", "plane:", "plane:90", "dem:", "hills", "flat:2",
+        ] {
+            assert!(bad.parse::<TerrainSpec>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_plane_is_shifted_to_start_at_zero() {
+        let t = TaskTerrain::load(
+            &TerrainSpec::Plane { slope_deg: 45.0 },
+            2000.0,
+            Path::new("."),
+        )
+        .unwrap();
+        assert!(t.elevation_m(0.0, 500.0).abs() < 1e-3);
+        assert!((t.elevation_m(1000.0, 500.0) - 1000.0).abs() < 1e-2);
+        assert!((t.relief_m() - 2000.0).abs() < 1e-2);
+        assert!((t.mean_slope_deg() - 45.0).abs() < 1e-3);
+        assert!(t.georef.is_none());
+    }
+
+    #[test]
+    fn a_geographic_raster_becomes_local_metres() {
+        // 0.001 degree posts around (138.7 E, 35.35 N), elevation = 10 * column.
+        let (w, h) = (100usize, 100usize);
+        let values = (0..w * h).map(|i| (i % w) as f32 * 10.0).collect();
+        let raster = Raster::new(
+            w,
+            h,
+            values,
+            Crs::WGS84,
+            PostTransform {
+                origin: [138.65, 35.40],
+                step: [0.001, -0.001],
+            },
+        )
+        .unwrap();
+        let t = TaskTerrain::from_raster("test".into(), &raster, [138.7, 35.35], 2000.0).unwrap();
+        let g = t.georef.unwrap();
+        let centre = g.lonlat_from_local([1000.0, 1000.0]);
+        assert!((centre[0] - 138.7).abs() < 1e-9 && (centre[1] - 35.35).abs() < 1e-9);
+        // Elevation rises 10 m per 0.001 degree of longitude, about 90.9 m at this latitude.
+        let rise_per_m = 10.0 / (0.001 * crs::metres_per_degree(35.35)[0]);
+        let dz = t.elevation_m(1500.0, 700.0) - t.elevation_m(500.0, 700.0);
+        assert!((dz - 1000.0 * rise_per_m).abs() < 1e-2, "{dz}");
+        assert!(t.elevation_m(0.0, 0.0).abs() < 1e-3);
+        // Too close to the raster's edge for a 2 km task space.
+        assert!(TaskTerrain::from_raster("x".into(), &raster, [138.655, 35.35], 2000.0).is_err());
+    }
+}

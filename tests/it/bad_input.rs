@@ -1,0 +1,170 @@
+//! Bad input gives a clear error, never a panic or a huge allocation.
+
+use crate::common::{Georeference, Scratch, TestTiff, terrasweep_fails};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::Cursor;
+use terrasweep::scenario::Scenario;
+use terrasweep::terrain::geotiff::read_geotiff;
+use terrasweep::terrain::read_dem;
+
+fn valid_tiff() -> Vec<u8> {
+    TestTiff::geographic(20, 12).encode(|c, r| (c + r) as f64)
+}
+
+#[test]
+fn every_truncation_of_a_geotiff_is_an_error() {
+    let bytes = valid_tiff();
+    for len in (0..bytes.len()).step_by(7) {
+        assert!(
+            read_geotiff(Cursor::new(&bytes[..len])).is_err(),
+            "truncated to {len} bytes"
+        );
+    }
+}
+
+#[test]
+fn corrupted_geotiffs_never_panic() {
+    let bytes = valid_tiff();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..2000 {
+        let mut copy = bytes.clone();
+        for _ in 0..rng.random_range(1..8) {
+            let i = rng.random_range(0..copy.len());
+            copy[i] = rng.random();
+        }
+        // Either reads or fails; what matters is that it returns.
+        let _ = read_geotiff(Cursor::new(&copy));
+    }
+    let garbage: Vec<u8> = (0..4096).map(|_| rng.random()).collect();
+    assert!(read_geotiff(Cursor::new(&garbage)).is_err());
+}
+
+#[test]
+fn absurd_dimensions_are_refused_without_allocating() {
+    // A header that claims 1,000,000 x 1,000,000 posts in one strip, over a few bytes of data.
+    let one_strip = TestTiff {
+        layout: crate::common::Layout::Strips { rows_per_strip: 12 },
+        ..TestTiff::geographic(20, 12)
+    };
+    let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
+    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
+    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
+    for e in 0..count {
+        let at = ifd + 2 + 12 * e;
+        let tag = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap());
+        if tag == 256 || tag == 257 || tag == 278 {
+            bytes[at + 8..at + 12].copy_from_slice(&1_000_000u32.to_le_bytes());
+        }
+    }
+    let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
+    assert!(err.contains("1000000 x 1000000"), "{err}");
+}
+
+#[test]
+fn a_multi_band_image_is_not_a_dem() {
+    let tiff = TestTiff {
+        bands: 3,
+        ..TestTiff::geographic(8, 8)
+    };
+    let err = read_geotiff(Cursor::new(tiff.encode(|_, _| 1.0)))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("3 bands"), "{err}");
+}
+
+#[test]
+fn a_tiff_without_geo_referencing_is_refused() {
+    let missing_model = TestTiff {
+        georeference: Georeference::Missing,
+        ..TestTiff::geographic(8, 8)
+    };
+    let err = read_geotiff(Cursor::new(missing_model.encode(|_, _| 1.0)))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("geo-referencing"), "{err}");
+    let missing_keys = TestTiff {
+        crs: None,
+        ..TestTiff::geographic(8, 8)
+    };
+    let err = read_geotiff(Cursor::new(missing_keys.encode(|_, _| 1.0)))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("GeoKey"), "{err}");
+    let web_mercator = TestTiff {
+        crs: Some((1, 3857)),
+        ..TestTiff::geographic(8, 8)
+    };
+    let err = read_geotiff(Cursor::new(web_mercator.encode(|_, _| 1.0)))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("EPSG:3857"), "{err}");
+}
+
+#[test]
+fn bad_hgt_files_are_clear_errors() {
+    let dir = Scratch::new("bad-hgt");
+    let wrong_size = dir.path("N35E138.hgt");
+    std::fs::write(&wrong_size, vec![0u8; 1201 * 1200 * 2]).unwrap();
+    let err = read_dem(&wrong_size).unwrap_err().to_string();
+    assert!(
+        err.contains("N35E138.hgt") && err.contains("bytes"),
+        "{err}"
+    );
+    let nameless = dir.path("fuji.hgt");
+    std::fs::write(&nameless, vec![0u8; 1201 * 1201 * 2]).unwrap();
+    let err = read_dem(&nameless).unwrap_err().to_string();
+    assert!(err.contains("N35E138"), "{err}");
+    let err = read_dem(&dir.path("missing.tif")).unwrap_err().to_string();
+    assert!(err.contains("missing.tif"), "{err}");
+}
+
+#[test]
+fn the_command_line_reports_bad_files_and_values() {
+    let dir = Scratch::new("bad-cli");
+    let garbage = dir.path("garbage.tif");
+    std::fs::write(&garbage, b"this is not a TIFF at all").unwrap();
+    let garbage = garbage.to_str().unwrap();
+    let err = terrasweep_fails(&["terrain", "info", garbage]);
+    assert!(err.contains("garbage.tif"), "{err}");
+    let err = terrasweep_fails(&["simulate", "--terrain", &format!("dem:{garbage}")]);
+    assert!(err.contains("garbage.tif"), "{err}");
+
+    let scenario = dir.path("bad.toml");
+    std::fs::write(&scenario, "[detection]\ncoverage_threshold = 1.5\n").unwrap();
+    let err = terrasweep_fails(&["simulate", "--scenario", scenario.to_str().unwrap()]);
+    assert!(
+        err.contains("detection.coverage_threshold") && err.contains("allowed"),
+        "{err}"
+    );
+    std::fs::write(&scenario, "[fleet]\nuav = 4\n").unwrap();
+    let err = terrasweep_fails(&["simulate", "--scenario", scenario.to_str().unwrap()]);
+    assert!(err.contains("uav"), "{err}");
+
+    let err = terrasweep_fails(&["simulate", "--uavs", "65"]);
+    assert!(err.contains("fleet.uavs"), "{err}");
+    let err = terrasweep_fails(&["simulate", "--terrain", "fuji:12"]);
+    assert!(err.contains("fuji"), "{err}");
+    let err = terrasweep_fails(&["detect", "--x", "2500", "--y", "10", "--height", "75"]);
+    assert!(err.contains("--x"), "{err}");
+    let err = terrasweep_fails(&[
+        "simulate",
+        "--trajectory",
+        dir.path("no/such/dir/t.csv").to_str().unwrap(),
+    ]);
+    assert!(err.contains("t.csv"), "{err}");
+}
+
+#[test]
+fn every_scenario_file_in_the_repository_is_valid() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 12, "{seen} scenarios");
+}
