@@ -166,7 +166,8 @@ pub enum HeightPenalty {
     Variation,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Eq. 33's weights and penalties (Table 2) and the distances and height rule they use.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardSection {
     pub a1: f64,

@@ -13,11 +13,11 @@ pub mod kinematics;
 pub mod observation;
 pub mod reward;
 
-use crate::scenario::{HeightPenalty, Mission, Scenario};
+use crate::scenario::{HeightPenalty, Mission, RewardSection, Scenario};
 use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
 use crate::sim::energy::EnergyModel;
-use crate::sim::reward::{RewardTerms, RewardWeights};
+use crate::sim::reward::RewardTerms;
 use crate::terrain::TaskTerrain;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -99,7 +99,8 @@ struct Constants {
 pub struct Env {
     mission: Arc<Mission>,
     k: Constants,
-    weights: RewardWeights,
+    /// The reward's weights and rules; the scenario's at first, changeable while flying.
+    reward: RewardSection,
     seed: u64,
     step: u64,
     done: bool,
@@ -171,7 +172,7 @@ impl Env {
         };
         let observation_len = k.observation_len;
         let mut env = Env {
-            weights: RewardWeights::new(&s.reward),
+            reward: s.reward,
             k,
             seed,
             step: 0,
@@ -284,7 +285,7 @@ impl Env {
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
             let deviation = uav.height_agl_m - self.k.mid_band_m;
-            t.height_m = match s.reward.height_penalty {
+            t.height_m = match self.reward.height_penalty {
                 HeightPenalty::Deviation => deviation.abs(),
                 HeightPenalty::Variation => (deviation - self.height_dev_m[i]).abs(),
             };
@@ -309,7 +310,10 @@ impl Env {
 
         std::mem::swap(&mut self.nearest_m, &mut self.previous_nearest_m);
         self.update_nearest();
-        let (safety, collision) = (s.reward.safety_distance_m, s.reward.collision_distance_m);
+        let (safety, collision) = (
+            self.reward.safety_distance_m,
+            self.reward.collision_distance_m,
+        );
         for i in 0..self.uavs.len() {
             if !self.uavs[i].active {
                 continue;
@@ -330,7 +334,7 @@ impl Env {
         for i in 0..self.uavs.len() {
             let was_active = self.uavs[i].active || self.terms[i].energy_j > 0.0;
             self.rewards[i] = if was_active {
-                self.weights.reward(&self.terms[i])
+                self.reward.reward(&self.terms[i])
             } else {
                 0.0
             };
@@ -538,13 +542,14 @@ impl Env {
         &self.detections
     }
 
-    pub fn reward_weights(&self) -> RewardWeights {
-        self.weights
+    /// The reward's weights, penalties, distances and height rule in force.
+    pub fn reward_section(&self) -> RewardSection {
+        self.reward
     }
 
-    /// New weights apply from the next step on.
-    pub fn set_reward_weights(&mut self, weights: RewardWeights) {
-        self.weights = weights;
+    /// New weights and rules apply from the next step on.
+    pub fn set_reward_section(&mut self, reward: RewardSection) {
+        self.reward = reward;
     }
 
     /// Values in one UAV's observation.
@@ -745,9 +750,9 @@ mod tests {
         let mut e = env(&[[0.0, 500.0, 75.0]], |_| {});
         e.step(&[[-1.0, 0.0, 0.0]]);
         let before = e.rewards()[0];
-        e.set_reward_weights(RewardWeights {
+        e.set_reward_section(RewardSection {
             po: 0.0,
-            ..e.reward_weights()
+            ..e.reward_section()
         });
         e.step(&[[-1.0, 0.0, 0.0]]);
         assert!((e.rewards()[0] - (before + 50.0)).abs() < 1e-9);

@@ -1,9 +1,9 @@
 //! Reward (SPEC 7, Eq. 33): per UAV per step, a weighted sum of raw terms. The terms are kept
-//! apart from the weights so a weight changed mid-mission applies from the next step and the
-//! episode's terms can be re-weighted at any time.
+//! apart from the weights (the scenario's `[reward]` section) so a weight changed mid-mission
+//! applies from the next step and the episode's terms can be re-weighted at any time.
 
 use crate::scenario::RewardSection;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 /// One UAV's raw reward terms for one step (or summed over steps), unweighted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -36,31 +36,7 @@ impl RewardTerms {
     }
 }
 
-/// The weights and penalties of Eq. 33 (Table 2).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RewardWeights {
-    pub a1: f64,
-    pub a2: f64,
-    pub pr: f64,
-    pub ph: f64,
-    pub po: f64,
-    pub pn: f64,
-    pub pc: f64,
-}
-
-impl RewardWeights {
-    pub fn new(r: &RewardSection) -> RewardWeights {
-        RewardWeights {
-            a1: r.a1,
-            a2: r.a2,
-            pr: r.pr,
-            ph: r.ph,
-            po: r.po,
-            pn: r.pn,
-            pc: r.pc,
-        }
-    }
-
+impl RewardSection {
     /// r = a1 m_V - PR [redundant] - PH |h_d| - PO [fly-out] - PN [near] dd - PC [collision]
     /// - a2 E.
     pub fn reward(&self, t: &RewardTerms) -> f64 {
@@ -86,7 +62,7 @@ mod tests {
 
     #[test]
     fn each_term_alone_carries_its_weight() {
-        let w = RewardWeights::new(&RewardSection::default());
+        let w = RewardSection::default();
         assert_eq!(w.reward(&RewardTerms::default()), 0.0);
         assert_eq!(w.reward(&only(|t| t.coverage_gain = 0.5)), 10.0);
         assert_eq!(w.reward(&only(|t| t.redundant = 1.0)), -5.0);

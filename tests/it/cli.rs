@@ -1,6 +1,6 @@
 //! The command line: every command's JSON keys and values, and the trajectory file.
 
-use crate::common::{Scratch, reference_dem, terrasweep, terrasweep_json};
+use crate::common::{Scratch, floats, reference_dem, terrasweep, terrasweep_json};
 
 #[test]
 fn terrain_info_on_the_bundled_dem() {
@@ -11,12 +11,7 @@ fn terrain_info_on_the_bundled_dem() {
     assert_eq!(v["voids"], 0);
     let res = v["resolution_m"].as_array().unwrap();
     assert!((res[0].as_f64().unwrap() - 30.005).abs() < 0.01);
-    let b: Vec<f64> = v["bounds_lonlat"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let b: Vec<f64> = floats(&v["bounds_lonlat"]);
     assert!(
         b[0] < 138.6 && b[1] < 35.3 && b[2] > 138.8 && b[3] > 35.4,
         "{b:?}"
@@ -24,12 +19,7 @@ fn terrain_info_on_the_bundled_dem() {
     // The summit, 3776 m, lies at 138.7274 E, 35.3606 N.
     let max = v["max_m"].as_f64().unwrap();
     assert!((3700.0..3780.0).contains(&max), "{max}");
-    let at: Vec<f64> = v["max_lonlat"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let at: Vec<f64> = floats(&v["max_lonlat"]);
     assert!(
         (at[0] - 138.727).abs() < 0.003 && (at[1] - 35.361).abs() < 0.003,
         "{at:?}"
@@ -46,22 +36,12 @@ fn terrain_info_on_the_reference_srtm_crop() {
     assert_eq!(v["min_m"], 443.0);
     assert_eq!(v["max_m"], 3759.0);
     assert_eq!(v["voids"], 0);
-    let at: Vec<f64> = v["max_lonlat"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let at: Vec<f64> = floats(&v["max_lonlat"]);
     assert!(
         (at[0] - 138.7272).abs() < 0.0005 && (at[1] - 35.3608).abs() < 0.0005,
         "{at:?}"
     );
-    let b: Vec<f64> = v["bounds_lonlat"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let b: Vec<f64> = floats(&v["bounds_lonlat"]);
     let expected = [138.5998611, 35.2998611, 138.8001389, 35.4001389];
     for (got, want) in b.iter().zip(expected) {
         assert!((got - want).abs() < 1e-6, "{b:?}");

@@ -52,6 +52,14 @@ pub fn terrasweep_json(args: &[&str]) -> serde_json::Value {
     })
 }
 
+/// A JSON array of numbers.
+pub fn floats(v: &serde_json::Value) -> Vec<f64> {
+    let items = v
+        .as_array()
+        .unwrap_or_else(|| panic!("{v} is not an array"));
+    items.iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
 /// Runs the binary and expects a clean failure: exit code 1 or 2, a message on stderr, no
 /// panic.
 pub fn terrasweep_fails(args: &[&str]) -> String {
