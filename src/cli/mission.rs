@@ -5,9 +5,9 @@ use crate::planner::{PlannerKind, fly};
 use crate::scenario::{Mission, Scenario};
 use crate::sim::{Env, EpisodeMetrics};
 use crate::terrain::TerrainSpec;
+use crate::trajectory::Trajectory;
 use anyhow::Context;
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -128,7 +128,10 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     })?;
     let mut env = Env::new(mission.clone());
     let mut pilot = args.planner.pilot(mission.scenario.fleet.seed);
-    let mut trajectory = args.trajectory.as_ref().map(|_| TrajectoryCsv::new(&env));
+    let mut trajectory = args
+        .trajectory
+        .as_ref()
+        .map(|_| Trajectory::starting_at(&env));
     let bar = super::progress(env.end_step(), "simulating");
     fly(&mut env, pilot.as_mut(), |env| {
         if let Some(t) = trajectory.as_mut() {
@@ -138,7 +141,7 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     });
     bar.finish_and_clear();
     if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
-        crate::io::write_atomically(path, t.text.as_bytes())
+        crate::io::write_atomically(path, t.to_csv().as_bytes())
             .with_context(|| format!("cannot write the trajectory to {}", path.display()))?;
     }
     let metrics = env.metrics();
@@ -187,46 +190,4 @@ fn print_summary(env: &Env, planner: PlannerKind, m: &EpisodeMetrics) {
         c.records_relayed,
         c.records_lost
     );
-}
-
-/// The trajectory as CSV: one row per UAV per step, step 0 included.
-pub struct TrajectoryCsv {
-    text: String,
-}
-
-pub const TRAJECTORY_HEADER: &str =
-    "step,time_s,uav,x_m,y_m,z_m,height_agl_m,lon,lat,alt_amsl_m,battery_j,active,coverage";
-
-impl TrajectoryCsv {
-    pub fn new(env: &Env) -> TrajectoryCsv {
-        let mut t = TrajectoryCsv {
-            text: format!("{TRAJECTORY_HEADER}\n"),
-        };
-        t.record(env);
-        t
-    }
-
-    pub fn record(&mut self, env: &Env) {
-        let terrain = env.terrain();
-        for (i, u) in env.uavs().iter().enumerate() {
-            let [x, y, z] = u.position_m;
-            let geo = match terrain.georef {
-                Some(g) => {
-                    let [lon, lat] = g.lonlat_from_local([x, y]);
-                    format!("{lon:.8},{lat:.8},{:.2}", z + terrain.base_elevation_m)
-                }
-                None => ",,".into(),
-            };
-            let _ = writeln!(
-                self.text,
-                "{},{},{i},{x:.3},{y:.3},{z:.3},{:.3},{geo},{:.1},{},{:.6}",
-                env.step_index(),
-                env.time_s(),
-                u.height_agl_m,
-                u.battery_j,
-                u.active as u8,
-                env.coverage()
-            );
-        }
-    }
 }

@@ -18,8 +18,8 @@ use std::process::ExitCode;
     version,
     about = "Plan and simulate multi-UAV surveys of mountain terrain (FA-EIMARL, Drones 2025)",
     long_about = "Plan and simulate multi-UAV surveys of mountain terrain (FA-EIMARL, Drones \
-                  2025).\n\nWithout a command, flies the paper's mission (4 UAVs, Fuji task \
-                  space 0) with the lawnmower planner and prints its metrics."
+                  2025).\n\nWithout a command, opens the mission planner on the paper's mission \
+                  (4 UAVs, Fuji task space 0)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -28,6 +28,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Open the mission planner in a window, or render it offscreen to a PNG.
+    App(AppArgs),
     /// Inspect DEM files and the bundled Mt Fuji task spaces.
     Terrain {
         #[command(subcommand)]
@@ -37,6 +39,8 @@ enum Command {
     Detect(DetectArgs),
     /// Fly one mission with a planner and report its metrics.
     Simulate(SimulateArgs),
+    /// Export a flown trajectory (from `simulate --trajectory`) for a ground station.
+    Export(ExportArgs),
     /// Measure the simulator's speed.
     Bench {
         #[command(subcommand)]
@@ -63,6 +67,24 @@ enum TerrainCommand {
 enum BenchCommand {
     /// Simulator throughput over all threads and on one, and one exact DP evaluation.
     Sim(bench::SimBenchArgs),
+    /// The app's frame times, startup, simulated speed and peak memory.
+    App(AppBenchArgs),
+}
+
+#[derive(Debug, Args)]
+struct AppBenchArgs {
+    #[arg(long, value_enum, default_value = "window")]
+    render: RenderArg,
+    #[arg(long, default_value_t = 15)]
+    uavs: usize,
+    #[arg(long, default_value = "1280x720")]
+    size: Size,
+    #[arg(long, default_value_t = 20)]
+    frames: u32,
+    #[arg(long, default_value_t = 100.0)]
+    speed: f64,
+    #[arg(long)]
+    json: bool,
 }
 
 /// Which mission: a scenario file and a terrain to fly it over.
@@ -94,6 +116,81 @@ struct DetectArgs {
     json: bool,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum RenderArg {
+    Window,
+    Offscreen,
+}
+
+/// `WIDTHxHEIGHT` in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Size(u32, u32);
+
+impl std::str::FromStr for Size {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || {
+            format!(
+                "{s:?} is not a size: expected WIDTHxHEIGHT, 64 to 8192 pixels each, like 1280x720"
+            )
+        };
+        let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        let (w, h) = (
+            w.parse::<u32>().map_err(|_| bad())?,
+            h.parse::<u32>().map_err(|_| bad())?,
+        );
+        if !(64..=8192).contains(&w) || !(64..=8192).contains(&h) {
+            return Err(bad());
+        }
+        Ok(Size(w, h))
+    }
+}
+
+#[derive(Debug, Args)]
+struct AppArgs {
+    #[command(flatten)]
+    mission: MissionArgs,
+    #[arg(long, default_value = "lawnmower")]
+    planner: PlannerKind,
+    /// window: an interactive window; offscreen: no window and no display server, the frame
+    /// goes to --out.
+    #[arg(long, value_enum, default_value = "window")]
+    render: RenderArg,
+    /// Write the last frame to this PNG (required offscreen, unless recording).
+    #[arg(long, value_name = "FILE.png")]
+    out: Option<PathBuf>,
+    #[arg(long, default_value = "1280x720")]
+    size: Size,
+    /// Quit after this many frames (offscreen the default is 3).
+    #[arg(long)]
+    frames: Option<u32>,
+    /// Write numbered PNG frames here at a fixed simulated rate, and an MP4 when ffmpeg is on
+    /// PATH.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Simulated seconds per wall-clock second (1-100).
+    #[arg(long, default_value_t = 10.0)]
+    speed: f64,
+    /// Fly the mission this far, simulated seconds, before the first frame (offscreen default
+    /// 300, so the snapshot shows the fleet at work).
+    #[arg(long, value_name = "SECONDS")]
+    start_at: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+struct ExportArgs {
+    /// Trajectory CSV written by `terrasweep simulate --trajectory`.
+    #[arg(long, value_name = "FILE")]
+    trajectory: PathBuf,
+    /// qgc: QGroundControl .plan, one file per UAV (-uavN before the extension when there are
+    /// several); kml: one KML file with a line per UAV.
+    #[arg(long)]
+    format: crate::export::ExportFormat,
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
 #[derive(Debug, Args)]
 struct SimulateArgs {
     #[command(flatten)]
@@ -115,6 +212,7 @@ struct SimulateArgs {
 
 /// Parses the arguments and runs the command.
 pub fn main() -> ExitCode {
+    private_runtime_dir();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
@@ -127,26 +225,174 @@ pub fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        None => mission::simulate(SimulateArgs {
+        None => app(AppArgs {
             mission: MissionArgs {
                 scenario: None,
                 terrain: None,
             },
-            uavs: None,
             planner: PlannerKind::Lawnmower,
-            seed: None,
-            json: false,
-            trajectory: None,
+            render: RenderArg::Window,
+            out: None,
+            size: Size(1280, 720),
+            frames: None,
+            record: None,
+            speed: 10.0,
+            start_at: None,
         }),
+        Some(Command::App(args)) => app(args),
         Some(Command::Terrain { command }) => match command {
             TerrainCommand::Info { file, json } => terrain::info(&file, json),
             TerrainCommand::Tiles { json } => terrain::tiles(json),
         },
         Some(Command::Detect(args)) => mission::detect(args),
         Some(Command::Simulate(args)) => mission::simulate(args),
+        Some(Command::Export(args)) => export(args),
         Some(Command::Bench { command }) => match command {
             BenchCommand::Sim(args) => bench::sim(args),
+            BenchCommand::App(args) => bench_app(args),
         },
+    }
+}
+
+#[cfg(feature = "app")]
+impl From<RenderArg> for crate::app::RenderMode {
+    fn from(r: RenderArg) -> Self {
+        match r {
+            RenderArg::Window => crate::app::RenderMode::Window,
+            RenderArg::Offscreen => crate::app::RenderMode::Offscreen,
+        }
+    }
+}
+
+#[cfg(feature = "app")]
+fn app(args: AppArgs) -> anyhow::Result<()> {
+    use crate::app::{AppOptions, RenderMode};
+    let render = RenderMode::from(args.render);
+    anyhow::ensure!(
+        args.speed.is_finite() && (1.0..=100.0).contains(&args.speed),
+        "--speed {} is out of range: allowed 1 to 100",
+        args.speed
+    );
+    anyhow::ensure!(
+        render == RenderMode::Window || args.out.is_some() || args.record.is_some(),
+        "--render offscreen needs --out FILE.png (or --record DIR): there is no window to look at"
+    );
+    if let Some(out) = &args.out {
+        anyhow::ensure!(
+            out.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("png")),
+            "--out {} must name a .png file",
+            out.display()
+        );
+    }
+    let start_at_s = args.start_at.unwrap_or(if render == RenderMode::Offscreen {
+        300.0
+    } else {
+        0.0
+    });
+    anyhow::ensure!(
+        start_at_s.is_finite() && start_at_s >= 0.0,
+        "--start-at {start_at_s} must be zero or more seconds"
+    );
+    let mission = mission::load_mission(&args.mission, |_| {})?;
+    crate::app::run(AppOptions {
+        mission,
+        planner: args.planner,
+        render,
+        size: bevy::math::UVec2::new(args.size.0, args.size.1),
+        frames: args.frames,
+        out: args.out,
+        record: args.record,
+        speed: args.speed,
+        start_at_s,
+    })?;
+    Ok(())
+}
+
+/// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
+/// out and the heatmap filling) and reports what it measured.
+#[cfg(feature = "app")]
+fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
+    use crate::app::AppOptions;
+    let missions = MissionArgs {
+        scenario: None,
+        terrain: None,
+    };
+    let mission = mission::load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
+    let report = crate::app::run(AppOptions {
+        mission,
+        planner: PlannerKind::Lawnmower,
+        render: args.render.into(),
+        size: bevy::math::UVec2::new(args.size.0, args.size.1),
+        frames: Some(args.frames.max(2)),
+        out: None,
+        record: None,
+        speed: args.speed,
+        start_at_s: 100.0,
+    })?;
+    if args.json {
+        return print_json(&report);
+    }
+    println!("{} frames on {}", report.frames, report.adapter);
+    println!("  startup to first frame  {:.2} s", report.startup_s);
+    println!(
+        "  frame time              mean {:.3} s, p95 {:.3} s, max {:.3} s",
+        report.mean_frame_s, report.p95_frame_s, report.max_frame_s
+    );
+    println!("  simulated speed         {:.1}x", report.sim_speed);
+    if let Some(rss) = report.peak_rss_mib {
+        println!("  peak resident memory    {rss:.0} MiB");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "app"))]
+fn app(_args: AppArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this terrasweep was built without the app (the `app` feature); rebuild with default features"
+    )
+}
+
+#[cfg(not(feature = "app"))]
+fn bench_app(_args: AppBenchArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this terrasweep was built without the app (the `app` feature); rebuild with default features"
+    )
+}
+
+fn export(args: ExportArgs) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let text = std::fs::read_to_string(&args.trajectory)
+        .with_context(|| format!("cannot read {}", args.trajectory.display()))?;
+    let trajectory = crate::trajectory::Trajectory::from_csv(&text).with_context(|| {
+        format!(
+            "{} is not a terrasweep trajectory",
+            args.trajectory.display()
+        )
+    })?;
+    for path in crate::export::export(&trajectory, args.format, &args.out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Graphics and desktop libraries complain on stderr when XDG_RUNTIME_DIR is unset (as under
+/// CI or ssh); give them a private one.
+fn private_runtime_dir() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+        let dir = std::env::temp_dir().join(format!("terrasweep-runtime-{user}"));
+        if std::fs::create_dir_all(&dir).is_ok()
+            && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+        {
+            // SAFETY: called first thing in main, before any other thread exists.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
     }
 }
 

@@ -11,7 +11,7 @@ use std::fmt;
 use std::str::FromStr;
 
 /// Something that chooses every UAV's action each step.
-pub trait Pilot: Send {
+pub trait Pilot: Send + Sync {
     /// Prepares for the episode `env` has just been reset to.
     fn reset(&mut self, env: &Env);
     /// Writes one action in [-1, 1]^3 per UAV for the next step.

@@ -1,6 +1,6 @@
 //! The command line: every command's JSON keys and values, and the trajectory file.
 
-use crate::common::{Scratch, floats, reference_dem, terrasweep, terrasweep_json};
+use crate::common::{Scratch, floats, reference_dem, terrasweep_json};
 
 #[test]
 fn terrain_info_on_the_bundled_dem() {
@@ -187,17 +187,6 @@ fn simulate_without_a_completion_reports_null() {
     assert!(v["completion_time_s"].is_null());
     assert_eq!(v["steps"], 2000);
     assert_eq!(v["flyouts"], 0);
-}
-
-#[test]
-fn the_bare_command_flies_the_paper_mission() {
-    let out = terrasweep(&[]);
-    assert!(out.status.success());
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        text.contains("4 UAVs, lawnmower planner, on fuji:0"),
-        "{text}"
-    );
 }
 
 #[test]

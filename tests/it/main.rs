@@ -1,11 +1,15 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
-//! input, the bundled Fuji DEM, determinism, step invariants and the planner's targets.
+//! input, the bundled Fuji DEM, determinism, step invariants, the planner's targets, mission
+//! export, and the app rendered offscreen and in a virtual X server.
 
+#[cfg(feature = "app")]
+mod app;
 mod bad_input;
 mod cli;
 mod common;
 mod dem_readers;
 mod determinism;
+mod export;
 mod fuji;
 mod invariants;
 mod planner_targets;

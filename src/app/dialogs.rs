@@ -1,0 +1,278 @@
+//! Files: open a DEM and pick a task space on it, open and save scenarios, export the mission.
+//! Dialogs (rfd) and loading run as background tasks, so a frame never waits on them; a bad file
+//! shows an error and changes nothing.
+
+use crate::app::mission::{Mission, MissionCommand, RewardSettings};
+use crate::export::{self, ExportFormat};
+use crate::scenario::{Mission as MissionSpec, Scenario};
+use crate::terrain::raster::Raster;
+use crate::terrain::{TaskTerrain, TerrainSpec, read_dem};
+use crate::trajectory::Trajectory;
+use bevy::prelude::*;
+use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub struct DialogsPlugin;
+
+impl Plugin for DialogsPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<Files>().add_systems(
+            Update,
+            poll_tasks.in_set(crate::app::mission::MissionSet::Commands),
+        );
+    }
+}
+
+/// What a background task finished with.
+enum Outcome {
+    /// A file chosen in a dialog, and what to do with it.
+    Picked(Option<PathBuf>, Purpose),
+    /// A DEM read for the tile picker.
+    Dem(PathBuf, Arc<Raster>),
+    /// A mission ready to fly.
+    Mission(Arc<MissionSpec>),
+    /// Something written; the message says what.
+    Done(String),
+    Failed(String),
+}
+
+#[derive(Debug, Clone)]
+enum Purpose {
+    OpenDem,
+    OpenScenario,
+    SaveScenario(Box<Scenario>),
+    Export(ExportFormat, Box<Trajectory>),
+}
+
+/// A DEM waiting for the user to pick a task space on it.
+#[derive(Debug, Clone)]
+pub struct TilePicker {
+    pub path: PathBuf,
+    pub raster: Arc<Raster>,
+    /// Chosen centre, fractional (col, row) of the raster.
+    pub centre: [f64; 2],
+}
+
+impl TilePicker {
+    /// The chosen centre in the raster's CRS.
+    pub fn centre_crs(&self) -> [f64; 2] {
+        self.raster.transform.xy(self.centre[0], self.centre[1])
+    }
+
+    /// The task space's half side in posts along (col, row).
+    pub fn half_side_posts(&self, size_m: f64) -> [f64; 2] {
+        let m = self.raster.crs.metres_per_unit(self.centre_crs());
+        let step = self.raster.transform.step;
+        [
+            size_m / 2.0 / (step[0] * m[0]).abs(),
+            size_m / 2.0 / (step[1] * m[1]).abs(),
+        ]
+    }
+}
+
+/// The file state the UI shows and drives.
+#[derive(Resource, Default)]
+pub struct Files {
+    tasks: Vec<Task<Outcome>>,
+    pub picker: Option<TilePicker>,
+    /// A path typed in by hand, for machines without a file dialog.
+    pub typed_path: String,
+    pub error: Option<String>,
+    pub info: Option<String>,
+}
+
+impl Files {
+    pub fn busy(&self) -> bool {
+        !self.tasks.is_empty()
+    }
+
+    fn spawn(&mut self, work: impl Future<Output = Outcome> + Send + 'static) {
+        self.tasks.push(AsyncComputeTaskPool::get().spawn(work));
+    }
+
+    fn pick(&mut self, purpose: Purpose) {
+        let dialog = rfd::AsyncFileDialog::new();
+        let dialog = match &purpose {
+            Purpose::OpenDem => dialog
+                .set_title("Open a DEM")
+                .add_filter("DEM", &["tif", "tiff", "hgt"]),
+            Purpose::OpenScenario => dialog
+                .set_title("Open a scenario")
+                .add_filter("Scenario", &["toml"]),
+            Purpose::SaveScenario(s) => dialog
+                .set_title("Save the scenario")
+                .add_filter("Scenario", &["toml"])
+                .set_file_name(format!("{}.toml", s.name)),
+            Purpose::Export(ExportFormat::Qgc, _) => dialog
+                .set_title("Export for QGroundControl")
+                .add_filter("QGroundControl plan", &["plan"])
+                .set_file_name("mission.plan"),
+            Purpose::Export(ExportFormat::Kml, _) => dialog
+                .set_title("Export as KML")
+                .add_filter("KML", &["kml"])
+                .set_file_name("mission.kml"),
+        };
+        let opening = matches!(purpose, Purpose::OpenDem | Purpose::OpenScenario);
+        self.spawn(async move {
+            let file = if opening {
+                dialog.pick_file().await
+            } else {
+                dialog.save_file().await
+            };
+            Outcome::Picked(file.map(|f| f.path().to_path_buf()), purpose)
+        });
+    }
+
+    pub fn open_dem_dialog(&mut self) {
+        self.pick(Purpose::OpenDem);
+    }
+
+    pub fn open_scenario_dialog(&mut self) {
+        self.pick(Purpose::OpenScenario);
+    }
+
+    pub fn save_scenario_dialog(&mut self, scenario: Scenario) {
+        self.pick(Purpose::SaveScenario(Box::new(scenario)));
+    }
+
+    pub fn export_dialog(&mut self, format: ExportFormat, trajectory: Trajectory) {
+        self.pick(Purpose::Export(format, Box::new(trajectory)));
+    }
+
+    /// Reads a DEM in the background and opens the tile picker on it.
+    pub fn load_dem(&mut self, path: PathBuf) {
+        self.spawn(async move {
+            match read_dem(&path) {
+                Ok(raster) => Outcome::Dem(path, Arc::new(raster)),
+                Err(e) => Outcome::Failed(e.to_string()),
+            }
+        });
+    }
+
+    /// Flies the current scenario over the picked task space.
+    pub fn fly_picked_tile(&mut self, scenario: Scenario) {
+        let Some(picker) = self.picker.clone() else {
+            return;
+        };
+        self.spawn(async move {
+            let mut scenario = scenario;
+            let centre = picker.raster.crs.lonlat_from_xy(picker.centre_crs());
+            scenario.terrain.source = TerrainSpec::Dem {
+                path: picker.path.clone(),
+                centre_lonlat: None,
+            }
+            .to_string();
+            scenario.terrain.centre_lonlat = Some(centre);
+            let name = scenario.terrain.source.clone();
+            let result = TaskTerrain::from_raster(
+                name,
+                &picker.raster,
+                picker.centre_crs(),
+                scenario.terrain.size_m,
+            )
+            .map_err(|e| e.to_string())
+            .and_then(|t| {
+                MissionSpec::with_terrain(scenario, Arc::new(t)).map_err(|e| e.to_string())
+            });
+            match result {
+                Ok(m) => Outcome::Mission(Arc::new(m)),
+                Err(e) => Outcome::Failed(format!("{}: {e}", picker.path.display())),
+            }
+        });
+    }
+
+    /// Loads a scenario (its terrain too) in the background and flies it.
+    pub fn load_scenario(&mut self, scenario: Scenario, base_dir: PathBuf) {
+        self.spawn(async move {
+            match MissionSpec::new(scenario, &base_dir) {
+                Ok(m) => Outcome::Mission(Arc::new(m)),
+                Err(e) => Outcome::Failed(e.to_string()),
+            }
+        });
+    }
+
+    fn load_scenario_file(&mut self, path: PathBuf) {
+        self.spawn(async move {
+            let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            match Scenario::load(&path).and_then(|s| MissionSpec::new(s, &base)) {
+                Ok(m) => Outcome::Mission(Arc::new(m)),
+                Err(e) => Outcome::Failed(e.to_string()),
+            }
+        });
+    }
+}
+
+/// The scenario being flown, with the reward as the sliders set it: what "save" writes.
+pub fn current_scenario(mission: &Mission, rewards: &RewardSettings) -> Scenario {
+    let mut s = mission.env.scenario().clone();
+    s.reward = rewards.0;
+    s
+}
+
+fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionCommand>) {
+    let mut finished = Vec::new();
+    files
+        .tasks
+        .retain_mut(|task| match block_on(poll_once(task)) {
+            Some(outcome) => {
+                finished.push(outcome);
+                false
+            }
+            None => true,
+        });
+    for outcome in finished {
+        match outcome {
+            Outcome::Picked(None, _) => {}
+            Outcome::Picked(Some(path), purpose) => match purpose {
+                Purpose::OpenDem => files.load_dem(path),
+                Purpose::OpenScenario => files.load_scenario_file(path),
+                Purpose::SaveScenario(scenario) => files.spawn(async move {
+                    match crate::io::write_atomically(&path, scenario.to_toml().as_bytes()) {
+                        Ok(()) => Outcome::Done(format!("saved {}", path.display())),
+                        Err(e) => Outcome::Failed(format!("cannot write {}: {e}", path.display())),
+                    }
+                }),
+                Purpose::Export(format, trajectory) => files.spawn(async move {
+                    match export::export(&trajectory, format, &path) {
+                        Ok(paths) => Outcome::Done(format!(
+                            "exported {}",
+                            paths
+                                .iter()
+                                .map(|p| p.display().to_string())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        )),
+                        Err(e) => Outcome::Failed(e.to_string()),
+                    }
+                }),
+            },
+            Outcome::Dem(path, raster) => {
+                let centre = [
+                    (raster.width as f64 - 1.0) / 2.0,
+                    (raster.height as f64 - 1.0) / 2.0,
+                ];
+                files.picker = Some(TilePicker {
+                    path,
+                    raster,
+                    centre,
+                });
+                files.error = None;
+            }
+            Outcome::Mission(m) => {
+                files.info = Some(format!(
+                    "flying {} over {}",
+                    m.scenario.name, m.terrain.name
+                ));
+                files.error = None;
+                files.picker = None;
+                commands.write(MissionCommand::Replace(m));
+            }
+            Outcome::Done(message) => {
+                files.info = Some(message);
+                files.error = None;
+            }
+            Outcome::Failed(e) => files.error = Some(e),
+        }
+    }
+}

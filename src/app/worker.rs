@@ -1,0 +1,415 @@
+//! The background worker: a thread with simulators of its own that runs episodes back to back
+//! (with the current pilot, across the Fuji task spaces or on the mission's terrain with new
+//! seeds), streams each episode's metrics to the plots and hands the flying mission its current
+//! pilot. Commands go in and events come out through channels; a frame only ever polls them.
+//!
+//! Today the pilots are the planners; a trainer can stand behind the same channels and hand over
+//! its latest policy as another [`PilotSpec`].
+
+use crate::app::mission::{Mission, MissionCommand, RewardSettings};
+use crate::app::{LaunchOptions, RenderMode};
+use crate::planner::{PlannerKind, fly};
+use crate::scenario::{Mission as MissionSpec, RewardSection};
+use crate::sim::Env;
+use crate::terrain::fuji;
+use bevy::prelude::*;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Who flies: what the worker hands the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PilotSpec {
+    Planner(PlannerKind),
+}
+
+/// Where the worker's episodes fly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorkerMode {
+    /// The mission's terrain, a new seed each episode.
+    NewSeeds,
+    /// The ten Fuji task spaces in turn.
+    AcrossTiles,
+}
+
+#[derive(Debug, Clone)]
+pub enum WorkerCommand {
+    SetMission(Arc<MissionSpec>),
+    SetPlanner(PlannerKind),
+    SetReward(RewardSection),
+    SetMode(WorkerMode),
+    /// Episodes per second at most.
+    SetRate(f64),
+    Run(bool),
+    Shutdown,
+}
+
+/// One finished episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeReport {
+    pub index: u64,
+    pub terrain: String,
+    pub seed: u64,
+    pub coverage: f64,
+    pub completion_time_s: Option<f64>,
+    pub reward_per_agent: f64,
+}
+
+#[derive(Debug, Clone)]
+pub enum WorkerEvent {
+    Pilot(PilotSpec),
+    Episode(EpisodeReport),
+    Error(String),
+}
+
+/// The app's end of the channels.
+#[derive(Resource)]
+pub struct WorkerLink {
+    commands: Sender<WorkerCommand>,
+    events: Mutex<Receiver<WorkerEvent>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl WorkerLink {
+    pub fn spawn(mission: Arc<MissionSpec>, planner: PlannerKind, running: bool) -> WorkerLink {
+        let (command_tx, command_rx) = channel();
+        let (event_tx, event_rx) = channel();
+        let thread = std::thread::Builder::new()
+            .name("terrasweep-worker".into())
+            .spawn(move || Worker::new(mission, planner, running, command_rx, event_tx).run())
+            .ok();
+        WorkerLink {
+            commands: command_tx,
+            events: Mutex::new(event_rx),
+            thread,
+        }
+    }
+
+    /// Sends a command; a worker that has stopped is ignored.
+    pub fn send(&self, command: WorkerCommand) {
+        let _ = self.commands.send(command);
+    }
+
+    /// Everything the worker has sent since the last call, without waiting.
+    pub fn drain(&self) -> Vec<WorkerEvent> {
+        match self.events.lock() {
+            Ok(rx) => rx.try_iter().collect(),
+            Err(_) => Vec::new(),
+        }
+    }
+}
+
+impl Drop for WorkerLink {
+    fn drop(&mut self) {
+        let _ = self.commands.send(WorkerCommand::Shutdown);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// What the worker has reported, for the UI.
+#[derive(Resource, Debug, Clone)]
+pub struct WorkerStatus {
+    pub episodes: Vec<EpisodeReport>,
+    pub running: bool,
+    pub mode: WorkerMode,
+    pub rate: f64,
+    pub last_error: Option<String>,
+}
+
+pub struct WorkerPlugin;
+
+impl Plugin for WorkerPlugin {
+    fn build(&self, app: &mut App) {
+        let options = app
+            .world()
+            .get_resource::<LaunchOptions>()
+            .map(|o| o.0.clone());
+        // Offscreen snapshots are frame-exact: the worker waits until asked to run.
+        let running = options
+            .as_ref()
+            .is_none_or(|o| o.render == RenderMode::Window);
+        let (spec, planner) = {
+            let m = app.world().resource::<Mission>();
+            (m.env.mission().clone(), m.planner)
+        };
+        app.insert_resource(WorkerLink::spawn(spec, planner, running))
+            .insert_resource(WorkerStatus {
+                episodes: Vec::new(),
+                running,
+                mode: WorkerMode::NewSeeds,
+                rate: DEFAULT_RATE,
+                last_error: None,
+            })
+            .add_systems(
+                Update,
+                (poll_worker, forward_to_worker).in_set(crate::app::mission::MissionSet::Commands),
+            );
+    }
+}
+
+pub const DEFAULT_RATE: f64 = 2.0;
+
+fn poll_worker(
+    link: Res<WorkerLink>,
+    mut status: ResMut<WorkerStatus>,
+    mut commands: MessageWriter<MissionCommand>,
+) {
+    for event in link.drain() {
+        match event {
+            WorkerEvent::Pilot(spec) => {
+                commands.write(MissionCommand::SetPilot(spec));
+            }
+            WorkerEvent::Episode(report) => status.episodes.push(report),
+            WorkerEvent::Error(e) => status.last_error = Some(e),
+        }
+    }
+}
+
+/// Slider changes and a replaced mission reach the worker too.
+fn forward_to_worker(
+    link: Res<WorkerLink>,
+    rewards: Res<RewardSettings>,
+    mission: Res<Mission>,
+    mut last_generation: Local<Option<u64>>,
+) {
+    if rewards.is_changed() && !rewards.is_added() {
+        link.send(WorkerCommand::SetReward(rewards.0));
+    }
+    if last_generation.is_some_and(|g| g != mission.generation) {
+        link.send(WorkerCommand::SetMission(mission.env.mission().clone()));
+    }
+    *last_generation = Some(mission.generation);
+}
+
+struct Worker {
+    mission: Arc<MissionSpec>,
+    planner: PlannerKind,
+    reward: RewardSection,
+    mode: WorkerMode,
+    rate: f64,
+    running: bool,
+    episode: u64,
+    tiles: Vec<Option<Arc<MissionSpec>>>,
+    commands: Receiver<WorkerCommand>,
+    events: Sender<WorkerEvent>,
+}
+
+impl Worker {
+    fn new(
+        mission: Arc<MissionSpec>,
+        planner: PlannerKind,
+        running: bool,
+        commands: Receiver<WorkerCommand>,
+        events: Sender<WorkerEvent>,
+    ) -> Worker {
+        Worker {
+            reward: mission.scenario.reward,
+            mission,
+            planner,
+            mode: WorkerMode::NewSeeds,
+            rate: DEFAULT_RATE,
+            running,
+            episode: 0,
+            tiles: vec![None; fuji::TILE_COUNT],
+            commands,
+            events,
+        }
+    }
+
+    fn run(mut self) {
+        let _ = self
+            .events
+            .send(WorkerEvent::Pilot(PilotSpec::Planner(self.planner)));
+        loop {
+            // Paused: wait for a command. Running: take what has come, then fly.
+            if !self.running {
+                match self.commands.recv() {
+                    Ok(c) => {
+                        if !self.apply(c) {
+                            return;
+                        }
+                    }
+                    Err(_) => return,
+                }
+                continue;
+            }
+            let started = Instant::now();
+            match self.fly_episode() {
+                Ok(report) => {
+                    if self.events.send(WorkerEvent::Episode(report)).is_err() {
+                        return;
+                    }
+                }
+                Err(e) => {
+                    self.running = false;
+                    let _ = self.events.send(WorkerEvent::Error(e));
+                }
+            }
+            // Keep to the rate, listening for commands meanwhile.
+            let period = Duration::from_secs_f64(1.0 / self.rate.max(0.01));
+            loop {
+                let left = period.saturating_sub(started.elapsed());
+                match self.commands.recv_timeout(left) {
+                    Ok(c) => {
+                        if !self.apply(c) {
+                            return;
+                        }
+                    }
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            }
+        }
+    }
+
+    /// Applies a command; false means stop.
+    fn apply(&mut self, command: WorkerCommand) -> bool {
+        match command {
+            WorkerCommand::SetMission(m) => {
+                self.reward = m.scenario.reward;
+                self.mission = m;
+                self.tiles.fill(None);
+            }
+            WorkerCommand::SetPlanner(p) => {
+                self.planner = p;
+                let _ = self.events.send(WorkerEvent::Pilot(PilotSpec::Planner(p)));
+            }
+            WorkerCommand::SetReward(r) => self.reward = r,
+            WorkerCommand::SetMode(m) => self.mode = m,
+            WorkerCommand::SetRate(r) => self.rate = r,
+            WorkerCommand::Run(r) => self.running = r,
+            WorkerCommand::Shutdown => return false,
+        }
+        true
+    }
+
+    fn fly_episode(&mut self) -> Result<EpisodeReport, String> {
+        let index = self.episode;
+        self.episode += 1;
+        let spec = match self.mode {
+            WorkerMode::NewSeeds => self.mission.clone(),
+            WorkerMode::AcrossTiles => self.tile_mission(index as usize % fuji::TILE_COUNT)?,
+        };
+        let seed = spec.scenario.fleet.seed.wrapping_add(index + 1);
+        let mut env = Env::with_seed(spec, seed);
+        env.set_reward_section(self.reward);
+        let mut pilot = self.planner.pilot(seed);
+        fly(&mut env, pilot.as_mut(), |_| {});
+        let m = env.metrics();
+        Ok(EpisodeReport {
+            index,
+            terrain: env.terrain().name.clone(),
+            seed,
+            coverage: m.coverage,
+            completion_time_s: m.completion_time_s,
+            reward_per_agent: m.reward_per_agent,
+        })
+    }
+
+    /// The mission's scenario over Fuji task space `tile`, loaded once.
+    fn tile_mission(&mut self, tile: usize) -> Result<Arc<MissionSpec>, String> {
+        if let Some(m) = &self.tiles[tile] {
+            return Ok(m.clone());
+        }
+        let mut scenario = self.mission.scenario.clone();
+        scenario.terrain.source = format!("fuji:{tile}");
+        scenario.terrain.centre_lonlat = None;
+        let m = Arc::new(
+            MissionSpec::new(scenario, std::path::Path::new(".")).map_err(|e| e.to_string())?,
+        );
+        self.tiles[tile] = Some(m.clone());
+        Ok(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn spec() -> Arc<MissionSpec> {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 10;
+        Arc::new(MissionSpec::new(s, std::path::Path::new(".")).unwrap())
+    }
+
+    fn wait_for(
+        link: &WorkerLink,
+        mut wanted: impl FnMut(&WorkerEvent) -> bool,
+    ) -> Vec<WorkerEvent> {
+        let mut seen = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline {
+            for e in link.drain() {
+                let hit = wanted(&e);
+                seen.push(e);
+                if hit {
+                    return seen;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!("the worker never sent the event; it sent {seen:?}");
+    }
+
+    #[test]
+    fn the_worker_streams_episodes_and_hands_over_its_pilot() {
+        let link = WorkerLink::spawn(spec(), PlannerKind::Lawnmower, false);
+        wait_for(&link, |e| {
+            matches!(
+                e,
+                WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Lawnmower))
+            )
+        });
+        link.send(WorkerCommand::SetRate(1000.0));
+        link.send(WorkerCommand::Run(true));
+        let mut episodes = Vec::new();
+        wait_for(&link, |e| {
+            if let WorkerEvent::Episode(r) = e {
+                episodes.push(r.clone());
+            }
+            episodes.len() >= 2
+        });
+        assert_eq!((episodes[0].index, episodes[1].index), (0, 1));
+        assert_ne!(episodes[0].seed, episodes[1].seed);
+        assert!(
+            episodes
+                .iter()
+                .all(|r| r.coverage >= 0.85 && r.terrain == "flat")
+        );
+        link.send(WorkerCommand::SetPlanner(PlannerKind::Hold));
+        wait_for(&link, |e| {
+            matches!(e, WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Hold)))
+        });
+    }
+
+    #[test]
+    fn a_reward_change_reaches_the_workers_episodes() {
+        let link = WorkerLink::spawn(spec(), PlannerKind::Hold, false);
+        let zero = RewardSection {
+            a1: 0.0,
+            a2: 0.0,
+            pr: 0.0,
+            ph: 0.0,
+            po: 0.0,
+            pn: 0.0,
+            pc: 0.0,
+            ..RewardSection::default()
+        };
+        link.send(WorkerCommand::SetReward(zero));
+        link.send(WorkerCommand::SetRate(1000.0));
+        link.send(WorkerCommand::Run(true));
+        let mut reward = None;
+        wait_for(&link, |e| {
+            if let WorkerEvent::Episode(r) = e {
+                reward = Some(r.reward_per_agent);
+            }
+            reward.is_some()
+        });
+        assert_eq!(reward, Some(0.0));
+    }
+}
