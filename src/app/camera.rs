@@ -1,9 +1,9 @@
 //! The camera: orbit (left drag), pan (right or middle drag), zoom (wheel); a top-down map view
 //! (the paper's Figure 12, `T`) and a 3D view (Figure 13, `V`).
 
-use crate::app::WorldFrame;
 use crate::app::capture::{OffscreenTarget, SoftwareRendering};
 use crate::app::mission::Mission;
+use crate::app::{LaunchOptions, WorldFrame};
 use bevy::camera::{RenderTarget, ScalingMode};
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
@@ -12,9 +12,15 @@ use bevy_egui::input::EguiWantsInput;
 
 pub struct CameraPlugin;
 
+/// Where the part of the picture the panels leave free is centred, as a fraction of the
+/// picture's height from its centre (x right, y down): the camera shifts the scene there.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct ViewShift(pub Vec2);
+
 impl Plugin for CameraPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Startup, spawn_camera)
+        app.init_resource::<ViewShift>()
+            .add_systems(Startup, spawn_camera)
             .add_systems(Update, (view_keys, orbit_controls, place_camera).chain());
     }
 }
@@ -64,12 +70,17 @@ impl OrbitCamera {
 fn spawn_camera(
     mut commands: Commands,
     frame: Res<WorldFrame>,
+    options: Option<Res<LaunchOptions>>,
     target: Option<Res<OffscreenTarget>>,
     software: Option<Res<SoftwareRendering>>,
 ) {
+    let orbit = match options.map(|o| o.0.view) {
+        Some(ViewMode::TopDown) => OrbitCamera::top_down(&frame),
+        _ => OrbitCamera::three_d(&frame),
+    };
     let mut camera = commands.spawn((
         Camera3d::default(),
-        OrbitCamera::three_d(&frame),
+        orbit,
         // Colours on screen are the scene's own (the snapshot test looks for them).
         Tonemapping::None,
         Transform::default(),
@@ -142,6 +153,7 @@ fn orbit_controls(
 fn place_camera(
     frame: Res<WorldFrame>,
     mission: Res<Mission>,
+    shift: Res<ViewShift>,
     mut cameras: Query<(&OrbitCamera, &mut Transform, &mut Projection)>,
     mut relief_of: Local<Option<(u64, f32)>>,
 ) {
@@ -197,5 +209,16 @@ fn place_camera(
                 }
             }
         }
+        // Move the camera sideways so the focus shows in the middle of the free area.
+        let view_height = match projection.as_ref() {
+            Projection::Orthographic(o) => match o.scaling_mode {
+                ScalingMode::FixedVertical { viewport_height } => viewport_height,
+                _ => 0.0,
+            },
+            Projection::Perspective(p) => 2.0 * orbit.distance * (p.fov / 2.0).tan(),
+            _ => 0.0,
+        };
+        let (right, up) = (transform.right(), transform.up());
+        transform.translation -= (right * shift.0.x - up * shift.0.y) * view_height;
     }
 }

@@ -54,6 +54,8 @@ pub struct AppOptions {
     pub speed: f64,
     /// Fly the mission this far (simulated seconds) before the first frame.
     pub start_at_s: f64,
+    /// The view the camera starts in.
+    pub view: camera::ViewMode,
 }
 
 /// Default offscreen frames: enough for the scene to settle.

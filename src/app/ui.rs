@@ -2,7 +2,7 @@
 //! reset, speed), the reward's penalties and weights as live sliders, the view, recording and
 //! the worker on the left; per-UAV telemetry and live plots on the right; a status bar below.
 
-use crate::app::camera::OrbitCamera;
+use crate::app::camera::{OrbitCamera, ViewShift};
 use crate::app::capture::Capture;
 use crate::app::dialogs::{Files, TilePicker, current_scenario};
 use crate::app::mission::{Mission, MissionCommand, RewardSettings, SimClock};
@@ -109,6 +109,7 @@ struct Panels<'w, 's> {
     worker_status: ResMut<'w, WorkerStatus>,
     commands: MessageWriter<'w, MissionCommand>,
     cameras: Query<'w, 's, &'static mut OrbitCamera>,
+    shift: ResMut<'w, ViewShift>,
     diagnostics: Res<'w, DiagnosticsStore>,
     images: ResMut<'w, Assets<Image>>,
 }
@@ -153,6 +154,16 @@ fn panels_ui(mut contexts: EguiContexts, mut p: Panels) -> Result {
                 plots_ui(ui, &p);
             });
         });
+    // The scene centres in what the panels leave free.
+    let full = ctx.viewport_rect();
+    let free = root.available_rect_before_wrap();
+    if full.height() > 0.0 && free.width() > 0.0 {
+        let d = (free.center() - full.center()) / full.height();
+        let wanted = Vec2::new(d.x, d.y);
+        if p.shift.0.distance(wanted) > 1e-4 {
+            p.shift.0 = wanted;
+        }
+    }
     if let Some(texture) = preview {
         tile_picker_ui(&ctx, &mut p, texture);
     }
@@ -640,7 +651,7 @@ fn status_ui(ui: &mut egui::Ui, p: &Panels) {
             env.time_s(),
             env.coverage()
         ));
-        if let Some(t) = env.metrics().completion_time_s {
+        if let Some(t) = env.completion_time_s() {
             ui.separator();
             ui.label(format!("completed at {t:.0} s"));
         }

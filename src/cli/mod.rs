@@ -176,6 +176,16 @@ struct AppArgs {
     /// 300, so the snapshot shows the fleet at work).
     #[arg(long, value_name = "SECONDS")]
     start_at: Option<f64>,
+    /// The camera's first view: 3d, or top (the top-down map).
+    #[arg(long, value_enum, default_value = "3d")]
+    view: ViewArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ViewArg {
+    #[value(name = "3d")]
+    ThreeD,
+    Top,
 }
 
 #[derive(Debug, Args)]
@@ -238,6 +248,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             record: None,
             speed: 10.0,
             start_at: None,
+            view: ViewArg::ThreeD,
         }),
         Some(Command::App(args)) => app(args),
         Some(Command::Terrain { command }) => match command {
@@ -305,6 +316,10 @@ fn app(args: AppArgs) -> anyhow::Result<()> {
         record: args.record,
         speed: args.speed,
         start_at_s,
+        view: match args.view {
+            ViewArg::ThreeD => crate::app::camera::ViewMode::Perspective,
+            ViewArg::Top => crate::app::camera::ViewMode::TopDown,
+        },
     })?;
     Ok(())
 }
@@ -329,6 +344,7 @@ fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         record: None,
         speed: args.speed,
         start_at_s: 100.0,
+        view: crate::app::camera::ViewMode::Perspective,
     })?;
     if args.json {
         return print_json(&report);

@@ -503,6 +503,11 @@ impl Env {
         self.done
     }
 
+    /// M3 so far: when coverage first reached the threshold.
+    pub fn completion_time_s(&self) -> Option<f64> {
+        self.completion_step.map(|k| k as f64 * self.k.step_s)
+    }
+
     pub fn plots_per_side(&self) -> usize {
         self.k.plots_per_side
     }
@@ -578,7 +583,7 @@ impl Env {
         let reached = c.records_delivered + c.records_relayed;
         EpisodeMetrics {
             coverage: self.coverage(),
-            completion_time_s: self.completion_step.map(|k| k as f64 * self.k.step_s),
+            completion_time_s: self.completion_time_s(),
             steps: self.step,
             reward_per_agent: self.reward_sums.iter().sum::<f64>() / n,
             energy_j: self.uavs.iter().map(|u| u.energy_used_j).collect(),
