@@ -474,7 +474,12 @@ impl Scenario {
             0.1..=50.0,
         )?;
         check("flight.band_min_m", fl.band_min_m, 1.0..=1000.0)?;
-        check("flight.band_max_m", fl.band_max_m, fl.band_min_m..=2000.0)?;
+        // A band at least a metre deep: observations scale heights by it.
+        check(
+            "flight.band_max_m",
+            fl.band_max_m,
+            (fl.band_min_m + 1.0)..=2000.0,
+        )?;
 
         let e = &self.energy;
         check("energy.mass_kg", e.mass_kg, 0.01..=100.0)?;

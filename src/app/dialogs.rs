@@ -276,3 +276,117 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::app::mission::MissionPlugin;
+    use crate::planner::PlannerKind;
+    use bevy::time::TimeUpdateStrategy;
+    use std::time::Duration;
+
+    fn app() -> App {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        let spec = Arc::new(MissionSpec::new(s, Path::new(".")).unwrap());
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_plugins((MissionPlugin::new(spec, PlannerKind::Hold), DialogsPlugin))
+            .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+                10,
+            )));
+        app.update();
+        app
+    }
+
+    /// Updates until `done` holds (background tasks finish on their own threads).
+    fn run_until(app: &mut App, done: impl Fn(&World) -> bool) {
+        for _ in 0..3000 {
+            app.update();
+            if done(app.world()) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!(
+            "never happened; files: error {:?}",
+            app.world().resource::<Files>().error
+        );
+    }
+
+    /// An SRTM tile whose elevation rises 1 m per post eastwards.
+    fn write_hgt(dir: &Path) -> PathBuf {
+        let side = 1201usize;
+        let bytes: Vec<u8> = (0..side * side)
+            .flat_map(|i| ((i % side) as i16).to_be_bytes())
+            .collect();
+        let path = dir.join("N35E138.hgt");
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_dem_opens_in_the_picker_and_its_task_space_flies() {
+        let dir = std::env::temp_dir().join(format!("terrasweep-picker-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = write_hgt(&dir);
+        let mut app = app();
+        app.world_mut()
+            .resource_mut::<Files>()
+            .load_dem(path.clone());
+        run_until(&mut app, |w| w.resource::<Files>().picker.is_some());
+        {
+            let mut files = app.world_mut().resource_mut::<Files>();
+            let picker = files.picker.as_mut().unwrap();
+            assert_eq!(picker.centre, [600.0, 600.0]);
+            // A 2 km square on 3 arc-second posts: about 26 posts east-west, 22 north-south.
+            let half = picker.half_side_posts(2000.0);
+            assert!(
+                (half[0] - 13.2).abs() < 0.3 && (half[1] - 10.8).abs() < 0.3,
+                "{half:?}"
+            );
+            picker.centre = [300.0, 900.0];
+        }
+        let scenario = {
+            let w = app.world();
+            current_scenario(w.resource::<Mission>(), w.resource::<RewardSettings>())
+        };
+        app.world_mut()
+            .resource_mut::<Files>()
+            .fly_picked_tile(scenario);
+        run_until(&mut app, |w| {
+            w.resource::<Mission>()
+                .env
+                .terrain()
+                .name
+                .starts_with("dem:")
+        });
+        let world = app.world();
+        let s = world.resource::<Mission>().env.scenario();
+        let [lon, lat] = s.terrain.centre_lonlat.unwrap();
+        assert!(
+            (lon - 138.25).abs() < 1e-6 && (lat - 35.25).abs() < 1e-6,
+            "{lon}, {lat}"
+        );
+        assert!(world.resource::<Files>().picker.is_none());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_bad_dem_shows_an_error_and_changes_nothing() {
+        let dir = std::env::temp_dir().join(format!("terrasweep-bad-dem-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("broken.tif");
+        std::fs::write(&path, b"II*\0 not really a tiff").unwrap();
+        let mut app = app();
+        let generation = app.world().resource::<Mission>().generation;
+        app.world_mut().resource_mut::<Files>().load_dem(path);
+        run_until(&mut app, |w| w.resource::<Files>().error.is_some());
+        let world = app.world();
+        let error = world.resource::<Files>().error.clone().unwrap();
+        assert!(error.contains("broken.tif"), "{error}");
+        assert_eq!(world.resource::<Mission>().generation, generation);
+        assert_eq!(world.resource::<Mission>().env.terrain().name, "flat");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,17 +1,24 @@
 //! The classical reference planner (SPEC 12): a terrain-following boustrophedon.
 //!
-//! The DPs are ordered as one snake through the task space (rows from the south, alternating
-//! direction) and the snake is cut into as many equal runs as there are UAVs. Each UAV gets the
-//! run whose nearer end it can reach soonest, chosen so the slowest UAV's transit is as short as
-//! possible (a bottleneck assignment), and flies the run from that end, from DP centre to DP
-//! centre at mid-band height, arriving on a detection step: at 10 m/s a 100 m lane takes exactly
-//! one 10 s cycle, so one DP is sensed per UAV per cycle. DPs its belief map already shows as
-//! sensed are skipped; with its run done, a UAV heads for the nearest DP it believes unsensed.
+//! The DPs are ordered as one snake through the task space (lanes east-west or north-south,
+//! whichever lets the fleet finish sooner) and the snake is cut into as many equal runs as there
+//! are UAVs. A UAV may fly its run forwards or backwards (mirrored too, for a run of whole
+//! lanes), entering it at any DP: on to one end, then back over the rest. Each UAV gets the run
+//! and entry it can finish soonest, chosen so the slowest UAV finishes as early as possible (a
+//! bottleneck assignment). It flies from DP centre to DP centre, arriving on a detection step:
+//! at 10 m/s a 100 m lane takes exactly one 10 s cycle, so one DP is sensed per UAV per cycle.
+//! DPs its belief map already shows as sensed are skipped; with its run done, a UAV heads for the
+//! nearest DP it believes unsensed.
 //!
-//! Height: each step the UAV looks ahead along its straight path to the next waypoint and keeps a
-//! height it can hold within the flight band under the vertical speed limit (a backward pass over
-//! the feasible bands), as close to mid-band as that allows; where even that cannot work it slows
-//! down, so it never leaves R^3.
+//! Height: the UAV flies at mid-band, except where the exact detection model says a DP is seen
+//! better from another height in the band: then it flies the leg to that DP at the height that
+//! sees it best (the one nearest mid-band among equals). This is a deviation from the SPEC's
+//! "mid-band height", made because on slopes a DP centre seen from mid-band loses its far
+//! downhill cells to the field-of-view test, and the steeper task spaces could otherwise not
+//! reach the coverage threshold at all. Each step the UAV looks ahead along its path over the
+//! next waypoints and keeps a height it can hold within the flight band under the vertical speed
+//! limit (a backward pass over the feasible bands), as close to the wanted height as that allows;
+//! where even that cannot work it slows down, so it never leaves R^3.
 
 use crate::planner::Pilot;
 use crate::sim::Env;

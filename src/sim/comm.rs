@@ -153,8 +153,9 @@ pub struct Network {
     /// Sum of each belief map, kept up to date as the maps change.
     belief_sums: Vec<f64>,
     snapshot: Vec<f32>,
-    /// `[i * uavs + j]`: where UAV i last heard UAV j was.
+    /// `[i * uavs + j]`: where UAV i last heard UAV j was, and in which step.
     known_positions: Vec<[f64; 3]>,
+    heard_at_step: Vec<u64>,
     pending: Vec<PendingRecord>,
     pub counters: CommCounters,
     /// Links evaluated this step, stamped with the step they belong to: whether each UAV pair's
@@ -200,6 +201,7 @@ impl Network {
             belief_sums: vec![0.0; uavs],
             snapshot: vec![0.0; uavs * plots],
             known_positions: vec![[0.0; 3]; uavs * uavs],
+            heard_at_step: vec![0; uavs * uavs],
             pending: Vec::new(),
             counters: CommCounters::default(),
             pair_up: vec![(u64::MAX, false); uavs * uavs],
@@ -217,6 +219,7 @@ impl Network {
                 self.known_positions[i * self.uavs + j] = node.position_m;
             }
         }
+        self.heard_at_step.fill(0);
         self.pending.clear();
         self.counters = CommCounters::default();
         self.pair_up.fill((u64::MAX, false));
@@ -244,6 +247,12 @@ impl Network {
     /// Where `uav` believes `other` is.
     pub fn known_position(&self, uav: usize, other: usize) -> [f64; 3] {
         self.known_positions[uav * self.uavs + other]
+    }
+
+    /// The step in which `uav` last heard from `other` (0: the start, when all positions are
+    /// known).
+    pub fn heard_at_step(&self, uav: usize, other: usize) -> u64 {
+        self.heard_at_step[uav * self.uavs + other]
     }
 
     /// The mean of a UAV's belief map: the coverage it believes the fleet has reached.
@@ -307,6 +316,7 @@ impl Network {
                 }
                 self.counters.broadcasts_received += 1;
                 self.known_positions[receiver * n + sender] = nodes[sender].position_m;
+                self.heard_at_step[receiver * n + sender] = self.step;
                 let from = &self.snapshot[sender * self.plots..(sender + 1) * self.plots];
                 let into =
                     &mut self.belief_maps[receiver * self.plots..(receiver + 1) * self.plots];

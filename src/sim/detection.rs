@@ -219,16 +219,20 @@ impl Detector {
             counts.too_far += n as u32 - near;
             counts.too_oblique += near - passed;
             if let Some(clearance) = self.occlusion_clearance_m {
-                for l in (0..n).filter(|&l| pass[l]) {
-                    let rz = row.a[l] + v * row.b[l];
-                    let cell = [
-                        uav_m[0] - row.rx[l] as f64,
-                        y,
-                        (uav_z - rz) as f64 + clearance,
-                    ];
-                    if terrain.collider.blocks(cell, uav_m) {
-                        counts.passed -= 1;
-                        counts.occluded += 1;
+                for &(col, start, end) in column_runs {
+                    // The collider splits each DEM cell into two triangles, which stand off the
+                    // bilinear surface by up to a quarter of the cell's twist: the ray starts
+                    // above both, so a cell never hides behind its own ground.
+                    let (z00, z10) = (hf.post(col, dem_row), hf.post(col + 1, dem_row));
+                    let (z01, z11) = (hf.post(col, dem_row + 1), hf.post(col + 1, dem_row + 1));
+                    let lift = clearance + ((z00 + z11 - z10 - z01).abs() / 4.0) as f64;
+                    for l in (start..end).filter(|&l| pass[l]) {
+                        let rz = row.a[l] + v * row.b[l];
+                        let cell = [uav_m[0] - row.rx[l] as f64, y, (uav_z - rz) as f64 + lift];
+                        if terrain.collider.blocks(cell, uav_m) {
+                            counts.passed -= 1;
+                            counts.occluded += 1;
+                        }
                     }
                 }
             }

@@ -271,16 +271,23 @@ impl Env {
                 kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s);
             let accel =
                 [0, 1, 2].map(|c| (moved.velocity_mps[c] - uav.velocity_mps[c]) / self.k.step_s);
+            // The battery cannot give more than it holds; empty, the UAV stops at once (no
+            // detection in this step).
             let energy_j = self
                 .k
                 .energy
-                .step_energy_j(moved.velocity_mps, accel, self.k.step_s);
+                .step_energy_j(moved.velocity_mps, accel, self.k.step_s)
+                .min(uav.battery_j);
             uav.position_m = moved.position_m;
             uav.velocity_mps = moved.velocity_mps;
             uav.height_agl_m =
                 moved.position_m[2] - terrain.elevation_m(moved.position_m[0], moved.position_m[1]);
             uav.energy_used_j += energy_j;
-            uav.battery_j = (uav.battery_j - energy_j).max(0.0);
+            uav.battery_j -= energy_j;
+            if uav.battery_j <= 0.0 {
+                uav.battery_j = 0.0;
+                uav.active = false;
+            }
             let t = &mut self.terms[i];
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
@@ -341,13 +348,6 @@ impl Env {
             self.reward_sums[i] += self.rewards[i];
             self.term_sums[i].accumulate(&self.terms[i]);
         }
-        // A UAV whose battery ran out this step stops from the next one.
-        for uav in &mut self.uavs {
-            if uav.battery_j <= 0.0 {
-                uav.active = false;
-            }
-        }
-
         let coverage = self.coverage();
         if self.completion_step.is_none() && coverage >= s.detection.coverage_threshold {
             self.completion_step = Some(self.step);
@@ -693,6 +693,40 @@ mod tests {
         hover(&mut e, 1);
         assert!(!e.uavs()[0].active && e.is_done());
         assert_eq!(e.uavs()[0].battery_j, 0.0);
+    }
+
+    #[test]
+    fn a_uav_whose_battery_empties_does_not_detect_in_that_step() {
+        // Hovering draws about 26.06 J a step: 9.5 steps' worth runs out in step 10, a
+        // detection step.
+        let per_step = {
+            let e = env(&[[50.0, 50.0, 75.0]], |_| {});
+            20.0 + e.energy_model().communication_w + e.energy_model().hover_w
+        };
+        let mut e = env(&[[50.0, 50.0, 75.0]], |s| {
+            s.energy.battery_j = 9.5 * per_step
+        });
+        hover(&mut e, 10);
+        assert!(!e.uavs()[0].active);
+        assert!(e.detections().is_empty());
+        assert_eq!(e.coverage(), 0.0);
+        // It paid for what the battery still had, no more.
+        assert!((e.uavs()[0].energy_used_j - 9.5 * per_step).abs() < 1e-6);
+    }
+
+    #[test]
+    fn others_unheard_for_three_cycles_leave_the_observation() {
+        // 20 MHz and 2.7 km apart: they never hear each other after the start.
+        let mut e = env(&[[50.0, 50.0, 75.0], [1950.0, 1950.0, 75.0]], |s| {
+            s.comm.bandwidth_hz = 20e6
+        });
+        hover(&mut e, 30);
+        assert!(
+            e.observation(0)[6] < 1.0,
+            "the start position is still believed"
+        );
+        hover(&mut e, 1);
+        assert_eq!(&e.observation(0)[3..7], &[0.0, 0.0, 0.0, 1.0]);
     }
 
     #[test]

@@ -1,11 +1,15 @@
 //! Observations (SPEC 8): what each UAV's policy sees, every value scaled to about [-1, 1].
 //! Knowledge of the others and of the map comes from the UAV's own belief (what it detected
-//! and what broadcasts brought it).
+//! and what broadcasts brought it). A UAV not heard from for [`STALE_CYCLES`] broadcast cycles
+//! (out of range, or landed with an empty battery) drops out of the nearest-UAV values.
 
 use crate::sim::Env;
 
 /// Index of the first value of the belief window.
 pub const WINDOW_OFFSET: usize = 7;
+
+/// Broadcast cycles without news after which another UAV's position is no longer believed.
+pub const STALE_CYCLES: u64 = 3;
 
 /// Values per observation for a belief window of `window` x `window` DPs. Layout: own x, y and
 /// height offset (3); the nearest UAV's relative x, y, z and distance (4); the window, row by row
@@ -27,8 +31,10 @@ pub fn write(env: &Env, i: usize, out: &mut [f32]) {
 
     // The nearest other UAV, where this one last heard it was.
     let net = env.network();
+    let now = env.step_index();
+    let stale_after = STALE_CYCLES * env.detection_every();
     let nearest = (0..env.uav_count())
-        .filter(|&j| j != i)
+        .filter(|&j| j != i && now.saturating_sub(net.heard_at_step(i, j)) <= stale_after)
         .map(|j| net.known_position(i, j))
         .map(|q| (super::distance(p, q), q))
         .min_by(|a, b| a.0.total_cmp(&b.0));
@@ -37,7 +43,8 @@ pub fn write(env: &Env, i: usize, out: &mut [f32]) {
         Some((d, q)) => {
             out[3] = ((q[0] - p[0]) / size) as f32;
             out[4] = ((q[1] - p[1]) / size) as f32;
-            out[5] = ((q[2] - p[2]) / size).clamp(-1.0, 1.0) as f32;
+            // Heights differ by hundreds of metres at most: a quarter of the side scales them.
+            out[5] = ((q[2] - p[2]) / (size / 4.0)).clamp(-1.0, 1.0) as f32;
             out[6] = ((d / diagonal).min(1.0) * 2.0 - 1.0) as f32;
         }
         None => {

@@ -10,8 +10,9 @@ use rapier3d::parry::utils::Array2;
 ///
 /// Parry's heightfield lies in its X-Z plane with Y up and is centred on its origin; local
 /// terrain points (x east, y north, z up) map to `(x - centre_x, z, y - centre_y)`. Parry splits
-/// each grid cell into two triangles, so between posts its surface differs slightly from the
-/// bilinear one the detection model uses; rays here start and end well above the ground.
+/// each grid cell into two triangles, so between posts its surface differs from the bilinear one
+/// the detection model uses by up to a quarter of the cell's twist (|z00 + z11 - z01 - z10| / 4):
+/// a ray from near the ground must start above both.
 #[derive(Clone)]
 pub struct TerrainCollider {
     shape: HeightField,
