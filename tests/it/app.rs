@@ -1,17 +1,12 @@
 //! The desktop app, rendered with no window (Vulkan software rendering does) and in a virtual X
 //! server: the picture has the terrain, the heatmap and the fleet in it.
 
-use crate::common::{Scratch, terrasweep_fails};
+use crate::common::{Scratch, terrasweep, terrasweep_fails};
 use std::path::Path;
 use std::process::Command;
 
 fn app(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_terrasweep"))
-        .arg("app")
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs")
+    terrasweep(&[&["app"], args].concat())
 }
 
 fn assert_ran(out: &std::process::Output, what: &str) {

@@ -47,6 +47,24 @@ fn check_waypoint(terrain: &TaskTerrain, track: &[TrackPoint], lon: f64, lat: f6
     );
 }
 
+/// Runs `terrasweep export` and expects it to succeed.
+fn export(csv: &str, format: &str, out: &Path) {
+    let run = terrasweep(&[
+        "export",
+        "--trajectory",
+        csv,
+        "--format",
+        format,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
 fn fuji3() -> TaskTerrain {
     TaskTerrain::load(&TerrainSpec::Fuji { tile: 3 }, 2000.0, Path::new(".")).unwrap()
 }
@@ -56,20 +74,7 @@ fn qgroundcontrol_plans_parse_back_onto_the_terrain() {
     let dir = Scratch::new("export-qgc");
     let (csv, trajectory) = flown(&dir);
     let out = dir.path("mission.plan");
-    let run = terrasweep(&[
-        "export",
-        "--trajectory",
-        &csv,
-        "--format",
-        "qgc",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    export(&csv, "qgc", &out);
     let terrain = fuji3();
     for uav in 0..3 {
         let path = dir.path(&format!("mission-uav{uav}.plan"));
@@ -106,20 +111,7 @@ fn kml_lines_parse_back_onto_the_terrain() {
     let dir = Scratch::new("export-kml");
     let (csv, trajectory) = flown(&dir);
     let out = dir.path("mission.kml");
-    let run = terrasweep(&[
-        "export",
-        "--trajectory",
-        &csv,
-        "--format",
-        "kml",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    export(&csv, "kml", &out);
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(
         text.starts_with("<?xml")
