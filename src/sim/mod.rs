@@ -358,7 +358,6 @@ impl Env {
         if self.done {
             self.network.finish();
         }
-        self.sync_nodes();
         self.write_observations();
         self.done
     }

@@ -392,33 +392,6 @@ pub fn local_grid(
     Ok((hf, georef))
 }
 
-impl Heightfield {
-    /// The posts covering `[min, max]`, with one more post on every side where there is one.
-    pub fn window(&self, min_m: [f64; 2], max_m: [f64; 2]) -> Heightfield {
-        let origin = self.origin_m();
-        let spacing = self.spacing_m();
-        let range = |axis: usize, count: usize| {
-            let lo = ((min_m[axis] - origin[axis]) / spacing[axis]).floor() - 1.0;
-            let hi = ((max_m[axis] - origin[axis]) / spacing[axis]).ceil() + 1.0;
-            let clamp = |i: f64| i.clamp(0.0, count as f64 - 1.0) as usize;
-            (clamp(lo), clamp(hi).max(clamp(lo) + 1))
-        };
-        let (c0, c1) = range(0, self.cols());
-        let (r0, r1) = range(1, self.rows());
-        let heights = (r0..=r1)
-            .flat_map(|r| (c0..=c1).map(move |c| (c, r)))
-            .map(|(c, r)| self.post(c, r))
-            .collect();
-        Heightfield::new(
-            c1 - c0 + 1,
-            r1 - r0 + 1,
-            self.post_xy(c0, r0),
-            spacing,
-            heights,
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
