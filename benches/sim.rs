@@ -67,7 +67,10 @@ fn step(c: &mut Criterion) {
                 // New actions every detection cycle, a new episode when one ends.
                 let cycle = (k / 10) % 10;
                 k += 1;
-                if env.step(&actions[cycle * uavs..(cycle + 1) * uavs]) {
+                let outcome = env
+                    .step(&actions[cycle * uavs..(cycle + 1) * uavs])
+                    .expect("one action per UAV");
+                if outcome.is_done() {
                     env.reset(k as u64);
                 }
             })
@@ -80,7 +83,6 @@ fn batch(c: &mut Criterion) {
     let (envs, uavs) = (64, 4);
     let m = mission(uavs);
     let actions = random_actions(envs * uavs, 5);
-    let mut finished = Vec::new();
     let mut group = c.benchmark_group("batch");
     group.throughput(Throughput::Elements((envs * uavs * 10) as u64));
     group.bench_function("64_envs_4_uavs", |b| {
@@ -88,7 +90,8 @@ fn batch(c: &mut Criterion) {
             || EnvBatch::new(m.clone(), envs, 0),
             |batch| {
                 for _ in 0..10 {
-                    batch.step(&actions, &mut finished);
+                    batch.step(&actions).expect("one action per UAV");
+                    batch.reset_finished();
                 }
             },
             BatchSize::LargeInput,

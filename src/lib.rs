@@ -9,6 +9,8 @@ pub mod app;
 pub mod cli;
 pub mod export;
 pub mod io;
+#[cfg(feature = "learn")]
+pub mod learn;
 pub mod planner;
 pub mod scenario;
 pub mod sim;

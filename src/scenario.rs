@@ -2,6 +2,7 @@
 //! defaults to the paper's value (SPEC.md); an unknown key or an out-of-range value is an error
 //! that names the key.
 
+use crate::sim::dqpn::{DqpnDetector, DqpnError, DqpnModel};
 use crate::terrain::{TaskTerrain, TerrainError, TerrainSpec};
 use serde::{Deserialize, Serialize};
 use std::ops::RangeInclusive;
@@ -21,6 +22,8 @@ pub enum ScenarioError {
     Invalid(String),
     #[error(transparent)]
     Terrain(#[from] TerrainError),
+    #[error(transparent)]
+    Dqpn(#[from] DqpnError),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -37,6 +40,7 @@ pub struct Scenario {
     pub detection: DetectionSection,
     pub reward: RewardSection,
     pub observation: ObservationSection,
+    pub control: ControlSection,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -148,6 +152,12 @@ pub struct DetectionSection {
     pub occlusion: bool,
     /// Height above a cell from which its occlusion ray starts.
     pub occlusion_clearance_m: f64,
+    /// Use the detection quality prediction network (DQPN, SPEC 9) instead of the exact
+    /// evaluation (Algorithm 3); needs `dqpn_model`.
+    pub use_dqpn: bool,
+    /// The DQPN model file written by `terrasweep pretrain dqpn` (relative to the scenario
+    /// file).
+    pub dqpn_model: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -155,6 +165,45 @@ pub struct DetectionSection {
 pub struct ObservationSection {
     /// Side, in DPs, of the window of the belief map around the UAV's DP that it observes (odd).
     pub window_plots: usize,
+    /// `paper`: SPEC 8's values. `extended` (beyond the paper) adds the UAV's offset from its
+    /// DP's centre, the way to the nearest DP its belief shows unsensed, and a coarse map of the
+    /// whole task space around it.
+    pub layout: ObservationLayout,
+    /// Extended layout: side, in blocks, of the coarse egocentric map (odd).
+    pub coarse_window: usize,
+    /// Extended layout: side, in DPs, of one block of the coarse map (odd).
+    pub coarse_block_plots: usize,
+    /// n_sample: terrain points in the FEN's input (SPEC 9).
+    pub terrain_points: usize,
+    /// Terrain points a UAV samples, seeded-random, inside each DP it detects.
+    pub terrain_points_per_detection: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObservationLayout {
+    Paper,
+    Extended,
+}
+
+/// How a learned policy's actions become UAV commands. The paper decides every step with the
+/// action as the velocity (the defaults); the learners' quick preset decides once per detection
+/// cycle and sets the height above ground (SPEC 3's velocity limits still hold).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlSection {
+    /// Steps a decision is held for (1: every step).
+    pub decision_steps: u32,
+    /// `velocity`: a_z is the vertical velocity (SPEC 3). `height`: a_z picks a height above
+    /// ground in the band, held by following the terrain under the vertical speed limit.
+    pub vertical: VerticalControl,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VerticalControl {
+    Velocity,
+    Height,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -196,6 +245,7 @@ impl Default for Scenario {
             detection: DetectionSection::default(),
             reward: RewardSection::default(),
             observation: ObservationSection::default(),
+            control: ControlSection::default(),
         }
     }
 }
@@ -302,13 +352,31 @@ impl Default for DetectionSection {
             coverage_threshold: 0.85,
             occlusion: false,
             occlusion_clearance_m: 2.0,
+            use_dqpn: false,
+            dqpn_model: String::new(),
         }
     }
 }
 
 impl Default for ObservationSection {
     fn default() -> Self {
-        ObservationSection { window_plots: 5 }
+        ObservationSection {
+            window_plots: 5,
+            layout: ObservationLayout::Paper,
+            coarse_window: 5,
+            coarse_block_plots: 7,
+            terrain_points: 64,
+            terrain_points_per_detection: 8,
+        }
+    }
+}
+
+impl Default for ControlSection {
+    fn default() -> Self {
+        ControlSection {
+            decision_steps: 1,
+            vertical: VerticalControl::Velocity,
+        }
     }
 }
 
@@ -586,13 +654,42 @@ impl Scenario {
             0.0..=r.safety_distance_m,
         )?;
 
-        let w = self.observation.window_plots;
-        check("observation.window_plots", w as f64, 1.0..=15.0)?;
-        if w.is_multiple_of(2) {
-            return Err(ScenarioError::Invalid(format!(
-                "observation.window_plots = {w} must be odd, so the window centres on the UAV's DP"
-            )));
+        if d.use_dqpn && d.dqpn_model.trim().is_empty() {
+            return Err(ScenarioError::Invalid(
+                "detection.use_dqpn = true needs detection.dqpn_model, the file `terrasweep \
+                 pretrain dqpn` writes"
+                    .into(),
+            ));
         }
+
+        let o = &self.observation;
+        for (key, value, max) in [
+            ("observation.window_plots", o.window_plots, 15.0),
+            ("observation.coarse_window", o.coarse_window, 15.0),
+            ("observation.coarse_block_plots", o.coarse_block_plots, 15.0),
+        ] {
+            check(key, value as f64, 1.0..=max)?;
+            if value.is_multiple_of(2) {
+                return Err(ScenarioError::Invalid(format!(
+                    "{key} = {value} must be odd, so the window centres on the UAV's DP"
+                )));
+            }
+        }
+        check(
+            "observation.terrain_points",
+            o.terrain_points as f64,
+            1.0..=4096.0,
+        )?;
+        check(
+            "observation.terrain_points_per_detection",
+            o.terrain_points_per_detection as f64,
+            1.0..=o.terrain_points as f64,
+        )?;
+        check(
+            "control.decision_steps",
+            self.control.decision_steps as f64,
+            1.0..=(t.end_s / t.step_s).round(),
+        )?;
         Ok(())
     }
 }
@@ -602,24 +699,25 @@ impl Scenario {
 pub struct Mission {
     pub scenario: Scenario,
     pub terrain: Arc<TaskTerrain>,
+    /// The DQPN and this terrain's DP summaries, when `detection.use_dqpn` is on.
+    pub dqpn: Option<Arc<DqpnDetector>>,
 }
 
 impl Mission {
-    /// Loads the scenario's terrain; relative DEM paths resolve against `base_dir`.
+    /// Loads the scenario's terrain (and DQPN model); relative paths resolve against
+    /// `base_dir`.
     pub fn new(scenario: Scenario, base_dir: &Path) -> Result<Mission, ScenarioError> {
         scenario.validate()?;
         let spec = scenario.terrain_spec()?;
         let terrain = TaskTerrain::load(&spec, scenario.terrain.size_m, base_dir)?;
-        Ok(Mission {
-            scenario,
-            terrain: Arc::new(terrain),
-        })
+        Self::with_terrain(scenario, Arc::new(terrain), base_dir)
     }
 
     /// The same mission over another, already loaded terrain.
     pub fn with_terrain(
         scenario: Scenario,
         terrain: Arc<TaskTerrain>,
+        base_dir: &Path,
     ) -> Result<Mission, ScenarioError> {
         scenario.validate()?;
         if (terrain.size_m - scenario.terrain.size_m).abs() > 1e-9 {
@@ -628,7 +726,22 @@ impl Mission {
                 terrain.size_m, scenario.terrain.size_m
             )));
         }
-        Ok(Mission { scenario, terrain })
+        let dqpn = if scenario.detection.use_dqpn {
+            let model = DqpnModel::load(&base_dir.join(&scenario.detection.dqpn_model))?;
+            let detector = crate::sim::detection::Detector::new(&scenario.detection);
+            Some(Arc::new(DqpnDetector::new(
+                Arc::new(model),
+                &detector,
+                &terrain,
+            )))
+        } else {
+            None
+        };
+        Ok(Mission {
+            scenario,
+            terrain,
+            dqpn,
+        })
     }
 }
 

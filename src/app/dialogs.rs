@@ -173,7 +173,8 @@ impl Files {
             )
             .map_err(|e| e.to_string())
             .and_then(|t| {
-                MissionSpec::with_terrain(scenario, Arc::new(t)).map_err(|e| e.to_string())
+                MissionSpec::with_terrain(scenario, Arc::new(t), std::path::Path::new("."))
+                    .map_err(|e| e.to_string())
             });
             match result {
                 Ok(m) => Outcome::Mission(Arc::new(m)),
@@ -291,7 +292,10 @@ mod tests {
         let spec = Arc::new(MissionSpec::new(s, Path::new(".")).unwrap());
         let mut app = App::new();
         app.add_plugins(MinimalPlugins)
-            .add_plugins((MissionPlugin::new(spec, PlannerKind::Hold), DialogsPlugin))
+            .add_plugins((
+                MissionPlugin::new(spec, PlannerKind::Hold.into()),
+                DialogsPlugin,
+            ))
             .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
                 10,
             )));

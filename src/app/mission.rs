@@ -4,7 +4,7 @@
 
 use crate::app::WorldFrame;
 use crate::app::worker::PilotSpec;
-use crate::planner::{Pilot, PlannerKind};
+use crate::planner::{Pilot, PilotChoice};
 use crate::scenario::{Mission as MissionSpec, RewardSection};
 use crate::sim::Env;
 use crate::trajectory::Trajectory;
@@ -28,18 +28,18 @@ pub const MAX_STEPS_PER_FRAME: u64 = 2000;
 
 pub struct MissionPlugin {
     initial: Arc<MissionSpec>,
-    planner: PlannerKind,
+    planner: PilotChoice,
 }
 
 impl MissionPlugin {
-    pub fn new(initial: Arc<MissionSpec>, planner: PlannerKind) -> MissionPlugin {
+    pub fn new(initial: Arc<MissionSpec>, planner: PilotChoice) -> MissionPlugin {
         MissionPlugin { initial, planner }
     }
 }
 
 impl Plugin for MissionPlugin {
     fn build(&self, app: &mut App) {
-        let mission = Mission::new(self.initial.clone(), self.planner);
+        let mission = Mission::new(self.initial.clone(), self.planner.clone());
         app.insert_resource(RewardSettings(mission.env.reward_section()))
             .insert_resource(WorldFrame {
                 size_m: mission.env.scenario().terrain.size_m as f32,
@@ -80,7 +80,9 @@ pub struct History {
 #[derive(Resource)]
 pub struct Mission {
     pub env: Env,
-    pub planner: PlannerKind,
+    pub planner: PilotChoice,
+    /// The trained policy the app was given or last flew, offered beside the planners.
+    pub policy: Option<PilotChoice>,
     pilot: Box<dyn Pilot>,
     actions: Vec<[f64; 3]>,
     pub trajectory: Trajectory,
@@ -90,10 +92,11 @@ pub struct Mission {
 }
 
 impl Mission {
-    pub fn new(spec: Arc<MissionSpec>, planner: PlannerKind) -> Mission {
+    pub fn new(spec: Arc<MissionSpec>, planner: PilotChoice) -> Mission {
         let env = Env::new(spec);
         let mut m = Mission {
             pilot: planner.pilot(env.seed()),
+            policy: planner.is_policy().then(|| planner.clone()),
             planner,
             actions: vec![[0.0; 3]; env.uav_count()],
             trajectory: Trajectory::default(),
@@ -120,9 +123,12 @@ impl Mission {
     /// Flies with another pilot from where the UAVs are now.
     pub fn set_pilot(&mut self, spec: PilotSpec) {
         match spec {
-            PilotSpec::Planner(kind) => {
-                self.planner = kind;
-                self.pilot = kind.pilot(self.env.seed());
+            PilotSpec::Planner(choice) => {
+                self.pilot = choice.pilot(self.env.seed());
+                if choice.is_policy() {
+                    self.policy = Some(choice.clone());
+                }
+                self.planner = choice;
             }
         }
         self.pilot.reset(&self.env);
@@ -134,7 +140,10 @@ impl Mission {
             return;
         }
         self.pilot.act(&self.env, &mut self.actions);
-        self.env.step(&self.actions);
+        if let Err(e) = self.env.step(&self.actions) {
+            bevy::log::error!("the mission cannot step: {e}");
+            return;
+        }
         self.trajectory.record(&self.env);
         self.record_history();
     }
@@ -213,13 +222,14 @@ fn apply_commands(
             MissionCommand::Restart => mission.restart(),
             MissionCommand::Replace(spec) => {
                 let generation = mission.generation;
-                let planner = mission.planner;
+                let (planner, policy) = (mission.planner.clone(), mission.policy.clone());
                 *mission = Mission::new(spec.clone(), planner);
+                mission.policy = policy;
                 mission.generation = generation + 1;
                 rewards.0 = mission.env.reward_section();
                 frame.size_m = spec.scenario.terrain.size_m as f32;
             }
-            MissionCommand::SetPilot(spec) => mission.set_pilot(*spec),
+            MissionCommand::SetPilot(spec) => mission.set_pilot(spec.clone()),
         }
         clock.accumulator_s = 0.0;
     }
@@ -312,6 +322,7 @@ fn sync_uav_transforms(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::PlannerKind;
     use crate::scenario::Scenario;
     use bevy::time::TimeUpdateStrategy;
     use std::path::Path;
@@ -324,7 +335,7 @@ mod tests {
         let spec = Arc::new(MissionSpec::new(s, Path::new(".")).unwrap());
         let mut app = App::new();
         app.add_plugins(MinimalPlugins)
-            .add_plugins(MissionPlugin::new(spec, PlannerKind::Lawnmower))
+            .add_plugins(MissionPlugin::new(spec, PlannerKind::Lawnmower.into()))
             .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
                 500,
             )));

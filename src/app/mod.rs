@@ -21,7 +21,7 @@ pub mod scene;
 pub mod ui;
 pub mod worker;
 
-use crate::planner::PlannerKind;
+use crate::planner::PilotChoice;
 use crate::scenario::Mission as MissionSpec;
 use bevy::prelude::*;
 use std::path::PathBuf;
@@ -40,7 +40,7 @@ pub enum RenderMode {
 #[derive(Debug, Clone)]
 pub struct AppOptions {
     pub mission: Arc<MissionSpec>,
-    pub planner: PlannerKind,
+    pub planner: PilotChoice,
     pub render: RenderMode,
     /// Physical size of the window or offscreen image.
     pub size: UVec2,
@@ -97,7 +97,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
         .insert_resource(record.clone())
         .insert_resource(GraphicsAdapter(adapter.clone()))
         .add_plugins((
-            mission::MissionPlugin::new(options.mission.clone(), options.planner),
+            mission::MissionPlugin::new(options.mission.clone(), options.planner.clone()),
             scene::ScenePlugin,
             overlays::OverlaysPlugin,
             camera::CameraPlugin,

@@ -11,7 +11,7 @@ use crate::app::scene::SceneSettings;
 use crate::app::worker::{WorkerCommand, WorkerLink, WorkerMode, WorkerStatus};
 use crate::app::{UAV_COLOURS, WorldFrame};
 use crate::export::ExportFormat;
-use crate::planner::PlannerKind;
+use crate::planner::{PilotChoice, PlannerKind};
 use crate::scenario::RewardSection;
 use crate::terrain::fuji;
 use bevy::asset::RenderAssetUsages;
@@ -302,6 +302,7 @@ fn apply_mission_edits(p: &mut Panels) {
                 match crate::scenario::Mission::with_terrain(
                     s,
                     p.mission.env.mission().terrain.clone(),
+                    std::path::Path::new("."),
                 ) {
                     Ok(m) => {
                         p.commands
@@ -321,12 +322,18 @@ fn fly_ui(ui: &mut egui::Ui, p: &mut Panels) {
     egui::CollapsingHeader::new("Fly")
         .default_open(true)
         .show(ui, |ui| {
-            let mut planner = p.mission.planner;
+            let mut planner = p.mission.planner.clone();
+            let choices: Vec<PilotChoice> = PlannerKind::ALL
+                .into_iter()
+                .map(PilotChoice::Planner)
+                .chain(p.mission.policy.clone())
+                .collect();
             egui::ComboBox::from_label("pilot")
                 .selected_text(planner.to_string())
                 .show_ui(ui, |ui| {
-                    for kind in PlannerKind::ALL {
-                        ui.selectable_value(&mut planner, kind, kind.to_string());
+                    for choice in choices {
+                        let label = choice.to_string();
+                        ui.selectable_value(&mut planner, choice, label);
                     }
                 });
             if planner != p.mission.planner {

@@ -8,7 +8,7 @@
 
 use crate::app::mission::{Mission, MissionCommand, RewardSettings};
 use crate::app::{LaunchOptions, RenderMode};
-use crate::planner::{PlannerKind, fly};
+use crate::planner::{PilotChoice, fly};
 use crate::scenario::{Mission as MissionSpec, RewardSection};
 use crate::sim::Env;
 use crate::terrain::fuji;
@@ -19,9 +19,9 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Who flies: what the worker hands the mission.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum PilotSpec {
-    Planner(PlannerKind),
+    Planner(PilotChoice),
 }
 
 /// Where the worker's episodes fly.
@@ -36,7 +36,7 @@ pub enum WorkerMode {
 #[derive(Debug, Clone)]
 pub enum WorkerCommand {
     SetMission(Arc<MissionSpec>),
-    SetPlanner(PlannerKind),
+    SetPlanner(PilotChoice),
     SetReward(RewardSection),
     SetMode(WorkerMode),
     /// Episodes per second at most.
@@ -56,7 +56,7 @@ pub struct EpisodeReport {
     pub reward_per_agent: f64,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum WorkerEvent {
     Pilot(PilotSpec),
     Episode(EpisodeReport),
@@ -72,7 +72,7 @@ pub struct WorkerLink {
 }
 
 impl WorkerLink {
-    pub fn spawn(mission: Arc<MissionSpec>, planner: PlannerKind, running: bool) -> WorkerLink {
+    pub fn spawn(mission: Arc<MissionSpec>, planner: PilotChoice, running: bool) -> WorkerLink {
         let (command_tx, command_rx) = channel();
         let (event_tx, event_rx) = channel();
         let thread = std::thread::Builder::new()
@@ -133,7 +133,7 @@ impl Plugin for WorkerPlugin {
             .is_none_or(|o| o.render == RenderMode::Window);
         let (spec, planner) = {
             let m = app.world().resource::<Mission>();
-            (m.env.mission().clone(), m.planner)
+            (m.env.mission().clone(), m.planner.clone())
         };
         app.insert_resource(WorkerLink::spawn(spec, planner, running))
             .insert_resource(WorkerStatus {
@@ -186,7 +186,7 @@ fn forward_to_worker(
 
 struct Worker {
     mission: Arc<MissionSpec>,
-    planner: PlannerKind,
+    planner: PilotChoice,
     reward: RewardSection,
     mode: WorkerMode,
     rate: f64,
@@ -200,7 +200,7 @@ struct Worker {
 impl Worker {
     fn new(
         mission: Arc<MissionSpec>,
-        planner: PlannerKind,
+        planner: PilotChoice,
         running: bool,
         commands: Receiver<WorkerCommand>,
         events: Sender<WorkerEvent>,
@@ -222,7 +222,7 @@ impl Worker {
     fn run(mut self) {
         let _ = self
             .events
-            .send(WorkerEvent::Pilot(PilotSpec::Planner(self.planner)));
+            .send(WorkerEvent::Pilot(PilotSpec::Planner(self.planner.clone())));
         loop {
             // Paused: wait for a command. Running: take what has come, then fly.
             if !self.running {
@@ -274,7 +274,7 @@ impl Worker {
                 self.tiles.fill(None);
             }
             WorkerCommand::SetPlanner(p) => {
-                self.planner = p;
+                self.planner = p.clone();
                 let _ = self.events.send(WorkerEvent::Pilot(PilotSpec::Planner(p)));
             }
             WorkerCommand::SetReward(r) => self.reward = r,
@@ -328,6 +328,7 @@ impl Worker {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::PlannerKind;
     use crate::scenario::Scenario;
 
     fn spec() -> Arc<MissionSpec> {
@@ -358,12 +359,9 @@ mod tests {
 
     #[test]
     fn the_worker_streams_episodes_and_hands_over_its_pilot() {
-        let link = WorkerLink::spawn(spec(), PlannerKind::Lawnmower, false);
+        let link = WorkerLink::spawn(spec(), PlannerKind::Lawnmower.into(), false);
         wait_for(&link, |e| {
-            matches!(
-                e,
-                WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Lawnmower))
-            )
+            *e == WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Lawnmower.into()))
         });
         link.send(WorkerCommand::SetRate(1000.0));
         link.send(WorkerCommand::Run(true));
@@ -381,15 +379,15 @@ mod tests {
                 .iter()
                 .all(|r| r.coverage >= 0.85 && r.terrain == "flat")
         );
-        link.send(WorkerCommand::SetPlanner(PlannerKind::Hold));
+        link.send(WorkerCommand::SetPlanner(PlannerKind::Hold.into()));
         wait_for(&link, |e| {
-            matches!(e, WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Hold)))
+            *e == WorkerEvent::Pilot(PilotSpec::Planner(PlannerKind::Hold.into()))
         });
     }
 
     #[test]
     fn a_reward_change_reaches_the_workers_episodes() {
-        let link = WorkerLink::spawn(spec(), PlannerKind::Hold, false);
+        let link = WorkerLink::spawn(spec(), PlannerKind::Hold.into(), false);
         let zero = RewardSection {
             a1: 0.0,
             a2: 0.0,

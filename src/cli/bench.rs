@@ -50,13 +50,13 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
     let bar = super::progress(args.steps + args.steps / 4, "benchmarking");
     let all = run_batch(&mission, args.envs, args.steps, &|done| {
         bar.set_position(done)
-    });
+    })?;
     let one_pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let one = one_pool.install(|| {
         run_batch(&mission, args.envs, args.steps / 4, &|done| {
             bar.set_position(args.steps + done)
         })
-    });
+    })?;
     bar.finish_and_clear();
     let dp_eval_us = dp_eval_us(&mission);
 
@@ -94,12 +94,16 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
 }
 
 /// Steps a batch with random actions redrawn every detection cycle; UAV-steps per second.
-fn run_batch(mission: &Arc<Mission>, envs: usize, steps: u64, progress: &dyn Fn(u64)) -> f64 {
+fn run_batch(
+    mission: &Arc<Mission>,
+    envs: usize,
+    steps: u64,
+    progress: &dyn Fn(u64),
+) -> anyhow::Result<f64> {
     let mut batch = EnvBatch::new(mission.clone(), envs, 0);
     let uavs = mission.scenario.fleet.uavs;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut actions = vec![[0.0; 3]; envs * uavs];
-    let mut finished = Vec::new();
     let start = Instant::now();
     for k in 0..steps {
         if k % 10 == 0 {
@@ -108,9 +112,10 @@ fn run_batch(mission: &Arc<Mission>, envs: usize, steps: u64, progress: &dyn Fn(
             }
             progress(k);
         }
-        batch.step(&actions, &mut finished);
+        batch.step(&actions)?;
+        batch.reset_finished();
     }
-    (steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64()
+    Ok((steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64())
 }
 
 /// Mean time of one exact DP evaluation at random positions over the mission's terrain.

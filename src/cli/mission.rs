@@ -1,7 +1,7 @@
 //! `terrasweep detect` and `terrasweep simulate`.
 
 use crate::cli::{DetectArgs, MissionArgs, SimulateArgs, print_json};
-use crate::planner::{PlannerKind, fly};
+use crate::planner::{PilotChoice, fly};
 use crate::scenario::{Mission, Scenario};
 use crate::sim::{Env, EpisodeMetrics};
 use crate::terrain::TerrainSpec;
@@ -154,11 +154,11 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
             seed: env.seed(),
         });
     }
-    print_summary(&env, args.planner, &metrics);
+    print_summary(&env, &args.planner, &metrics);
     Ok(())
 }
 
-fn print_summary(env: &Env, planner: PlannerKind, m: &EpisodeMetrics) {
+fn print_summary(env: &Env, planner: &PilotChoice, m: &EpisodeMetrics) {
     println!(
         "{} UAVs, {planner} planner, on {} (seed {})",
         env.uav_count(),

@@ -2,10 +2,11 @@
 //! object on stdout; failures print one `error:` line on stderr and exit non-zero.
 
 mod bench;
+mod learn;
 mod mission;
 mod terrain;
 
-use crate::planner::PlannerKind;
+use crate::planner::{PilotChoice, PlannerKind};
 use crate::terrain::TerrainSpec;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
@@ -41,7 +42,16 @@ enum Command {
     Simulate(SimulateArgs),
     /// Export a flown trajectory (from `simulate --trajectory`) for a ground station.
     Export(ExportArgs),
-    /// Measure the simulator's speed.
+    /// Pretrain the DQPN or the FEN on their own.
+    Pretrain {
+        #[command(subcommand)]
+        command: learn::PretrainCommand,
+    },
+    /// Train FA-EIMARL (or an ablation) across the Fuji task spaces.
+    Train(learn::TrainArgs),
+    /// Fly a trained policy on held-out task spaces (or any terrain) and report M1-M3.
+    Eval(learn::EvalArgs),
+    /// Measure the simulator's, the app's or a learner's speed.
     Bench {
         #[command(subcommand)]
         command: BenchCommand,
@@ -69,6 +79,8 @@ enum BenchCommand {
     Sim(bench::SimBenchArgs),
     /// The app's frame times, startup, simulated speed and peak memory.
     App(AppBenchArgs),
+    /// A learner's inference time per decision step and its updates per second.
+    Policy(learn::PolicyBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -151,8 +163,9 @@ impl std::str::FromStr for Size {
 struct AppArgs {
     #[command(flatten)]
     mission: MissionArgs,
-    #[arg(long, default_value = "lawnmower")]
-    planner: PlannerKind,
+    /// lawnmower, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
+    #[arg(long, default_value = "lawnmower", value_parser = PilotChoice::load)]
+    planner: PilotChoice,
     /// window: an interactive window; offscreen: no window and no display server, the frame
     /// goes to --out.
     #[arg(long, value_enum, default_value = "window")]
@@ -208,8 +221,9 @@ struct SimulateArgs {
     /// Number of UAVs (1-64), overriding the scenario's.
     #[arg(long)]
     uavs: Option<usize>,
-    #[arg(long, default_value = "lawnmower")]
-    planner: PlannerKind,
+    /// lawnmower, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
+    #[arg(long, default_value = "lawnmower", value_parser = PilotChoice::load)]
+    planner: PilotChoice,
     /// Seed of the start positions and the random planner, overriding the scenario's.
     #[arg(long)]
     seed: Option<u64>,
@@ -240,7 +254,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 scenario: None,
                 terrain: None,
             },
-            planner: PlannerKind::Lawnmower,
+            planner: PilotChoice::Planner(PlannerKind::Lawnmower),
             render: RenderArg::Window,
             out: None,
             size: Size(1280, 720),
@@ -258,9 +272,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Detect(args)) => mission::detect(args),
         Some(Command::Simulate(args)) => mission::simulate(args),
         Some(Command::Export(args)) => export(args),
+        Some(Command::Pretrain { command }) => learn::pretrain(command),
+        Some(Command::Train(args)) => learn::train(args),
+        Some(Command::Eval(args)) => learn::eval(args),
         Some(Command::Bench { command }) => match command {
             BenchCommand::Sim(args) => bench::sim(args),
             BenchCommand::App(args) => bench_app(args),
+            BenchCommand::Policy(args) => learn::bench_policy(args),
         },
     }
 }
@@ -336,7 +354,7 @@ fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
     let mission = mission::load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
     let report = crate::app::run(AppOptions {
         mission,
-        planner: PlannerKind::Lawnmower,
+        planner: PilotChoice::Planner(PlannerKind::Lawnmower),
         render: args.render.into(),
         size: bevy::math::UVec2::new(args.size.0, args.size.1),
         frames: Some(args.frames.max(2)),

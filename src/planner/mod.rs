@@ -9,6 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// Something that chooses every UAV's action each step.
 pub trait Pilot: Send + Sync {
@@ -67,6 +68,91 @@ impl fmt::Display for PlannerKind {
     }
 }
 
+/// Who flies a mission: a classical planner, or a trained policy loaded from its folder
+/// (`policy:DIR`, with the `learn` feature). Cheap to clone: a policy is shared.
+#[derive(Clone)]
+pub enum PilotChoice {
+    Planner(PlannerKind),
+    #[cfg(feature = "learn")]
+    Policy(Arc<crate::learn::policy::LoadedPolicy>),
+}
+
+impl PilotChoice {
+    /// A `--planner` value: a planner's name, or `policy:DIR` (loaded now).
+    pub fn load(text: &str) -> Result<PilotChoice, String> {
+        match text.strip_prefix("policy:") {
+            Some(dir) => Self::load_policy(std::path::Path::new(dir)),
+            None => text
+                .parse::<PlannerKind>()
+                .map(PilotChoice::Planner)
+                .map_err(|e| format!("{e} (or policy:DIR, a policy `terrasweep train` wrote)")),
+        }
+    }
+
+    #[cfg(feature = "learn")]
+    fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
+        crate::learn::policy::LoadedPolicy::load(dir)
+            .map(|p| PilotChoice::Policy(Arc::new(p)))
+            .map_err(|e| e.to_string())
+    }
+
+    #[cfg(not(feature = "learn"))]
+    fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
+        Err(format!(
+            "cannot fly the policy in {}: this terrasweep was built without the `learn` \
+             feature (libtorch)",
+            dir.display()
+        ))
+    }
+
+    pub fn is_policy(&self) -> bool {
+        !matches!(self, PilotChoice::Planner(_))
+    }
+
+    /// A pilot for one episode; `seed` drives the random planner.
+    pub fn pilot(&self, seed: u64) -> Box<dyn Pilot> {
+        match self {
+            PilotChoice::Planner(kind) => kind.pilot(seed),
+            #[cfg(feature = "learn")]
+            PilotChoice::Policy(p) => Box::new(p.pilot()),
+        }
+    }
+}
+
+impl PartialEq for PilotChoice {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (PilotChoice::Planner(a), PilotChoice::Planner(b)) => a == b,
+            #[cfg(feature = "learn")]
+            (PilotChoice::Policy(a), PilotChoice::Policy(b)) => Arc::ptr_eq(a, b),
+            #[cfg(feature = "learn")]
+            _ => false,
+        }
+    }
+}
+
+impl From<PlannerKind> for PilotChoice {
+    fn from(kind: PlannerKind) -> Self {
+        PilotChoice::Planner(kind)
+    }
+}
+
+impl fmt::Display for PilotChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PilotChoice::Planner(kind) => kind.fmt(f),
+            #[cfg(feature = "learn")]
+            PilotChoice::Policy(p) => write!(f, "policy:{}", p.dir.display()),
+        }
+    }
+}
+
+impl fmt::Debug for PilotChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+
 /// Every UAV hovers where it is.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Hold;
@@ -118,7 +204,10 @@ pub fn fly(env: &mut Env, pilot: &mut dyn Pilot, mut each_step: impl FnMut(&Env)
     let start = env.step_index();
     while !env.is_done() {
         pilot.act(env, &mut actions);
-        env.step(&actions);
+        // One action per UAV, always: the count cannot be wrong.
+        if env.step(&actions).is_err() {
+            unreachable!("fly passes one action per UAV");
+        }
         each_step(env);
     }
     env.step_index() - start

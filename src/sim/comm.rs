@@ -157,6 +157,8 @@ pub struct Network {
     known_positions: Vec<[f64; 3]>,
     heard_at_step: Vec<u64>,
     pending: Vec<PendingRecord>,
+    /// Scratch for the records due a retry this step.
+    due: Vec<PendingRecord>,
     pub counters: CommCounters,
     /// Links evaluated this step, stamped with the step they belong to: whether each UAV pair's
     /// is up, and each UAV's link to the base station.
@@ -203,6 +205,7 @@ impl Network {
             known_positions: vec![[0.0; 3]; uavs * uavs],
             heard_at_step: vec![0; uavs * uavs],
             pending: Vec::new(),
+            due: Vec::new(),
             counters: CommCounters::default(),
             pair_up: vec![(u64::MAX, false); uavs * uavs],
             base_links: vec![(u64::MAX, NO_LINK); uavs],
@@ -348,16 +351,19 @@ impl Network {
 
     /// Retries the records due this step, relaying those that have used up their retries.
     pub fn process_retries(&mut self, terrain: &TaskTerrain, nodes: &[Node]) {
-        let due: Vec<PendingRecord> = self
-            .pending
-            .iter()
-            .filter(|r| r.next_try_step == self.step)
-            .copied()
-            .collect();
-        self.pending.retain(|r| r.next_try_step != self.step);
-        for record in due {
+        if self.pending.is_empty() {
+            return;
+        }
+        // The due records move to a buffer the network keeps, so a step allocates nothing.
+        let mut due = std::mem::take(&mut self.due);
+        let step = self.step;
+        due.extend(self.pending.iter().filter(|r| r.next_try_step == step));
+        self.pending.retain(|r| r.next_try_step != step);
+        for &record in &due {
             self.attempt(terrain, nodes, record);
         }
+        due.clear();
+        self.due = due;
     }
 
     fn attempt(

@@ -1,13 +1,20 @@
 //! The mission simulator: one `step(actions)` for every user (planners, learners, the app).
 //!
 //! Each step, in this order: every active UAV moves (clamped into R^3) and spends energy; on a
-//! detection step (k % t_d == 0) every active UAV evaluates the DP under it, sends the record to
-//! the base station and broadcasts its position and belief map; records due a retry are retried;
-//! then distances, rewards, coverage, termination and observations are updated.
+//! detection step (k % t_d == 0) every active UAV evaluates the DP under it (exactly, or with
+//! the DQPN when the scenario says so), samples terrain points inside it for the FEN, sends the
+//! record to the base station and broadcasts its position and belief map; records due a retry
+//! are retried; then distances, rewards, coverage, termination and observations are updated.
+//!
+//! What a learner reads after a step: the rewards, each UAV's observation (one contiguous f32
+//! buffer), its FEN input, the global state for centralised critics, the active mask, and
+//! whether the episode terminated (coverage reached, or no UAV left) or was truncated (K_end).
 
 pub mod batch;
 pub mod comm;
+pub mod control;
 pub mod detection;
+pub mod dqpn;
 pub mod energy;
 pub mod kinematics;
 pub mod observation;
@@ -49,6 +56,30 @@ pub struct Detection {
     pub quality: f64,
 }
 
+/// How a step left the episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StepOutcome {
+    /// The episode reached its end state: coverage M_th, or no UAV active. Nothing follows, so
+    /// a learner does not bootstrap past it.
+    pub terminated: bool,
+    /// The episode was cut off at K_end with the mission unfinished.
+    pub truncated: bool,
+}
+
+impl StepOutcome {
+    pub fn is_done(self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("{got} actions for {expected} UAVs: give one [a_x, a_y, a_z] per UAV")]
+    ActionCount { expected: usize, got: usize },
+    #[error("{0}")]
+    Mismatch(String),
+}
+
 /// The metrics of an episode so far (M1-M3 and the counters behind them).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EpisodeMetrics {
@@ -72,6 +103,13 @@ pub struct EpisodeMetrics {
     pub record_latency_mean_s: Option<f64>,
 }
 
+impl EpisodeMetrics {
+    /// M3 as the paper reports it: the completion time, or T_end when coverage was not reached.
+    pub fn completion_or_end_s(&self, end_s: f64) -> f64 {
+        self.completion_time_s.unwrap_or(end_s)
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CommMetrics {
     pub broadcasts_sent: u64,
@@ -81,7 +119,7 @@ pub struct CommMetrics {
     pub records_lost: u64,
 }
 
-/// Scenario constants the step needs, resolved once.
+/// Scenario constants the step needs, resolved once per mission.
 #[derive(Debug, Clone)]
 struct Constants {
     step_s: f64,
@@ -92,7 +130,59 @@ struct Constants {
     mid_band_m: f64,
     energy: EnergyModel,
     detector: Detector,
+    terrain_points: usize,
+    points_per_detection: usize,
 }
+
+impl Constants {
+    fn new(s: &Scenario) -> Constants {
+        let energy = EnergyModel::new(&s.energy, &s.comm);
+        let detector = Detector::new(&s.detection);
+        let steps = |seconds: f64| (seconds / s.time.step_s).round() as u64;
+        Constants {
+            step_s: s.time.step_s,
+            end_step: steps(s.time.end_s),
+            detection_every: steps(s.time.detection_cycle_s),
+            plots_per_side: detector.plots_per_side(s.terrain.size_m),
+            observation_len: observation::observation_len(&s.observation),
+            mid_band_m: (s.flight.band_min_m + s.flight.band_max_m) / 2.0,
+            energy,
+            detector,
+            terrain_points: s.observation.terrain_points,
+            points_per_detection: s.observation.terrain_points_per_detection,
+        }
+    }
+}
+
+/// The terrain points (x, y, elevation, local metres) a UAV has sampled inside the DPs it
+/// detected, newest last, at most `capacity` (older ones are overwritten).
+#[derive(Debug, Clone)]
+struct SensedPoints {
+    points: Vec<[f32; 3]>,
+    next: usize,
+}
+
+impl SensedPoints {
+    fn reset(&mut self, ground: [f32; 3]) {
+        self.points.clear();
+        self.points.push(ground);
+        self.next = 0;
+    }
+
+    fn push(&mut self, p: [f32; 3], capacity: usize) {
+        if self.points.len() < capacity {
+            self.points.push(p);
+        } else {
+            self.points[self.next] = p;
+            self.next = (self.next + 1) % capacity;
+        }
+    }
+}
+
+/// The FEN's input scales: horizontal offsets and heights relative to the UAV are divided by
+/// these, so the points of the last few DPs are about [-1, 1].
+pub const FEN_HORIZONTAL_SCALE_M: f64 = 500.0;
+pub const FEN_VERTICAL_SCALE_M: f64 = 100.0;
 
 /// A simulated mission.
 #[derive(Debug, Clone)]
@@ -103,8 +193,9 @@ pub struct Env {
     reward: RewardSection,
     seed: u64,
     step: u64,
-    done: bool,
+    outcome: StepOutcome,
     uavs: Vec<UavState>,
+    active: Vec<bool>,
     nodes: Vec<Node>,
     visitation: Vec<f32>,
     visitation_sum: f64,
@@ -120,6 +211,9 @@ pub struct Env {
     detections: Vec<Detection>,
     counters: Counters,
     observations: Vec<f32>,
+    sensed: Vec<SensedPoints>,
+    /// Draws the terrain points sampled at detections; seeded from the episode's seed.
+    sensing_rng: ChaCha8Rng,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -129,6 +223,28 @@ struct Counters {
     flyouts: u64,
     near_events: u64,
     collisions: u64,
+}
+
+/// The base station's position over a mission's terrain.
+fn base_station_m(mission: &Mission) -> [f64; 3] {
+    let base = &mission.scenario.base_station;
+    [
+        base.x_m,
+        base.y_m,
+        mission.terrain.elevation_m(base.x_m, base.y_m) + base.height_m,
+    ]
+}
+
+fn network_for(mission: &Mission, k: &Constants) -> Network {
+    let s = &mission.scenario;
+    Network::new(
+        LinkModel::new(&s.comm, &k.energy),
+        &s.comm,
+        s.time.step_s,
+        s.fleet.uavs,
+        k.plots_per_side * k.plots_per_side,
+        base_station_m(mission),
+    )
 }
 
 impl Env {
@@ -141,43 +257,17 @@ impl Env {
     pub fn with_seed(mission: Arc<Mission>, seed: u64) -> Env {
         let s = &mission.scenario;
         let n = s.fleet.uavs;
-        let energy = EnergyModel::new(&s.energy, &s.comm);
-        let detector = Detector::new(&s.detection);
-        let plots_per_side = detector.plots_per_side(s.terrain.size_m);
-        let plots = plots_per_side * plots_per_side;
-        let steps = |seconds: f64| (seconds / s.time.step_s).round() as u64;
-        let base = &s.base_station;
-        let base_station_m = [
-            base.x_m,
-            base.y_m,
-            mission.terrain.elevation_m(base.x_m, base.y_m) + base.height_m,
-        ];
-        let network = Network::new(
-            LinkModel::new(&s.comm, &energy),
-            &s.comm,
-            s.time.step_s,
-            n,
-            plots,
-            base_station_m,
-        );
-        let k = Constants {
-            step_s: s.time.step_s,
-            end_step: steps(s.time.end_s),
-            detection_every: steps(s.time.detection_cycle_s),
-            plots_per_side,
-            observation_len: observation::observation_len(s.observation.window_plots),
-            mid_band_m: (s.flight.band_min_m + s.flight.band_max_m) / 2.0,
-            energy,
-            detector,
-        };
+        let k = Constants::new(s);
+        let plots = k.plots_per_side * k.plots_per_side;
+        let network = network_for(&mission, &k);
         let observation_len = k.observation_len;
         let mut env = Env {
             reward: s.reward,
-            k,
             seed,
             step: 0,
-            done: false,
+            outcome: StepOutcome::default(),
             uavs: Vec::with_capacity(n),
+            active: vec![true; n],
             nodes: Vec::with_capacity(n),
             visitation: vec![0.0; plots],
             visitation_sum: 0.0,
@@ -193,10 +283,48 @@ impl Env {
             detections: Vec::with_capacity(n),
             counters: Counters::default(),
             observations: vec![0.0; n * observation_len],
+            sensed: vec![
+                SensedPoints {
+                    points: Vec::with_capacity(k.terrain_points),
+                    next: 0,
+                };
+                n
+            ],
+            sensing_rng: ChaCha8Rng::seed_from_u64(seed),
+            k,
             mission,
         };
         env.reset(seed);
         env
+    }
+
+    /// Starts a new episode on another mission (another task space, any terrain) with the same
+    /// fleet size, DP grid and observation: the buffers are kept, the mission's constants,
+    /// links and base station are taken anew. The reward section becomes the new mission's.
+    pub fn reset_onto(&mut self, mission: Arc<Mission>, seed: u64) -> Result<(), SimError> {
+        let k = Constants::new(&mission.scenario);
+        let (old, new) = (&self.mission.scenario, &mission.scenario);
+        if new.fleet.uavs != old.fleet.uavs
+            || k.plots_per_side != self.k.plots_per_side
+            || k.observation_len != self.k.observation_len
+        {
+            return Err(SimError::Mismatch(format!(
+                "cannot move a {} UAV, {} x {} DP mission onto one with {} UAVs and {} x {} DPs \
+                 (or another observation)",
+                old.fleet.uavs,
+                self.k.plots_per_side,
+                self.k.plots_per_side,
+                new.fleet.uavs,
+                k.plots_per_side,
+                k.plots_per_side
+            )));
+        }
+        self.network = network_for(&mission, &k);
+        self.reward = mission.scenario.reward;
+        self.k = k;
+        self.mission = mission;
+        self.reset(seed);
+        Ok(())
     }
 
     /// Starts a new episode. Random start positions are drawn from `seed`.
@@ -216,8 +344,9 @@ impl Env {
                     self.k.mid_band_m,
                 ),
             };
+            let ground = terrain.elevation_m(x, y);
             self.uavs.push(UavState {
-                position_m: [x, y, terrain.elevation_m(x, y) + h],
+                position_m: [x, y, ground + h],
                 velocity_mps: [0.0; 3],
                 height_agl_m: h,
                 battery_j: s.energy.battery_j,
@@ -227,9 +356,15 @@ impl Env {
                 last_quality: 0.0,
                 last_base_snr_db: None,
             });
+            // Before its first detection a UAV knows the ground right below it.
+            self.sensed[i].reset([x as f32, y as f32, ground as f32]);
         }
+        // The sensing draws are a stream of their own, so they leave the starts unchanged.
+        self.sensing_rng = ChaCha8Rng::seed_from_u64(seed);
+        self.sensing_rng.set_stream(1);
+        self.active.fill(true);
         self.step = 0;
-        self.done = false;
+        self.outcome = StepOutcome::default();
         self.visitation.fill(0.0);
         self.visitation_sum = 0.0;
         self.completion_step = None;
@@ -249,11 +384,17 @@ impl Env {
     }
 
     /// Advances one step. `actions` holds one `[a_x, a_y, a_z]` in [-1, 1]^3 per UAV (values
-    /// outside are clipped; inactive UAVs ignore theirs). Returns true when the episode is over;
-    /// a finished episode does not move until `reset`.
-    pub fn step(&mut self, actions: &[[f64; 3]]) -> bool {
-        if self.done {
-            return true;
+    /// outside are clipped; inactive UAVs ignore theirs); any other count is an error. A
+    /// finished episode does not move until `reset`: stepping it returns its last outcome.
+    pub fn step(&mut self, actions: &[[f64; 3]]) -> Result<StepOutcome, SimError> {
+        if actions.len() != self.uavs.len() {
+            return Err(SimError::ActionCount {
+                expected: self.uavs.len(),
+                got: actions.len(),
+            });
+        }
+        if self.outcome.is_done() {
+            return Ok(self.outcome);
         }
         let mission = Arc::clone(&self.mission);
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
@@ -261,12 +402,11 @@ impl Env {
         self.network.begin_step(self.step);
         self.terms.fill(RewardTerms::default());
 
-        for (i, uav) in self.uavs.iter_mut().enumerate() {
+        for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
                 uav.velocity_mps = [0.0; 3];
                 continue;
             }
-            let action = actions.get(i).copied().unwrap_or([0.0; 3]);
             let moved =
                 kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s);
             let accel =
@@ -287,6 +427,7 @@ impl Env {
             if uav.battery_j <= 0.0 {
                 uav.battery_j = 0.0;
                 uav.active = false;
+                self.active[i] = false;
             }
             let t = &mut self.terms[i];
             t.energy_j = energy_j;
@@ -352,22 +493,25 @@ impl Env {
         if self.completion_step.is_none() && coverage >= s.detection.coverage_threshold {
             self.completion_step = Some(self.step);
         }
-        self.done = self.completion_step.is_some()
-            || self.step >= self.k.end_step
-            || self.uavs.iter().all(|u| !u.active);
-        if self.done {
+        let terminated = self.completion_step.is_some() || !self.active.contains(&true);
+        self.outcome = StepOutcome {
+            terminated,
+            truncated: !terminated && self.step >= self.k.end_step,
+        };
+        if self.outcome.is_done() {
             self.network.finish();
         }
         self.write_observations();
-        self.done
+        Ok(self.outcome)
     }
 
-    /// Every active UAV evaluates the DP under it; when two look at one DP in the same step
-    /// the better detection gets the credit.
+    /// Every active UAV evaluates the DP under it and samples terrain points inside it; when
+    /// two look at one DP in the same step the better detection gets the credit.
     fn detect(&mut self) {
         let mission = Arc::clone(&self.mission);
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
         let size = s.terrain.size_m;
+        let plot_m = self.k.detector.plot_size_m;
         self.detections.clear();
         for (i, uav) in self.uavs.iter().enumerate() {
             if !uav.active {
@@ -375,12 +519,21 @@ impl Env {
             }
             let p = uav.position_m;
             let plot = self.k.detector.plot_at(size, p[0], p[1]);
-            let quality = self.k.detector.quality(terrain, plot, p);
+            let quality = match &mission.dqpn {
+                Some(dqpn) => dqpn.quality(&self.k.detector, self.k.plots_per_side, plot, p),
+                None => self.k.detector.quality(terrain, plot, p),
+            };
             self.detections.push(Detection {
                 uav: i,
                 plot,
                 quality,
             });
+            for _ in 0..self.k.points_per_detection {
+                let x = (plot[0] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
+                let y = (plot[1] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
+                let z = terrain.elevation_m(x, y);
+                self.sensed[i].push([x as f32, y as f32, z as f32], self.k.terrain_points);
+            }
         }
         let q_th = s.detection.quality_threshold as f32;
         for d in 0..self.detections.len() {
@@ -439,8 +592,9 @@ impl Env {
 
     fn write_observations(&mut self) {
         let mut out = std::mem::take(&mut self.observations);
+        let mission = Arc::clone(&self.mission);
         for (i, o) in out.chunks_exact_mut(self.k.observation_len).enumerate() {
-            observation::write(self, i, o);
+            observation::write(self, i, &mission.scenario.observation, o);
         }
         self.observations = out;
     }
@@ -481,6 +635,11 @@ impl Env {
         &self.uavs
     }
 
+    /// Whether each UAV is still flying (its battery not empty).
+    pub fn active_mask(&self) -> &[bool] {
+        &self.active
+    }
+
     /// Steps taken this episode.
     pub fn step_index(&self) -> u64 {
         self.step
@@ -499,7 +658,12 @@ impl Env {
     }
 
     pub fn is_done(&self) -> bool {
-        self.done
+        self.outcome.is_done()
+    }
+
+    /// How the last step left the episode.
+    pub fn outcome(&self) -> StepOutcome {
+        self.outcome
     }
 
     /// M3 so far: when coverage first reached the threshold.
@@ -571,6 +735,72 @@ impl Env {
         &self.observations[uav * len..(uav + 1) * len]
     }
 
+    /// Values in one UAV's FEN input: n_sample points (x, y, elevation) relative to the UAV,
+    /// then the time fraction k / K_end.
+    pub fn fen_input_len(&self) -> usize {
+        fen_input_len(self.k.terrain_points)
+    }
+
+    /// Writes UAV `uav`'s FEN input (SPEC 9) with the scenario's n_sample points.
+    pub fn write_fen_input(&self, uav: usize, out: &mut [f32]) {
+        self.write_fen_input_of(uav, self.k.terrain_points, out);
+    }
+
+    /// Writes UAV `uav`'s FEN input with `points` points: the terrain points it has sensed,
+    /// oldest first, relative to it and scaled by [`FEN_HORIZONTAL_SCALE_M`] and
+    /// [`FEN_VERTICAL_SCALE_M`]; with fewer sensed than asked for the sensed ones repeat (the
+    /// FEN max-pools over points, so a repeat adds nothing). Last, the time fraction.
+    pub fn write_fen_input_of(&self, uav: usize, points: usize, out: &mut [f32]) {
+        let p = self.uavs[uav].position_m;
+        let sensed = &self.sensed[uav];
+        // The ring's write position is its oldest point once it is full.
+        let count = sensed.points.len();
+        for (j, v) in out[..points * 3].chunks_exact_mut(3).enumerate() {
+            let q = sensed.points[(sensed.next + j) % count];
+            v[0] = ((q[0] as f64 - p[0]) / FEN_HORIZONTAL_SCALE_M) as f32;
+            v[1] = ((q[1] as f64 - p[1]) / FEN_HORIZONTAL_SCALE_M) as f32;
+            v[2] = ((q[2] as f64 - p[2]) / FEN_VERTICAL_SCALE_M) as f32;
+        }
+        out[points * 3] = self.time_fraction();
+    }
+
+    /// The FEN inputs of every UAV, one after the other.
+    pub fn write_fen_inputs(&self, out: &mut [f32]) {
+        let len = self.fen_input_len();
+        for (i, o) in out.chunks_exact_mut(len).enumerate() {
+            self.write_fen_input(i, o);
+        }
+    }
+
+    /// Values in the global state.
+    pub fn global_state_len(&self) -> usize {
+        self.visitation.len() + self.uavs.len() * 5 + 1
+    }
+
+    /// The true state for centralised critics and value functions, each value about [-1, 1]:
+    /// the true visitation map, then per UAV x, y, height offset from mid-band, battery
+    /// fraction and active (1 or 0), then the time fraction.
+    pub fn write_global_state(&self, out: &mut [f32]) {
+        let s = self.scenario();
+        let size = s.terrain.size_m;
+        let half_band = (s.flight.band_max_m - s.flight.band_min_m) / 2.0;
+        let plots = self.visitation.len();
+        out[..plots].copy_from_slice(&self.visitation);
+        for (u, o) in self.uavs.iter().zip(out[plots..].chunks_exact_mut(5)) {
+            o[0] = (u.position_m[0] / size * 2.0 - 1.0) as f32;
+            o[1] = (u.position_m[1] / size * 2.0 - 1.0) as f32;
+            o[2] = ((u.height_agl_m - self.k.mid_band_m) / half_band) as f32;
+            o[3] = (u.battery_j / s.energy.battery_j) as f32;
+            o[4] = u.active as u8 as f32;
+        }
+        out[plots + self.uavs.len() * 5] = self.time_fraction();
+    }
+
+    /// k / K_end.
+    pub fn time_fraction(&self) -> f32 {
+        (self.step as f64 / self.k.end_step as f64) as f32
+    }
+
     pub fn comm_counters(&self) -> &CommCounters {
         &self.network.counters
     }
@@ -605,6 +835,11 @@ impl Env {
     }
 }
 
+/// Values in a FEN input of `points` points.
+pub fn fen_input_len(points: usize) -> usize {
+    points * 3 + 1
+}
+
 pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -627,7 +862,7 @@ mod tests {
     fn hover(env: &mut Env, steps: usize) {
         let actions = vec![[0.0; 3]; env.uav_count()];
         for _ in 0..steps {
-            env.step(&actions);
+            env.step(&actions).unwrap();
         }
     }
 
@@ -669,11 +904,11 @@ mod tests {
         });
         hover(&mut e, 9);
         assert!(!e.is_done());
-        assert!(e.step(&[[0.0; 3]; 2]));
+        assert!(e.step(&[[0.0; 3]; 2]).unwrap().terminated);
         let m = e.metrics();
         assert_eq!((m.completion_time_s, m.steps), (Some(10.0), 10));
         // A finished episode stays put.
-        assert!(e.step(&[[1.0, 1.0, 1.0]; 2]));
+        assert!(e.step(&[[1.0, 1.0, 1.0]; 2]).unwrap().terminated);
         assert_eq!(e.step_index(), 10);
     }
 
@@ -756,13 +991,13 @@ mod tests {
 
         // Fly-out: pushing against the west edge.
         let mut e = env(&[[0.0, 500.0, 75.0]], |_| {});
-        e.step(&[[-1.0, 0.0, 0.0]]);
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
         assert_eq!(e.reward_terms()[0].flyout, 1.0);
         assert_eq!(e.metrics().flyouts, 1);
 
         // Near and collision: two UAVs closing from 50 m to 30 m, then 3 m apart.
         let mut e = env(&[[500.0, 500.0, 75.0], [550.0, 500.0, 75.0]], |_| {});
-        e.step(&[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]);
+        e.step(&[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]).unwrap();
         let t = e.reward_terms();
         assert!((t[0].near_m - 20.0).abs() < 1e-9 && (t[1].near_m - 20.0).abs() < 1e-9);
         assert_eq!(t[0].collision, 0.0);
@@ -779,20 +1014,20 @@ mod tests {
         });
         hover(&mut e, 1);
         assert_eq!(e.reward_terms()[0].height_m, 0.0);
-        e.step(&[[0.0, 0.0, 1.0]]);
+        e.step(&[[0.0, 0.0, 1.0]]).unwrap();
         assert!((e.reward_terms()[0].height_m - 5.0).abs() < 1e-9);
     }
 
     #[test]
     fn a_new_reward_weight_applies_from_the_next_step() {
         let mut e = env(&[[0.0, 500.0, 75.0]], |_| {});
-        e.step(&[[-1.0, 0.0, 0.0]]);
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
         let before = e.rewards()[0];
         e.set_reward_section(RewardSection {
             po: 0.0,
             ..e.reward_section()
         });
-        e.step(&[[-1.0, 0.0, 0.0]]);
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
         assert!((e.rewards()[0] - (before + 50.0)).abs() < 1e-9);
     }
 

@@ -2,7 +2,12 @@
 //! Knowledge of the others and of the map comes from the UAV's own belief (what it detected
 //! and what broadcasts brought it). A UAV not heard from for [`STALE_CYCLES`] broadcast cycles
 //! (out of range, or landed with an empty battery) drops out of the nearest-UAV values.
+//!
+//! The `extended` layout (beyond the paper, for learners) appends what a 5 x 5 window cannot
+//! tell: where in its DP the UAV is (its detection depends on it), the way to the nearest DP it
+//! believes unsensed, and a coarse egocentric map of the belief over the whole task space.
 
+use crate::scenario::{ObservationLayout, ObservationSection};
 use crate::sim::Env;
 
 /// Index of the first value of the belief window.
@@ -11,14 +16,27 @@ pub const WINDOW_OFFSET: usize = 7;
 /// Broadcast cycles without news after which another UAV's position is no longer believed.
 pub const STALE_CYCLES: u64 = 3;
 
-/// Values per observation for a belief window of `window` x `window` DPs. Layout: own x, y and
-/// height offset (3); the nearest UAV's relative x, y, z and distance (4); the window, row by row
-/// from the south-west; battery fraction, belief coverage and time fraction (3).
-pub fn observation_len(window: usize) -> usize {
-    WINDOW_OFFSET + window * window + 3
+/// Values per observation. Layout: own x, y and height offset (3); the nearest UAV's relative
+/// x, y, z and distance (4); the belief window, row by row from the south-west; battery
+/// fraction, belief coverage and time fraction (3). Extended: then the offset from the DP's
+/// centre (2); the nearest believed-unsensed DP's relative x, y and distance (3); the coarse
+/// map, row by row from the south-west.
+pub fn observation_len(o: &ObservationSection) -> usize {
+    let paper = WINDOW_OFFSET + o.window_plots * o.window_plots + 3;
+    match o.layout {
+        ObservationLayout::Paper => paper,
+        ObservationLayout::Extended => paper + 5 + o.coarse_window * o.coarse_window,
+    }
 }
 
-pub fn write(env: &Env, i: usize, out: &mut [f32]) {
+/// `(value * 2 - 1)` of a distance over the diagonal, capped at 1.
+fn scaled_distance(d: f64, diagonal: f64) -> f32 {
+    ((d / diagonal).min(1.0) * 2.0 - 1.0) as f32
+}
+
+/// Writes UAV `i`'s observation in the layout `o` describes (the env's own, or the one a
+/// trained policy needs) into `out` (`observation_len(o)` values).
+pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     let s = env.scenario();
     let size = s.terrain.size_m;
     let half_band = (s.flight.band_max_m - s.flight.band_min_m) / 2.0;
@@ -45,7 +63,7 @@ pub fn write(env: &Env, i: usize, out: &mut [f32]) {
             out[4] = ((q[1] - p[1]) / size) as f32;
             // Heights differ by hundreds of metres at most: a quarter of the side scales them.
             out[5] = ((q[2] - p[2]) / (size / 4.0)).clamp(-1.0, 1.0) as f32;
-            out[6] = ((d / diagonal).min(1.0) * 2.0 - 1.0) as f32;
+            out[6] = scaled_distance(d, diagonal);
         }
         None => {
             out[3..6].fill(0.0);
@@ -56,21 +74,71 @@ pub fn write(env: &Env, i: usize, out: &mut [f32]) {
     let n = env.plots_per_side() as i64;
     let [col, row] = env.detector().plot_at(size, p[0], p[1]).map(|c| c as i64);
     let belief = net.belief_map(i);
-    let window = s.observation.window_plots;
+    let at =
+        |c: i64, r: i64| (c >= 0 && r >= 0 && c < n && r < n).then(|| belief[(r * n + c) as usize]);
+    let window = o.window_plots;
     let half = (window / 2) as i64;
     for dr in -half..=half {
         for dc in -half..=half {
-            let (c, r) = (col + dc, row + dr);
             let k = WINDOW_OFFSET + ((dr + half) as usize) * window + (dc + half) as usize;
-            out[k] = if c < 0 || r < 0 || c >= n || r >= n {
-                -1.0
-            } else {
-                belief[(r * n + c) as usize]
-            };
+            out[k] = at(col + dc, row + dr).unwrap_or(-1.0);
         }
     }
     let tail = WINDOW_OFFSET + window * window;
     out[tail] = (uav.battery_j / s.energy.battery_j) as f32;
     out[tail + 1] = net.belief_coverage(i) as f32;
-    out[tail + 2] = (env.step_index() as f64 / env.end_step() as f64) as f32;
+    out[tail + 2] = env.time_fraction();
+    if o.layout == ObservationLayout::Paper {
+        return;
+    }
+
+    let extra = tail + 3;
+    let plot_m = env.detector().plot_size_m;
+    out[extra] = ((p[0] - (col as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
+    out[extra + 1] = ((p[1] - (row as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
+
+    let q_th = s.detection.quality_threshold as f32;
+    let mut unsensed: Option<(f64, [f64; 2])> = None;
+    for (index, &m) in belief.iter().enumerate() {
+        if m >= q_th {
+            continue;
+        }
+        let (c, r) = ((index as i64 % n) as f64, (index as i64 / n) as f64);
+        let centre = [(c + 0.5) * plot_m, (r + 0.5) * plot_m];
+        let d = (centre[0] - p[0]).hypot(centre[1] - p[1]);
+        if unsensed.is_none_or(|(best, _)| d < best) {
+            unsensed = Some((d, centre));
+        }
+    }
+    match unsensed {
+        Some((d, centre)) => {
+            out[extra + 2] = ((centre[0] - p[0]) / size) as f32;
+            out[extra + 3] = ((centre[1] - p[1]) / size) as f32;
+            out[extra + 4] = scaled_distance(d, diagonal);
+        }
+        None => {
+            out[extra + 2..extra + 4].fill(0.0);
+            out[extra + 4] = 1.0;
+        }
+    }
+
+    // Block (bc, br) of the coarse map holds the mean belief of its DPs inside the task space,
+    // -1 where it lies wholly outside.
+    let (cw, b) = (o.coarse_window as i64, o.coarse_block_plots as i64);
+    let coarse = extra + 5;
+    for br in 0..cw {
+        for bc in 0..cw {
+            let c0 = col + (bc - cw / 2) * b - b / 2;
+            let r0 = row + (br - cw / 2) * b - b / 2;
+            let (mut sum, mut count) = (0.0f32, 0u32);
+            for r in r0.max(0)..(r0 + b).min(n) {
+                for c in c0.max(0)..(c0 + b).min(n) {
+                    sum += belief[(r * n + c) as usize];
+                    count += 1;
+                }
+            }
+            out[coarse + (br * cw + bc) as usize] =
+                if count == 0 { -1.0 } else { sum / count as f32 };
+        }
+    }
 }

@@ -63,7 +63,6 @@ fn a_batch_steps_each_environment_as_if_alone() {
     let uavs = m.scenario.fleet.uavs;
     let mut batch = EnvBatch::new(m.clone(), 3, 100);
     let mut alone: Vec<Env> = (0..3).map(|e| Env::with_seed(m.clone(), 100 + e)).collect();
-    let mut finished = Vec::new();
     for k in 0..300 {
         let actions: Vec<[f64; 3]> = (0..3 * uavs)
             .map(|i| {
@@ -71,9 +70,9 @@ fn a_batch_steps_each_environment_as_if_alone() {
                 [(t * 0.01).sin(), (t * 0.013).cos(), (t * 0.007).sin()]
             })
             .collect();
-        batch.step(&actions, &mut finished);
+        batch.step(&actions).unwrap();
         for (e, env) in alone.iter_mut().enumerate() {
-            env.step(&actions[e * uavs..(e + 1) * uavs]);
+            env.step(&actions[e * uavs..(e + 1) * uavs]).unwrap();
             assert!(
                 fingerprint(env) == fingerprint(&batch.envs()[e]),
                 "env {e} at step {k}"

@@ -47,7 +47,7 @@ proptest! {
         let mut coverage = env.coverage();
         for k in 0..steps {
             let chosen: Vec<[f64; 3]> = (0..uavs).map(|i| actions[(k * uavs + i) % actions.len()]).collect();
-            let done = env.step(&chosen);
+            let done = env.step(&chosen).unwrap().is_done();
             for (i, u) in env.uavs().iter().enumerate() {
                 let [x, y, z] = u.position_m;
                 prop_assert!((0.0..=2000.0).contains(&x) && (0.0..=2000.0).contains(&y), "uav {i} at {x}, {y}");

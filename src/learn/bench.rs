@@ -1,0 +1,126 @@
+//! `terrasweep bench policy`: the cost of one decision step for all UAVs (observations, FEN,
+//! actors: M6/M7, Tables 4 and 8) and of the learner's updates, on freshly initialised
+//! networks of the preset's sizes (the cost does not depend on the weights).
+
+use crate::learn::config::{Algorithm, Preset};
+use crate::learn::fen::Fen;
+use crate::learn::nn;
+use crate::learn::policy::{Policy, PolicyMeta};
+use crate::learn::replay::{Layout, Replay, Transition};
+use crate::learn::td3::Td3;
+use crate::scenario::{Mission, Scenario};
+use crate::sim::Env;
+use rand::RngExt;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+use tch::Device;
+
+pub struct PolicyCost {
+    pub inference_ms: f64,
+    pub updates_per_s: f64,
+}
+
+/// The median of five timed runs of `f`, each `calls` calls, in seconds per call.
+fn median_per_call(calls: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut times: Vec<f64> = (0..5)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..calls {
+                f();
+            }
+            start.elapsed().as_secs_f64() / calls as f64
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[2]
+}
+
+pub fn policy(
+    algorithm: Algorithm,
+    preset: &Preset,
+    scenario: Scenario,
+    device: Device,
+) -> anyhow::Result<PolicyCost> {
+    let mission = Arc::new(Mission::new(scenario, Path::new("."))?);
+    let mut env = Env::new(mission.clone());
+    // A state from mid-mission: the UAVs spread out and have sensed terrain.
+    let actions: Vec<[f64; 3]> = (0..env.uav_count())
+        .map(|i| [if i % 2 == 0 { 1.0 } else { -1.0 }, 0.5, 0.0])
+        .collect();
+    for _ in 0..100 {
+        env.step(&actions)?;
+    }
+    let s = mission.scenario.clone();
+    let fen = algorithm
+        .uses_fen()
+        .then(|| Fen::new(s.observation.terrain_points, &preset.fen, 0, device));
+    let layout = Layout {
+        agents: env.uav_count(),
+        obs_len: env.observation_len(),
+        feat_len: fen.as_ref().map_or(0, Fen::features),
+    };
+    let mut td3 = Td3::new(preset.learner.clone(), layout, 0, device);
+    let meta = PolicyMeta {
+        format: "terrasweep-policy".into(),
+        version: 1,
+        algorithm,
+        agents: layout.agents,
+        obs_len: layout.obs_len,
+        actor_hidden: preset.learner.actor_hidden.clone(),
+        fen: fen.as_ref().map(|_| preset.fen.clone()),
+        observation: s.observation.clone(),
+        control: s.control,
+        episodes_trained: 0,
+        preset: preset.name.clone(),
+        train_tiles: Vec::new(),
+    };
+    let actors = std::mem::replace(
+        &mut td3.actors,
+        Td3::new(preset.learner.clone(), layout, 0, device).actors,
+    );
+    let policy = Policy::from_parts(meta, actors, fen, device);
+    let mut decisions = vec![[0.0; 3]; env.uav_count()];
+    let inference_s = median_per_call(500, || policy.decide(&env, &mut decisions));
+
+    // Updates on a replay of random transitions.
+    let mut replay = Replay::new(layout, 4096);
+    let mut rng = nn::rng(0, 40);
+    let n = layout.agents;
+    let mut random =
+        |k: usize| -> Vec<f32> { (0..k).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    for _ in 0..4096 {
+        let (obs, feat, act) = (
+            random(n * layout.obs_len),
+            random(n * layout.feat_len),
+            random(n * 3),
+        );
+        let (rew, next_obs, next_feat) = (
+            random(n),
+            random(n * layout.obs_len),
+            random(n * layout.feat_len),
+        );
+        replay.push(&Transition {
+            obs: &obs,
+            feat: &feat,
+            actions: &act,
+            rewards: &rew,
+            next_obs: &next_obs,
+            next_feat: &next_feat,
+            active: &vec![1.0; n],
+            terminal: false,
+            discount: 0.9,
+        });
+    }
+    let mut sample_rng = nn::rng(0, 41);
+    let batch_size = preset.learner.batch;
+    let update_s = median_per_call(20, || {
+        let batch = replay.sample(&mut sample_rng, batch_size, device);
+        td3.update(&batch);
+    });
+    Ok(PolicyCost {
+        inference_ms: inference_s * 1e3,
+        updates_per_s: 1.0 / update_s,
+    })
+}

@@ -1,0 +1,284 @@
+//! Algorithms and presets. A preset is a TOML file in `presets/` that says what it changes
+//! from the paper's Table 2 and why; `--preset quick|paper` names a bundled one, any other
+//! value is read as a path.
+
+use crate::learn::dqpn::DqpnConfig;
+use crate::learn::elite::EliteConfig;
+use crate::learn::fen::FenConfig;
+use crate::learn::td3::Td3Config;
+use crate::scenario::{Scenario, ScenarioError};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+/// FA-EIMARL and its ablations (paper Sec 6.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// FEN features and elite imitation.
+    FaEimarl,
+    /// Elite imitation without the FEN.
+    Eimarl,
+    /// The FEN without elite imitation.
+    Famarl,
+}
+
+impl Algorithm {
+    pub const ALL: [Algorithm; 3] = [Algorithm::FaEimarl, Algorithm::Eimarl, Algorithm::Famarl];
+
+    pub fn uses_fen(self) -> bool {
+        matches!(self, Algorithm::FaEimarl | Algorithm::Famarl)
+    }
+
+    pub fn uses_elite_imitation(self) -> bool {
+        matches!(self, Algorithm::FaEimarl | Algorithm::Eimarl)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::FaEimarl => "fa-eimarl",
+            Algorithm::Eimarl => "eimarl",
+            Algorithm::Famarl => "famarl",
+        }
+    }
+}
+
+impl fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Algorithm {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Algorithm::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| format!("unknown algorithm {s:?}: expected fa-eimarl, eimarl or famarl"))
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub name: String,
+    /// Training episodes unless `--episodes` says otherwise.
+    pub episodes: u64,
+    /// Fuji task spaces trained on (Algorithm 3 samples one per episode) and held out.
+    pub train_tiles: Vec<usize>,
+    pub held_out_tiles: Vec<usize>,
+    /// Environments flown side by side per round of training.
+    pub envs: usize,
+    /// Episodes between checkpoints.
+    pub checkpoint_every: u64,
+    /// Changes to the scenario the learners fly, as scenario TOML (merged key by key).
+    #[serde(default)]
+    pub scenario: toml::Table,
+    pub learner: Td3Config,
+    pub elite: EliteConfig,
+    pub fen: FenConfig,
+    pub dqpn: DqpnConfig,
+}
+
+pub const QUICK: &str = include_str!("../../presets/quick.toml");
+pub const PAPER: &str = include_str!("../../presets/paper.toml");
+
+#[derive(Debug, thiserror::Error)]
+pub enum PresetError {
+    #[error("cannot read the preset {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("preset {name}: {message}")]
+    Invalid { name: String, message: String },
+    #[error("preset {name}: its [scenario] changes: {source}")]
+    Scenario { name: String, source: ScenarioError },
+}
+
+impl Preset {
+    /// `quick`, `paper`, or the path of a preset file.
+    pub fn named(name: &str) -> Result<Preset, PresetError> {
+        let text = match name {
+            "quick" => QUICK.to_string(),
+            "paper" => PAPER.to_string(),
+            path if path.ends_with(".toml") || Path::new(path).exists() => {
+                std::fs::read_to_string(path).map_err(|source| PresetError::Io {
+                    path: path.into(),
+                    source,
+                })?
+            }
+            other => {
+                return Err(PresetError::Invalid {
+                    name: other.into(),
+                    message: "unknown preset: expected quick, paper or a preset file".into(),
+                });
+            }
+        };
+        Self::parse(name, &text)
+    }
+
+    pub fn parse(name: &str, text: &str) -> Result<Preset, PresetError> {
+        let invalid = |message: String| PresetError::Invalid {
+            name: name.into(),
+            message,
+        };
+        let preset: Preset =
+            toml::from_str(text).map_err(|e| invalid(e.to_string().trim_end().to_string()))?;
+        preset.validate().map_err(invalid)?;
+        preset.apply(&Scenario::default())?;
+        Ok(preset)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let l = &self.learner;
+        let tiles = crate::terrain::fuji::TILE_COUNT;
+        let checks: [(&str, bool); 14] = [
+            ("episodes must be at least 1", self.episodes >= 1),
+            (
+                "train_tiles must name Fuji task spaces 0-9",
+                !self.train_tiles.is_empty() && self.train_tiles.iter().all(|&t| t < tiles),
+            ),
+            (
+                "held_out_tiles must name Fuji task spaces 0-9",
+                self.held_out_tiles.iter().all(|&t| t < tiles),
+            ),
+            ("envs must be 1 to 64", (1..=64).contains(&self.envs)),
+            (
+                "checkpoint_every must be at least 1",
+                self.checkpoint_every >= 1,
+            ),
+            (
+                "learner.gamma must be in (0, 1]",
+                l.gamma > 0.0 && l.gamma <= 1.0,
+            ),
+            (
+                "learner.actor_lr and critic_lr must be positive",
+                l.actor_lr > 0.0 && l.critic_lr > 0.0,
+            ),
+            (
+                "learner.batch must be at least 1 and at most learner.replay",
+                l.batch >= 1 && l.batch <= l.replay,
+            ),
+            (
+                "learner.actor_hidden and critic_hidden need at least one layer of 1 or more",
+                !l.actor_hidden.is_empty()
+                    && !l.critic_hidden.is_empty()
+                    && l.actor_hidden
+                        .iter()
+                        .chain(&l.critic_hidden)
+                        .all(|&w| w >= 1),
+            ),
+            (
+                "learner.policy_delay must be at least 1",
+                l.policy_delay >= 1,
+            ),
+            ("learner.xi must be in (0, 1]", l.xi > 0.0 && l.xi <= 1.0),
+            (
+                "fen needs positive epochs, batch, features and flights",
+                self.fen.epochs >= 1
+                    && self.fen.batch >= 1
+                    && self.fen.features >= 1
+                    && self.fen.flights_per_tile >= 1
+                    && self.fen.samples_per_flight >= 1,
+            ),
+            (
+                "dqpn needs positive epochs, batch and samples",
+                self.dqpn.epochs >= 1 && self.dqpn.batch >= 1 && self.dqpn.samples_per_tile >= 1,
+            ),
+            (
+                "elite needs delta0 >= 1 and factors above 0",
+                self.elite.delta0 >= 1.0
+                    && self.elite.vartheta_factor > 0.0
+                    && self.elite.delta_factor > 0.0,
+            ),
+        ];
+        for (message, ok) in checks {
+            if !ok {
+                return Err(message.into());
+            }
+        }
+        Ok(())
+    }
+
+    /// `base` with the preset's `[scenario]` changes, validated.
+    pub fn apply(&self, base: &Scenario) -> Result<Scenario, PresetError> {
+        let fail = |source: ScenarioError| PresetError::Scenario {
+            name: self.name.clone(),
+            source,
+        };
+        let mut table = toml::Table::try_from(base).map_err(|e| {
+            fail(ScenarioError::Invalid(format!(
+                "cannot represent the scenario: {e}"
+            )))
+        })?;
+        merge(&mut table, &self.scenario);
+        let text =
+            toml::to_string(&table).map_err(|e| fail(ScenarioError::Invalid(e.to_string())))?;
+        Scenario::parse(&text).map_err(fail)
+    }
+}
+
+/// Merges `changes` into `into`, table by table.
+fn merge(into: &mut toml::Table, changes: &toml::Table) {
+    for (key, value) in changes {
+        match (into.get_mut(key), value) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            _ => {
+                into.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{ObservationLayout, VerticalControl};
+
+    #[test]
+    fn the_bundled_presets_parse_and_change_only_what_they_say() {
+        let quick = Preset::named("quick").unwrap();
+        let s = quick.apply(&Scenario::default()).unwrap();
+        assert_eq!(s.observation.layout, ObservationLayout::Extended);
+        assert_eq!(s.control.vertical, VerticalControl::Height);
+        assert_eq!(
+            s.reward,
+            Scenario::default().reward,
+            "the reward stays the paper's"
+        );
+        let paper = Preset::named("paper").unwrap();
+        assert_eq!(
+            paper.apply(&Scenario::default()).unwrap(),
+            Scenario::default()
+        );
+        assert_eq!(paper.episodes, 10_000);
+        assert_eq!(paper.learner.actor_lr, 1e-5);
+        assert_eq!(paper.learner.replay, 1 << 16);
+    }
+
+    #[test]
+    fn bad_presets_and_algorithms_are_named() {
+        let err = Preset::named("fastest").unwrap_err().to_string();
+        assert!(err.contains("unknown preset"), "{err}");
+        let bad = QUICK.replace("episodes = ", "episodes = 0 #");
+        assert!(
+            Preset::parse("x", &bad)
+                .unwrap_err()
+                .to_string()
+                .contains("episodes")
+        );
+        let bad = format!("{QUICK}\n[scenario.fleet]\nuavs = 0\n");
+        assert!(Preset::parse("x", &bad).is_err());
+        assert!(
+            "maddpg"
+                .parse::<Algorithm>()
+                .unwrap_err()
+                .contains("fa-eimarl")
+        );
+        assert_eq!("famarl".parse::<Algorithm>(), Ok(Algorithm::Famarl));
+    }
+}

@@ -1,0 +1,356 @@
+//! Training the detection quality prediction network (DQPN; SPEC 9, paper Sec 5.2, Eq. 36-37,
+//! Algorithm 1): a dataset of UAV positions over the training task spaces labelled by the
+//! exact evaluation, conv1d and fully connected layers, MSE loss; measured against the exact
+//! value on held-out task spaces. The trained model is exported to the simulator's own format
+//! (`sim::dqpn::DqpnModel`), which runs it without libtorch.
+
+use crate::learn::nn::{self, Activation, Adam, EnsembleMlp};
+use crate::scenario::Mission;
+use crate::sim::detection::Detector;
+use crate::sim::dqpn::{self, DqpnModel, INPUT_LEN, Layer};
+use rand::RngExt;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+use tch::{Device, Kind, Tensor};
+
+const KERNEL: i64 = 3;
+
+/// A preset's `[dqpn]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DqpnConfig {
+    /// Output channels of each conv1d layer (kernel 3, padding 1).
+    pub channels: Vec<usize>,
+    /// Width of the fully connected hidden layer.
+    pub hidden: usize,
+    pub epochs: usize,
+    pub batch: usize,
+    pub lr: f64,
+    /// Labelled samples per training task space (and per held-out one).
+    pub samples_per_tile: usize,
+    /// Whether the training environments detect with the DQPN (Algorithm 3) instead of the
+    /// exact evaluation.
+    pub use_in_training: bool,
+}
+
+/// Inputs (Eq. 36) and exact labels.
+#[derive(Debug, Clone, Default)]
+pub struct DqpnData {
+    pub inputs: Vec<f32>,
+    pub labels: Vec<f32>,
+}
+
+impl DqpnData {
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+}
+
+/// `per_tile` samples from each mission: a DP, a UAV position over it and a height in the
+/// flight band, all uniform; labelled by the exact evaluation.
+pub fn dataset(tasks: &[Arc<Mission>], per_tile: usize, rng: &mut ChaCha8Rng) -> DqpnData {
+    let mut data = DqpnData::default();
+    for mission in tasks {
+        let s = &mission.scenario;
+        let detector = Detector::new(&s.detection);
+        let terrain = &mission.terrain;
+        let summaries = dqpn::plot_summaries(&detector, terrain);
+        let n = detector.plots_per_side(terrain.size_m);
+        let f = &s.flight;
+        for _ in 0..per_tile {
+            let plot = [rng.random_range(0..n), rng.random_range(0..n)];
+            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            let h = rng.random_range(f.band_min_m..=f.band_max_m);
+            let uav = [x, y, terrain.elevation_m(x, y) + h];
+            let summary = &summaries[plot[1] * n + plot[0]];
+            data.inputs
+                .extend(dqpn::input(&detector, summary, plot, uav));
+            data.labels
+                .push(detector.quality(terrain, plot, uav) as f32);
+        }
+    }
+    data
+}
+
+struct Net {
+    /// Per conv layer: weight `[out, in, kernel]`, bias `[out]`.
+    convs: Vec<(Tensor, Tensor)>,
+    fc: EnsembleMlp,
+}
+
+impl Net {
+    fn new(config: &DqpnConfig, rng: &mut ChaCha8Rng, device: Device) -> Net {
+        let mut convs = Vec::new();
+        let mut channels = 1;
+        for &out in &config.channels {
+            let bound = 1.0 / ((channels as i64 * KERNEL) as f64).sqrt();
+            let w = nn::uniform(rng, &[out as i64, channels as i64, KERNEL], bound, device);
+            let b = nn::uniform(rng, &[out as i64], bound, device);
+            convs.push((w.set_requires_grad(true), b.set_requires_grad(true)));
+            channels = out;
+        }
+        let fc = EnsembleMlp::new(
+            1,
+            &[channels * INPUT_LEN, config.hidden, 1],
+            Activation::Identity,
+            rng,
+            device,
+        );
+        Net { convs, fc }
+    }
+
+    /// `[batch, 8]` -> predicted quality `[batch]` in (0, 1).
+    fn forward(&self, x: &Tensor) -> Tensor {
+        let b = x.size()[0];
+        let mut h = x.reshape([b, 1, INPUT_LEN as i64]);
+        for (w, bias) in &self.convs {
+            h = h.conv1d(w, Some(bias), [1], [1], [1], 1).relu();
+        }
+        self.fc.forward(&h.reshape([b, -1])).sigmoid().reshape([b])
+    }
+
+    fn parameters(&self) -> Vec<Tensor> {
+        let mut p: Vec<Tensor> = self
+            .convs
+            .iter()
+            .flat_map(|(w, b)| [w.shallow_clone(), b.shallow_clone()])
+            .collect();
+        p.extend(self.fc.parameters());
+        p
+    }
+
+    /// The same network in the simulator's format (weights as PyTorch lays them out).
+    fn export(&self) -> Result<DqpnModel, String> {
+        let mut layers = Vec::new();
+        for (w, b) in &self.convs {
+            let s = w.size();
+            layers.push(Layer::Conv1d {
+                in_channels: s[1] as usize,
+                out_channels: s[0] as usize,
+                kernel: s[2] as usize,
+                padding: 1,
+                weight: nn::values(w),
+                bias: nn::values(b),
+            });
+            layers.push(Layer::Relu);
+        }
+        layers.push(Layer::Flatten);
+        let named = self.fc.named("fc");
+        for pair in named.chunks(2) {
+            let (w, b) = (&pair[0].1, &pair[1].1);
+            // [1, in, out] -> [out][in].
+            let w = w.get(0);
+            let s = w.size();
+            layers.push(Layer::Linear {
+                inputs: s[0] as usize,
+                outputs: s[1] as usize,
+                weight: nn::values(&w.transpose(0, 1).contiguous()),
+                bias: nn::values(b),
+            });
+            layers.push(Layer::Relu);
+        }
+        layers.pop();
+        layers.push(Layer::Sigmoid);
+        DqpnModel::new(layers)
+    }
+}
+
+/// What training measured (Table 6, Figure 10).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DqpnReport {
+    /// Mean absolute error against the exact value on the held-out task spaces.
+    pub mae: f64,
+    pub max_error: f64,
+    pub train_mae: f64,
+    /// Microseconds per prediction as the simulator makes it (one DP, no libtorch).
+    pub predict_us: f64,
+    /// Microseconds per exact evaluation of a DP's 10,000 cells.
+    pub exact_us: f64,
+    pub train_samples: usize,
+    pub held_out_samples: usize,
+    pub epochs: usize,
+    pub wall_s: f64,
+    /// Figure 10: per epoch, (training MSE, held-out MSE).
+    pub loss: Vec<(f64, f64)>,
+}
+
+/// Trains on `train`, measures on `held_out`; `progress` gets (epoch, training MSE).
+pub fn pretrain(
+    train_tasks: &[Arc<Mission>],
+    held_out_tasks: &[Arc<Mission>],
+    config: &DqpnConfig,
+    seed: u64,
+    device: Device,
+    progress: &mut dyn FnMut(usize, f64),
+) -> Result<(DqpnModel, DqpnReport), String> {
+    let start = Instant::now();
+    let mut rng = nn::rng(seed, 30);
+    let train = dataset(train_tasks, config.samples_per_tile, &mut rng);
+    let held_out = dataset(held_out_tasks, config.samples_per_tile, &mut rng);
+    let net = Net::new(config, &mut rng, device);
+    let params = net.parameters();
+    let mut adam = Adam::new(&params, config.lr);
+    let as_tensors = |d: &DqpnData| {
+        (
+            nn::tensor(&d.inputs, &[d.len() as i64, INPUT_LEN as i64], device),
+            nn::tensor(&d.labels, &[d.len() as i64], device),
+        )
+    };
+    let (xs, ys) = as_tensors(&train);
+    let (hx, hy) = as_tensors(&held_out);
+    let mut order: Vec<i64> = (0..train.len() as i64).collect();
+    let mut loss_curve = Vec::with_capacity(config.epochs);
+    for epoch in 0..config.epochs {
+        adam.lr = nn::cosine_lr(config.lr, epoch, config.epochs);
+        order.shuffle(&mut rng);
+        let (mut sum, mut batches) = (0.0, 0);
+        for chunk in order.chunks(config.batch) {
+            let idx = Tensor::from_slice(chunk).to_device(device);
+            let loss = net
+                .forward(&xs.index_select(0, &idx))
+                .mse_loss(&ys.index_select(0, &idx), tch::Reduction::Mean);
+            Adam::zero_grad(&params);
+            loss.backward();
+            adam.step(&params);
+            sum += nn::scalar(&loss);
+            batches += 1;
+        }
+        let held_out_mse =
+            tch::no_grad(|| nn::scalar(&net.forward(&hx).mse_loss(&hy, tch::Reduction::Mean)));
+        let mean = sum / batches.max(1) as f64;
+        loss_curve.push((mean, held_out_mse));
+        progress(epoch + 1, mean);
+    }
+    let mut model = net.export()?;
+    let errors = |d: &DqpnData| -> Vec<f64> {
+        d.inputs
+            .chunks_exact(INPUT_LEN)
+            .zip(&d.labels)
+            .map(|(x, &y)| {
+                let x: [f32; INPUT_LEN] = x.try_into().unwrap_or([0.0; INPUT_LEN]);
+                (model.predict(&x) - y).abs() as f64
+            })
+            .collect()
+    };
+    let held = errors(&held_out);
+    let mae = held.iter().sum::<f64>() / held.len().max(1) as f64;
+    let max_error = held.iter().copied().fold(0.0, f64::max);
+    let trained = errors(&train);
+    let train_mae = trained.iter().sum::<f64>() / trained.len().max(1) as f64;
+    model.held_out_mae = Some(mae);
+    let (predict_us, exact_us) = timings(&model, held_out_tasks, &mut rng);
+    let report = DqpnReport {
+        mae,
+        max_error,
+        train_mae,
+        predict_us,
+        exact_us,
+        train_samples: train.len(),
+        held_out_samples: held_out.len(),
+        epochs: config.epochs,
+        wall_s: start.elapsed().as_secs_f64(),
+        loss: loss_curve,
+    };
+    let _ = Kind::Float;
+    Ok((model, report))
+}
+
+/// Microseconds per DQPN prediction and per exact evaluation over the same random positions
+/// (the medians of five runs).
+pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) -> (f64, f64) {
+    const PROBES: usize = 4000;
+    let mission = &tasks[0];
+    let detector = Detector::new(&mission.scenario.detection);
+    let terrain = &mission.terrain;
+    let summaries = dqpn::plot_summaries(&detector, terrain);
+    let n = detector.plots_per_side(terrain.size_m);
+    let probes: Vec<([usize; 2], [f64; 3])> = (0..PROBES)
+        .map(|_| {
+            let plot = [rng.random_range(0..n), rng.random_range(0..n)];
+            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            (plot, [x, y, terrain.elevation_m(x, y) + 75.0])
+        })
+        .collect();
+    let median = |f: &dyn Fn() -> f64| {
+        let mut t: Vec<f64> = (0..5).map(|_| f()).collect();
+        t.sort_by(f64::total_cmp);
+        t[2]
+    };
+    let predict = median(&|| {
+        let start = Instant::now();
+        let mut sum = 0.0f32;
+        for (plot, uav) in &probes {
+            let summary = &summaries[plot[1] * n + plot[0]];
+            sum += model.predict(&dqpn::input(&detector, summary, *plot, *uav));
+        }
+        std::hint::black_box(sum);
+        start.elapsed().as_secs_f64() * 1e6 / PROBES as f64
+    });
+    let exact = median(&|| {
+        let start = Instant::now();
+        let mut sum = 0.0;
+        for (plot, uav) in &probes {
+            sum += detector.quality(terrain, *plot, *uav);
+        }
+        std::hint::black_box(sum);
+        start.elapsed().as_secs_f64() * 1e6 / PROBES as f64
+    });
+    (predict, exact)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use std::path::Path;
+
+    fn mission(source: &str) -> Arc<Mission> {
+        let mut s = Scenario::default();
+        s.terrain.source = source.into();
+        Arc::new(Mission::new(s, Path::new(".")).unwrap())
+    }
+
+    #[test]
+    fn training_on_small_data_lowers_the_loss_and_the_export_matches_the_network() {
+        let config = DqpnConfig {
+            channels: vec![8],
+            hidden: 16,
+            epochs: 8,
+            batch: 64,
+            lr: 3e-3,
+            samples_per_tile: 800,
+            use_in_training: false,
+        };
+        let mut epochs = Vec::new();
+        let (model, report) = pretrain(
+            &[mission("fuji:1")],
+            &[mission("fuji:8")],
+            &config,
+            2,
+            Device::Cpu,
+            &mut |e, l| epochs.push((e, l)),
+        )
+        .unwrap();
+        assert_eq!(epochs.len(), 8);
+        assert!(report.loss[7].0 < report.loss[0].0, "{:?}", report.loss);
+        assert!(report.mae < 0.25, "{report:?}");
+        assert_eq!(model.held_out_mae, Some(report.mae));
+
+        // The exported model predicts what the tch network does.
+        let mut rng = nn::rng(2, 30);
+        let net = Net::new(&config, &mut rng, Device::Cpu);
+        let exported = net.export().unwrap();
+        let x = [0.8f32, 0.4, 0.6, 0.1, 0.2, 0.05, 0.3, 0.15];
+        let theirs = nn::values(&net.forward(&nn::tensor(&x, &[1, 8], Device::Cpu)))[0];
+        assert!((exported.predict(&x) - theirs).abs() < 1e-5);
+    }
+}

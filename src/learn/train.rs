@@ -1,0 +1,801 @@
+//! Training (Algorithm 3): pretrain the DQPN and the FEN when the run needs them and they are
+//! not there yet, then episode after episode on task spaces sampled from the training set:
+//! decisions with exploration noise, transitions into the replay buffer, TD3 updates, and elite
+//! imitation on its schedule. Metrics go to `metrics.csv` (one row per episode); checkpoints
+//! hold everything an exact resume needs and are written atomically.
+
+use crate::learn::checkpoint;
+use crate::learn::config::{Algorithm, Preset};
+use crate::learn::dqpn;
+use crate::learn::elite::EliteSchedule;
+use crate::learn::fen::{self, Fen};
+use crate::learn::nn;
+use crate::learn::policy::{Policy, PolicyMeta};
+use crate::learn::replay::{Layout, Replay, Transition};
+use crate::learn::rollout::{DecisionRecord, Rollout};
+use crate::learn::td3::Td3;
+use crate::scenario::{Mission, RewardSection, Scenario};
+use crate::sim::batch::FinishedEpisode;
+use anyhow::{Context, bail};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use tch::{Device, Tensor};
+
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+pub const METRICS: &str = "metrics.csv";
+const CHECKPOINT_FORMAT: &str = "terrasweep-checkpoint";
+
+/// What a training run is.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub algorithm: Algorithm,
+    pub preset: Preset,
+    /// The mission to learn (its terrain is replaced by each training task space).
+    pub scenario: Scenario,
+    pub episodes: u64,
+    pub out: PathBuf,
+    pub seed: u64,
+    pub resume: bool,
+    pub device: Device,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRow {
+    pub episode: u64,
+    pub tile: String,
+    pub seed: u64,
+    /// M1: the episode's reward per agent (raw, as the simulator gives it).
+    pub reward: f64,
+    pub coverage: f64,
+    pub completion_time_s: Option<f64>,
+    pub steps: u64,
+    pub flyouts: u64,
+    pub collisions: u64,
+    pub redundant: u64,
+    /// Mean losses of the updates made during the episode.
+    pub critic_loss: Option<f64>,
+    pub actor_loss: Option<f64>,
+    pub updates: u64,
+    pub decisions: u64,
+    pub env_steps: u64,
+    pub ei_vartheta: Option<f64>,
+    pub ei_delta: Option<f64>,
+    /// The elite, when this episode imitated.
+    pub ei_elite: Option<usize>,
+    /// Wall time of the imitation (its evaluation episode and the copying), seconds.
+    pub ei_overhead_s: Option<f64>,
+    pub wall_s: f64,
+}
+
+const COLUMNS: &str = "episode,tile,seed,reward,coverage,completion_time_s,steps,flyouts,\
+                       collisions,redundant,critic_loss,actor_loss,updates,decisions,env_steps,\
+                       ei_vartheta,ei_delta,ei_elite,ei_overhead_s,wall_s";
+
+impl EpisodeRow {
+    fn csv(&self) -> String {
+        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            self.tile,
+            self.seed,
+            self.reward,
+            self.coverage,
+            opt(self.completion_time_s),
+            self.steps,
+            self.flyouts,
+            self.collisions,
+            self.redundant,
+            opt(self.critic_loss),
+            opt(self.actor_loss),
+            self.updates,
+            self.decisions,
+            self.env_steps,
+            opt(self.ei_vartheta),
+            opt(self.ei_delta),
+            self.ei_elite.map(|e| e.to_string()).unwrap_or_default(),
+            opt(self.ei_overhead_s),
+            self.wall_s,
+        )
+    }
+}
+
+pub struct Trainer {
+    options: TrainOptions,
+    tile_names: Vec<String>,
+    rollout: Rollout,
+    /// Flies elite imitation's evaluation episodes (its own seeds).
+    evaluation: Rollout,
+    td3: Td3,
+    fen: Option<Fen>,
+    replay: Replay,
+    elite: Option<EliteSchedule>,
+    explore_rng: ChaCha8Rng,
+    sample_rng: ChaCha8Rng,
+    episode: u64,
+    decisions: u64,
+    env_steps: u64,
+    wall_before_s: f64,
+    started: Instant,
+    /// `metrics.csv`, open for appending once the run is set up.
+    metrics: Option<std::fs::File>,
+    obs_len: usize,
+}
+
+fn fuji_missions(
+    scenario: &Scenario,
+    tiles: &[usize],
+) -> anyhow::Result<(Vec<Arc<Mission>>, Vec<String>)> {
+    let mut missions = Vec::new();
+    let mut names = Vec::new();
+    for &t in tiles {
+        let mut s = scenario.clone();
+        s.terrain.source = format!("fuji:{t}");
+        s.terrain.centre_lonlat = None;
+        missions.push(Arc::new(Mission::new(s, Path::new("."))?));
+        names.push(format!("fuji:{t}"));
+    }
+    Ok((missions, names))
+}
+
+impl Trainer {
+    /// Sets a run up in `options.out`: a fresh one, or with `resume` the one saved there.
+    pub fn new(options: TrainOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Trainer> {
+        let out = &options.out;
+        let checkpoint_path = out.join(CHECKPOINT);
+        if options.resume && !checkpoint_path.is_file() {
+            bail!(
+                "--resume: {} holds no checkpoint to resume from",
+                out.display()
+            );
+        }
+        if !options.resume && checkpoint_path.exists() {
+            bail!(
+                "{} already holds a training run: continue it with --resume, or choose another \
+                 --out",
+                out.display()
+            );
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        let preset = &options.preset;
+        let mut scenario = preset.apply(&options.scenario)?;
+
+        if preset.dqpn.use_in_training {
+            let model = ensure_dqpn(&options, &scenario, progress)?;
+            scenario.detection.use_dqpn = true;
+            scenario.detection.dqpn_model = model.to_string_lossy().into_owned();
+        }
+        let fen = if options.algorithm.uses_fen() {
+            Some(ensure_fen(&options, &scenario, progress)?)
+        } else {
+            None
+        };
+        let feat_len = fen.as_ref().map_or(0, Fen::features);
+
+        let (missions, tile_names) = fuji_missions(&scenario, &preset.train_tiles)?;
+        let l = &preset.learner;
+        let rollout = Rollout::new(
+            missions.clone(),
+            preset.envs,
+            options.seed,
+            l.gamma,
+            feat_len,
+        )?;
+        let evaluation = Rollout::new(
+            missions,
+            1,
+            options.seed.wrapping_add(1 << 40),
+            l.gamma,
+            feat_len,
+        )?;
+        let obs_len = rollout.obs_len();
+        let layout = Layout {
+            agents: rollout.uavs_per_env(),
+            obs_len,
+            feat_len,
+        };
+        let td3 = Td3::new(l.clone(), layout, options.seed, options.device);
+        let replay = Replay::new(layout, l.replay);
+        let elite = options
+            .algorithm
+            .uses_elite_imitation()
+            .then(|| EliteSchedule::new(&preset.elite));
+        let metrics_path = out.join(METRICS);
+        let mut trainer = Trainer {
+            tile_names,
+            rollout,
+            evaluation,
+            td3,
+            fen,
+            replay,
+            elite,
+            explore_rng: nn::rng(options.seed, 1),
+            sample_rng: nn::rng(options.seed, 2),
+            episode: 0,
+            decisions: 0,
+            env_steps: 0,
+            wall_before_s: 0.0,
+            started: Instant::now(),
+            metrics: None,
+            obs_len,
+            options,
+        };
+        if trainer.options.resume {
+            trainer.restore(&checkpoint_path)?;
+            progress(&format!(
+                "resuming {} after episode {}",
+                trainer.options.out.display(),
+                trainer.episode
+            ));
+        } else {
+            trainer.write_run_description(&scenario)?;
+        }
+        trainer.metrics = Some(open_metrics(&metrics_path, trainer.episode)?);
+        trainer.started = Instant::now();
+        Ok(trainer)
+    }
+
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    /// Episodes between checkpoints (the preset's).
+    pub fn checkpoint_every(&self) -> u64 {
+        self.options.preset.checkpoint_every
+    }
+
+    pub fn target_episodes(&self) -> u64 {
+        self.options.episodes
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.episode >= self.options.episodes
+    }
+
+    pub fn wall_s(&self) -> f64 {
+        self.wall_before_s + self.started.elapsed().as_secs_f64()
+    }
+
+    pub fn elite_schedule(&self) -> Option<&EliteSchedule> {
+        self.elite.as_ref()
+    }
+
+    pub fn elite_schedule_mut(&mut self) -> Option<&mut EliteSchedule> {
+        self.elite.as_mut()
+    }
+
+    /// The reward in force in the training environments.
+    pub fn reward_section(&self) -> RewardSection {
+        self.rollout.batch().envs()[0].reward_section()
+    }
+
+    /// New reward weights for every training environment, from their next step.
+    pub fn set_reward_section(&mut self, reward: RewardSection) {
+        for env in self.rollout.batch_mut().envs_mut() {
+            env.set_reward_section(reward);
+        }
+        for env in self.evaluation.batch_mut().envs_mut() {
+            env.set_reward_section(reward);
+        }
+    }
+
+    fn features_of(fen: &Option<Fen>, len: usize, device: Device, inputs: &[f32]) -> Vec<f32> {
+        match fen {
+            Some(f) => {
+                tch::no_grad(|| nn::values(&f.forward(&fen::inputs_tensor(inputs, len, device))))
+            }
+            None => Vec::new(),
+        }
+    }
+
+    /// Deterministic actions for every UAV of a batch.
+    fn greedy(td3: &Td3, obs: &[f32], feat: &[f32], device: Device, out: &mut [[f64; 3]]) {
+        let l = td3.layout();
+        let rows = obs.len() / (l.obs_len * l.agents);
+        let shape = |w: usize| [rows as i64, l.agents as i64, w as i64];
+        let o = nn::tensor(obs, &shape(l.obs_len), device);
+        let x = if l.feat_len > 0 {
+            Tensor::cat(&[o, nn::tensor(feat, &shape(l.feat_len), device)], 2)
+        } else {
+            o
+        };
+        let a = tch::no_grad(|| td3.act(&x.transpose(0, 1)).transpose(0, 1));
+        let v = nn::values(&a);
+        for (i, d) in out.iter_mut().enumerate() {
+            *d = [0, 1, 2].map(|c| v[i * 3 + c] as f64);
+        }
+    }
+
+    /// One round: an episode in every training environment, learning as it goes, and elite
+    /// imitation when it is due. Returns the rows written to `metrics.csv`.
+    pub fn run_episode(&mut self) -> anyhow::Result<Vec<EpisodeRow>> {
+        let device = self.options.device;
+        let fen_len = self.rollout.fen_input_len();
+        let l = self.options.preset.learner.clone();
+        let (mut critic_sum, mut actor_sum, mut critic_n, mut actor_n) = (0.0, 0.0, 0u64, 0u64);
+        let updates_before = self.td3.updates();
+        let fen = &self.fen;
+        let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+        self.rollout.begin(&mut features);
+        let mut finished: Vec<FinishedEpisode> = Vec::new();
+        let (decisions_before, steps_before) = (self.decisions, self.env_steps);
+        while !self.rollout.all_done() {
+            let explore = &mut self.explore_rng;
+            let td3 = &self.td3;
+            let warm = self.decisions < l.warmup_decisions;
+            let mut choose = |obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]| {
+                if warm {
+                    for d in out.iter_mut() {
+                        *d = [0; 3].map(|_| explore.random_range(-1.0..=1.0));
+                    }
+                    return;
+                }
+                Self::greedy(td3, obs, feat, device, out);
+                for d in out.iter_mut() {
+                    for c in d.iter_mut() {
+                        *c = (*c + l.exploration_noise * nn::normal(explore)).clamp(-1.0, 1.0);
+                    }
+                }
+            };
+            let record = self
+                .rollout
+                .decide(&mut choose, &mut features, &mut |_| {})?;
+            store(
+                &mut self.replay,
+                &record,
+                self.obs_len,
+                self.rollout.feat_len(),
+            );
+            self.decisions += 1;
+            self.env_steps += record.env_steps;
+            finished.extend(record.finished);
+            if self.decisions >= l.warmup_decisions && self.replay.len() >= l.batch {
+                for _ in 0..l.updates_per_decision {
+                    let batch = self.replay.sample(&mut self.sample_rng, l.batch, device);
+                    let s = self.td3.update(&batch);
+                    critic_sum += s.critic_loss;
+                    critic_n += 1;
+                    if let Some(a) = s.actor_loss {
+                        actor_sum += a;
+                        actor_n += 1;
+                    }
+                }
+            }
+        }
+        let mut rows = Vec::with_capacity(finished.len());
+        for f in &finished {
+            self.episode += 1;
+            rows.push(EpisodeRow {
+                episode: self.episode,
+                tile: self.tile_names[f.task].clone(),
+                seed: f.seed,
+                reward: f.metrics.reward_per_agent,
+                coverage: f.metrics.coverage,
+                completion_time_s: f.metrics.completion_time_s,
+                steps: f.metrics.steps,
+                flyouts: f.metrics.flyouts,
+                collisions: f.metrics.collisions,
+                redundant: f.metrics.redundant,
+                critic_loss: (critic_n > 0).then(|| critic_sum / critic_n as f64),
+                actor_loss: (actor_n > 0).then(|| actor_sum / actor_n as f64),
+                updates: self.td3.updates() - updates_before,
+                decisions: self.decisions - decisions_before,
+                env_steps: self.env_steps - steps_before,
+                ei_vartheta: self.elite.map(|e| e.vartheta),
+                ei_delta: self.elite.map(|e| e.delta),
+                ei_elite: None,
+                ei_overhead_s: None,
+                wall_s: 0.0,
+            });
+        }
+        if let Some(schedule) = self.elite
+            && schedule.due(self.episode)
+        {
+            let start = Instant::now();
+            let rewards = self.evaluation_rewards()?;
+            let imitation = self
+                .elite
+                .as_mut()
+                .map(|s| s.imitate(&self.td3.actors, &rewards));
+            if let (Some(row), Some(i)) = (rows.last_mut(), imitation) {
+                row.ei_elite = Some(i.elite);
+                row.ei_overhead_s = Some(start.elapsed().as_secs_f64());
+                row.ei_vartheta = self.elite.map(|e| e.vartheta);
+                row.ei_delta = self.elite.map(|e| e.delta);
+            }
+        }
+        let wall = self.wall_s();
+        let path = self.options.out.join(METRICS);
+        for row in &mut rows {
+            row.wall_s = wall;
+            if let Some(file) = self.metrics.as_mut() {
+                writeln!(file, "{}", row.csv())
+                    .and_then(|()| file.flush())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Ok(rows)
+    }
+
+    /// Elite imitation's evaluation episode: every actor without noise, each agent's step
+    /// rewards.
+    fn evaluation_rewards(&mut self) -> anyhow::Result<Vec<Vec<f64>>> {
+        let device = self.options.device;
+        let fen_len = self.evaluation.fen_input_len();
+        let fen = &self.fen;
+        let td3 = &self.td3;
+        let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+        let n = self.evaluation.uavs_per_env();
+        let mut rewards = vec![Vec::new(); n];
+        self.evaluation.begin(&mut features);
+        while !self.evaluation.all_done() {
+            self.evaluation.decide(
+                &mut |obs, feat, out| Self::greedy(td3, obs, feat, device, out),
+                &mut features,
+                &mut |batch| {
+                    for (i, r) in batch.rewards().iter().enumerate() {
+                        rewards[i].push(*r);
+                    }
+                },
+            )?;
+        }
+        Ok(rewards)
+    }
+
+    /// Imitates the elite now, whatever the schedule says (it still advances).
+    pub fn imitate_now(&mut self) -> anyhow::Result<Option<usize>> {
+        if self.elite.is_none() {
+            return Ok(None);
+        }
+        let rewards = self.evaluation_rewards()?;
+        Ok(self
+            .elite
+            .as_mut()
+            .map(|s| s.imitate(&self.td3.actors, &rewards).elite))
+    }
+
+    fn meta(&self) -> serde_json::Value {
+        let l = self.td3.layout();
+        serde_json::json!({
+            "format": CHECKPOINT_FORMAT,
+            "version": 1,
+            "algorithm": self.options.algorithm,
+            "preset": self.options.preset.name,
+            "agents": l.agents,
+            "obs_len": l.obs_len,
+            "feat_len": l.feat_len,
+            "seed": self.options.seed,
+            "episode": self.episode,
+            "decisions": self.decisions,
+            "env_steps": self.env_steps,
+            "wall_s": self.wall_s(),
+            "elite": self.elite,
+        })
+    }
+
+    /// Writes the checkpoint and the policy, each atomically.
+    pub fn checkpoint(&self) -> anyhow::Result<()> {
+        let mut tensors = self.td3.named();
+        tensors.extend(self.replay.named());
+        let words = |v: u128| Tensor::from_slice(&checkpoint::u128_words(v));
+        tensors.push(("rng.explore".into(), words(self.explore_rng.get_word_pos())));
+        tensors.push(("rng.sample".into(), words(self.sample_rng.get_word_pos())));
+        for (name, r) in [("rollout", &self.rollout), ("evaluation", &self.evaluation)] {
+            let p = r.batch().position();
+            tensors.push((
+                format!("{name}.episodes"),
+                Tensor::from_slice(&[p.episodes_started as i64]),
+            ));
+            tensors.push((format!("{name}.sampler"), words(p.sampler_word_pos)));
+        }
+        checkpoint::save(&self.options.out.join(CHECKPOINT), &tensors, &self.meta())?;
+        self.save_policy()?;
+        Ok(())
+    }
+
+    pub fn save_policy(&self) -> anyhow::Result<()> {
+        let scenario = &self.rollout.batch().envs()[0].scenario();
+        let meta = PolicyMeta {
+            format: "terrasweep-policy".into(),
+            version: 1,
+            algorithm: self.options.algorithm,
+            agents: self.td3.layout().agents,
+            obs_len: self.obs_len,
+            actor_hidden: self.options.preset.learner.actor_hidden.clone(),
+            fen: self.fen.as_ref().map(|_| self.options.preset.fen.clone()),
+            observation: scenario.observation.clone(),
+            control: scenario.control,
+            episodes_trained: self.episode,
+            preset: self.options.preset.name.clone(),
+            train_tiles: self.tile_names.clone(),
+        };
+        Policy::save(
+            &self.options.out,
+            &meta,
+            &self.td3.actors,
+            self.fen.as_ref(),
+        )?;
+        Ok(())
+    }
+
+    fn restore(&mut self, path: &Path) -> anyhow::Result<()> {
+        let (tensors, meta) = checkpoint::load(path)?;
+        let fail = |m: String| anyhow::anyhow!("{}: {m}", path.display());
+        let get = |key: &str| meta.get(key).cloned().unwrap_or(serde_json::Value::Null);
+        if get("format") != CHECKPOINT_FORMAT {
+            return Err(fail("not a terrasweep training checkpoint".into()));
+        }
+        let expected = self.meta();
+        for key in ["algorithm", "agents", "obs_len", "feat_len"] {
+            if get(key) != expected[key] {
+                return Err(fail(format!(
+                    "it was made by a run with {key} = {}, this run has {} (another algorithm, \
+                     fleet or observation)",
+                    get(key),
+                    expected[key]
+                )));
+            }
+        }
+        self.td3.load(&tensors).map_err(fail)?;
+        let t = |k: &str| {
+            tensors
+                .get(k)
+                .ok_or_else(|| fail(format!("it has no tensor {k}")))
+        };
+        self.replay
+            .load(t("replay.data")?, t("replay.position")?)
+            .map_err(fail)?;
+        let word = |k: &str| checkpoint::word_pos(&tensors, k).map_err(fail);
+        self.explore_rng.set_word_pos(word("rng.explore")?);
+        self.sample_rng.set_word_pos(word("rng.sample")?);
+        for (name, r) in [
+            ("rollout", &mut self.rollout),
+            ("evaluation", &mut self.evaluation),
+        ] {
+            let episodes = checkpoint::int(&tensors, &format!("{name}.episodes")).map_err(fail)?;
+            let sampler =
+                checkpoint::word_pos(&tensors, &format!("{name}.sampler")).map_err(fail)?;
+            r.batch_mut().restore(crate::sim::batch::BatchPosition {
+                episodes_started: episodes as u64,
+                sampler_word_pos: sampler,
+            });
+        }
+        let number = |k: &str| {
+            get(k)
+                .as_f64()
+                .ok_or_else(|| fail(format!("meta.json has no {k}")))
+        };
+        self.episode = number("episode")? as u64;
+        self.decisions = number("decisions")? as u64;
+        self.env_steps = number("env_steps")? as u64;
+        self.wall_before_s = number("wall_s")?;
+        if self.elite.is_some() {
+            self.elite = Some(
+                serde_json::from_value(get("elite"))
+                    .map_err(|e| fail(format!("its elite-imitation schedule: {e}")))?,
+            );
+        }
+        Ok(())
+    }
+
+    fn write_run_description(&self, scenario: &Scenario) -> anyhow::Result<()> {
+        let o = &self.options;
+        let description = serde_json::json!({
+            "algorithm": o.algorithm,
+            "seed": o.seed,
+            "episodes": o.episodes,
+            "device": format!("{:?}", o.device),
+            "preset": o.preset,
+            "scenario": scenario,
+            "train_tiles": self.tile_names,
+        });
+        let path = o.out.join("run.json");
+        crate::io::write_atomically(
+            &path,
+            serde_json::to_string_pretty(&description)?.as_bytes(),
+        )
+        .with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    pub fn out(&self) -> &Path {
+        &self.options.out
+    }
+
+    /// The tensors of a checkpoint as a map (for tests that compare runs).
+    pub fn load_checkpoint(path: &Path) -> anyhow::Result<HashMap<String, Tensor>> {
+        Ok(checkpoint::load(path)?.0)
+    }
+}
+
+/// Puts the joint transition of every environment that decided into the replay buffer.
+fn store(replay: &mut Replay, r: &DecisionRecord, obs_len: usize, feat_len: usize) {
+    let n = r.decided.len().max(1);
+    let per_env = r.active.len() / n;
+    let (ol, fl) = (obs_len, feat_len);
+    for (e, &decided) in r.decided.iter().enumerate() {
+        if !decided {
+            continue;
+        }
+        let u = e * per_env..(e + 1) * per_env;
+        replay.push(&Transition {
+            obs: &r.obs[u.start * ol..u.end * ol],
+            feat: &r.feat[u.start * fl..u.end * fl],
+            actions: &r.decisions[u.start * 3..u.end * 3],
+            rewards: &r.rewards[u.clone()],
+            next_obs: &r.next_obs[u.start * ol..u.end * ol],
+            next_feat: &r.next_feat[u.start * fl..u.end * fl],
+            active: &r.active[u],
+            terminal: r.outcomes[e].terminated,
+            discount: r.discounts[e],
+        });
+    }
+}
+
+/// Opens `metrics.csv` for appending after `episode` rows: a fresh file with its header, or,
+/// on resume, the rows up to `episode` (anything after the checkpoint is dropped, so a run
+/// resumed after a crash has each episode once).
+fn open_metrics(path: &Path, episode: u64) -> anyhow::Result<std::fs::File> {
+    let mut text = format!("{COLUMNS}\n");
+    if episode > 0 {
+        let old = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {} to resume it", path.display()))?;
+        for line in old.lines().skip(1) {
+            let Some(Ok(n)) = line.split(',').next().map(str::parse::<u64>) else {
+                continue;
+            };
+            if n <= episode && line.split(',').count() == COLUMNS.split(',').count() {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+    }
+    crate::io::write_atomically(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot append to {}", path.display()))
+}
+
+/// The DQPN of this run: `OUT/dqpn/dqpn.json`, trained now unless it is there.
+fn ensure_dqpn(
+    options: &TrainOptions,
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<PathBuf> {
+    let dir = options.out.join("dqpn");
+    let model = dir.join("dqpn.json");
+    if model.is_file() {
+        crate::sim::dqpn::DqpnModel::load(&model)?;
+        return Ok(std::path::absolute(&model).unwrap_or(model));
+    }
+    progress("pretraining the DQPN");
+    pretrain_dqpn(
+        &options.preset,
+        scenario,
+        options.seed,
+        options.device,
+        &dir,
+        progress,
+    )?;
+    Ok(std::path::absolute(&model).unwrap_or(model))
+}
+
+/// Trains the DQPN on the preset's training tiles, measures it on the held-out ones and
+/// writes `dqpn.json`, `report.json` and `loss.csv` into `dir`.
+pub fn pretrain_dqpn(
+    preset: &Preset,
+    scenario: &Scenario,
+    seed: u64,
+    device: Device,
+    dir: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<dqpn::DqpnReport> {
+    let mut exact = scenario.clone();
+    exact.detection.use_dqpn = false;
+    let (train, _) = fuji_missions(&exact, &preset.train_tiles)?;
+    let (held, _) = fuji_missions(&exact, &preset.held_out_tiles)?;
+    anyhow::ensure!(
+        !held.is_empty(),
+        "the preset holds no task space out to measure the DQPN on"
+    );
+    let epochs = preset.dqpn.epochs;
+    let (model, report) = dqpn::pretrain(&train, &held, &preset.dqpn, seed, device, &mut |e, l| {
+        progress(&format!("DQPN epoch {e}/{epochs}: MSE {l:.5}"))
+    })
+    .map_err(|e| anyhow::anyhow!("DQPN: {e}"))?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |name: &str, bytes: &[u8]| {
+        crate::io::write_atomically(&dir.join(name), bytes)
+            .with_context(|| format!("cannot write {}", dir.join(name).display()))
+    };
+    let mut curve = String::from("epoch,train_mse,held_out_mse\n");
+    for (i, (a, b)) in report.loss.iter().enumerate() {
+        curve.push_str(&format!("{},{a},{b}\n", i + 1));
+    }
+    write("loss.csv", curve.as_bytes())?;
+    write(
+        "report.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write("dqpn.json", model.to_json()?.as_bytes())?;
+    Ok(report)
+}
+
+const FEN_FILE: &str = "fen.safetensors";
+
+/// The FEN of this run: `OUT/fen/fen.safetensors`, pretrained now unless it is there.
+fn ensure_fen(
+    options: &TrainOptions,
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<Fen> {
+    let dir = options.out.join("fen");
+    let path = dir.join(FEN_FILE);
+    let preset = &options.preset;
+    if path.is_file() {
+        let (tensors, _) = checkpoint::load(&path)?;
+        let fen = Fen::new(
+            scenario.observation.terrain_points,
+            &preset.fen,
+            options.seed,
+            options.device,
+        );
+        fen::load_into(&fen, &tensors).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        return Ok(fen);
+    }
+    progress("pretraining the FEN");
+    let (fen, _) = pretrain_fen(
+        preset,
+        scenario,
+        options.seed,
+        options.device,
+        &dir,
+        progress,
+    )?;
+    Ok(fen)
+}
+
+/// Pretrains the FEN on the preset's training tiles and writes `fen.safetensors`,
+/// `report.json` and `loss.csv` into `dir`.
+pub fn pretrain_fen(
+    preset: &Preset,
+    scenario: &Scenario,
+    seed: u64,
+    device: Device,
+    dir: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<(Fen, fen::FenReport)> {
+    let mut exact = scenario.clone();
+    exact.detection.use_dqpn = false;
+    let (train, names) = fuji_missions(&exact, &preset.train_tiles)?;
+    let epochs = preset.fen.epochs;
+    let (fen, report) = fen::pretrain(&train, names, &preset.fen, seed, device, &mut |e, l| {
+        progress(&format!("FEN epoch {e}/{epochs}: loss {l:.4}"))
+    });
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |name: &str, bytes: &[u8]| {
+        crate::io::write_atomically(&dir.join(name), bytes)
+            .with_context(|| format!("cannot write {}", dir.join(name).display()))
+    };
+    let mut curve = String::from("epoch,loss\n");
+    for (i, l) in report.loss.iter().enumerate() {
+        curve.push_str(&format!("{},{l}\n", i + 1));
+    }
+    write("loss.csv", curve.as_bytes())?;
+    write(
+        "report.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    let meta = serde_json::json!({"format": "terrasweep-fen", "config": preset.fen,
+        "points": fen.points(), "report": report});
+    checkpoint::save(&dir.join(FEN_FILE), &fen.named(), &meta)?;
+    Ok((fen, report))
+}
