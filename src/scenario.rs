@@ -188,15 +188,27 @@ pub enum ObservationLayout {
 
 /// How a learned policy's actions become UAV commands. The paper decides every step with the
 /// action as the velocity (the defaults); the learners' quick preset decides once per detection
-/// cycle and sets the height above ground (SPEC 3's velocity limits still hold).
+/// cycle, names the next DP to fly to and the height above ground (SPEC 3's velocity limits and
+/// flight band still hold).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlSection {
     /// Steps a decision is held for (1: every step).
     pub decision_steps: u32,
+    /// `velocity`: a_x, a_y are the horizontal velocity (SPEC 3). `waypoint`: they pick a point
+    /// up to one DP away from the centre of the UAV's DP at the decision (a = (1, 0): the
+    /// centre of the DP to the east), flown to at up to the speed limit and held.
+    pub horizontal: HorizontalControl,
     /// `velocity`: a_z is the vertical velocity (SPEC 3). `height`: a_z picks a height above
     /// ground in the band, held by following the terrain under the vertical speed limit.
     pub vertical: VerticalControl,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HorizontalControl {
+    Velocity,
+    Waypoint,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -375,6 +387,7 @@ impl Default for ControlSection {
     fn default() -> Self {
         ControlSection {
             decision_steps: 1,
+            horizontal: HorizontalControl::Velocity,
             vertical: VerticalControl::Velocity,
         }
     }

@@ -1,6 +1,6 @@
 //! `terrasweep pretrain`, `train`, `eval` and `bench policy`: the learners on the command line.
 
-use crate::cli::{MissionArgs, print_json};
+use crate::cli::MissionArgs;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 
@@ -133,6 +133,7 @@ mod disabled {
 mod enabled {
     use super::*;
     use crate::cli::mission::scenario_from;
+    use crate::cli::print_json;
     use crate::learn::config::{Algorithm, Preset};
     use crate::learn::policy::{LoadedPolicy, PolicyMeta};
     use crate::learn::train::{EpisodeRow, TrainOptions, Trainer};

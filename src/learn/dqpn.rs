@@ -7,14 +7,14 @@
 use crate::learn::nn::{self, Activation, Adam, EnsembleMlp};
 use crate::scenario::Mission;
 use crate::sim::detection::Detector;
-use crate::sim::dqpn::{self, DqpnModel, INPUT_LEN, Layer};
+use crate::sim::dqpn::{self, DqpnInput, DqpnModel, Layer};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
 const KERNEL: i64 = 3;
 
@@ -22,25 +22,44 @@ const KERNEL: i64 = 3;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DqpnConfig {
+    /// `{ kind = "eq36" }`, Eq. 36's eight values, or `{ kind = "grid", side = N }`, the
+    /// heights of an N x N grid of cells instead of the corners and centre (beyond the paper).
+    #[serde(default)]
+    pub input: DqpnInput,
     /// Output channels of each conv1d layer (kernel 3, padding 1).
     pub channels: Vec<usize>,
-    /// Width of the fully connected hidden layer.
-    pub hidden: usize,
+    /// Widths of the fully connected hidden layers.
+    pub hidden: Vec<usize>,
     pub epochs: usize,
     pub batch: usize,
     pub lr: f64,
     /// Labelled samples per training task space (and per held-out one).
     pub samples_per_tile: usize,
+    /// Share of the samples with the UAV within `centred_radius_m` of the DP's centre, where
+    /// UAVs that fly DP to DP detect; the rest anywhere over the DP.
+    pub centred_share: f64,
+    pub centred_radius_m: f64,
+    /// Each training task space also appears with its relief multiplied by these factors
+    /// (vertical exaggeration, the samples shared out evenly), so the network sees slopes as
+    /// steep as the held-out task spaces'. 1 alone: the task spaces as they are.
+    #[serde(default = "unexaggerated")]
+    pub relief_factors: Vec<f64>,
     /// Whether the training environments detect with the DQPN (Algorithm 3) instead of the
     /// exact evaluation.
     pub use_in_training: bool,
 }
 
-/// Inputs (Eq. 36) and exact labels.
+fn unexaggerated() -> Vec<f64> {
+    vec![1.0]
+}
+
+/// Inputs and exact labels; `centred` marks the samples drawn near a DP's centre.
 #[derive(Debug, Clone, Default)]
 pub struct DqpnData {
+    pub input_len: usize,
     pub inputs: Vec<f32>,
     pub labels: Vec<f32>,
+    pub centred: Vec<bool>,
 }
 
 impl DqpnData {
@@ -53,34 +72,65 @@ impl DqpnData {
     }
 }
 
-/// `per_tile` samples from each mission: a DP, a UAV position over it and a height in the
-/// flight band, all uniform; labelled by the exact evaluation.
-pub fn dataset(tasks: &[Arc<Mission>], per_tile: usize, rng: &mut ChaCha8Rng) -> DqpnData {
-    let mut data = DqpnData::default();
-    for mission in tasks {
+/// `per_tile` samples from each mission: a DP, a UAV position over it (near its centre for
+/// `centred_share` of them, anywhere over it for the rest) and a height in the flight band,
+/// uniform; labelled by the exact evaluation.
+pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng) -> DqpnData {
+    let len = config.input.len();
+    let mut data = DqpnData {
+        input_len: len,
+        ..DqpnData::default()
+    };
+    let mut values = vec![0.0; len];
+    let factors = if config.relief_factors.is_empty() {
+        unexaggerated()
+    } else {
+        config.relief_factors.clone()
+    };
+    let per_terrain = config.samples_per_tile / factors.len();
+    for (mission, &factor) in tasks
+        .iter()
+        .flat_map(|m| factors.iter().map(move |f| (m, f)))
+    {
         let s = &mission.scenario;
         let detector = Detector::new(&s.detection);
-        let terrain = &mission.terrain;
-        let summaries = dqpn::plot_summaries(&detector, terrain);
+        let scaled;
+        let terrain = if factor == 1.0 {
+            &*mission.terrain
+        } else {
+            scaled = mission.terrain.exaggerated(factor);
+            &scaled
+        };
+        let summaries = dqpn::plot_summaries(&detector, terrain, config.input);
         let n = detector.plots_per_side(terrain.size_m);
+        let d = detector.plot_size_m;
         let f = &s.flight;
-        for _ in 0..per_tile {
+        for _ in 0..per_terrain {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
-            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
-            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            let centred = rng.random_range(0.0..1.0) < config.centred_share;
+            let (lo, hi) = if centred {
+                let r = (config.centred_radius_m / d).clamp(0.0, 0.5);
+                (0.5 - r, 0.5 + r)
+            } else {
+                (0.0, 1.0)
+            };
+            let x = (plot[0] as f64 + rng.random_range(lo..=hi)) * d;
+            let y = (plot[1] as f64 + rng.random_range(lo..=hi)) * d;
             let h = rng.random_range(f.band_min_m..=f.band_max_m);
             let uav = [x, y, terrain.elevation_m(x, y) + h];
             let summary = &summaries[plot[1] * n + plot[0]];
-            data.inputs
-                .extend(dqpn::input(&detector, summary, plot, uav));
+            dqpn::write_input(&detector, summary, plot, uav, &mut values);
+            data.inputs.extend_from_slice(&values);
             data.labels
                 .push(detector.quality(terrain, plot, uav) as f32);
+            data.centred.push(centred);
         }
     }
     data
 }
 
 struct Net {
+    input: DqpnInput,
     /// Per conv layer: weight `[out, in, kernel]`, bias `[out]`.
     convs: Vec<(Tensor, Tensor)>,
     fc: EnsembleMlp,
@@ -97,20 +147,21 @@ impl Net {
             convs.push((w.set_requires_grad(true), b.set_requires_grad(true)));
             channels = out;
         }
-        let fc = EnsembleMlp::new(
-            1,
-            &[channels * INPUT_LEN, config.hidden, 1],
-            Activation::Identity,
-            rng,
-            device,
-        );
-        Net { convs, fc }
+        let mut sizes = vec![channels * config.input.len()];
+        sizes.extend(&config.hidden);
+        sizes.push(1);
+        let fc = EnsembleMlp::new(1, &sizes, Activation::Identity, rng, device);
+        Net {
+            input: config.input,
+            convs,
+            fc,
+        }
     }
 
-    /// `[batch, 8]` -> predicted quality `[batch]` in (0, 1).
+    /// `[batch, input]` -> predicted quality `[batch]` in (0, 1).
     fn forward(&self, x: &Tensor) -> Tensor {
         let b = x.size()[0];
-        let mut h = x.reshape([b, 1, INPUT_LEN as i64]);
+        let mut h = x.reshape([b, 1, self.input.len() as i64]);
         for (w, bias) in &self.convs {
             h = h.conv1d(w, Some(bias), [1], [1], [1], 1).relu();
         }
@@ -159,7 +210,7 @@ impl Net {
         }
         layers.pop();
         layers.push(Layer::Sigmoid);
-        DqpnModel::new(layers)
+        DqpnModel::new(self.input, layers)
     }
 }
 
@@ -169,6 +220,9 @@ pub struct DqpnReport {
     /// Mean absolute error against the exact value on the held-out task spaces.
     pub mae: f64,
     pub max_error: f64,
+    /// The same over the held-out samples near a DP's centre, and over the others.
+    pub mae_centred: f64,
+    pub mae_anywhere: f64,
     pub train_mae: f64,
     /// Microseconds per prediction as the simulator makes it (one DP, no libtorch).
     pub predict_us: f64,
@@ -193,14 +247,20 @@ pub fn pretrain(
 ) -> Result<(DqpnModel, DqpnReport), String> {
     let start = Instant::now();
     let mut rng = nn::rng(seed, 30);
-    let train = dataset(train_tasks, config.samples_per_tile, &mut rng);
-    let held_out = dataset(held_out_tasks, config.samples_per_tile, &mut rng);
+    let train = dataset(train_tasks, config, &mut rng);
+    let as_they_are = DqpnConfig {
+        relief_factors: unexaggerated(),
+        ..config.clone()
+    };
+    let held_out = dataset(held_out_tasks, &as_they_are, &mut rng);
     let net = Net::new(config, &mut rng, device);
     let params = net.parameters();
     let mut adam = Adam::new(&params, config.lr);
+    config.input.check()?;
+    let len = config.input.len();
     let as_tensors = |d: &DqpnData| {
         (
-            nn::tensor(&d.inputs, &[d.len() as i64, INPUT_LEN as i64], device),
+            nn::tensor(&d.inputs, &[d.len() as i64, len as i64], device),
             nn::tensor(&d.labels, &[d.len() as i64], device),
         )
     };
@@ -232,16 +292,24 @@ pub fn pretrain(
     let mut model = net.export()?;
     let errors = |d: &DqpnData| -> Vec<f64> {
         d.inputs
-            .chunks_exact(INPUT_LEN)
+            .chunks_exact(len)
             .zip(&d.labels)
-            .map(|(x, &y)| {
-                let x: [f32; INPUT_LEN] = x.try_into().unwrap_or([0.0; INPUT_LEN]);
-                (model.predict(&x) - y).abs() as f64
-            })
+            .map(|(x, &y)| (model.predict(x) - y).abs() as f64)
             .collect()
     };
     let held = errors(&held_out);
-    let mae = held.iter().sum::<f64>() / held.len().max(1) as f64;
+    let mean = |v: &mut dyn Iterator<Item = f64>| {
+        let (sum, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+        sum / n.max(1) as f64
+    };
+    let mae = mean(&mut held.iter().copied());
+    let pick = |centred: bool| {
+        held.iter()
+            .zip(&held_out.centred)
+            .filter(move |(_, c)| **c == centred)
+            .map(|(e, _)| *e)
+    };
+    let (mae_centred, mae_anywhere) = (mean(&mut pick(true)), mean(&mut pick(false)));
     let max_error = held.iter().copied().fold(0.0, f64::max);
     let trained = errors(&train);
     let train_mae = trained.iter().sum::<f64>() / trained.len().max(1) as f64;
@@ -250,6 +318,8 @@ pub fn pretrain(
     let report = DqpnReport {
         mae,
         max_error,
+        mae_centred,
+        mae_anywhere,
         train_mae,
         predict_us,
         exact_us,
@@ -259,18 +329,17 @@ pub fn pretrain(
         wall_s: start.elapsed().as_secs_f64(),
         loss: loss_curve,
     };
-    let _ = Kind::Float;
     Ok((model, report))
 }
 
-/// Microseconds per DQPN prediction and per exact evaluation over the same random positions
-/// (the medians of five runs).
+/// Microseconds per DQPN prediction (input and forward pass, as the simulator makes it) and
+/// per exact evaluation over the same random positions: the medians of five runs.
 pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) -> (f64, f64) {
     const PROBES: usize = 4000;
     let mission = &tasks[0];
     let detector = Detector::new(&mission.scenario.detection);
     let terrain = &mission.terrain;
-    let summaries = dqpn::plot_summaries(&detector, terrain);
+    let summaries = dqpn::plot_summaries(&detector, terrain, model.input);
     let n = detector.plots_per_side(terrain.size_m);
     let probes: Vec<([usize; 2], [f64; 3])> = (0..PROBES)
         .map(|_| {
@@ -280,30 +349,29 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
             (plot, [x, y, terrain.elevation_m(x, y) + 75.0])
         })
         .collect();
-    let median = |f: &dyn Fn() -> f64| {
-        let mut t: Vec<f64> = (0..5).map(|_| f()).collect();
-        t.sort_by(f64::total_cmp);
-        t[2]
+    let median_us = |f: &mut dyn FnMut([usize; 2], [f64; 3]) -> f64| {
+        let mut runs: Vec<f64> = (0..6)
+            .map(|_| {
+                let start = Instant::now();
+                let mut sum = 0.0;
+                for (plot, uav) in &probes {
+                    sum += f(*plot, *uav);
+                }
+                std::hint::black_box(sum);
+                start.elapsed().as_secs_f64() * 1e6 / PROBES as f64
+            })
+            .collect();
+        runs.remove(0);
+        runs.sort_by(f64::total_cmp);
+        runs[2]
     };
-    let predict = median(&|| {
-        let start = Instant::now();
-        let mut sum = 0.0f32;
-        for (plot, uav) in &probes {
-            let summary = &summaries[plot[1] * n + plot[0]];
-            sum += model.predict(&dqpn::input(&detector, summary, *plot, *uav));
-        }
-        std::hint::black_box(sum);
-        start.elapsed().as_secs_f64() * 1e6 / PROBES as f64
+    let mut x = vec![0.0; model.input.len()];
+    let predict = median_us(&mut |plot, uav| {
+        let summary = &summaries[plot[1] * n + plot[0]];
+        dqpn::write_input(&detector, summary, plot, uav, &mut x);
+        model.predict(&x) as f64
     });
-    let exact = median(&|| {
-        let start = Instant::now();
-        let mut sum = 0.0;
-        for (plot, uav) in &probes {
-            sum += detector.quality(terrain, *plot, *uav);
-        }
-        std::hint::black_box(sum);
-        start.elapsed().as_secs_f64() * 1e6 / PROBES as f64
-    });
+    let exact = median_us(&mut |plot, uav| detector.quality(terrain, plot, uav));
     (predict, exact)
 }
 
@@ -322,12 +390,16 @@ mod tests {
     #[test]
     fn training_on_small_data_lowers_the_loss_and_the_export_matches_the_network() {
         let config = DqpnConfig {
+            input: DqpnInput::Eq36,
             channels: vec![8],
-            hidden: 16,
+            hidden: vec![16],
             epochs: 8,
             batch: 64,
             lr: 3e-3,
             samples_per_tile: 800,
+            centred_share: 0.5,
+            centred_radius_m: 20.0,
+            relief_factors: vec![1.0, 1.5],
             use_in_training: false,
         };
         let mut epochs = Vec::new();

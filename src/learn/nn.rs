@@ -19,12 +19,14 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn apply(self, x: Tensor) -> Tensor {
-        match self {
-            Activation::Identity => x,
-            Activation::Relu => x.relu(),
-            Activation::Tanh => x.tanh(),
-        }
+    /// In place: the layers' fresh outputs are not needed by their own backward pass.
+    fn apply(self, mut x: Tensor) -> Tensor {
+        let _ = match self {
+            Activation::Identity => return x,
+            Activation::Relu => x.relu_(),
+            Activation::Tanh => x.tanh_(),
+        };
+        x
     }
 }
 
@@ -110,7 +112,7 @@ impl EnsembleMlp {
             h = if l == last {
                 self.output.apply(h)
             } else {
-                h.relu()
+                Activation::Relu.apply(h)
             };
         }
         if single { h.squeeze_dim(0) } else { h }
@@ -126,7 +128,7 @@ impl EnsembleMlp {
             h = if l == last {
                 self.output.apply(h)
             } else {
-                h.relu()
+                Activation::Relu.apply(h)
             };
         }
         h

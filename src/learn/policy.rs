@@ -233,6 +233,14 @@ pub struct PolicyPilot {
     decisions: Vec<[f64; 3]>,
 }
 
+impl std::fmt::Debug for PolicyPilot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PolicyPilot")
+            .field("controller", &self.controller)
+            .finish()
+    }
+}
+
 impl PolicyPilot {
     pub fn new(policy: Arc<Mutex<Policy>>) -> PolicyPilot {
         let controller = policy
@@ -250,6 +258,7 @@ impl PolicyPilot {
 impl Pilot for PolicyPilot {
     fn reset(&mut self, env: &Env) {
         self.decisions = vec![[0.0; 3]; env.uav_count()];
+        self.controller = Controller::new(self.controller.section());
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
@@ -259,7 +268,8 @@ impl Pilot for PolicyPilot {
         if self.controller.decides_now(env) {
             let policy = self.policy.lock().unwrap_or_else(|e| e.into_inner());
             policy.decide(env, &mut self.decisions);
+            self.controller.decide(env, &self.decisions);
         }
-        self.controller.actions(env, &self.decisions, actions);
+        self.controller.actions(env, actions);
     }
 }

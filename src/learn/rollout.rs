@@ -35,7 +35,8 @@ pub struct DecisionRecord {
 
 pub struct Rollout {
     batch: EnvBatch,
-    controller: Controller,
+    /// One per environment: the decisions in force and their waypoints.
+    controllers: Vec<Controller>,
     gamma: f64,
     uavs: usize,
     obs_len: usize,
@@ -51,6 +52,9 @@ pub struct Rollout {
 
 /// Computes FEN features `[uavs * feat_len]` from FEN inputs `[uavs * fen_input_len]`.
 pub type Features<'a> = dyn FnMut(&[f32]) -> Vec<f32> + 'a;
+
+/// Writes every UAV's decision from the observations and FEN features.
+pub type Choose<'a> = dyn FnMut(&[f32], &[f32], &mut [[f64; 3]]) + 'a;
 
 impl Rollout {
     /// `envs` environments over `tasks` (each episode samples one); `feat_len` is the FEN
@@ -71,7 +75,7 @@ impl Rollout {
         let first = &batch.envs()[0];
         let (obs_len, fen_len) = (first.observation_len(), first.fen_input_len());
         Ok(Rollout {
-            controller: Controller::new(control),
+            controllers: vec![Controller::new(control); batch.len()],
             gamma,
             uavs,
             obs_len,
@@ -137,7 +141,7 @@ impl Rollout {
     /// `each_step(batch)` after every step.
     pub fn decide(
         &mut self,
-        choose: &mut dyn FnMut(&[f32], &[f32], &mut [[f64; 3]]),
+        choose: &mut Choose,
         features: &mut Features,
         each_step: &mut dyn FnMut(&EnvBatch),
     ) -> Result<DecisionRecord, SimError> {
@@ -147,6 +151,11 @@ impl Rollout {
         choose(&self.obs, &self.feat, &mut self.held);
         for d in &mut self.held {
             *d = d.map(|c| if c.is_nan() { 0.0 } else { c.clamp(-1.0, 1.0) });
+        }
+        for (e, env) in self.batch.envs().iter().enumerate() {
+            if decided[e] {
+                self.controllers[e].decide(env, &self.held[e * per_env..(e + 1) * per_env]);
+            }
         }
         let mut record = DecisionRecord {
             decided: decided.clone(),
@@ -159,7 +168,7 @@ impl Rollout {
             ..DecisionRecord::default()
         };
         let mut discount = vec![1.0f64; envs];
-        for _ in 0..self.controller.decision_steps() {
+        for _ in 0..self.controllers[0].decision_steps() {
             if self.all_done() {
                 break;
             }
@@ -167,11 +176,7 @@ impl Rollout {
             for (e, env) in self.batch.envs().iter().enumerate() {
                 let range = e * per_env..(e + 1) * per_env;
                 if flying[e] {
-                    self.controller.actions(
-                        env,
-                        &self.held[range.clone()],
-                        &mut self.actions[range],
-                    );
+                    self.controllers[e].actions(env, &mut self.actions[range]);
                 } else {
                     self.actions[range].fill([0.0; 3]);
                 }
@@ -179,8 +184,12 @@ impl Rollout {
             self.batch.step(&self.actions)?;
             let rewards = self.batch.rewards();
             for e in (0..envs).filter(|&e| flying[e]) {
-                for i in e * per_env..(e + 1) * per_env {
-                    record.rewards[i] += (discount[e] * rewards[i]) as f32;
+                let range = e * per_env..(e + 1) * per_env;
+                for (sum, r) in record.rewards[range.clone()]
+                    .iter_mut()
+                    .zip(&rewards[range])
+                {
+                    *sum += (discount[e] * r) as f32;
                 }
                 discount[e] *= self.gamma;
                 record.env_steps += 1;
@@ -210,7 +219,7 @@ impl Rollout {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{ControlSection, Scenario, VerticalControl};
+    use crate::scenario::{ControlSection, HorizontalControl, Scenario, VerticalControl};
     use std::path::Path;
 
     #[test]
@@ -222,6 +231,7 @@ mod tests {
         s.time.end_s = 30.0;
         s.control = ControlSection {
             decision_steps: 10,
+            horizontal: HorizontalControl::Velocity,
             vertical: VerticalControl::Height,
         };
         let m = Arc::new(Mission::new(s, Path::new(".")).unwrap());

@@ -28,8 +28,10 @@ pub struct Td3Config {
     pub replay: usize,
     pub actor_hidden: Vec<usize>,
     pub critic_hidden: Vec<usize>,
-    /// Standard deviation of the Gaussian exploration noise on actions.
+    /// Standard deviation of the Gaussian exploration noise on actions, at the start of
+    /// training and at its last episode (linear in between).
     pub exploration_noise: f64,
+    pub exploration_noise_final: f64,
     /// Target policy smoothing: noise standard deviation and clip.
     pub policy_noise: f64,
     pub noise_clip: f64,
@@ -297,6 +299,7 @@ mod tests {
             actor_hidden: vec![16],
             critic_hidden: vec![32],
             exploration_noise: 0.1,
+            exploration_noise_final: 0.1,
             policy_noise: 0.2,
             noise_clip: 0.5,
             policy_delay: 2,

@@ -330,6 +330,9 @@ impl Trainer {
             let explore = &mut self.explore_rng;
             let td3 = &self.td3;
             let warm = self.decisions < l.warmup_decisions;
+            let progress = (self.episode as f64 / self.options.episodes.max(1) as f64).min(1.0);
+            let sigma =
+                l.exploration_noise + (l.exploration_noise_final - l.exploration_noise) * progress;
             let mut choose = |obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]| {
                 if warm {
                     for d in out.iter_mut() {
@@ -340,7 +343,7 @@ impl Trainer {
                 Self::greedy(td3, obs, feat, device, out);
                 for d in out.iter_mut() {
                     for c in d.iter_mut() {
-                        *c = (*c + l.exploration_noise * nn::normal(explore)).clamp(-1.0, 1.0);
+                        *c = (*c + sigma * nn::normal(explore)).clamp(-1.0, 1.0);
                     }
                 }
             };
@@ -798,4 +801,138 @@ pub fn pretrain_fen(
         "points": fen.points(), "report": report});
     checkpoint::save(&dir.join(FEN_FILE), &fen.named(), &meta)?;
     Ok((fen, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A preset small enough to train in seconds (the integration tests use it too).
+    pub const TINY: &str = include_str!("../../tests/data/tiny-preset.toml");
+
+    struct Dir(PathBuf);
+
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn dir(name: &str) -> Dir {
+        let d =
+            std::env::temp_dir().join(format!("terrasweep-train-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        Dir(d)
+    }
+
+    fn options(out: &Path, algorithm: Algorithm, episodes: u64, resume: bool) -> TrainOptions {
+        TrainOptions {
+            algorithm,
+            preset: Preset::parse("tiny", TINY).unwrap(),
+            scenario: Scenario::default(),
+            episodes,
+            out: out.to_path_buf(),
+            seed: 3,
+            resume,
+            device: Device::Cpu,
+        }
+    }
+
+    fn train(out: &Path, episodes: u64, resume: bool) -> Vec<EpisodeRow> {
+        let mut t = Trainer::new(
+            options(out, Algorithm::FaEimarl, episodes, resume),
+            &mut |_| {},
+        )
+        .unwrap();
+        let mut rows = Vec::new();
+        while !t.is_finished() {
+            rows.extend(t.run_episode().unwrap());
+            if t.episode().is_multiple_of(t.checkpoint_every()) {
+                t.checkpoint().unwrap();
+            }
+        }
+        t.checkpoint().unwrap();
+        rows
+    }
+
+    /// metrics.csv without its wall-clock columns.
+    fn metrics(out: &Path) -> Vec<String> {
+        let text = std::fs::read_to_string(out.join(METRICS)).unwrap();
+        let header: Vec<&str> = COLUMNS.split(',').collect();
+        text.lines()
+            .map(|l| {
+                l.split(',')
+                    .zip(&header)
+                    .filter(|(_, h)| !matches!(**h, "wall_s" | "ei_overhead_s"))
+                    .map(|(v, _)| v)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    }
+
+    #[test]
+    fn training_interrupted_and_resumed_equals_one_run_straight_through() {
+        let (straight, split) = (dir("straight"), dir("split"));
+        let rows = train(&straight.0, 6, false);
+        assert_eq!(rows.len(), 6);
+        assert!(
+            rows.iter().any(|r| r.ei_elite.is_some()),
+            "elite imitation ran"
+        );
+        assert!(rows.iter().any(|r| r.updates > 0), "the learner updated");
+        let tiles: std::collections::BTreeSet<_> = rows.iter().map(|r| r.tile.clone()).collect();
+        assert_eq!(tiles.len(), 2, "episodes sample both task spaces");
+
+        train(&split.0, 3, false);
+        // A run that died after its checkpoint leaves rows the checkpoint does not hold.
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(split.0.join(METRICS))
+            .unwrap();
+        writeln!(f, "4,fuji:0,123,half a line").unwrap();
+        train(&split.0, 6, true);
+        assert_eq!(metrics(&straight.0), metrics(&split.0));
+        let a = Trainer::load_checkpoint(&straight.0.join(CHECKPOINT)).unwrap();
+        let b = Trainer::load_checkpoint(&split.0.join(CHECKPOINT)).unwrap();
+        assert_eq!(a.len(), b.len());
+        for (name, t) in &a {
+            let same = t.size() == b[name].size() && t.equal(&b[name]);
+            assert!(same, "{name} differs");
+        }
+        // The policy flies: it was written beside the checkpoint.
+        let policy = crate::learn::policy::LoadedPolicy::load(&straight.0).unwrap();
+        assert_eq!(policy.meta().episodes_trained, 6);
+    }
+
+    #[test]
+    fn a_checkpoint_round_trip_is_exact() {
+        let out = dir("roundtrip");
+        train(&out.0, 3, false);
+        let first = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();
+        // Resuming loads every tensor; saving again at once writes the same ones.
+        let t = Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
+        assert_eq!(t.episode(), 3);
+        t.checkpoint().unwrap();
+        let again = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();
+        for (name, v) in &first {
+            assert!(v.equal(&again[name]), "{name} changed in the round trip");
+        }
+    }
+
+    #[test]
+    fn runs_refuse_what_would_lose_work_or_mix_runs() {
+        let out = dir("refuse");
+        let err = |o: TrainOptions| Trainer::new(o, &mut |_| {}).err().unwrap().to_string();
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, true));
+        assert!(e.contains("holds no checkpoint"), "{e}");
+        train(&out.0, 2, false);
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, false));
+        assert!(e.contains("--resume"), "{e}");
+        let e = err(options(&out.0, Algorithm::Eimarl, 3, true));
+        assert!(e.contains("algorithm"), "{e}");
+        std::fs::write(out.0.join(CHECKPOINT), b"garbage").unwrap();
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, true));
+        assert!(e.contains("checkpoint"), "{e}");
+    }
 }

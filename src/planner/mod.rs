@@ -9,6 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
 use std::str::FromStr;
+#[cfg(feature = "learn")]
 use std::sync::Arc;
 
 /// Something that chooses every UAV's action each step.

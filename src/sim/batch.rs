@@ -181,9 +181,9 @@ impl EnvBatch {
                 Ok(())
             })?;
         self.finished.clear();
-        for e in 0..self.envs.len() {
+        for (e, was_done) in was_done.into_iter().enumerate() {
             self.gather(e);
-            if self.outcomes[e].is_done() && !was_done[e] {
+            if self.outcomes[e].is_done() && !was_done {
                 self.finished.push(FinishedEpisode {
                     env: e,
                     task: self.task_of[e],

@@ -3,14 +3,23 @@
 //! this one mapping, so a policy flies as it was trained.
 //!
 //! - `decision_steps`: a decision is taken every that many steps and held in between.
-//! - `vertical = "velocity"` (the paper): the decision is the action, a_z the vertical velocity.
+//! - `horizontal = "velocity"` (the paper): a_x, a_y are the horizontal velocity.
+//! - `horizontal = "waypoint"` (beyond the paper): a_x, a_y pick a point up to one DP away
+//!   from the centre of the DP the UAV is over when it decides; it flies there at up to the
+//!   speed limit and holds it. At 10 m/s a neighbouring DP's centre is one 10 s cycle away.
+//!   Waypoints are deconflicted: one within twice the collision distance of another UAV, or of
+//!   a waypoint a UAV earlier in the fleet has taken, is refused and the UAV holds its place.
+//! - `vertical = "velocity"` (the paper): a_z is the vertical velocity.
 //! - `vertical = "height"` (beyond the paper): a_z picks a height above ground in the flight
 //!   band, and an autopilot holds it: each step it sets the vertical velocity that puts the UAV
-//!   at that height over the ground it is moving to, within the vertical speed limit; it keeps
-//!   the UAV inside the task space (a geofence), and where the ground rises or falls faster than
-//!   the vertical limit allows it slows the horizontal move until the step stays in the band.
+//!   at that height over the ground it is moving to, within the vertical speed limit, and where
+//!   the ground rises or falls faster than that allows it slows the horizontal move until the
+//!   step stays in the band.
+//!
+//! Outside `velocity` / `velocity` the autopilot also keeps the UAV inside the task space (a
+//! geofence): it never commands a move across the edge.
 
-use crate::scenario::{ControlSection, VerticalControl};
+use crate::scenario::{ControlSection, HorizontalControl, VerticalControl};
 use crate::sim::Env;
 
 /// Share of the half band kept free at either edge by the height target.
@@ -19,14 +28,21 @@ const HEIGHT_TARGET_MARGIN: f64 = 0.1;
 /// its horizontal position for the step.
 const SLOWDOWNS: usize = 4;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The decisions in force for one environment's UAVs, and the waypoints they set.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Controller {
     section: ControlSection,
+    decisions: Vec<[f64; 3]>,
+    waypoints: Vec<[f64; 2]>,
 }
 
 impl Controller {
     pub fn new(section: ControlSection) -> Controller {
-        Controller { section }
+        Controller {
+            section,
+            decisions: Vec::new(),
+            waypoints: Vec::new(),
+        }
     }
 
     pub fn section(&self) -> ControlSection {
@@ -39,37 +55,96 @@ impl Controller {
 
     /// Whether a new decision is due before the env's next step.
     pub fn decides_now(&self, env: &Env) -> bool {
-        env.step_index().is_multiple_of(self.decision_steps())
+        env.step_index().is_multiple_of(self.decision_steps()) || self.decisions.is_empty()
     }
 
-    /// The actions for the next step, one per UAV, from the decisions in force.
-    pub fn actions(&self, env: &Env, decisions: &[[f64; 3]], out: &mut [[f64; 3]]) {
-        for (i, (d, a)) in decisions.iter().zip(out.iter_mut()).enumerate() {
-            *a = self.action(env, i, *d);
+    /// Takes new decisions, one per UAV (each component clipped to [-1, 1], NaN as 0).
+    pub fn decide(&mut self, env: &Env, decisions: &[[f64; 3]]) {
+        self.decisions.clear();
+        self.decisions.extend(
+            decisions
+                .iter()
+                .map(|d| d.map(|c| if c.is_nan() { 0.0 } else { c.clamp(-1.0, 1.0) })),
+        );
+        self.waypoints.clear();
+        let size = env.scenario().terrain.size_m;
+        let plot_m = env.detector().plot_size_m;
+        // Deconfliction: a waypoint too close to where another UAV is, or to one an earlier
+        // UAV has claimed, is refused and the UAV holds its place for the decision.
+        let separation_m = 2.0 * env.reward_section().collision_distance_m;
+        let uavs = env.uavs();
+        for (i, (u, d)) in uavs.iter().zip(&self.decisions).enumerate() {
+            let p = u.position_m;
+            let plot = env.detector().plot_at(size, p[0], p[1]);
+            let centre = plot.map(|c| (c as f64 + 0.5) * plot_m);
+            let wanted = [0, 1].map(|c| (centre[c] + d[c] * plot_m).clamp(0.0, size));
+            let near = |q: [f64; 2]| (q[0] - wanted[0]).hypot(q[1] - wanted[1]) < separation_m;
+            let taken =
+                self.waypoints
+                    .iter()
+                    .enumerate()
+                    .any(|(j, &w)| uavs[j].active && near(w))
+                    || uavs.iter().enumerate().any(|(j, o)| {
+                        j != i && o.active && near([o.position_m[0], o.position_m[1]])
+                    });
+            self.waypoints
+                .push(if taken { [p[0], p[1]] } else { wanted });
         }
     }
 
-    pub fn action(&self, env: &Env, uav: usize, decision: [f64; 3]) -> [f64; 3] {
-        let d = decision.map(|c| if c.is_nan() { 0.0 } else { c.clamp(-1.0, 1.0) });
+    /// The decisions in force.
+    pub fn decisions(&self) -> &[[f64; 3]] {
+        &self.decisions
+    }
+
+    /// The actions for the next step, one per UAV, from the decisions in force (hovering
+    /// before the first).
+    pub fn actions(&self, env: &Env, out: &mut [[f64; 3]]) {
+        for (i, a) in out.iter_mut().enumerate() {
+            *a = match self.decisions.get(i) {
+                Some(&d) => self.action(env, i, d),
+                None => [0.0; 3],
+            };
+        }
+    }
+
+    fn action(&self, env: &Env, uav: usize, d: [f64; 3]) -> [f64; 3] {
+        let s = env.scenario();
+        let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
+        let p = env.uavs()[uav].position_m;
+        let size = s.terrain.size_m;
+        let wanted = match self.section.horizontal {
+            HorizontalControl::Velocity => [d[0] * reach_m, d[1] * reach_m],
+            HorizontalControl::Waypoint => {
+                let w = self.waypoints[uav];
+                [0, 1].map(|c| (w[c] - p[c]).clamp(-reach_m, reach_m))
+            }
+        };
+        let geofenced = (self.section.horizontal, self.section.vertical)
+            != (HorizontalControl::Velocity, VerticalControl::Velocity);
+        let wanted = if geofenced {
+            [0, 1].map(|c| (p[c] + wanted[c]).clamp(0.0, size) - p[c])
+        } else {
+            wanted
+        };
         match self.section.vertical {
-            VerticalControl::Velocity => d,
-            VerticalControl::Height => height_autopilot(env, uav, d),
+            VerticalControl::Velocity => [wanted[0] / reach_m, wanted[1] / reach_m, d[2]],
+            VerticalControl::Height => height_autopilot(env, uav, wanted, d[2]),
         }
     }
 }
 
-fn height_autopilot(env: &Env, uav: usize, d: [f64; 3]) -> [f64; 3] {
+/// The action that moves `wanted` metres horizontally (or a halved part of it, down to none,
+/// where the band cannot follow the ground) while heading for the height `a_z` picks.
+fn height_autopilot(env: &Env, uav: usize, wanted: [f64; 2], a_z: f64) -> [f64; 3] {
     let s = env.scenario();
     let f = &s.flight;
     let dt = s.time.step_s;
-    let size = s.terrain.size_m;
     let p = env.uavs()[uav].position_m;
     let half_band = (f.band_max_m - f.band_min_m) / 2.0;
-    let target_agl_m = f.band_min_m + half_band + d[2] * half_band * (1.0 - HEIGHT_TARGET_MARGIN);
+    let target_agl_m = f.band_min_m + half_band + a_z * half_band * (1.0 - HEIGHT_TARGET_MARGIN);
     let reach_m = f.max_speed_horizontal_mps * dt;
     let climb_m = f.max_speed_vertical_mps * dt;
-    // The geofence: the commanded move, stopped at the task space's edges.
-    let wanted = [0, 1].map(|c| (p[c] + d[c] * reach_m).clamp(0.0, size) - p[c]);
     let mut scale = 1.0;
     for attempt in 0..=SLOWDOWNS {
         if attempt == SLOWDOWNS {
@@ -106,30 +181,41 @@ mod tests {
         Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()))
     }
 
-    fn height_control() -> Controller {
+    fn controller(horizontal: HorizontalControl, vertical: VerticalControl) -> Controller {
         Controller::new(ControlSection {
             decision_steps: 10,
-            vertical: VerticalControl::Height,
+            horizontal,
+            vertical,
         })
+    }
+
+    /// Flies `steps` steps holding `decision`, deciding once at the start.
+    fn fly(e: &mut Env, c: &mut Controller, decision: [f64; 3], steps: usize) {
+        c.decide(e, &[decision]);
+        let mut a = [[0.0; 3]];
+        for _ in 0..steps {
+            c.actions(e, &mut a);
+            e.step(&a).unwrap();
+        }
     }
 
     #[test]
     fn velocity_control_passes_the_decision_through() {
         let e = env("flat", [500.0, 500.0, 75.0]);
-        let c = Controller::new(ControlSection::default());
-        assert_eq!(c.action(&e, 0, [0.5, -2.0, 0.3]), [0.5, -1.0, 0.3]);
+        let mut c = Controller::new(ControlSection::default());
         assert!(c.decides_now(&e));
+        c.decide(&e, &[[0.5, -2.0, 0.3]]);
+        let mut a = [[9.0; 3]];
+        c.actions(&e, &mut a);
+        assert_eq!(a, [[0.5, -1.0, 0.3]]);
     }
 
     #[test]
     fn the_height_autopilot_climbs_to_its_target_and_holds_it() {
         let mut e = env("flat", [500.0, 500.0, 75.0]);
-        let c = height_control();
+        let mut c = controller(HorizontalControl::Velocity, VerticalControl::Height);
         // a_z = 1 asks for the band's top less the margin: 75 + 22.5 = 97.5 m.
-        for _ in 0..10 {
-            let a = c.action(&e, 0, [1.0, 0.0, 1.0]);
-            e.step(&[a]).unwrap();
-        }
+        fly(&mut e, &mut c, [1.0, 0.0, 1.0], 10);
         assert!((e.uavs()[0].height_agl_m - 97.5).abs() < 1e-9);
         assert!((e.uavs()[0].position_m[0] - 600.0).abs() < 1e-9);
         assert_eq!(e.metrics().flyouts, 0);
@@ -139,11 +225,8 @@ mod tests {
     fn the_height_autopilot_follows_a_slope_and_geofences_the_edges() {
         // Flying east up a 20 degree slope at 10 m/s needs 3.6 m/s of climb: within the limit.
         let mut e = env("plane:20", [100.0, 1500.0, 75.0]);
-        let c = height_control();
-        for _ in 0..100 {
-            let a = c.action(&e, 0, [1.0, 1.0, 0.0]);
-            e.step(&[a]).unwrap();
-        }
+        let mut c = controller(HorizontalControl::Velocity, VerticalControl::Height);
+        fly(&mut e, &mut c, [1.0, 1.0, 0.0], 100);
         let u = e.uavs()[0];
         assert!((u.height_agl_m - 75.0).abs() < 1.0, "{u:?}");
         // North stopped at the edge after 500 m; the rest the geofence refused.
@@ -155,13 +238,62 @@ mod tests {
     fn the_height_autopilot_slows_where_the_ground_is_too_steep() {
         // 40 degrees: 10 m/s along x needs 8.4 m/s of climb; the limit is 5 m/s.
         let mut e = env("plane:40", [100.0, 1000.0, 60.0]);
-        let c = height_control();
-        for _ in 0..60 {
-            let a = c.action(&e, 0, [1.0, 0.0, -1.0]);
-            e.step(&[a]).unwrap();
-        }
+        let mut c = controller(HorizontalControl::Velocity, VerticalControl::Height);
+        fly(&mut e, &mut c, [1.0, 0.0, -1.0], 60);
         assert_eq!(e.metrics().flyouts, 0);
         let x = e.uavs()[0].position_m[0];
         assert!(x > 200.0 && x < 100.0 + 600.0 * 0.9, "{x}");
+    }
+
+    #[test]
+    fn a_waypoint_is_a_point_near_the_dp_centre_and_is_held() {
+        // From (430, 270), inside DP (4, 2) whose centre is (450, 250): a = (1, -0.5) names
+        // (550, 200). 120 m east and 70 m south take 12 steps at 10 m/s; then it holds.
+        let mut e = env("flat", [430.0, 270.0, 75.0]);
+        let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Height);
+        fly(&mut e, &mut c, [1.0, -0.5, 0.0], 11);
+        let p = e.uavs()[0].position_m;
+        assert!(
+            (p[0] - 540.0).abs() < 1e-9 && (p[1] - 200.0).abs() < 1e-9,
+            "{p:?}"
+        );
+        let mut a = [[0.0; 3]];
+        for _ in 0..5 {
+            c.actions(&e, &mut a);
+            e.step(&a).unwrap();
+        }
+        let p = e.uavs()[0].position_m;
+        assert!(
+            (p[0] - 550.0).abs() < 1e-9 && (p[1] - 200.0).abs() < 1e-9,
+            "{p:?}"
+        );
+        // Over its DP's centre, a whole decision later: the detection sees all of the DP.
+        c.decide(&e, &[[0.0, 0.0, 0.0]]);
+        assert_eq!(c.waypoints, vec![[550.0, 250.0]]);
+
+        // A waypoint beyond the edge stops at it.
+        // (Deconfliction has its own test below.)
+        let e = env("flat", [50.0, 50.0, 75.0]);
+        let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Velocity);
+        c.decide(&e, &[[-1.0, -1.0, 0.0]]);
+        assert_eq!(c.waypoints, vec![[0.0, 0.0]]);
+    }
+
+    #[test]
+    fn deconfliction_gives_a_contested_waypoint_to_the_first_uav_only() {
+        // Three UAVs over DPs (1, 1), (3, 1) and (2, 2): the first two both ask for DP (2, 1)'s
+        // centre; the third for the second UAV's place.
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 3;
+        s.fleet.starts = vec![vec![150.0, 150.0], vec![350.0, 150.0], vec![250.0, 250.0]];
+        let e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Height);
+        c.decide(&e, &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [1.0, -1.0, 0.0]]);
+        assert_eq!(
+            c.waypoints,
+            vec![[250.0, 150.0], [350.0, 150.0], [250.0, 250.0]],
+            "the second and third hold their places"
+        );
     }
 }

@@ -1,24 +1,31 @@
 //! The detection quality prediction network's side of the simulator (SPEC 9, paper Sec 5.2,
-//! Eq. 36): the 8-value input that describes a UAV over a DP, the per-DP terrain summary it is
-//! built from, and a dependency-free forward pass of a trained model, so the simulator can use
-//! the prediction instead of the exact evaluation (`detection.use_dqpn`) without libtorch.
+//! Eq. 36): the input that describes a UAV over a DP, the per-DP terrain summary it is built
+//! from, and a dependency-free forward pass of a trained model, so the simulator can use the
+//! prediction instead of the exact evaluation (`detection.use_dqpn`) without libtorch.
 //! Training happens in the learning module (`terrasweep pretrain dqpn`), which writes the model
 //! file read here.
+//!
+//! Two inputs: Eq. 36's eight values (the paper's), and, beyond the paper, the heights of a
+//! grid of cells across the DP instead of its four corners and centre: eight values cannot
+//! tell a DP's terrain apart well enough to predict its quality within 0.02 (see the learning
+//! module's report), a grid can.
 
 use crate::sim::detection::Detector;
 use crate::terrain::TaskTerrain;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Values in one DQPN input (Eq. 36).
-pub const INPUT_LEN: usize = 8;
 /// Heights in the input are divided by this, so a UAV in the flight band is about 1.
 pub const HEIGHT_SCALE_M: f64 = 100.0;
 /// The model file's `format` value.
 pub const FORMAT: &str = "terrasweep-dqpn";
 /// Largest activation vector a layer may produce, gaps included (the forward pass runs on
 /// the stack).
-pub const MAX_ACTIVATIONS: usize = 2048;
+pub const MAX_ACTIVATIONS: usize = 4096;
+/// Largest grid side of the grid input.
+pub const MAX_GRID_SIDE: usize = 15;
+/// Largest input.
+pub const MAX_INPUT_LEN: usize = 3 + MAX_GRID_SIDE * MAX_GRID_SIDE;
 /// Zeros in front of the activations and after each conv output channel: room for a conv's
 /// zero padding on both sides.
 const MARGIN: usize = 8;
@@ -37,30 +44,92 @@ pub enum DqpnError {
     Invalid { path: PathBuf, message: String },
 }
 
-/// The terrain of one DP as the DQPN sees it: the elevations of the lowest of its cells, of the
-/// four corner cells and of the centre cell, on the same bilinear surface as the exact model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What describes the UAV over a DP: its height over the DP's lowest cell and its offset from
+/// cell G(0, 0), then heights over the lowest cell of some cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum DqpnInput {
+    /// Eq. 36: the corner cells G(0, 0), G(0, n), G(n, 0), G(n, n) and the centre G(n/2, n/2).
+    #[default]
+    Eq36,
+    /// A `side` x `side` lattice of cells from corner to corner, row by row from the south.
+    Grid { side: usize },
+}
+
+impl DqpnInput {
+    /// Values in one input.
+    pub fn len(&self) -> usize {
+        3 + match self {
+            DqpnInput::Eq36 => 5,
+            DqpnInput::Grid { side } => side * side,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        match self {
+            DqpnInput::Grid { side } if !(2..=MAX_GRID_SIDE).contains(side) => Err(format!(
+                "a grid input needs a side of 2 to {MAX_GRID_SIDE}, not {side}"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// The cells (column, row) whose heights go in, for a DP of `grid` x `grid` cells.
+    fn cells(&self, grid: usize) -> Vec<[usize; 2]> {
+        let last = grid - 1;
+        match *self {
+            DqpnInput::Eq36 => vec![
+                [0, 0],
+                [0, last],
+                [last, 0],
+                [last, last],
+                [grid / 2, grid / 2],
+            ],
+            DqpnInput::Grid { side } => {
+                let at = |i: usize| (i * last + (side - 1) / 2) / (side - 1);
+                (0..side)
+                    .flat_map(|r| (0..side).map(move |c| [at(c), at(r)]))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The terrain of one DP as the DQPN sees it: the elevation of the lowest of its cells and of
+/// the cells its input names, on the same bilinear surface as the exact model.
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlotSummary {
     pub lowest_m: f32,
-    /// G(0, 0), G(0, n), G(n, 0), G(n, n): (column, row), column along x.
-    pub corners_m: [f32; 4],
-    /// G(n/2, n/2).
-    pub centre_m: f32,
+    pub cells_m: Vec<f32>,
 }
 
 /// Summaries of every DP of a task space, row-major from the south-west DP.
-pub fn plot_summaries(detector: &Detector, terrain: &TaskTerrain) -> Vec<PlotSummary> {
+pub fn plot_summaries(
+    detector: &Detector,
+    terrain: &TaskTerrain,
+    input: DqpnInput,
+) -> Vec<PlotSummary> {
     let n = detector.plots_per_side(terrain.size_m);
+    let cells = input.cells(detector.grid);
     let mut out = Vec::with_capacity(n * n);
     for row in 0..n {
         for col in 0..n {
-            out.push(plot_summary(detector, terrain, [col, row]));
+            out.push(plot_summary(detector, terrain, [col, row], &cells));
         }
     }
     out
 }
 
-pub fn plot_summary(detector: &Detector, terrain: &TaskTerrain, plot: [usize; 2]) -> PlotSummary {
+fn plot_summary(
+    detector: &Detector,
+    terrain: &TaskTerrain,
+    plot: [usize; 2],
+    cells: &[[usize; 2]],
+) -> PlotSummary {
     let g = detector.grid;
     let cell_m = detector.plot_size_m / g as f64;
     let origin = [
@@ -79,22 +148,22 @@ pub fn plot_summary(detector: &Detector, terrain: &TaskTerrain, plot: [usize; 2]
             lowest_m = lowest_m.min(cell(l, m));
         }
     }
-    let last = g - 1;
     PlotSummary {
         lowest_m,
-        corners_m: [cell(0, 0), cell(0, last), cell(last, 0), cell(last, last)],
-        centre_m: cell(g / 2, g / 2),
+        cells_m: cells.iter().map(|&[l, m]| cell(l, m)).collect(),
     }
 }
 
-/// Eq. 36 for a UAV at `uav_m` over `plot`, scaled: heights over the lowest cell divided by
-/// [`HEIGHT_SCALE_M`], the offset from G(0, 0)'s centre divided by the DP's side.
-pub fn input(
+/// The input for a UAV at `uav_m` over `plot`, scaled: heights over the lowest cell divided by
+/// [`HEIGHT_SCALE_M`], the offset from G(0, 0)'s centre divided by the DP's side. `out` holds
+/// `3 + summary.cells_m.len()` values.
+pub fn write_input(
     detector: &Detector,
     summary: &PlotSummary,
     plot: [usize; 2],
     uav_m: [f64; 3],
-) -> [f32; INPUT_LEN] {
+    out: &mut [f32],
+) {
     let half_cell = detector.plot_size_m / detector.grid as f64 / 2.0;
     let g00 = [
         plot[0] as f64 * detector.plot_size_m + half_cell,
@@ -102,17 +171,12 @@ pub fn input(
     ];
     let low = summary.lowest_m as f64;
     let over = |z: f64| ((z - low) / HEIGHT_SCALE_M) as f32;
-    let c = summary.corners_m.map(|z| over(z as f64));
-    [
-        over(uav_m[2]),
-        ((uav_m[0] - g00[0]) / detector.plot_size_m) as f32,
-        ((uav_m[1] - g00[1]) / detector.plot_size_m) as f32,
-        c[0],
-        c[1],
-        c[2],
-        c[3],
-        over(summary.centre_m as f64),
-    ]
+    out[0] = over(uav_m[2]);
+    out[1] = ((uav_m[0] - g00[0]) / detector.plot_size_m) as f32;
+    out[2] = ((uav_m[1] - g00[1]) / detector.plot_size_m) as f32;
+    for (o, &z) in out[3..].iter_mut().zip(&summary.cells_m) {
+        *o = over(z as f64);
+    }
 }
 
 /// One layer of a DQPN model. Weights are laid out as PyTorch stores them: a conv1d's as
@@ -145,6 +209,8 @@ pub enum Layer {
 pub struct DqpnModel {
     pub format: String,
     pub version: u32,
+    #[serde(default)]
+    pub input: DqpnInput,
     pub layers: Vec<Layer>,
     /// Mean absolute error against the exact evaluation on held-out task spaces, when known.
     #[serde(default)]
@@ -152,10 +218,11 @@ pub struct DqpnModel {
 }
 
 impl DqpnModel {
-    pub fn new(layers: Vec<Layer>) -> Result<DqpnModel, String> {
+    pub fn new(input: DqpnInput, layers: Vec<Layer>) -> Result<DqpnModel, String> {
         let model = DqpnModel {
             format: FORMAT.into(),
             version: 1,
+            input,
             layers,
             held_out_mae: None,
         };
@@ -187,10 +254,11 @@ impl DqpnModel {
         serde_json::to_string(self)
     }
 
-    /// Checks every layer's shapes against its input, from `[1 channel x INPUT_LEN]` to one
-    /// output, and that every weight is finite.
+    /// Checks every layer's shapes against its input, from one channel of the input's length
+    /// to one output, and that every weight is finite.
     fn check(&self) -> Result<(), String> {
-        let (mut channels, mut length) = (1usize, INPUT_LEN);
+        self.input.check()?;
+        let (mut channels, mut length) = (1usize, self.input.len());
         for (i, layer) in self.layers.iter().enumerate() {
             let bad = |what: String| Err(format!("layer {i}: {what}"));
             match layer {
@@ -268,16 +336,17 @@ impl DqpnModel {
         Ok(())
     }
 
-    /// The predicted Q_overall, clamped to [0, 1].
-    pub fn predict(&self, input: &[f32; INPUT_LEN]) -> f32 {
+    /// The predicted Q_overall, clamped to [0, 1]; `input` holds `self.input.len()` values.
+    pub fn predict(&self, input: &[f32]) -> f32 {
         // Two activation buffers with a zero margin in front; conv outputs keep GAP zeros
         // after each channel, so the next conv reads its zero padding from the buffer.
         let mut a = [0f32; BUFFER];
         let mut b = [0f32; BUFFER];
-        a[MARGIN..MARGIN + INPUT_LEN].copy_from_slice(input);
-        let (mut channels, mut length) = (1usize, INPUT_LEN);
+        let len = self.input.len();
+        a[MARGIN..MARGIN + len].copy_from_slice(&input[..len]);
+        let (mut channels, mut length) = (1usize, len);
         // Channel c of a conv layer's input lives at `stride * c + MARGIN`, zero-padded.
-        let mut stride = INPUT_LEN;
+        let mut stride = len;
         for layer in &self.layers {
             match layer {
                 Layer::Conv1d {
@@ -387,8 +456,8 @@ impl DqpnDetector {
         terrain: &TaskTerrain,
     ) -> Self {
         DqpnDetector {
+            summaries: plot_summaries(detector, terrain, model.input),
             model,
-            summaries: plot_summaries(detector, terrain),
         }
     }
 
@@ -400,7 +469,10 @@ impl DqpnDetector {
         uav_m: [f64; 3],
     ) -> f64 {
         let summary = &self.summaries[plot[1] * plots_per_side + plot[0]];
-        self.model.predict(&input(detector, summary, plot, uav_m)) as f64
+        let mut input = [0f32; MAX_INPUT_LEN];
+        let len = self.model.input.len();
+        write_input(detector, summary, plot, uav_m, &mut input[..len]);
+        self.model.predict(&input[..len]) as f64
     }
 }
 
@@ -417,11 +489,12 @@ mod tests {
     fn the_input_of_a_uav_over_flat_ground() {
         let d = Detector::new(&DetectionSection::default());
         let t = flat();
-        let s = plot_summary(&d, &t, [3, 4]);
+        let s = &plot_summaries(&d, &t, DqpnInput::Eq36)[4 * 20 + 3];
         assert_eq!(s.lowest_m, 0.0);
-        assert_eq!(s.corners_m, [0.0; 4]);
+        assert_eq!(s.cells_m, vec![0.0; 5]);
         // 75 m up over the DP's centre: G(0, 0)'s centre is 0.5 m in from the corner.
-        let x = input(&d, &s, [3, 4], [350.0, 450.0, 75.0]);
+        let mut x = [0.0; 8];
+        write_input(&d, s, [3, 4], [350.0, 450.0, 75.0], &mut x);
         assert_eq!(x, [0.75, 0.495, 0.495, 0.0, 0.0, 0.0, 0.0, 0.0]);
     }
 
@@ -434,37 +507,51 @@ mod tests {
             Path::new("."),
         )
         .unwrap();
-        let s = plot_summary(&d, &t, [2, 0]);
+        let s = &plot_summaries(&d, &t, DqpnInput::Eq36)[2];
         assert!((s.lowest_m - 200.5).abs() < 1e-2, "{s:?}");
         // The east corners are 99 m higher than the west ones; the centre cell 50 m.
-        assert!((s.corners_m[2] - s.corners_m[0] - 99.0).abs() < 1e-2);
-        assert!((s.corners_m[1] - s.corners_m[0]).abs() < 1e-2);
-        assert!((s.centre_m - s.lowest_m - 50.0).abs() < 1e-2);
+        let c = &s.cells_m;
+        assert!((c[2] - c[0] - 99.0).abs() < 1e-2);
+        assert!((c[1] - c[0]).abs() < 1e-2);
+        assert!((c[4] - s.lowest_m - 50.0).abs() < 1e-2);
+        // A 3 x 3 grid: west, middle and east columns, each row alike.
+        let g = &plot_summaries(&d, &t, DqpnInput::Grid { side: 3 })[2];
+        assert_eq!(g.cells_m.len(), 9);
+        for row in g.cells_m.chunks(3) {
+            assert!(
+                (row[0] - 200.5).abs() < 1e-2 && (row[2] - 299.5).abs() < 1e-2,
+                "{row:?}"
+            );
+            assert!((row[1] - 250.5).abs() < 1e-2, "{row:?}");
+        }
     }
 
     /// conv1d(1 -> 2, k 3, pad 1), relu, flatten, linear(16 -> 1), sigmoid, with weights that
     /// make the result easy to work out by hand.
     fn tiny() -> DqpnModel {
-        DqpnModel::new(vec![
-            Layer::Conv1d {
-                in_channels: 1,
-                out_channels: 2,
-                kernel: 3,
-                padding: 1,
-                // Channel 0 copies its input; channel 1 is minus the sum of three neighbours.
-                weight: vec![0.0, 1.0, 0.0, -1.0, -1.0, -1.0],
-                bias: vec![0.0, 0.0],
-            },
-            Layer::Relu,
-            Layer::Flatten,
-            Layer::Linear {
-                inputs: 16,
-                outputs: 1,
-                weight: (0..16).map(|i| if i < 8 { 1.0 } else { 0.5 }).collect(),
-                bias: vec![-1.0],
-            },
-            Layer::Sigmoid,
-        ])
+        DqpnModel::new(
+            DqpnInput::Eq36,
+            vec![
+                Layer::Conv1d {
+                    in_channels: 1,
+                    out_channels: 2,
+                    kernel: 3,
+                    padding: 1,
+                    // Channel 0 copies its input; channel 1 is minus the sum of three neighbours.
+                    weight: vec![0.0, 1.0, 0.0, -1.0, -1.0, -1.0],
+                    bias: vec![0.0, 0.0],
+                },
+                Layer::Relu,
+                Layer::Flatten,
+                Layer::Linear {
+                    inputs: 16,
+                    outputs: 1,
+                    weight: (0..16).map(|i| if i < 8 { 1.0 } else { 0.5 }).collect(),
+                    bias: vec![-1.0],
+                },
+                Layer::Sigmoid,
+            ],
+        )
         .unwrap()
     }
 
@@ -485,7 +572,7 @@ mod tests {
     }
 
     /// The forward pass done the obvious way, for any layers.
-    fn reference(model: &DqpnModel, input: &[f32; INPUT_LEN]) -> f32 {
+    fn reference(model: &DqpnModel, input: &[f32]) -> f32 {
         let mut x: Vec<Vec<f32>> = vec![input.to_vec()];
         for layer in &model.layers {
             x = match layer {
@@ -579,10 +666,9 @@ mod tests {
             bias: (0..o).map(|_| next()).collect(),
         };
         layers.extend([lin(18, 7), Layer::Relu, lin(7, 1), Layer::Sigmoid]);
-        let m = DqpnModel::new(layers).unwrap();
+        let m = DqpnModel::new(DqpnInput::Eq36, layers).unwrap();
         for k in 0..50 {
-            let x: [f32; INPUT_LEN] =
-                std::array::from_fn(|i| ((k * 7 + i * 3) % 11) as f32 / 5.0 - 1.0);
+            let x: [f32; 8] = std::array::from_fn(|i| ((k * 7 + i * 3) % 11) as f32 / 5.0 - 1.0);
             assert!(
                 (m.predict(&x) - reference(&m, &x)).abs() < 1e-5,
                 "input {x:?}"

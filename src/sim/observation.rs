@@ -5,7 +5,10 @@
 //!
 //! The `extended` layout (beyond the paper, for learners) appends what a 5 x 5 window cannot
 //! tell: where in its DP the UAV is (its detection depends on it), the way to the nearest DP it
-//! believes unsensed, and a coarse egocentric map of the belief over the whole task space.
+//! believes unsensed, a coarse egocentric map of the belief over the whole task space, and the
+//! UAV's index in the fleet. The index breaks the symmetry of identical actors (elite imitation
+//! with vartheta = 1 makes every actor the elite's copy): two UAVs that meet at one point see
+//! the same observation otherwise, decide alike and never part.
 
 use crate::scenario::{ObservationLayout, ObservationSection};
 use crate::sim::Env;
@@ -20,12 +23,12 @@ pub const STALE_CYCLES: u64 = 3;
 /// x, y, z and distance (4); the belief window, row by row from the south-west; battery
 /// fraction, belief coverage and time fraction (3). Extended: then the offset from the DP's
 /// centre (2); the nearest believed-unsensed DP's relative x, y and distance (3); the coarse
-/// map, row by row from the south-west.
+/// map, row by row from the south-west; the UAV's index, from -1 (the first) to 1 (the last).
 pub fn observation_len(o: &ObservationSection) -> usize {
     let paper = WINDOW_OFFSET + o.window_plots * o.window_plots + 3;
     match o.layout {
         ObservationLayout::Paper => paper,
-        ObservationLayout::Extended => paper + 5 + o.coarse_window * o.coarse_window,
+        ObservationLayout::Extended => paper + 5 + o.coarse_window * o.coarse_window + 1,
     }
 }
 
@@ -104,17 +107,17 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
             continue;
         }
         let (c, r) = ((index as i64 % n) as f64, (index as i64 / n) as f64);
-        let centre = [(c + 0.5) * plot_m, (r + 0.5) * plot_m];
-        let d = (centre[0] - p[0]).hypot(centre[1] - p[1]);
-        if unsensed.is_none_or(|(best, _)| d < best) {
-            unsensed = Some((d, centre));
+        let offset = [(c + 0.5) * plot_m - p[0], (r + 0.5) * plot_m - p[1]];
+        let d2 = offset[0] * offset[0] + offset[1] * offset[1];
+        if unsensed.is_none_or(|(best, _)| d2 < best) {
+            unsensed = Some((d2, offset));
         }
     }
     match unsensed {
-        Some((d, centre)) => {
-            out[extra + 2] = ((centre[0] - p[0]) / size) as f32;
-            out[extra + 3] = ((centre[1] - p[1]) / size) as f32;
-            out[extra + 4] = scaled_distance(d, diagonal);
+        Some((d2, offset)) => {
+            out[extra + 2] = (offset[0] / size) as f32;
+            out[extra + 3] = (offset[1] / size) as f32;
+            out[extra + 4] = scaled_distance(d2.sqrt(), diagonal);
         }
         None => {
             out[extra + 2..extra + 4].fill(0.0);
@@ -140,5 +143,43 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
             out[coarse + (br * cw + bc) as usize] =
                 if count == 0 { -1.0 } else { sum / count as f32 };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Mission, Scenario};
+    use std::path::Path;
+    use std::sync::Arc;
+
+    #[test]
+    fn the_extended_layout_shows_the_dp_offset_the_way_to_unsensed_and_a_coarse_map() {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 1;
+        s.fleet.starts = vec![vec![150.0, 250.0]];
+        s.observation.layout = ObservationLayout::Extended;
+        let mut env = crate::sim::Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let o = env.observation(0).to_vec();
+        assert_eq!(o.len(), observation_len(&env.scenario().observation));
+        assert_eq!(o.len(), 35 + 5 + 25 + 1);
+        assert_eq!(o[65], 0.0, "the only UAV");
+        // Over DP (1, 2)'s centre; nothing sensed yet, so its own DP is the nearest unsensed.
+        assert_eq!(&o[35..40], &[0.0, 0.0, 0.0, 0.0, -1.0]);
+        // Coarse blocks of 7 x 7 DPs: the two southern rows and western columns lie outside.
+        let coarse = &o[40..65];
+        assert!(coarse[..10].iter().all(|&v| v == -1.0));
+        assert_eq!(&coarse[10..15], &[-1.0, -1.0, 0.0, 0.0, 0.0]);
+
+        for _ in 0..10 {
+            env.step(&[[0.0; 3]]).unwrap();
+        }
+        let o = env.observation(0).to_vec();
+        // Sensed: the nearest unsensed DP is now the first neighbour in map order, (1, 1).
+        assert_eq!(o[37], 0.0);
+        assert!((o[38] + 0.05).abs() < 1e-6, "{:?}", &o[35..40]);
+        // Block (2, 2) holds DP columns 0-4 and rows 0-5 of the map: 30 DPs, one seen whole.
+        assert!((o[40 + 12] - 1.0 / 30.0).abs() < 1e-6);
     }
 }

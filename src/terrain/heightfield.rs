@@ -107,6 +107,13 @@ impl Heightfield {
         }
     }
 
+    /// Multiplies every elevation by `factor`.
+    pub fn scale(&mut self, factor: f64) {
+        for h in &mut self.heights_m {
+            *h = (*h as f64 * factor) as f32;
+        }
+    }
+
     /// The grid cell of (x, y); points beyond the grid take the nearest edge cell.
     pub fn locate(&self, x: f64, y: f64) -> GridLocation {
         let (col, u) = axis(x, self.origin_m[0], self.spacing_m[0], self.cols);

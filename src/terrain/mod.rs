@@ -291,6 +291,14 @@ impl TaskTerrain {
         }
     }
 
+    /// The same terrain with its relief multiplied by `factor` (vertical exaggeration: the
+    /// lowest point stays at 0 m, every slope steepens), for training data. It lies nowhere.
+    pub fn exaggerated(&self, factor: f64) -> TaskTerrain {
+        let mut hf = self.heightfield.clone();
+        hf.scale(factor);
+        Self::shifted(format!("{} x{factor}", self.name), self.size_m, hf, None)
+    }
+
     pub fn elevation_m(&self, x: f64, y: f64) -> f64 {
         self.heightfield.elevation_m(x, y)
     }
@@ -436,6 +444,25 @@ mod tests {
         assert!((t.relief_m() - 2000.0).abs() < 1e-2);
         assert!((t.mean_slope_deg() - 45.0).abs() < 1e-3);
         assert!(t.georef.is_none());
+    }
+
+    #[test]
+    fn exaggerating_a_terrain_multiplies_its_relief_and_keeps_its_lowest_point() {
+        let t = TaskTerrain::load(
+            &TerrainSpec::Plane { slope_deg: 10.0 },
+            2000.0,
+            Path::new("."),
+        )
+        .unwrap();
+        let steep = t.exaggerated(2.0);
+        assert!((steep.relief_m() - 2.0 * t.relief_m()).abs() < 1e-2);
+        assert!(steep.elevation_m(0.0, 100.0).abs() < 1e-3);
+        let rise = steep.elevation_m(1000.0, 100.0) - steep.elevation_m(900.0, 100.0);
+        assert!(
+            (rise - 200.0 * 10f64.to_radians().tan()).abs() < 1e-2,
+            "{rise}"
+        );
+        assert!(steep.georef.is_none());
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
 //! input, the bundled Fuji DEM, determinism, step invariants, the planner's targets, mission
-//! export, and the app rendered offscreen and in a virtual X server.
+//! export, the learners' commands, and the app rendered offscreen and in a virtual X server.
 
 #[cfg(feature = "app")]
 mod app;
@@ -12,4 +12,6 @@ mod determinism;
 mod export;
 mod fuji;
 mod invariants;
+#[cfg(feature = "learn")]
+mod learn;
 mod planner_targets;

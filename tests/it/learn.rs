@@ -1,0 +1,272 @@
+//! The learners on the command line, with a preset small enough to train in seconds: train,
+//! resume, eval, a policy wherever --planner is accepted, pretraining, the benchmark, and clear
+//! errors for what users get wrong.
+
+use crate::common::{Scratch, terrasweep, terrasweep_fails, terrasweep_json};
+use std::path::Path;
+
+const TINY: &str = "tests/data/tiny-preset.toml";
+
+fn rows(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn train_resume_eval_and_fly_a_policy() {
+    let scratch = Scratch::new("learn-cli");
+    let run = scratch.path("run");
+    let run_s = run.to_str().unwrap();
+    let out = terrasweep(&["train", "--preset", TINY, "--episodes", "3", "--out", run_s]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(rows(&run).len(), 3);
+    for file in [
+        "checkpoint.safetensors",
+        "policy.safetensors",
+        "run.json",
+        "fen/fen.safetensors",
+        "fen/loss.csv",
+        "dqpn/dqpn.json",
+        "dqpn/loss.csv",
+    ] {
+        assert!(run.join(file).is_file(), "{file} missing");
+    }
+    let header = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    for column in [
+        "episode",
+        "reward",
+        "coverage",
+        "completion_time_s",
+        "tile",
+        "critic_loss",
+        "actor_loss",
+        "ei_vartheta",
+        "ei_delta",
+        "wall_s",
+    ] {
+        assert!(
+            header
+                .lines()
+                .next()
+                .unwrap()
+                .split(',')
+                .any(|c| c == column),
+            "{column}"
+        );
+    }
+
+    // --resume continues to the new total; the first rows stay as they were.
+    let first = rows(&run);
+    let out = terrasweep(&[
+        "train",
+        "--preset",
+        TINY,
+        "--episodes",
+        "5",
+        "--out",
+        run_s,
+        "--resume",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let all = rows(&run);
+    assert_eq!(all.len(), 5);
+    assert_eq!(&all[..3], &first[..]);
+
+    let v = terrasweep_json(&[
+        "eval",
+        "--policy",
+        run_s,
+        "--tiles",
+        "9",
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    let tiles = v["tiles"].as_array().unwrap();
+    assert_eq!(tiles.len(), 1);
+    assert_eq!(tiles[0]["terrain"], "fuji:9");
+    assert_eq!(tiles[0]["runs"].as_array().unwrap().len(), 2);
+    for key in [
+        "coverage",
+        "completion_time_s",
+        "reward_per_agent",
+        "flyouts",
+        "collisions",
+    ] {
+        assert!(
+            v["overall"][key].is_number(),
+            "overall.{key}: {}",
+            v["overall"]
+        );
+        assert!(tiles[0]["runs"][0].get(key).is_some(), "runs[0].{key}");
+    }
+    assert_eq!(v["episodes_trained"], 5);
+
+    // Another terrain, and a trajectory per episode.
+    let traj = scratch.path("flight.csv");
+    let v = terrasweep_json(&[
+        "eval",
+        "--policy",
+        run_s,
+        "--terrain",
+        "procedural:4:200",
+        "--episodes",
+        "2",
+        "--json",
+        "--trajectory",
+        traj.to_str().unwrap(),
+    ]);
+    assert_eq!(v["tiles"][0]["terrain"], "procedural:4:200");
+    for k in 0..2 {
+        let t = scratch.path(&format!("flight-procedural4200-{k}.csv"));
+        assert!(t.is_file(), "{} missing", t.display());
+    }
+
+    // simulate flies the policy like a planner.
+    let planner = format!("policy:{run_s}");
+    let v = terrasweep_json(&["simulate", "--planner", &planner, "--uavs", "6", "--json"]);
+    assert_eq!(v["planner"], planner);
+    assert_eq!(v["uavs"], 6);
+    assert!(v["coverage"].as_f64().unwrap() > 0.0);
+
+    #[cfg(feature = "app")]
+    {
+        let shot = scratch.path("shot.png");
+        let out = terrasweep(&[
+            "app",
+            "--render",
+            "offscreen",
+            "--planner",
+            &planner,
+            "--out",
+            shot.to_str().unwrap(),
+            "--size",
+            "320x240",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(shot.is_file());
+    }
+}
+
+#[test]
+fn pretraining_and_the_policy_benchmark_report_their_figures() {
+    let scratch = Scratch::new("learn-pretrain");
+    let dqpn = scratch.path("dqpn");
+    let v = terrasweep_json(&[
+        "pretrain",
+        "dqpn",
+        "--preset",
+        TINY,
+        "--out",
+        dqpn.to_str().unwrap(),
+        "--json",
+    ]);
+    for key in ["mae", "max_error", "predict_us", "exact_us"] {
+        assert!(v[key].as_f64().is_some_and(|x| x >= 0.0), "{key}: {v}");
+    }
+    assert!(dqpn.join("dqpn.json").is_file());
+    let fen = scratch.path("fen");
+    let v = terrasweep_json(&[
+        "pretrain",
+        "fen",
+        "--preset",
+        TINY,
+        "--out",
+        fen.to_str().unwrap(),
+        "--json",
+    ]);
+    for key in ["task_accuracy", "cell_accuracy"] {
+        assert!(
+            v[key].as_f64().is_some_and(|x| (0.0..=1.0).contains(&x)),
+            "{key}: {v}"
+        );
+    }
+    let v = terrasweep_json(&["bench", "policy", "--uavs", "3", "--preset", TINY, "--json"]);
+    assert!(v["inference_ms"].as_f64().unwrap() > 0.0);
+    assert!(v["updates_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["threads"], 1);
+}
+
+#[test]
+fn learning_commands_report_bad_input_clearly() {
+    let scratch = Scratch::new("learn-bad");
+    let run = scratch.path("run");
+    let run_s = run.to_str().unwrap();
+    let err = terrasweep_fails(&[
+        "train", "--algo", "maddpg", "--preset", "quick", "--out", run_s,
+    ]);
+    assert!(err.contains("unknown algorithm"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", "fastest", "--out", run_s]);
+    assert!(err.contains("unknown preset"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", TINY, "--episodes", "0", "--out", run_s]);
+    assert!(err.contains("--episodes"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", TINY, "--out", run_s, "--resume"]);
+    assert!(err.contains("no checkpoint"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", TINY, "--out", run_s, "--device", "tpu"]);
+    assert!(err.contains("unknown device"), "{err}");
+    if !Path::new("/dev/nvidia0").exists() {
+        let err = terrasweep_fails(&[
+            "train", "--preset", TINY, "--out", run_s, "--device", "cuda",
+        ]);
+        assert!(err.contains("cuda") || err.contains("CUDA"), "{err}");
+    }
+
+    // A checkpoint from another algorithm is refused, and the run stays as it was.
+    let out = terrasweep(&["train", "--preset", TINY, "--episodes", "1", "--out", run_s]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = terrasweep_fails(&[
+        "train",
+        "--algo",
+        "eimarl",
+        "--preset",
+        TINY,
+        "--episodes",
+        "2",
+        "--out",
+        run_s,
+        "--resume",
+    ]);
+    assert!(err.contains("algorithm"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", TINY, "--episodes", "2", "--out", run_s]);
+    assert!(err.contains("--resume"), "{err}");
+    assert_eq!(rows(&run).len(), 1);
+
+    // Policies: missing, corrupt, or named where a planner is expected.
+    let err = terrasweep_fails(&["eval", "--policy", scratch.path("none").to_str().unwrap()]);
+    assert!(err.contains("no trained policy"), "{err}");
+    let broken = scratch.path("broken");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("policy.safetensors"), b"not a policy").unwrap();
+    let err = terrasweep_fails(&["eval", "--policy", broken.to_str().unwrap()]);
+    assert!(err.contains("policy.safetensors"), "{err}");
+    let err = terrasweep_fails(&["simulate", "--planner", "policy:/no/such/dir"]);
+    assert!(err.contains("no trained policy"), "{err}");
+    let err = terrasweep_fails(&["simulate", "--planner", "genius"]);
+    assert!(err.contains("policy:DIR"), "{err}");
+    let err = terrasweep_fails(&["eval", "--policy", run_s, "--tiles", "12"]);
+    assert!(err.contains("--tiles"), "{err}");
+    let err = terrasweep_fails(&["eval", "--policy", run_s, "--episodes", "0"]);
+    assert!(err.contains("--episodes"), "{err}");
+    let err = terrasweep_fails(&["bench", "policy", "--uavs", "0"]);
+    assert!(err.contains("--uavs"), "{err}");
+}
