@@ -146,8 +146,9 @@ impl Policy {
         })
     }
 
+    /// The controller the policy flies with: its training's, with the collision stops.
     pub fn controller(&self) -> Controller {
-        Controller::new(self.meta.control)
+        Controller::flying(self.meta.control)
     }
 
     /// Deterministic decisions for every UAV of `env`, from the observations and FEN inputs
@@ -258,7 +259,7 @@ impl PolicyPilot {
 impl Pilot for PolicyPilot {
     fn reset(&mut self, env: &Env) {
         self.decisions = vec![[0.0; 3]; env.uav_count()];
-        self.controller = Controller::new(self.controller.section());
+        self.controller = Controller::flying(self.controller.section());
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {

@@ -906,6 +906,29 @@ mod tests {
     }
 
     #[test]
+    fn the_saved_policy_decides_as_the_trainer_does() {
+        let out = dir("policy");
+        let mut t =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 2, false), &mut |_| {}).unwrap();
+        t.run_episode().unwrap();
+        t.run_episode().unwrap();
+        t.save_policy().unwrap();
+        let policy = crate::learn::policy::Policy::load(&out.0, Device::Cpu).unwrap();
+        // Mid-episode: the UAVs have sensed terrain and moved.
+        let env = &t.rollout.batch().envs()[0];
+        let (obs, feat) = t.rollout.observations();
+        let mut trained = vec![[0.0; 3]; env.uav_count()];
+        Trainer::greedy(&t.td3, obs, feat, Device::Cpu, &mut trained);
+        let mut flown = vec![[0.0; 3]; env.uav_count()];
+        policy.decide(env, &mut flown);
+        for (a, b) in trained.iter().zip(&flown) {
+            for c in 0..3 {
+                assert!((a[c] - b[c]).abs() < 1e-5, "{trained:?} vs {flown:?}");
+            }
+        }
+    }
+
+    #[test]
     fn a_checkpoint_round_trip_is_exact() {
         let out = dir("roundtrip");
         train(&out.0, 3, false);

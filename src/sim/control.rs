@@ -7,8 +7,12 @@
 //! - `horizontal = "waypoint"` (beyond the paper): a_x, a_y pick a point up to one DP away
 //!   from the centre of the DP the UAV is over when it decides; it flies there at up to the
 //!   speed limit and holds it. At 10 m/s a neighbouring DP's centre is one 10 s cycle away.
-//!   Waypoints are deconflicted: one within twice the collision distance of another UAV, or of
-//!   a waypoint a UAV earlier in the fleet has taken, is refused and the UAV holds its place.
+//!   Each component is eased towards -1, 0 and 1 (smoothly), so a policy need not be exact to
+//!   land on a DP centre. Waypoints are deconflicted: one within twice the collision distance of
+//!   another UAV, or of a waypoint a UAV earlier in the fleet has taken, is refused and the UAV
+//!   holds its place; and, when a trained policy flies (not in training, where the collision
+//!   penalty must still teach it), a step that would end that close to another UAV is not
+//!   flown.
 //! - `vertical = "velocity"` (the paper): a_z is the vertical velocity.
 //! - `vertical = "height"` (beyond the paper): a_z picks a height above ground in the flight
 //!   band, and an autopilot holds it: each step it sets the vertical velocity that puts the UAV
@@ -32,16 +36,31 @@ const SLOWDOWNS: usize = 4;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Controller {
     section: ControlSection,
+    /// Whether the autopilot also stops steps that would end next to another UAV.
+    collision_stops: bool,
     decisions: Vec<[f64; 3]>,
     waypoints: Vec<[f64; 2]>,
 }
 
 impl Controller {
+    /// A controller for training: the autopilot does not stop steps that would end next to
+    /// another UAV, so the collision penalty still teaches a policy to keep apart (with the
+    /// stops nothing would: the UAVs would crowd together unpunished).
     pub fn new(section: ControlSection) -> Controller {
         Controller {
             section,
+            collision_stops: false,
             decisions: Vec::new(),
             waypoints: Vec::new(),
+        }
+    }
+
+    /// A controller for flying a trained policy: the autopilot also stops, as a safety layer,
+    /// any step that would end within twice the collision distance of another UAV.
+    pub fn flying(section: ControlSection) -> Controller {
+        Controller {
+            collision_stops: true,
+            ..Controller::new(section)
         }
     }
 
@@ -77,7 +96,7 @@ impl Controller {
             let p = u.position_m;
             let plot = env.detector().plot_at(size, p[0], p[1]);
             let centre = plot.map(|c| (c as f64 + 0.5) * plot_m);
-            let wanted = [0, 1].map(|c| (centre[c] + d[c] * plot_m).clamp(0.0, size));
+            let wanted = [0, 1].map(|c| (centre[c] + snap(d[c]) * plot_m).clamp(0.0, size));
             let near = |q: [f64; 2]| (q[0] - wanted[0]).hypot(q[1] - wanted[1]) < separation_m;
             let taken =
                 self.waypoints
@@ -98,17 +117,53 @@ impl Controller {
     }
 
     /// The actions for the next step, one per UAV, from the decisions in force (hovering
-    /// before the first).
+    /// before the first). With the autopilot's collision stops, a UAV whose step would end
+    /// within twice the collision distance of where an earlier UAV's step ends, or of where a
+    /// later one is now, holds its horizontal place for the step.
     pub fn actions(&self, env: &Env, out: &mut [[f64; 3]]) {
+        let uavs = env.uavs();
+        let s = env.scenario();
+        let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
+        let separation_m = 2.0 * env.reward_section().collision_distance_m;
+        let mut ends: Vec<[f64; 2]> = Vec::with_capacity(out.len());
         for (i, a) in out.iter_mut().enumerate() {
-            *a = match self.decisions.get(i) {
-                Some(&d) => self.action(env, i, d),
-                None => [0.0; 3],
+            let Some(&d) = self.decisions.get(i) else {
+                *a = [0.0; 3];
+                ends.push([uavs[i].position_m[0], uavs[i].position_m[1]]);
+                continue;
             };
+            let p = uavs[i].position_m;
+            let mut wanted = self.wanted(env, i, d);
+            if self.assisted() && self.collision_stops {
+                let end = [p[0] + wanted[0], p[1] + wanted[1]];
+                let near = |q: [f64; 2]| (q[0] - end[0]).hypot(q[1] - end[1]) < separation_m;
+                let blocked = ends
+                    .iter()
+                    .enumerate()
+                    .any(|(j, &e)| uavs[j].active && near(e))
+                    || uavs[i + 1..]
+                        .iter()
+                        .any(|o| o.active && near([o.position_m[0], o.position_m[1]]));
+                if blocked && wanted != [0.0, 0.0] {
+                    wanted = [0.0, 0.0];
+                }
+            }
+            *a = match self.section.vertical {
+                VerticalControl::Velocity => [wanted[0] / reach_m, wanted[1] / reach_m, d[2]],
+                VerticalControl::Height => height_autopilot(env, i, wanted, d[2]),
+            };
+            ends.push([p[0] + a[0] * reach_m, p[1] + a[1] * reach_m]);
         }
     }
 
-    fn action(&self, env: &Env, uav: usize, d: [f64; 3]) -> [f64; 3] {
+    /// Whether the autopilot flies (anything but the paper's velocity / velocity).
+    fn assisted(&self) -> bool {
+        (self.section.horizontal, self.section.vertical)
+            != (HorizontalControl::Velocity, VerticalControl::Velocity)
+    }
+
+    /// The horizontal move, metres, that the decision asks of UAV `uav` this step.
+    fn wanted(&self, env: &Env, uav: usize, d: [f64; 3]) -> [f64; 2] {
         let s = env.scenario();
         let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
         let p = env.uavs()[uav].position_m;
@@ -120,18 +175,24 @@ impl Controller {
                 [0, 1].map(|c| (w[c] - p[c]).clamp(-reach_m, reach_m))
             }
         };
-        let geofenced = (self.section.horizontal, self.section.vertical)
-            != (HorizontalControl::Velocity, VerticalControl::Velocity);
-        let wanted = if geofenced {
+        if self.assisted() {
             [0, 1].map(|c| (p[c] + wanted[c]).clamp(0.0, size) - p[c])
         } else {
             wanted
-        };
-        match self.section.vertical {
-            VerticalControl::Velocity => [wanted[0] / reach_m, wanted[1] / reach_m, d[2]],
-            VerticalControl::Height => height_autopilot(env, uav, wanted, d[2]),
         }
     }
+}
+
+/// How strongly waypoint components are eased towards DP centres (1 would flatten the easing
+/// completely at -1, 0 and 1, leaving a saturated actor no gradient).
+const EASING: f64 = 0.8;
+
+/// A waypoint component, eased towards DP centres: a - 0.8 sin(2 pi a) / (2 pi) is smooth and
+/// increasing, maps -1, 0 and 1 to themselves and is nearly flat there, so an action a little
+/// off still lands near a DP centre (0.1 gives 0.025 of a DP, 0.8 gives 0.921), where a
+/// detection sees most, while a gradient-following actor keeps a gradient everywhere.
+fn snap(a: f64) -> f64 {
+    a - EASING * (std::f64::consts::TAU * a).sin() / std::f64::consts::TAU
 }
 
 /// The action that moves `wanted` metres horizontally (or a halved part of it, down to none,
@@ -248,7 +309,8 @@ mod tests {
     #[test]
     fn a_waypoint_is_a_point_near_the_dp_centre_and_is_held() {
         // From (430, 270), inside DP (4, 2) whose centre is (450, 250): a = (1, -0.5) names
-        // (550, 200). 120 m east and 70 m south take 12 steps at 10 m/s; then it holds.
+        // (550, 200) (the easing keeps -1, -0.5, 0, 0.5 and 1). 120 m east and 70 m south take
+        // 12 steps at 10 m/s; then it holds.
         let mut e = env("flat", [430.0, 270.0, 75.0]);
         let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Height);
         fly(&mut e, &mut c, [1.0, -0.5, 0.0], 11);
@@ -277,6 +339,54 @@ mod tests {
         let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Velocity);
         c.decide(&e, &[[-1.0, -1.0, 0.0]]);
         assert_eq!(c.waypoints, vec![[0.0, 0.0]]);
+    }
+
+    #[test]
+    fn a_step_that_would_end_next_to_another_uav_is_not_flown() {
+        // Two UAVs 15 m apart on a line, the first flying at the second: it stops 15 m short
+        // of the second's place, and the second, asked to come west, stays.
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 2;
+        s.fleet.starts = vec![vec![135.0, 150.0], vec![150.0, 150.0]];
+        let mut e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let mut c = Controller::flying(ControlSection {
+            decision_steps: 10,
+            horizontal: HorizontalControl::Velocity,
+            vertical: VerticalControl::Height,
+        });
+        c.decide(&e, &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]);
+        let mut a = [[0.0; 3]; 2];
+        for _ in 0..10 {
+            c.actions(&e, &mut a);
+            e.step(&a).unwrap();
+        }
+        let (p, q) = (e.uavs()[0].position_m, e.uavs()[1].position_m);
+        assert!(
+            (p[0] - 135.0).abs() < 1e-9 && (q[0] - 150.0).abs() < 1e-9,
+            "{p:?} {q:?}"
+        );
+        assert_eq!(e.metrics().collisions, 0);
+        // The training controller flies the first into the second, 5 m a step.
+        let mut c = Controller::new(c.section());
+        c.decide(&e, &[[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]);
+        for _ in 0..3 {
+            c.actions(&e, &mut a);
+            e.step(&a).unwrap();
+        }
+        assert!(e.metrics().collisions > 0);
+    }
+
+    #[test]
+    fn waypoint_components_are_eased_towards_dp_centres() {
+        for a in [-1.0, -0.5, 0.0, 0.5, 1.0] {
+            assert!((snap(a) - a).abs() < 1e-12, "{a} is kept");
+        }
+        assert!((snap(0.1) - 0.025).abs() < 1e-3 && (snap(0.8) - 0.921).abs() < 1e-3);
+        // Increasing all the way, with a slope of at least 0.2: a gradient-following actor is
+        // never pushed back, nor left without a gradient.
+        let values: Vec<f64> = (-100..=100).map(|i| snap(i as f64 / 100.0)).collect();
+        assert!(values.windows(2).all(|w| w[1] - w[0] >= 0.2 * 0.01 - 1e-12));
     }
 
     #[test]
