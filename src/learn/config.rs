@@ -70,6 +70,11 @@ pub struct Preset {
     /// Fuji task spaces trained on (Algorithm 3 samples one per episode) and held out.
     pub train_tiles: Vec<usize>,
     pub held_out_tiles: Vec<usize>,
+    /// Each training task space is also flown with its relief multiplied by these factors
+    /// (vertical exaggeration: steeper slopes than the training task spaces have, none of the
+    /// held-out terrain). 1 alone: the task spaces as they are.
+    #[serde(default = "as_they_are")]
+    pub train_relief_factors: Vec<f64>,
     /// Environments flown side by side per round of training.
     pub envs: usize,
     /// Episodes between checkpoints.
@@ -81,6 +86,10 @@ pub struct Preset {
     pub elite: EliteConfig,
     pub fen: FenConfig,
     pub dqpn: DqpnConfig,
+}
+
+fn as_they_are() -> Vec<f64> {
+    vec![1.0]
 }
 
 pub const QUICK: &str = include_str!("../../presets/quick.toml");
@@ -136,7 +145,7 @@ impl Preset {
     fn validate(&self) -> Result<(), String> {
         let l = &self.learner;
         let tiles = crate::terrain::fuji::TILE_COUNT;
-        let checks: [(&str, bool); 14] = [
+        let checks: [(&str, bool); 15] = [
             ("episodes must be at least 1", self.episodes >= 1),
             (
                 "train_tiles must name Fuji task spaces 0-9",
@@ -147,6 +156,14 @@ impl Preset {
                 self.held_out_tiles.iter().all(|&t| t < tiles),
             ),
             ("envs must be 1 to 64", (1..=64).contains(&self.envs)),
+            (
+                "train_relief_factors must be 0.1 to 10",
+                !self.train_relief_factors.is_empty()
+                    && self
+                        .train_relief_factors
+                        .iter()
+                        .all(|f| (0.1..=10.0).contains(f)),
+            ),
             (
                 "checkpoint_every must be at least 1",
                 self.checkpoint_every >= 1,
@@ -245,11 +262,13 @@ mod tests {
         let s = quick.apply(&Scenario::default()).unwrap();
         assert_eq!(s.observation.layout, ObservationLayout::Extended);
         assert_eq!(s.control.vertical, VerticalControl::Height);
+        let mut paper_reward = Scenario::default().reward;
+        paper_reward.height_penalty = crate::scenario::HeightPenalty::Variation;
         assert_eq!(
-            s.reward,
-            Scenario::default().reward,
-            "the reward stays the paper's"
+            s.reward, paper_reward,
+            "the weights stay the paper's; only the height penalty takes Eq. 21's form"
         );
+        assert_eq!(quick.train_relief_factors, vec![1.0, 1.4]);
         let paper = Preset::named("paper").unwrap();
         assert_eq!(
             paper.apply(&Scenario::default()).unwrap(),

@@ -44,6 +44,10 @@ pub struct DqpnConfig {
     /// steep as the held-out task spaces'. 1 alone: the task spaces as they are.
     #[serde(default = "unexaggerated")]
     pub relief_factors: Vec<f64>,
+    /// Generated terrains (`procedural:SEED:RELIEF_M` and the like) added to the training
+    /// task spaces, for terrain of every shape; none of them is held-out terrain.
+    #[serde(default)]
+    pub extra_terrains: Vec<String>,
     /// Whether the training environments detect with the DQPN (Algorithm 3) instead of the
     /// exact evaluation.
     pub use_in_training: bool,
@@ -400,6 +404,7 @@ mod tests {
             centred_share: 0.5,
             centred_radius_m: 20.0,
             relief_factors: vec![1.0, 1.5],
+            extra_terrains: vec!["procedural:3:400".into()],
             use_in_training: false,
         };
         let mut epochs = Vec::new();

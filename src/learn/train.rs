@@ -129,9 +129,12 @@ pub struct Trainer {
     obs_len: usize,
 }
 
+/// The scenario over each Fuji task space of `tiles`, each also with its relief multiplied by
+/// every factor other than 1.
 fn fuji_missions(
     scenario: &Scenario,
     tiles: &[usize],
+    relief_factors: &[f64],
 ) -> anyhow::Result<(Vec<Arc<Mission>>, Vec<String>)> {
     let mut missions = Vec::new();
     let mut names = Vec::new();
@@ -139,8 +142,21 @@ fn fuji_missions(
         let mut s = scenario.clone();
         s.terrain.source = format!("fuji:{t}");
         s.terrain.centre_lonlat = None;
-        missions.push(Arc::new(Mission::new(s, Path::new("."))?));
-        names.push(format!("fuji:{t}"));
+        let mission = Mission::new(s.clone(), Path::new("."))?;
+        for &factor in relief_factors {
+            if factor == 1.0 {
+                missions.push(Arc::new(mission.clone()));
+                names.push(format!("fuji:{t}"));
+            } else {
+                let terrain = Arc::new(mission.terrain.exaggerated(factor));
+                missions.push(Arc::new(Mission::with_terrain(
+                    s.clone(),
+                    terrain,
+                    Path::new("."),
+                )?));
+                names.push(format!("fuji:{t}x{factor}"));
+            }
+        }
     }
     Ok((missions, names))
 }
@@ -179,7 +195,8 @@ impl Trainer {
         };
         let feat_len = fen.as_ref().map_or(0, Fen::features);
 
-        let (missions, tile_names) = fuji_missions(&scenario, &preset.train_tiles)?;
+        let (missions, tile_names) =
+            fuji_missions(&scenario, &preset.train_tiles, &preset.train_relief_factors)?;
         let l = &preset.learner;
         let rollout = Rollout::new(
             missions.clone(),
@@ -330,7 +347,10 @@ impl Trainer {
             let explore = &mut self.explore_rng;
             let td3 = &self.td3;
             let warm = self.decisions < l.warmup_decisions;
-            let progress = (self.episode as f64 / self.options.episodes.max(1) as f64).min(1.0);
+            // Over the preset's episodes, not `--episodes`: a run resumed with a larger target
+            // keeps the schedule it started with.
+            let horizon = self.options.preset.episodes.max(1);
+            let progress = (self.episode as f64 / horizon as f64).min(1.0);
             let sigma =
                 l.exploration_noise + (l.exploration_noise_final - l.exploration_noise) * progress;
             let mut choose = |obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]| {
@@ -703,8 +723,16 @@ pub fn pretrain_dqpn(
 ) -> anyhow::Result<dqpn::DqpnReport> {
     let mut exact = scenario.clone();
     exact.detection.use_dqpn = false;
-    let (train, _) = fuji_missions(&exact, &preset.train_tiles)?;
-    let (held, _) = fuji_missions(&exact, &preset.held_out_tiles)?;
+    let (mut train, _) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
+    for spec in &preset.dqpn.extra_terrains {
+        let mut s = exact.clone();
+        s.terrain.source = spec.clone();
+        train
+            .push(Arc::new(Mission::new(s, Path::new(".")).with_context(
+                || format!("the DQPN's extra terrain {spec:?}"),
+            )?));
+    }
+    let (held, _) = fuji_missions(&exact, &preset.held_out_tiles, &[1.0])?;
     anyhow::ensure!(
         !held.is_empty(),
         "the preset holds no task space out to measure the DQPN on"
@@ -778,7 +806,7 @@ pub fn pretrain_fen(
 ) -> anyhow::Result<(Fen, fen::FenReport)> {
     let mut exact = scenario.clone();
     exact.detection.use_dqpn = false;
-    let (train, names) = fuji_missions(&exact, &preset.train_tiles)?;
+    let (train, names) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
     let epochs = preset.fen.epochs;
     let (fen, report) = fen::pretrain(&train, names, &preset.fen, seed, device, &mut |e, l| {
         progress(&format!("FEN epoch {e}/{epochs}: loss {l:.4}"))

@@ -10,9 +10,9 @@
 //!   Each component is eased towards -1, 0 and 1 (smoothly), so a policy need not be exact to
 //!   land on a DP centre. Waypoints are deconflicted: one within twice the collision distance of
 //!   another UAV, or of a waypoint a UAV earlier in the fleet has taken, is refused and the UAV
-//!   holds its place; and, when a trained policy flies (not in training, where the collision
-//!   penalty must still teach it), a step that would end that close to another UAV is not
-//!   flown.
+//!   gets the nearest free DP centre around it instead; and, when a trained policy flies (not in
+//!   training, where the collision penalty must still teach it), a step that would end that
+//!   close to another UAV is not flown.
 //! - `vertical = "velocity"` (the paper): a_z is the vertical velocity.
 //! - `vertical = "height"` (beyond the paper): a_z picks a height above ground in the flight
 //!   band, and an autopilot holds it: each step it sets the vertical velocity that puts the UAV
@@ -89,7 +89,9 @@ impl Controller {
         let size = env.scenario().terrain.size_m;
         let plot_m = env.detector().plot_size_m;
         // Deconfliction: a waypoint too close to where another UAV is, or to one an earlier
-        // UAV has claimed, is refused and the UAV holds its place for the decision.
+        // UAV has taken, is refused; the UAV gets the free DP centre nearest to what it asked
+        // for among its own DP's and its neighbours' (holding its place only when none is
+        // free), so two UAVs that want each other's place do not wait for each other forever.
         let separation_m = 2.0 * env.reward_section().collision_distance_m;
         let uavs = env.uavs();
         for (i, (u, d)) in uavs.iter().zip(&self.decisions).enumerate() {
@@ -97,17 +99,29 @@ impl Controller {
             let plot = env.detector().plot_at(size, p[0], p[1]);
             let centre = plot.map(|c| (c as f64 + 0.5) * plot_m);
             let wanted = [0, 1].map(|c| (centre[c] + snap(d[c]) * plot_m).clamp(0.0, size));
-            let near = |q: [f64; 2]| (q[0] - wanted[0]).hypot(q[1] - wanted[1]) < separation_m;
-            let taken =
+            let taken = |q: [f64; 2]| {
+                let near = |o: [f64; 2]| (o[0] - q[0]).hypot(o[1] - q[1]) < separation_m;
                 self.waypoints
                     .iter()
                     .enumerate()
                     .any(|(j, &w)| uavs[j].active && near(w))
                     || uavs.iter().enumerate().any(|(j, o)| {
                         j != i && o.active && near([o.position_m[0], o.position_m[1]])
-                    });
-            self.waypoints
-                .push(if taken { [p[0], p[1]] } else { wanted });
+                    })
+            };
+            let waypoint = if !taken(wanted) {
+                wanted
+            } else {
+                let mut free: Vec<[f64; 2]> = (-1..=1)
+                    .flat_map(|dy| (-1..=1).map(move |dx| [dx as f64, dy as f64]))
+                    .map(|k| [0, 1].map(|c| (centre[c] + k[c] * plot_m).clamp(0.0, size)))
+                    .filter(|&q| !taken(q))
+                    .collect();
+                let to_wanted = |q: &[f64; 2]| (q[0] - wanted[0]).hypot(q[1] - wanted[1]);
+                free.sort_by(|a, b| to_wanted(a).total_cmp(&to_wanted(b)));
+                free.first().copied().unwrap_or([p[0], p[1]])
+            };
+            self.waypoints.push(waypoint);
         }
     }
 
@@ -392,7 +406,9 @@ mod tests {
     #[test]
     fn deconfliction_gives_a_contested_waypoint_to_the_first_uav_only() {
         // Three UAVs over DPs (1, 1), (3, 1) and (2, 2): the first two both ask for DP (2, 1)'s
-        // centre; the third for the second UAV's place.
+        // centre; the third for the second UAV's place. The refused ones get the free DP
+        // centre around them nearest to what they asked for (the first in map order among
+        // equals).
         let mut s = Scenario::default();
         s.terrain.source = "flat".into();
         s.fleet.uavs = 3;
@@ -400,10 +416,20 @@ mod tests {
         let e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
         let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Height);
         c.decide(&e, &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [1.0, -1.0, 0.0]]);
-        assert_eq!(
-            c.waypoints,
-            vec![[250.0, 150.0], [350.0, 150.0], [250.0, 250.0]],
-            "the second and third hold their places"
-        );
+        assert_eq!(c.waypoints[0], [250.0, 150.0]);
+        // The second: (250, 50) and its own centre are 100 m from (250, 150); (250, 250) would
+        // be too, but the third is there.
+        assert_eq!(c.waypoints[1], [250.0, 50.0]);
+        // The third asked for (350, 150), the second's place: the nearest free centre to it is
+        // (350, 250), east of the third.
+        assert_eq!(c.waypoints[2], [350.0, 250.0]);
+        // Nobody is sent within the separation of anybody else.
+        for (i, w) in c.waypoints.iter().enumerate() {
+            for (j, v) in c.waypoints.iter().enumerate() {
+                if i != j {
+                    assert!((w[0] - v[0]).hypot(w[1] - v[1]) >= 10.0);
+                }
+            }
+        }
     }
 }
