@@ -241,10 +241,26 @@ pub fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_line(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes on one line, each cause once: library errors spell out their
+/// source in their own message, so a cause the line already ends with is not repeated.
+fn error_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if !line.ends_with(&text) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&text);
+        }
+    }
+    line
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -448,4 +464,22 @@ fn progress(len: u64, message: &'static str) -> indicatif::ProgressBar {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    #[test]
+    fn an_error_line_names_each_cause_once() {
+        let missing = crate::terrain::read_dem(Path::new("/nonexistent/dem.tif")).unwrap_err();
+        let error = anyhow::Error::new(missing).context("loading the mission");
+        let io = error.chain().last().unwrap().to_string();
+        let line = super::error_line(&error);
+        assert_eq!(line.matches(&io).count(), 1, "{line}");
+        assert_eq!(
+            line,
+            format!("loading the mission: cannot read /nonexistent/dem.tif: {io}")
+        );
+    }
 }
