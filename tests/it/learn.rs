@@ -270,3 +270,25 @@ fn learning_commands_report_bad_input_clearly() {
     let err = terrasweep_fails(&["bench", "policy", "--uavs", "0"]);
     assert!(err.contains("--uavs"), "{err}");
 }
+
+#[test]
+fn the_committed_quick_policy_still_covers_the_held_out_task_spaces() {
+    // A change to the observation, the controller or the simulator that the trained policy in
+    // results/quick no longer flies well must retrain it (and update the README's figures).
+    let v = terrasweep_json(&[
+        "eval",
+        "--policy",
+        "results/quick/fa-eimarl",
+        "--tiles",
+        "8,9",
+        "--episodes",
+        "1",
+        "--json",
+    ]);
+    for tile in v["tiles"].as_array().unwrap() {
+        assert!(tile["min_coverage"].as_f64().unwrap() >= 0.85, "{tile}");
+        assert_eq!(tile["completed"], 1, "{tile}");
+        assert_eq!(tile["collisions"], 0, "{tile}");
+        assert_eq!(tile["flyouts"], 0, "{tile}");
+    }
+}
