@@ -461,9 +461,11 @@ impl Scenario {
         Ok(scenario)
     }
 
-    pub fn to_toml(&self) -> String {
-        // Serialising plain data with string keys cannot fail.
-        toml::to_string(self).unwrap_or_default()
+    /// The scenario as a file would hold it. An error (never an empty text, which would load as
+    /// the paper's default) where TOML cannot represent a value.
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self)
+            .map_err(|e| ScenarioError::Invalid(format!("cannot write the scenario as TOML: {e}")))
     }
 
     pub fn terrain_spec(&self) -> Result<TerrainSpec, ScenarioError> {
@@ -780,7 +782,7 @@ mod tests {
             vec![2.0, 2.0],
         ];
         s.reward.height_penalty = HeightPenalty::Variation;
-        assert_eq!(Scenario::parse(&s.to_toml()).unwrap(), s);
+        assert_eq!(Scenario::parse(&s.to_toml().unwrap()).unwrap(), s);
     }
 
     #[test]

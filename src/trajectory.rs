@@ -146,9 +146,20 @@ impl Trajectory {
                         bad(format!("field {} ({:?}) is not a number", k + 1, fields[k]))
                     })
             };
-            let uav = number(2)?;
-            if uav < 0.0 || uav > crate::scenario::MAX_UAVS as f64 || uav.fract() != 0.0 {
-                return Err(bad(format!("{uav} is not a UAV index")));
+            // Step numbers and UAV indices are whole numbers as written, never rounded.
+            let whole = |k: usize, what: &str| -> Result<u64, TrajectoryError> {
+                fields[k]
+                    .trim()
+                    .parse::<u64>()
+                    .map_err(|_| bad(format!("field {} ({:?}) is not {what}", k + 1, fields[k])))
+            };
+            let step = whole(0, "a step number")?;
+            let uav = whole(2, "a UAV index")?;
+            if uav >= crate::scenario::MAX_UAVS as u64 {
+                return Err(bad(format!(
+                    "UAV {uav} is past the last index, {}",
+                    crate::scenario::MAX_UAVS - 1
+                )));
             }
             let geo = if fields[7].trim().is_empty() {
                 None
@@ -160,7 +171,7 @@ impl Trajectory {
                 })
             };
             let point = TrackPoint {
-                step: number(0)? as u64,
+                step,
                 time_s: number(1)?,
                 position_m: [number(3)?, number(4)?, number(5)?],
                 height_agl_m: number(6)?,
@@ -223,5 +234,24 @@ mod tests {
             Trajectory::from_csv(&format!("{CSV_HEADER}\n")),
             Err(TrajectoryError::Empty)
         ));
+    }
+
+    #[test]
+    fn uav_indices_past_the_fleet_and_steps_that_are_not_whole_are_refused() {
+        let last = crate::scenario::MAX_UAVS - 1;
+        let row =
+            |step: &str, uav: &str| format!("{CSV_HEADER}\n{step},0,{uav},1,2,3,4,,,,5,1,0\n");
+        assert!(Trajectory::from_csv(&row("0", &last.to_string())).is_ok());
+        for (step, uav) in [
+            ("0", (last + 1).to_string()),
+            ("-1", "0".to_string()),
+            ("2.5", "0".to_string()),
+            ("0", "1.0".to_string()),
+        ] {
+            let err = Trajectory::from_csv(&row(step, &uav))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("line 2"), "step {step}, uav {uav}: {err}");
+        }
     }
 }

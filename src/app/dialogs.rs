@@ -229,7 +229,12 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                 Purpose::OpenDem => files.load_dem(path),
                 Purpose::OpenScenario => files.load_scenario_file(path),
                 Purpose::SaveScenario(scenario) => files.spawn(async move {
-                    match crate::io::write_atomically(&path, scenario.to_toml().as_bytes()) {
+                    // A scenario TOML cannot hold is reported and the old file stays.
+                    let text = match scenario.to_toml() {
+                        Ok(text) => text,
+                        Err(e) => return Outcome::Failed(e.to_string()),
+                    };
+                    match crate::io::write_atomically(&path, text.as_bytes()) {
                         Ok(()) => Outcome::Done(format!("saved {}", path.display())),
                         Err(e) => Outcome::Failed(format!("cannot write {}: {e}", path.display())),
                     }

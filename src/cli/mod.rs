@@ -236,6 +236,7 @@ struct SimulateArgs {
 
 /// Parses the arguments and runs the command.
 pub fn main() -> ExitCode {
+    quiet_broken_pipe();
     private_runtime_dir();
     let cli = Cli::parse();
     match run(cli) {
@@ -428,6 +429,17 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
 
 /// Graphics and desktop libraries complain on stderr when XDG_RUNTIME_DIR is unset (as under
 /// CI or ssh); give them a private one.
+/// `terrasweep terrain info FILE | head`: a reader that goes away ends the process quietly, as
+/// it does any Unix tool, instead of making every print panic (Rust ignores SIGPIPE).
+fn quiet_broken_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any other thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn private_runtime_dir() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
         return;

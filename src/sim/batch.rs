@@ -347,6 +347,24 @@ mod tests {
     }
 
     #[test]
+    fn seeds_near_the_top_of_u64_wrap_as_the_app_does() {
+        // One rule everywhere: episode n flies seed base + n, wrapping.
+        let m = mission("flat", |s| {
+            s.time.end_s = 2.0;
+            s.time.detection_cycle_s = 1.0;
+        });
+        let mut batch = EnvBatch::new(m, 2, u64::MAX);
+        assert_eq!(batch.envs()[0].seed(), u64::MAX);
+        assert_eq!(batch.envs()[1].seed(), 0);
+        let actions = [[0.0; 3]; 4];
+        batch.step(&actions).unwrap();
+        batch.step(&actions).unwrap();
+        assert_eq!(batch.reset_finished(), 2);
+        assert_eq!(batch.envs()[0].seed(), 1);
+        assert_eq!(batch.envs()[1].seed(), 2);
+    }
+
+    #[test]
     fn an_episode_that_reaches_the_threshold_terminates() {
         let m = mission("flat", |s| {
             s.detection.coverage_threshold = 0.004;

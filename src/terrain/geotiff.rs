@@ -45,29 +45,23 @@ pub fn read_geotiff<R: Read + Seek>(source: R) -> Result<Raster, TerrainError> {
     let transform = read_transform(&mut decoder, pixel_is_point)?;
     let nodata = read_nodata(&mut decoder)?;
 
-    let samples = match decoder.read_image()? {
-        DecodingResult::U8(v) => to_f32(v),
-        DecodingResult::I8(v) => to_f32(v),
-        DecodingResult::U16(v) => to_f32(v),
-        DecodingResult::I16(v) => to_f32(v),
-        DecodingResult::U32(v) => v.into_iter().map(|s| s as f32).collect(),
-        DecodingResult::I32(v) => v.into_iter().map(|s| s as f32).collect(),
-        DecodingResult::F32(v) => v,
-        DecodingResult::F64(v) => v.into_iter().map(|s| s as f32).collect(),
+    // No-data is compared in the samples' own values (all exact in f64), before they become
+    // f32: a float64 no-data value that f32 cannot hold would otherwise be missed.
+    let elevations_m = match decoder.read_image()? {
+        DecodingResult::U8(v) => elevations(v, nodata),
+        DecodingResult::I8(v) => elevations(v, nodata),
+        DecodingResult::U16(v) => elevations(v, nodata),
+        DecodingResult::I16(v) => elevations(v, nodata),
+        DecodingResult::U32(v) => elevations(v, nodata),
+        DecodingResult::I32(v) => elevations(v, nodata),
+        DecodingResult::F32(v) => elevations(v, nodata),
+        DecodingResult::F64(v) => elevations(v, nodata),
         _ => {
             return Err(TerrainError::Invalid(
                 "unsupported sample type: expected int8/16/32, uint8/16/32 or float32/64".into(),
             ));
         }
     };
-    let elevations_m = samples
-        .into_iter()
-        .map(|s| match nodata {
-            Some(nd) if s as f64 == nd || (nd.is_nan() && s.is_nan()) => f32::NAN,
-            _ if !s.is_finite() => f32::NAN,
-            _ => s,
-        })
-        .collect();
     Raster::new(
         width as usize,
         height as usize,
@@ -77,8 +71,20 @@ pub fn read_geotiff<R: Read + Seek>(source: R) -> Result<Raster, TerrainError> {
     )
 }
 
-fn to_f32<T: Into<f32>>(v: Vec<T>) -> Vec<f32> {
-    v.into_iter().map(Into::into).collect()
+/// Elevations from samples: no-data, NaN and infinities become NaN (a void).
+fn elevations<T: Copy + Into<f64>>(samples: Vec<T>, nodata: Option<f64>) -> Vec<f32> {
+    samples
+        .into_iter()
+        .map(|s| {
+            let v: f64 = s.into();
+            let is_nodata = nodata.is_some_and(|nd| v == nd || (nd.is_nan() && v.is_nan()));
+            if is_nodata || !v.is_finite() {
+                f32::NAN
+            } else {
+                v as f32
+            }
+        })
+        .collect()
 }
 
 fn read_f64_tag<R: Read + Seek>(
@@ -207,5 +213,24 @@ impl GeoKeys {
                 "GeoKeys name no EPSG code (model type {model:?})"
             ))),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::elevations;
+
+    #[test]
+    fn float64_no_data_that_f32_cannot_hold_is_still_a_void() {
+        // 0.1 has no exact f32: compared after conversion it was missed.
+        let e = elevations(vec![0.1f64, 12.5, f64::INFINITY], Some(0.1));
+        assert!(e[0].is_nan() && e[2].is_nan(), "{e:?}");
+        assert_eq!(e[1], 12.5);
+        let e = elevations(vec![-32768i16, 3], Some(-32768.0));
+        assert!(e[0].is_nan());
+        assert_eq!(e[1], 3.0);
+        let e = elevations(vec![f32::NAN, 1.0], Some(f64::NAN));
+        assert!(e[0].is_nan());
+        assert_eq!(e[1], 1.0);
     }
 }

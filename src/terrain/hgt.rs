@@ -39,20 +39,28 @@ pub fn corner_from_file_name(name: &str) -> Result<[f64; 2], TerrainError> {
     Ok([lon_sign * lon, lat_sign * lat])
 }
 
+/// The posts along a side of an `.hgt` file of `len` bytes.
+fn side_of(len: u64) -> Result<usize, TerrainError> {
+    const SMALL: u64 = 1201 * 1201 * 2;
+    const LARGE: u64 = 3601 * 3601 * 2;
+    match len {
+        SMALL => Ok(1201),
+        LARGE => Ok(3601),
+        n => Err(TerrainError::Invalid(format!(
+            "an .hgt file holds 1201 x 1201 or 3601 x 3601 int16 posts ({SMALL} or {LARGE} \
+             bytes), this one has {n} bytes"
+        ))),
+    }
+}
+
+/// Refuses a file of `len` bytes before reading it, unless an `.hgt` can be that long.
+pub fn check_size(len: u64) -> Result<(), TerrainError> {
+    side_of(len).map(|_| ())
+}
+
 /// Reads an `.hgt` file's bytes, named `file_name`.
 pub fn read_hgt(bytes: &[u8], file_name: &str) -> Result<Raster, TerrainError> {
-    let side = match bytes.len() {
-        n if n == 1201 * 1201 * 2 => 1201,
-        n if n == 3601 * 3601 * 2 => 3601,
-        n => {
-            return Err(TerrainError::Invalid(format!(
-                "an .hgt file holds 1201 x 1201 or 3601 x 3601 int16 posts ({} or {} bytes), \
-                 this one has {n} bytes",
-                1201 * 1201 * 2,
-                3601 * 3601 * 2
-            )));
-        }
-    };
+    let side = side_of(bytes.len() as u64)?;
     let [lon, lat] = corner_from_file_name(file_name)?;
     let step_deg = 1.0 / (side - 1) as f64;
     let elevations_m = bytes

@@ -53,20 +53,30 @@ impl TerrainError {
     }
 }
 
-/// Reads a DEM file: SRTM `.hgt` by its extension, GeoTIFF otherwise.
+/// Reads a DEM file: SRTM `.hgt` by its extension, GeoTIFF otherwise. Only a regular file is
+/// opened (a FIFO would block, a device never ends), an `.hgt` must have one of its two sizes
+/// before it is read, and a GeoTIFF is decoded from the file as it goes, never read whole.
 pub fn read_dem(path: &Path) -> Result<Raster, TerrainError> {
-    let bytes = std::fs::read(path).map_err(|source| TerrainError::Io {
+    let io = |source| TerrainError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let metadata = std::fs::metadata(path).map_err(io)?;
+    if !metadata.is_file() {
+        return Err(TerrainError::Invalid("not a regular file".into()).in_file(path));
+    }
     let is_hgt = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("hgt"));
     let result = if is_hgt {
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        hgt::read_hgt(&bytes, name)
+        hgt::check_size(metadata.len()).and_then(|()| {
+            let bytes = std::fs::read(path).map_err(io)?;
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            hgt::read_hgt(&bytes, name)
+        })
     } else {
-        geotiff::read_geotiff(std::io::Cursor::new(bytes))
+        let file = std::fs::File::open(path).map_err(io)?;
+        geotiff::read_geotiff(std::io::BufReader::new(file))
     };
     result.map_err(|e| e.in_file(path))
 }
@@ -404,6 +414,29 @@ pub fn local_grid(
 mod tests {
     use super::*;
     use crate::terrain::raster::PostTransform;
+
+    #[test]
+    fn only_regular_files_are_read_as_dems() {
+        // A device never ends and a FIFO blocks whoever opens it: both are refused unopened.
+        let dir = std::env::temp_dir().join(format!("terrasweep-dem-kinds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("pipe.tif");
+        let _ = std::fs::remove_file(&fifo);
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        for path in [Path::new("/dev/zero"), dir.as_path(), fifo.as_path()] {
+            let err = read_dem(path).unwrap_err().to_string();
+            assert_eq!(err, format!("{}: not a regular file", path.display()));
+        }
+        let wrong_size = dir.join("N35E138.hgt");
+        std::fs::write(&wrong_size, [0u8; 10]).unwrap();
+        let err = read_dem(&wrong_size).unwrap_err().to_string();
+        assert!(err.contains("this one has 10 bytes"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn specs_parse_and_print_back() {

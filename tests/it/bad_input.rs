@@ -168,3 +168,24 @@ fn every_scenario_file_in_the_repository_is_valid() {
     }
     assert!(seen >= 12, "{seen} scenarios");
 }
+
+#[test]
+fn devices_and_directories_are_not_dems_and_a_closed_pipe_is_not_a_panic() {
+    // terrain info /dev/zero used to read until memory ran out.
+    for path in ["/dev/zero", "terrain"] {
+        let err = terrasweep_fails(&["terrain", "info", path]);
+        assert!(err.contains("not a regular file"), "{path}: {err}");
+    }
+    // `terrain info FILE | head -0`: the reader is gone before anything is printed.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_terrasweep"))
+        .args(["terrain", "info", "terrain/fuji_utm54n_30m.tif"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
