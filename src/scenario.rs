@@ -824,6 +824,17 @@ mod tests {
     }
 
     #[test]
+    fn a_flight_band_under_1_m_deep_is_refused() {
+        // The band must be at least 1 m deep; the fix that made it so came without a test.
+        for max in ["50", "50.5", "50.99"] {
+            let text = format!("[flight]\nband_min_m = 50\nband_max_m = {max}");
+            let err = Scenario::parse(&text).unwrap_err().to_string();
+            assert!(err.contains("flight.band_max_m"), "{text}: {err}");
+        }
+        assert!(Scenario::parse("[flight]\nband_min_m = 50\nband_max_m = 51").is_ok());
+    }
+
+    #[test]
     fn wrong_types_and_bad_sources_are_errors() {
         assert!(Scenario::parse("[fleet]\nuavs = \"four\"").is_err());
         let err = Scenario::parse("[terrain]\nsource = \"moon\"")

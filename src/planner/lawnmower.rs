@@ -526,4 +526,47 @@ mod tests {
         ];
         assert_eq!(bottleneck_assignment(&cost), vec![1, 0, 2]);
     }
+
+    #[test]
+    fn bottleneck_assignment_agrees_with_brute_force() {
+        // The rule: a permutation whose worst cost is the least any permutation achieves.
+        use rand::{RngExt, SeedableRng};
+        fn permutations(n: usize) -> Vec<Vec<usize>> {
+            if n == 0 {
+                return vec![Vec::new()];
+            }
+            let mut out = Vec::new();
+            for p in permutations(n - 1) {
+                for at in 0..n {
+                    let mut q = p.clone();
+                    q.insert(at, n - 1);
+                    out.push(q);
+                }
+            }
+            out
+        }
+        let worst = |cost: &[Vec<f64>], a: &[usize]| {
+            a.iter()
+                .enumerate()
+                .map(|(r, &c)| cost[r][c])
+                .fold(f64::MIN, f64::max)
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for case in 0..400 {
+            let n = 1 + case % 6;
+            // Few distinct values, so ties are common.
+            let cost: Vec<Vec<f64>> = (0..n)
+                .map(|_| (0..n).map(|_| rng.random_range(0..8) as f64).collect())
+                .collect();
+            let a = bottleneck_assignment(&cost);
+            let mut sorted = a.clone();
+            sorted.sort();
+            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "{cost:?}");
+            let best = permutations(n)
+                .iter()
+                .map(|p| worst(&cost, p))
+                .fold(f64::MAX, f64::min);
+            assert_eq!(worst(&cost, &a), best, "{cost:?}: {a:?}");
+        }
+    }
 }

@@ -213,3 +213,145 @@ pub fn fly(env: &mut Env, pilot: &mut dyn Pilot, mut each_step: impl FnMut(&Env)
     }
     env.step_index() - start
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Mission, Scenario};
+    use std::path::Path;
+    use std::sync::Arc;
+
+    /// The episode's metrics flattened to (key, value), nested keys joined by dots.
+    fn flatten(metrics: &crate::sim::EpisodeMetrics) -> Vec<(String, f64)> {
+        fn walk(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, f64)>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, v) in m {
+                        walk(&format!("{prefix}{k}."), v, out);
+                    }
+                }
+                serde_json::Value::Array(a) => {
+                    for (i, v) in a.iter().enumerate() {
+                        walk(&format!("{prefix}{i}."), v, out);
+                    }
+                }
+                serde_json::Value::Number(n) => out.push((
+                    prefix.trim_end_matches('.').into(),
+                    n.as_f64().unwrap_or(f64::NAN),
+                )),
+                _ => out.push((prefix.trim_end_matches('.').into(), f64::NAN)),
+            }
+        }
+        let mut out = Vec::new();
+        walk("", &serde_json::to_value(metrics).unwrap(), &mut out);
+        out
+    }
+
+    #[test]
+    fn golden_metrics_of_every_planner_on_fuji_3() {
+        // A change to any model or planner shows up here as a diff someone must explain (and
+        // then pin anew). Counts are exact; real values to 1e-9 relative, because libm's
+        // transcendental functions may differ in the last bit between CPUs.
+        let golden: [(PlannerKind, &[(&str, f64)]); 3] = [
+            (
+                PlannerKind::Lawnmower,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 1068.0),
+                    ("comm.broadcasts_sent", 356.0),
+                    ("comm.records_delivered", 356.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", 890.0),
+                    ("coverage", 0.8571405001299383),
+                    ("detections", 356.0),
+                    ("energy_j.0", 62359.53027811195),
+                    ("energy_j.1", 62950.62581912961),
+                    ("energy_j.2", 61055.40299359216),
+                    ("energy_j.3", 61425.238267972236),
+                    ("flyouts", 0.0),
+                    ("near_events", 0.0),
+                    ("record_latency_mean_s", 0.0),
+                    ("redundant", 7.0),
+                    ("reward_per_agent", 1416.267289275672),
+                    ("sensed_plots", 345.0),
+                    ("steps", 890.0),
+                ],
+            ),
+            (
+                PlannerKind::Random,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 2400.0),
+                    ("comm.broadcasts_sent", 800.0),
+                    ("comm.records_delivered", 800.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", f64::NAN),
+                    ("coverage", 0.37314699965488907),
+                    ("detections", 800.0),
+                    ("energy_j.0", 101337.08062362122),
+                    ("energy_j.1", 101393.05028318941),
+                    ("energy_j.2", 96181.34782257854),
+                    ("energy_j.3", 102902.63271196689),
+                    ("flyouts", 3337.0),
+                    ("near_events", 74.0),
+                    ("record_latency_mean_s", 0.005),
+                    ("redundant", 474.0),
+                    ("reward_per_agent", -42349.502895251346),
+                    ("sensed_plots", 138.0),
+                    ("steps", 2000.0),
+                ],
+            ),
+            (
+                PlannerKind::Hold,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 2400.0),
+                    ("comm.broadcasts_sent", 800.0),
+                    ("comm.records_delivered", 800.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", f64::NAN),
+                    ("coverage", 0.00794575),
+                    ("detections", 800.0),
+                    ("energy_j.0", 52125.09629864869),
+                    ("energy_j.1", 52125.09629864869),
+                    ("energy_j.2", 52125.09629864869),
+                    ("energy_j.3", 52125.09629864869),
+                    ("flyouts", 0.0),
+                    ("near_events", 0.0),
+                    ("record_latency_mean_s", 0.0),
+                    ("redundant", 398.0),
+                    ("reward_per_agent", -533.7335833935106),
+                    ("sensed_plots", 2.0),
+                    ("steps", 2000.0),
+                ],
+            ),
+        ];
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:3".into();
+        let mission = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        for (kind, expected) in golden {
+            let mut env = Env::with_seed(mission.clone(), 11);
+            fly(&mut env, kind.pilot(11).as_mut(), |_| {});
+            let got = flatten(&env.metrics());
+            let text: Vec<String> = got
+                .iter()
+                .map(|(k, v)| format!("(\"{k}\", {v:?})").replace("NaN", "f64::NAN"))
+                .collect();
+            assert_eq!(got.len(), expected.len(), "{kind:?}: {}", text.join(", "));
+            for ((k, v), (ek, ev)) in got.iter().zip(expected) {
+                assert_eq!(k, ek);
+                // None (not reached) is NaN on both sides.
+                let close =
+                    (v.is_nan() && ev.is_nan()) || (v - ev).abs() <= 1e-9 * ev.abs().max(1.0);
+                assert!(
+                    close,
+                    "{kind:?} {k}: {v:?}, pinned {ev:?}: {}",
+                    text.join(", ")
+                );
+            }
+        }
+    }
+}
