@@ -492,4 +492,54 @@ mod tests {
         assert!(!l.line_of_sight);
         assert!((l.path_loss_db - m.path_loss_db(1000.0, false, 75.0)).abs() < 1e-9);
     }
+
+    #[test]
+    fn a_record_out_of_retries_is_relayed_through_a_uav_that_hears_both_ends() {
+        // Behind a 300 m ridge a UAV cannot reach the base station at 20 MHz; one over the
+        // ridge hears both, so after the last retry the record goes through it.
+        let ridge = TaskTerrain::synthetic("ridge".into(), 2000.0, |x, _| {
+            if (x - 1000.0).abs() < 60.0 {
+                300.0
+            } else {
+                0.0
+            }
+        });
+        let comm = CommSection {
+            bandwidth_hz: 20e6,
+            ..CommSection::default()
+        };
+        let model = LinkModel::new(&comm, &EnergyModel::new(&EnergySection::default(), &comm));
+        let mut net = Network::new(model, &comm, 1.0, 2, 400, [0.0, 500.0, 10.0]);
+        let node = |x: f64, z: f64| Node {
+            position_m: [x, 500.0, z],
+            height_agl_m: 75.0,
+            active: true,
+        };
+        // 1410 m, not 1400 m: a ray that starts on a post line of the collider's grid can miss
+        // the ridge (terrain::collider's ignored test
+        // `a_segment_is_blocked_whichever_end_the_ray_starts_from` pins it).
+        let nodes = [node(1410.0, 75.0), node(1000.0, 375.0)];
+        net.reset(&nodes);
+        let hidden = net.base_link(&ridge, &nodes, 0);
+        assert!(!hidden.up, "the hidden UAV: {hidden:?}");
+        assert!(
+            net.base_link(&ridge, &nodes, 1).up,
+            "the UAV over the ridge"
+        );
+        assert!(net.pair_up(&ridge, &nodes, 0, 1));
+        assert!(matches!(
+            net.send_record(&ridge, &nodes, 0),
+            RecordOutcome::Pending
+        ));
+        for step in 1..=10 {
+            net.begin_step(step);
+            net.process_retries(&ridge, &nodes);
+        }
+        let c = net.counters;
+        assert_eq!(
+            (c.records_relayed, c.records_delivered, c.records_lost),
+            (1, 0, 0)
+        );
+        assert_eq!(c.record_latency_total_steps, u64::from(comm.retries));
+    }
 }

@@ -521,13 +521,51 @@ mod tests {
 
     #[test]
     fn every_code_path_gives_the_same_counts() {
-        let t = terrain("fuji:5");
-        let d = detector();
-        let uav = [1234.0, 567.0, t.elevation_m(1234.0, 567.0) + 70.0];
-        assert_eq!(
-            d.evaluate(&t, [12, 5], uav),
-            d.evaluate_portable(&t, [12, 5], uav)
+        // Every kernel, each called by name where the CPU has it, gives the same counts as the
+        // portable one, cell for cell: real and synthetic slopes, several positions and heights,
+        // with and without occlusion.
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        eprintln!(
+            "kernels compared with the portable one: dispatched{}",
+            if avx2 {
+                ", AVX2"
+            } else {
+                " only (this CPU has no AVX2)"
+            }
         );
+        for spec in ["fuji:5", "fuji:9", "plane:35", "procedural:3:500"] {
+            let t = terrain(spec);
+            for occlusion_clearance_m in [None, Some(2.0)] {
+                let d = Detector {
+                    occlusion_clearance_m,
+                    ..detector()
+                };
+                for &(plot, dx, dy, h) in &[
+                    ([12usize, 5usize], 34.0, 67.0, 70.0),
+                    ([10, 10], 50.0, 50.0, 50.0),
+                    ([3, 17], 10.0, 90.0, 100.0),
+                    ([19, 0], 99.0, 1.0, 85.0),
+                    ([0, 19], -40.0, 130.0, 60.0),
+                ] {
+                    let x = (plot[0] as f64 * 100.0 + dx).clamp(0.0, 2000.0);
+                    let y = (plot[1] as f64 * 100.0 + dy).clamp(0.0, 2000.0);
+                    let uav = [x, y, t.elevation_m(x, y) + h];
+                    let portable = d.evaluate_portable(&t, plot, uav);
+                    let what = format!("{spec} {plot:?} {occlusion_clearance_m:?}");
+                    assert!(portable.cells > 0, "{what}");
+                    assert_eq!(d.evaluate(&t, plot, uav), portable, "{what}: dispatched");
+                    #[cfg(target_arch = "x86_64")]
+                    if avx2 {
+                        // SAFETY: the CPU has AVX2, checked above.
+                        let fast = unsafe { d.evaluate_avx2(&t, plot, uav) };
+                        assert_eq!(fast, portable, "{what}: AVX2");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -109,4 +109,23 @@ mod tests {
         assert!(c.blocks([-95.0, 240.0, 30.0], [-5.0, 240.0, 30.0]));
         assert!(!c.blocks([-95.0, 240.0, 70.0], [-5.0, 240.0, 70.0]));
     }
+
+    #[test]
+    #[ignore = "known bug: parry's heightfield ray cast misses the ridge when the ray starts on a post line; `cargo test -- --ignored` shows it"]
+    fn a_segment_is_blocked_whichever_end_the_ray_starts_from() {
+        // Line of sight is symmetric: the terrain blocks a-b exactly when it blocks b-a.
+        let hf = Heightfield::from_fn([-20.0, -20.0], [2020.0, 2020.0], 20.0, |x, _| {
+            if (x - 1000.0).abs() < 60.0 {
+                300.0
+            } else {
+                0.0
+            }
+        });
+        let c = TerrainCollider::new(&hf);
+        for x in [1200.0, 1300.0, 1400.0, 1410.0, 1500.0] {
+            let (uav, base) = ([x, 500.0, 75.0], [0.0, 500.0, 10.0]);
+            assert!(c.blocks(base, uav), "{x}: from the base station");
+            assert!(c.blocks(uav, base), "{x}: from the UAV");
+        }
+    }
 }
