@@ -542,4 +542,47 @@ mod tests {
         );
         assert_eq!(c.record_latency_total_steps, u64::from(comm.retries));
     }
+
+    #[test]
+    fn is_up_decides_as_link_does() {
+        // The rule: is_up(a, b, h) == link(a, b, h).up, for any pair on any terrain; is_up only
+        // skips the ray cast where LoS and NLoS agree. Bandwidths from narrow to wide reach
+        // every branch (both up, both down, the terrain decides).
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut branches = [0u32; 3];
+        for seed in 1..=3 {
+            let spec = TerrainSpec::Procedural {
+                seed,
+                relief_m: 400.0,
+            };
+            let t = TaskTerrain::load(&spec, 2000.0, Path::new(".")).unwrap();
+            for bandwidth_hz in [10e3, 2e6, 20e6] {
+                let m = paper(bandwidth_hz);
+                for _ in 0..300 {
+                    let mut point = || {
+                        let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
+                        let h = rng.random_range(50.0..100.0);
+                        ([x, y, t.elevation_m(x, y) + h], h)
+                    };
+                    let ((a, ha), (b, hb)) = (point(), point());
+                    let h = ha.max(hb);
+                    let link = m.link(&t, a, b, h);
+                    assert_eq!(m.is_up(&t, a, b, h), link.up, "{a:?} {b:?}: {link:?}");
+                    let d = link.distance_m;
+                    let los = m.snr_db(m.path_loss_db(d, true, h)) >= m.snr_threshold_db;
+                    let nlos = m.snr_db(m.path_loss_db(d, false, h)) >= m.snr_threshold_db;
+                    branches[match (los, nlos) {
+                        (true, true) => 0,
+                        (false, false) => 1,
+                        _ => 2,
+                    }] += 1;
+                }
+            }
+        }
+        assert!(
+            branches.iter().all(|&n| n > 50),
+            "branches reached: {branches:?}"
+        );
+    }
 }

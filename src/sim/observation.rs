@@ -154,6 +154,57 @@ mod tests {
     use std::sync::Arc;
 
     #[test]
+    fn the_paper_layout_has_35_values_in_their_places() {
+        // SPEC 8: own place (3), the nearest UAV (4), the 5 x 5 belief window with -1 outside
+        // the task space (25), battery, belief coverage and time (3).
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 2;
+        s.fleet.starts = vec![vec![50.0, 50.0], vec![250.0, 50.0]];
+        let mut env = crate::sim::Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let o = env.observation(0).to_vec();
+        assert_eq!(o.len(), 35);
+        assert_eq!(o.len(), observation_len(&env.scenario().observation));
+        assert_eq!(
+            &o[..3],
+            &[-0.95, -0.95, 0.0],
+            "own x, y, height from mid-band"
+        );
+        assert!(
+            (o[3] - 0.1).abs() < 1e-6 && o[4] == 0.0 && o[5] == 0.0,
+            "{:?}",
+            &o[3..7]
+        );
+        assert!((o[6] - ((200.0 / (2000.0 * 2f64.sqrt())) * 2.0 - 1.0) as f32).abs() < 1e-6);
+        // Over DP (0, 0): the window's two southern rows and two western columns are outside.
+        let window = &o[WINDOW_OFFSET..WINDOW_OFFSET + 25];
+        for (k, &v) in window.iter().enumerate() {
+            let (row, col) = (k / 5, k % 5);
+            let expected = if row < 2 || col < 2 { -1.0 } else { 0.0 };
+            assert_eq!(v, expected, "window ({col}, {row})");
+        }
+        assert_eq!(
+            &o[32..],
+            &[1.0, 0.0, 0.0],
+            "full battery, nothing believed, time 0"
+        );
+
+        for _ in 0..10 {
+            env.step(&[[0.0; 3], [0.0; 3]]).unwrap();
+        }
+        let o = env.observation(0).to_vec();
+        // Its own detection enters its belief at the window's centre; the other UAV's DP, two
+        // to the east, arrives by broadcast.
+        let centre = WINDOW_OFFSET + 2 * 5 + 2;
+        assert!(o[centre] > 0.8, "{}", o[centre]);
+        assert!(o[centre + 2] > 0.8, "{}", o[centre + 2]);
+        assert!(o[32] > 0.0 && o[32] < 1.0, "battery {}", o[32]);
+        let believed: f32 = env.network().belief_map(0).iter().sum();
+        assert!((o[33] - believed / 400.0).abs() < 1e-6);
+        assert_eq!(o[34], 10.0 / 2000.0);
+    }
+
+    #[test]
     fn the_extended_layout_shows_the_dp_offset_the_way_to_unsensed_and_a_coarse_map() {
         let mut s = Scenario::default();
         s.terrain.source = "flat".into();
