@@ -273,6 +273,10 @@ impl Pilot for Lawnmower {
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
+        // Never reset, or reset for another fleet: plan for this one first.
+        if self.routes.len() != env.uav_count() {
+            self.reset(env);
+        }
         let s = env.scenario();
         let plot_m = env.detector().plot_size_m;
         let n = env.plots_per_side();

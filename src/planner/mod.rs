@@ -188,6 +188,10 @@ impl Pilot for RandomPilot {
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
+        // Never reset, or reset for another fleet: start over for this one.
+        if self.current.len() != env.uav_count() {
+            self.reset(env);
+        }
         if env.step_index().is_multiple_of(env.detection_every()) {
             for a in &mut self.current {
                 *a = [0; 3].map(|_| self.rng.random_range(-1.0..=1.0));
@@ -245,6 +249,27 @@ mod tests {
         let mut out = Vec::new();
         walk("", &serde_json::to_value(metrics).unwrap(), &mut out);
         out
+    }
+
+    #[test]
+    fn a_pilot_acts_before_reset_and_after_a_reset_for_another_fleet() {
+        // Acting without a reset, or with one for a smaller fleet, flies; it never panics.
+        let env_of = |uavs: usize| {
+            let mut s = Scenario::default();
+            s.terrain.source = "flat".into();
+            s.fleet.uavs = uavs;
+            Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()))
+        };
+        let (small, big) = (env_of(2), env_of(4));
+        for kind in PlannerKind::ALL {
+            let mut pilot = kind.pilot(0);
+            let mut actions = vec![[9.0; 3]; 4];
+            pilot.act(&big, &mut actions);
+            pilot.reset(&small);
+            pilot.act(&big, &mut actions);
+            let in_range = actions.iter().flatten().all(|a| (-1.0..=1.0).contains(a));
+            assert!(in_range, "{kind:?}: {actions:?}");
+        }
     }
 
     #[test]
