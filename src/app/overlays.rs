@@ -132,7 +132,7 @@ fn draw_footprints(
     let env = &mission.env;
     let terrain = env.terrain();
     let size = env.scenario().terrain.size_m;
-    let plot_m = env.detector().plot_size_m;
+    let plot_m = env.detector().plot_size_m();
     const SAMPLES_PER_EDGE: usize = 10;
     for (i, u) in env.uavs().iter().enumerate().filter(|(_, u)| u.active) {
         let [x, y, z] = u.position_m;

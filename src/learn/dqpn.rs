@@ -107,7 +107,7 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
         };
         let summaries = dqpn::plot_summaries(&detector, terrain, config.input);
         let n = detector.plots_per_side(terrain.size_m);
-        let d = detector.plot_size_m;
+        let d = detector.plot_size_m();
         let f = &s.flight;
         for _ in 0..per_terrain {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
@@ -348,8 +348,8 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     let probes: Vec<([usize; 2], [f64; 3])> = (0..PROBES)
         .map(|_| {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
-            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
-            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m;
+            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m();
+            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m();
             (plot, [x, y, terrain.elevation_m(x, y) + 75.0])
         })
         .collect();

@@ -208,7 +208,7 @@ fn perfect_matching(cost: &[Vec<f64>], bound: f64) -> Option<Vec<usize>> {
 impl Pilot for Lawnmower {
     fn reset(&mut self, env: &Env) {
         let n = env.plots_per_side();
-        let plot_m = env.detector().plot_size_m;
+        let plot_m = env.detector().plot_size_m();
         let speed = env.scenario().flight.max_speed_horizontal_mps;
         // Flight times: each horizontal velocity component is limited on its own.
         let transit_s = |from: [f64; 3], plot: [usize; 2]| {
@@ -278,7 +278,7 @@ impl Pilot for Lawnmower {
             self.reset(env);
         }
         let s = env.scenario();
-        let plot_m = env.detector().plot_size_m;
+        let plot_m = env.detector().plot_size_m();
         let n = env.plots_per_side();
         let q_th = s.detection.quality_threshold as f32;
         let just_detected =
@@ -341,7 +341,7 @@ fn best_heights(env: &Env) -> Vec<f64> {
     choices.push(mid);
     choices.sort_by(|a, b| (a - mid).abs().total_cmp(&(b - mid).abs()));
     let n = env.plots_per_side();
-    let plot_m = env.detector().plot_size_m;
+    let plot_m = env.detector().plot_size_m();
     let terrain = env.terrain();
     (0..n * n)
         .map(|k| {

@@ -87,7 +87,7 @@ impl Controller {
         );
         self.waypoints.clear();
         let size = env.scenario().terrain.size_m;
-        let plot_m = env.detector().plot_size_m;
+        let plot_m = env.detector().plot_size_m();
         // Deconfliction: a waypoint too close to where another UAV is, or to one an earlier
         // UAV has taken, is refused; the UAV gets the free DP centre nearest to what it asked
         // for among its own DP's and its neighbours' (holding its place only when none is

@@ -22,15 +22,16 @@ const ROW_CAPACITY: usize = MAX_GRID.next_multiple_of(8);
 /// Far enough that a padding cell is never within range.
 const PADDING_OFFSET_M: f32 = 1e9;
 
-/// The detection model's constants.
+/// The detection model's constants. The fields are private so that the grid always fits the
+/// fixed-size rows of the scan: [`Detector::new`] is the only way in.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detector {
-    pub plot_size_m: f64,
-    pub grid: usize,
-    pub max_distance_m: f64,
-    pub fov_deg: f64,
+    plot_size_m: f64,
+    grid: usize,
+    max_distance_m: f64,
+    fov_deg: f64,
     /// Height above a cell where its occlusion ray starts; None: no occlusion test.
-    pub occlusion_clearance_m: Option<f64>,
+    occlusion_clearance_m: Option<f64>,
 }
 
 /// How a plot's cells fared.
@@ -61,14 +62,41 @@ struct CellTest {
 }
 
 impl Detector {
+    /// The detector of a detection section. A validated scenario's grid is 1 to [`MAX_GRID`]
+    /// already; the clamp keeps the scan within its rows whatever section a caller builds.
     pub fn new(d: &DetectionSection) -> Detector {
         Detector {
             plot_size_m: d.plot_size_m,
-            grid: d.grid,
+            grid: d.grid.clamp(1, MAX_GRID),
             max_distance_m: d.distance_threshold_m,
             fov_deg: d.fov_deg,
             occlusion_clearance_m: d.occlusion.then_some(d.occlusion_clearance_m),
         }
+    }
+
+    /// The side of a DP.
+    pub fn plot_size_m(&self) -> f64 {
+        self.plot_size_m
+    }
+
+    /// Cells along a side of a DP.
+    pub fn grid(&self) -> usize {
+        self.grid
+    }
+
+    /// d_th: the farthest a cell may be from the UAV.
+    pub fn max_distance_m(&self) -> f64 {
+        self.max_distance_m
+    }
+
+    /// theta_f: the widest angle between a cell's normal and its line to the UAV.
+    pub fn fov_deg(&self) -> f64 {
+        self.fov_deg
+    }
+
+    /// Height above a cell where its occlusion ray starts; None: no occlusion test.
+    pub fn occlusion_clearance_m(&self) -> Option<f64> {
+        self.occlusion_clearance_m
     }
 
     /// DPs along each side of a task space.
@@ -517,6 +545,28 @@ mod tests {
                 assert!((fast.too_far as i64 - slow.too_far as i64).abs() <= 3);
             }
         }
+    }
+
+    #[test]
+    fn a_grid_past_the_rows_cannot_reach_the_scan() {
+        // The fields are private: a section that skipped validation still gets a grid that fits.
+        let section = DetectionSection {
+            grid: MAX_GRID + 100,
+            ..DetectionSection::default()
+        };
+        let d = Detector::new(&section);
+        assert_eq!(d.grid(), MAX_GRID);
+        let t = terrain("fuji:5");
+        let counts = d.evaluate(
+            &t,
+            [3, 4],
+            [350.0, 450.0, t.elevation_m(350.0, 450.0) + 75.0],
+        );
+        assert_eq!(counts.cells as usize, MAX_GRID * MAX_GRID);
+        assert_eq!(
+            Detector::new(&DetectionSection { grid: 0, ..section }).grid(),
+            1
+        );
     }
 
     #[test]

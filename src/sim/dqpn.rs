@@ -114,7 +114,7 @@ pub fn plot_summaries(
     input: DqpnInput,
 ) -> Vec<PlotSummary> {
     let n = detector.plots_per_side(terrain.size_m);
-    let cells = input.cells(detector.grid);
+    let cells = input.cells(detector.grid());
     let mut out = Vec::with_capacity(n * n);
     for row in 0..n {
         for col in 0..n {
@@ -130,11 +130,11 @@ fn plot_summary(
     plot: [usize; 2],
     cells: &[[usize; 2]],
 ) -> PlotSummary {
-    let g = detector.grid;
-    let cell_m = detector.plot_size_m / g as f64;
+    let g = detector.grid();
+    let cell_m = detector.plot_size_m() / g as f64;
     let origin = [
-        plot[0] as f64 * detector.plot_size_m,
-        plot[1] as f64 * detector.plot_size_m,
+        plot[0] as f64 * detector.plot_size_m(),
+        plot[1] as f64 * detector.plot_size_m(),
     ];
     let cell = |l: usize, m: usize| {
         terrain.elevation_m(
@@ -164,16 +164,16 @@ pub fn write_input(
     uav_m: [f64; 3],
     out: &mut [f32],
 ) {
-    let half_cell = detector.plot_size_m / detector.grid as f64 / 2.0;
+    let half_cell = detector.plot_size_m() / detector.grid() as f64 / 2.0;
     let g00 = [
-        plot[0] as f64 * detector.plot_size_m + half_cell,
-        plot[1] as f64 * detector.plot_size_m + half_cell,
+        plot[0] as f64 * detector.plot_size_m() + half_cell,
+        plot[1] as f64 * detector.plot_size_m() + half_cell,
     ];
     let low = summary.lowest_m as f64;
     let over = |z: f64| ((z - low) / HEIGHT_SCALE_M) as f32;
     out[0] = over(uav_m[2]);
-    out[1] = ((uav_m[0] - g00[0]) / detector.plot_size_m) as f32;
-    out[2] = ((uav_m[1] - g00[1]) / detector.plot_size_m) as f32;
+    out[1] = ((uav_m[0] - g00[0]) / detector.plot_size_m()) as f32;
+    out[2] = ((uav_m[1] - g00[1]) / detector.plot_size_m()) as f32;
     for (o, &z) in out[3..].iter_mut().zip(&summary.cells_m) {
         *o = over(z as f64);
     }

@@ -511,7 +511,7 @@ impl Env {
         let mission = Arc::clone(&self.mission);
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
         let size = s.terrain.size_m;
-        let plot_m = self.k.detector.plot_size_m;
+        let plot_m = self.k.detector.plot_size_m();
         self.detections.clear();
         for (i, uav) in self.uavs.iter().enumerate() {
             if !uav.active {

@@ -96,7 +96,7 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     }
 
     let extra = tail + 3;
-    let plot_m = env.detector().plot_size_m;
+    let plot_m = env.detector().plot_size_m();
     out[extra] = ((p[0] - (col as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
     out[extra + 1] = ((p[1] - (row as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
 
