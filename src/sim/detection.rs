@@ -630,6 +630,24 @@ mod tests {
     }
 
     #[test]
+    fn a_saddle_seen_from_overhead_hides_nothing() {
+        // Every cell of a saddle sees the UAV above its centre; its cells are twisted, so the
+        // collider's two triangles per cell lie above the bilinear surface in places, and an
+        // occlusion ray that started on the surface would hit them.
+        let t = TaskTerrain::synthetic("saddle".into(), 2000.0, |x, y| {
+            ((x - 1050.0).powi(2) - (y - 1050.0).powi(2)) / 400.0
+        });
+        let d = Detector {
+            occlusion_clearance_m: Some(2.0),
+            ..detector()
+        };
+        let uav = [1050.0, 1050.0, t.elevation_m(1050.0, 1050.0) + 75.0];
+        let counts = d.evaluate(&t, [10, 10], uav);
+        assert_eq!(counts.occluded, 0, "{counts:?}");
+        assert!(counts.passed > 9_000, "{counts:?}");
+    }
+
+    #[test]
     fn a_ridge_occludes_the_cells_behind_it() {
         // A 60 m ridge peaking at x = 1040 (posts every 20 m) on flat ground; the UAV is 100 m
         // up at x = 1000. Flat cells beyond the ridge's foot (x > 1060) face the UAV, but the
