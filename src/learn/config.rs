@@ -73,7 +73,7 @@ pub struct Preset {
     /// Each training task space is also flown with its relief multiplied by these factors
     /// (vertical exaggeration: steeper slopes than the training task spaces have, none of the
     /// held-out terrain). 1 alone: the task spaces as they are.
-    #[serde(default = "as_they_are")]
+    #[serde(default = "crate::learn::dqpn::unexaggerated")]
     pub train_relief_factors: Vec<f64>,
     /// Environments flown side by side per round of training.
     pub envs: usize,
@@ -86,10 +86,6 @@ pub struct Preset {
     pub elite: EliteConfig,
     pub fen: FenConfig,
     pub dqpn: DqpnConfig,
-}
-
-fn as_they_are() -> Vec<f64> {
-    vec![1.0]
 }
 
 pub const QUICK: &str = include_str!("../../presets/quick.toml");

@@ -53,7 +53,8 @@ pub struct DqpnConfig {
     pub use_in_training: bool,
 }
 
-fn unexaggerated() -> Vec<f64> {
+/// Relief factors that leave terrain as it is (the default wherever factors are asked for).
+pub fn unexaggerated() -> Vec<f64> {
     vec![1.0]
 }
 

@@ -158,7 +158,7 @@ impl Controller {
                     || uavs[i + 1..]
                         .iter()
                         .any(|o| o.active && near([o.position_m[0], o.position_m[1]]));
-                if blocked && wanted != [0.0, 0.0] {
+                if blocked {
                     wanted = [0.0, 0.0];
                 }
             }
