@@ -1,6 +1,9 @@
 //! Criterion benchmarks of the simulator's hot paths: one exact DP evaluation, one step with 4
 //! and with 15 UAVs, and a batch of environments stepped across threads.
 
+// A benchmark on the bundled mission: a failed expect is a broken benchmark, not user data.
+#![allow(clippy::expect_used)]
+
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -17,6 +17,9 @@ use rapier3d::parry::utils::Array2;
 pub struct TerrainCollider {
     shape: HeightField,
     centre_m: [f64; 2],
+    origin_m: [f64; 2],
+    spacing_m: [f64; 2],
+    cells: [usize; 2],
 }
 
 impl std::fmt::Debug for TerrainCollider {
@@ -50,7 +53,37 @@ impl TerrainCollider {
         TerrainCollider {
             shape,
             centre_m: [origin[0] + size[0] / 2.0, origin[1] + size[1] / 2.0],
+            origin_m: origin,
+            spacing_m: spacing,
+            cells: [cols - 1, rows - 1],
         }
+    }
+
+    /// `a` moved off any post line it lies on, to the side the segment towards `b` goes.
+    ///
+    /// Parry's heightfield ray cast picks the first cell by rounding the origin down, then looks
+    /// for the cell boundary ahead; from a point within rounding of a post line, going towards
+    /// lower coordinates, it finds that boundary behind it and walks off along the other axis,
+    /// missing whatever stands between a and b (a UAV at x = 1300 on a 20 m grid saw the base
+    /// through a 300 m ridge that hid the UAV from the base). A thousandth of a cell sideways
+    /// changes no line of sight and starts the walk in the right cell.
+    fn off_post_lines(&self, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        const ON_LINE_CELLS: f64 = 1e-4;
+        const SHIFT_CELLS: f64 = 1e-3;
+        let mut moved = a;
+        for axis in 0..2 {
+            let towards = b[axis] - a[axis];
+            let cell = (a[axis] - self.origin_m[axis]) / self.spacing_m[axis];
+            let line = cell.round();
+            if towards != 0.0
+                && (cell - line).abs() < ON_LINE_CELLS
+                && (0.0..=self.cells[axis] as f64).contains(&line)
+            {
+                let shifted = line + SHIFT_CELLS * towards.signum();
+                moved[axis] = self.origin_m[axis] + shifted * self.spacing_m[axis];
+            }
+        }
+        moved
     }
 
     fn to_parry(&self, p: [f64; 3]) -> Vector {
@@ -63,7 +96,7 @@ impl TerrainCollider {
 
     /// True when the terrain blocks the straight segment from `a` to `b` (local metres).
     pub fn blocks(&self, a: [f64; 3], b: [f64; 3]) -> bool {
-        let origin = self.to_parry(a);
+        let origin = self.to_parry(self.off_post_lines(a, b));
         let dir = self.to_parry(b) - origin;
         if dir.length_squared() == 0.0 {
             return false;
@@ -111,7 +144,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "known bug: parry's heightfield ray cast misses the ridge when the ray starts on a post line; `cargo test -- --ignored` shows it"]
     fn a_segment_is_blocked_whichever_end_the_ray_starts_from() {
         // Line of sight is symmetric: the terrain blocks a-b exactly when it blocks b-a.
         let hf = Heightfield::from_fn([-20.0, -20.0], [2020.0, 2020.0], 20.0, |x, _| {
@@ -127,5 +159,42 @@ mod tests {
             assert!(c.blocks(base, uav), "{x}: from the base station");
             assert!(c.blocks(uav, base), "{x}: from the UAV");
         }
+    }
+
+    #[test]
+    fn line_of_sight_is_symmetric_from_post_lines_on_rough_terrain() {
+        // The rule: blocks(a, b) == blocks(b, a). Ends on post lines (where the traversal went
+        // wrong), on cell centres and anywhere, 5-150 m above ground on 400 m procedural hills.
+        use crate::terrain::procedural::Hills;
+        use rand::{RngExt, SeedableRng};
+        let hills = Hills::new(7, 2000.0, 400.0);
+        let hf = Heightfield::from_fn([0.0, 0.0], [2000.0, 2000.0], 20.0, |x, y| {
+            hills.elevation_m(x, y)
+        });
+        let c = TerrainCollider::new(&hf);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut blocked, mut clear) = (0, 0);
+        for i in 0..3000 {
+            let mut point = |kind: usize| {
+                let mut coordinate = |kind: usize| {
+                    let cell = rng.random_range(0..100) as f64;
+                    match kind % 3 {
+                        0 => cell * 20.0,
+                        1 => cell * 20.0 + 10.0,
+                        _ => rng.random_range(0.0..2000.0),
+                    }
+                };
+                let (x, y) = (coordinate(kind), coordinate(kind + i % 2));
+                [x, y, hf.elevation_m(x, y) + rng.random_range(5.0..150.0)]
+            };
+            let (a, b) = (point(0), point(i % 3));
+            let forward = c.blocks(a, b);
+            assert_eq!(forward, c.blocks(b, a), "{a:?} -> {b:?}");
+            if forward { blocked += 1 } else { clear += 1 }
+        }
+        assert!(
+            blocked > 300 && clear > 300,
+            "blocked {blocked}, clear {clear}"
+        );
     }
 }

@@ -28,7 +28,7 @@ fn terrain_info_on_the_bundled_dem() {
 
 #[test]
 fn terrain_info_on_the_reference_srtm_crop() {
-    let Some(path) = reference_dem() else { return };
+    let path = reference_dem();
     let v = terrasweep_json(&["terrain", "info", path.to_str().unwrap(), "--json"]);
     assert_eq!(v["width"], 721);
     assert_eq!(v["height"], 361);

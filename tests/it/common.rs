@@ -356,20 +356,20 @@ impl Value {
     }
 }
 
-/// Where the reference SRTM crop is, when this checkout sits beside `shared/`.
-pub fn reference_dem() -> Option<PathBuf> {
+/// The reference SRTM crop: `../shared/terrain/fuji_srtm1_crop.tif` beside the checkout (always
+/// there in CI), or wherever `TERRASWEEP_REFERENCE_DEM` points. A missing file fails the test that
+/// needs it, never passes it silently.
+pub fn reference_dem() -> PathBuf {
     let path = std::env::var_os("TERRASWEEP_REFERENCE_DEM")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/terrain/fuji_srtm1_crop.tif")
         });
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "note: the reference DEM {} is not here; the comparison is skipped",
-            path.display()
-        );
-        None
-    }
+    assert!(
+        path.is_file(),
+        "the reference DEM {} is missing: check out the repository beside shared/ or set \
+         TERRASWEEP_REFERENCE_DEM to the crop",
+        path.display()
+    );
+    path
 }

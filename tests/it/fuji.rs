@@ -85,7 +85,7 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
 
 #[test]
 fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
-    let Some(path) = reference_dem() else { return };
+    let path = reference_dem();
     let reference = read_dem(&path).unwrap();
     let dem = fuji::dem().unwrap();
     let mut diffs = Vec::new();

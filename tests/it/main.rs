@@ -2,6 +2,9 @@
 //! input, the bundled Fuji DEM, determinism, step invariants, the planner's targets, mission
 //! export, the learners' commands, and the app rendered offscreen and in a virtual X server.
 
+// Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 #[cfg(feature = "app")]
 mod app;
 mod bad_input;
@@ -11,6 +14,7 @@ mod dem_readers;
 mod determinism;
 mod export;
 mod fuji;
+mod fuzz_seeds;
 mod invariants;
 #[cfg(feature = "learn")]
 mod learn;

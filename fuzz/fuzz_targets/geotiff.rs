@@ -1,0 +1,21 @@
+//! Any bytes as a GeoTIFF DEM: an error or a raster, never a panic, a hang or a huge allocation
+//! (libFuzzer's -rss_limit_mb and -malloc_limit_mb catch those). A raster that reads is then
+//! used the way `terrain info` and the task-space crop use it.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use terrasweep::terrain::geotiff::read_geotiff;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(mut raster) = read_geotiff(std::io::Cursor::new(data)) {
+        let info = raster.info();
+        assert_eq!(info.width * info.height, raster.elevations_m.len());
+        let centre = raster
+            .transform
+            .xy(raster.width as f64 / 2.0, raster.height as f64 / 2.0);
+        if raster.fill_voids().is_ok() {
+            assert_eq!(raster.void_count(), 0);
+            let _ = raster.sample(centre);
+        }
+    }
+});

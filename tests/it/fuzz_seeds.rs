@@ -1,0 +1,180 @@
+//! The fuzzers' seed corpus (`fuzz/seeds/`): small valid inputs for each target, so fuzzing
+//! starts from files the readers accept and mutates from there. `write_fuzz_seeds` (ignored)
+//! regenerates them; `every_fuzz_seed_is_accepted_by_its_reader` keeps them valid as the
+//! readers change.
+
+use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff, terrasweep};
+use std::path::{Path, PathBuf};
+use terrasweep::scenario::Scenario;
+use terrasweep::terrain::geotiff::read_geotiff;
+use terrasweep::terrain::hgt::read_hgt;
+use terrasweep::trajectory::Trajectory;
+
+const SMALL_HGT_BYTES: usize = 1201 * 1201 * 2;
+
+fn seeds(target: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fuzz/seeds")
+        .join(target)
+}
+
+fn seed_files(target: &str) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = std::fs::read_dir(seeds(target))
+        .unwrap_or_else(|e| panic!("fuzz/seeds/{target}: {e}"))
+        .map(|entry| {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// What the hgt fuzz target does with a name line starting with '*': the body repeated to a
+/// legal size.
+fn hgt_from_seed(seed: &[u8]) -> (String, Vec<u8>) {
+    let split = seed.iter().position(|&b| b == b'\n').unwrap();
+    let name = std::str::from_utf8(&seed[..split]).unwrap();
+    let body = &seed[split + 1..];
+    let tiled = body.iter().copied().cycle().take(SMALL_HGT_BYTES).collect();
+    (name.trim_start_matches('*').to_string(), tiled)
+}
+
+#[test]
+fn every_fuzz_seed_is_accepted_by_its_reader() {
+    let tiffs = seed_files("geotiff");
+    assert!(tiffs.len() >= 6, "{} GeoTIFF seeds", tiffs.len());
+    for (name, bytes) in &tiffs {
+        let raster = read_geotiff(std::io::Cursor::new(bytes))
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+        assert!(raster.width >= 2 && raster.height >= 2, "seed {name}");
+    }
+    for (name, seed) in seed_files("hgt") {
+        let (file_name, bytes) = hgt_from_seed(&seed);
+        read_hgt(&bytes, &file_name).unwrap_or_else(|e| panic!("seed {name}: {e}"));
+    }
+    for (name, text) in seed_files("scenario") {
+        Scenario::parse(std::str::from_utf8(&text).unwrap())
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+    }
+    for (name, text) in seed_files("trajectory_csv") {
+        let t = Trajectory::from_csv(std::str::from_utf8(&text).unwrap())
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+        assert!(!t.is_empty(), "seed {name}");
+    }
+}
+
+#[test]
+#[ignore = "writes fuzz/seeds/; run after changing a reader's formats"]
+fn write_fuzz_seeds() {
+    let elevation = |col: u32, row: u32| (100 + col * 2 + row * 3) as f64;
+    let dir = seeds("geotiff");
+    std::fs::create_dir_all(&dir).unwrap();
+    let variants = [
+        ("i16-strips-geographic.tif", TestTiff::geographic(9, 7)),
+        (
+            "u8-tiles-deflate.tif",
+            TestTiff {
+                sample: SampleType::U8,
+                layout: Layout::Tiles {
+                    width: 16,
+                    height: 16,
+                },
+                compression: Compression::Deflate,
+                ..TestTiff::geographic(17, 5)
+            },
+        ),
+        (
+            "f32-utm-transformation.tif",
+            TestTiff {
+                sample: SampleType::F32,
+                georeference: Georeference::Transformation {
+                    corner: [300_000.0, 3_920_000.0],
+                    pixel: [30.0, 30.0],
+                },
+                crs: Some((1, 32654)),
+                ..TestTiff::geographic(8, 8)
+            },
+        ),
+        (
+            "f64-nodata.tif",
+            TestTiff {
+                sample: SampleType::F64,
+                nodata: Some("-1e300".into()),
+                ..TestTiff::geographic(6, 6)
+            },
+        ),
+        (
+            "u16-deflate-strips.tif",
+            TestTiff {
+                sample: SampleType::U16,
+                compression: Compression::Deflate,
+                ..TestTiff::geographic(12, 4)
+            },
+        ),
+        (
+            "i32-nodata-tiles.tif",
+            TestTiff {
+                sample: SampleType::I32,
+                layout: Layout::Tiles {
+                    width: 16,
+                    height: 16,
+                },
+                nodata: Some("-9999".into()),
+                ..TestTiff::geographic(5, 9)
+            },
+        ),
+    ];
+    for (name, tiff) in variants {
+        tiff.write(&dir.join(name), |c, r| {
+            if (c, r) == (1, 1) && tiff.nodata.is_some() {
+                tiff.nodata.as_deref().unwrap().parse().unwrap()
+            } else {
+                elevation(c, r)
+            }
+        });
+    }
+
+    let dir = seeds("hgt");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut body = b"*N35E138.hgt\n".to_vec();
+    for v in [1000i16, 1001, -32768, 1003, 990, 3776, 12, 0] {
+        body.extend_from_slice(&v.to_be_bytes());
+    }
+    std::fs::write(dir.join("fuji-void.seed"), &body).unwrap();
+    let mut body = b"*s12w077.HGT\n".to_vec();
+    body.extend_from_slice(&250i16.to_be_bytes());
+    std::fs::write(dir.join("south-west.seed"), &body).unwrap();
+
+    let dir = seeds("scenario");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in ["paper.toml", "paper-wideband.toml", "fuji-3.toml"] {
+        std::fs::copy(root.join("scenarios").join(name), dir.join(name)).unwrap();
+    }
+
+    let dir = seeds("trajectory_csv");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scratch = Scratch::new("fuzz-seeds");
+    for (terrain, file) in [("flat", "flat.csv"), ("fuji:3", "fuji-3.csv")] {
+        let csv = scratch.path(file);
+        let out = terrasweep(&[
+            "simulate",
+            "--terrain",
+            terrain,
+            "--json",
+            "--trajectory",
+            csv.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The header and the first 40 points: enough for every field's shape, small to mutate.
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let head: String = text.lines().take(41).map(|l| format!("{l}\n")).collect();
+        std::fs::write(dir.join(file), head).unwrap();
+    }
+}
