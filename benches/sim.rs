@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::path::Path;
 use std::sync::Arc;
+use terrasweep::geometry::Point3;
 use terrasweep::scenario::{Mission, Scenario};
 use terrasweep::sim::Env;
 use terrasweep::sim::batch::EnvBatch;
@@ -52,7 +53,7 @@ fn dp_evaluation(c: &mut Criterion) {
         b.iter(|| {
             k = (k + 1) % probes.len();
             let (plot, uav) = probes[k];
-            black_box(env.detector().evaluate(&m.terrain, plot, uav))
+            black_box(env.detector().evaluate(&m.terrain, plot, Point3::from(uav)))
         })
     });
     group.finish();

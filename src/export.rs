@@ -5,6 +5,7 @@
 //! tolerance from the path through them), and written with absolute altitudes: metres above the
 //! DEM's datum, which for the Fuji DEM is the geoid (AMSL).
 
+use crate::geometry::{Point3, distance};
 use crate::trajectory::{GeoPoint, TrackPoint, Trajectory};
 use serde_json::json;
 use std::fmt::Write as _;
@@ -88,7 +89,7 @@ pub fn render(
     let waypoints: Vec<(usize, Vec<(TrackPoint, GeoPoint)>)> = tracks
         .into_iter()
         .map(|(i, t)| {
-            let positions: Vec<[f64; 3]> = t.iter().map(|(p, _)| p.position_m).collect();
+            let positions: Vec<Point3> = t.iter().map(|(p, _)| p.position_m).collect();
             let kept = simplify(&positions, WAYPOINT_TOLERANCE_M);
             (i, kept.into_iter().map(|k| t[k]).collect())
         })
@@ -148,7 +149,7 @@ fn numbered(out: &Path, uav: usize) -> PathBuf {
 
 /// Indices of the points Ramer-Douglas-Peucker keeps: the first, the last, and every point
 /// needed so that none lies further than `tolerance_m` from the polyline through the kept ones.
-pub fn simplify(points: &[[f64; 3]], tolerance_m: f64) -> Vec<usize> {
+pub fn simplify(points: &[Point3], tolerance_m: f64) -> Vec<usize> {
     if points.len() <= 2 {
         return (0..points.len()).collect();
     }
@@ -159,7 +160,7 @@ pub fn simplify(points: &[[f64; 3]], tolerance_m: f64) -> Vec<usize> {
     while let Some((a, b)) = stack.pop() {
         let (mut worst, mut at) = (0.0, a);
         for (k, p) in points.iter().enumerate().take(b).skip(a + 1) {
-            let d = distance_to_segment(*p, points[a], points[b]);
+            let d = distance_to_segment(p, &points[a], &points[b]);
             if d > worst {
                 (worst, at) = (d, k);
             }
@@ -173,17 +174,15 @@ pub fn simplify(points: &[[f64; 3]], tolerance_m: f64) -> Vec<usize> {
     (0..points.len()).filter(|&k| keep[k]).collect()
 }
 
-fn distance_to_segment(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
-    let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
-    let len_sq = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+fn distance_to_segment(p: &Point3, a: &Point3, b: &Point3) -> f64 {
+    let ab = b - a;
+    let len_sq = ab.norm_squared();
     let t = if len_sq > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / len_sq).clamp(0.0, 1.0)
+        ((p - a).dot(&ab) / len_sq).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    let closest = [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]];
-    crate::sim::distance(p, closest)
+    distance(p, &(a + ab * t))
 }
 
 /// A QGroundControl Plan file (format version 1, mission version 2) flying the waypoints at
@@ -264,12 +263,14 @@ mod tests {
 
     #[test]
     fn simplify_keeps_corners_and_drops_straight_runs() {
-        let mut pts: Vec<[f64; 3]> = (0..=10).map(|i| [i as f64 * 10.0, 0.0, 75.0]).collect();
-        pts.extend((1..=10).map(|i| [100.0, i as f64 * 10.0, 75.0]));
+        let mut pts: Vec<Point3> = (0..=10)
+            .map(|i| Point3::new(i as f64 * 10.0, 0.0, 75.0))
+            .collect();
+        pts.extend((1..=10).map(|i| Point3::new(100.0, i as f64 * 10.0, 75.0)));
         assert_eq!(simplify(&pts, 1.0), vec![0, 10, 20]);
         // A 2 m bump in height is kept at 1 m tolerance, dropped at 3 m.
         let mut bumpy = pts.clone();
-        bumpy[5][2] += 2.0;
+        bumpy[5].z += 2.0;
         assert_eq!(simplify(&bumpy, 1.0), vec![0, 4, 5, 6, 10, 20]);
         assert_eq!(simplify(&bumpy, 3.0), vec![0, 10, 20]);
         assert_eq!(simplify(&pts[..1], 1.0), vec![0]);

@@ -8,6 +8,7 @@
 pub mod app;
 pub mod cli;
 pub mod export;
+pub mod geometry;
 pub mod io;
 #[cfg(feature = "learn")]
 pub mod learn;

@@ -2,6 +2,7 @@
 //! defaults to the paper's value (SPEC.md); an unknown key or an out-of-range value is an error
 //! that names the key.
 
+use crate::geometry::Point2;
 use crate::sim::dqpn::{DqpnDetector, DqpnError, DqpnModel};
 use crate::terrain::{TaskTerrain, TerrainError, TerrainSpec};
 use serde::{Deserialize, Serialize};
@@ -475,7 +476,9 @@ impl Scenario {
             .parse()
             .map_err(|e| ScenarioError::Invalid(format!("terrain.source: {e}")))?;
         match (&mut spec, self.terrain.centre_lonlat) {
-            (TerrainSpec::Dem { centre_lonlat, .. }, Some(ll)) => *centre_lonlat = Some(ll),
+            (TerrainSpec::Dem { centre_lonlat, .. }, Some(ll)) => {
+                *centre_lonlat = Some(Point2::from(ll))
+            }
             (_, Some(_)) => {
                 return Err(ScenarioError::Invalid(
                     "terrain.centre_lonlat is only for dem: sources".into(),

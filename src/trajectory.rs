@@ -1,6 +1,7 @@
 //! Flown trajectories: every UAV's position at every step, with its geographic position when the
 //! terrain has one. Recorded from a simulator, written and read as CSV.
 
+use crate::geometry::Point3;
 use crate::sim::Env;
 use std::fmt::Write as _;
 
@@ -10,7 +11,7 @@ pub struct TrackPoint {
     pub step: u64,
     pub time_s: f64,
     /// Local task-space metres (z in the task space's frame, lowest point 0 m).
-    pub position_m: [f64; 3],
+    pub position_m: Point3,
     pub height_agl_m: f64,
     /// Longitude and latitude (degrees) and altitude above the DEM's datum (metres above the
     /// geoid for the Fuji DEM); None over generated terrain.
@@ -62,13 +63,13 @@ impl Trajectory {
             self.tracks.resize(env.uav_count(), Vec::new());
         }
         for (track, u) in self.tracks.iter_mut().zip(env.uavs()) {
-            let [x, y, z] = u.position_m;
             let geo = terrain.georef.map(|g| {
-                let [lon, lat] = g.lonlat_from_local([x, y]);
+                let ll = g.lonlat_from_local(u.position_m.xy());
+                let (lon, lat) = (ll.x, ll.y);
                 GeoPoint {
                     lon,
                     lat,
-                    alt_amsl_m: z + terrain.base_elevation_m,
+                    alt_amsl_m: u.position_m.z + terrain.base_elevation_m,
                 }
             });
             track.push(TrackPoint {
@@ -95,7 +96,7 @@ impl Trajectory {
         for k in 0..steps {
             for (uav, track) in self.tracks.iter().enumerate() {
                 let Some(p) = track.get(k) else { continue };
-                let [x, y, z] = p.position_m;
+                let (x, y, z) = (p.position_m.x, p.position_m.y, p.position_m.z);
                 let geo = match p.geo {
                     Some(g) => format!("{:.8},{:.8},{:.3}", g.lon, g.lat, g.alt_amsl_m),
                     None => ",,".into(),
@@ -173,7 +174,7 @@ impl Trajectory {
             let point = TrackPoint {
                 step,
                 time_s: number(1)?,
-                position_m: [number(3)?, number(4)?, number(5)?],
+                position_m: Point3::new(number(3)?, number(4)?, number(5)?),
                 height_agl_m: number(6)?,
                 geo,
                 battery_j: number(10)?,
@@ -217,7 +218,7 @@ mod tests {
         assert_eq!(back.tracks.len(), 2);
         for (a, b) in back.tracks.iter().flatten().zip(t.tracks.iter().flatten()) {
             assert_eq!(a.step, b.step);
-            assert!((a.position_m[0] - b.position_m[0]).abs() < 1e-3);
+            assert!((a.position_m.x - b.position_m.x).abs() < 1e-3);
             let (ga, gb) = (a.geo.unwrap(), b.geo.unwrap());
             assert!((ga.lon - gb.lon).abs() < 1e-7 && (ga.alt_amsl_m - gb.alt_amsl_m).abs() < 1e-3);
         }

@@ -21,13 +21,10 @@ fuzz_target!(|data: &[u8]| {
         }
         _ => read_hgt(body, name),
     };
-    if let Ok(mut raster) = result {
+    // Voids are not filled here: over 1201 x 1201 posts that takes seconds under the fuzzer's
+    // instrumentation (tests/it/fuzzing.rs); the GeoTIFF target fills them on small rasters.
+    if let Ok(raster) = result {
         assert_eq!(raster.width, 1201);
-        let voids = raster.void_count();
-        let info = raster.info();
-        assert_eq!(info.voids, voids);
-        if raster.fill_voids().is_ok() {
-            assert_eq!(raster.void_count(), 0);
-        }
+        assert_eq!(raster.info().voids, raster.void_count());
     }
 });

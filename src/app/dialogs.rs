@@ -4,6 +4,7 @@
 
 use crate::app::mission::{Mission, MissionCommand, RewardSettings};
 use crate::export::{self, ExportFormat};
+use crate::geometry::Point2;
 use crate::scenario::{Mission as MissionSpec, Scenario};
 use crate::terrain::raster::Raster;
 use crate::terrain::{TaskTerrain, TerrainSpec, read_dem};
@@ -56,7 +57,7 @@ pub struct TilePicker {
 
 impl TilePicker {
     /// The chosen centre in the raster's CRS.
-    pub fn centre_crs(&self) -> [f64; 2] {
+    pub fn centre_crs(&self) -> Point2 {
         self.raster.transform.xy(self.centre[0], self.centre[1])
     }
 
@@ -163,7 +164,7 @@ impl Files {
                 centre_lonlat: None,
             }
             .to_string();
-            scenario.terrain.centre_lonlat = Some(centre);
+            scenario.terrain.centre_lonlat = Some(centre.into());
             let name = scenario.terrain.source.clone();
             let result = TaskTerrain::from_raster(
                 name,

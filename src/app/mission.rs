@@ -311,9 +311,9 @@ fn sync_uav_transforms(
         };
         transform.translation = frame.world_from_local(state.position_m);
         // Face the direction of flight.
-        let [vx, vy, _] = state.velocity_mps;
-        if vx.hypot(vy) > 0.5 {
-            let heading = (vx as f32).atan2(vy as f32);
+        let v = state.velocity_mps;
+        if v.xy().norm() > 0.5 {
+            let heading = (v.x as f32).atan2(v.y as f32);
             transform.rotation = Quat::from_rotation_y(-heading);
         }
     }
@@ -322,6 +322,7 @@ fn sync_uav_transforms(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Point3;
     use crate::planner::PlannerKind;
     use crate::scenario::Scenario;
     use bevy::time::TimeUpdateStrategy;
@@ -352,7 +353,7 @@ mod tests {
             app.update();
         }
         let world = app.world_mut();
-        let positions: Vec<[f64; 3]> = world
+        let positions: Vec<Point3> = world
             .resource::<Mission>()
             .env
             .uavs()

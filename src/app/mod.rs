@@ -21,6 +21,7 @@ pub mod scene;
 pub mod ui;
 pub mod worker;
 
+use crate::geometry::Point3;
 use crate::planner::PilotChoice;
 use crate::scenario::Mission as MissionSpec;
 use bevy::prelude::*;
@@ -147,12 +148,12 @@ impl Default for WorldFrame {
 }
 
 impl WorldFrame {
-    pub fn world_from_local(&self, p: [f64; 3]) -> Vec3 {
+    pub fn world_from_local(&self, p: Point3) -> Vec3 {
         let c = self.size_m / 2.0;
         Vec3::new(
-            p[0] as f32 - c,
-            p[2] as f32 * self.exaggeration,
-            c - p[1] as f32,
+            p.x as f32 - c,
+            p.z as f32 * self.exaggeration,
+            c - p.y as f32,
         )
     }
 }

@@ -3,6 +3,7 @@
 
 use crate::app::mission::{Mission, MissionSet};
 use crate::app::{WorldFrame, uav_colour};
+use crate::geometry::Point3;
 use crate::sim::comm::Link;
 use bevy::prelude::*;
 
@@ -135,11 +136,11 @@ fn draw_footprints(
     let plot_m = env.detector().plot_size_m();
     const SAMPLES_PER_EDGE: usize = 10;
     for (i, u) in env.uavs().iter().enumerate().filter(|(_, u)| u.active) {
-        let [x, y, z] = u.position_m;
+        let (x, y) = (u.position_m.x, u.position_m.y);
         let ground = terrain.elevation_m(x, y);
         gizmos.line(
-            frame.world_from_local([x, y, z]),
-            frame.world_from_local([x, y, ground]),
+            frame.world_from_local(u.position_m),
+            frame.world_from_local(Point3::new(x, y, ground)),
             Color::srgba(0.1, 0.1, 0.1, 0.6),
         );
         // The DP this UAV evaluates at the next detection, draped on the ground.
@@ -161,7 +162,9 @@ fn draw_footprints(
         });
         let points: Vec<Vec3> = outline
             .chain(std::iter::once((x0, y0)))
-            .map(|(px, py)| frame.world_from_local([px, py, terrain.elevation_m(px, py) + 2.0]))
+            .map(|(px, py)| {
+                frame.world_from_local(Point3::new(px, py, terrain.elevation_m(px, py) + 2.0))
+            })
             .collect();
         gizmos.linestrip(points, uav_colour(i));
     }

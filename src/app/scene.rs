@@ -7,6 +7,7 @@
 use crate::app::capture::SoftwareRendering;
 use crate::app::mission::{Mission, MissionSet, Uav};
 use crate::app::{WorldFrame, uav_colour};
+use crate::geometry::Point3;
 use crate::terrain::TaskTerrain;
 use bevy::asset::RenderAssetUsages;
 use bevy::image::ImageSampler;
@@ -209,8 +210,8 @@ fn terrain_grid(
             let y = y0 + (y1 - y0) * j as f64 / ny as f64;
             let z = t.elevation_m(x, y);
             positions.push(local_to_root(size, x, y, z));
-            let [nx_, ny_, nz_] = t.heightfield.normal(x, y);
-            normals.push([nx_ as f32, nz_ as f32, -ny_ as f32]);
+            let n = t.heightfield.normal(x, y);
+            normals.push([n.x as f32, n.z as f32, -n.y as f32]);
             uvs.push([(x / size) as f32, (1.0 - y / size) as f32]);
             colours.push(colour(z));
         }
@@ -351,7 +352,7 @@ fn rebuild_terrain(
     ));
     // The base station: a red mast standing on the ground (not scaled with the terrain).
     let bs = mission.env.network().base_station_m();
-    let foot = frame.world_from_local([bs[0], bs[1], terrain.elevation_m(bs[0], bs[1])]);
+    let foot = frame.world_from_local(Point3::new(bs.x, bs.y, terrain.elevation_m(bs.x, bs.y)));
     commands.spawn((
         BaseStationMast,
         Mesh3d(meshes.add(Cylinder::new(6.0, 60.0))),
@@ -470,7 +471,11 @@ fn apply_exaggeration(
         t.scale.y = frame.exaggeration;
     }
     let bs = mission.env.network().base_station_m();
-    let foot = frame.world_from_local([bs[0], bs[1], view.terrain.elevation_m(bs[0], bs[1])]);
+    let foot = frame.world_from_local(Point3::new(
+        bs.x,
+        bs.y,
+        view.terrain.elevation_m(bs.x, bs.y),
+    ));
     for mut t in &mut masts {
         t.translation = foot + Vec3::Y * 30.0;
     }

@@ -799,7 +799,8 @@ fn tile_picker_ui(ctx: &egui::Context, p: &mut Panels, texture: egui::TextureId)
                 egui::Stroke::new(2.0, egui::Color32::YELLOW),
                 egui::StrokeKind::Middle,
             );
-            let [lon, lat] = picker.raster.crs.lonlat_from_xy(picker.centre_crs());
+            let centre = picker.raster.crs.lonlat_from_xy(picker.centre_crs());
+            let (lon, lat) = (centre.x, centre.y);
             ui.label(format!(
                 "{}: centre lon {lon:.5}, lat {lat:.5}",
                 picker.path.display()

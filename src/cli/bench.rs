@@ -1,6 +1,7 @@
 //! `terrasweep bench sim`: simulator throughput and the cost of one exact DP evaluation.
 
 use crate::cli::print_json;
+use crate::geometry::Point3;
 use crate::scenario::{Mission, Scenario};
 use crate::sim::Env;
 use crate::sim::batch::EnvBatch;
@@ -124,12 +125,15 @@ fn dp_eval_us(mission: &Arc<Mission>) -> f64 {
     let env = Env::new(mission.clone());
     let size = mission.scenario.terrain.size_m;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let probes: Vec<([usize; 2], [f64; 3])> = (0..EVALUATIONS)
+    let probes: Vec<([usize; 2], Point3)> = (0..EVALUATIONS)
         .map(|_| {
             let (x, y) = (rng.random_range(0.0..size), rng.random_range(0.0..size));
             let h = rng.random_range(50.0..=100.0);
             let plot = env.detector().plot_at(size, x, y);
-            (plot, [x, y, mission.terrain.elevation_m(x, y) + h])
+            (
+                plot,
+                Point3::new(x, y, mission.terrain.elevation_m(x, y) + h),
+            )
         })
         .collect();
     let mut passed = 0u64;

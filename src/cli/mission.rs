@@ -1,6 +1,7 @@
 //! `terrasweep detect` and `terrasweep simulate`.
 
 use crate::cli::{DetectArgs, MissionArgs, SimulateArgs, print_json};
+use crate::geometry::Point3;
 use crate::planner::{PilotChoice, fly};
 use crate::scenario::{Mission, Scenario};
 use crate::sim::{Env, EpisodeMetrics};
@@ -57,7 +58,7 @@ struct DetectReport {
     too_oblique: u32,
     occluded: u32,
     plot: [usize; 2],
-    uav_m: [f64; 3],
+    uav_m: Point3,
     ground_m: f64,
 }
 
@@ -77,7 +78,7 @@ pub fn detect(args: DetectArgs) -> anyhow::Result<()> {
     );
     let env = Env::new(mission.clone());
     let ground_m = mission.terrain.elevation_m(args.x, args.y);
-    let uav_m = [args.x, args.y, ground_m + args.height];
+    let uav_m = Point3::new(args.x, args.y, ground_m + args.height);
     let plot = env.detector().plot_at(size, args.x, args.y);
     let c = env.detector().evaluate(&mission.terrain, plot, uav_m);
     let report = DetectReport {

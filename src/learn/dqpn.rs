@@ -4,6 +4,7 @@
 //! value on held-out task spaces. The trained model is exported to the simulator's own format
 //! (`sim::dqpn::DqpnModel`), which runs it without libtorch.
 
+use crate::geometry::Point3;
 use crate::learn::nn::{self, Activation, Adam, EnsembleMlp};
 use crate::scenario::Mission;
 use crate::sim::detection::Detector;
@@ -124,10 +125,10 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
             let h = rng.random_range(f.band_min_m..=f.band_max_m);
             let uav = [x, y, terrain.elevation_m(x, y) + h];
             let summary = &summaries[plot[1] * n + plot[0]];
-            dqpn::write_input(&detector, summary, plot, uav, &mut values);
+            dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut values);
             data.inputs.extend_from_slice(&values);
             data.labels
-                .push(detector.quality(terrain, plot, uav) as f32);
+                .push(detector.quality(terrain, plot, Point3::from(uav)) as f32);
             data.centred.push(centred);
         }
     }
@@ -373,10 +374,10 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     let mut x = vec![0.0; model.input.len()];
     let predict = median_us(&mut |plot, uav| {
         let summary = &summaries[plot[1] * n + plot[0]];
-        dqpn::write_input(&detector, summary, plot, uav, &mut x);
+        dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut x);
         model.predict(&x) as f64
     });
-    let exact = median_us(&mut |plot, uav| detector.quality(terrain, plot, uav));
+    let exact = median_us(&mut |plot, uav| detector.quality(terrain, plot, Point3::from(uav)));
     (predict, exact)
 }
 

@@ -20,6 +20,7 @@
 //! limit (a backward pass over the feasible bands), as close to the wanted height as that allows;
 //! where even that cannot work it slows down, so it never leaves R^3.
 
+use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::planner::Pilot;
 use crate::sim::Env;
 use std::collections::VecDeque;
@@ -105,8 +106,8 @@ pub fn ways_to_fly(run: &[[usize; 2]], plots_per_side: usize) -> Vec<Vec<[usize;
 /// to fly it all, the way and the entry index.
 pub fn quickest_entry(
     ways: &[Vec<[usize; 2]>],
-    from: [f64; 3],
-    transit_s: impl Fn([f64; 3], [usize; 2]) -> f64,
+    from: Point3,
+    transit_s: impl Fn(Point3, [usize; 2]) -> f64,
     leg_s: impl Fn([usize; 2], [usize; 2]) -> f64,
 ) -> (f64, &[[usize; 2]], usize) {
     let mut best: (f64, &[[usize; 2]], usize) = (f64::INFINITY, &[], 0);
@@ -211,9 +212,8 @@ impl Pilot for Lawnmower {
         let plot_m = env.detector().plot_size_m();
         let speed = env.scenario().flight.max_speed_horizontal_mps;
         // Flight times: each horizontal velocity component is limited on its own.
-        let transit_s = |from: [f64; 3], plot: [usize; 2]| {
-            let c = plot_centre(plot, plot_m);
-            (c[0] - from[0]).abs().max((c[1] - from[1]).abs()) / speed
+        let transit_s = |from: Point3, plot: [usize; 2]| {
+            (plot_centre(plot, plot_m) - from.xy()).abs().max() / speed
         };
         let leg_s = |a: [usize; 2], b: [usize; 2]| {
             a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])) as f64 * plot_m / speed
@@ -231,7 +231,7 @@ impl Pilot for Lawnmower {
                 })
                 .collect();
             let quickest =
-                |from: [f64; 3], r: usize| quickest_entry(&ways[r], from, transit_s, leg_s);
+                |from: Point3, r: usize| quickest_entry(&ways[r], from, transit_s, leg_s);
             let cost: Vec<Vec<f64>> = env
                 .uavs()
                 .iter()
@@ -290,8 +290,7 @@ impl Pilot for Lawnmower {
             let sensed = |plot: [usize; 2]| belief[plot[1] * n + plot[0]] >= q_th;
             let route = &mut self.routes[i];
             while let Some(&next) = route.front() {
-                let c = plot_centre(next, plot_m);
-                let over = (c[0] - p[0]).hypot(c[1] - p[1]) <= ARRIVED_M;
+                let over = distance(&plot_centre(next, plot_m), &p.xy()) <= ARRIVED_M;
                 if sensed(next) || (over && just_detected) {
                     route.pop_front();
                 } else {
@@ -304,16 +303,15 @@ impl Pilot for Lawnmower {
                     .map(|k| [k % n, k / n])
                     .filter(|&plot| !sensed(plot))
                     .min_by(|&a, &b| {
-                        let (ca, cb) = (plot_centre(a, plot_m), plot_centre(b, plot_m));
-                        let da = (ca[0] - p[0]).abs().max((ca[1] - p[1]).abs());
-                        let db = (cb[0] - p[0]).abs().max((cb[1] - p[1]).abs());
+                        let da = (plot_centre(a, plot_m) - p.xy()).abs().max();
+                        let db = (plot_centre(b, plot_m) - p.xy()).abs().max();
                         da.total_cmp(&db)
                     });
                 if let Some(plot) = nearest {
                     route.push_back(plot);
                 }
             }
-            let targets: Vec<([f64; 2], f64)> = route
+            let targets: Vec<(Point2, f64)> = route
                 .iter()
                 .take(LOOKAHEAD_WAYPOINTS)
                 .map(|&plot| {
@@ -346,11 +344,15 @@ fn best_heights(env: &Env) -> Vec<f64> {
     (0..n * n)
         .map(|k| {
             let plot = [k % n, k / n];
-            let [x, y] = plot_centre(plot, plot_m);
-            let ground = terrain.elevation_m(x, y);
+            let centre = plot_centre(plot, plot_m);
+            let ground = terrain.elevation_m(centre.x, centre.y);
             let mut best = (f64::NEG_INFINITY, mid);
             for &h in &choices {
-                let q = env.detector().quality(terrain, plot, [x, y, ground + h]);
+                let q = env.detector().quality(
+                    terrain,
+                    plot,
+                    Point3::new(centre.x, centre.y, ground + h),
+                );
                 if q > best.0 {
                     best = (q, h);
                 }
@@ -360,17 +362,17 @@ fn best_heights(env: &Env) -> Vec<f64> {
         .collect()
 }
 
-fn plot_centre(plot: [usize; 2], plot_m: f64) -> [f64; 2] {
-    [
+fn plot_centre(plot: [usize; 2], plot_m: f64) -> Point2 {
+    Point2::new(
         (plot[0] as f64 + 0.5) * plot_m,
         (plot[1] as f64 + 0.5) * plot_m,
-    ]
+    )
 }
 
 /// The action that flies from `p` along `targets` (DP centres, each with the height above the
 /// ground to fly at; hovering at mid-band without any): straight to the first, arriving in as few
 /// steps as the speed limits allow, at a height that stays inside the band over the next legs.
-fn steer(env: &Env, p: [f64; 3], targets: &[([f64; 2], f64)]) -> [f64; 3] {
+fn steer(env: &Env, p: Point3, targets: &[(Point2, f64)]) -> [f64; 3] {
     let s = env.scenario();
     let f = &s.flight;
     let dt = s.time.step_s;
@@ -378,50 +380,50 @@ fn steer(env: &Env, p: [f64; 3], targets: &[([f64; 2], f64)]) -> [f64; 3] {
     let climb_m = f.max_speed_vertical_mps * dt;
     let mid = (f.band_min_m + f.band_max_m) / 2.0;
     let Some(&(first, height)) = targets.first() else {
-        let ground = env.terrain().elevation_m(p[0], p[1]);
-        return [0.0, 0.0, ((ground + mid - p[2]) / climb_m).clamp(-1.0, 1.0)];
+        let ground = env.terrain().elevation_m(p.x, p.y);
+        return [0.0, 0.0, ((ground + mid - p.z) / climb_m).clamp(-1.0, 1.0)];
     };
-    let (dx, dy) = (first[0] - p[0], first[1] - p[1]);
-    let mut steps = (dx.abs().max(dy.abs()) / max_step_m).ceil().max(1.0) as usize;
+    let to_first = first - p.xy();
+    let mut steps = (to_first.abs().max() / max_step_m).ceil().max(1.0) as usize;
     // Slow down (halving the speed) only when no height works at the faster one.
     for _ in 0..6 {
-        let step_xy = [dx / steps as f64, dy / steps as f64];
+        let step_xy = to_first / steps as f64;
         let path = lookahead(p, step_xy, steps, targets, max_step_m);
-        if let Some(z) = feasible_height(env, p[2], &path, height) {
+        if let Some(z) = feasible_height(env, p.z, &path, height) {
             return [
-                step_xy[0] / max_step_m,
-                step_xy[1] / max_step_m,
-                ((z - p[2]) / climb_m).clamp(-1.0, 1.0),
+                step_xy.x / max_step_m,
+                step_xy.y / max_step_m,
+                ((z - p.z) / climb_m).clamp(-1.0, 1.0),
             ];
         }
         steps *= 2;
     }
-    let ground = env.terrain().elevation_m(p[0], p[1]);
-    [0.0, 0.0, ((ground + mid - p[2]) / climb_m).clamp(-1.0, 1.0)]
+    let ground = env.terrain().elevation_m(p.x, p.y);
+    [0.0, 0.0, ((ground + mid - p.z) / climb_m).clamp(-1.0, 1.0)]
 }
 
 /// Horizontal positions at the next steps: `steps` steps of `step_xy` to the first target, then
 /// on to the next targets at full speed, up to the look-ahead horizon.
 fn lookahead(
-    p: [f64; 3],
-    step_xy: [f64; 2],
+    p: Point3,
+    step_xy: Vector2,
     steps: usize,
-    targets: &[([f64; 2], f64)],
+    targets: &[(Point2, f64)],
     max_step_m: f64,
-) -> Vec<[f64; 2]> {
-    let mut path: Vec<[f64; 2]> = (1..=steps.min(HORIZON_STEPS))
-        .map(|j| [p[0] + step_xy[0] * j as f64, p[1] + step_xy[1] * j as f64])
+) -> Vec<Point2> {
+    let mut path: Vec<Point2> = (1..=steps.min(HORIZON_STEPS))
+        .map(|j| p.xy() + step_xy * j as f64)
         .collect();
     for leg in targets.windows(2) {
         let (from, to) = (leg[0].0, leg[1].0);
-        let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
-        let leg_steps = (dx.abs().max(dy.abs()) / max_step_m).ceil().max(1.0) as usize;
+        let d = to - from;
+        let leg_steps = (d.abs().max() / max_step_m).ceil().max(1.0) as usize;
         for j in 1..=leg_steps {
             if path.len() >= HORIZON_STEPS {
                 return path;
             }
             let t = j as f64 / leg_steps as f64;
-            path.push([from[0] + dx * t, from[1] + dy * t]);
+            path.push(from + d * t);
         }
     }
     path
@@ -430,14 +432,14 @@ fn lookahead(
 /// The next height, from `z_m`, such that the band can be held at every point of `path` under
 /// the vertical speed limit, as near `height_m` above the ground at the next point as that
 /// allows. None when no height is reachable.
-fn feasible_height(env: &Env, z_m: f64, path: &[[f64; 2]], height_m: f64) -> Option<f64> {
+fn feasible_height(env: &Env, z_m: f64, path: &[Point2], height_m: f64) -> Option<f64> {
     let s = env.scenario();
     let f = &s.flight;
     let climb_m = f.max_speed_vertical_mps * s.time.step_s;
     let size = s.terrain.size_m;
-    let ground = |q: [f64; 2]| {
+    let ground = |q: Point2| {
         env.terrain()
-            .elevation_m(q[0].clamp(0.0, size), q[1].clamp(0.0, size))
+            .elevation_m(q.x.clamp(0.0, size), q.y.clamp(0.0, size))
     };
     let band = |g: f64| {
         (

@@ -2,6 +2,7 @@
 //! terrain, SNR, and the protocol: broadcasts that keep each UAV's belief of the map and of the
 //! others' positions, and detection records sent to the base station with retries and relay.
 
+use crate::geometry::{Point3, distance};
 use crate::scenario::CommSection;
 use crate::sim::energy::EnergyModel;
 use crate::terrain::TaskTerrain;
@@ -61,14 +62,8 @@ impl LinkModel {
 
     /// Whether the link between two points is up. The same decision as [`LinkModel::link`]'s,
     /// but the terrain ray cast is only made when LoS and NLoS would decide differently.
-    pub fn is_up(
-        &self,
-        terrain: &TaskTerrain,
-        a: [f64; 3],
-        b: [f64; 3],
-        aerial_height_m: f64,
-    ) -> bool {
-        let d = crate::sim::distance(a, b);
+    pub fn is_up(&self, terrain: &TaskTerrain, a: Point3, b: Point3, aerial_height_m: f64) -> bool {
+        let d = distance(&a, &b);
         let snr_los = self.snr_db(self.path_loss_db(d, true, aerial_height_m));
         let snr_nlos = self.snr_db(self.path_loss_db(d, false, aerial_height_m));
         let threshold = self.snr_threshold_db;
@@ -80,14 +75,8 @@ impl LinkModel {
     }
 
     /// The link between two points (local metres); blocked by terrain means NLoS.
-    pub fn link(
-        &self,
-        terrain: &TaskTerrain,
-        a: [f64; 3],
-        b: [f64; 3],
-        aerial_height_m: f64,
-    ) -> Link {
-        let distance_m = crate::sim::distance(a, b);
+    pub fn link(&self, terrain: &TaskTerrain, a: Point3, b: Point3, aerial_height_m: f64) -> Link {
+        let distance_m = distance(&a, &b);
         let line_of_sight = !terrain.collider.blocks(a, b);
         let path_loss_db = self.path_loss_db(distance_m, line_of_sight, aerial_height_m);
         let snr_db = self.snr_db(path_loss_db);
@@ -145,7 +134,7 @@ pub struct Network {
     model: LinkModel,
     uavs: usize,
     plots: usize,
-    base_station_m: [f64; 3],
+    base_station_m: Point3,
     retry_steps: u64,
     retries: u32,
     /// Row i: UAV i's belief of the visitation map.
@@ -154,7 +143,7 @@ pub struct Network {
     belief_sums: Vec<f64>,
     snapshot: Vec<f32>,
     /// `[i * uavs + j]`: where UAV i last heard UAV j was, and in which step.
-    known_positions: Vec<[f64; 3]>,
+    known_positions: Vec<Point3>,
     heard_at_step: Vec<u64>,
     pending: Vec<PendingRecord>,
     /// Scratch for the records due a retry this step.
@@ -170,7 +159,7 @@ pub struct Network {
 /// What the network needs to know of a UAV.
 #[derive(Debug, Clone, Copy)]
 pub struct Node {
-    pub position_m: [f64; 3],
+    pub position_m: Point3,
     pub height_agl_m: f64,
     pub active: bool,
 }
@@ -190,7 +179,7 @@ impl Network {
         step_s: f64,
         uavs: usize,
         plots: usize,
-        base_station_m: [f64; 3],
+        base_station_m: Point3,
     ) -> Network {
         Network {
             model,
@@ -202,7 +191,7 @@ impl Network {
             belief_maps: vec![0.0; uavs * plots],
             belief_sums: vec![0.0; uavs],
             snapshot: vec![0.0; uavs * plots],
-            known_positions: vec![[0.0; 3]; uavs * uavs],
+            known_positions: vec![Point3::origin(); uavs * uavs],
             heard_at_step: vec![0; uavs * uavs],
             pending: Vec::new(),
             due: Vec::new(),
@@ -234,7 +223,7 @@ impl Network {
         &self.model
     }
 
-    pub fn base_station_m(&self) -> [f64; 3] {
+    pub fn base_station_m(&self) -> Point3 {
         self.base_station_m
     }
 
@@ -248,7 +237,7 @@ impl Network {
     }
 
     /// Where `uav` believes `other` is.
-    pub fn known_position(&self, uav: usize, other: usize) -> [f64; 3] {
+    pub fn known_position(&self, uav: usize, other: usize) -> Point3 {
         self.known_positions[uav * self.uavs + other]
     }
 
@@ -394,7 +383,7 @@ impl Network {
             if j == i || !nodes[j].active {
                 continue;
             }
-            let d = crate::sim::distance(nodes[i].position_m, nodes[j].position_m);
+            let d = distance(&nodes[i].position_m, &nodes[j].position_m);
             if best.is_none_or(|(nearest, _)| d < nearest)
                 && self.pair_up(terrain, nodes, i, j)
                 && self.base_link(terrain, nodes, j).up
@@ -482,13 +471,23 @@ mod tests {
     fn a_hill_turns_a_link_nlos() {
         let flat = TaskTerrain::load(&TerrainSpec::Flat, 2000.0, Path::new(".")).unwrap();
         let m = paper(10e3);
-        let l = m.link(&flat, [100.0, 100.0, 75.0], [1100.0, 100.0, 75.0], 75.0);
+        let l = m.link(
+            &flat,
+            Point3::new(100.0, 100.0, 75.0),
+            Point3::new(1100.0, 100.0, 75.0),
+            75.0,
+        );
         assert!(l.line_of_sight && l.up);
         assert!((l.distance_m - 1000.0).abs() < 1e-9);
         let ridge = TaskTerrain::synthetic("ridge".into(), 2000.0, |x, _| {
             if (x - 600.0).abs() < 40.0 { 200.0 } else { 0.0 }
         });
-        let l = m.link(&ridge, [100.0, 100.0, 75.0], [1100.0, 100.0, 75.0], 75.0);
+        let l = m.link(
+            &ridge,
+            Point3::new(100.0, 100.0, 75.0),
+            Point3::new(1100.0, 100.0, 75.0),
+            75.0,
+        );
         assert!(!l.line_of_sight);
         assert!((l.path_loss_db - m.path_loss_db(1000.0, false, 75.0)).abs() < 1e-9);
     }
@@ -509,16 +508,14 @@ mod tests {
             ..CommSection::default()
         };
         let model = LinkModel::new(&comm, &EnergyModel::new(&EnergySection::default(), &comm));
-        let mut net = Network::new(model, &comm, 1.0, 2, 400, [0.0, 500.0, 10.0]);
+        let mut net = Network::new(model, &comm, 1.0, 2, 400, Point3::new(0.0, 500.0, 10.0));
         let node = |x: f64, z: f64| Node {
-            position_m: [x, 500.0, z],
+            position_m: Point3::new(x, 500.0, z),
             height_agl_m: 75.0,
             active: true,
         };
-        // 1410 m, not 1400 m: a ray that starts on a post line of the collider's grid can miss
-        // the ridge (terrain::collider's ignored test
-        // `a_segment_is_blocked_whichever_end_the_ray_starts_from` pins it).
-        let nodes = [node(1410.0, 75.0), node(1000.0, 375.0)];
+        // 1400 m lies on a post line of the collider's grid, where a ray once missed the ridge.
+        let nodes = [node(1400.0, 75.0), node(1000.0, 375.0)];
         net.reset(&nodes);
         let hidden = net.base_link(&ridge, &nodes, 0);
         assert!(!hidden.up, "the hidden UAV: {hidden:?}");
@@ -563,7 +560,7 @@ mod tests {
                     let mut point = || {
                         let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
                         let h = rng.random_range(50.0..100.0);
-                        ([x, y, t.elevation_m(x, y) + h], h)
+                        (Point3::new(x, y, t.elevation_m(x, y) + h), h)
                     };
                     let ((a, ha), (b, hb)) = (point(), point());
                     let h = ha.max(hb);

@@ -13,6 +13,7 @@
 //! same order (no fused multiply-add), so results are identical on every machine. (An AVX-512
 //! path measured slower than AVX2 on the development machine, so there is none.)
 
+use crate::geometry::Point3;
 use crate::scenario::{DetectionSection, MAX_GRID};
 use crate::terrain::TaskTerrain;
 use serde::Serialize;
@@ -112,12 +113,12 @@ impl Detector {
     }
 
     /// Q_overall of a DP seen from `uav_m` (local metres, z absolute).
-    pub fn quality(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: [f64; 3]) -> f64 {
+    pub fn quality(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: Point3) -> f64 {
         self.evaluate(terrain, plot, uav_m).quality()
     }
 
     /// Counts of the DP's cells by outcome.
-    pub fn evaluate(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: [f64; 3]) -> CellCounts {
+    pub fn evaluate(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: Point3) -> CellCounts {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -130,12 +131,7 @@ impl Detector {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn evaluate_avx2(
-        &self,
-        terrain: &TaskTerrain,
-        plot: [usize; 2],
-        uav_m: [f64; 3],
-    ) -> CellCounts {
+    fn evaluate_avx2(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: Point3) -> CellCounts {
         self.scan(terrain, plot, uav_m, 8, |row, len, v, ry, test, pass| {
             test_row_avx2(row, len, v, ry, test, pass)
         })
@@ -145,7 +141,7 @@ impl Detector {
         &self,
         terrain: &TaskTerrain,
         plot: [usize; 2],
-        uav_m: [f64; 3],
+        uav_m: Point3,
     ) -> CellCounts {
         self.scan(terrain, plot, uav_m, 1, test_row)
     }
@@ -155,7 +151,7 @@ impl Detector {
         &self,
         terrain: &TaskTerrain,
         plot: [usize; 2],
-        uav_m: [f64; 3],
+        uav_m: Point3,
         lanes: usize,
         test_row: impl Fn(&RowCoefficients, usize, f32, f32, CellTest, Option<&mut Marks>) -> (u32, u32),
     ) -> CellCounts {
@@ -256,7 +252,8 @@ impl Detector {
                     let lift = clearance + ((z00 + z11 - z10 - z01).abs() / 4.0) as f64;
                     for l in (start..end).filter(|&l| pass[l]) {
                         let rz = row.a[l] + v * row.b[l];
-                        let cell = [uav_m[0] - row.rx[l] as f64, y, (uav_z - rz) as f64 + lift];
+                        let cell =
+                            Point3::new(uav_m.x - row.rx[l] as f64, y, (uav_z - rz) as f64 + lift);
                         if terrain.collider.blocks(cell, uav_m) {
                             counts.passed -= 1;
                             counts.occluded += 1;
@@ -417,7 +414,7 @@ mod tests {
     }
 
     /// The cell test done the obvious way, in f64 per cell: the oracle for the fast scan.
-    fn reference(d: &Detector, t: &TaskTerrain, plot: [usize; 2], uav: [f64; 3]) -> CellCounts {
+    fn reference(d: &Detector, t: &TaskTerrain, plot: [usize; 2], uav: Point3) -> CellCounts {
         let n = d.grid;
         let cell = d.plot_size_m / n as f64;
         let mut c = CellCounts {
@@ -466,7 +463,7 @@ mod tests {
         let t = terrain("flat");
         let d = detector();
         for h in [40.0, 60.0, 75.0, 100.0, 140.0] {
-            let c = d.evaluate(&t, [3, 4], [350.0, 450.0, h]);
+            let c = d.evaluate(&t, [3, 4], Point3::new(350.0, 450.0, h));
             let radius = f64::min(h, (150.0f64 * 150.0 - h * h).sqrt());
             let area = disc_in_square_area(radius, 50.0);
             let err = (c.passed as f64 - area).abs() / area;
@@ -482,7 +479,7 @@ mod tests {
     #[test]
     fn mid_band_over_flat_ground_sees_the_whole_plot() {
         // At 75 m the disc's radius (75 m) exceeds the half-diagonal (70.7 m).
-        let c = detector().evaluate(&terrain("flat"), [0, 0], [50.0, 50.0, 75.0]);
+        let c = detector().evaluate(&terrain("flat"), [0, 0], Point3::new(50.0, 50.0, 75.0));
         assert_eq!(c.passed, 10_000);
         assert_eq!(c.quality(), 1.0);
     }
@@ -505,7 +502,7 @@ mod tests {
                 let p = h * cos;
                 let r = p.min((150.0f64 * 150.0 - p * p).sqrt());
                 let area = std::f64::consts::PI * r * r * cos;
-                let c = d.evaluate(&t, [10, 10], uav);
+                let c = d.evaluate(&t, [10, 10], Point3::from(uav));
                 let err = (c.passed as f64 - area).abs() / area;
                 assert!(
                     err < 0.01,
@@ -518,7 +515,7 @@ mod tests {
 
     #[test]
     fn too_far_above_nothing_passes() {
-        let c = detector().evaluate(&terrain("flat"), [5, 5], [550.0, 550.0, 151.0]);
+        let c = detector().evaluate(&terrain("flat"), [5, 5], Point3::new(550.0, 550.0, 151.0));
         assert_eq!((c.passed, c.too_far), (0, 10_000));
     }
 
@@ -538,8 +535,8 @@ mod tests {
                 let x = plot[0] as f64 * 100.0 + dx;
                 let y = plot[1] as f64 * 100.0 + dy;
                 let uav = [x, y, t.elevation_m(x, y) + h];
-                let fast = d.evaluate(&t, plot, uav);
-                let slow = reference(&d, &t, plot, uav);
+                let fast = d.evaluate(&t, plot, Point3::from(uav));
+                let slow = reference(&d, &t, plot, Point3::from(uav));
                 let diff = (fast.passed as i64 - slow.passed as i64).abs();
                 assert!(diff <= 3, "{spec} {plot:?}: {fast:?} vs {slow:?}");
                 assert!((fast.too_far as i64 - slow.too_far as i64).abs() <= 3);
@@ -560,7 +557,7 @@ mod tests {
         let counts = d.evaluate(
             &t,
             [3, 4],
-            [350.0, 450.0, t.elevation_m(350.0, 450.0) + 75.0],
+            Point3::new(350.0, 450.0, t.elevation_m(350.0, 450.0) + 75.0),
         );
         assert_eq!(counts.cells as usize, MAX_GRID * MAX_GRID);
         assert_eq!(
@@ -603,14 +600,18 @@ mod tests {
                     let x = (plot[0] as f64 * 100.0 + dx).clamp(0.0, 2000.0);
                     let y = (plot[1] as f64 * 100.0 + dy).clamp(0.0, 2000.0);
                     let uav = [x, y, t.elevation_m(x, y) + h];
-                    let portable = d.evaluate_portable(&t, plot, uav);
+                    let portable = d.evaluate_portable(&t, plot, Point3::from(uav));
                     let what = format!("{spec} {plot:?} {occlusion_clearance_m:?}");
                     assert!(portable.cells > 0, "{what}");
-                    assert_eq!(d.evaluate(&t, plot, uav), portable, "{what}: dispatched");
+                    assert_eq!(
+                        d.evaluate(&t, plot, Point3::from(uav)),
+                        portable,
+                        "{what}: dispatched"
+                    );
                     #[cfg(target_arch = "x86_64")]
                     if avx2 {
                         // SAFETY: the CPU has AVX2, checked above.
-                        let fast = unsafe { d.evaluate_avx2(&t, plot, uav) };
+                        let fast = unsafe { d.evaluate_avx2(&t, plot, Point3::from(uav)) };
                         assert_eq!(fast, portable, "{what}: AVX2");
                     }
                 }
@@ -624,7 +625,7 @@ mod tests {
             grid: 7,
             ..detector()
         };
-        let c = d.evaluate(&terrain("flat"), [0, 0], [50.0, 50.0, 75.0]);
+        let c = d.evaluate(&terrain("flat"), [0, 0], Point3::new(50.0, 50.0, 75.0));
         assert_eq!(c.cells, 49);
         assert_eq!(c.passed, 49);
     }
@@ -642,7 +643,7 @@ mod tests {
             ..detector()
         };
         let uav = [1050.0, 1050.0, t.elevation_m(1050.0, 1050.0) + 75.0];
-        let counts = d.evaluate(&t, [10, 10], uav);
+        let counts = d.evaluate(&t, [10, 10], Point3::from(uav));
         assert_eq!(counts.occluded, 0, "{counts:?}");
         assert!(counts.passed > 9_000, "{counts:?}");
     }
@@ -661,13 +662,13 @@ mod tests {
             ..open
         };
         let uav = [1000.0, 1050.0, 100.0];
-        let without = open.evaluate(&t, [10, 10], uav);
-        let with = occluding.evaluate(&t, [10, 10], uav);
+        let without = open.evaluate(&t, [10, 10], Point3::from(uav));
+        let with = occluding.evaluate(&t, [10, 10], Point3::from(uav));
         assert_eq!(without.occluded, 0);
         assert!(with.occluded > 1000, "{with:?}");
         assert_eq!(with.passed + with.occluded, without.passed);
         // Flat ground hides nothing.
-        let flat = occluding.evaluate(&terrain("flat"), [0, 0], [50.0, 50.0, 75.0]);
+        let flat = occluding.evaluate(&terrain("flat"), [0, 0], Point3::new(50.0, 50.0, 75.0));
         assert_eq!((flat.passed, flat.occluded), (10_000, 0));
     }
 

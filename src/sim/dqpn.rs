@@ -10,6 +10,7 @@
 //! tell a DP's terrain apart well enough to predict its quality within 0.02 (see the learning
 //! module's report), a grid can.
 
+use crate::geometry::Point3;
 use crate::sim::detection::Detector;
 use crate::terrain::TaskTerrain;
 use serde::{Deserialize, Serialize};
@@ -161,7 +162,7 @@ pub fn write_input(
     detector: &Detector,
     summary: &PlotSummary,
     plot: [usize; 2],
-    uav_m: [f64; 3],
+    uav_m: Point3,
     out: &mut [f32],
 ) {
     let half_cell = detector.plot_size_m() / detector.grid() as f64 / 2.0;
@@ -466,7 +467,7 @@ impl DqpnDetector {
         detector: &Detector,
         plots_per_side: usize,
         plot: [usize; 2],
-        uav_m: [f64; 3],
+        uav_m: Point3,
     ) -> f64 {
         let summary = &self.summaries[plot[1] * plots_per_side + plot[0]];
         let mut input = [0f32; MAX_INPUT_LEN];
@@ -494,7 +495,7 @@ mod tests {
         assert_eq!(s.cells_m, vec![0.0; 5]);
         // 75 m up over the DP's centre: G(0, 0)'s centre is 0.5 m in from the corner.
         let mut x = [0.0; 8];
-        write_input(&d, s, [3, 4], [350.0, 450.0, 75.0], &mut x);
+        write_input(&d, s, [3, 4], Point3::new(350.0, 450.0, 75.0), &mut x);
         assert_eq!(x, [0.75, 0.495, 0.495, 0.0, 0.0, 0.0, 0.0, 0.0]);
     }
 

@@ -1,5 +1,6 @@
 //! Energy (SPEC 4, paper Sec 4.1): computation, communication and flight power.
 
+use crate::geometry::Vector3;
 use crate::scenario::{CommSection, EnergySection};
 
 /// Power draws derived once from a scenario.
@@ -53,23 +54,21 @@ impl EnergyModel {
     /// Flight power at velocity `v` and acceleration `a`. Below the hover threshold it is the
     /// hover power; above it, the rotary-wing form the SPEC builds from c1 and c2 (the paper's
     /// Eq. 9 is garbled): c1 |v|^3 + c2 |a + g e_z|^2 / |v| + m g v_z + m a.v, floored at 0.
-    pub fn flight_power_w(&self, v: [f64; 3], a: [f64; 3]) -> f64 {
-        let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    pub fn flight_power_w(&self, v: Vector3, a: Vector3) -> f64 {
+        let speed = v.norm();
         if speed < self.hover_threshold_mps {
             return self.hover_w;
         }
-        let lift = [a[0], a[1], a[2] + self.gravity_mps2];
-        let lift_sq = lift[0] * lift[0] + lift[1] * lift[1] + lift[2] * lift[2];
-        let a_dot_v = a[0] * v[0] + a[1] * v[1] + a[2] * v[2];
+        let lift = a + Vector3::z() * self.gravity_mps2;
         let p = self.c1 * speed.powi(3)
-            + self.c2 * lift_sq / speed
-            + self.mass_kg * self.gravity_mps2 * v[2]
-            + self.mass_kg * a_dot_v;
+            + self.c2 * lift.norm_squared() / speed
+            + self.mass_kg * self.gravity_mps2 * v.z
+            + self.mass_kg * a.dot(&v);
         p.max(0.0)
     }
 
     /// E(i,k) = (P_cmp + P_comm + P_fly) t_step, joules.
-    pub fn step_energy_j(&self, v: [f64; 3], a: [f64; 3], step_s: f64) -> f64 {
+    pub fn step_energy_j(&self, v: Vector3, a: Vector3, step_s: f64) -> f64 {
         (self.computation_w + self.communication_w + self.flight_power_w(v, a)) * step_s
     }
 }
@@ -102,9 +101,12 @@ mod tests {
     #[test]
     fn hover_below_the_threshold() {
         let m = paper();
-        assert_eq!(m.flight_power_w([0.0; 3], [0.0; 3]), m.hover_w);
         assert_eq!(
-            m.flight_power_w([0.5, 0.5, 0.0], [3.0, 0.0, 0.0]),
+            m.flight_power_w(Vector3::zeros(), Vector3::zeros()),
+            m.hover_w
+        );
+        assert_eq!(
+            m.flight_power_w(Vector3::new(0.5, 0.5, 0.0), Vector3::new(3.0, 0.0, 0.0)),
             m.hover_w
         );
     }
@@ -113,13 +115,14 @@ mod tests {
     fn level_flight_at_10_mps_is_about_43_w() {
         let m = paper();
         // c1 * 1000 + c2 * 9.8^2 / 10 = 41.54 + 1.560 = 43.10 W.
-        let p = m.flight_power_w([10.0, 0.0, 0.0], [0.0; 3]);
+        let p = m.flight_power_w(Vector3::new(10.0, 0.0, 0.0), Vector3::zeros());
         assert!((p - 43.10).abs() < 0.01, "{p}");
         // Climbing adds m g v_z; accelerating along v adds m a.v.
-        let climb = m.flight_power_w([10.0, 0.0, 2.0], [0.0; 3]);
+        let climb = m.flight_power_w(Vector3::new(10.0, 0.0, 2.0), Vector3::zeros());
         let expected = m.c1 * 104f64.powf(1.5) + m.c2 * 96.04 / 104f64.sqrt() + 0.2 * 9.8 * 2.0;
         assert!((climb - expected).abs() < 1e-9);
-        let speeding_up = m.flight_power_w([10.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
+        let speeding_up =
+            m.flight_power_w(Vector3::new(10.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0));
         let expected = m.c1 * 1000.0 + m.c2 * (1.0 + 96.04) / 10.0 + 0.2 * 10.0;
         assert!((speeding_up - expected).abs() < 1e-9);
     }
@@ -127,13 +130,16 @@ mod tests {
     #[test]
     fn steep_descent_is_floored_at_zero() {
         // c1 125 + c2 g^2 / 5 - m g 5 = 5.19 + 3.12 - 9.8 < 0.
-        assert_eq!(paper().flight_power_w([0.0, 0.0, -5.0], [0.0; 3]), 0.0);
+        assert_eq!(
+            paper().flight_power_w(Vector3::new(0.0, 0.0, -5.0), Vector3::zeros()),
+            0.0
+        );
     }
 
     #[test]
     fn step_energy_sums_the_three_draws() {
         let m = paper();
-        let e = m.step_energy_j([0.0; 3], [0.0; 3], 2.0);
+        let e = m.step_energy_j(Vector3::zeros(), Vector3::zeros(), 2.0);
         assert!((e - 2.0 * (20.0 + m.communication_w + m.hover_w)).abs() < 1e-12);
     }
 }

@@ -20,6 +20,7 @@ pub mod kinematics;
 pub mod observation;
 pub mod reward;
 
+use crate::geometry::{Point3, Vector3, distance};
 use crate::scenario::{HeightPenalty, Mission, RewardSection, Scenario};
 use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
@@ -34,8 +35,8 @@ use std::sync::Arc;
 /// One UAV's state.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct UavState {
-    pub position_m: [f64; 3],
-    pub velocity_mps: [f64; 3],
+    pub position_m: Point3,
+    pub velocity_mps: Vector3,
     /// Height above the ground below it.
     pub height_agl_m: f64,
     pub battery_j: f64,
@@ -226,13 +227,13 @@ struct Counters {
 }
 
 /// The base station's position over a mission's terrain.
-fn base_station_m(mission: &Mission) -> [f64; 3] {
+fn base_station_m(mission: &Mission) -> Point3 {
     let base = &mission.scenario.base_station;
-    [
+    Point3::new(
         base.x_m,
         base.y_m,
         mission.terrain.elevation_m(base.x_m, base.y_m) + base.height_m,
-    ]
+    )
 }
 
 fn network_for(mission: &Mission, k: &Constants) -> Network {
@@ -346,8 +347,8 @@ impl Env {
             };
             let ground = terrain.elevation_m(x, y);
             self.uavs.push(UavState {
-                position_m: [x, y, ground + h],
-                velocity_mps: [0.0; 3],
+                position_m: Point3::new(x, y, ground + h),
+                velocity_mps: Vector3::zeros(),
                 height_agl_m: h,
                 battery_j: s.energy.battery_j,
                 energy_used_j: 0.0,
@@ -404,24 +405,23 @@ impl Env {
 
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
-                uav.velocity_mps = [0.0; 3];
+                uav.velocity_mps = Vector3::zeros();
                 continue;
             }
             let moved =
                 kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s);
-            let accel =
-                [0, 1, 2].map(|c| (moved.velocity_mps[c] - uav.velocity_mps[c]) / self.k.step_s);
+            let accel_mps2 = (moved.velocity_mps - uav.velocity_mps) / self.k.step_s;
             // The battery cannot give more than it holds; empty, the UAV stops at once (no
             // detection in this step).
             let energy_j = self
                 .k
                 .energy
-                .step_energy_j(moved.velocity_mps, accel, self.k.step_s)
+                .step_energy_j(moved.velocity_mps, accel_mps2, self.k.step_s)
                 .min(uav.battery_j);
             uav.position_m = moved.position_m;
             uav.velocity_mps = moved.velocity_mps;
-            uav.height_agl_m =
-                moved.position_m[2] - terrain.elevation_m(moved.position_m[0], moved.position_m[1]);
+            let p = moved.position_m;
+            uav.height_agl_m = p.z - terrain.elevation_m(p.x, p.y);
             uav.energy_used_j += energy_j;
             uav.battery_j -= energy_j;
             if uav.battery_j <= 0.0 {
@@ -518,7 +518,7 @@ impl Env {
                 continue;
             }
             let p = uav.position_m;
-            let plot = self.k.detector.plot_at(size, p[0], p[1]);
+            let plot = self.k.detector.plot_at(size, p.x, p.y);
             let quality = match &mission.dqpn {
                 Some(dqpn) => dqpn.quality(&self.k.detector, self.k.plots_per_side, plot, p),
                 None => self.k.detector.quality(terrain, plot, p),
@@ -585,7 +585,7 @@ impl Env {
                 .iter()
                 .enumerate()
                 .filter(|&(j, u)| j != i && u.active)
-                .map(|(_, u)| distance(p, u.position_m))
+                .map(|(_, u)| distance(&p, &u.position_m))
                 .fold(f64::INFINITY, f64::min);
         }
     }
@@ -838,10 +838,6 @@ impl Env {
 /// Values in a FEN input of `points` points.
 pub fn fen_input_len(points: usize) -> usize {
     points * 3 + 1
-}
-
-pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@
 //! with vartheta = 1 makes every actor the elite's copy): two UAVs that meet at one point see
 //! the same observation otherwise, decide alike and never part.
 
+use crate::geometry::distance;
 use crate::scenario::{ObservationLayout, ObservationSection};
 use crate::sim::Env;
 
@@ -57,7 +58,7 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     let nearest = (0..env.uav_count())
         .filter(|&j| j != i && now.saturating_sub(net.heard_at_step(i, j)) <= stale_after)
         .map(|j| net.known_position(i, j))
-        .map(|q| (super::distance(p, q), q))
+        .map(|q| (distance(&p, &q), q))
         .min_by(|a, b| a.0.total_cmp(&b.0));
     let diagonal = size * std::f64::consts::SQRT_2;
     match nearest {

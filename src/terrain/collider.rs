@@ -1,5 +1,6 @@
 //! Line of sight against the terrain, by ray casts on rapier3d's (parry's) heightfield shape.
 
+use crate::geometry::{Point2, Point3, Vector2};
 use crate::terrain::heightfield::Heightfield;
 use rapier3d::parry::math::Vector;
 use rapier3d::parry::query::{Ray, RayCast};
@@ -16,9 +17,9 @@ use rapier3d::parry::utils::Array2;
 #[derive(Clone)]
 pub struct TerrainCollider {
     shape: HeightField,
-    centre_m: [f64; 2],
-    origin_m: [f64; 2],
-    spacing_m: [f64; 2],
+    centre_m: Point2,
+    origin_m: Point2,
+    spacing_m: Vector2,
     cells: [usize; 2],
 }
 
@@ -41,18 +42,15 @@ impl TerrainCollider {
             }
         }
         let spacing = hf.spacing_m();
-        let size = [
-            (cols - 1) as f64 * spacing[0],
-            (rows - 1) as f64 * spacing[1],
-        ];
+        let size = Vector2::new((cols - 1) as f64, (rows - 1) as f64).component_mul(&spacing);
         let origin = hf.origin_m();
         let shape = HeightField::new(
             Array2::new(rows, cols, data),
-            Vector::new(size[0] as f32, 1.0, size[1] as f32),
+            Vector::new(size.x as f32, 1.0, size.y as f32),
         );
         TerrainCollider {
             shape,
-            centre_m: [origin[0] + size[0] / 2.0, origin[1] + size[1] / 2.0],
+            centre_m: origin + size / 2.0,
             origin_m: origin,
             spacing_m: spacing,
             cells: [cols - 1, rows - 1],
@@ -67,7 +65,7 @@ impl TerrainCollider {
     /// missing whatever stands between a and b (a UAV at x = 1300 on a 20 m grid saw the base
     /// through a 300 m ridge that hid the UAV from the base). A thousandth of a cell sideways
     /// changes no line of sight and starts the walk in the right cell.
-    fn off_post_lines(&self, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    fn off_post_lines(&self, a: Point3, b: Point3) -> Point3 {
         const ON_LINE_CELLS: f64 = 1e-4;
         const SHIFT_CELLS: f64 = 1e-3;
         let mut moved = a;
@@ -86,18 +84,19 @@ impl TerrainCollider {
         moved
     }
 
-    fn to_parry(&self, p: [f64; 3]) -> Vector {
+    /// Parry's frame: centred on the heightfield, Y up.
+    fn parry_from_local(&self, p: Point3) -> Vector {
         Vector::new(
-            (p[0] - self.centre_m[0]) as f32,
-            p[2] as f32,
-            (p[1] - self.centre_m[1]) as f32,
+            (p.x - self.centre_m.x) as f32,
+            p.z as f32,
+            (p.y - self.centre_m.y) as f32,
         )
     }
 
     /// True when the terrain blocks the straight segment from `a` to `b` (local metres).
-    pub fn blocks(&self, a: [f64; 3], b: [f64; 3]) -> bool {
-        let origin = self.to_parry(self.off_post_lines(a, b));
-        let dir = self.to_parry(b) - origin;
+    pub fn blocks(&self, a: Point3, b: Point3) -> bool {
+        let origin = self.parry_from_local(self.off_post_lines(a, b));
+        let dir = self.parry_from_local(b) - origin;
         if dir.length_squared() == 0.0 {
             return false;
         }
@@ -116,16 +115,33 @@ mod tests {
     #[test]
     fn a_ridge_blocks_and_open_ground_does_not() {
         // A 100 m high ridge along x = 500 across flat ground.
-        let hf = Heightfield::from_fn([0.0, 0.0], [1000.0, 1000.0], 10.0, |x, _| {
-            if (x - 500.0).abs() < 20.0 { 100.0 } else { 0.0 }
-        });
+        let hf = Heightfield::from_fn(
+            Point2::origin(),
+            Point2::new(1000.0, 1000.0),
+            10.0,
+            |x, _| {
+                if (x - 500.0).abs() < 20.0 { 100.0 } else { 0.0 }
+            },
+        );
         let c = TerrainCollider::new(&hf);
-        assert!(c.blocks([100.0, 300.0, 50.0], [900.0, 700.0, 50.0]));
-        assert!(!c.blocks([100.0, 300.0, 150.0], [900.0, 700.0, 150.0]));
+        assert!(c.blocks(
+            Point3::new(100.0, 300.0, 50.0),
+            Point3::new(900.0, 700.0, 50.0)
+        ));
+        assert!(!c.blocks(
+            Point3::new(100.0, 300.0, 150.0),
+            Point3::new(900.0, 700.0, 150.0)
+        ));
         // Parallel to the ridge, on one side of it.
-        assert!(!c.blocks([100.0, 100.0, 20.0], [100.0, 900.0, 20.0]));
+        assert!(!c.blocks(
+            Point3::new(100.0, 100.0, 20.0),
+            Point3::new(100.0, 900.0, 20.0)
+        ));
         // Ending just short of the ridge.
-        assert!(!c.blocks([100.0, 500.0, 50.0], [470.0, 500.0, 50.0]));
+        assert!(!c.blocks(
+            Point3::new(100.0, 500.0, 50.0),
+            Point3::new(470.0, 500.0, 50.0)
+        ));
     }
 
     #[test]
@@ -133,29 +149,40 @@ mod tests {
         let hf = Heightfield::new(
             3,
             2,
-            [-100.0, 200.0],
-            [50.0, 80.0],
+            Point2::new(-100.0, 200.0),
+            Vector2::new(50.0, 80.0),
             vec![0.0, 60.0, 0.0, 0.0, 60.0, 0.0],
         );
         let c = TerrainCollider::new(&hf);
         // The middle column of posts (x = -50) is 60 m high along the whole grid.
-        assert!(c.blocks([-95.0, 240.0, 30.0], [-5.0, 240.0, 30.0]));
-        assert!(!c.blocks([-95.0, 240.0, 70.0], [-5.0, 240.0, 70.0]));
+        assert!(c.blocks(
+            Point3::new(-95.0, 240.0, 30.0),
+            Point3::new(-5.0, 240.0, 30.0)
+        ));
+        assert!(!c.blocks(
+            Point3::new(-95.0, 240.0, 70.0),
+            Point3::new(-5.0, 240.0, 70.0)
+        ));
     }
 
     #[test]
     fn a_segment_is_blocked_whichever_end_the_ray_starts_from() {
         // Line of sight is symmetric: the terrain blocks a-b exactly when it blocks b-a.
-        let hf = Heightfield::from_fn([-20.0, -20.0], [2020.0, 2020.0], 20.0, |x, _| {
-            if (x - 1000.0).abs() < 60.0 {
-                300.0
-            } else {
-                0.0
-            }
-        });
+        let hf = Heightfield::from_fn(
+            Point2::new(-20.0, -20.0),
+            Point2::new(2020.0, 2020.0),
+            20.0,
+            |x, _| {
+                if (x - 1000.0).abs() < 60.0 {
+                    300.0
+                } else {
+                    0.0
+                }
+            },
+        );
         let c = TerrainCollider::new(&hf);
         for x in [1200.0, 1300.0, 1400.0, 1410.0, 1500.0] {
-            let (uav, base) = ([x, 500.0, 75.0], [0.0, 500.0, 10.0]);
+            let (uav, base) = (Point3::new(x, 500.0, 75.0), Point3::new(0.0, 500.0, 10.0));
             assert!(c.blocks(base, uav), "{x}: from the base station");
             assert!(c.blocks(uav, base), "{x}: from the UAV");
         }
@@ -168,9 +195,12 @@ mod tests {
         use crate::terrain::procedural::Hills;
         use rand::{RngExt, SeedableRng};
         let hills = Hills::new(7, 2000.0, 400.0);
-        let hf = Heightfield::from_fn([0.0, 0.0], [2000.0, 2000.0], 20.0, |x, y| {
-            hills.elevation_m(x, y)
-        });
+        let hf = Heightfield::from_fn(
+            Point2::origin(),
+            Point2::new(2000.0, 2000.0),
+            20.0,
+            |x, y| hills.elevation_m(x, y),
+        );
         let c = TerrainCollider::new(&hf);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let (mut blocked, mut clear) = (0, 0);
@@ -185,7 +215,7 @@ mod tests {
                     }
                 };
                 let (x, y) = (coordinate(kind), coordinate(kind + i % 2));
-                [x, y, hf.elevation_m(x, y) + rng.random_range(5.0..150.0)]
+                Point3::new(x, y, hf.elevation_m(x, y) + rng.random_range(5.0..150.0))
             };
             let (a, b) = (point(0), point(i % 3));
             let forward = c.blocks(a, b);

@@ -6,6 +6,7 @@
 //! (WGS84 UTM, EPSG 326zz/327zz, and the NAD83 UTM families, which are treated as the WGS84 zone of
 //! the same number: their datum offset is about a metre, far below a 30 m post).
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
 
 /// A horizontal coordinate reference system.
@@ -50,7 +51,7 @@ impl Crs {
     }
 
     /// Longitude and latitude (degrees) of a point given in this CRS.
-    pub fn lonlat_from_xy(&self, xy: [f64; 2]) -> [f64; 2] {
+    pub fn lonlat_from_xy(&self, xy: Point2) -> Point2 {
         match *self {
             Crs::Geographic { .. } => xy,
             Crs::Utm { zone, north, .. } => utm_inverse(zone, north, xy),
@@ -58,7 +59,7 @@ impl Crs {
     }
 
     /// This CRS's coordinates of a longitude/latitude (degrees).
-    pub fn xy_from_lonlat(&self, lonlat: [f64; 2]) -> [f64; 2] {
+    pub fn xy_from_lonlat(&self, lonlat: Point2) -> Point2 {
         match *self {
             Crs::Geographic { .. } => lonlat,
             Crs::Utm { zone, north, .. } => utm_forward(zone, north, lonlat),
@@ -67,10 +68,10 @@ impl Crs {
 
     /// Metres per unit of x and of y near `xy`: 1 for projected CRSs, the WGS84 radii of
     /// curvature for geographic ones.
-    pub fn metres_per_unit(&self, xy: [f64; 2]) -> [f64; 2] {
+    pub fn metres_per_unit(&self, xy: Point2) -> Vector2 {
         match self {
             Crs::Geographic { .. } => metres_per_degree(xy[1]),
-            Crs::Utm { .. } => [1.0, 1.0],
+            Crs::Utm { .. } => Vector2::repeat(1.0),
         }
     }
 }
@@ -113,17 +114,17 @@ const UTM_FALSE_NORTHING_SOUTH_M: f64 = 10_000_000.0;
 
 /// Metres per degree of longitude and of latitude at a latitude (degrees), from the WGS84 radii
 /// of curvature: the local scale of an equirectangular projection about that latitude.
-pub fn metres_per_degree(lat_deg: f64) -> [f64; 2] {
+pub fn metres_per_degree(lat_deg: f64) -> Vector2 {
     let e2 = WGS84_F * (2.0 - WGS84_F);
     let phi = lat_deg.to_radians();
     let w = (1.0 - e2 * phi.sin().powi(2)).sqrt();
     let prime_vertical = WGS84_A_M / w;
     let meridional = WGS84_A_M * (1.0 - e2) / (w * w * w);
     let per_radian_to_per_degree = std::f64::consts::PI / 180.0;
-    [
+    Vector2::new(
         prime_vertical * phi.cos() * per_radian_to_per_degree,
         meridional * per_radian_to_per_degree,
-    ]
+    )
 }
 
 /// Coefficients of Krüger's series for the transverse Mercator projection (to n^4, accurate to
@@ -160,7 +161,7 @@ fn central_meridian_deg(zone: u8) -> f64 {
     -183.0 + 6.0 * zone as f64
 }
 
-fn utm_forward(zone: u8, north: bool, lonlat: [f64; 2]) -> [f64; 2] {
+fn utm_forward(zone: u8, north: bool, lonlat: Point2) -> Point2 {
     let k = kruger();
     let phi = lonlat[1].to_radians();
     let lambda = (lonlat[0] - central_meridian_deg(zone)).to_radians();
@@ -180,13 +181,13 @@ fn utm_forward(zone: u8, north: bool, lonlat: [f64; 2]) -> [f64; 2] {
     } else {
         UTM_FALSE_NORTHING_SOUTH_M
     };
-    [
+    Point2::new(
         UTM_FALSE_EASTING_M + UTM_K0 * k.rectifying_radius_m * x,
         false_northing + UTM_K0 * k.rectifying_radius_m * y,
-    ]
+    )
 }
 
-fn utm_inverse(zone: u8, north: bool, en: [f64; 2]) -> [f64; 2] {
+fn utm_inverse(zone: u8, north: bool, en: Point2) -> Point2 {
     let k = kruger();
     let false_northing = if north {
         0.0
@@ -220,10 +221,10 @@ fn utm_inverse(zone: u8, north: bool, en: [f64; 2]) -> [f64; 2] {
             break;
         }
     }
-    [
+    Point2::new(
         central_meridian_deg(zone) + lambda.to_degrees(),
         tau.atan().to_degrees(),
-    ]
+    )
 }
 
 #[cfg(test)]
@@ -235,11 +236,11 @@ mod tests {
         // Mt Fuji summit region, zone 54N, against an independent Krüger implementation.
         let en = Crs::from_epsg(32654)
             .unwrap()
-            .xy_from_lonlat([138.7272, 35.3608]);
+            .xy_from_lonlat(Point2::new(138.7272, 35.3608));
         assert!((en[0] - 293_499.68).abs() < 0.05, "{en:?}");
         assert!((en[1] - 3_915_426.62).abs() < 0.05, "{en:?}");
         // The central meridian maps to the false easting; the equator to northing 0.
-        let on_meridian = utm_forward(33, true, [15.0, 0.0]);
+        let on_meridian = utm_forward(33, true, Point2::new(15.0, 0.0));
         assert!((on_meridian[0] - 500_000.0).abs() < 1e-6);
         assert!(on_meridian[1].abs() < 1e-6);
     }
@@ -252,7 +253,7 @@ mod tests {
             (33, false, 12.5, -45.0),
             (1, true, -179.0, 0.5),
         ] {
-            let en = utm_forward(zone, north, [lon, lat]);
+            let en = utm_forward(zone, north, Point2::new(lon, lat));
             let back = utm_inverse(zone, north, en);
             let m = metres_per_degree(lat);
             let err_m = ((back[0] - lon) * m[0]).hypot((back[1] - lat) * m[1]);

@@ -13,6 +13,7 @@
 //!    far and whose relief is nearest the target (ties: the more southern, then the more western
 //!    corner) becomes the next tile. Tile N is the N-th target's.
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::raster::Raster;
 use crate::terrain::{TaskTerrain, TerrainError, geotiff, local_grid};
 use serde::Serialize;
@@ -36,10 +37,10 @@ pub const PAPER_BOX_LONLAT: [f64; 4] = [138.6, 35.3, 138.8, 35.4];
 pub struct FujiTile {
     pub index: usize,
     /// South-west corner, UTM zone 54N easting and northing.
-    pub corner_utm_m: [f64; 2],
+    pub corner_utm_m: Point2,
     /// South-west corner as longitude/latitude.
-    pub corner_lonlat: [f64; 2],
-    pub centre_lonlat: [f64; 2],
+    pub corner_lonlat: Point2,
+    pub centre_lonlat: Point2,
     pub relief_m: f64,
     pub mean_slope_deg: f64,
     /// Lowest point, metres above the geoid.
@@ -47,11 +48,8 @@ pub struct FujiTile {
 }
 
 impl FujiTile {
-    pub fn centre_utm_m(&self) -> [f64; 2] {
-        [
-            self.corner_utm_m[0] + TILE_SIZE_M / 2.0,
-            self.corner_utm_m[1] + TILE_SIZE_M / 2.0,
-        ]
+    pub fn centre_utm_m(&self) -> Point2 {
+        self.corner_utm_m + Vector2::repeat(TILE_SIZE_M / 2.0)
     }
 }
 
@@ -84,11 +82,11 @@ pub fn tile(index: usize) -> Result<FujiTile, TerrainError> {
 }
 
 struct Candidate {
-    corner: [f64; 2],
+    corner: Point2,
     relief_m: f64,
 }
 
-fn inside_paper_box(raster: &Raster, corner: [f64; 2]) -> bool {
+fn inside_paper_box(raster: &Raster, corner: Point2) -> bool {
     // The box's edges are curved in UTM: test points along each side of the square.
     const PER_SIDE: usize = 8;
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
@@ -97,8 +95,8 @@ fn inside_paper_box(raster: &Raster, corner: [f64; 2]) -> bool {
         [(t, 0.0), (t, TILE_SIZE_M), (0.0, t), (TILE_SIZE_M, t)]
             .iter()
             .all(|&(dx, dy)| {
-                let [lon, lat] = raster.crs.lonlat_from_xy([corner[0] + dx, corner[1] + dy]);
-                (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat)
+                let ll = raster.crs.lonlat_from_xy(corner + Vector2::new(dx, dy));
+                (lon0..=lon1).contains(&ll.x) && (lat0..=lat1).contains(&ll.y)
             })
     })
 }
@@ -106,7 +104,7 @@ fn inside_paper_box(raster: &Raster, corner: [f64; 2]) -> bool {
 fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
     let corners = [[lon0, lat0], [lon1, lat0], [lon0, lat1], [lon1, lat1]]
-        .map(|ll| raster.crs.xy_from_lonlat(ll));
+        .map(|[lon, lat]| raster.crs.xy_from_lonlat(Point2::new(lon, lat)));
     let min_e = corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min);
     let max_e = corners
         .iter()
@@ -122,11 +120,12 @@ fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
     while n + TILE_SIZE_M <= max_n {
         let mut e = (min_e / LATTICE_M).floor() * LATTICE_M;
         while e + TILE_SIZE_M <= max_e {
-            let corner = [e, n];
+            let corner = Point2::new(e, n);
             if inside_paper_box(raster, corner) {
-                let centre = [e + TILE_SIZE_M / 2.0, n + TILE_SIZE_M / 2.0];
+                let centre = corner + Vector2::repeat(TILE_SIZE_M / 2.0);
                 let (hf, _) = local_grid(raster, centre, TILE_SIZE_M, 0.0)?;
-                let (lo, hi) = hf.range_over([0.0, 0.0], [TILE_SIZE_M, TILE_SIZE_M]);
+                let (lo, hi) =
+                    hf.range_over(Point2::origin(), Point2::new(TILE_SIZE_M, TILE_SIZE_M));
                 out.push(Candidate {
                     corner,
                     relief_m: hi - lo,
@@ -139,14 +138,14 @@ fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
     Ok(out)
 }
 
-fn overlaps(a: [f64; 2], b: [f64; 2]) -> bool {
-    (a[0] - b[0]).abs() < TILE_SIZE_M && (a[1] - b[1]).abs() < TILE_SIZE_M
+fn overlaps(a: Point2, b: Point2) -> bool {
+    (a - b).abs().max() < TILE_SIZE_M
 }
 
 /// Applies the selection rule to a DEM in a UTM CRS.
 pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
     let candidates = candidates(raster)?;
-    let mut chosen: Vec<[f64; 2]> = Vec::with_capacity(TILE_COUNT);
+    let mut chosen: Vec<Point2> = Vec::with_capacity(TILE_COUNT);
     for k in 0..TILE_COUNT {
         let target =
             RELIEF_MIN_M * (RELIEF_MAX_M / RELIEF_MIN_M).powf(k as f64 / (TILE_COUNT - 1) as f64);
@@ -157,8 +156,8 @@ pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
                 let da = (a.relief_m - target).abs();
                 let db = (b.relief_m - target).abs();
                 da.total_cmp(&db)
-                    .then(a.corner[1].total_cmp(&b.corner[1]))
-                    .then(a.corner[0].total_cmp(&b.corner[0]))
+                    .then(a.corner.y.total_cmp(&b.corner.y))
+                    .then(a.corner.x.total_cmp(&b.corner.x))
             })
             .ok_or_else(|| {
                 TerrainError::Invalid(format!(
@@ -171,7 +170,7 @@ pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
         .iter()
         .enumerate()
         .map(|(index, &corner)| {
-            let centre = [corner[0] + TILE_SIZE_M / 2.0, corner[1] + TILE_SIZE_M / 2.0];
+            let centre = corner + Vector2::repeat(TILE_SIZE_M / 2.0);
             let t = TaskTerrain::from_raster(String::new(), raster, centre, TILE_SIZE_M)?;
             Ok(FujiTile {
                 index,

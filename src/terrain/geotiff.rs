@@ -5,10 +5,11 @@
 //! non-rotated ModelTransformation, with the CRS from the GeoKey directory and voids from the
 //! GDAL no-data tag (42113).
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
 use crate::terrain::crs::Crs;
 use crate::terrain::raster::{MAX_POSTS, PostTransform, Raster};
-use std::io::{Read, Seek};
+use std::io::{Read, Seek, SeekFrom};
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
@@ -21,12 +22,21 @@ const MODEL_TYPE_GEOGRAPHIC: u16 = 2;
 const RASTER_PIXEL_IS_POINT: u16 = 2;
 const USER_DEFINED: u16 = 32767;
 
+/// Tag values (GeoKeys, tie points, chunk offsets) are read within this many bytes: a tag that
+/// claims millions of values in a small file is refused before anything is allocated for it.
+const TAG_VALUES_LIMIT_BYTES: usize = 16 * 1024 * 1024;
+
+/// No codec the `tiff` crate decodes here expands data more than this many times: deflate at
+/// most 1032:1, LZW with 12-bit codes about 1280:1, PackBits 64:1.
+const MAX_EXPANSION: u64 = 1300;
+
 /// Reads a GeoTIFF DEM from any seekable source.
-pub fn read_geotiff<R: Read + Seek>(source: R) -> Result<Raster, TerrainError> {
-    let mut limits = Limits::default();
-    // Room for the largest accepted raster in float64, and no more.
-    limits.decoding_buffer_size = (MAX_POSTS * 8) as usize;
-    let mut decoder = Decoder::new(source)?.with_limits(limits);
+pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainError> {
+    let file_bytes = source
+        .seek(SeekFrom::End(0))
+        .and_then(|len| source.seek(SeekFrom::Start(0)).map(|_| len))
+        .map_err(|e| TerrainError::Invalid(format!("cannot find the file's length: {e}")))?;
+    let mut decoder = Decoder::new(source)?.with_limits(limits(TAG_VALUES_LIMIT_BYTES));
 
     let (width, height) = decoder.dimensions()?;
     Raster::check_dimensions(width as u64, height as u64)?;
@@ -38,12 +48,15 @@ pub fn read_geotiff<R: Read + Seek>(source: R) -> Result<Raster, TerrainError> {
             "the image has {bands} bands; a DEM must have exactly one"
         )));
     }
+    check_data_is_there(&mut decoder, file_bytes, width as u64 * height as u64)?;
 
     let geokeys = GeoKeys::read(&mut decoder)?;
     let crs = geokeys.crs()?;
     let pixel_is_point = geokeys.get(GEOKEY_RASTER_TYPE) == Some(RASTER_PIXEL_IS_POINT);
     let transform = read_transform(&mut decoder, pixel_is_point)?;
     let nodata = read_nodata(&mut decoder)?;
+    // Room for the largest accepted raster in float64, and no more.
+    let mut decoder = decoder.with_limits(limits((MAX_POSTS * 8) as usize));
 
     // No-data is compared in the samples' own values (all exact in f64), before they become
     // f32: a float64 no-data value that f32 cannot hold would otherwise be missed.
@@ -97,6 +110,61 @@ fn read_f64_tag<R: Read + Seek>(
     })
 }
 
+fn limits(decoding_buffer_bytes: usize) -> Limits {
+    let mut limits = Limits::default();
+    limits.decoding_buffer_size = decoding_buffer_bytes;
+    limits
+}
+
+/// Refuses an image whose header promises more samples than the file holds, before the decoder
+/// allocates room for them all: every chunk must lie inside the file, uncompressed chunks must
+/// hold every sample, and compressed ones cannot expand more than [`MAX_EXPANSION`] times.
+fn check_data_is_there<R: Read + Seek>(
+    decoder: &mut Decoder<R>,
+    file_bytes: u64,
+    posts: u64,
+) -> Result<(), TerrainError> {
+    let (offsets_tag, counts_tag) = match decoder.get_chunk_type() {
+        tiff::decoder::ChunkType::Strip => (Tag::StripOffsets, Tag::StripByteCounts),
+        tiff::decoder::ChunkType::Tile => (Tag::TileOffsets, Tag::TileByteCounts),
+    };
+    let offsets = decoder.get_tag_u64_vec(offsets_tag)?;
+    let counts = decoder.get_tag_u64_vec(counts_tag)?;
+    for (&offset, &count) in offsets.iter().zip(&counts) {
+        if offset.saturating_add(count) > file_bytes {
+            return Err(TerrainError::Invalid(format!(
+                "the image data claims {count} bytes at offset {offset}, past the end of the \
+                 {file_bytes}-byte file"
+            )));
+        }
+    }
+    let stored: u64 = counts.iter().sum();
+    let bits = decoder
+        .find_tag_unsigned::<u32>(Tag::BitsPerSample)?
+        .unwrap_or(1);
+    let decoded = posts.saturating_mul(u64::from(bits)).div_ceil(8);
+    let uncompressed = decoder
+        .find_tag_unsigned::<u16>(Tag::Compression)?
+        .is_none_or(|c| c == 1);
+    let most = if uncompressed {
+        stored
+    } else {
+        stored.saturating_mul(MAX_EXPANSION)
+    };
+    if decoded > most {
+        return Err(TerrainError::Invalid(format!(
+            "the header promises {posts} posts ({decoded} bytes) but the file holds {stored} \
+             bytes of image data{}",
+            if uncompressed {
+                ""
+            } else {
+                ", too few for any compression"
+            },
+        )));
+    }
+    Ok(())
+}
+
 /// The centre of post (0, 0) and the step between posts, from the model tags.
 fn read_transform<R: Read + Seek>(
     decoder: &mut Decoder<R>,
@@ -115,7 +183,7 @@ fn read_transform<R: Read + Seek>(
                     .into(),
             ));
         }
-        ([m[3], m[7]], [m[0], m[5]])
+        (Point2::new(m[3], m[7]), Vector2::new(m[0], m[5]))
     } else {
         let scale = read_f64_tag(decoder, Tag::ModelPixelScaleTag)?.ok_or_else(|| {
             TerrainError::Invalid(
@@ -134,14 +202,18 @@ fn read_transform<R: Read + Seek>(
             )));
         }
         // Raster point (i, j) maps to model point (x, y); rows advance southwards.
-        let step = [scale[0], -scale[1]];
-        ([tie[3] - tie[0] * step[0], tie[4] - tie[1] * step[1]], step)
+        let step = Vector2::new(scale[0], -scale[1]);
+        let tie_raster = Vector2::new(tie[0], tie[1]);
+        (
+            Point2::new(tie[3], tie[4]) - tie_raster.component_mul(&step),
+            step,
+        )
     };
     // PixelIsArea: the model point of raster (0, 0) is the outer corner of the first post's
     // cell, so its centre is half a step further; PixelIsPoint: it is the post itself.
     let half = if pixel_is_point { 0.0 } else { 0.5 };
     Ok(PostTransform {
-        origin: [corner[0] + half * step[0], corner[1] + half * step[1]],
+        origin: corner + half * step,
         step,
     })
 }

@@ -1,14 +1,16 @@
 //! Elevation on a regular grid of posts in local metres: bilinear between posts, normals from the
 //! gradient of that bilinear surface.
 
+use crate::geometry::{Point2, Vector2, Vector3};
+
 /// A regular grid of elevation posts in a local metric frame (x east, y north, z up).
 #[derive(Debug, Clone)]
 pub struct Heightfield {
     cols: usize,
     rows: usize,
     /// Local position of post (0, 0), the south-west post.
-    origin_m: [f64; 2],
-    spacing_m: [f64; 2],
+    origin_m: Point2,
+    spacing_m: Vector2,
     /// Row-major from the south: post (col, row) is `heights_m[row * cols + col]`.
     heights_m: Vec<f32>,
 }
@@ -28,12 +30,12 @@ impl Heightfield {
     pub fn new(
         cols: usize,
         rows: usize,
-        origin_m: [f64; 2],
-        spacing_m: [f64; 2],
+        origin_m: Point2,
+        spacing_m: Vector2,
         heights_m: Vec<f32>,
     ) -> Heightfield {
         assert!(cols >= 2 && rows >= 2 && heights_m.len() == cols * rows);
-        assert!(spacing_m[0] > 0.0 && spacing_m[1] > 0.0);
+        assert!(spacing_m.x > 0.0 && spacing_m.y > 0.0);
         Heightfield {
             cols,
             rows,
@@ -45,8 +47,8 @@ impl Heightfield {
 
     /// Samples `elevation_m(x, y)` at posts `spacing_m` apart covering `[x0, x1] x [y0, y1]`.
     pub fn from_fn(
-        min_m: [f64; 2],
-        max_m: [f64; 2],
+        min_m: Point2,
+        max_m: Point2,
         spacing_m: f64,
         elevation_m: impl Fn(f64, f64) -> f64,
     ) -> Heightfield {
@@ -60,7 +62,7 @@ impl Heightfield {
                 heights.push(elevation_m(x, y) as f32);
             }
         }
-        Heightfield::new(cols, rows, min_m, [spacing_m, spacing_m], heights)
+        Heightfield::new(cols, rows, min_m, Vector2::repeat(spacing_m), heights)
     }
 
     pub fn cols(&self) -> usize {
@@ -71,11 +73,11 @@ impl Heightfield {
         self.rows
     }
 
-    pub fn origin_m(&self) -> [f64; 2] {
+    pub fn origin_m(&self) -> Point2 {
         self.origin_m
     }
 
-    pub fn spacing_m(&self) -> [f64; 2] {
+    pub fn spacing_m(&self) -> Vector2 {
         self.spacing_m
     }
 
@@ -88,15 +90,12 @@ impl Heightfield {
     }
 
     /// Local position of a post.
-    pub fn post_xy(&self, col: usize, row: usize) -> [f64; 2] {
-        [
-            self.origin_m[0] + col as f64 * self.spacing_m[0],
-            self.origin_m[1] + row as f64 * self.spacing_m[1],
-        ]
+    pub fn post_xy(&self, col: usize, row: usize) -> Point2 {
+        self.origin_m + Vector2::new(col as f64, row as f64).component_mul(&self.spacing_m)
     }
 
     /// The local extent covered by posts: `[min_x, min_y], [max_x, max_y]`.
-    pub fn extent_m(&self) -> ([f64; 2], [f64; 2]) {
+    pub fn extent_m(&self) -> (Point2, Point2) {
         (self.origin_m, self.post_xy(self.cols - 1, self.rows - 1))
     }
 
@@ -141,23 +140,23 @@ impl Heightfield {
     }
 
     /// Gradient (dz/dx, dz/dy) of the bilinear surface at (x, y).
-    pub fn gradient(&self, x: f64, y: f64) -> [f64; 2] {
+    pub fn gradient(&self, x: f64, y: f64) -> Vector2 {
         let at = self.locate(x, y);
         let [z00, z10, z01, z11] = self.corners(at);
         let dzdx = ((z10 - z00) + at.v * (z11 - z01 - z10 + z00)) / self.spacing_m[0];
         let dzdy = ((z01 - z00) + at.u * (z11 - z10 - z01 + z00)) / self.spacing_m[1];
-        [dzdx, dzdy]
+        Vector2::new(dzdx, dzdy)
     }
 
     /// Upward unit normal at (x, y).
-    pub fn normal(&self, x: f64, y: f64) -> [f64; 3] {
-        let [gx, gy] = self.gradient(x, y);
-        let n = (1.0 + gx * gx + gy * gy).sqrt();
-        [-gx / n, -gy / n, 1.0 / n]
+    pub fn normal(&self, x: f64, y: f64) -> Vector3 {
+        let g = self.gradient(x, y);
+        let n = (1.0 + g.x * g.x + g.y * g.y).sqrt();
+        Vector3::new(-g.x / n, -g.y / n, 1.0 / n)
     }
 
     /// The posts covering `[min, max]`, with one more post on every side where there is one.
-    pub fn window(&self, min_m: [f64; 2], max_m: [f64; 2]) -> Heightfield {
+    pub fn window(&self, min_m: Point2, max_m: Point2) -> Heightfield {
         let origin = self.origin_m();
         let spacing = self.spacing_m();
         let range = |axis: usize, count: usize| {
@@ -184,7 +183,7 @@ impl Heightfield {
     /// Lowest and highest elevation over the rectangle `[min, max]`. Exact for the bilinear
     /// surface: on each grid cell its extremes lie on the cell's corners, so it is enough to look
     /// at the posts inside and at where grid lines cross the rectangle's edges.
-    pub fn range_over(&self, min_m: [f64; 2], max_m: [f64; 2]) -> (f64, f64) {
+    pub fn range_over(&self, min_m: Point2, max_m: Point2) -> (f64, f64) {
         let lines = |axis: usize, count: usize| {
             let mut v = vec![min_m[axis], max_m[axis]];
             for i in 0..count {
@@ -230,7 +229,7 @@ mod tests {
 
     fn plane() -> Heightfield {
         // z = 2 + 0.5 x - 0.25 y sampled at 10 m posts: bilinear reproduces it exactly.
-        Heightfield::from_fn([0.0, 0.0], [100.0, 50.0], 10.0, |x, y| {
+        Heightfield::from_fn(Point2::origin(), Point2::new(100.0, 50.0), 10.0, |x, y| {
             2.0 + 0.5 * x - 0.25 * y
         })
     }
@@ -241,16 +240,21 @@ mod tests {
         for &(x, y) in &[(0.0, 0.0), (13.7, 42.1), (99.9, 0.1), (100.0, 50.0)] {
             assert!((hf.elevation_m(x, y) - (2.0 + 0.5 * x - 0.25 * y)).abs() < 1e-4);
             let g = hf.gradient(x, y);
-            assert!((g[0] - 0.5).abs() < 1e-6 && (g[1] + 0.25).abs() < 1e-6);
+            assert!((g.x - 0.5).abs() < 1e-6 && (g.y + 0.25).abs() < 1e-6);
         }
         let n = hf.normal(50.0, 20.0);
-        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        assert!((len - 1.0).abs() < 1e-12 && n[2] > 0.0 && n[0] < 0.0 && n[1] > 0.0);
+        assert!((n.norm() - 1.0).abs() < 1e-12 && n.z > 0.0 && n.x < 0.0 && n.y > 0.0);
     }
 
     #[test]
     fn bilinear_between_four_posts() {
-        let hf = Heightfield::new(2, 2, [0.0, 0.0], [10.0, 10.0], vec![0.0, 10.0, 20.0, 40.0]);
+        let hf = Heightfield::new(
+            2,
+            2,
+            Point2::origin(),
+            Vector2::new(10.0, 10.0),
+            vec![0.0, 10.0, 20.0, 40.0],
+        );
         // Centre: mean of the corners; the cross term shows off-centre.
         assert!((hf.elevation_m(5.0, 5.0) - 17.5).abs() < 1e-12);
         assert!((hf.elevation_m(10.0, 10.0) - 40.0).abs() < 1e-12);
@@ -264,7 +268,7 @@ mod tests {
     #[test]
     fn range_over_is_exact_for_the_bilinear_surface() {
         let hf = plane();
-        let (lo, hi) = hf.range_over([5.0, 5.0], [95.0, 45.0]);
+        let (lo, hi) = hf.range_over(Point2::new(5.0, 5.0), Point2::new(95.0, 45.0));
         assert!((lo - (2.0 + 2.5 - 11.25)).abs() < 1e-4);
         assert!((hi - (2.0 + 47.5 - 1.25)).abs() < 1e-4);
     }

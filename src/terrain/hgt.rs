@@ -2,6 +2,7 @@
 //! posts, -32768 for voids, positioned by the file name (`N35E138.hgt` has its south-west post at
 //! 35 N, 138 E; rows run from north to south).
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
 use crate::terrain::crs::Crs;
 use crate::terrain::raster::{PostTransform, Raster};
@@ -76,8 +77,8 @@ pub fn read_hgt(bytes: &[u8], file_name: &str) -> Result<Raster, TerrainError> {
         elevations_m,
         Crs::WGS84,
         PostTransform {
-            origin: [lon, lat + 1.0],
-            step: [step_deg, -step_deg],
+            origin: Point2::new(lon, lat + 1.0),
+            step: Vector2::new(step_deg, -step_deg),
         },
     )
 }
@@ -112,7 +113,7 @@ mod tests {
         assert_eq!(r.at(0, 0), 1000.0);
         assert!(r.at(1, 0).is_nan());
         assert_eq!(r.at(1200, 1200), 2.0);
-        assert_eq!(r.lonlat(0.0, 0.0), [138.0, 36.0]);
+        assert_eq!(r.lonlat(0.0, 0.0), Point2::new(138.0, 36.0));
         let se = r.lonlat(1200.0, 1200.0);
         assert!((se[0] - 139.0).abs() < 1e-12 && (se[1] - 35.0).abs() < 1e-12);
         assert_eq!(r.void_count(), 1);

@@ -13,6 +13,7 @@ pub mod hgt;
 pub mod procedural;
 pub mod raster;
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::collider::TerrainCollider;
 use crate::terrain::crs::Crs;
 use crate::terrain::heightfield::Heightfield;
@@ -87,30 +88,25 @@ pub fn read_dem(path: &Path) -> Result<Raster, TerrainError> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Georef {
     pub crs: Crs,
-    pub origin_crs: [f64; 2],
-    pub metres_per_unit: [f64; 2],
+    /// The local frame's origin (the task space's south-west corner) in the CRS.
+    pub origin_crs: Point2,
+    pub metres_per_unit: Vector2,
 }
 
 impl Georef {
-    pub fn crs_from_local(&self, local_m: [f64; 2]) -> [f64; 2] {
-        [
-            self.origin_crs[0] + local_m[0] / self.metres_per_unit[0],
-            self.origin_crs[1] + local_m[1] / self.metres_per_unit[1],
-        ]
+    pub fn crs_from_local(&self, local_m: Point2) -> Point2 {
+        self.origin_crs + local_m.coords.component_div(&self.metres_per_unit)
     }
 
-    pub fn local_from_crs(&self, xy: [f64; 2]) -> [f64; 2] {
-        [
-            (xy[0] - self.origin_crs[0]) * self.metres_per_unit[0],
-            (xy[1] - self.origin_crs[1]) * self.metres_per_unit[1],
-        ]
+    pub fn local_from_crs(&self, crs: Point2) -> Point2 {
+        Point2::from((crs - self.origin_crs).component_mul(&self.metres_per_unit))
     }
 
-    pub fn lonlat_from_local(&self, local_m: [f64; 2]) -> [f64; 2] {
+    pub fn lonlat_from_local(&self, local_m: Point2) -> Point2 {
         self.crs.lonlat_from_xy(self.crs_from_local(local_m))
     }
 
-    pub fn local_from_lonlat(&self, lonlat: [f64; 2]) -> [f64; 2] {
+    pub fn local_from_lonlat(&self, lonlat: Point2) -> Point2 {
         self.local_from_crs(self.crs.xy_from_lonlat(lonlat))
     }
 }
@@ -130,7 +126,7 @@ pub enum TerrainSpec {
     /// it, on the DEM's centre.
     Dem {
         path: PathBuf,
-        centre_lonlat: Option<[f64; 2]>,
+        centre_lonlat: Option<Point2>,
     },
 }
 
@@ -268,7 +264,7 @@ impl TaskTerrain {
     pub fn from_raster(
         name: String,
         raster: &Raster,
-        centre_crs: [f64; 2],
+        centre_crs: Point2,
         size_m: f64,
     ) -> Result<TaskTerrain, TerrainError> {
         let (hf, georef) = local_grid(raster, centre_crs, size_m, SURROUNDINGS_M)?;
@@ -278,8 +274,8 @@ impl TaskTerrain {
     /// Generated terrain sampled on a regular grid over the task space and its surroundings.
     pub fn synthetic(name: String, size_m: f64, elevation_m: impl Fn(f64, f64) -> f64) -> Self {
         let hf = Heightfield::from_fn(
-            [-SURROUNDINGS_M, -SURROUNDINGS_M],
-            [size_m + SURROUNDINGS_M, size_m + SURROUNDINGS_M],
+            Point2::new(-SURROUNDINGS_M, -SURROUNDINGS_M),
+            Point2::new(size_m + SURROUNDINGS_M, size_m + SURROUNDINGS_M),
             SYNTHETIC_SPACING_M,
             elevation_m,
         );
@@ -288,9 +284,10 @@ impl TaskTerrain {
 
     /// Shifts the heightfield so the task space's lowest point is 0 m.
     fn shifted(name: String, size_m: f64, mut hf: Heightfield, georef: Option<Georef>) -> Self {
-        let (lowest, _) = hf.range_over([0.0, 0.0], [size_m, size_m]);
+        let (lowest, _) = hf.range_over(Point2::origin(), Point2::new(size_m, size_m));
         hf.offset(-lowest);
-        let collider = TerrainCollider::new(&hf.window([0.0, 0.0], [size_m, size_m]));
+        let collider =
+            TerrainCollider::new(&hf.window(Point2::origin(), Point2::new(size_m, size_m)));
         TaskTerrain {
             name,
             size_m,
@@ -317,7 +314,7 @@ impl TaskTerrain {
     pub fn relief_m(&self) -> f64 {
         let (lo, hi) = self
             .heightfield
-            .range_over([0.0, 0.0], [self.size_m, self.size_m]);
+            .range_over(Point2::origin(), Point2::new(self.size_m, self.size_m));
         hi - lo
     }
 
@@ -330,8 +327,8 @@ impl TaskTerrain {
             for i in 0..n {
                 let x = (i as f64 + 0.5) * self.size_m / n as f64;
                 let y = (j as f64 + 0.5) * self.size_m / n as f64;
-                let [gx, gy] = self.heightfield.gradient(x, y);
-                sum += gx.hypot(gy).atan().to_degrees();
+                let g = self.heightfield.gradient(x, y);
+                sum += g.x.hypot(g.y).atan().to_degrees();
             }
         }
         sum / (n * n) as f64
@@ -342,26 +339,20 @@ impl TaskTerrain {
 /// `surroundings_m` beyond it, in local metres (unshifted), with voids filled.
 pub fn local_grid(
     raster: &Raster,
-    centre_crs: [f64; 2],
+    centre_crs: Point2,
     size_m: f64,
     surroundings_m: f64,
 ) -> Result<(Heightfield, Georef), TerrainError> {
     let metres_per_unit = raster.crs.metres_per_unit(centre_crs);
-    let half = [
-        size_m / 2.0 / metres_per_unit[0],
-        size_m / 2.0 / metres_per_unit[1],
-    ];
+    let half = Vector2::repeat(size_m / 2.0).component_div(&metres_per_unit);
     let georef = Georef {
         crs: raster.crs,
-        origin_crs: [centre_crs[0] - half[0], centre_crs[1] - half[1]],
+        origin_crs: centre_crs - half,
         metres_per_unit,
     };
     // Posts in local metres: x = a_x + col * s_x, y = a_y + row * s_y (s_y < 0 north-up).
     let post0 = georef.local_from_crs(raster.transform.origin);
-    let step = [
-        raster.transform.step[0] * metres_per_unit[0],
-        raster.transform.step[1] * metres_per_unit[1],
-    ];
+    let step = raster.transform.step.component_mul(&metres_per_unit);
     let index_range = |axis: usize, count: usize, lo_m: f64, hi_m: f64| {
         let (a, b) = (
             (lo_m - post0[axis]) / step[axis],
@@ -396,17 +387,8 @@ pub fn local_grid(
         window.fill_voids()?;
     }
     let south_row = if north_up { r1 } else { r0 };
-    let origin = [
-        post0[0] + c0 as f64 * step[0],
-        post0[1] + south_row as f64 * step[1],
-    ];
-    let hf = Heightfield::new(
-        cols,
-        rows,
-        origin,
-        [step[0].abs(), step[1].abs()],
-        window.elevations_m,
-    );
+    let origin = post0 + Vector2::new(c0 as f64, south_row as f64).component_mul(&step);
+    let hf = Heightfield::new(cols, rows, origin, step.abs(), window.elevations_m);
     Ok((hf, georef))
 }
 
@@ -509,14 +491,15 @@ mod tests {
             values,
             Crs::WGS84,
             PostTransform {
-                origin: [138.65, 35.40],
-                step: [0.001, -0.001],
+                origin: Point2::new(138.65, 35.40),
+                step: Vector2::new(0.001, -0.001),
             },
         )
         .unwrap();
-        let t = TaskTerrain::from_raster("test".into(), &raster, [138.7, 35.35], 2000.0).unwrap();
+        let t = TaskTerrain::from_raster("test".into(), &raster, Point2::new(138.7, 35.35), 2000.0)
+            .unwrap();
         let g = t.georef.unwrap();
-        let centre = g.lonlat_from_local([1000.0, 1000.0]);
+        let centre = g.lonlat_from_local(Point2::new(1000.0, 1000.0));
         assert!((centre[0] - 138.7).abs() < 1e-9 && (centre[1] - 35.35).abs() < 1e-9);
         // Elevation rises 10 m per 0.001 degree of longitude, about 90.9 m at this latitude.
         let rise_per_m = 10.0 / (0.001 * crs::metres_per_degree(35.35)[0]);
@@ -524,6 +507,9 @@ mod tests {
         assert!((dz - 1000.0 * rise_per_m).abs() < 1e-2, "{dz}");
         assert!(t.elevation_m(0.0, 0.0).abs() < 1e-3);
         // Too close to the raster's edge for a 2 km task space.
-        assert!(TaskTerrain::from_raster("x".into(), &raster, [138.655, 35.35], 2000.0).is_err());
+        assert!(
+            TaskTerrain::from_raster("x".into(), &raster, Point2::new(138.655, 35.35), 2000.0)
+                .is_err()
+        );
     }
 }

@@ -1,5 +1,6 @@
 //! A DEM as read from a file: one band of elevations on a regular grid in its own CRS.
 
+use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
 use crate::terrain::crs::Crs;
 use serde::Serialize;
@@ -13,24 +14,18 @@ pub const MAX_POSTS: u64 = 64 * 1024 * 1024;
 /// (north for a north-up raster, where `step[1] < 0`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PostTransform {
-    pub origin: [f64; 2],
-    pub step: [f64; 2],
+    pub origin: Point2,
+    pub step: Vector2,
 }
 
 impl PostTransform {
-    pub fn xy(&self, col: f64, row: f64) -> [f64; 2] {
-        [
-            self.origin[0] + col * self.step[0],
-            self.origin[1] + row * self.step[1],
-        ]
+    pub fn xy(&self, col: f64, row: f64) -> Point2 {
+        self.origin + Vector2::new(col, row).component_mul(&self.step)
     }
 
     /// Fractional (col, row) of a CRS point.
-    pub fn col_row(&self, xy: [f64; 2]) -> [f64; 2] {
-        [
-            (xy[0] - self.origin[0]) / self.step[0],
-            (xy[1] - self.origin[1]) / self.step[1],
-        ]
+    pub fn col_row(&self, xy: Point2) -> Point2 {
+        Point2::from((xy - self.origin).component_div(&self.step))
     }
 }
 
@@ -181,8 +176,9 @@ impl Raster {
 
     /// Bilinear elevation at a point in the raster's CRS; None outside the posts or next to a
     /// void.
-    pub fn sample(&self, xy: [f64; 2]) -> Option<f64> {
-        let [c, r] = self.transform.col_row(xy);
+    pub fn sample(&self, xy: Point2) -> Option<f64> {
+        let col_row = self.transform.col_row(xy);
+        let (c, r) = (col_row.x, col_row.y);
         if !(c >= 0.0 && r >= 0.0 && c <= (self.width - 1) as f64 && r <= (self.height - 1) as f64)
         {
             return None;
@@ -200,7 +196,7 @@ impl Raster {
     }
 
     /// Longitude/latitude of a fractional post position.
-    pub fn lonlat(&self, col: f64, row: f64) -> [f64; 2] {
+    pub fn lonlat(&self, col: f64, row: f64) -> Point2 {
         self.crs.lonlat_from_xy(self.transform.xy(col, row))
     }
 
@@ -233,10 +229,10 @@ impl Raster {
             let (c, r) = (-0.5 + t * w, -0.5 + t * h);
             for (col, row) in [(c, -0.5), (c, h - 0.5), (-0.5, r), (w - 0.5, r)] {
                 let ll = self.lonlat(col, row);
-                bounds[0] = bounds[0].min(ll[0]);
-                bounds[1] = bounds[1].min(ll[1]);
-                bounds[2] = bounds[2].max(ll[0]);
-                bounds[3] = bounds[3].max(ll[1]);
+                bounds[0] = bounds[0].min(ll.x);
+                bounds[1] = bounds[1].min(ll.y);
+                bounds[2] = bounds[2].max(ll.x);
+                bounds[3] = bounds[3].max(ll.y);
             }
         }
         let centre = self.transform.xy((w - 1.0) / 2.0, (h - 1.0) / 2.0);
@@ -245,7 +241,7 @@ impl Raster {
             let (col, row) = (max_at % self.width, max_at / self.width);
             (max_m, min_m, self.lonlat(col as f64, row as f64))
         } else {
-            (f64::NAN, f64::NAN, [f64::NAN, f64::NAN])
+            (f64::NAN, f64::NAN, Point2::new(f64::NAN, f64::NAN))
         };
         RasterInfo {
             width: self.width,
@@ -258,7 +254,7 @@ impl Raster {
             ],
             min_m,
             max_m,
-            max_lonlat,
+            max_lonlat: max_lonlat.into(),
             voids: self.void_count(),
         }
     }
@@ -275,8 +271,8 @@ mod tests {
             values,
             Crs::WGS84,
             PostTransform {
-                origin: [138.0, 35.0],
-                step: [0.001, -0.001],
+                origin: Point2::new(138.0, 35.0),
+                step: Vector2::new(0.001, -0.001),
             },
         )
         .unwrap()
@@ -312,12 +308,12 @@ mod tests {
     #[test]
     fn sample_is_bilinear_inside_and_none_outside() {
         let r = grid(2, 2, vec![0.0, 10.0, 20.0, 30.0]);
-        assert_eq!(r.sample([138.0, 35.0]), Some(0.0));
-        assert!((r.sample([138.0005, 35.0]).unwrap() - 5.0).abs() < 1e-6);
-        assert!((r.sample([138.0005, 34.9995]).unwrap() - 15.0).abs() < 1e-9);
-        assert_eq!(r.sample([137.9, 35.0]), None);
+        assert_eq!(r.sample(Point2::new(138.0, 35.0)), Some(0.0));
+        assert!((r.sample(Point2::new(138.0005, 35.0)).unwrap() - 5.0).abs() < 1e-6);
+        assert!((r.sample(Point2::new(138.0005, 34.9995)).unwrap() - 15.0).abs() < 1e-9);
+        assert_eq!(r.sample(Point2::new(137.9, 35.0)), None);
         let holed = grid(2, 2, vec![0.0, 10.0, 20.0, f32::NAN]);
-        assert_eq!(holed.sample([138.0005, 34.9995]), None);
+        assert_eq!(holed.sample(Point2::new(138.0005, 34.9995)), None);
     }
 
     #[test]

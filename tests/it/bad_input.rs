@@ -62,6 +62,38 @@ fn absurd_dimensions_are_refused_without_allocating() {
 }
 
 #[test]
+fn a_header_promising_more_posts_than_the_file_holds_is_refused_before_decoding() {
+    // 8000 x 8000 int16 posts is 128 MB the decoder would allocate before finding that the
+    // strip holds 480 bytes: the data is checked against the header first.
+    let one_strip = TestTiff {
+        layout: crate::common::Layout::Strips { rows_per_strip: 12 },
+        ..TestTiff::geographic(20, 12)
+    };
+    let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
+    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
+    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
+    for e in 0..count {
+        let at = ifd + 2 + 12 * e;
+        let tag = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap());
+        if tag == 256 || tag == 257 || tag == 278 {
+            bytes[at + 8..at + 12].copy_from_slice(&8000u32.to_le_bytes());
+        }
+    }
+    let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
+    assert!(err.contains("promises 64000000 posts"), "{err}");
+    // A strip that starts past the end of the file.
+    let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
+    for e in 0..count {
+        let at = ifd + 2 + 12 * e;
+        if u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) == 273 {
+            bytes[at + 8..at + 12].copy_from_slice(&1_000_000u32.to_le_bytes());
+        }
+    }
+    let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
+    assert!(err.contains("past the end"), "{err}");
+}
+
+#[test]
 fn a_multi_band_image_is_not_a_dem() {
     let tiff = TestTiff {
         bands: 3,

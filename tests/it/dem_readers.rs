@@ -2,6 +2,7 @@
 //! and tiles, compression, no-data, geographic and UTM geo-referencing.
 
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff};
+use terrasweep::geometry::{Point2, Vector2};
 use terrasweep::terrain::crs::Crs;
 use terrasweep::terrain::read_dem;
 
@@ -107,8 +108,8 @@ fn utm_geotiff_with_a_model_transformation() {
             ..
         }
     ));
-    assert_eq!(r.transform.origin, [290_015.0, 3_915_985.0]);
-    assert_eq!(r.transform.step, [30.0, -30.0]);
+    assert_eq!(r.transform.origin, Point2::new(290_015.0, 3_915_985.0));
+    assert_eq!(r.transform.step, Vector2::new(30.0, -30.0));
     let info = r.info();
     assert_eq!(info.crs, "EPSG:32654");
     assert_eq!(info.resolution_m, [30.0, 30.0]);

@@ -3,6 +3,7 @@
 
 use crate::common::{Scratch, terrasweep, terrasweep_fails, terrasweep_json};
 use std::path::Path;
+use terrasweep::geometry::Point2;
 use terrasweep::terrain::{TaskTerrain, TerrainSpec};
 use terrasweep::trajectory::{TrackPoint, Trajectory};
 
@@ -26,7 +27,7 @@ fn flown(dir: &Scratch) -> (String, Trajectory) {
 /// Checks one exported waypoint against the terrain and the flown track.
 fn check_waypoint(terrain: &TaskTerrain, track: &[TrackPoint], lon: f64, lat: f64, alt: f64) {
     let g = terrain.georef.unwrap();
-    let [x, y] = g.local_from_lonlat([lon, lat]);
+    let [x, y]: [f64; 2] = g.local_from_lonlat(Point2::new(lon, lat)).into();
     let size = terrain.size_m;
     assert!(
         (-1e-3..=size + 1e-3).contains(&x) && (-1e-3..=size + 1e-3).contains(&y),

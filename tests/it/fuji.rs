@@ -2,6 +2,7 @@
 //! crop.
 
 use crate::common::reference_dem;
+use terrasweep::geometry::Point2;
 use terrasweep::terrain::fuji::{self, PAPER_BOX_LONLAT, TILE_SIZE_M};
 use terrasweep::terrain::{TaskTerrain, TerrainSpec, read_dem};
 
@@ -18,7 +19,11 @@ fn the_bundled_dem_covers_the_paper_box_with_surroundings() {
     assert_eq!(info.voids, 0);
     // Every post of the box has an elevation sampled from both corners' neighbourhood.
     for ll in [[lon0, lat0], [lon1, lat0], [lon0, lat1], [lon1, lat1]] {
-        assert!(dem.sample(dem.crs.xy_from_lonlat(ll)).is_some(), "{ll:?}");
+        assert!(
+            dem.sample(dem.crs.xy_from_lonlat(Point2::from(ll)))
+                .is_some(),
+            "{ll:?}"
+        );
     }
 }
 
@@ -38,7 +43,7 @@ fn the_tile_rule_gives_these_ten_task_spaces() {
         [297750.0, 3912000.0],
     ];
     let tiles = fuji::tiles().unwrap();
-    let corners: Vec<[f64; 2]> = tiles.iter().map(|t| t.corner_utm_m).collect();
+    let corners: Vec<[f64; 2]> = tiles.iter().map(|t| t.corner_utm_m.into()).collect();
     assert_eq!(corners, expected);
 }
 
@@ -65,7 +70,7 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
             [0.0, TILE_SIZE_M],
             [TILE_SIZE_M, TILE_SIZE_M],
         ] {
-            let [lon, lat] = g.lonlat_from_local(corner);
+            let [lon, lat]: [f64; 2] = g.lonlat_from_local(Point2::from(corner)).into();
             assert!(
                 (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat),
                 "tile {i}: {lon}, {lat}"
@@ -74,7 +79,7 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
         // Shifted so the lowest point is 0 m; the relief the listing reports.
         let (lo, hi) = t
             .heightfield
-            .range_over([0.0, 0.0], [TILE_SIZE_M, TILE_SIZE_M]);
+            .range_over(Point2::new(0.0, 0.0), Point2::new(TILE_SIZE_M, TILE_SIZE_M));
         assert!(lo.abs() < 1e-3, "tile {i}: lowest {lo}");
         assert!((hi - a.relief_m).abs() < 1e-3);
     }
@@ -95,8 +100,10 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
                 138.601 + 0.198 * i as f64 / 100.0,
                 35.301 + 0.098 * j as f64 / 50.0,
             ];
-            let ours = dem.sample(dem.crs.xy_from_lonlat(ll)).unwrap();
-            let theirs = reference.sample(ll).unwrap();
+            let ours = dem
+                .sample(dem.crs.xy_from_lonlat(Point2::from(ll)))
+                .unwrap();
+            let theirs = reference.sample(Point2::from(ll)).unwrap();
             diffs.push(ours - theirs);
         }
     }

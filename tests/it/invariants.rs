@@ -49,7 +49,7 @@ proptest! {
             let chosen: Vec<[f64; 3]> = (0..uavs).map(|i| actions[(k * uavs + i) % actions.len()]).collect();
             let done = env.step(&chosen).unwrap().is_done();
             for (i, u) in env.uavs().iter().enumerate() {
-                let [x, y, z] = u.position_m;
+                let [x, y, z]: [f64; 3] = u.position_m.into();
                 prop_assert!((0.0..=2000.0).contains(&x) && (0.0..=2000.0).contains(&y), "uav {i} at {x}, {y}");
                 let h = z - mission.terrain.elevation_m(x, y);
                 prop_assert!(h >= f.band_min_m - 1e-6 && h <= f.band_max_m + 1e-6, "uav {i} {h} m up");

@@ -14,7 +14,7 @@ mod dem_readers;
 mod determinism;
 mod export;
 mod fuji;
-mod fuzz_seeds;
+mod fuzzing;
 mod invariants;
 #[cfg(feature = "learn")]
 mod learn;

@@ -1,7 +1,8 @@
 //! The fuzzers' seed corpus (`fuzz/seeds/`): small valid inputs for each target, so fuzzing
 //! starts from files the readers accept and mutates from there. `write_fuzz_seeds` (ignored)
 //! regenerates them; `every_fuzz_seed_is_accepted_by_its_reader` keeps them valid as the
-//! readers change.
+//! readers change. And what the fuzzers found (`fuzz/regressions/`), each pinned by a test named
+//! after it.
 
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff, terrasweep};
 use std::path::{Path, PathBuf};
@@ -63,6 +64,42 @@ fn every_fuzz_seed_is_accepted_by_its_reader() {
             .unwrap_or_else(|e| panic!("seed {name}: {e}"));
         assert!(!t.is_empty(), "seed {name}");
     }
+}
+
+#[test]
+fn issue_fuzz_geotiff_a_tag_claiming_millions_of_values_is_refused_before_allocating() {
+    // The GeoKey directory of this 482-byte file claims 22 million values; the reader asked for
+    // 512 MiB for them before reading any (libFuzzer's malloc limit caught it). Tags are now
+    // read within a 16 MiB limit.
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/geotiff/oom-tag-count.tif");
+    let err = terrasweep::terrain::read_dem(&path).unwrap_err();
+    let chain = format!("{err}: {:?}", std::error::Error::source(&err));
+    assert!(chain.contains("limit"), "{chain}");
+    let out = terrasweep(&["terrain", "info", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        stderr.lines().filter(|l| l.starts_with("error:")).count(),
+        1,
+        "{stderr}"
+    );
+}
+
+#[test]
+fn issue_fuzz_hgt_half_voids_fill_and_read() {
+    // Under the fuzzer's instrumentation, filling 720,000 voids of a tiled .hgt took over the
+    // 2 s limit (0.01 s in a release build); the target no longer fills voids (the GeoTIFF
+    // target does, on small rasters). The file itself reads and fills.
+    let seed = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/hgt/timeout-half-voids.seed"),
+    )
+    .unwrap();
+    let (name, bytes) = hgt_from_seed(&seed);
+    let mut raster = read_hgt(&bytes, &name).unwrap();
+    assert_eq!(raster.void_count(), 1201 * 1201 / 2);
+    raster.fill_voids().unwrap();
+    assert_eq!(raster.void_count(), 0);
 }
 
 #[test]
