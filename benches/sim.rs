@@ -35,7 +35,7 @@ fn dp_evaluation(c: &mut Criterion) {
     let probes: Vec<([usize; 2], [f64; 3])> = (0..256)
         .map(|_| {
             let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
-            let plot = env.detector().plot_at(2000.0, x, y);
+            let plot = env.plot_grid().plot_at(x, y);
             (
                 plot,
                 [

@@ -88,6 +88,51 @@ pub struct FlightSection {
     pub band_max_m: f64,
 }
 
+impl FlightSection {
+    pub fn band(&self) -> FlightBand {
+        FlightBand {
+            min_m: self.band_min_m,
+            max_m: self.band_max_m,
+        }
+    }
+}
+
+/// The flight band (SPEC 3, Eq. 32e): the heights above the ground a UAV may fly at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightBand {
+    pub min_m: f64,
+    pub max_m: f64,
+}
+
+impl FlightBand {
+    /// Where the observation's height offset is 0, and where UAVs start by default.
+    pub fn mid_m(&self) -> f64 {
+        (self.min_m + self.max_m) / 2.0
+    }
+
+    /// Half the band's depth: the height offset that observations scale to 1.
+    pub fn half_depth_m(&self) -> f64 {
+        (self.max_m - self.min_m) / 2.0
+    }
+
+    pub fn contains(&self, height_agl_m: f64) -> bool {
+        (self.min_m..=self.max_m).contains(&height_agl_m)
+    }
+
+    /// The band `margin_m` inside each edge.
+    pub fn shrunk(&self, margin_m: f64) -> FlightBand {
+        FlightBand {
+            min_m: self.min_m + margin_m,
+            max_m: self.max_m - margin_m,
+        }
+    }
+
+    /// The band's absolute elevations over ground at `ground_m`.
+    pub fn over(&self, ground_m: f64) -> (f64, f64) {
+        (ground_m + self.min_m, ground_m + self.max_m)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnergySection {
@@ -416,6 +461,51 @@ pub const MAX_UAVS: usize = 64;
 /// Largest n_grid: the detection kernel keeps a row of cells on the stack.
 pub const MAX_GRID: usize = 500;
 
+/// `field!(self.section.key)`: the key as the file names it ("section.key") and its value. The
+/// name is the field's own, so a message cannot name a key that is not there.
+macro_rules! field {
+    ($scenario:ident . $section:ident . $key:ident) => {
+        (
+            concat!(stringify!($section), ".", stringify!($key)),
+            $scenario.$section.$key,
+        )
+    };
+}
+
+/// `check_ranges!(self.section { key: range, ... })`: each key of a section, declared once with
+/// its allowed range, checked with its own name in the message.
+macro_rules! check_ranges {
+    ($scenario:ident . $section:ident { $($key:ident : $range:expr),+ $(,)? }) => {
+        $(
+            let (key, value) = field!($scenario.$section.$key);
+            check(key, Number::to_f64(value), $range)?;
+        )+
+    };
+}
+
+/// The numeric types of scenario keys, as the f64 that ranges are written in.
+trait Number {
+    fn to_f64(self) -> f64;
+}
+
+impl Number for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Number for u32 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl Number for usize {
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
 fn check(key: &str, value: f64, allowed: RangeInclusive<f64>) -> Result<(), ScenarioError> {
     if value.is_finite() && allowed.contains(&value) {
         Ok(())
@@ -492,7 +582,7 @@ impl Scenario {
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let size = self.terrain.size_m;
-        check("terrain.size_m", size, 200.0..=20_000.0)?;
+        check_ranges!(self.terrain { size_m: 200.0..=20_000.0 });
         self.terrain_spec()?;
         if let Some([lon, lat]) = self.terrain.centre_lonlat {
             check("terrain.centre_lonlat[0]", lon, -180.0..=180.0)?;
@@ -500,7 +590,7 @@ impl Scenario {
         }
 
         let f = &self.fleet;
-        check("fleet.uavs", f.uavs as f64, 1.0..=MAX_UAVS as f64)?;
+        check_ranges!(self.fleet { uavs: 1.0..=MAX_UAVS as f64 });
         if !f.starts.is_empty() && f.starts.len() != f.uavs {
             return Err(ScenarioError::Invalid(format!(
                 "fleet.starts has {} positions for {} UAVs: give one per UAV, or none for random \
@@ -528,17 +618,15 @@ impl Scenario {
         }
 
         let t = &self.time;
-        check("time.step_s", t.step_s, 0.01..=60.0)?;
-        check("time.end_s", t.end_s, t.step_s..=1e6)?;
-        check(
-            "time.detection_cycle_s",
-            t.detection_cycle_s,
-            t.step_s..=t.end_s,
-        )?;
+        check_ranges!(self.time {
+            step_s: 0.01..=60.0,
+            end_s: t.step_s..=1e6,
+            detection_cycle_s: t.step_s..=t.end_s,
+        });
         for (key, value) in [
-            ("time.end_s", t.end_s),
-            ("time.detection_cycle_s", t.detection_cycle_s),
-            ("comm.retry_interval_s", self.comm.retry_interval_s),
+            field!(self.time.end_s),
+            field!(self.time.detection_cycle_s),
+            field!(self.comm.retry_interval_s),
         ] {
             if !is_multiple(value, t.step_s) {
                 return Err(ScenarioError::Invalid(format!(
@@ -549,128 +637,81 @@ impl Scenario {
         }
 
         let fl = &self.flight;
-        check(
-            "flight.max_speed_horizontal_mps",
-            fl.max_speed_horizontal_mps,
-            0.1..=100.0,
-        )?;
-        check(
-            "flight.max_speed_vertical_mps",
-            fl.max_speed_vertical_mps,
-            0.1..=50.0,
-        )?;
-        check("flight.band_min_m", fl.band_min_m, 1.0..=1000.0)?;
-        // A band at least a metre deep: observations scale heights by it.
-        check(
-            "flight.band_max_m",
-            fl.band_max_m,
-            (fl.band_min_m + 1.0)..=2000.0,
-        )?;
+        check_ranges!(self.flight {
+            max_speed_horizontal_mps: 0.1..=100.0,
+            max_speed_vertical_mps: 0.1..=50.0,
+            band_min_m: 1.0..=1000.0,
+            // A band at least a metre deep: observations scale heights by it.
+            band_max_m: (fl.band_min_m + 1.0)..=2000.0,
+        });
 
-        let e = &self.energy;
-        check("energy.mass_kg", e.mass_kg, 0.01..=100.0)?;
-        check("energy.gravity_mps2", e.gravity_mps2, 0.1..=30.0)?;
-        check("energy.air_density_kgpm3", e.air_density_kgpm3, 0.1..=2.0)?;
-        check("energy.drag_coefficient", e.drag_coefficient, 0.0..=5.0)?;
-        check("energy.fuselage_area_m2", e.fuselage_area_m2, 0.0..=10.0)?;
-        check("energy.propellers", e.propellers as f64, 1.0..=16.0)?;
-        check(
-            "energy.propeller_radius_m",
-            e.propeller_radius_m,
-            0.01..=5.0,
-        )?;
-        check(
-            "energy.mechanical_efficiency",
-            e.mechanical_efficiency,
-            0.05..=1.0,
-        )?;
-        check(
-            "energy.hover_threshold_mps",
-            e.hover_threshold_mps,
-            0.01..=10.0,
-        )?;
-        check("energy.static_power_w", e.static_power_w, 0.0..=1000.0)?;
-        check("energy.voltage_v", e.voltage_v, 0.0..=100.0)?;
-        check("energy.clock_hz", e.clock_hz, 0.0..=1e10)?;
-        check("energy.activity_factor", e.activity_factor, 0.0..=1.0)?;
-        check(
-            "energy.load_capacitance_f",
-            e.load_capacitance_f,
-            0.0..=1e-3,
-        )?;
-        check("energy.battery_j", e.battery_j, 1.0..=1e9)?;
+        check_ranges!(self.energy {
+            mass_kg: 0.01..=100.0,
+            gravity_mps2: 0.1..=30.0,
+            air_density_kgpm3: 0.1..=2.0,
+            drag_coefficient: 0.0..=5.0,
+            fuselage_area_m2: 0.0..=10.0,
+            propellers: 1.0..=16.0,
+            propeller_radius_m: 0.01..=5.0,
+            mechanical_efficiency: 0.05..=1.0,
+            hover_threshold_mps: 0.01..=10.0,
+            static_power_w: 0.0..=1000.0,
+            voltage_v: 0.0..=100.0,
+            clock_hz: 0.0..=1e10,
+            activity_factor: 0.0..=1.0,
+            load_capacitance_f: 0.0..=1e-3,
+            battery_j: 1.0..=1e9,
+        });
 
-        let c = &self.comm;
-        check("comm.carrier_ghz", c.carrier_ghz, 0.1..=100.0)?;
-        check("comm.tx_power_dbm", c.tx_power_dbm, -30.0..=60.0)?;
-        check("comm.tx_gain_dbi", c.tx_gain_dbi, -20.0..=40.0)?;
-        check("comm.rx_gain_dbi", c.rx_gain_dbi, -20.0..=40.0)?;
-        check("comm.system_loss", c.system_loss, 0.01..=1e6)?;
-        check("comm.bandwidth_hz", c.bandwidth_hz, 1.0..=1e10)?;
-        check("comm.temperature_k", c.temperature_k, 1.0..=1000.0)?;
-        check("comm.boltzmann_jpk", c.boltzmann_jpk, 1e-24..=1e-22)?;
-        check("comm.snr_threshold_db", c.snr_threshold_db, -50.0..=100.0)?;
-        check(
-            "comm.retry_interval_s",
-            c.retry_interval_s,
-            t.step_s..=t.end_s,
-        )?;
-        check("comm.retries", c.retries as f64, 0.0..=100.0)?;
+        check_ranges!(self.comm {
+            carrier_ghz: 0.1..=100.0,
+            tx_power_dbm: -30.0..=60.0,
+            tx_gain_dbi: -20.0..=40.0,
+            rx_gain_dbi: -20.0..=40.0,
+            system_loss: 0.01..=1e6,
+            bandwidth_hz: 1.0..=1e10,
+            temperature_k: 1.0..=1000.0,
+            boltzmann_jpk: 1e-24..=1e-22,
+            snr_threshold_db: -50.0..=100.0,
+            retry_interval_s: t.step_s..=t.end_s,
+            retries: 0.0..=100.0,
+        });
 
-        let b = &self.base_station;
-        check("base_station.x_m", b.x_m, 0.0..=size)?;
-        check("base_station.y_m", b.y_m, 0.0..=size)?;
-        check("base_station.height_m", b.height_m, 0.0..=1000.0)?;
+        check_ranges!(self.base_station {
+            x_m: 0.0..=size,
+            y_m: 0.0..=size,
+            height_m: 0.0..=1000.0,
+        });
 
         let d = &self.detection;
-        check("detection.plot_size_m", d.plot_size_m, 1.0..=size)?;
+        check_ranges!(self.detection { plot_size_m: 1.0..=size });
         if !is_multiple(size, d.plot_size_m) {
             return Err(ScenarioError::Invalid(format!(
                 "detection.plot_size_m = {} must divide terrain.size_m = {size}",
                 d.plot_size_m
             )));
         }
-        check("detection.grid", d.grid as f64, 1.0..=MAX_GRID as f64)?;
-        check(
-            "detection.distance_threshold_m",
-            d.distance_threshold_m,
-            0.0..=10_000.0,
-        )?;
-        check("detection.fov_deg", d.fov_deg, 0.0..=89.9)?;
-        check(
-            "detection.quality_threshold",
-            d.quality_threshold,
-            0.0..=1.0,
-        )?;
-        check(
-            "detection.coverage_threshold",
-            d.coverage_threshold,
-            0.0..=1.0,
-        )?;
-        check(
-            "detection.occlusion_clearance_m",
-            d.occlusion_clearance_m,
-            0.0..=100.0,
-        )?;
+        check_ranges!(self.detection {
+            grid: 1.0..=MAX_GRID as f64,
+            distance_threshold_m: 0.0..=10_000.0,
+            fov_deg: 0.0..=89.9,
+            quality_threshold: 0.0..=1.0,
+            coverage_threshold: 0.0..=1.0,
+            occlusion_clearance_m: 0.0..=100.0,
+        });
 
         let r = &self.reward;
-        for (key, value) in [
-            ("reward.a1", r.a1),
-            ("reward.a2", r.a2),
-            ("reward.pr", r.pr),
-            ("reward.ph", r.ph),
-            ("reward.po", r.po),
-            ("reward.pn", r.pn),
-            ("reward.pc", r.pc),
-        ] {
-            check(key, value, 0.0..=1e6)?;
-        }
-        check("reward.safety_distance_m", r.safety_distance_m, 0.0..=size)?;
-        check(
-            "reward.collision_distance_m",
-            r.collision_distance_m,
-            0.0..=r.safety_distance_m,
-        )?;
+        check_ranges!(self.reward {
+            a1: 0.0..=1e6,
+            a2: 0.0..=1e6,
+            pr: 0.0..=1e6,
+            ph: 0.0..=1e6,
+            po: 0.0..=1e6,
+            pn: 0.0..=1e6,
+            pc: 0.0..=1e6,
+            safety_distance_m: 0.0..=size,
+            collision_distance_m: 0.0..=r.safety_distance_m,
+        });
 
         if d.use_dqpn && d.dqpn_model.trim().is_empty() {
             return Err(ScenarioError::Invalid(
@@ -681,33 +722,27 @@ impl Scenario {
         }
 
         let o = &self.observation;
-        for (key, value, max) in [
-            ("observation.window_plots", o.window_plots, 15.0),
-            ("observation.coarse_window", o.coarse_window, 15.0),
-            ("observation.coarse_block_plots", o.coarse_block_plots, 15.0),
+        check_ranges!(self.observation {
+            window_plots: 1.0..=15.0,
+            coarse_window: 1.0..=15.0,
+            coarse_block_plots: 1.0..=15.0,
+            terrain_points: 1.0..=4096.0,
+            terrain_points_per_detection: 1.0..=o.terrain_points as f64,
+        });
+        for (key, value) in [
+            field!(self.observation.window_plots),
+            field!(self.observation.coarse_window),
+            field!(self.observation.coarse_block_plots),
         ] {
-            check(key, value as f64, 1.0..=max)?;
             if value.is_multiple_of(2) {
                 return Err(ScenarioError::Invalid(format!(
                     "{key} = {value} must be odd, so the window centres on the UAV's DP"
                 )));
             }
         }
-        check(
-            "observation.terrain_points",
-            o.terrain_points as f64,
-            1.0..=4096.0,
-        )?;
-        check(
-            "observation.terrain_points_per_detection",
-            o.terrain_points_per_detection as f64,
-            1.0..=o.terrain_points as f64,
-        )?;
-        check(
-            "control.decision_steps",
-            self.control.decision_steps as f64,
-            1.0..=(t.end_s / t.step_s).round(),
-        )?;
+        check_ranges!(self.control {
+            decision_steps: 1.0..=(t.end_s / t.step_s).round(),
+        });
         Ok(())
     }
 }
@@ -824,6 +859,48 @@ mod tests {
                 "{text}: {err}"
             );
         }
+    }
+
+    #[test]
+    fn every_out_of_range_message_names_the_key_that_was_set() {
+        // The rule: setting any numeric key of a section out of range gives an error naming
+        // exactly that key. Keys and messages come from one declaration, so none drift apart.
+        let text = Scenario::default().to_toml().unwrap();
+        let (mut section, mut checked) = (String::new(), 0);
+        for line in text.lines() {
+            if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                section = name.to_string();
+                continue;
+            }
+            let Some((key, value)) = line.split_once(" = ") else {
+                continue;
+            };
+            if value.parse::<f64>().is_err() {
+                continue;
+            }
+            let full = format!("{section}.{key}");
+            let whole = value.parse::<i64>().is_ok();
+            let bad = if whole {
+                ["1000000000", "0"]
+            } else {
+                ["1e300", "-1e300"]
+            };
+            for bad in bad {
+                let edited = text.replace(line, &format!("{key} = {bad}"));
+                match Scenario::parse(&edited) {
+                    Ok(_) => {}
+                    Err(e) => {
+                        let message = e.to_string();
+                        assert!(
+                            message.starts_with(&format!("{full} = ")) || message.contains(&full),
+                            "setting {full} = {bad} gave: {message}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 60, "{checked} out-of-range keys checked");
     }
 
     #[test]

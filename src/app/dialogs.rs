@@ -7,7 +7,7 @@ use crate::export::{self, ExportFormat};
 use crate::geometry::Point2;
 use crate::scenario::{Mission as MissionSpec, Scenario};
 use crate::terrain::raster::Raster;
-use crate::terrain::{TaskTerrain, TerrainSpec, read_dem};
+use crate::terrain::{self, TaskTerrain, TerrainSpec, read_dem};
 use crate::trajectory::Trajectory;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
@@ -63,12 +63,8 @@ impl TilePicker {
 
     /// The task space's half side in posts along (col, row).
     pub fn half_side_posts(&self, size_m: f64) -> [f64; 2] {
-        let m = self.raster.crs.metres_per_unit(self.centre_crs());
-        let step = self.raster.transform.step;
-        [
-            size_m / 2.0 / (step[0] * m[0]).abs(),
-            size_m / 2.0 / (step[1] * m[1]).abs(),
-        ]
+        let half = terrain::half_side_crs(&self.raster.crs, self.centre_crs(), size_m);
+        half.component_div(&self.raster.transform.step.abs()).into()
     }
 }
 

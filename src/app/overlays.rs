@@ -4,7 +4,7 @@
 use crate::app::mission::{Mission, MissionSet};
 use crate::app::{WorldFrame, uav_colour};
 use crate::geometry::Point3;
-use crate::sim::comm::Link;
+use crate::sim::comm::{Link, Node};
 use bevy::prelude::*;
 
 pub struct OverlaysPlugin;
@@ -77,14 +77,12 @@ fn update_links(
             .skip(i + 1)
             .filter(|(_, u)| u.active)
         {
-            let h = a.height_agl_m.max(b.height_agl_m);
-            snapshot
-                .pairs
-                .push((i, j, model.link(terrain, a.position_m, b.position_m, h)));
+            let link = model.uav_pair_link(terrain, &Node::from(a), &Node::from(b));
+            snapshot.pairs.push((i, j, link));
         }
         snapshot
             .base
-            .push((i, model.link(terrain, a.position_m, base, a.height_agl_m)));
+            .push((i, model.base_link(terrain, &Node::from(a), base)));
     }
     snapshot.taken_at = Some(stamp);
 }
@@ -132,8 +130,8 @@ fn draw_footprints(
     }
     let env = &mission.env;
     let terrain = env.terrain();
-    let size = env.scenario().terrain.size_m;
-    let plot_m = env.detector().plot_size_m();
+    let plots = env.plot_grid();
+    let plot_m = plots.plot_size_m();
     const SAMPLES_PER_EDGE: usize = 10;
     for (i, u) in env.uavs().iter().enumerate().filter(|(_, u)| u.active) {
         let (x, y) = (u.position_m.x, u.position_m.y);
@@ -144,8 +142,8 @@ fn draw_footprints(
             Color::srgba(0.1, 0.1, 0.1, 0.6),
         );
         // The DP this UAV evaluates at the next detection, draped on the ground.
-        let [col, row] = env.detector().plot_at(size, x, y);
-        let (x0, y0) = (col as f64 * plot_m, row as f64 * plot_m);
+        let corner = plots.corner_m(plots.plot_at(x, y));
+        let (x0, y0) = (corner.x, corner.y);
         let corners = [
             (x0, y0),
             (x0 + plot_m, y0),

@@ -308,7 +308,7 @@ fn rebuild_terrain(
         surroundings_colour,
         |x, y| !(0.0..=size).contains(&x) || !(0.0..=size).contains(&y),
     );
-    let n = mission.env.plots_per_side() * HEATMAP_PIXELS_PER_PLOT;
+    let n = mission.env.plot_grid().per_side() * HEATMAP_PIXELS_PER_PLOT;
     let mut heatmap = Image::new_fill(
         Extent3d {
             width: n as u32,
@@ -404,7 +404,8 @@ fn paint_heatmap(
     let Some(mut image) = images.get_mut(&view.heatmap) else {
         return;
     };
-    let n = env.plots_per_side();
+    let plots = env.plot_grid();
+    let n = plots.per_side();
     let px = HEATMAP_PIXELS_PER_PLOT;
     let side = n * px;
     let Some(data) = image.data.as_mut() else {
@@ -419,7 +420,7 @@ fn paint_heatmap(
         let (plot_row, within_y) = (n - 1 - row / px, row % px);
         for col in 0..side {
             let (plot_col, within_x) = (col / px, col % px);
-            let m = map[plot_row * n + plot_col];
+            let m = map[plots.index([plot_col, plot_row])];
             let mut rgb = if m > 0.0 { quality_rgb(m) } else { UNSEEN_RGB };
             if within_x == px - 1 || within_y == px - 1 {
                 rgb = rgb.map(|c| (c as f32 * 0.7) as u8);

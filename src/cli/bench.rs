@@ -129,7 +129,7 @@ fn dp_eval_us(mission: &Arc<Mission>) -> f64 {
         .map(|_| {
             let (x, y) = (rng.random_range(0.0..size), rng.random_range(0.0..size));
             let h = rng.random_range(50.0..=100.0);
-            let plot = env.detector().plot_at(size, x, y);
+            let plot = env.plot_grid().plot_at(x, y);
             (
                 plot,
                 Point3::new(x, y, mission.terrain.elevation_m(x, y) + h),

@@ -79,7 +79,7 @@ pub fn detect(args: DetectArgs) -> anyhow::Result<()> {
     let env = Env::new(mission.clone());
     let ground_m = mission.terrain.elevation_m(args.x, args.y);
     let uav_m = Point3::new(args.x, args.y, ground_m + args.height);
-    let plot = env.detector().plot_at(size, args.x, args.y);
+    let plot = env.plot_grid().plot_at(args.x, args.y);
     let c = env.detector().evaluate(&mission.terrain, plot, uav_m);
     let report = DetectReport {
         quality: c.quality(),

@@ -108,8 +108,8 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
             &scaled
         };
         let summaries = dqpn::plot_summaries(&detector, terrain, config.input);
-        let n = detector.plots_per_side(terrain.size_m);
-        let d = detector.plot_size_m();
+        let plots = detector.plot_grid(terrain.size_m);
+        let (n, d) = (plots.per_side(), plots.plot_size_m());
         let f = &s.flight;
         for _ in 0..per_terrain {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
@@ -124,7 +124,7 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
             let y = (plot[1] as f64 + rng.random_range(lo..=hi)) * d;
             let h = rng.random_range(f.band_min_m..=f.band_max_m);
             let uav = [x, y, terrain.elevation_m(x, y) + h];
-            let summary = &summaries[plot[1] * n + plot[0]];
+            let summary = &summaries[plots.index(plot)];
             dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut values);
             data.inputs.extend_from_slice(&values);
             data.labels
@@ -346,7 +346,8 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     let detector = Detector::new(&mission.scenario.detection);
     let terrain = &mission.terrain;
     let summaries = dqpn::plot_summaries(&detector, terrain, model.input);
-    let n = detector.plots_per_side(terrain.size_m);
+    let plots = detector.plot_grid(terrain.size_m);
+    let n = plots.per_side();
     let probes: Vec<([usize; 2], [f64; 3])> = (0..PROBES)
         .map(|_| {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
@@ -373,7 +374,7 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     };
     let mut x = vec![0.0; model.input.len()];
     let predict = median_us(&mut |plot, uav| {
-        let summary = &summaries[plot[1] * n + plot[0]];
+        let summary = &summaries[plots.index(plot)];
         dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut x);
         model.predict(&x) as f64
     });

@@ -23,6 +23,7 @@
 use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::planner::Pilot;
 use crate::sim::Env;
+use crate::sim::plots::PlotGrid;
 use std::collections::VecDeque;
 
 /// Steps of look-ahead for the height profile, and the waypoints it may reach across.
@@ -45,10 +46,8 @@ pub struct Lawnmower {
 
 impl Lawnmower {
     /// The height above ground from which the DP centre is seen best.
-    pub fn detection_height_m(&self, plot: [usize; 2], plots_per_side: usize) -> Option<f64> {
-        self.detection_height_m
-            .get(plot[1] * plots_per_side + plot[0])
-            .copied()
+    pub fn detection_height_m(&self, plot: [usize; 2], plots: &PlotGrid) -> Option<f64> {
+        self.detection_height_m.get(plots.index(plot)).copied()
     }
 
     /// The waypoints (DP columns and rows) UAV `uav` has still to fly.
@@ -208,13 +207,12 @@ fn perfect_matching(cost: &[Vec<f64>], bound: f64) -> Option<Vec<usize>> {
 
 impl Pilot for Lawnmower {
     fn reset(&mut self, env: &Env) {
-        let n = env.plots_per_side();
-        let plot_m = env.detector().plot_size_m();
+        let plots = env.plot_grid();
+        let (n, plot_m) = (plots.per_side(), plots.plot_size_m());
         let speed = env.scenario().flight.max_speed_horizontal_mps;
         // Flight times: each horizontal velocity component is limited on its own.
-        let transit_s = |from: Point3, plot: [usize; 2]| {
-            (plot_centre(plot, plot_m) - from.xy()).abs().max() / speed
-        };
+        let transit_s =
+            |from: Point3, plot: [usize; 2]| (plots.centre_m(plot) - from.xy()).abs().max() / speed;
         let leg_s = |a: [usize; 2], b: [usize; 2]| {
             a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])) as f64 * plot_m / speed
         };
@@ -278,8 +276,7 @@ impl Pilot for Lawnmower {
             self.reset(env);
         }
         let s = env.scenario();
-        let plot_m = env.detector().plot_size_m();
-        let n = env.plots_per_side();
+        let plots = env.plot_grid();
         let q_th = s.detection.quality_threshold as f32;
         let just_detected =
             env.step_index() > 0 && env.step_index().is_multiple_of(env.detection_every());
@@ -287,10 +284,10 @@ impl Pilot for Lawnmower {
             let uav = &env.uavs()[i];
             let p = uav.position_m;
             let belief = env.network().belief_map(i);
-            let sensed = |plot: [usize; 2]| belief[plot[1] * n + plot[0]] >= q_th;
+            let sensed = |plot: [usize; 2]| belief[plots.index(plot)] >= q_th;
             let route = &mut self.routes[i];
             while let Some(&next) = route.front() {
-                let over = distance(&plot_centre(next, plot_m), &p.xy()) <= ARRIVED_M;
+                let over = distance(&plots.centre_m(next), &p.xy()) <= ARRIVED_M;
                 if sensed(next) || (over && just_detected) {
                     route.pop_front();
                 } else {
@@ -299,12 +296,12 @@ impl Pilot for Lawnmower {
             }
             if route.is_empty() {
                 // Help with what is left: the nearest DP this UAV believes unsensed.
-                let nearest = (0..n * n)
-                    .map(|k| [k % n, k / n])
+                let nearest = plots
+                    .plots()
                     .filter(|&plot| !sensed(plot))
                     .min_by(|&a, &b| {
-                        let da = (plot_centre(a, plot_m) - p.xy()).abs().max();
-                        let db = (plot_centre(b, plot_m) - p.xy()).abs().max();
+                        let da = (plots.centre_m(a) - p.xy()).abs().max();
+                        let db = (plots.centre_m(b) - p.xy()).abs().max();
                         da.total_cmp(&db)
                     });
                 if let Some(plot) = nearest {
@@ -316,8 +313,8 @@ impl Pilot for Lawnmower {
                 .take(LOOKAHEAD_WAYPOINTS)
                 .map(|&plot| {
                     (
-                        plot_centre(plot, plot_m),
-                        self.detection_height_m[plot[1] * n + plot[0]],
+                        plots.centre_m(plot),
+                        self.detection_height_m[plots.index(plot)],
                     )
                 })
                 .collect();
@@ -330,21 +327,23 @@ impl Pilot for Lawnmower {
 /// band, that gives the best exact detection quality there; ties go to the one nearest mid-band.
 fn best_heights(env: &Env) -> Vec<f64> {
     let s = env.scenario();
-    let f = &s.flight;
-    let (lo, hi) = (f.band_min_m + BAND_MARGIN_M, f.band_max_m - BAND_MARGIN_M);
-    let mid = (f.band_min_m + f.band_max_m) / 2.0;
+    let band = s.flight.band();
+    let (lo, hi, mid) = (
+        band.min_m + BAND_MARGIN_M,
+        band.max_m - BAND_MARGIN_M,
+        band.mid_m(),
+    );
     let mut choices: Vec<f64> = (0..HEIGHT_CHOICES)
         .map(|k| lo + (hi - lo) * k as f64 / (HEIGHT_CHOICES - 1) as f64)
         .collect();
     choices.push(mid);
     choices.sort_by(|a, b| (a - mid).abs().total_cmp(&(b - mid).abs()));
-    let n = env.plots_per_side();
-    let plot_m = env.detector().plot_size_m();
+    let plots = env.plot_grid();
     let terrain = env.terrain();
-    (0..n * n)
-        .map(|k| {
-            let plot = [k % n, k / n];
-            let centre = plot_centre(plot, plot_m);
+    plots
+        .plots()
+        .map(|plot| {
+            let centre = plots.centre_m(plot);
             let ground = terrain.elevation_m(centre.x, centre.y);
             let mut best = (f64::NEG_INFINITY, mid);
             for &h in &choices {
@@ -362,13 +361,6 @@ fn best_heights(env: &Env) -> Vec<f64> {
         .collect()
 }
 
-fn plot_centre(plot: [usize; 2], plot_m: f64) -> Point2 {
-    Point2::new(
-        (plot[0] as f64 + 0.5) * plot_m,
-        (plot[1] as f64 + 0.5) * plot_m,
-    )
-}
-
 /// The action that flies from `p` along `targets` (DP centres, each with the height above the
 /// ground to fly at; hovering at mid-band without any): straight to the first, arriving in as few
 /// steps as the speed limits allow, at a height that stays inside the band over the next legs.
@@ -378,7 +370,7 @@ fn steer(env: &Env, p: Point3, targets: &[(Point2, f64)]) -> [f64; 3] {
     let dt = s.time.step_s;
     let max_step_m = f.max_speed_horizontal_mps * dt;
     let climb_m = f.max_speed_vertical_mps * dt;
-    let mid = (f.band_min_m + f.band_max_m) / 2.0;
+    let mid = f.band().mid_m();
     let Some(&(first, height)) = targets.first() else {
         let ground = env.terrain().elevation_m(p.x, p.y);
         return [0.0, 0.0, ((ground + mid - p.z) / climb_m).clamp(-1.0, 1.0)];
@@ -441,12 +433,8 @@ fn feasible_height(env: &Env, z_m: f64, path: &[Point2], height_m: f64) -> Optio
         env.terrain()
             .elevation_m(q.x.clamp(0.0, size), q.y.clamp(0.0, size))
     };
-    let band = |g: f64| {
-        (
-            g + f.band_min_m + BAND_MARGIN_M,
-            g + f.band_max_m - BAND_MARGIN_M,
-        )
-    };
+    let flyable = f.band().shrunk(BAND_MARGIN_M);
+    let band = |g: f64| flyable.over(g);
     // Backward pass: the heights at each point from which the rest of the path stays in band.
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
     for &q in path.iter().rev() {

@@ -74,6 +74,22 @@ impl LinkModel {
         }
     }
 
+    /// The link between two UAVs. Both ends are aerial; the NLoS form takes the higher one's
+    /// height, so the link is the same both ways.
+    pub fn uav_pair_link(&self, terrain: &TaskTerrain, a: &Node, b: &Node) -> Link {
+        self.link(terrain, a.position_m, b.position_m, pair_height_m(a, b))
+    }
+
+    /// Whether [`LinkModel::uav_pair_link`] is up, with the ray cast only where it decides.
+    pub fn uav_pair_is_up(&self, terrain: &TaskTerrain, a: &Node, b: &Node) -> bool {
+        self.is_up(terrain, a.position_m, b.position_m, pair_height_m(a, b))
+    }
+
+    /// The link between a UAV and the base station on the ground; the UAV is the aerial end.
+    pub fn base_link(&self, terrain: &TaskTerrain, uav: &Node, base_station_m: Point3) -> Link {
+        self.link(terrain, uav.position_m, base_station_m, uav.height_agl_m)
+    }
+
     /// The link between two points (local metres); blocked by terrain means NLoS.
     pub fn link(&self, terrain: &TaskTerrain, a: Point3, b: Point3, aerial_height_m: f64) -> Link {
         let distance_m = distance(&a, &b);
@@ -265,11 +281,7 @@ impl Network {
     pub fn pair_up(&mut self, terrain: &TaskTerrain, nodes: &[Node], i: usize, j: usize) -> bool {
         let key = i.min(j) * self.uavs + i.max(j);
         if self.pair_up[key].0 != self.step {
-            let (a, b) = (nodes[i], nodes[j]);
-            // Both ends are aerial; the NLoS form takes the higher one's height, so the link
-            // is the same both ways.
-            let h = a.height_agl_m.max(b.height_agl_m);
-            let up = self.model.is_up(terrain, a.position_m, b.position_m, h);
+            let up = self.model.uav_pair_is_up(terrain, &nodes[i], &nodes[j]);
             self.pair_up[key] = (self.step, up);
         }
         self.pair_up[key].1
@@ -281,8 +293,7 @@ impl Network {
             let n = nodes[i];
             self.base_links[i] = (
                 self.step,
-                self.model
-                    .link(terrain, n.position_m, self.base_station_m, n.height_agl_m),
+                self.model.base_link(terrain, &n, self.base_station_m),
             );
         }
         self.base_links[i].1
@@ -409,6 +420,11 @@ impl Network {
         self.counters.records_lost += self.pending.len() as u64;
         self.pending.clear();
     }
+}
+
+/// The aerial height of a UAV-to-UAV link: the higher end's height above the ground.
+fn pair_height_m(a: &Node, b: &Node) -> f64 {
+    a.height_agl_m.max(b.height_agl_m)
 }
 
 #[cfg(test)]

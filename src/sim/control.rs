@@ -23,6 +23,7 @@
 //! Outside `velocity` / `velocity` the autopilot also keeps the UAV inside the task space (a
 //! geofence): it never commands a move across the edge.
 
+use crate::geometry::{Point2, Vector2, distance};
 use crate::scenario::{ControlSection, HorizontalControl, VerticalControl};
 use crate::sim::Env;
 
@@ -39,7 +40,7 @@ pub struct Controller {
     /// Whether the autopilot also stops steps that would end next to another UAV.
     collision_stops: bool,
     decisions: Vec<[f64; 3]>,
-    waypoints: Vec<[f64; 2]>,
+    waypoints: Vec<Point2>,
 }
 
 impl Controller {
@@ -87,7 +88,9 @@ impl Controller {
         );
         self.waypoints.clear();
         let size = env.scenario().terrain.size_m;
-        let plot_m = env.detector().plot_size_m();
+        let plots = env.plot_grid();
+        let plot_m = plots.plot_size_m();
+        let inside = |q: Point2| q.map(|c| c.clamp(0.0, size));
         // Deconfliction: a waypoint too close to where another UAV is, or to one an earlier
         // UAV has taken, is refused; the UAV gets the free DP centre nearest to what it asked
         // for among its own DP's and its neighbours' (holding its place only when none is
@@ -96,30 +99,30 @@ impl Controller {
         let uavs = env.uavs();
         for (i, (u, d)) in uavs.iter().zip(&self.decisions).enumerate() {
             let p = u.position_m;
-            let plot = env.detector().plot_at(size, p[0], p[1]);
-            let centre = plot.map(|c| (c as f64 + 0.5) * plot_m);
-            let wanted = [0, 1].map(|c| (centre[c] + snap(d[c]) * plot_m).clamp(0.0, size));
-            let taken = |q: [f64; 2]| {
-                let near = |o: [f64; 2]| (o[0] - q[0]).hypot(o[1] - q[1]) < separation_m;
+            let centre = plots.centre_m(plots.plot_at(p.x, p.y));
+            let wanted = inside(centre + Vector2::new(snap(d[0]), snap(d[1])) * plot_m);
+            let taken = |q: Point2| {
+                let near = |o: Point2| distance(&o, &q) < separation_m;
                 self.waypoints
                     .iter()
                     .enumerate()
                     .any(|(j, &w)| uavs[j].active && near(w))
-                    || uavs.iter().enumerate().any(|(j, o)| {
-                        j != i && o.active && near([o.position_m[0], o.position_m[1]])
-                    })
+                    || uavs
+                        .iter()
+                        .enumerate()
+                        .any(|(j, o)| j != i && o.active && near(o.position_m.xy()))
             };
             let waypoint = if !taken(wanted) {
                 wanted
             } else {
-                let mut free: Vec<[f64; 2]> = (-1..=1)
-                    .flat_map(|dy| (-1..=1).map(move |dx| [dx as f64, dy as f64]))
-                    .map(|k| [0, 1].map(|c| (centre[c] + k[c] * plot_m).clamp(0.0, size)))
+                let mut free: Vec<Point2> = (-1..=1)
+                    .flat_map(|dy| (-1..=1).map(move |dx| Vector2::new(dx as f64, dy as f64)))
+                    .map(|k| inside(centre + k * plot_m))
                     .filter(|&q| !taken(q))
                     .collect();
-                let to_wanted = |q: &[f64; 2]| (q[0] - wanted[0]).hypot(q[1] - wanted[1]);
+                let to_wanted = |q: &Point2| distance(q, &wanted);
                 free.sort_by(|a, b| to_wanted(a).total_cmp(&to_wanted(b)));
-                free.first().copied().unwrap_or([p[0], p[1]])
+                free.first().copied().unwrap_or(p.xy())
             };
             self.waypoints.push(waypoint);
         }
@@ -139,34 +142,34 @@ impl Controller {
         let s = env.scenario();
         let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
         let separation_m = 2.0 * env.reward_section().collision_distance_m;
-        let mut ends: Vec<[f64; 2]> = Vec::with_capacity(out.len());
+        let mut ends: Vec<Point2> = Vec::with_capacity(out.len());
         for (i, a) in out.iter_mut().enumerate() {
             let Some(&d) = self.decisions.get(i) else {
                 *a = [0.0; 3];
-                ends.push([uavs[i].position_m[0], uavs[i].position_m[1]]);
+                ends.push(uavs[i].position_m.xy());
                 continue;
             };
-            let p = uavs[i].position_m;
+            let p = uavs[i].position_m.xy();
             let mut wanted = self.wanted(env, i, d);
             if self.assisted() && self.collision_stops {
-                let end = [p[0] + wanted[0], p[1] + wanted[1]];
-                let near = |q: [f64; 2]| (q[0] - end[0]).hypot(q[1] - end[1]) < separation_m;
+                let end = p + wanted;
+                let near = |q: Point2| distance(&q, &end) < separation_m;
                 let blocked = ends
                     .iter()
                     .enumerate()
                     .any(|(j, &e)| uavs[j].active && near(e))
                     || uavs[i + 1..]
                         .iter()
-                        .any(|o| o.active && near([o.position_m[0], o.position_m[1]]));
+                        .any(|o| o.active && near(o.position_m.xy()));
                 if blocked {
-                    wanted = [0.0, 0.0];
+                    wanted = Vector2::zeros();
                 }
             }
             *a = match self.section.vertical {
-                VerticalControl::Velocity => [wanted[0] / reach_m, wanted[1] / reach_m, d[2]],
+                VerticalControl::Velocity => [wanted.x / reach_m, wanted.y / reach_m, d[2]],
                 VerticalControl::Height => height_autopilot(env, i, wanted, d[2]),
             };
-            ends.push([p[0] + a[0] * reach_m, p[1] + a[1] * reach_m]);
+            ends.push(p + Vector2::new(a[0], a[1]) * reach_m);
         }
     }
 
@@ -177,20 +180,19 @@ impl Controller {
     }
 
     /// The horizontal move, metres, that the decision asks of UAV `uav` this step.
-    fn wanted(&self, env: &Env, uav: usize, d: [f64; 3]) -> [f64; 2] {
+    fn wanted(&self, env: &Env, uav: usize, d: [f64; 3]) -> Vector2 {
         let s = env.scenario();
         let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
-        let p = env.uavs()[uav].position_m;
+        let p = env.uavs()[uav].position_m.xy();
         let size = s.terrain.size_m;
         let wanted = match self.section.horizontal {
-            HorizontalControl::Velocity => [d[0] * reach_m, d[1] * reach_m],
+            HorizontalControl::Velocity => Vector2::new(d[0], d[1]) * reach_m,
             HorizontalControl::Waypoint => {
-                let w = self.waypoints[uav];
-                [0, 1].map(|c| (w[c] - p[c]).clamp(-reach_m, reach_m))
+                (self.waypoints[uav] - p).map(|c| c.clamp(-reach_m, reach_m))
             }
         };
         if self.assisted() {
-            [0, 1].map(|c| (p[c] + wanted[c]).clamp(0.0, size) - p[c])
+            (p + wanted).map(|c| c.clamp(0.0, size)) - p
         } else {
             wanted
         }
@@ -211,13 +213,13 @@ fn snap(a: f64) -> f64 {
 
 /// The action that moves `wanted` metres horizontally (or a halved part of it, down to none,
 /// where the band cannot follow the ground) while heading for the height `a_z` picks.
-fn height_autopilot(env: &Env, uav: usize, wanted: [f64; 2], a_z: f64) -> [f64; 3] {
+fn height_autopilot(env: &Env, uav: usize, wanted: Vector2, a_z: f64) -> [f64; 3] {
     let s = env.scenario();
     let f = &s.flight;
+    let band = f.band();
     let dt = s.time.step_s;
     let p = env.uavs()[uav].position_m;
-    let half_band = (f.band_max_m - f.band_min_m) / 2.0;
-    let target_agl_m = f.band_min_m + half_band + a_z * half_band * (1.0 - HEIGHT_TARGET_MARGIN);
+    let target_agl_m = band.mid_m() + a_z * band.half_depth_m() * (1.0 - HEIGHT_TARGET_MARGIN);
     let reach_m = f.max_speed_horizontal_mps * dt;
     let climb_m = f.max_speed_vertical_mps * dt;
     let mut scale = 1.0;
@@ -225,14 +227,14 @@ fn height_autopilot(env: &Env, uav: usize, wanted: [f64; 2], a_z: f64) -> [f64; 
         if attempt == SLOWDOWNS {
             scale = 0.0;
         }
-        let (x, y) = (p[0] + wanted[0] * scale, p[1] + wanted[1] * scale);
-        let ground = env.terrain().elevation_m(x, y);
-        let dz = (ground + target_agl_m - p[2]).clamp(-climb_m, climb_m);
-        let agl = p[2] + dz - ground;
-        if (f.band_min_m..=f.band_max_m).contains(&agl) || scale == 0.0 {
+        let to = p.xy() + wanted * scale;
+        let ground = env.terrain().elevation_m(to.x, to.y);
+        let dz = (ground + target_agl_m - p.z).clamp(-climb_m, climb_m);
+        let agl = p.z + dz - ground;
+        if band.contains(agl) || scale == 0.0 {
             return [
-                wanted[0] * scale / reach_m,
-                wanted[1] * scale / reach_m,
+                wanted.x * scale / reach_m,
+                wanted.y * scale / reach_m,
                 dz / climb_m,
             ];
         }
@@ -345,14 +347,14 @@ mod tests {
         );
         // Over its DP's centre, a whole decision later: the detection sees all of the DP.
         c.decide(&e, &[[0.0, 0.0, 0.0]]);
-        assert_eq!(c.waypoints, vec![[550.0, 250.0]]);
+        assert_eq!(c.waypoints, vec![Point2::new(550.0, 250.0)]);
 
         // A waypoint beyond the edge stops at it.
         // (Deconfliction has its own test below.)
         let e = env("flat", [50.0, 50.0, 75.0]);
         let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Velocity);
         c.decide(&e, &[[-1.0, -1.0, 0.0]]);
-        assert_eq!(c.waypoints, vec![[0.0, 0.0]]);
+        assert_eq!(c.waypoints, vec![Point2::origin()]);
     }
 
     #[test]
@@ -416,13 +418,13 @@ mod tests {
         let e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
         let mut c = controller(HorizontalControl::Waypoint, VerticalControl::Height);
         c.decide(&e, &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [1.0, -1.0, 0.0]]);
-        assert_eq!(c.waypoints[0], [250.0, 150.0]);
+        assert_eq!(c.waypoints[0], Point2::new(250.0, 150.0));
         // The second: (250, 50) and its own centre are 100 m from (250, 150); (250, 250) would
         // be too, but the third is there.
-        assert_eq!(c.waypoints[1], [250.0, 50.0]);
+        assert_eq!(c.waypoints[1], Point2::new(250.0, 50.0));
         // The third asked for (350, 150), the second's place: the nearest free centre to it is
         // (350, 250), east of the third.
-        assert_eq!(c.waypoints[2], [350.0, 250.0]);
+        assert_eq!(c.waypoints[2], Point2::new(350.0, 250.0));
         // Nobody is sent within the separation of anybody else.
         for (i, w) in c.waypoints.iter().enumerate() {
             for (j, v) in c.waypoints.iter().enumerate() {

@@ -15,6 +15,7 @@
 
 use crate::geometry::Point3;
 use crate::scenario::{DetectionSection, MAX_GRID};
+use crate::sim::plots::{self, PlotGrid};
 use crate::terrain::TaskTerrain;
 use serde::Serialize;
 
@@ -100,16 +101,9 @@ impl Detector {
         self.occlusion_clearance_m
     }
 
-    /// DPs along each side of a task space.
-    pub fn plots_per_side(&self, size_m: f64) -> usize {
-        (size_m / self.plot_size_m).round() as usize
-    }
-
-    /// The DP (column, row) containing (x, y).
-    pub fn plot_at(&self, size_m: f64, x: f64, y: f64) -> [usize; 2] {
-        let n = self.plots_per_side(size_m);
-        let index = |v: f64| ((v / self.plot_size_m).floor().max(0.0) as usize).min(n - 1);
-        [index(x), index(y)]
+    /// The DPs of a task space of side `task_size_m`.
+    pub fn plot_grid(&self, task_size_m: f64) -> PlotGrid {
+        PlotGrid::new(task_size_m, self.plot_size_m)
     }
 
     /// Q_overall of a DP seen from `uav_m` (local metres, z absolute).
@@ -159,10 +153,7 @@ impl Detector {
         let n = self.grid;
         let padded = n.next_multiple_of(lanes);
         let cell_m = self.plot_size_m / n as f64;
-        let plot_origin = [
-            plot[0] as f64 * self.plot_size_m,
-            plot[1] as f64 * self.plot_size_m,
-        ];
+        let plot_origin = plots::corner_m(plot, self.plot_size_m);
         let test = CellTest {
             max_distance_sq: (self.max_distance_m * self.max_distance_m) as f32,
             cos_fov_sq: self.fov_deg.to_radians().cos().powi(2) as f32,
@@ -402,7 +393,6 @@ fn test_row_avx2(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::terrain::TerrainSpec;
     use std::path::Path;
 
     fn detector() -> Detector {
@@ -673,12 +663,8 @@ mod tests {
     }
 
     #[test]
-    fn plot_lookup_clamps_to_the_task_space() {
-        let d = detector();
-        assert_eq!(d.plot_at(2000.0, 0.0, 0.0), [0, 0]);
-        assert_eq!(d.plot_at(2000.0, 150.0, 1999.9), [1, 19]);
-        assert_eq!(d.plot_at(2000.0, 2000.0, 2000.0), [19, 19]);
-        assert_eq!(d.plot_at(2000.0, -1.0, 2500.0), [0, 19]);
-        let _ = TerrainSpec::Flat;
+    fn the_paper_detector_cuts_the_task_space_into_20_by_20_plots() {
+        let grid = detector().plot_grid(2000.0);
+        assert_eq!((grid.per_side(), grid.plot_size_m()), (20, 100.0));
     }
 }

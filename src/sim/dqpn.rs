@@ -10,8 +10,9 @@
 //! tell a DP's terrain apart well enough to predict its quality within 0.02 (see the learning
 //! module's report), a grid can.
 
-use crate::geometry::Point3;
+use crate::geometry::{Point3, Vector2};
 use crate::sim::detection::Detector;
+use crate::sim::plots::{self, PlotGrid};
 use crate::terrain::TaskTerrain;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -114,15 +115,12 @@ pub fn plot_summaries(
     terrain: &TaskTerrain,
     input: DqpnInput,
 ) -> Vec<PlotSummary> {
-    let n = detector.plots_per_side(terrain.size_m);
     let cells = input.cells(detector.grid());
-    let mut out = Vec::with_capacity(n * n);
-    for row in 0..n {
-        for col in 0..n {
-            out.push(plot_summary(detector, terrain, [col, row], &cells));
-        }
-    }
-    out
+    detector
+        .plot_grid(terrain.size_m)
+        .plots()
+        .map(|plot| plot_summary(detector, terrain, plot, &cells))
+        .collect()
 }
 
 fn plot_summary(
@@ -133,10 +131,7 @@ fn plot_summary(
 ) -> PlotSummary {
     let g = detector.grid();
     let cell_m = detector.plot_size_m() / g as f64;
-    let origin = [
-        plot[0] as f64 * detector.plot_size_m(),
-        plot[1] as f64 * detector.plot_size_m(),
-    ];
+    let origin = plots::corner_m(plot, detector.plot_size_m());
     let cell = |l: usize, m: usize| {
         terrain.elevation_m(
             origin[0] + (l as f64 + 0.5) * cell_m,
@@ -166,10 +161,7 @@ pub fn write_input(
     out: &mut [f32],
 ) {
     let half_cell = detector.plot_size_m() / detector.grid() as f64 / 2.0;
-    let g00 = [
-        plot[0] as f64 * detector.plot_size_m() + half_cell,
-        plot[1] as f64 * detector.plot_size_m() + half_cell,
-    ];
+    let g00 = plots::corner_m(plot, detector.plot_size_m()) + Vector2::repeat(half_cell);
     let low = summary.lowest_m as f64;
     let over = |z: f64| ((z - low) / HEIGHT_SCALE_M) as f32;
     out[0] = over(uav_m[2]);
@@ -447,7 +439,9 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 #[derive(Debug, Clone)]
 pub struct DqpnDetector {
     pub model: std::sync::Arc<DqpnModel>,
+    /// One per plot of `plots`, row-major.
     pub summaries: Vec<PlotSummary>,
+    pub plots: PlotGrid,
 }
 
 impl DqpnDetector {
@@ -458,18 +452,13 @@ impl DqpnDetector {
     ) -> Self {
         DqpnDetector {
             summaries: plot_summaries(detector, terrain, model.input),
+            plots: detector.plot_grid(terrain.size_m),
             model,
         }
     }
 
-    pub fn quality(
-        &self,
-        detector: &Detector,
-        plots_per_side: usize,
-        plot: [usize; 2],
-        uav_m: Point3,
-    ) -> f64 {
-        let summary = &self.summaries[plot[1] * plots_per_side + plot[0]];
+    pub fn quality(&self, detector: &Detector, plot: [usize; 2], uav_m: Point3) -> f64 {
+        let summary = &self.summaries[self.plots.index(plot)];
         let mut input = [0f32; MAX_INPUT_LEN];
         let len = self.model.input.len();
         write_input(detector, summary, plot, uav_m, &mut input[..len]);

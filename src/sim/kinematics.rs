@@ -39,9 +39,8 @@ pub fn advance(
     let x = wanted.x.clamp(0.0, size);
     let y = wanted.y.clamp(0.0, size);
     let ground = terrain.elevation_m(x, y);
-    let z = wanted
-        .z
-        .clamp(ground + flight.band_min_m, ground + flight.band_max_m);
+    let (lowest, highest) = flight.band().over(ground);
+    let z = wanted.z.clamp(lowest, highest);
     let position = Point3::new(x, y, z);
     Move {
         position_m: position,

@@ -18,13 +18,16 @@ pub mod dqpn;
 pub mod energy;
 pub mod kinematics;
 pub mod observation;
+pub mod plots;
 pub mod reward;
 
 use crate::geometry::{Point3, Vector3, distance};
+use crate::scenario::FlightBand;
 use crate::scenario::{HeightPenalty, Mission, RewardSection, Scenario};
 use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
 use crate::sim::energy::EnergyModel;
+use crate::sim::plots::PlotGrid;
 use crate::sim::reward::RewardTerms;
 use crate::terrain::TaskTerrain;
 use rand::{RngExt, SeedableRng};
@@ -47,6 +50,16 @@ pub struct UavState {
     pub last_quality: f64,
     /// SNR of its link to the base station when it last sent a record.
     pub last_base_snr_db: Option<f64>,
+}
+
+impl From<&UavState> for Node {
+    fn from(u: &UavState) -> Node {
+        Node {
+            position_m: u.position_m,
+            height_agl_m: u.height_agl_m,
+            active: u.active,
+        }
+    }
 }
 
 /// A detection made this step.
@@ -126,9 +139,9 @@ struct Constants {
     step_s: f64,
     end_step: u64,
     detection_every: u64,
-    plots_per_side: usize,
+    plots: PlotGrid,
     observation_len: usize,
-    mid_band_m: f64,
+    band: FlightBand,
     energy: EnergyModel,
     detector: Detector,
     terrain_points: usize,
@@ -144,9 +157,9 @@ impl Constants {
             step_s: s.time.step_s,
             end_step: steps(s.time.end_s),
             detection_every: steps(s.time.detection_cycle_s),
-            plots_per_side: detector.plots_per_side(s.terrain.size_m),
+            plots: detector.plot_grid(s.terrain.size_m),
             observation_len: observation::observation_len(&s.observation),
-            mid_band_m: (s.flight.band_min_m + s.flight.band_max_m) / 2.0,
+            band: s.flight.band(),
             energy,
             detector,
             terrain_points: s.observation.terrain_points,
@@ -243,7 +256,7 @@ fn network_for(mission: &Mission, k: &Constants) -> Network {
         &s.comm,
         s.time.step_s,
         s.fleet.uavs,
-        k.plots_per_side * k.plots_per_side,
+        k.plots.count(),
         base_station_m(mission),
     )
 }
@@ -259,7 +272,7 @@ impl Env {
         let s = &mission.scenario;
         let n = s.fleet.uavs;
         let k = Constants::new(s);
-        let plots = k.plots_per_side * k.plots_per_side;
+        let plots = k.plots.count();
         let network = network_for(&mission, &k);
         let observation_len = k.observation_len;
         let mut env = Env {
@@ -306,18 +319,18 @@ impl Env {
         let k = Constants::new(&mission.scenario);
         let (old, new) = (&self.mission.scenario, &mission.scenario);
         if new.fleet.uavs != old.fleet.uavs
-            || k.plots_per_side != self.k.plots_per_side
+            || k.plots.per_side() != self.k.plots.per_side()
             || k.observation_len != self.k.observation_len
         {
             return Err(SimError::Mismatch(format!(
                 "cannot move a {} UAV, {} x {} DP mission onto one with {} UAVs and {} x {} DPs \
                  (or another observation)",
                 old.fleet.uavs,
-                self.k.plots_per_side,
-                self.k.plots_per_side,
+                self.k.plots.per_side(),
+                self.k.plots.per_side(),
                 new.fleet.uavs,
-                k.plots_per_side,
-                k.plots_per_side
+                k.plots.per_side(),
+                k.plots.per_side()
             )));
         }
         self.network = network_for(&mission, &k);
@@ -338,11 +351,11 @@ impl Env {
         self.uavs.clear();
         for i in 0..s.fleet.uavs {
             let (x, y, h) = match s.fleet.starts.get(i) {
-                Some(p) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.mid_band_m)),
+                Some(p) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.band.mid_m())),
                 None => (
                     rng.random_range(0.0..=size),
                     rng.random_range(0.0..=size),
-                    self.k.mid_band_m,
+                    self.k.band.mid_m(),
                 ),
             };
             let ground = terrain.elevation_m(x, y);
@@ -379,7 +392,7 @@ impl Env {
         self.network.reset(&self.nodes);
         self.update_nearest();
         for i in 0..self.uavs.len() {
-            self.height_dev_m[i] = self.uavs[i].height_agl_m - self.k.mid_band_m;
+            self.height_dev_m[i] = self.uavs[i].height_agl_m - self.k.band.mid_m();
         }
         self.write_observations();
     }
@@ -432,7 +445,7 @@ impl Env {
             let t = &mut self.terms[i];
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
-            let deviation = uav.height_agl_m - self.k.mid_band_m;
+            let deviation = uav.height_agl_m - self.k.band.mid_m();
             t.height_m = match self.reward.height_penalty {
                 HeightPenalty::Deviation => deviation.abs(),
                 HeightPenalty::Variation => (deviation - self.height_dev_m[i]).abs(),
@@ -510,17 +523,16 @@ impl Env {
     fn detect(&mut self) {
         let mission = Arc::clone(&self.mission);
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
-        let size = s.terrain.size_m;
-        let plot_m = self.k.detector.plot_size_m();
+        let plot_m = self.k.plots.plot_size_m();
         self.detections.clear();
         for (i, uav) in self.uavs.iter().enumerate() {
             if !uav.active {
                 continue;
             }
             let p = uav.position_m;
-            let plot = self.k.detector.plot_at(size, p.x, p.y);
+            let plot = self.k.plots.plot_at(p.x, p.y);
             let quality = match &mission.dqpn {
-                Some(dqpn) => dqpn.quality(&self.k.detector, self.k.plots_per_side, plot, p),
+                Some(dqpn) => dqpn.quality(&self.k.detector, plot, p),
                 None => self.k.detector.quality(terrain, plot, p),
             };
             self.detections.push(Detection {
@@ -538,7 +550,7 @@ impl Env {
         let q_th = s.detection.quality_threshold as f32;
         for d in 0..self.detections.len() {
             let Detection { uav, plot, quality } = self.detections[d];
-            let index = plot[1] * self.k.plots_per_side + plot[0];
+            let index = self.k.plots.index(plot);
             let before = self.visitation[index];
             let beaten = self.detections.iter().any(|o| {
                 o.plot == plot && (o.quality > quality || (o.quality == quality && o.uav < uav))
@@ -558,7 +570,7 @@ impl Env {
             self.network.note_detection(uav, index, quality as f32);
         }
         for d in &self.detections {
-            let index = d.plot[1] * self.k.plots_per_side + d.plot[0];
+            let index = self.k.plots.index(d.plot);
             let v = &mut self.visitation[index];
             if d.quality as f32 > *v {
                 self.visitation_sum += d.quality - *v as f64;
@@ -569,11 +581,7 @@ impl Env {
 
     fn sync_nodes(&mut self) {
         self.nodes.clear();
-        self.nodes.extend(self.uavs.iter().map(|u| Node {
-            position_m: u.position_m,
-            height_agl_m: u.height_agl_m,
-            active: u.active,
-        }));
+        self.nodes.extend(self.uavs.iter().map(Node::from));
     }
 
     /// d_UAV: distance to the nearest other active UAV (infinite when alone).
@@ -671,8 +679,9 @@ impl Env {
         self.completion_step.map(|k| k as f64 * self.k.step_s)
     }
 
-    pub fn plots_per_side(&self) -> usize {
-        self.k.plots_per_side
+    /// The detection plots; maps over them (`visitation_map`, beliefs) are row-major on it.
+    pub fn plot_grid(&self) -> PlotGrid {
+        self.k.plots
     }
 
     /// The true visitation map M(DP), row-major from the south-west DP.
@@ -783,13 +792,13 @@ impl Env {
     pub fn write_global_state(&self, out: &mut [f32]) {
         let s = self.scenario();
         let size = s.terrain.size_m;
-        let half_band = (s.flight.band_max_m - s.flight.band_min_m) / 2.0;
+        let half_band = self.k.band.half_depth_m();
         let plots = self.visitation.len();
         out[..plots].copy_from_slice(&self.visitation);
         for (u, o) in self.uavs.iter().zip(out[plots..].chunks_exact_mut(5)) {
             o[0] = (u.position_m[0] / size * 2.0 - 1.0) as f32;
             o[1] = (u.position_m[1] / size * 2.0 - 1.0) as f32;
-            o[2] = ((u.height_agl_m - self.k.mid_band_m) / half_band) as f32;
+            o[2] = ((u.height_agl_m - self.k.band.mid_m()) / half_band) as f32;
             o[3] = (u.battery_j / s.energy.battery_j) as f32;
             o[4] = u.active as u8 as f32;
         }

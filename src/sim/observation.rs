@@ -10,6 +10,7 @@
 //! with vartheta = 1 makes every actor the elite's copy): two UAVs that meet at one point see
 //! the same observation otherwise, decide alike and never part.
 
+use crate::geometry::Vector2;
 use crate::geometry::distance;
 use crate::scenario::{ObservationLayout, ObservationSection};
 use crate::sim::Env;
@@ -43,8 +44,8 @@ fn scaled_distance(d: f64, diagonal: f64) -> f32 {
 pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     let s = env.scenario();
     let size = s.terrain.size_m;
-    let half_band = (s.flight.band_max_m - s.flight.band_min_m) / 2.0;
-    let mid_band = s.flight.band_min_m + half_band;
+    let band = s.flight.band();
+    let (mid_band, half_band) = (band.mid_m(), band.half_depth_m());
     let uav = &env.uavs()[i];
     let p = uav.position_m;
     out[0] = (p[0] / size * 2.0 - 1.0) as f32;
@@ -75,17 +76,17 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
         }
     }
 
-    let n = env.plots_per_side() as i64;
-    let [col, row] = env.detector().plot_at(size, p[0], p[1]).map(|c| c as i64);
+    let plots = env.plot_grid();
+    let plot = plots.plot_at(p.x, p.y);
     let belief = net.belief_map(i);
-    let at =
-        |c: i64, r: i64| (c >= 0 && r >= 0 && c < n && r < n).then(|| belief[(r * n + c) as usize]);
     let window = o.window_plots;
     let half = (window / 2) as i64;
     for dr in -half..=half {
         for dc in -half..=half {
             let k = WINDOW_OFFSET + ((dr + half) as usize) * window + (dc + half) as usize;
-            out[k] = at(col + dc, row + dr).unwrap_or(-1.0);
+            out[k] = plots
+                .neighbour(plot, dc, dr)
+                .map_or(-1.0, |q| belief[plots.index(q)]);
         }
     }
     let tail = WINDOW_OFFSET + window * window;
@@ -97,27 +98,27 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     }
 
     let extra = tail + 3;
-    let plot_m = env.detector().plot_size_m();
-    out[extra] = ((p[0] - (col as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
-    out[extra + 1] = ((p[1] - (row as f64 + 0.5) * plot_m) / (plot_m / 2.0)) as f32;
+    let half_plot_m = plots.plot_size_m() / 2.0;
+    let from_centre = (p.xy() - plots.centre_m(plot)) / half_plot_m;
+    out[extra] = from_centre.x as f32;
+    out[extra + 1] = from_centre.y as f32;
 
     let q_th = s.detection.quality_threshold as f32;
-    let mut unsensed: Option<(f64, [f64; 2])> = None;
+    let mut unsensed: Option<(f64, Vector2)> = None;
     for (index, &m) in belief.iter().enumerate() {
         if m >= q_th {
             continue;
         }
-        let (c, r) = ((index as i64 % n) as f64, (index as i64 / n) as f64);
-        let offset = [(c + 0.5) * plot_m - p[0], (r + 0.5) * plot_m - p[1]];
-        let d2 = offset[0] * offset[0] + offset[1] * offset[1];
+        let offset = plots.centre_m(plots.plot(index)) - p.xy();
+        let d2 = offset.norm_squared();
         if unsensed.is_none_or(|(best, _)| d2 < best) {
             unsensed = Some((d2, offset));
         }
     }
     match unsensed {
         Some((d2, offset)) => {
-            out[extra + 2] = (offset[0] / size) as f32;
-            out[extra + 3] = (offset[1] / size) as f32;
+            out[extra + 2] = (offset.x / size) as f32;
+            out[extra + 3] = (offset.y / size) as f32;
             out[extra + 4] = scaled_distance(d2.sqrt(), diagonal);
         }
         None => {
@@ -130,6 +131,8 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
     // -1 where it lies wholly outside.
     let (cw, b) = (o.coarse_window as i64, o.coarse_block_plots as i64);
     let coarse = extra + 5;
+    let n = plots.per_side() as i64;
+    let (col, row) = (plot[0] as i64, plot[1] as i64);
     for br in 0..cw {
         for bc in 0..cw {
             let c0 = col + (bc - cw / 2) * b - b / 2;
@@ -137,7 +140,7 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
             let (mut sum, mut count) = (0.0f32, 0u32);
             for r in r0.max(0)..(r0 + b).min(n) {
                 for c in c0.max(0)..(c0 + b).min(n) {
-                    sum += belief[(r * n + c) as usize];
+                    sum += belief[plots.index([c as usize, r as usize])];
                     count += 1;
                 }
             }

@@ -84,14 +84,16 @@ pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainErro
     )
 }
 
-/// Elevations from samples: no-data, NaN and infinities become NaN (a void).
+/// Elevations from samples: no-data, NaN, infinities and float64 values beyond f32's range
+/// become NaN (a void). The last would otherwise become infinities, and filling a void between
+/// +inf and -inf gives NaN again: a void left after filling.
 fn elevations<T: Copy + Into<f64>>(samples: Vec<T>, nodata: Option<f64>) -> Vec<f32> {
     samples
         .into_iter()
         .map(|s| {
             let v: f64 = s.into();
             let is_nodata = nodata.is_some_and(|nd| v == nd || (nd.is_nan() && v.is_nan()));
-            if is_nodata || !v.is_finite() {
+            if is_nodata || !v.is_finite() || v.abs() > f64::from(f32::MAX) {
                 f32::NAN
             } else {
                 v as f32

@@ -335,6 +335,12 @@ impl TaskTerrain {
     }
 }
 
+/// Half the side of a task space of side `size_m` centred on `centre_crs`, in the CRS's units
+/// along x and y: what the task space spans either side of its centre on a DEM.
+pub fn half_side_crs(crs: &Crs, centre_crs: Point2, size_m: f64) -> Vector2 {
+    Vector2::repeat(size_m / 2.0).component_div(&crs.metres_per_unit(centre_crs))
+}
+
 /// The raster's posts over a task space of side `size_m` centred on `centre_crs` and up to
 /// `surroundings_m` beyond it, in local metres (unshifted), with voids filled.
 pub fn local_grid(
@@ -344,7 +350,7 @@ pub fn local_grid(
     surroundings_m: f64,
 ) -> Result<(Heightfield, Georef), TerrainError> {
     let metres_per_unit = raster.crs.metres_per_unit(centre_crs);
-    let half = Vector2::repeat(size_m / 2.0).component_div(&metres_per_unit);
+    let half = half_side_crs(&raster.crs, centre_crs, size_m);
     let georef = Georef {
         crs: raster.crs,
         origin_crs: centre_crs - half,

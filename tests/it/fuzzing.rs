@@ -87,6 +87,23 @@ fn issue_fuzz_geotiff_a_tag_claiming_millions_of_values_is_refused_before_alloca
 }
 
 #[test]
+fn issue_fuzz_geotiff_float64_beyond_f32_is_a_void_and_every_void_fills() {
+    // A float64 sample of 1e300 became +inf in f32, another -inf; the void between them filled
+    // with their mean, NaN, and stayed a void. Such samples are voids now.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fuzz/regressions/geotiff/void-left-after-fill.tif");
+    let mut raster = terrasweep::terrain::read_dem(&path).unwrap();
+    assert!(
+        raster
+            .elevations_m
+            .iter()
+            .all(|e| e.is_nan() || e.is_finite())
+    );
+    raster.fill_voids().unwrap();
+    assert_eq!(raster.void_count(), 0);
+}
+
+#[test]
 fn issue_fuzz_hgt_half_voids_fill_and_read() {
     // Under the fuzzer's instrumentation, filling 720,000 voids of a tiled .hgt took over the
     // 2 s limit (0.01 s in a release build); the target no longer fills voids (the GeoTIFF
