@@ -141,7 +141,7 @@ impl Preset {
     fn validate(&self) -> Result<(), String> {
         let l = &self.learner;
         let tiles = crate::terrain::fuji::TILE_COUNT;
-        let checks: [(&str, bool); 15] = [
+        let checks: [(&str, bool); 16] = [
             ("episodes must be at least 1", self.episodes >= 1),
             (
                 "train_tiles must name Fuji task spaces 0-9",
@@ -154,11 +154,11 @@ impl Preset {
             ("envs must be 1 to 64", (1..=64).contains(&self.envs)),
             (
                 "train_relief_factors must be 0.1 to 10",
-                !self.train_relief_factors.is_empty()
-                    && self
-                        .train_relief_factors
-                        .iter()
-                        .all(|f| (0.1..=10.0).contains(f)),
+                relief_factors_are_valid(&self.train_relief_factors),
+            ),
+            (
+                "dqpn.relief_factors must be 0.1 to 10",
+                relief_factors_are_valid(&self.dqpn.relief_factors),
             ),
             (
                 "checkpoint_every must be at least 1",
@@ -247,6 +247,11 @@ fn merge(into: &mut toml::Table, changes: &toml::Table) {
     }
 }
 
+/// Vertical exaggerations a preset may train on: at least one, each 0.1 to 10.
+fn relief_factors_are_valid(factors: &[f64]) -> bool {
+    !factors.is_empty() && factors.iter().all(|f| (0.1..=10.0).contains(f))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -295,5 +300,18 @@ mod tests {
                 .contains("fa-eimarl")
         );
         assert_eq!("famarl".parse::<Algorithm>(), Ok(Algorithm::Famarl));
+    }
+
+    #[test]
+    fn dqpn_relief_factors_are_range_checked_like_the_training_ones() {
+        for factors in ["[0.0]", "[1.0, 50.0]", "[]"] {
+            let bad = QUICK.replace(
+                "relief_factors = [1.0, 1.4, 1.8]",
+                &format!("relief_factors = {factors}"),
+            );
+            assert_ne!(bad, QUICK, "the quick preset's DQPN relief factors moved");
+            let err = Preset::parse("x", &bad).unwrap_err().to_string();
+            assert!(err.contains("dqpn.relief_factors"), "{factors}: {err}");
+        }
     }
 }
