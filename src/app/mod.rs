@@ -9,7 +9,8 @@
 //! - [`overlays::OverlaysPlugin`]: trails, detection footprints and communication links.
 //! - [`camera::CameraPlugin`]: orbit, pan and zoom; top-down and 3D views.
 //! - [`worker::WorkerPlugin`]: a background thread running episodes of its own behind channels.
-//! - [`ui::UiPlugin`]: the egui panels, plots and status bar; [`dialogs`] for files.
+//! - [`ui::UiPlugin`]: the egui panels, a system each: the status bar, the controls, telemetry
+//!   and plots, the tile picker and messages; [`dialogs`] for files.
 //! - [`capture::CapturePlugin`]: offscreen snapshots, scripted frame counts and recordings.
 
 pub mod camera;

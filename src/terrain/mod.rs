@@ -10,6 +10,7 @@ pub mod fuji;
 pub mod geotiff;
 pub mod heightfield;
 pub mod hgt;
+pub mod hillshade;
 pub mod procedural;
 pub mod raster;
 
