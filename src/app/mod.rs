@@ -11,7 +11,8 @@
 //! - [`worker::WorkerPlugin`]: a background thread running episodes of its own behind channels.
 //! - [`ui::UiPlugin`]: the egui panels, a system each: the status bar, the controls, telemetry
 //!   and plots, the tile picker and messages; [`dialogs`] for files.
-//! - [`capture::CapturePlugin`]: offscreen snapshots, scripted frame counts and recordings.
+//! - [`capture::CapturePlugin`]: the render target, frame statistics, recordings, and the
+//!   snapshots and exits of scripted runs.
 
 pub mod camera;
 pub mod capture;
