@@ -60,6 +60,7 @@ pub fn hillshade(raster: &Raster, max_side: usize) -> Hillshade {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::{Point2, Vector2};
     use crate::terrain::crs::Crs;
     use crate::terrain::raster::PostTransform;
 
@@ -75,8 +76,8 @@ mod tests {
             elevations,
             Crs::from_epsg(32654).unwrap(),
             PostTransform {
-                origin: [300_000.0, 3_900_000.0],
-                step: [30.0, -30.0],
+                origin: Point2::new(300_000.0, 3_900_000.0),
+                step: Vector2::new(30.0, -30.0),
             },
         )
         .unwrap()
