@@ -26,6 +26,36 @@ const USER_DEFINED: u16 = 32767;
 /// claims millions of values in a small file is refused before anything is allocated for it.
 const TAG_VALUES_LIMIT_BYTES: usize = 16 * 1024 * 1024;
 
+/// Every tag this reader asks the decoder for.
+const TAGS_READ: [Tag; 12] = [
+    Tag::SamplesPerPixel,
+    Tag::BitsPerSample,
+    Tag::Compression,
+    Tag::StripOffsets,
+    Tag::StripByteCounts,
+    Tag::TileOffsets,
+    Tag::TileByteCounts,
+    Tag::ModelTransformationTag,
+    Tag::ModelPixelScaleTag,
+    Tag::ModelTiepointTag,
+    Tag::GeoKeyDirectoryTag,
+    Tag::GdalNodata,
+];
+
+/// Refuses a tag that claims more values than tags are read within, before the decoder reads
+/// it: the decoder would refuse it too, but for a text tag it prints a debugging line on the
+/// way, a second line beside the one error a user should see.
+fn check_tag_size<R: Read + Seek>(decoder: &mut Decoder<R>, tag: Tag) -> Result<(), TerrainError> {
+    const MAX_VALUES: u64 = (TAG_VALUES_LIMIT_BYTES / 32) as u64;
+    match decoder.image_ifd().find_entry(tag) {
+        Some(entry) if entry.count() > MAX_VALUES => Err(TerrainError::Invalid(format!(
+            "the TIFF tag {tag:?} claims {} values; a DEM's tags hold at most {MAX_VALUES}",
+            entry.count()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// No codec the `tiff` crate decodes here expands data more than this many times: deflate at
 /// most 1032:1, LZW with 12-bit codes about 1280:1, PackBits 64:1.
 const MAX_EXPANSION: u64 = 1300;
@@ -37,6 +67,9 @@ pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainErro
         .and_then(|len| source.seek(SeekFrom::Start(0)).map(|_| len))
         .map_err(|e| TerrainError::Invalid(format!("cannot find the file's length: {e}")))?;
     let mut decoder = Decoder::new(source)?.with_limits(limits(TAG_VALUES_LIMIT_BYTES));
+    for tag in TAGS_READ {
+        check_tag_size(&mut decoder, tag)?;
+    }
 
     let (width, height) = decoder.dimensions()?;
     Raster::check_dimensions(width as u64, height as u64)?;

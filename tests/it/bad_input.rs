@@ -94,6 +94,33 @@ fn a_header_promising_more_posts_than_the_file_holds_is_refused_before_decoding(
 }
 
 #[test]
+fn a_text_tag_claiming_20_million_bytes_gives_one_error_line() {
+    // The tiff crate refuses such a tag but prints a debugging line to stderr as it does; the
+    // reader refuses it first, so the user sees one line.
+    let tiff = TestTiff {
+        nodata: Some("-9999".into()),
+        ..TestTiff::geographic(8, 8)
+    };
+    let mut bytes = tiff.encode(|c, r| (c + r) as f64);
+    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
+    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
+    let nodata = (0..count)
+        .map(|e| ifd + 2 + 12 * e)
+        .find(|&at| u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) == 42113)
+        .unwrap();
+    bytes[nodata + 4..nodata + 8].copy_from_slice(&20_000_000u32.to_le_bytes());
+    let dir = Scratch::new("huge-text-tag");
+    let path = dir.path("dem.tif");
+    std::fs::write(&path, &bytes).unwrap();
+    let err = terrasweep_fails(&["terrain", "info", path.to_str().unwrap()]);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("GdalNodata") && err.contains("20000000"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_multi_band_image_is_not_a_dem() {
     let tiff = TestTiff {
         bands: 3,
