@@ -12,6 +12,21 @@ fn valid_tiff() -> Vec<u8> {
     TestTiff::geographic(20, 12).encode(|c, r| (c + r) as f64)
 }
 
+/// Sets a field of every IFD entry of a little-endian TIFF whose tag is one of `tags`: the count
+/// at `COUNT`, or the inline value at `VALUE`.
+fn patch_entries(bytes: &mut [u8], tags: &[u16], field: usize, value: u32) {
+    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
+    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
+    for at in (0..count).map(|e| ifd + 2 + 12 * e) {
+        if tags.contains(&u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap())) {
+            bytes[at + field..at + field + 4].copy_from_slice(&value.to_le_bytes());
+        }
+    }
+}
+
+const COUNT: usize = 4;
+const VALUE: usize = 8;
+
 #[test]
 fn every_truncation_of_a_geotiff_is_an_error() {
     let bytes = valid_tiff();
@@ -48,15 +63,7 @@ fn absurd_dimensions_are_refused_without_allocating() {
         ..TestTiff::geographic(20, 12)
     };
     let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
-    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
-    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
-    for e in 0..count {
-        let at = ifd + 2 + 12 * e;
-        let tag = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap());
-        if tag == 256 || tag == 257 || tag == 278 {
-            bytes[at + 8..at + 12].copy_from_slice(&1_000_000u32.to_le_bytes());
-        }
-    }
+    patch_entries(&mut bytes, &[256, 257, 278], VALUE, 1_000_000);
     let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
     assert!(err.contains("1000000 x 1000000"), "{err}");
 }
@@ -70,25 +77,12 @@ fn a_header_promising_more_posts_than_the_file_holds_is_refused_before_decoding(
         ..TestTiff::geographic(20, 12)
     };
     let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
-    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
-    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
-    for e in 0..count {
-        let at = ifd + 2 + 12 * e;
-        let tag = u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap());
-        if tag == 256 || tag == 257 || tag == 278 {
-            bytes[at + 8..at + 12].copy_from_slice(&8000u32.to_le_bytes());
-        }
-    }
+    patch_entries(&mut bytes, &[256, 257, 278], VALUE, 8000);
     let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
     assert!(err.contains("promises 64000000 posts"), "{err}");
     // A strip that starts past the end of the file.
     let mut bytes = one_strip.encode(|c, r| (c + r) as f64);
-    for e in 0..count {
-        let at = ifd + 2 + 12 * e;
-        if u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) == 273 {
-            bytes[at + 8..at + 12].copy_from_slice(&1_000_000u32.to_le_bytes());
-        }
-    }
+    patch_entries(&mut bytes, &[273], VALUE, 1_000_000);
     let err = read_geotiff(Cursor::new(&bytes)).unwrap_err().to_string();
     assert!(err.contains("past the end"), "{err}");
 }
@@ -102,13 +96,7 @@ fn a_text_tag_claiming_20_million_bytes_gives_one_error_line() {
         ..TestTiff::geographic(8, 8)
     };
     let mut bytes = tiff.encode(|c, r| (c + r) as f64);
-    let ifd = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
-    let count = u16::from_le_bytes(bytes[ifd..ifd + 2].try_into().unwrap()) as usize;
-    let nodata = (0..count)
-        .map(|e| ifd + 2 + 12 * e)
-        .find(|&at| u16::from_le_bytes(bytes[at..at + 2].try_into().unwrap()) == 42113)
-        .unwrap();
-    bytes[nodata + 4..nodata + 8].copy_from_slice(&20_000_000u32.to_le_bytes());
+    patch_entries(&mut bytes, &[42113], COUNT, 20_000_000);
     let dir = Scratch::new("huge-text-tag");
     let path = dir.path("dem.tif");
     std::fs::write(&path, &bytes).unwrap();
