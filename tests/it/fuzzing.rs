@@ -68,14 +68,17 @@ fn every_fuzz_seed_is_accepted_by_its_reader() {
 
 #[test]
 fn issue_fuzz_geotiff_a_tag_claiming_millions_of_values_is_refused_before_allocating() {
-    // The GeoKey directory of this 482-byte file claims 22 million values; the reader asked for
-    // 512 MiB for them before reading any (libFuzzer's malloc limit caught it). Tags are now
-    // read within a 16 MiB limit.
+    // The GeoKey directory of this 482-byte file claims 16.8 million values; the reader asked
+    // for 512 MiB for them before reading any (libFuzzer's malloc limit caught it). A tag's
+    // size is now checked first, and tags are read within a 16 MiB limit.
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/geotiff/oom-tag-count.tif");
     let err = terrasweep::terrain::read_dem(&path).unwrap_err();
-    let chain = format!("{err}: {:?}", std::error::Error::source(&err));
-    assert!(chain.contains("limit"), "{chain}");
+    let message = err.to_string();
+    assert!(
+        message.contains("GeoKeyDirectoryTag claims 16777216 values"),
+        "{message}"
+    );
     let out = terrasweep(&["terrain", "info", path.to_str().unwrap()]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
