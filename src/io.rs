@@ -1,7 +1,39 @@
-//! File output that never leaves a half-written file behind.
+//! Files: output that never leaves a half-written file behind, and text input that never
+//! hangs on a pipe or reads a device without end.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
+
+/// The largest text file terrasweep reads (scenarios, presets, trajectories, DQPN models).
+pub const MAX_TEXT_BYTES: u64 = 256 * 1024 * 1024;
+
+/// Reads a text file a user named. Only a regular file is opened (a FIFO would block, a device
+/// like /dev/zero never ends), and only up to [`MAX_TEXT_BYTES`].
+pub fn read_text(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind};
+    let too_long = || {
+        Error::new(
+            ErrorKind::InvalidData,
+            format!("longer than the {MAX_TEXT_BYTES} bytes a text file may have"),
+        )
+    };
+    let metadata = std::fs::metadata(path)?;
+    if !metadata.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    if metadata.len() > MAX_TEXT_BYTES {
+        return Err(too_long());
+    }
+    // A file that grows after the check is still read no further than the limit.
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_TEXT_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_TEXT_BYTES {
+        return Err(too_long());
+    }
+    Ok(text)
+}
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so the
 /// file is either the old one or the complete new one.
@@ -45,6 +77,27 @@ mod tests {
         let leftovers = std::fs::read_dir(&dir).unwrap().count();
         assert_eq!(leftovers, 1);
         assert!(write_atomically(&dir.join("missing/out.txt"), b"x").is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn text_is_read_only_from_regular_files() {
+        // A device never ends and a FIFO blocks whoever opens it: both are refused unopened.
+        let dir = std::env::temp_dir().join(format!("terrasweep-io-text-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("scenario.toml");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        for path in [Path::new("/dev/zero"), dir.as_path(), fifo.as_path()] {
+            let err = read_text(path).unwrap_err();
+            assert_eq!(err.to_string(), "not a regular file", "{}", path.display());
+        }
+        let file = dir.join("ok.toml");
+        std::fs::write(&file, "a = 1").unwrap();
+        assert_eq!(read_text(&file).unwrap(), "a = 1");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

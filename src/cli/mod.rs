@@ -413,7 +413,7 @@ fn bench_app(_args: AppBenchArgs) -> anyhow::Result<()> {
 
 fn export(args: ExportArgs) -> anyhow::Result<()> {
     use anyhow::Context;
-    let text = std::fs::read_to_string(&args.trajectory)
+    let text = crate::io::read_text(&args.trajectory)
         .with_context(|| format!("cannot read {}", args.trajectory.display()))?;
     let trajectory = crate::trajectory::Trajectory::from_csv(&text).with_context(|| {
         format!(

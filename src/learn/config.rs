@@ -111,7 +111,7 @@ impl Preset {
             "quick" => QUICK.to_string(),
             "paper" => PAPER.to_string(),
             path if path.ends_with(".toml") || Path::new(path).exists() => {
-                std::fs::read_to_string(path).map_err(|source| PresetError::Io {
+                crate::io::read_text(Path::new(path)).map_err(|source| PresetError::Io {
                     path: path.into(),
                     source,
                 })?

@@ -224,7 +224,7 @@ impl DqpnModel {
     }
 
     pub fn load(path: &Path) -> Result<DqpnModel, DqpnError> {
-        let text = std::fs::read_to_string(path).map_err(|source| DqpnError::Io {
+        let text = crate::io::read_text(path).map_err(|source| DqpnError::Io {
             path: path.to_path_buf(),
             source,
         })?;

@@ -217,6 +217,39 @@ fn every_scenario_file_in_the_repository_is_valid() {
 }
 
 #[test]
+fn scenarios_trajectories_and_dqpn_models_are_read_only_from_regular_files() {
+    // `simulate --scenario /dev/zero` read until memory ran out, a FIFO blocked forever: every
+    // text input goes through one reader that refuses both unopened, with one error line.
+    let dir = Scratch::new("text-inputs");
+    let fifo = dir.path("pipe.toml");
+    assert!(
+        std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let fifo = fifo.to_str().unwrap();
+    let out = dir.path("out.kml");
+    let out = out.to_str().unwrap();
+    let model = format!("[detection]\nuse_dqpn = true\ndqpn_model = \"{fifo}\"\n");
+    let with_model = dir.path("with-model.toml");
+    std::fs::write(&with_model, model).unwrap();
+    for path in ["/dev/zero", fifo] {
+        for args in [
+            vec!["simulate", "--scenario", path],
+            vec!["export", "--trajectory", path, "--format", "kml", "--out", out],
+        ] {
+            let err = terrasweep_fails(&args);
+            assert!(err.contains("not a regular file"), "{args:?}: {err}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        }
+    }
+    let err = terrasweep_fails(&["simulate", "--scenario", with_model.to_str().unwrap()]);
+    assert!(err.contains("not a regular file"), "{err}");
+}
+
+#[test]
 fn devices_and_directories_are_not_dems_and_a_closed_pipe_is_not_a_panic() {
     // terrain info /dev/zero used to read until memory ran out.
     for path in ["/dev/zero", "terrain"] {
