@@ -238,7 +238,15 @@ fn scenarios_trajectories_and_dqpn_models_are_read_only_from_regular_files() {
     for path in ["/dev/zero", fifo] {
         for args in [
             vec!["simulate", "--scenario", path],
-            vec!["export", "--trajectory", path, "--format", "kml", "--out", out],
+            vec![
+                "export",
+                "--trajectory",
+                path,
+                "--format",
+                "kml",
+                "--out",
+                out,
+            ],
         ] {
             let err = terrasweep_fails(&args);
             assert!(err.contains("not a regular file"), "{args:?}: {err}");
