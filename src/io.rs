@@ -7,6 +7,21 @@ use std::path::Path;
 /// The largest text file terrasweep reads (scenarios, presets, trajectories, DQPN models).
 pub const MAX_TEXT_BYTES: u64 = 256 * 1024 * 1024;
 
+/// The metadata of `path` when it is a regular file. A FIFO would block whoever opens it, a
+/// device like /dev/zero never ends, a directory is no file: each is an error, "not a regular
+/// file", before anything is opened.
+pub fn regular_file(path: &Path) -> std::io::Result<std::fs::Metadata> {
+    let metadata = std::fs::metadata(path)?;
+    if metadata.is_file() {
+        Ok(metadata)
+    } else {
+        Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ))
+    }
+}
+
 /// Reads a text file a user named. Only a regular file is opened (a FIFO would block, a device
 /// like /dev/zero never ends), and only up to [`MAX_TEXT_BYTES`].
 pub fn read_text(path: &Path) -> std::io::Result<String> {
@@ -17,11 +32,7 @@ pub fn read_text(path: &Path) -> std::io::Result<String> {
             format!("longer than the {MAX_TEXT_BYTES} bytes a text file may have"),
         )
     };
-    let metadata = std::fs::metadata(path)?;
-    if !metadata.is_file() {
-        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
-    }
-    if metadata.len() > MAX_TEXT_BYTES {
+    if regular_file(path)?.len() > MAX_TEXT_BYTES {
         return Err(too_long());
     }
     // A file that grows after the check is still read no further than the limit.

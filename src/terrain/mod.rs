@@ -63,10 +63,7 @@ pub fn read_dem(path: &Path) -> Result<Raster, TerrainError> {
         path: path.to_path_buf(),
         source,
     };
-    let metadata = std::fs::metadata(path).map_err(io)?;
-    if !metadata.is_file() {
-        return Err(TerrainError::Invalid("not a regular file".into()).in_file(path));
-    }
+    let metadata = crate::io::regular_file(path).map_err(io)?;
     let is_hgt = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("hgt"));
@@ -418,7 +415,10 @@ mod tests {
         assert!(made.success());
         for path in [Path::new("/dev/zero"), dir.as_path(), fifo.as_path()] {
             let err = read_dem(path).unwrap_err().to_string();
-            assert_eq!(err, format!("{}: not a regular file", path.display()));
+            assert_eq!(
+                err,
+                format!("cannot read {}: not a regular file", path.display())
+            );
         }
         let wrong_size = dir.join("N35E138.hgt");
         std::fs::write(&wrong_size, [0u8; 10]).unwrap();
