@@ -32,17 +32,17 @@ fn dp_evaluation(c: &mut Criterion) {
     let m = mission(4);
     let env = Env::new(m.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let probes: Vec<([usize; 2], [f64; 3])> = (0..256)
+    let probes: Vec<([usize; 2], Point3)> = (0..256)
         .map(|_| {
             let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
             let plot = env.plot_grid().plot_at(x, y);
             (
                 plot,
-                [
+                Point3::new(
                     x,
                     y,
                     m.terrain.elevation_m(x, y) + rng.random_range(50.0..=100.0),
-                ],
+                ),
             )
         })
         .collect();
@@ -53,7 +53,7 @@ fn dp_evaluation(c: &mut Criterion) {
         b.iter(|| {
             k = (k + 1) % probes.len();
             let (plot, uav) = probes[k];
-            black_box(env.detector().evaluate(&m.terrain, plot, Point3::from(uav)))
+            black_box(env.detector().evaluate(&m.terrain, plot, uav))
         })
     });
     group.finish();

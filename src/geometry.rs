@@ -7,7 +7,7 @@
 //! direction). Horizontal positions and offsets are `Point2` and `Vector2`. Frames other than
 //! the local one (a DEM's CRS, longitude and latitude) are reached through `terrain::Georef`.
 
-pub use nalgebra::{distance, distance_squared};
+pub use nalgebra::distance;
 
 pub type Point3 = nalgebra::Point3<f64>;
 pub type Vector3 = nalgebra::Vector3<f64>;

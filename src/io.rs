@@ -46,6 +46,18 @@ pub fn read_text(path: &Path) -> std::io::Result<String> {
     Ok(text)
 }
 
+/// Makes a named pipe at `path` (replacing one an earlier run left), for the tests that check
+/// readers refuse it.
+#[cfg(test)]
+pub(crate) fn make_fifo(path: &Path) {
+    let _ = std::fs::remove_file(path);
+    let made = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .expect("mkfifo runs");
+    assert!(made.success(), "mkfifo {}", path.display());
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so the
 /// file is either the old one or the complete new one.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -97,11 +109,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("terrasweep-io-text-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let fifo = dir.join("scenario.toml");
-        let made = std::process::Command::new("mkfifo")
-            .arg(&fifo)
-            .status()
-            .unwrap();
-        assert!(made.success());
+        make_fifo(&fifo);
         for path in [Path::new("/dev/zero"), dir.as_path(), fifo.as_path()] {
             let err = read_text(path).unwrap_err();
             assert_eq!(err.to_string(), "not a regular file", "{}", path.display());

@@ -123,12 +123,12 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
             let x = (plot[0] as f64 + rng.random_range(lo..=hi)) * d;
             let y = (plot[1] as f64 + rng.random_range(lo..=hi)) * d;
             let h = rng.random_range(f.band_min_m..=f.band_max_m);
-            let uav = [x, y, terrain.elevation_m(x, y) + h];
+            let uav = Point3::new(x, y, terrain.elevation_m(x, y) + h);
             let summary = &summaries[plots.index(plot)];
-            dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut values);
+            dqpn::write_input(&detector, summary, plot, uav, &mut values);
             data.inputs.extend_from_slice(&values);
             data.labels
-                .push(detector.quality(terrain, plot, Point3::from(uav)) as f32);
+                .push(detector.quality(terrain, plot, uav) as f32);
             data.centred.push(centred);
         }
     }
@@ -348,15 +348,15 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     let summaries = dqpn::plot_summaries(&detector, terrain, model.input);
     let plots = detector.plot_grid(terrain.size_m);
     let n = plots.per_side();
-    let probes: Vec<([usize; 2], [f64; 3])> = (0..PROBES)
+    let probes: Vec<([usize; 2], Point3)> = (0..PROBES)
         .map(|_| {
             let plot = [rng.random_range(0..n), rng.random_range(0..n)];
             let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m();
             let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * detector.plot_size_m();
-            (plot, [x, y, terrain.elevation_m(x, y) + 75.0])
+            (plot, Point3::new(x, y, terrain.elevation_m(x, y) + 75.0))
         })
         .collect();
-    let median_us = |f: &mut dyn FnMut([usize; 2], [f64; 3]) -> f64| {
+    let median_us = |f: &mut dyn FnMut([usize; 2], Point3) -> f64| {
         let mut runs: Vec<f64> = (0..6)
             .map(|_| {
                 let start = Instant::now();
@@ -375,10 +375,10 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
     let mut x = vec![0.0; model.input.len()];
     let predict = median_us(&mut |plot, uav| {
         let summary = &summaries[plots.index(plot)];
-        dqpn::write_input(&detector, summary, plot, Point3::from(uav), &mut x);
+        dqpn::write_input(&detector, summary, plot, uav, &mut x);
         model.predict(&x) as f64
     });
-    let exact = median_us(&mut |plot, uav| detector.quality(terrain, plot, Point3::from(uav)));
+    let exact = median_us(&mut |plot, uav| detector.quality(terrain, plot, uav));
     (predict, exact)
 }
 

@@ -328,11 +328,8 @@ impl Pilot for Lawnmower {
 fn best_heights(env: &Env) -> Vec<f64> {
     let s = env.scenario();
     let band = s.flight.band();
-    let (lo, hi, mid) = (
-        band.min_m + BAND_MARGIN_M,
-        band.max_m - BAND_MARGIN_M,
-        band.mid_m(),
-    );
+    let flyable = band.shrunk(BAND_MARGIN_M);
+    let (lo, hi, mid) = (flyable.min_m, flyable.max_m, band.mid_m());
     let mut choices: Vec<f64> = (0..HEIGHT_CHOICES)
         .map(|k| lo + (hi - lo) * k as f64 / (HEIGHT_CHOICES - 1) as f64)
         .collect();

@@ -488,11 +488,11 @@ mod tests {
             let (sin, cos) = alpha.to_radians().sin_cos();
             for h in [40.0, 50.0] {
                 let x = 1050.0 - h * sin * cos;
-                let uav = [x, 1050.0, t.elevation_m(x, 1050.0) + h];
+                let uav = Point3::new(x, 1050.0, t.elevation_m(x, 1050.0) + h);
                 let p = h * cos;
                 let r = p.min((150.0f64 * 150.0 - p * p).sqrt());
                 let area = std::f64::consts::PI * r * r * cos;
-                let c = d.evaluate(&t, [10, 10], Point3::from(uav));
+                let c = d.evaluate(&t, [10, 10], uav);
                 let err = (c.passed as f64 - area).abs() / area;
                 assert!(
                     err < 0.01,
@@ -524,9 +524,9 @@ mod tests {
             ] {
                 let x = plot[0] as f64 * 100.0 + dx;
                 let y = plot[1] as f64 * 100.0 + dy;
-                let uav = [x, y, t.elevation_m(x, y) + h];
-                let fast = d.evaluate(&t, plot, Point3::from(uav));
-                let slow = reference(&d, &t, plot, Point3::from(uav));
+                let uav = Point3::new(x, y, t.elevation_m(x, y) + h);
+                let fast = d.evaluate(&t, plot, uav);
+                let slow = reference(&d, &t, plot, uav);
                 let diff = (fast.passed as i64 - slow.passed as i64).abs();
                 assert!(diff <= 3, "{spec} {plot:?}: {fast:?} vs {slow:?}");
                 assert!((fast.too_far as i64 - slow.too_far as i64).abs() <= 3);
@@ -589,19 +589,15 @@ mod tests {
                 ] {
                     let x = (plot[0] as f64 * 100.0 + dx).clamp(0.0, 2000.0);
                     let y = (plot[1] as f64 * 100.0 + dy).clamp(0.0, 2000.0);
-                    let uav = [x, y, t.elevation_m(x, y) + h];
-                    let portable = d.evaluate_portable(&t, plot, Point3::from(uav));
+                    let uav = Point3::new(x, y, t.elevation_m(x, y) + h);
+                    let portable = d.evaluate_portable(&t, plot, uav);
                     let what = format!("{spec} {plot:?} {occlusion_clearance_m:?}");
                     assert!(portable.cells > 0, "{what}");
-                    assert_eq!(
-                        d.evaluate(&t, plot, Point3::from(uav)),
-                        portable,
-                        "{what}: dispatched"
-                    );
+                    assert_eq!(d.evaluate(&t, plot, uav), portable, "{what}: dispatched");
                     #[cfg(target_arch = "x86_64")]
                     if avx2 {
                         // SAFETY: the CPU has AVX2, checked above.
-                        let fast = unsafe { d.evaluate_avx2(&t, plot, Point3::from(uav)) };
+                        let fast = unsafe { d.evaluate_avx2(&t, plot, uav) };
                         assert_eq!(fast, portable, "{what}: AVX2");
                     }
                 }
@@ -632,8 +628,8 @@ mod tests {
             occlusion_clearance_m: Some(2.0),
             ..detector()
         };
-        let uav = [1050.0, 1050.0, t.elevation_m(1050.0, 1050.0) + 75.0];
-        let counts = d.evaluate(&t, [10, 10], Point3::from(uav));
+        let uav = Point3::new(1050.0, 1050.0, t.elevation_m(1050.0, 1050.0) + 75.0);
+        let counts = d.evaluate(&t, [10, 10], uav);
         assert_eq!(counts.occluded, 0, "{counts:?}");
         assert!(counts.passed > 9_000, "{counts:?}");
     }
@@ -651,9 +647,9 @@ mod tests {
             occlusion_clearance_m: Some(2.0),
             ..open
         };
-        let uav = [1000.0, 1050.0, 100.0];
-        let without = open.evaluate(&t, [10, 10], Point3::from(uav));
-        let with = occluding.evaluate(&t, [10, 10], Point3::from(uav));
+        let uav = Point3::new(1000.0, 1050.0, 100.0);
+        let without = open.evaluate(&t, [10, 10], uav);
+        let with = occluding.evaluate(&t, [10, 10], uav);
         assert_eq!(without.occluded, 0);
         assert!(with.occluded > 1000, "{with:?}");
         assert_eq!(with.passed + with.occluded, without.passed);

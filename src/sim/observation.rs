@@ -10,8 +10,7 @@
 //! with vartheta = 1 makes every actor the elite's copy): two UAVs that meet at one point see
 //! the same observation otherwise, decide alike and never part.
 
-use crate::geometry::Vector2;
-use crate::geometry::distance;
+use crate::geometry::{Vector2, distance};
 use crate::scenario::{ObservationLayout, ObservationSection};
 use crate::sim::Env;
 

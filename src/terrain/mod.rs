@@ -407,12 +407,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("terrasweep-dem-kinds-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let fifo = dir.join("pipe.tif");
-        let _ = std::fs::remove_file(&fifo);
-        let made = std::process::Command::new("mkfifo")
-            .arg(&fifo)
-            .status()
-            .unwrap();
-        assert!(made.success());
+        crate::io::make_fifo(&fifo);
         for path in [Path::new("/dev/zero"), dir.as_path(), fifo.as_path()] {
             let err = read_dem(path).unwrap_err().to_string();
             assert_eq!(

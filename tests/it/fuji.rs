@@ -65,12 +65,12 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
         .unwrap();
         let g = t.georef.unwrap();
         for corner in [
-            [0.0, 0.0],
-            [TILE_SIZE_M, 0.0],
-            [0.0, TILE_SIZE_M],
-            [TILE_SIZE_M, TILE_SIZE_M],
+            Point2::new(0.0, 0.0),
+            Point2::new(TILE_SIZE_M, 0.0),
+            Point2::new(0.0, TILE_SIZE_M),
+            Point2::new(TILE_SIZE_M, TILE_SIZE_M),
         ] {
-            let [lon, lat]: [f64; 2] = g.lonlat_from_local(Point2::from(corner)).into();
+            let [lon, lat]: [f64; 2] = g.lonlat_from_local(corner).into();
             assert!(
                 (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat),
                 "tile {i}: {lon}, {lat}"
@@ -96,14 +96,12 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
     let mut diffs = Vec::new();
     for j in 0..=50 {
         for i in 0..=100 {
-            let ll = [
+            let ll = Point2::new(
                 138.601 + 0.198 * i as f64 / 100.0,
                 35.301 + 0.098 * j as f64 / 50.0,
-            ];
-            let ours = dem
-                .sample(dem.crs.xy_from_lonlat(Point2::from(ll)))
-                .unwrap();
-            let theirs = reference.sample(Point2::from(ll)).unwrap();
+            );
+            let ours = dem.sample(dem.crs.xy_from_lonlat(ll)).unwrap();
+            let theirs = reference.sample(ll).unwrap();
             diffs.push(ours - theirs);
         }
     }
