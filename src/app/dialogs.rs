@@ -1,10 +1,13 @@
-//! Files: open a DEM and pick a task space on it, open and save scenarios, export the mission.
+//! Files: open a DEM and pick a task space on it, open and save scenarios, open a trained
+//! policy to fly, choose a training's folder, export the mission.
 //! Dialogs (rfd) and loading run as background tasks, so a frame never waits on them; a bad file
 //! shows an error and changes nothing.
 
 use crate::app::mission::{Mission, MissionCommand, RewardSettings};
+use crate::app::worker::PilotSpec;
 use crate::export::{self, ExportFormat};
 use crate::geometry::Point2;
+use crate::planner::PilotChoice;
 use crate::scenario::{Mission as MissionSpec, Scenario};
 use crate::terrain::raster::Raster;
 use crate::terrain::{self, TaskTerrain, TerrainSpec, read_dem};
@@ -33,6 +36,8 @@ enum Outcome {
     Dem(PathBuf, Arc<Raster>),
     /// A mission ready to fly.
     Mission(Arc<MissionSpec>),
+    /// A trained policy, loaded, to fly.
+    Policy(PilotChoice),
     /// Something written; the message says what.
     Done(String),
     Failed(String),
@@ -44,6 +49,10 @@ enum Purpose {
     OpenScenario,
     SaveScenario(Box<Scenario>),
     Export(ExportFormat, Box<Trajectory>),
+    /// A folder `terrasweep train` (or the Training panel) wrote.
+    OpenPolicy,
+    /// The Training panel's output folder.
+    TrainingFolder,
 }
 
 /// A DEM waiting for the user to pick a task space on it.
@@ -75,6 +84,10 @@ pub struct Files {
     pub picker: Option<TilePicker>,
     /// A path typed in by hand, for machines without a file dialog.
     pub typed_path: String,
+    /// A policy folder typed in by hand.
+    pub typed_policy: String,
+    /// A folder chosen for the Training panel, until it takes it.
+    pub training_folder: Option<PathBuf>,
     pub error: Option<String>,
     pub info: Option<String>,
 }
@@ -109,10 +122,15 @@ impl Files {
                 .set_title("Export as KML")
                 .add_filter("KML", &["kml"])
                 .set_file_name("mission.kml"),
+            Purpose::OpenPolicy => dialog.set_title("Open a trained policy (its folder)"),
+            Purpose::TrainingFolder => dialog.set_title("The training's folder"),
         };
         let opening = matches!(purpose, Purpose::OpenDem | Purpose::OpenScenario);
+        let folder = matches!(purpose, Purpose::OpenPolicy | Purpose::TrainingFolder);
         self.spawn(async move {
-            let file = if opening {
+            let file = if folder {
+                dialog.pick_folder().await
+            } else if opening {
                 dialog.pick_file().await
             } else {
                 dialog.save_file().await
@@ -135,6 +153,24 @@ impl Files {
 
     pub fn export_dialog(&mut self, format: ExportFormat, trajectory: Trajectory) {
         self.pick(Purpose::Export(format, Box::new(trajectory)));
+    }
+
+    pub fn open_policy_dialog(&mut self) {
+        self.pick(Purpose::OpenPolicy);
+    }
+
+    pub fn training_folder_dialog(&mut self) {
+        self.pick(Purpose::TrainingFolder);
+    }
+
+    /// Loads a trained policy in the background; the mission then flies it.
+    pub fn load_policy(&mut self, dir: PathBuf) {
+        self.spawn(async move {
+            match PilotChoice::load(&format!("policy:{}", dir.display())) {
+                Ok(choice) => Outcome::Policy(choice),
+                Err(e) => Outcome::Failed(e),
+            }
+        });
     }
 
     /// Reads a DEM in the background and opens the tile picker on it.
@@ -225,6 +261,8 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
             Outcome::Picked(Some(path), purpose) => match purpose {
                 Purpose::OpenDem => files.load_dem(path),
                 Purpose::OpenScenario => files.load_scenario_file(path),
+                Purpose::OpenPolicy => files.load_policy(path),
+                Purpose::TrainingFolder => files.training_folder = Some(path),
                 Purpose::SaveScenario(scenario) => files.spawn(async move {
                     // A scenario TOML cannot hold is reported and the old file stays.
                     let text = match scenario.to_toml() {
@@ -270,6 +308,11 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                 files.error = None;
                 files.picker = None;
                 commands.write(MissionCommand::Replace(m));
+            }
+            Outcome::Policy(choice) => {
+                files.info = Some(format!("flying {choice}"));
+                files.error = None;
+                commands.write(MissionCommand::SetPilot(PilotSpec::Planner(choice)));
             }
             Outcome::Done(message) => {
                 files.info = Some(message);

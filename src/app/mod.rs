@@ -8,7 +8,8 @@
 //!   station and lights.
 //! - [`overlays::OverlaysPlugin`]: trails, detection footprints and communication links.
 //! - [`camera::CameraPlugin`]: orbit, pan and zoom; top-down and 3D views.
-//! - [`worker::WorkerPlugin`]: a background thread running episodes of its own behind channels.
+//! - [`worker::WorkerPlugin`]: a background thread behind channels: episodes of its own, or a
+//!   training ([`worker::training`]) that hands the mission its latest actor.
 //! - [`ui::UiPlugin`]: the egui panels, a system each: the status bar, the controls, telemetry
 //!   and plots, the tile picker and messages; [`dialogs`] for files.
 //! - [`capture::CapturePlugin`]: the render target, frame statistics, recordings, and the
@@ -59,6 +60,8 @@ pub struct AppOptions {
     pub start_at_s: f64,
     /// The view the camera starts in.
     pub view: camera::ViewMode,
+    /// Start this training in the background at once (the Training panel open).
+    pub train: Option<worker::training::TrainingRequest>,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -109,6 +112,11 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             dialogs::DialogsPlugin,
             capture::CapturePlugin,
         ));
+    if let Some(request) = options.train.clone() {
+        app.world_mut().resource_mut::<ui::TrainingForm>().open = true;
+        app.world_mut()
+            .write_message(worker::training::TrainingCommand::Start(Box::new(request)));
+    }
     let exit = app.run();
     let data = record.0.lock().map(|d| d.clone()).unwrap_or_default();
     match exit {

@@ -136,7 +136,7 @@ mod enabled {
     use crate::cli::print_json;
     use crate::learn::config::{Algorithm, Preset};
     use crate::learn::policy::{LoadedPolicy, PolicyMeta};
-    use crate::learn::train::{EpisodeRow, TrainOptions, Trainer};
+    use crate::learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
     use crate::learn::{DeviceChoice, device};
     use crate::planner::{Pilot, fly};
     use crate::scenario::{Mission, Scenario};
@@ -297,12 +297,13 @@ mod enabled {
             return Ok(());
         }
         catch_interrupts();
-        let every = trainer.checkpoint_every();
         let bar = crate::cli::progress(episodes, "training");
         bar.set_position(trainer.episode());
         let mut recent: Vec<EpisodeRow> = Vec::new();
         while !trainer.is_finished() && INTERRUPTS.load(Ordering::SeqCst) == 0 {
-            let rows = trainer.run_episode()?;
+            let Round::Finished(rows) = trainer.train_round(&mut |_| Vec::new())? else {
+                continue;
+            };
             for row in rows {
                 recent.push(row);
                 if recent.len() > 20 {
@@ -316,9 +317,6 @@ mod enabled {
                 recent.iter().map(|r| r.reward).sum::<f64>() / n,
                 recent.iter().map(|r| r.coverage).sum::<f64>() / n
             ));
-            if trainer.episode().is_multiple_of(every) {
-                trainer.checkpoint()?;
-            }
         }
         trainer.checkpoint()?;
         bar.finish_and_clear();

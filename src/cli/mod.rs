@@ -97,6 +97,10 @@ struct AppBenchArgs {
     speed: f64,
     #[arg(long)]
     json: bool,
+    /// With --train, the frames are rendered while a training runs in the background (on the
+    /// scenario `terrasweep train` learns by default, whatever --uavs flies).
+    #[command(flatten)]
+    train: AppTrainArgs,
 }
 
 /// Which mission: a scenario file and a terrain to fly it over.
@@ -192,6 +196,65 @@ struct AppArgs {
     /// The camera's first view: 3d, or top (the top-down map).
     #[arg(long, value_enum, default_value = "3d")]
     view: ViewArg,
+    #[command(flatten)]
+    train: AppTrainArgs,
+}
+
+#[cfg(feature = "app")]
+impl AppTrainArgs {
+    /// The training to start with the app, if `--train`.
+    fn request(
+        &self,
+        scenario: &crate::scenario::Scenario,
+    ) -> anyhow::Result<Option<crate::app::worker::training::TrainingRequest>> {
+        if !self.train {
+            return Ok(None);
+        }
+        Ok(Some(crate::app::worker::training::TrainingRequest {
+            algorithm: self.algo.parse().map_err(anyhow::Error::msg)?,
+            preset: self.preset.clone(),
+            tiles: self.train_tiles.clone(),
+            seed: self.train_seed,
+            out: self.train_out.clone(),
+            resume: self.resume,
+            episodes: self.episodes,
+            scenario: scenario.clone(),
+        }))
+    }
+}
+
+/// A training started with the app (the Training panel, filled in and started).
+#[derive(Debug, Args, Default)]
+struct AppTrainArgs {
+    /// Train in the background from the start; offscreen, the snapshot waits for the first
+    /// episode so the Training panel's curves show.
+    #[arg(long)]
+    train: bool,
+    /// fa-eimarl, or the ablations eimarl and famarl.
+    #[arg(long, default_value = "fa-eimarl", requires = "train")]
+    algo: String,
+    /// quick, paper, or a preset file.
+    #[arg(long, default_value = "quick", requires = "train")]
+    preset: String,
+    /// Fuji task spaces to train on instead of the preset's.
+    #[arg(long, value_delimiter = ',', requires = "train")]
+    train_tiles: Option<Vec<usize>>,
+    /// The training's folder (metrics.csv, events.csv, checkpoint, policy).
+    #[arg(
+        long,
+        value_name = "DIR",
+        default_value = "runs/training",
+        requires = "train"
+    )]
+    train_out: PathBuf,
+    #[arg(long, default_value_t = 0, requires = "train")]
+    train_seed: u64,
+    /// Continue the run in --train-out from its checkpoint.
+    #[arg(long, requires = "train")]
+    resume: bool,
+    /// Episodes in all (the preset's number otherwise).
+    #[arg(long, requires = "train")]
+    episodes: Option<u64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -280,6 +343,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             speed: 10.0,
             start_at: None,
             view: ViewArg::ThreeD,
+            train: AppTrainArgs::default(),
         }),
         Some(Command::App(args)) => app(args),
         Some(Command::Terrain { command }) => match command {
@@ -341,6 +405,10 @@ fn app(args: AppArgs) -> anyhow::Result<()> {
         "--start-at {start_at_s} must be zero or more seconds"
     );
     let mission = mission::load_mission(&args.mission, |_| {})?;
+    if args.record.is_some() {
+        crate::app::capture::check_ffmpeg()?;
+    }
+    let train = args.train.request(&mission.scenario)?;
     crate::app::run(AppOptions {
         mission,
         planner: args.planner,
@@ -355,6 +423,7 @@ fn app(args: AppArgs) -> anyhow::Result<()> {
             ViewArg::ThreeD => crate::app::camera::ViewMode::Perspective,
             ViewArg::Top => crate::app::camera::ViewMode::TopDown,
         },
+        train,
     })?;
     Ok(())
 }
@@ -369,6 +438,8 @@ fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         terrain: None,
     };
     let mission = mission::load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
+    let (default_scenario, _) = mission::scenario_from(&missions, |_| {})?;
+    let train = args.train.request(&default_scenario)?;
     let report = crate::app::run(AppOptions {
         mission,
         planner: PilotChoice::Planner(PlannerKind::Lawnmower),
@@ -380,6 +451,7 @@ fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         speed: args.speed,
         start_at_s: 100.0,
         view: crate::app::camera::ViewMode::Perspective,
+        train,
     })?;
     if args.json {
         return print_json(&report);

@@ -31,6 +31,64 @@ pub struct EliteSchedule {
     pub vartheta_factor: f64,
     pub delta_factor: f64,
     pub imitations: u64,
+    /// The initial values, when set while training (otherwise derived from the current ones;
+    /// checkpoints written before these existed have neither).
+    #[serde(default)]
+    pub vartheta0: Option<f64>,
+    #[serde(default)]
+    pub delta0: Option<f64>,
+}
+
+/// A value of the schedule that can be changed while training (the app's sliders).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum EliteParameter {
+    Vartheta,
+    Vartheta0,
+    Delta,
+    Delta0,
+    VarthetaFactor,
+    DeltaFactor,
+    B1,
+    B2,
+}
+
+impl EliteParameter {
+    pub const ALL: [EliteParameter; 8] = [
+        EliteParameter::Vartheta,
+        EliteParameter::Vartheta0,
+        EliteParameter::Delta,
+        EliteParameter::Delta0,
+        EliteParameter::VarthetaFactor,
+        EliteParameter::DeltaFactor,
+        EliteParameter::B1,
+        EliteParameter::B2,
+    ];
+
+    /// Its name in `events.csv` and on the sliders.
+    pub fn name(self) -> &'static str {
+        match self {
+            EliteParameter::Vartheta => "ei_vartheta",
+            EliteParameter::Vartheta0 => "ei_vartheta0",
+            EliteParameter::Delta => "ei_delta",
+            EliteParameter::Delta0 => "ei_delta0",
+            EliteParameter::VarthetaFactor => "ei_vartheta_factor",
+            EliteParameter::DeltaFactor => "ei_delta_factor",
+            EliteParameter::B1 => "ei_b1",
+            EliteParameter::B2 => "ei_b2",
+        }
+    }
+
+    /// The values it may take: vartheta blends (0 to 1) and shrinks, delta is an episode
+    /// number and grows.
+    pub fn range(self) -> std::ops::RangeInclusive<f64> {
+        match self {
+            EliteParameter::Vartheta | EliteParameter::Vartheta0 => 0.0..=1.0,
+            EliteParameter::Delta | EliteParameter::Delta0 => 1.0..=100_000.0,
+            EliteParameter::VarthetaFactor => 0.01..=1.0,
+            EliteParameter::DeltaFactor => 1.0..=10.0,
+            EliteParameter::B1 | EliteParameter::B2 => -10.0..=10.0,
+        }
+    }
 }
 
 /// One imitation, for the metrics.
@@ -52,7 +110,75 @@ impl EliteSchedule {
             vartheta_factor: c.vartheta_factor,
             delta_factor: c.delta_factor,
             imitations: 0,
+            vartheta0: Some(c.vartheta0),
+            delta0: Some(c.delta0),
         }
+    }
+
+    /// vartheta before the first imitation.
+    pub fn initial_vartheta(&self) -> f64 {
+        self.vartheta0
+            .unwrap_or_else(|| self.vartheta / self.vartheta_factor.powi(self.steps()))
+    }
+
+    /// delta before the first imitation.
+    pub fn initial_delta(&self) -> f64 {
+        self.delta0
+            .unwrap_or_else(|| self.delta / self.delta_factor.powi(self.steps()))
+    }
+
+    fn steps(&self) -> i32 {
+        self.imitations.min(i32::MAX as u64) as i32
+    }
+
+    pub fn get(&self, p: EliteParameter) -> f64 {
+        match p {
+            EliteParameter::Vartheta => self.vartheta,
+            EliteParameter::Vartheta0 => self.initial_vartheta(),
+            EliteParameter::Delta => self.delta,
+            EliteParameter::Delta0 => self.initial_delta(),
+            EliteParameter::VarthetaFactor => self.vartheta_factor,
+            EliteParameter::DeltaFactor => self.delta_factor,
+            EliteParameter::B1 => self.b1,
+            EliteParameter::B2 => self.b2,
+        }
+    }
+
+    /// Sets one value. A new initial value also re-derives the current one, as the schedule
+    /// would stand had it started there: initial x factor^imitations.
+    pub fn set(&mut self, p: EliteParameter, value: f64) -> Result<(), String> {
+        let range = p.range();
+        if !range.contains(&value) {
+            return Err(format!(
+                "{} = {value} is outside {} to {}",
+                p.name(),
+                range.start(),
+                range.end()
+            ));
+        }
+        match p {
+            EliteParameter::Vartheta => self.vartheta = value,
+            EliteParameter::Vartheta0 => {
+                self.vartheta0 = Some(value);
+                self.vartheta = value * self.vartheta_factor.powi(self.steps());
+            }
+            EliteParameter::Delta => self.delta = value,
+            EliteParameter::Delta0 => {
+                self.delta0 = Some(value);
+                self.delta = value * self.delta_factor.powi(self.steps());
+            }
+            EliteParameter::VarthetaFactor => {
+                self.vartheta0 = Some(self.initial_vartheta());
+                self.vartheta_factor = value;
+            }
+            EliteParameter::DeltaFactor => {
+                self.delta0 = Some(self.initial_delta());
+                self.delta_factor = value;
+            }
+            EliteParameter::B1 => self.b1 = value,
+            EliteParameter::B2 => self.b2 = value,
+        }
+        Ok(())
     }
 
     /// Whether episode `lambda` (counted from 1) imitates.
@@ -166,5 +292,33 @@ mod tests {
                 .all(|(x, y)| (x - y).abs() < 1e-6)
         );
         assert_eq!((s.vartheta, s.delta), (0.25, 40.0));
+    }
+
+    #[test]
+    fn a_new_initial_value_moves_the_current_one_as_if_the_schedule_had_started_there() {
+        let mut s = EliteSchedule::new(&config());
+        s.imitations = 2;
+        s.vartheta = 0.25;
+        s.delta = 40.0;
+        s.set(EliteParameter::Vartheta0, 0.8).unwrap();
+        s.set(EliteParameter::Delta0, 5.0).unwrap();
+        assert_eq!((s.vartheta, s.delta), (0.2, 20.0));
+        assert_eq!(s.get(EliteParameter::Vartheta0), 0.8);
+        // A factor changes what comes, not what was.
+        s.set(EliteParameter::DeltaFactor, 3.0).unwrap();
+        assert_eq!((s.delta, s.initial_delta()), (20.0, 5.0));
+        assert!(s.set(EliteParameter::Vartheta, 1.5).is_err());
+        assert!(s.set(EliteParameter::Delta, 0.0).is_err());
+        // A schedule from before the initial values were kept derives them.
+        let old = EliteSchedule {
+            vartheta0: None,
+            delta0: None,
+            ..EliteSchedule::new(&config())
+        };
+        let mut old = old;
+        old.imitations = 1;
+        old.vartheta = 0.5;
+        old.delta = 20.0;
+        assert_eq!((old.initial_vartheta(), old.initial_delta()), (1.0, 10.0));
     }
 }

@@ -86,6 +86,15 @@ impl Fen {
         self.out.forward(&Tensor::cat(&[pooled, time], 1))
     }
 
+    /// A copy that shares nothing with this one (a policy handed to another thread).
+    pub fn detached_copy(&self) -> Fen {
+        Fen {
+            points: self.points,
+            point_mlp: self.point_mlp.detached_copy(),
+            out: self.out.detached_copy(),
+        }
+    }
+
     pub fn named(&self) -> Vec<(String, Tensor)> {
         let mut v = self.point_mlp.named("fen.point");
         v.extend(self.out.named("fen.out"));

@@ -7,8 +7,9 @@
 //! - `replay`, `rollout`: the replay buffer and decision-level episodes over `sim::batch`,
 //!   shared by every learner;
 //! - `td3`, `elite`: the twin-critic learner and elite imitation;
-//! - `train`: Algorithm 3 with metrics, checkpoints and resume; `policy`: a trained policy as a
-//!   pilot; `config`: algorithms and presets.
+//! - `train`: Algorithm 3 with metrics, checkpoints and resume; `steering`: changes to a
+//!   running training (reward, elite-imitation schedule, imitate now, stop) and their log;
+//!   `policy`: a trained policy as a pilot; `config`: algorithms and presets.
 //!
 //! libtorch runs with one intra-op thread per learner: on this kind of machine more threads
 //! made small updates several times slower.
@@ -23,6 +24,7 @@ pub mod nn;
 pub mod policy;
 pub mod replay;
 pub mod rollout;
+pub mod steering;
 pub mod td3;
 pub mod train;
 

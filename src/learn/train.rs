@@ -13,6 +13,7 @@ use crate::learn::nn;
 use crate::learn::policy::{Policy, PolicyMeta};
 use crate::learn::replay::{Layout, Replay, Transition};
 use crate::learn::rollout::{DecisionRecord, Rollout};
+use crate::learn::steering::{self, Adjustment, ChangeEvent, EventLog, Progress, Steer};
 use crate::learn::td3::Td3;
 use crate::scenario::{Mission, RewardSection, Scenario};
 use crate::sim::batch::FinishedEpisode;
@@ -126,7 +127,21 @@ pub struct Trainer {
     started: Instant,
     /// `metrics.csv`, open for appending once the run is set up.
     metrics: Option<std::fs::File>,
+    /// `events.csv`: the changes made while it ran.
+    events: Option<EventLog>,
+    /// Changes made and changes refused (with why) since the steering last heard of them.
+    unreported: (Vec<ChangeEvent>, Vec<String>),
     obs_len: usize,
+}
+
+/// How a round of training ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Round {
+    /// Its episodes, as written to `metrics.csv`.
+    Finished(Vec<EpisodeRow>),
+    /// Given up when asked ([`Steer::Abandon`]): no rows; a checkpoint written now resumes with
+    /// the same episodes.
+    Abandoned,
 }
 
 /// The scenario over each Fuji task space of `tiles`, each also with its relief multiplied by
@@ -241,6 +256,8 @@ impl Trainer {
             wall_before_s: 0.0,
             started: Instant::now(),
             metrics: None,
+            events: None,
+            unreported: (Vec::new(), Vec::new()),
             obs_len,
             options,
         };
@@ -255,6 +272,8 @@ impl Trainer {
             trainer.write_run_description(&scenario)?;
         }
         trainer.metrics = Some(open_metrics(&metrics_path, trainer.episode)?);
+        let resumed_at = trainer.options.resume.then_some(trainer.decisions);
+        trainer.events = Some(EventLog::open(&trainer.options.out, resumed_at)?);
         trainer.started = Instant::now();
         Ok(trainer)
     }
@@ -295,12 +314,8 @@ impl Trainer {
 
     /// New reward weights for every training environment, from their next step.
     pub fn set_reward_section(&mut self, reward: RewardSection) {
-        for env in self.rollout.batch_mut().envs_mut() {
-            env.set_reward_section(reward);
-        }
-        for env in self.evaluation.batch_mut().envs_mut() {
-            env.set_reward_section(reward);
-        }
+        self.rollout.batch_mut().set_reward_section(reward);
+        self.evaluation.batch_mut().set_reward_section(reward);
     }
 
     fn features_of(fen: &Option<Fen>, len: usize, device: Device, inputs: &[f32]) -> Vec<f32> {
@@ -333,17 +348,52 @@ impl Trainer {
     /// One round: an episode in every training environment, learning as it goes, and elite
     /// imitation when it is due. Returns the rows written to `metrics.csv`.
     pub fn run_episode(&mut self) -> anyhow::Result<Vec<EpisodeRow>> {
+        match self.run_episode_steered(&mut |_| Vec::new())? {
+            Round::Finished(rows) => Ok(rows),
+            Round::Abandoned => Ok(Vec::new()),
+        }
+    }
+
+    /// A round as [`Trainer::run_episode`], asking `steer` before every decision what to change
+    /// or whether to give up. `steer` may block (a paused training waits inside it). A change
+    /// the trainer refuses (an elite value on a learner without elite imitation, a value out
+    /// of range) does not stop the training: the next [`Progress`] says why.
+    pub fn run_episode_steered(
+        &mut self,
+        steer: &mut dyn FnMut(&Progress) -> Vec<Steer>,
+    ) -> anyhow::Result<Round> {
         let device = self.options.device;
         let fen_len = self.rollout.fen_input_len();
         let l = self.options.preset.learner.clone();
         let (mut critic_sum, mut actor_sum, mut critic_n, mut actor_n) = (0.0, 0.0, 0u64, 0u64);
         let updates_before = self.td3.updates();
-        let fen = &self.fen;
-        let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
-        self.rollout.begin(&mut features);
+        let round_start = self.rollout.batch().position();
+        {
+            let fen = &self.fen;
+            let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+            self.rollout.begin(&mut features);
+        }
         let mut finished: Vec<FinishedEpisode> = Vec::new();
         let (decisions_before, steps_before) = (self.decisions, self.env_steps);
         while !self.rollout.all_done() {
+            let asked = steer(&self.progress());
+            self.unreported.0.clear();
+            self.unreported.1.clear();
+            for s in asked {
+                match s {
+                    Steer::Adjust(a) => {
+                        if let Err(e) = self.adjust(&a) {
+                            self.unreported.1.push(format!("{e:#}"));
+                        }
+                    }
+                    Steer::Abandon => {
+                        self.rollout.batch_mut().restore(round_start);
+                        return Ok(Round::Abandoned);
+                    }
+                }
+            }
+            let fen = &self.fen;
+            let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
             let explore = &mut self.explore_rng;
             let td3 = &self.td3;
             let warm = self.decisions < l.warmup_decisions;
@@ -444,7 +494,103 @@ impl Trainer {
                     .with_context(|| format!("cannot write {}", path.display()))?;
             }
         }
-        Ok(rows)
+        Ok(Round::Finished(rows))
+    }
+
+    /// Where the training stands, with the changes not reported yet (they are reported once:
+    /// the next call to `steer`, or [`Trainer::take_progress`], clears them).
+    fn progress(&self) -> Progress<'_> {
+        Progress {
+            episode: self.episode,
+            target_episodes: self.options.episodes,
+            decision: self.decisions,
+            reward: self.reward_section(),
+            elite: self.elite,
+            changes: &self.unreported.0,
+            refused: &self.unreported.1,
+        }
+    }
+
+    /// [`Progress`] between rounds, as `steer` would see it; clears what it reports.
+    pub fn take_progress<T>(&mut self, f: impl FnOnce(&Progress) -> T) -> T {
+        let t = f(&self.progress());
+        self.unreported.0.clear();
+        self.unreported.1.clear();
+        t
+    }
+
+    /// A steered round, then a checkpoint when the round crossed a multiple of the preset's
+    /// `checkpoint_every`: the loop of `terrasweep train` and of the app's training alike.
+    pub fn train_round(
+        &mut self,
+        steer: &mut dyn FnMut(&Progress) -> Vec<Steer>,
+    ) -> anyhow::Result<Round> {
+        let before = self.episode;
+        let round = self.run_episode_steered(steer)?;
+        let every = self.checkpoint_every().max(1);
+        if self.episode / every > before / every {
+            self.checkpoint()?;
+        }
+        Ok(round)
+    }
+
+    /// Applies a change now and logs it in `events.csv`; returns what it logged.
+    pub fn adjust(&mut self, adjustment: &Adjustment) -> anyhow::Result<Vec<ChangeEvent>> {
+        let (episode, decision) = (self.episode, self.decisions);
+        let event = move |parameter: &str, old: f64, new: f64| ChangeEvent {
+            episode,
+            decision,
+            parameter: parameter.to_string(),
+            old,
+            new,
+        };
+        let mut events = Vec::new();
+        match adjustment {
+            Adjustment::Reward(wanted) => {
+                let old = self.reward_section();
+                let new = steering::with_weights(old, wanted);
+                for ((name, a), (_, b)) in steering::reward_weights(&old)
+                    .into_iter()
+                    .zip(steering::reward_weights(&new))
+                {
+                    if a != b {
+                        events.push(event(name, a, b));
+                    }
+                }
+                self.set_reward_section(new);
+            }
+            Adjustment::Elite(parameter, value) => {
+                let Some(schedule) = self.elite.as_mut() else {
+                    bail!(
+                        "{} has no elite imitation to change",
+                        self.options.algorithm
+                    );
+                };
+                let old = schedule.get(*parameter);
+                schedule
+                    .set(*parameter, *value)
+                    .map_err(anyhow::Error::msg)?;
+                events.push(event(parameter.name(), old, *value));
+            }
+            Adjustment::ImitateNow => {
+                let Some(before) = self.elite else {
+                    bail!("{} has no elite imitation", self.options.algorithm);
+                };
+                if let Some(elite) = self.imitate_now()? {
+                    // For imitate_now, old is the vartheta it blended with, new the elite.
+                    events.push(event("imitate_now", before.vartheta, elite as f64));
+                    if let Some(after) = self.elite {
+                        events.push(event("ei_vartheta", before.vartheta, after.vartheta));
+                        events.push(event("ei_delta", before.delta, after.delta));
+                    }
+                }
+            }
+        }
+        if let Some(log) = self.events.as_mut() {
+            log.write(&events)?;
+        }
+        self.unreported.0.extend(events.iter().cloned());
+        Ok(events)
     }
 
     /// Elite imitation's evaluation episode: every actor without noise, each agent's step
@@ -500,6 +646,7 @@ impl Trainer {
             "env_steps": self.env_steps,
             "wall_s": self.wall_s(),
             "elite": self.elite,
+            "reward": self.reward_section(),
         })
     }
 
@@ -524,8 +671,29 @@ impl Trainer {
     }
 
     pub fn save_policy(&self) -> anyhow::Result<()> {
+        Policy::save(
+            &self.options.out,
+            &self.policy_meta(),
+            &self.td3.actors,
+            self.fen.as_ref(),
+        )?;
+        Ok(())
+    }
+
+    /// The policy as it stands, in memory, sharing nothing with the trainer (what the app
+    /// hands its mission while training goes on).
+    pub fn policy_snapshot(&self) -> Policy {
+        Policy::from_parts(
+            self.policy_meta(),
+            self.td3.actors.detached_copy(),
+            self.fen.as_ref().map(Fen::detached_copy),
+            self.options.device,
+        )
+    }
+
+    fn policy_meta(&self) -> PolicyMeta {
         let scenario = &self.rollout.batch().envs()[0].scenario();
-        let meta = PolicyMeta {
+        PolicyMeta {
             format: "terrasweep-policy".into(),
             version: 1,
             algorithm: self.options.algorithm,
@@ -538,14 +706,7 @@ impl Trainer {
             episodes_trained: self.episode,
             preset: self.options.preset.name.clone(),
             train_tiles: self.tile_names.clone(),
-        };
-        Policy::save(
-            &self.options.out,
-            &meta,
-            &self.td3.actors,
-            self.fen.as_ref(),
-        )?;
-        Ok(())
+        }
     }
 
     fn restore(&mut self, path: &Path) -> anyhow::Result<()> {
@@ -604,6 +765,13 @@ impl Trainer {
                 serde_json::from_value(get("elite"))
                     .map_err(|e| fail(format!("its elite-imitation schedule: {e}")))?,
             );
+        }
+        // The weights in force when it was saved (changed while it ran, perhaps); checkpoints
+        // from before they were kept go on with the preset's.
+        if !get("reward").is_null() {
+            let reward: RewardSection = serde_json::from_value(get("reward"))
+                .map_err(|e| fail(format!("its reward: {e}")))?;
+            self.set_reward_section(reward);
         }
         Ok(())
     }
@@ -954,6 +1122,103 @@ mod tests {
                 assert!((a[c] - b[c]).abs() < 1e-5, "{trained:?} vs {flown:?}");
             }
         }
+    }
+
+    #[test]
+    fn changes_while_training_reach_the_trainer_are_logged_and_survive_a_resume() {
+        use crate::learn::elite::EliteParameter;
+        let out = dir("steer");
+        let mut t =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, false), &mut |_| {}).unwrap();
+        let paper = t.reward_section();
+        let wanted = RewardSection {
+            pr: paper.pr * 2.0,
+            a1: 3.0,
+            ..paper
+        };
+        let mut asked = 0;
+        let round = t
+            .train_round(&mut |_| {
+                asked += 1;
+                match asked {
+                    2 => vec![
+                        Steer::Adjust(Adjustment::Reward(wanted)),
+                        Steer::Adjust(Adjustment::Elite(EliteParameter::Delta0, 4.0)),
+                    ],
+                    3 => vec![Steer::Adjust(Adjustment::ImitateNow)],
+                    _ => Vec::new(),
+                }
+            })
+            .unwrap();
+        assert!(matches!(round, Round::Finished(ref rows) if rows.len() == 1));
+        // Every training environment flies the new weights.
+        for env in t.rollout.batch().envs() {
+            assert_eq!(
+                (env.reward_section().pr, env.reward_section().a1),
+                (wanted.pr, 3.0)
+            );
+        }
+        let schedule = t.elite_schedule().copied().unwrap();
+        assert_eq!(schedule.imitations, 1, "imitate now ran");
+        assert_eq!((schedule.initial_delta(), schedule.delta), (4.0, 8.0));
+        let events = steering::read_events(&out.0.join(steering::EVENTS)).unwrap();
+        let names: Vec<&str> = events.iter().map(|e| e.parameter.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "pr",
+                "a1",
+                "ei_delta0",
+                "imitate_now",
+                "ei_vartheta",
+                "ei_delta"
+            ]
+        );
+        assert_eq!((events[0].old, events[0].new), (paper.pr, wanted.pr));
+        assert!(
+            events
+                .iter()
+                .all(|e| e.episode == 0 && (e.decision == 1 || e.decision == 2))
+        );
+
+        // Abandoned mid-round, checkpointed, resumed: the changed values carry over and the
+        // abandoned round's episode is flown again.
+        let mut asked = 0;
+        let round = t
+            .run_episode_steered(&mut |_| {
+                asked += 1;
+                if asked == 3 {
+                    vec![Steer::Abandon]
+                } else {
+                    Vec::new()
+                }
+            })
+            .unwrap();
+        assert_eq!(round, Round::Abandoned);
+        assert_eq!(t.episode(), 1);
+        t.checkpoint().unwrap();
+        let next_seed = {
+            let mut probe =
+                Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
+            probe.run_episode().unwrap()[0].seed
+        };
+        drop(t);
+        let resumed =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
+        assert_eq!(resumed.reward_section().pr, wanted.pr);
+        assert_eq!(resumed.elite_schedule().copied(), Some(schedule));
+        assert_eq!(
+            steering::read_events(&out.0.join(steering::EVENTS))
+                .unwrap()
+                .len(),
+            events.len()
+        );
+        let straight = dir("steer-straight");
+        let rows = train(&straight.0, 2, false);
+        assert_eq!(
+            next_seed, rows[1].seed,
+            "the abandoned episode is flown again"
+        );
     }
 
     #[test]

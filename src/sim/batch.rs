@@ -6,7 +6,7 @@
 //! episode's metrics stay readable until [`EnvBatch::reset_finished`] starts its next episode
 //! on a newly sampled task with the next seed.
 
-use crate::scenario::Mission;
+use crate::scenario::{Mission, RewardSection};
 use crate::sim::{Env, EpisodeMetrics, SimError, StepOutcome};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -46,6 +46,9 @@ pub struct EnvBatch {
     rewards: Vec<f64>,
     outcomes: Vec<StepOutcome>,
     finished: Vec<FinishedEpisode>,
+    /// Reward weights set on the batch: every episode flies them, whichever task it samples
+    /// (a new task brings its own scenario's otherwise).
+    reward: Option<RewardSection>,
 }
 
 impl EnvBatch {
@@ -85,6 +88,7 @@ impl EnvBatch {
             rewards: vec![0.0; count * uavs_per_env],
             outcomes: vec![StepOutcome::default(); count],
             finished: Vec::new(),
+            reward: None,
         };
         for _ in 0..count {
             let (task, seed) = batch.next_episode();
@@ -132,6 +136,15 @@ impl EnvBatch {
 
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+
+    /// New reward weights for every environment, from its next step, and for every episode
+    /// after, on whichever task.
+    pub fn set_reward_section(&mut self, reward: RewardSection) {
+        self.reward = Some(reward);
+        for env in &mut self.envs {
+            env.set_reward_section(reward);
+        }
     }
 
     pub fn envs_mut(&mut self) -> &mut [Env] {
@@ -213,6 +226,9 @@ impl EnvBatch {
             self.envs[e]
                 .reset_onto(mission, seed)
                 .unwrap_or_else(|_| unreachable!("every task was checked against the first"));
+            if let Some(r) = self.reward {
+                self.envs[e].set_reward_section(r);
+            }
         } else {
             self.envs[e].reset(seed);
         }
@@ -298,6 +314,24 @@ mod tests {
         s.fleet.uavs = 2;
         edit(&mut s);
         Arc::new(Mission::new(s, Path::new(".")).unwrap())
+    }
+
+    #[test]
+    fn issue_live_reward_reverted_when_an_episode_sampled_another_task() {
+        let (a, b) = (mission("flat", |_| {}), mission("plane:10", |_| {}));
+        let mut batch = EnvBatch::with_tasks(vec![a, b], 1, 3).unwrap();
+        let reward = RewardSection {
+            pr: 9.0,
+            ..RewardSection::default()
+        };
+        batch.set_reward_section(reward);
+        let mut tasks = std::collections::BTreeSet::new();
+        for _ in 0..12 {
+            batch.reset_all();
+            tasks.insert(batch.task_of[0]);
+            assert_eq!(batch.envs()[0].reward_section(), reward);
+        }
+        assert_eq!(tasks.len(), 2, "both tasks were sampled");
     }
 
     #[test]

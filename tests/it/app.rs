@@ -84,11 +84,7 @@ fn an_offscreen_snapshot_shows_terrain_heatmap_and_fleet() {
     });
     assert!(terrain > 20_000, "{terrain} terrain pixels");
     assert!(heatmap > 2_000, "{heatmap} heatmap pixels");
-    // The fleet: every UAV's colour (unlit models, trails and footprints).
-    for (i, rgb) in terrasweep::app::UAV_COLOURS.iter().take(4).enumerate() {
-        let n = count(&|p| close(p, *rgb, 12));
-        assert!(n > 30, "UAV {i}: {n} pixels of {rgb:?}");
-    }
+    assert_fleet_shows(&px, 4);
 }
 
 #[test]
@@ -140,10 +136,142 @@ fn a_recording_writes_numbered_frames() {
         let (w, h, _) = pixels(&f);
         assert_eq!((w, h), (320, 240), "{}", f.display());
     }
+    // Exactly the frames asked for (it once went on recording until the exit, 9 for 4).
+    assert!(!frames.join("frame_00005.png").exists());
+    // A playable video of those frames (bash scripts/setup installs ffmpeg and ffprobe).
+    let mp4 = frames.join("mission.mp4");
+    let probe = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-count_frames"])
+        .args([
+            "-show_entries",
+            "stream=codec_name,nb_read_frames,width,height:format=duration",
+        ])
+        .args(["-of", "json"])
+        .arg(&mp4)
+        .output()
+        .expect("ffprobe is installed (bash scripts/setup installs ffmpeg)");
+    assert!(
+        probe.status.success(),
+        "{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&probe.stdout).unwrap();
+    let stream = &v["streams"][0];
+    let codec = stream["codec_name"].as_str().unwrap_or_default();
+    assert!(matches!(codec, "h264" | "mpeg4"), "codec {codec}");
+    assert_eq!(stream["nb_read_frames"].as_str(), Some("4"), "{v}");
     assert_eq!(
-        terrasweep::app::capture::find_on_path("ffmpeg").is_some(),
-        frames.join("mission.mp4").exists(),
-        "an MP4 exactly when ffmpeg is on PATH"
+        (stream["width"].as_u64(), stream["height"].as_u64()),
+        (Some(320), Some(240))
+    );
+    let duration: f64 = v["format"]["duration"].as_str().unwrap().parse().unwrap();
+    assert!(
+        (duration - 4.0 / 30.0).abs() < 0.02,
+        "{duration} s for 4 frames at 30 fps"
+    );
+}
+
+#[test]
+fn a_recording_without_ffmpeg_is_refused_before_it_starts() {
+    let dir = Scratch::new("no-ffmpeg");
+    let frames = dir.path("frames");
+    let out = Command::new(env!("CARGO_BIN_EXE_terrasweep"))
+        .args([
+            "app",
+            "--render",
+            "offscreen",
+            "--terrain",
+            "flat",
+            "--record",
+        ])
+        .arg(&frames)
+        .env("PATH", dir.path("empty"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("ffmpeg") && err.contains("scripts/setup"),
+        "{err}"
+    );
+    assert!(!frames.exists(), "nothing was recorded");
+}
+
+/// Pixels of each UAV's colour (unlit models, trails and footprints) in a snapshot.
+fn assert_fleet_shows(px: &[[u8; 3]], uavs: usize) {
+    for (i, rgb) in terrasweep::app::UAV_COLOURS.iter().take(uavs).enumerate() {
+        let n = px.iter().filter(|&&p| close(p, *rgb, 12)).count();
+        assert!(n > 30, "UAV {i}: {n} pixels of {rgb:?}");
+    }
+}
+
+#[test]
+fn an_offscreen_snapshot_flies_a_trained_policy_and_shows_its_uavs() {
+    let dir = Scratch::new("policy-snapshot");
+    let png = dir.path("shot.png");
+    let out = app(&[
+        "--render",
+        "offscreen",
+        "--planner",
+        "policy:results/quick/fa-eimarl",
+        "--terrain",
+        "fuji:8",
+        "--out",
+        png.to_str().unwrap(),
+        "--size",
+        "800x450",
+    ]);
+    assert_ran(&out, "the snapshot with a policy");
+    let (_, _, px) = pixels(&png);
+    assert_fleet_shows(&px, 4);
+}
+
+#[test]
+fn an_offscreen_run_with_train_shows_the_training_panel_after_its_first_episode() {
+    let dir = Scratch::new("train-snapshot");
+    let png = dir.path("shot.png");
+    let run = dir.path("run");
+    let out = app(&[
+        "--render",
+        "offscreen",
+        "--train",
+        "--preset",
+        "tests/data/tiny-preset.toml",
+        "--train-out",
+        run.to_str().unwrap(),
+        "--frames",
+        "3",
+        "--terrain",
+        "flat",
+        "--out",
+        png.to_str().unwrap(),
+        "--size",
+        "1024x640",
+    ]);
+    assert_ran(&out, "the offscreen run with --train");
+    // The snapshot waited for an episode, and the exit wrote a checkpoint of the run.
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert!(metrics.lines().count() >= 2, "{metrics}");
+    assert!(run.join("checkpoint.safetensors").is_file());
+    assert!(run.join("policy.safetensors").is_file());
+    // The Training panel covers the bottom of the view: egui's dark greys, not terrain.
+    let (w, h, px) = pixels(&png);
+    let band: Vec<[u8; 3]> = (h - 220..h - 60)
+        .flat_map(|y| (w / 2 - 100..w / 2 + 100).map(move |x| (x, y)))
+        .map(|(x, y)| px[(y * w + x) as usize])
+        .collect();
+    let panel = band
+        .iter()
+        .filter(|&&p| {
+            let (_, s, v) = hsv(p);
+            s < 0.15 && v < 0.25
+        })
+        .count();
+    assert!(
+        panel * 10 > band.len() * 6,
+        "{panel} of {} pixels look like the panel",
+        band.len()
     );
 }
 

@@ -21,7 +21,7 @@ mod render_target;
 mod snapshot;
 
 pub use frame_stats::{FrameStats, RunData, RunRecord};
-pub use recording::{Recording, find_on_path};
+pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{
     AdapterSummary, OffscreenTarget, SoftwareRendering, add_render_plugins, check_display,
     probe_graphics,

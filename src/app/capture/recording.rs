@@ -1,5 +1,6 @@
 //! Recordings: a screenshot of every frame as a numbered PNG, at a fixed simulated time per
-//! frame, then an MP4 with ffmpeg when it is on PATH. Started from the command line or the UI.
+//! frame, then an MP4 with ffmpeg (`--record` refuses to start without it; the UI's Record
+//! button says so). Started from the command line or the UI.
 
 use crate::app::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
 use crate::app::mission::{Mission, SimClock};
@@ -128,8 +129,13 @@ pub(super) fn record_frame(
             }
             pending.fetch_sub(1, Ordering::SeqCst);
         });
-    // A recording ends with its mission, unless a frame count ends it.
-    if mission.env.is_done() && options.0.frames.is_none() {
+    // A recording ends with its mission, or after the frames asked for: the scripted run's
+    // exit waits for its snapshot, and the frames rendered meanwhile are not the recording's.
+    let done = match options.0.frames {
+        Some(n) => recording.frames_requested >= n.max(1) as usize,
+        None => mission.env.is_done(),
+    };
+    if done {
         recording.stopping = true;
     }
 }
@@ -169,7 +175,9 @@ fn finish_recording(capture: &mut Capture, clock: &mut SimClock, render: RenderM
     );
     match encode_mp4(&recording.dir) {
         Ok(Some(mp4)) => summary.push_str(&format!(", {}", mp4.display())),
-        Ok(None) => summary.push_str(" (ffmpeg is not on PATH: no MP4)"),
+        Ok(None) => {
+            summary.push_str(" (no MP4: ffmpeg is not on PATH; `bash scripts/setup` installs it)")
+        }
         Err(e) => summary.push_str(&format!(" (MP4 failed: {e})")),
     }
     if let Ok(errors) = recording.errors.lock()
@@ -218,6 +226,18 @@ fn encode_mp4(dir: &Path) -> Result<Option<PathBuf>, String> {
 }
 
 /// The first file called `program` in the PATH's folders.
+/// `--record` makes a video: without ffmpeg that is an error before anything runs, not a
+/// recording that silently lacks its MP4.
+pub fn check_ffmpeg() -> anyhow::Result<()> {
+    match find_on_path("ffmpeg") {
+        Some(_) => Ok(()),
+        None => anyhow::bail!(
+            "--record encodes an MP4 with ffmpeg, which is not on PATH: `bash scripts/setup` \
+             installs it (Debian's ffmpeg)"
+        ),
+    }
+}
+
 pub fn find_on_path(program: &str) -> Option<PathBuf> {
     std::env::split_paths(&std::env::var_os("PATH")?)
         .map(|dir| dir.join(program))

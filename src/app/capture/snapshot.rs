@@ -4,6 +4,7 @@
 use crate::app::capture::recording::stop_recording;
 use crate::app::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
 use crate::app::mission::Mission;
+use crate::app::worker::training::{TrainingPhase, TrainingStatus};
 use crate::app::{AppOptions, DEFAULT_OFFSCREEN_FRAMES, LaunchOptions, RenderMode};
 use bevy::prelude::*;
 use bevy::render::MainWorld;
@@ -58,6 +59,8 @@ type SnapshotSlot = Arc<Mutex<Option<Result<(), String>>>>;
 
 /// Ends scripted runs: the snapshot after the wanted frames (once the pipelines are ready), or
 /// the end of a recorded offscreen mission.
+// A system's parameters are the resources it uses.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn finish_scripted_run(
     mut commands: Commands,
     options: Res<LaunchOptions>,
@@ -65,6 +68,7 @@ pub(super) fn finish_scripted_run(
     ready: Res<PipelinesReady>,
     mut capture: ResMut<Capture>,
     mission: Res<Mission>,
+    training: Res<TrainingStatus>,
     shared: Local<SnapshotSlot>,
 ) {
     let o = &options.0;
@@ -83,9 +87,20 @@ pub(super) fn finish_scripted_run(
     };
     // Frames keep coming while pipelines compile; give up waiting after a long while.
     const PATIENCE_FRAMES: u32 = 600;
+    // With --train the snapshot waits for the first episode, so its curves have data.
+    let training_shown = o.train.is_none() || !training.rows.is_empty();
+    if o.train.is_some() && training.rows.is_empty() && training.phase == TrainingPhase::Ended {
+        let why = training.message.clone().unwrap_or_default();
+        fail(
+            &mut commands,
+            format!("the training ended before its first episode: {why}"),
+        );
+        return;
+    }
     match capture.snapshot.clone() {
         SnapshotState::Waiting
             if capture.frames >= wanted
+                && training_shown
                 && (ready.0 >= 2 || capture.frames >= wanted + PATIENCE_FRAMES) =>
         {
             match &o.out {

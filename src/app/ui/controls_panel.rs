@@ -9,6 +9,7 @@ use crate::app::dialogs::{Files, current_scenario};
 use crate::app::mission::{Mission, MissionCommand, RewardSettings, SimClock};
 use crate::app::overlays::OverlaySettings;
 use crate::app::scene::SceneSettings;
+use crate::app::ui::TrainingForm;
 use crate::app::ui::{RootUi, egui_colour};
 use crate::app::worker::{WorkerCommand, WorkerLink, WorkerMode, WorkerStatus};
 use crate::export::ExportFormat;
@@ -93,6 +94,7 @@ pub fn controls_panel_ui(
     mut capture: ResMut<Capture>,
     worker: Res<WorkerLink>,
     mut worker_status: ResMut<WorkerStatus>,
+    mut training: ResMut<TrainingForm>,
     mut commands: MessageWriter<MissionCommand>,
     mut cameras: Query<&mut OrbitCamera>,
 ) {
@@ -118,11 +120,11 @@ pub fn controls_panel_ui(
                     &mut files,
                     &mut commands,
                 );
-                fly_ui(ui, &mission, &mut clock, &worker, &mut commands);
+                fly_ui(ui, &mission, &mut clock, &worker, &mut files, &mut commands);
                 reward_ui(ui, &mut rewards, &mission);
                 view_ui(ui, &mut frame, &mut overlays, &mut scene, &mut cameras);
                 output_ui(ui, &mut state, &mission, &mut files, &mut capture);
-                worker_ui(ui, &mut worker_status, &worker);
+                worker_ui(ui, &mut worker_status, &worker, &mut training);
             });
         });
 }
@@ -290,6 +292,7 @@ fn fly_ui(
     mission: &Mission,
     clock: &mut ResMut<SimClock>,
     worker: &WorkerLink,
+    files: &mut ResMut<Files>,
     commands: &mut MessageWriter<MissionCommand>,
 ) {
     egui::CollapsingHeader::new("Fly")
@@ -313,6 +316,20 @@ fn fly_ui(
                 // The worker hands the mission its new pilot.
                 worker.send(WorkerCommand::SetPlanner(planner));
             }
+            ui.horizontal(|ui| {
+                if ui.button("Open policy…").clicked() {
+                    files.open_policy_dialog();
+                }
+                ui.add(
+                    egui::TextEdit::singleline(&mut files.typed_policy)
+                        .hint_text("or a policy folder")
+                        .desired_width(120.0),
+                );
+                if ui.button("Fly").clicked() && !files.typed_policy.trim().is_empty() {
+                    let dir = std::path::PathBuf::from(files.typed_policy.trim());
+                    files.load_policy(dir);
+                }
+            });
             ui.horizontal(|ui| {
                 let label = if clock.paused { "Fly" } else { "Pause" };
                 if ui.button(label).clicked() {
@@ -471,7 +488,20 @@ fn output_ui(
         });
 }
 
-fn worker_ui(ui: &mut egui::Ui, status: &mut ResMut<WorkerStatus>, worker: &WorkerLink) {
+fn worker_ui(
+    ui: &mut egui::Ui,
+    status: &mut ResMut<WorkerStatus>,
+    worker: &WorkerLink,
+    training: &mut ResMut<TrainingForm>,
+) {
+    let label = if training.open {
+        "Hide the Training panel"
+    } else {
+        "Training…"
+    };
+    if ui.button(label).clicked() {
+        training.open = !training.open;
+    }
     egui::CollapsingHeader::new("Background episodes")
         .default_open(false)
         .show(ui, |ui| {

@@ -1,5 +1,5 @@
 //! The egui panels, one system each, chained in the order egui lays them out: the status bar
-//! below, the controls on the left, per-UAV telemetry and live plots on the right; then the
+//! below, the Training panel above it when open, the controls on the left, per-UAV telemetry and live plots on the right; then the
 //! scene centres in the space they leave free; then the tile picker's and the messages' windows
 //! float above.
 //!
@@ -8,6 +8,8 @@
 //!   reset, speed), the reward's penalties and weights as live sliders, the view, export and
 //!   recording, and the background worker.
 //! - `telemetry_panel`: the fleet's telemetry and plots of this episode and of the worker's.
+//! - `training_panel`: a training in the background: its settings, Start / Pause / Stop, the
+//!   elite-imitation sliders and live curves (along the bottom, when open).
 //! - `tile_picker`: the window that places a task space on a DEM's hillshade.
 //! - `messages`: the error window.
 
@@ -16,6 +18,8 @@ mod messages;
 mod status_bar;
 mod telemetry_panel;
 mod tile_picker;
+mod training_panel;
+pub use training_panel::TrainingForm;
 
 use crate::app::UAV_COLOURS;
 use crate::app::camera::ViewShift;
@@ -30,11 +34,13 @@ impl Plugin for UiPlugin {
         app.add_plugins((EguiPlugin::default(), FrameTimeDiagnosticsPlugin::default()))
             .init_resource::<controls_panel::ControlsState>()
             .init_resource::<RootUi>()
+            .init_resource::<training_panel::TrainingForm>()
             .add_systems(
                 EguiPrimaryContextPass,
                 (
                     open_root_ui,
                     status_bar::status_bar_ui,
+                    training_panel::training_panel_ui,
                     controls_panel::controls_panel_ui,
                     telemetry_panel::telemetry_panel_ui,
                     shift_view_into_free_space,

@@ -1,10 +1,11 @@
-//! The background worker: a thread with simulators of its own that runs episodes back to back
-//! (with the current pilot, across the Fuji task spaces or on the mission's terrain with new
-//! seeds), streams each episode's metrics to the plots and hands the flying mission its current
-//! pilot. Commands go in and events come out through channels; a frame only ever polls them.
-//!
-//! Today the pilots are the planners; a trainer can stand behind the same channels and hand over
-//! its latest policy as another [`PilotSpec`].
+//! The background worker: a thread with simulators of its own. Idle, it runs episodes back to
+//! back (with the current pilot, across the Fuji task spaces or on the mission's terrain with
+//! new seeds) and streams each episode's metrics to the plots; asked to, it trains FA-EIMARL or
+//! an ablation ([`training`]) and hands the flying mission the latest actor. It hands the
+//! mission its pilot either way. Commands go in and events come out through channels; a frame
+//! only ever polls them.
+
+pub mod training;
 
 use crate::app::mission::{Mission, MissionCommand, RewardSettings};
 use crate::app::{LaunchOptions, RenderMode};
@@ -13,10 +14,12 @@ use crate::scenario::{Mission as MissionSpec, RewardSection};
 use crate::sim::Env;
 use crate::terrain::fuji;
 use bevy::prelude::*;
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use training::{TrainingCommand, TrainingEvent, TrainingStatus};
 
 /// Who flies: what the worker hands the mission.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,6 +45,8 @@ pub enum WorkerCommand {
     /// Episodes per second at most.
     SetRate(f64),
     Run(bool),
+    Training(TrainingCommand),
+    /// Stop (a training writes its checkpoint first) and end the thread.
     Shutdown,
 }
 
@@ -60,8 +65,16 @@ pub struct EpisodeReport {
 pub enum WorkerEvent {
     Pilot(PilotSpec),
     Episode(EpisodeReport),
+    Training(TrainingEvent),
     Error(String),
 }
+
+/// What the worker thread is doing, for [`WorkerLink`]'s drop.
+const PHASE_IDLE: u8 = 0;
+/// Setting a training up (pretraining): nothing to save yet, and it cannot be interrupted.
+const PHASE_PREPARING: u8 = 1;
+/// Training: a checkpoint is due before the thread may end.
+const PHASE_TRAINING: u8 = 2;
 
 /// The app's end of the channels.
 #[derive(Resource)]
@@ -69,20 +82,31 @@ pub struct WorkerLink {
     commands: Sender<WorkerCommand>,
     events: Mutex<Receiver<WorkerEvent>>,
     thread: Option<JoinHandle<()>>,
+    phase: Arc<AtomicU8>,
 }
 
 impl WorkerLink {
     pub fn spawn(mission: Arc<MissionSpec>, planner: PilotChoice, running: bool) -> WorkerLink {
         let (command_tx, command_rx) = channel();
         let (event_tx, event_rx) = channel();
+        let phase = Arc::new(AtomicU8::new(PHASE_IDLE));
+        let worker = Worker::new(
+            mission,
+            planner,
+            running,
+            command_rx,
+            event_tx,
+            phase.clone(),
+        );
         let thread = std::thread::Builder::new()
             .name("terrasweep-worker".into())
-            .spawn(move || Worker::new(mission, planner, running, command_rx, event_tx).run())
+            .spawn(move || worker.run())
             .ok();
         WorkerLink {
             commands: command_tx,
             events: Mutex::new(event_rx),
             thread,
+            phase,
         }
     }
 
@@ -101,9 +125,13 @@ impl WorkerLink {
 }
 
 impl Drop for WorkerLink {
+    /// Stops the worker and waits for it: a training writes its checkpoint first. A training
+    /// still pretraining has nothing to save and is left to end with the process.
     fn drop(&mut self) {
         let _ = self.commands.send(WorkerCommand::Shutdown);
-        if let Some(thread) = self.thread.take() {
+        if let Some(thread) = self.thread.take()
+            && self.phase.load(Ordering::SeqCst) != PHASE_PREPARING
+        {
             let _ = thread.join();
         }
     }
@@ -136,6 +164,9 @@ impl Plugin for WorkerPlugin {
             (m.env.mission().clone(), m.planner.clone())
         };
         app.insert_resource(WorkerLink::spawn(spec, planner, running))
+            .init_resource::<TrainingStatus>()
+            .init_resource::<training::TrainingFramePeriod>()
+            .add_message::<TrainingCommand>()
             .insert_resource(WorkerStatus {
                 episodes: Vec::new(),
                 running,
@@ -145,8 +176,20 @@ impl Plugin for WorkerPlugin {
             })
             .add_systems(
                 Update,
-                (poll_worker, forward_to_worker).in_set(crate::app::mission::MissionSet::Commands),
-            );
+                (poll_worker, forward_to_worker)
+                    .chain()
+                    .in_set(crate::app::mission::MissionSet::Commands),
+            )
+            .add_systems(Update, training::pace_frames_while_training)
+            .add_systems(Last, stop_worker_on_exit);
+    }
+}
+
+/// The app is exiting (the window closed, the frames of a scripted run are done): the worker
+/// stops now, so a training writes its checkpoint before the process ends.
+fn stop_worker_on_exit(mut exits: MessageReader<AppExit>, mut commands: Commands) {
+    if exits.read().next().is_some() {
+        commands.remove_resource::<WorkerLink>();
     }
 }
 
@@ -154,7 +197,10 @@ pub const DEFAULT_RATE: f64 = 2.0;
 
 fn poll_worker(
     link: Res<WorkerLink>,
+    mission: Res<Mission>,
     mut status: ResMut<WorkerStatus>,
+    mut training: ResMut<TrainingStatus>,
+    mut rewards: ResMut<RewardSettings>,
     mut commands: MessageWriter<MissionCommand>,
 ) {
     for event in link.drain() {
@@ -163,18 +209,42 @@ fn poll_worker(
                 commands.write(MissionCommand::SetPilot(spec));
             }
             WorkerEvent::Episode(report) => status.episodes.push(report),
+            WorkerEvent::Training(e) => {
+                // Through a plain reference: the sliders are marked changed only if it writes.
+                let mut weights = *rewards;
+                commands.write_batch(training.receive(e, &mission, &mut weights));
+                if weights != *rewards {
+                    *rewards = weights;
+                }
+            }
             WorkerEvent::Error(e) => status.last_error = Some(e),
         }
     }
 }
 
-/// Slider changes and a replaced mission reach the worker too.
+/// Slider changes, a replaced mission and the Training panel's requests reach the worker.
 fn forward_to_worker(
     link: Res<WorkerLink>,
     rewards: Res<RewardSettings>,
     mission: Res<Mission>,
+    mut training: MessageReader<TrainingCommand>,
+    mut status: ResMut<TrainingStatus>,
     mut last_generation: Local<Option<u64>>,
 ) {
+    for command in training.read() {
+        match command {
+            TrainingCommand::Start(_) if status.is_active() => {
+                status.message = Some("a training is running: stop it first".into());
+                continue;
+            }
+            TrainingCommand::Start(_) => {
+                status.phase = training::TrainingPhase::Preparing("starting".into());
+            }
+            TrainingCommand::HandOverEvery(n) => status.hand_over_every = *n,
+            _ => {}
+        }
+        link.send(WorkerCommand::Training(command.clone()));
+    }
     if rewards.is_changed() && !rewards.is_added() {
         link.send(WorkerCommand::SetReward(rewards.0));
     }
@@ -185,6 +255,8 @@ fn forward_to_worker(
 }
 
 struct Worker {
+    phase: Arc<AtomicU8>,
+    hand_over_every: u64,
     mission: Arc<MissionSpec>,
     planner: PilotChoice,
     reward: RewardSection,
@@ -204,8 +276,11 @@ impl Worker {
         running: bool,
         commands: Receiver<WorkerCommand>,
         events: Sender<WorkerEvent>,
+        phase: Arc<AtomicU8>,
     ) -> Worker {
         Worker {
+            phase,
+            hand_over_every: training::DEFAULT_HAND_OVER_EVERY,
             reward: mission.scenario.reward,
             mission,
             planner,
@@ -281,6 +356,14 @@ impl Worker {
             WorkerCommand::SetMode(m) => self.mode = m,
             WorkerCommand::SetRate(r) => self.rate = r,
             WorkerCommand::Run(r) => self.running = r,
+            WorkerCommand::Training(TrainingCommand::Start(request)) => {
+                return self.train(*request);
+            }
+            WorkerCommand::Training(TrainingCommand::HandOverEvery(n)) => {
+                self.hand_over_every = n.max(1);
+            }
+            // Pause, stop and changes with no training running: nothing to do.
+            WorkerCommand::Training(_) => {}
             WorkerCommand::Shutdown => return false,
         }
         true
