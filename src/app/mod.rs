@@ -62,6 +62,8 @@ pub struct AppOptions {
     pub view: camera::ViewMode,
     /// Start this training in the background at once (the Training panel open).
     pub train: Option<worker::training::TrainingRequest>,
+    /// While a training runs, a window draws a frame at most this often (seconds).
+    pub training_frame_period_s: f64,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -112,6 +114,9 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             dialogs::DialogsPlugin,
             capture::CapturePlugin,
         ));
+    app.insert_resource(worker::training::TrainingFramePeriod(
+        options.training_frame_period_s,
+    ));
     if let Some(request) = options.train.clone() {
         app.world_mut().resource_mut::<ui::TrainingForm>().open = true;
         app.world_mut()

@@ -200,6 +200,23 @@ struct AppArgs {
     train: AppTrainArgs,
 }
 
+/// What `terrasweep` alone (the app, no arguments) trains: nothing.
+impl Default for AppTrainArgs {
+    fn default() -> Self {
+        AppTrainArgs {
+            train: false,
+            algo: "fa-eimarl".into(),
+            preset: "quick".into(),
+            train_tiles: None,
+            train_out: PathBuf::from("runs/training"),
+            train_seed: 0,
+            resume: false,
+            episodes: None,
+            frame_period: DEFAULT_TRAINING_FRAME_PERIOD_S,
+        }
+    }
+}
+
 #[cfg(feature = "app")]
 impl AppTrainArgs {
     /// The training to start with the app, if `--train`.
@@ -207,6 +224,11 @@ impl AppTrainArgs {
         &self,
         scenario: &crate::scenario::Scenario,
     ) -> anyhow::Result<Option<crate::app::worker::training::TrainingRequest>> {
+        anyhow::ensure!(
+            (0.0..=10.0).contains(&self.frame_period),
+            "--frame-period {} is out of range: allowed 0 to 10 seconds",
+            self.frame_period
+        );
         if !self.train {
             return Ok(None);
         }
@@ -223,8 +245,11 @@ impl AppTrainArgs {
     }
 }
 
+/// While training, a window draws a frame at most this often, seconds, unless told otherwise.
+const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 1.0;
+
 /// A training started with the app (the Training panel, filled in and started).
-#[derive(Debug, Args, Default)]
+#[derive(Debug, Args)]
 struct AppTrainArgs {
     /// Train in the background from the start; offscreen, the snapshot waits for the first
     /// episode so the Training panel's curves show.
@@ -255,6 +280,9 @@ struct AppTrainArgs {
     /// Episodes in all (the preset's number otherwise).
     #[arg(long, requires = "train")]
     episodes: Option<u64>,
+    /// While training, a window draws a frame at most this often (input draws at once).
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_TRAINING_FRAME_PERIOD_S)]
+    frame_period: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -423,6 +451,7 @@ fn app(args: AppArgs) -> anyhow::Result<()> {
             ViewArg::ThreeD => crate::app::camera::ViewMode::Perspective,
             ViewArg::Top => crate::app::camera::ViewMode::TopDown,
         },
+        training_frame_period_s: args.train.frame_period,
         train,
     })?;
     Ok(())
@@ -451,6 +480,7 @@ fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         speed: args.speed,
         start_at_s: 100.0,
         view: crate::app::camera::ViewMode::Perspective,
+        training_frame_period_s: args.train.frame_period,
         train,
     })?;
     if args.json {

@@ -95,7 +95,7 @@ pub fn training_panel_ui(
     mut files: ResMut<Files>,
     mission: Res<Mission>,
     rewards: Res<RewardSettings>,
-    mut frame_period: ResMut<TrainingFramePeriod>,
+    frame_period: Option<ResMut<TrainingFramePeriod>>,
     mut commands: MessageWriter<TrainingCommand>,
 ) {
     if let Some(folder) = files.training_folder.take() {
@@ -125,6 +125,9 @@ pub fn training_panel_ui(
                             &mut commands,
                         );
                         elite_ui(ui, &mut form, &status, &mut commands);
+                        let Some(mut frame_period) = frame_period else {
+                            return;
+                        };
                         let mut period = frame_period.0;
                         ui.add(
                             egui::Slider::new(&mut period, 0.0..=3.0)

@@ -165,7 +165,6 @@ impl Plugin for WorkerPlugin {
         };
         app.insert_resource(WorkerLink::spawn(spec, planner, running))
             .init_resource::<TrainingStatus>()
-            .init_resource::<training::TrainingFramePeriod>()
             .add_message::<TrainingCommand>()
             .insert_resource(WorkerStatus {
                 episodes: Vec::new(),
@@ -180,7 +179,7 @@ impl Plugin for WorkerPlugin {
                     .chain()
                     .in_set(crate::app::mission::MissionSet::Commands),
             )
-            .add_systems(Update, training::pace_frames_while_training)
+            .add_systems(Update, training::pace_frames_while_training.after(poll_worker))
             .add_systems(Last, stop_worker_on_exit);
     }
 }

@@ -342,25 +342,19 @@ impl Worker {
 /// While a training runs, a window draws a frame at most every this many seconds (and at once
 /// on input), so the renderer, which on a CPU-only machine takes both cores for each frame,
 /// leaves the trainer its core. The mission's clock is wall-clock time: it keeps its speed.
+/// The command line's `--frame-period` sets it (`AppOptions`).
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct TrainingFramePeriod(pub f64);
 
-impl Default for TrainingFramePeriod {
-    fn default() -> Self {
-        TrainingFramePeriod(DEFAULT_TRAINING_FRAME_PERIOD_S)
-    }
-}
-
-pub const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 1.0;
 
 /// Paces a window's frames while a training runs (offscreen runs draw as fast as they can:
 /// their frames are counted, not timed).
 pub(super) fn pace_frames_while_training(
     status: Res<TrainingStatus>,
-    period: Res<TrainingFramePeriod>,
+    period: Option<Res<TrainingFramePeriod>>,
     settings: Option<ResMut<bevy::winit::WinitSettings>>,
 ) {
-    let Some(mut settings) = settings else {
+    let (Some(period), Some(mut settings)) = (period, settings) else {
         return;
     };
     let wanted = if status.is_active() {
@@ -570,12 +564,26 @@ mod tests {
     fn training_episodes_reach_the_plots_and_the_handed_over_actor_flies_the_mission() {
         let out = dir("stream");
         let mut app = app();
+        // As a window has it: frames are paced while the training runs, continuous after.
+        app.insert_resource(bevy::winit::WinitSettings::continuous())
+            .insert_resource(TrainingFramePeriod(1.0));
+        let paced = |a: &App| {
+            matches!(
+                a.world().resource::<bevy::winit::WinitSettings>().focused_mode,
+                bevy::winit::UpdateMode::Reactive { .. }
+            )
+        };
         start(&mut app, &out.0, 4);
         app.world_mut()
             .write_message(TrainingCommand::HandOverEvery(2));
+        let mut paced_while_training = false;
         update_until(&mut app, "the training ends", |a| {
+            paced_while_training |= status(a).is_active() && paced(a);
             status(a).phase == TrainingPhase::Ended
         });
+        assert!(paced_while_training, "frames are paced while training");
+        app.update();
+        assert!(!paced(&app), "frames are continuous again");
         let s = status(&app);
         assert_eq!(s.message.as_deref(), Some("finished its 4 episodes"));
         let episodes: Vec<u64> = s.rows.iter().map(|r| r.episode).collect();
