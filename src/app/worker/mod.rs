@@ -179,7 +179,10 @@ impl Plugin for WorkerPlugin {
                     .chain()
                     .in_set(crate::app::mission::MissionSet::Commands),
             )
-            .add_systems(Update, training::pace_frames_while_training.after(poll_worker))
+            .add_systems(
+                Update,
+                training::pace_frames_while_training.after(poll_worker),
+            )
             .add_systems(Last, stop_worker_on_exit);
     }
 }

@@ -160,25 +160,14 @@ impl Worker {
         let send = |events: &std::sync::mpsc::Sender<WorkerEvent>, e| {
             let _ = events.send(WorkerEvent::Training(e));
         };
-        let options = match request.options() {
-            Ok(o) => o,
-            Err(e) => {
-                send(
-                    &self.events,
-                    TrainingEvent::Ended {
-                        why: format!("{e:#}"),
-                        failed: true,
-                    },
-                );
-                return true;
-            }
-        };
         // One intra-op thread: the other core renders (see learn/mod.rs).
         tch::set_num_threads(1);
         self.phase.store(super::PHASE_PREPARING, Ordering::SeqCst);
         let events = self.events.clone();
-        let trainer = Trainer::new(options, &mut |m| {
-            send(&events, TrainingEvent::Preparing(m.to_string()))
+        let trainer = request.options().and_then(|options| {
+            Trainer::new(options, &mut |m| {
+                send(&events, TrainingEvent::Preparing(m.to_string()))
+            })
         });
         let mut trainer = match trainer {
             Ok(t) => t,
@@ -345,7 +334,6 @@ impl Worker {
 /// The command line's `--frame-period` sets it (`AppOptions`).
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct TrainingFramePeriod(pub f64);
-
 
 /// Paces a window's frames while a training runs (offscreen runs draw as fast as they can:
 /// their frames are counted, not timed).
@@ -530,20 +518,28 @@ mod tests {
     }
 
     /// A training of the tiny test preset, as the panel's Start sends it.
-    fn start(app: &mut App, out: &Path, episodes: u64) {
-        let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny-preset.toml");
-        let request = TrainingRequest {
+    fn tiny(out: &Path, episodes: u64, resume: bool) -> TrainingRequest {
+        TrainingRequest {
             algorithm: Algorithm::FaEimarl,
-            preset: preset.into(),
+            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny-preset.toml").into(),
             tiles: None,
             seed: 5,
             out: out.to_path_buf(),
-            resume: false,
+            resume,
             episodes: Some(episodes),
             scenario: Scenario::default(),
-        };
+        }
+    }
+
+    fn start(app: &mut App, out: &Path, episodes: u64) {
+        let request = tiny(out, episodes, false);
         app.world_mut()
             .write_message(TrainingCommand::Start(Box::new(request)));
+    }
+
+    /// The run in `out`, resumed outside the app.
+    fn resume(out: &Path) -> Trainer {
+        Trainer::new(tiny(out, 100_000, true).options().unwrap(), &mut |_| {}).unwrap()
     }
 
     /// Frames until `done` holds (the worker thread takes its time; nothing here is timed).
@@ -569,7 +565,9 @@ mod tests {
             .insert_resource(TrainingFramePeriod(1.0));
         let paced = |a: &App| {
             matches!(
-                a.world().resource::<bevy::winit::WinitSettings>().focused_mode,
+                a.world()
+                    .resource::<bevy::winit::WinitSettings>()
+                    .focused_mode,
                 bevy::winit::UpdateMode::Reactive { .. }
             )
         };
@@ -672,20 +670,7 @@ mod tests {
             assert!(logged.iter().any(|l| l == p), "{p} is not in {logged:?}");
         }
         // The resumed run carries the changed values.
-        let mut options = TrainingRequest {
-            algorithm: Algorithm::FaEimarl,
-            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny-preset.toml").into(),
-            tiles: None,
-            seed: 5,
-            out: out.0.clone(),
-            resume: true,
-            episodes: Some(100_000),
-            scenario: Scenario::default(),
-        }
-        .options()
-        .unwrap();
-        options.episodes = 100_000;
-        let resumed = Trainer::new(options, &mut |_| {}).unwrap();
+        let resumed = resume(&out.0);
         assert_eq!(resumed.reward_section().pr, 9.0);
         assert_eq!(
             resumed.elite_schedule().map(|e| e.initial_delta()),
@@ -699,31 +684,16 @@ mod tests {
         let mut app = app();
         start(&mut app, &out.0, 100_000);
         update_until(&mut app, "two episodes", |a| status(a).rows.len() >= 2);
-        assert!(
-            !out.0.join("checkpoint.safetensors").exists(),
-            "the tiny preset's first checkpoint is after episode 3; this one is the close's"
-        );
         app.world_mut().write_message(AppExit::Success);
         // The exit stops the worker, which checkpoints before it ends.
         app.update();
         assert!(!app.world().contains_resource::<super::super::WorkerLink>());
-        let request = TrainingRequest {
-            algorithm: Algorithm::FaEimarl,
-            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny-preset.toml").into(),
-            tiles: None,
-            seed: 5,
-            out: out.0.clone(),
-            resume: true,
-            episodes: Some(100_000),
-            scenario: Scenario::default(),
-        };
-        let resumed = Trainer::new(request.options().unwrap(), &mut |_| {}).unwrap();
-        assert!(
-            resumed.episode() >= 2,
-            "resumes after episode {}",
-            resumed.episode()
-        );
-        let csv = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
-        assert_eq!(csv.lines().count() as u64, resumed.episode() + 1);
+        // Nothing lost: the checkpoint holds every episode metrics.csv has (the tiny preset's
+        // own checkpoints come every 3 episodes).
+        let written = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
+        let episodes = written.lines().count() as u64 - 1;
+        assert!(episodes >= 2);
+        let resumed = resume(&out.0);
+        assert_eq!(resumed.episode(), episodes);
     }
 }
