@@ -118,7 +118,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
         options.training_frame_period_s,
     ));
     if let Some(request) = options.train.clone() {
-        app.world_mut().resource_mut::<ui::TrainingForm>().open = true;
+        app.insert_resource(ui::TrainingForm::showing(&request));
         app.world_mut()
             .write_message(worker::training::TrainingCommand::Start(Box::new(request)));
     }

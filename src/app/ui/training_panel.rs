@@ -53,6 +53,31 @@ impl Default for TrainingForm {
 }
 
 impl TrainingForm {
+    /// The form as it would have been filled in to send `r` (a training started from the
+    /// command line shows what it runs).
+    pub fn showing(r: &TrainingRequest) -> TrainingForm {
+        TrainingForm {
+            open: true,
+            algorithm: r.algorithm,
+            preset: r.preset.clone(),
+            tiles: r
+                .tiles
+                .as_ref()
+                .map(|t| {
+                    t.iter()
+                        .map(|t| t.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .unwrap_or_default(),
+            seed: r.seed,
+            out: r.out.display().to_string(),
+            resume: r.resume,
+            episodes: r.episodes.unwrap_or(0),
+            elite: None,
+        }
+    }
+
     /// The request "Start" sends, or what is wrong with the form.
     pub fn request(&self, scenario: crate::scenario::Scenario) -> Result<TrainingRequest, String> {
         let tiles = if self.tiles.trim().is_empty() {
@@ -64,7 +89,7 @@ impl TrainingForm {
                     .map(|t| {
                         t.trim()
                             .parse::<usize>()
-                            .map_err(|_| format!("task spaces: {t:?} is not a number"))
+                            .map_err(|_| format!("task spaces: {:?} is not a number", t.trim()))
                     })
                     .collect::<Result<Vec<_>, _>>()?,
             )
@@ -376,4 +401,31 @@ fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
             changes(p);
         });
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_form_showing_a_request_sends_that_request() {
+        let request = TrainingRequest {
+            algorithm: Algorithm::Eimarl,
+            preset: "tests/data/tiny-preset.toml".into(),
+            tiles: Some(vec![2, 5]),
+            seed: 9,
+            out: PathBuf::from("runs/x"),
+            resume: true,
+            episodes: Some(40),
+            scenario: crate::scenario::Scenario::default(),
+        };
+        let form = TrainingForm::showing(&request);
+        assert_eq!(form.request(request.scenario.clone()), Ok(request));
+        let bad = TrainingForm {
+            tiles: "1, x".into(),
+            ..TrainingForm::default()
+        };
+        let e = bad.request(crate::scenario::Scenario::default()).unwrap_err();
+        assert!(e.contains("\"x\""), "{e}");
+    }
 }
