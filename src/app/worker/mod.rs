@@ -124,16 +124,27 @@ impl WorkerLink {
     }
 }
 
-impl Drop for WorkerLink {
+impl WorkerLink {
     /// Stops the worker and waits for it: a training writes its checkpoint first. A training
-    /// still pretraining has nothing to save and is left to end with the process.
-    fn drop(&mut self) {
+    /// still pretraining has nothing to save and is left to end with the process. Commands
+    /// sent after are ignored.
+    pub fn stop(&mut self) {
         let _ = self.commands.send(WorkerCommand::Shutdown);
         if let Some(thread) = self.thread.take()
             && self.phase.load(Ordering::SeqCst) != PHASE_PREPARING
         {
             let _ = thread.join();
         }
+    }
+
+    pub fn is_stopped(&self) -> bool {
+        self.thread.is_none()
+    }
+}
+
+impl Drop for WorkerLink {
+    fn drop(&mut self) {
+        self.stop();
     }
 }
 
@@ -189,9 +200,9 @@ impl Plugin for WorkerPlugin {
 
 /// The app is exiting (the window closed, the frames of a scripted run are done): the worker
 /// stops now, so a training writes its checkpoint before the process ends.
-fn stop_worker_on_exit(mut exits: MessageReader<AppExit>, mut commands: Commands) {
+fn stop_worker_on_exit(mut exits: MessageReader<AppExit>, mut link: ResMut<WorkerLink>) {
     if exits.read().next().is_some() {
-        commands.remove_resource::<WorkerLink>();
+        link.stop();
     }
 }
 

@@ -687,7 +687,7 @@ mod tests {
         app.world_mut().write_message(AppExit::Success);
         // The exit stops the worker, which checkpoints before it ends.
         app.update();
-        assert!(!app.world().contains_resource::<super::super::WorkerLink>());
+        assert!(app.world().resource::<super::super::WorkerLink>().is_stopped());
         // Nothing lost: the checkpoint holds every episode metrics.csv has (the tiny preset's
         // own checkpoints come every 3 episodes).
         let written = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
