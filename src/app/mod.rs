@@ -114,9 +114,11 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             dialogs::DialogsPlugin,
             capture::CapturePlugin,
         ));
-    app.insert_resource(worker::training::TrainingFramePeriod(
-        options.training_frame_period_s,
-    ));
+    if options.render == RenderMode::Window {
+        app.insert_resource(worker::training::FramePacing::new(
+            options.training_frame_period_s,
+        ));
+    }
     if let Some(request) = options.train.clone() {
         app.insert_resource(ui::TrainingForm::showing(&request));
         app.world_mut()

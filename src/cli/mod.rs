@@ -245,8 +245,9 @@ impl AppTrainArgs {
     }
 }
 
-/// While training, a window draws a frame at most this often, seconds, unless told otherwise.
-const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 1.0;
+/// While training, a window draws a frame at most this often, seconds, unless told otherwise:
+/// not at all (the trainer's priority over the renderer is enough, see app/worker/training.rs).
+const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 0.0;
 
 /// A training started with the app (the Training panel, filled in and started).
 #[derive(Debug, Args)]
@@ -280,7 +281,8 @@ struct AppTrainArgs {
     /// Episodes in all (the preset's number otherwise).
     #[arg(long, requires = "train")]
     episodes: Option<u64>,
-    /// While training, a window draws a frame at most this often (input draws at once).
+    /// While training, a window draws a frame at most this often (0: as fast as it can; the
+    /// trainer has priority over the renderer either way).
     #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_TRAINING_FRAME_PERIOD_S)]
     frame_period: f64,
 }

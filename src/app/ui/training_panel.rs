@@ -8,7 +8,7 @@ use crate::app::dialogs::{Files, current_scenario};
 use crate::app::mission::{Mission, RewardSettings};
 use crate::app::ui::RootUi;
 use crate::app::worker::training::{
-    TrainingCommand, TrainingFramePeriod, TrainingPhase, TrainingRequest, TrainingStatus,
+    FramePacing, TrainingCommand, TrainingPhase, TrainingRequest, TrainingStatus,
 };
 use crate::learn::config::Algorithm;
 use crate::learn::elite::{EliteParameter, EliteSchedule};
@@ -120,7 +120,7 @@ pub fn training_panel_ui(
     mut files: ResMut<Files>,
     mission: Res<Mission>,
     rewards: Res<RewardSettings>,
-    frame_period: Option<ResMut<TrainingFramePeriod>>,
+    pacing: Option<ResMut<FramePacing>>,
     mut commands: MessageWriter<TrainingCommand>,
 ) {
     if let Some(folder) = files.training_folder.take() {
@@ -150,18 +150,19 @@ pub fn training_panel_ui(
                             &mut commands,
                         );
                         elite_ui(ui, &mut form, &status, &mut commands);
-                        let Some(mut frame_period) = frame_period else {
-                            return;
-                        };
-                        let mut period = frame_period.0;
-                        ui.add(
-                            egui::Slider::new(&mut period, 0.0..=3.0)
-                                .suffix(" s")
-                                .text("a frame every"),
-                        )
-                        .on_hover_text("while training: longer leaves the trainer more of the CPU");
-                        if period != frame_period.0 {
-                            frame_period.0 = period;
+                        if let Some(mut pacing) = pacing {
+                            let mut period = pacing.period_s;
+                            ui.add(
+                                egui::Slider::new(&mut period, 0.0..=3.0)
+                                    .suffix(" s")
+                                    .text("a frame every"),
+                            )
+                            .on_hover_text(
+                                "while training: longer leaves the trainer more of the CPU",
+                            );
+                            if period != pacing.period_s {
+                                pacing.period_s = period;
+                            }
                         }
                     });
                 });
@@ -425,7 +426,9 @@ mod tests {
             tiles: "1, x".into(),
             ..TrainingForm::default()
         };
-        let e = bad.request(crate::scenario::Scenario::default()).unwrap_err();
+        let e = bad
+            .request(crate::scenario::Scenario::default())
+            .unwrap_err();
         assert!(e.contains("\"x\""), "{e}");
     }
 }

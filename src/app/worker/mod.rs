@@ -190,10 +190,7 @@ impl Plugin for WorkerPlugin {
                     .chain()
                     .in_set(crate::app::mission::MissionSet::Commands),
             )
-            .add_systems(
-                Update,
-                training::pace_frames_while_training.after(poll_worker),
-            )
+            .add_systems(First, training::pace_frames_while_training)
             .add_systems(Last, stop_worker_on_exit);
     }
 }

@@ -153,6 +153,48 @@ struct Control {
 
 pub const DEFAULT_HAND_OVER_EVERY: u64 = 5;
 
+/// The niceness the rest of the app gets while a training runs on this thread. Measured with
+/// `scripts/bench-app-training` (1280x720, 15 UAVs, quick preset): at 5 the window drew a
+/// frame every 0.78 s on average and the training ran as fast as `terrasweep train`; at 10
+/// frames took 0.95 s and at 0 (the renderer's threads on both cores) the training ran at 76%.
+const OTHERS_NICE: i32 = 5;
+
+/// Gives the calling thread (the trainer) the CPU before every other thread of the process:
+/// the renderer (on a CPU-only machine lavapipe's threads take both cores for each frame), the
+/// UI and Bevy's task pools are made nicer. Rendering only waits where the trainer would have
+/// waited for it; without a training running, niceness changes nothing. Threads started later
+/// (the trainer's own) keep the nice value of their creator. Linux only; elsewhere nothing.
+fn put_trainer_first() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid has no preconditions.
+        let me = unsafe { libc::gettid() };
+        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+            return;
+        };
+        for task in tasks.flatten() {
+            let Some(tid) = task
+                .file_name()
+                .to_str()
+                .and_then(|t| t.parse::<i32>().ok())
+            else {
+                continue;
+            };
+            if tid == me {
+                continue;
+            }
+            // SAFETY: get/setpriority on a thread id of this process; a thread that has
+            // ended in between makes them fail, which is harmless.
+            unsafe {
+                let now = libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t);
+                if now < OTHERS_NICE {
+                    libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, OTHERS_NICE);
+                }
+            }
+        }
+    }
+}
+
 impl Worker {
     /// Runs a training to its end: finished, stopped, failed, or the app closing. False when
     /// the worker should exit.
@@ -162,6 +204,7 @@ impl Worker {
         };
         // One intra-op thread: the other core renders (see learn/mod.rs).
         tch::set_num_threads(1);
+        put_trainer_first();
         self.phase.store(super::PHASE_PREPARING, Ordering::SeqCst);
         let events = self.events.clone();
         let trainer = request.options().and_then(|options| {
@@ -328,33 +371,50 @@ impl Worker {
     }
 }
 
-/// While a training runs, a window draws a frame at most every this many seconds (and at once
-/// on input), so the renderer, which on a CPU-only machine takes both cores for each frame,
-/// leaves the trainer its core. The mission's clock is wall-clock time: it keeps its speed.
-/// The command line's `--frame-period` sets it (`AppOptions`).
+/// While a training runs, a window draws a frame at most every `period_s` seconds (0: as fast
+/// as it can), for an operator who wants still more of the CPU for the trainer than its
+/// priority gives it ([`put_trainer_first`]). The main thread sleeps out the rest of the
+/// period (input waits for the next frame; the mission's clock is wall-clock time, so it keeps
+/// its speed). Only windowed runs have it (`AppOptions::training_frame_period_s`); offscreen
+/// frames are counted, not timed.
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
-pub struct TrainingFramePeriod(pub f64);
+pub struct FramePacing {
+    pub period_s: f64,
+    /// Frames that waited, for tests and the curious.
+    pub paced_frames: u64,
+}
 
-/// Paces a window's frames while a training runs (offscreen runs draw as fast as they can:
-/// their frames are counted, not timed).
+impl FramePacing {
+    pub fn new(period_s: f64) -> FramePacing {
+        FramePacing {
+            period_s,
+            paced_frames: 0,
+        }
+    }
+}
+
+/// At the start of a frame: while training, wait until a period has passed since the last.
+// (Bevy's reactive winit modes were tried first: its own wake-ups redraw at once regardless.)
 pub(super) fn pace_frames_while_training(
     status: Res<TrainingStatus>,
-    period: Option<Res<TrainingFramePeriod>>,
-    settings: Option<ResMut<bevy::winit::WinitSettings>>,
+    pacing: Option<ResMut<FramePacing>>,
+    mut last_frame: Local<Option<std::time::Instant>>,
 ) {
-    let (Some(period), Some(mut settings)) = (period, settings) else {
+    let Some(mut pacing) = pacing else {
         return;
     };
-    let wanted = if status.is_active() {
-        let wait = std::time::Duration::from_secs_f64(period.0.clamp(0.0, 10.0));
-        bevy::winit::UpdateMode::reactive_low_power(wait)
-    } else {
-        bevy::winit::UpdateMode::Continuous
-    };
-    if settings.focused_mode != wanted {
-        settings.focused_mode = wanted;
-        settings.unfocused_mode = wanted;
+    if status.is_active()
+        && pacing.period_s > 0.0
+        && let Some(last) = *last_frame
+    {
+        let period = std::time::Duration::from_secs_f64(pacing.period_s.min(10.0));
+        let left = period.saturating_sub(last.elapsed());
+        if !left.is_zero() {
+            std::thread::sleep(left);
+            pacing.paced_frames += 1;
+        }
     }
+    *last_frame = Some(std::time::Instant::now());
 }
 
 /// Where the training stands, for the UI: what the worker has reported.
@@ -560,28 +620,21 @@ mod tests {
     fn training_episodes_reach_the_plots_and_the_handed_over_actor_flies_the_mission() {
         let out = dir("stream");
         let mut app = app();
-        // As a window has it: frames are paced while the training runs, continuous after.
-        app.insert_resource(bevy::winit::WinitSettings::continuous())
-            .insert_resource(TrainingFramePeriod(1.0));
-        let paced = |a: &App| {
-            matches!(
-                a.world()
-                    .resource::<bevy::winit::WinitSettings>()
-                    .focused_mode,
-                bevy::winit::UpdateMode::Reactive { .. }
-            )
-        };
+        // As a window has it: frames are paced while the training runs, not after.
+        app.insert_resource(FramePacing::new(0.002));
+        let paced = |a: &App| a.world().resource::<FramePacing>().paced_frames;
         start(&mut app, &out.0, 4);
         app.world_mut()
             .write_message(TrainingCommand::HandOverEvery(2));
-        let mut paced_while_training = false;
         update_until(&mut app, "the training ends", |a| {
-            paced_while_training |= status(a).is_active() && paced(a);
             status(a).phase == TrainingPhase::Ended
         });
-        assert!(paced_while_training, "frames are paced while training");
-        app.update();
-        assert!(!paced(&app), "frames are continuous again");
+        let while_training = paced(&app);
+        assert!(while_training > 0, "frames are paced while training");
+        for _ in 0..3 {
+            app.update();
+        }
+        assert_eq!(paced(&app), while_training, "and not after");
         let s = status(&app);
         assert_eq!(s.message.as_deref(), Some("finished its 4 episodes"));
         let episodes: Vec<u64> = s.rows.iter().map(|r| r.episode).collect();
@@ -687,7 +740,11 @@ mod tests {
         app.world_mut().write_message(AppExit::Success);
         // The exit stops the worker, which checkpoints before it ends.
         app.update();
-        assert!(app.world().resource::<super::super::WorkerLink>().is_stopped());
+        assert!(
+            app.world()
+                .resource::<super::super::WorkerLink>()
+                .is_stopped()
+        );
         // Nothing lost: the checkpoint holds every episode metrics.csv has (the tiny preset's
         // own checkpoints come every 3 episodes).
         let written = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
