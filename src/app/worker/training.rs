@@ -621,7 +621,7 @@ mod tests {
         let out = dir("stream");
         let mut app = app();
         // As a window has it: frames are paced while the training runs, not after.
-        app.insert_resource(FramePacing::new(0.002));
+        app.insert_resource(FramePacing::new(0.05));
         let paced = |a: &App| a.world().resource::<FramePacing>().paced_frames;
         start(&mut app, &out.0, 4);
         app.world_mut()
