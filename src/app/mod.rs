@@ -133,8 +133,11 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             .unwrap_or_else(|| capture::FrameStats::new(started).report(&adapter))),
         AppExit::Error(code) => Err(anyhow::anyhow!(
             "{}",
-            data.failure
-                .unwrap_or_else(|| format!("the app exited with code {code}"))
+            data.failure.unwrap_or_else(|| match code.get() {
+                // Bevy's Ctrl-C handler; the worker stopped first, so a training is saved.
+                130 => "interrupted (Ctrl-C); a training in progress wrote its checkpoint".into(),
+                _ => format!("the app exited with code {code}"),
+            })
         )),
     }
 }
