@@ -166,7 +166,7 @@ impl Files {
     /// Loads a trained policy in the background; the mission then flies it.
     pub fn load_policy(&mut self, dir: PathBuf) {
         self.spawn(async move {
-            match PilotChoice::load(&format!("policy:{}", dir.display())) {
+            match PilotChoice::load_policy(&dir) {
                 Ok(choice) => Outcome::Policy(choice),
                 Err(e) => Outcome::Failed(e),
             }

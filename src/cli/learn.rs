@@ -318,7 +318,10 @@ mod enabled {
                 recent.iter().map(|r| r.coverage).sum::<f64>() / n
             ));
         }
-        trainer.checkpoint()?;
+        // Interrupted: the finished run's checkpoint came with its last round.
+        if !trainer.is_finished() {
+            trainer.checkpoint()?;
+        }
         bar.finish_and_clear();
         let n = recent.len().max(1) as f64;
         println!(

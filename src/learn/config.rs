@@ -138,6 +138,16 @@ impl Preset {
         Ok(preset)
     }
 
+    /// The preset training on `tiles` instead of its own task spaces (checked as its own are).
+    pub fn with_train_tiles(mut self, tiles: Vec<usize>) -> Result<Preset, PresetError> {
+        self.train_tiles = tiles;
+        self.validate().map_err(|message| PresetError::Invalid {
+            name: self.name.clone(),
+            message,
+        })?;
+        Ok(self)
+    }
+
     fn validate(&self) -> Result<(), String> {
         let l = &self.learner;
         let tiles = crate::terrain::fuji::TILE_COUNT;

@@ -82,32 +82,35 @@ impl ChangeEvent {
     }
 }
 
-/// The reward's weights by their names in `events.csv`, each with its value.
-pub fn reward_weights(r: &RewardSection) -> [(&'static str, f64); 7] {
+/// The reward's seven weights (the penalties and a1, a2) by their names in `events.csv`.
+pub fn reward_weights_mut(r: &mut RewardSection) -> [(&'static str, &mut f64); 7] {
     [
-        ("pr", r.pr),
-        ("ph", r.ph),
-        ("po", r.po),
-        ("pn", r.pn),
-        ("pc", r.pc),
-        ("a1", r.a1),
-        ("a2", r.a2),
+        ("pr", &mut r.pr),
+        ("ph", &mut r.ph),
+        ("po", &mut r.po),
+        ("pn", &mut r.pn),
+        ("pc", &mut r.pc),
+        ("a1", &mut r.a1),
+        ("a2", &mut r.a2),
     ]
 }
 
-/// `base` with the seven weights of `from` (the penalties and a1, a2); how the penalties are
-/// charged (`base`'s modes) stays the training's.
-pub fn with_weights(base: RewardSection, from: &RewardSection) -> RewardSection {
-    RewardSection {
-        pr: from.pr,
-        ph: from.ph,
-        po: from.po,
-        pn: from.pn,
-        pc: from.pc,
-        a1: from.a1,
-        a2: from.a2,
-        ..base
+/// The seven weights with their names and values.
+pub fn reward_weights(r: &RewardSection) -> [(&'static str, f64); 7] {
+    let mut copy = *r;
+    reward_weights_mut(&mut copy).map(|(name, v)| (name, *v))
+}
+
+/// `base` with the seven weights of `from`; how the penalties are charged (`base`'s modes)
+/// stays the training's.
+pub fn with_weights(mut base: RewardSection, from: &RewardSection) -> RewardSection {
+    for ((_, b), (_, f)) in reward_weights_mut(&mut base)
+        .into_iter()
+        .zip(reward_weights(from))
+    {
+        *b = f;
     }
+    base
 }
 
 /// `events.csv`, open for appending.

@@ -520,7 +520,8 @@ impl Trainer {
     }
 
     /// A steered round, then a checkpoint when the round crossed a multiple of the preset's
-    /// `checkpoint_every`: the loop of `terrasweep train` and of the app's training alike.
+    /// `checkpoint_every` or finished the run: the loop of `terrasweep train` and of the app's
+    /// training alike. A loop that stops before the run is finished checkpoints itself.
     pub fn train_round(
         &mut self,
         steer: &mut dyn FnMut(&Progress) -> Vec<Steer>,
@@ -528,7 +529,7 @@ impl Trainer {
         let before = self.episode;
         let round = self.run_episode_steered(steer)?;
         let every = self.checkpoint_every().max(1);
-        if self.episode / every > before / every {
+        if self.episode / every > before / every || self.is_finished() {
             self.checkpoint()?;
         }
         Ok(round)
@@ -1040,14 +1041,13 @@ mod tests {
             &mut |_| {},
         )
         .unwrap();
+        // The loop `terrasweep train` runs: it checkpoints when due and at the end.
         let mut rows = Vec::new();
         while !t.is_finished() {
-            rows.extend(t.run_episode().unwrap());
-            if t.episode().is_multiple_of(t.checkpoint_every()) {
-                t.checkpoint().unwrap();
+            if let Round::Finished(r) = t.train_round(&mut |_| Vec::new()).unwrap() {
+                rows.extend(r);
             }
         }
-        t.checkpoint().unwrap();
         rows
     }
 

@@ -90,15 +90,16 @@ impl PilotChoice {
         }
     }
 
+    /// The policy a training wrote in `dir` (what `policy:DIR` names).
     #[cfg(feature = "learn")]
-    fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
+    pub fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
         crate::learn::policy::LoadedPolicy::load(dir)
             .map(|p| PilotChoice::Policy(Arc::new(p)))
             .map_err(|e| e.to_string())
     }
 
     #[cfg(not(feature = "learn"))]
-    fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
+    pub fn load_policy(dir: &std::path::Path) -> Result<PilotChoice, String> {
         Err(format!(
             "cannot fly the policy in {}: this terrasweep was built without the `learn` \
              feature (libtorch)",

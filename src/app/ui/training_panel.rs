@@ -151,18 +151,7 @@ pub fn training_panel_ui(
                         );
                         elite_ui(ui, &mut form, &status, &mut commands);
                         if let Some(mut pacing) = pacing {
-                            let mut period = pacing.period_s;
-                            ui.add(
-                                egui::Slider::new(&mut period, 0.0..=3.0)
-                                    .suffix(" s")
-                                    .text("a frame every"),
-                            )
-                            .on_hover_text(
-                                "while training: longer leaves the trainer more of the CPU",
-                            );
-                            if period != pacing.period_s {
-                                pacing.period_s = period;
-                            }
+                            pacing_ui(ui, &mut pacing);
                         }
                     });
                 });
@@ -236,7 +225,7 @@ fn run_ui(
             }
         }
         let paused = status.phase == TrainingPhase::Paused;
-        let running = matches!(status.phase, TrainingPhase::Running | TrainingPhase::Paused);
+        let running = status.is_running();
         if ui
             .add_enabled(
                 running,
@@ -265,6 +254,20 @@ fn run_ui(
     ui.label(phase_line(status));
     if let Some(m) = &status.message {
         ui.label(m);
+    }
+}
+
+/// Only windows pace their frames (offscreen runs have no `FramePacing`).
+fn pacing_ui(ui: &mut egui::Ui, pacing: &mut FramePacing) {
+    let mut period = pacing.period_s;
+    ui.add(
+        egui::Slider::new(&mut period, 0.0..=3.0)
+            .suffix(" s")
+            .text("a frame every"),
+    )
+    .on_hover_text("while training: longer leaves the trainer more of the CPU");
+    if period != pacing.period_s {
+        pacing.period_s = period;
     }
 }
 
@@ -298,7 +301,7 @@ fn elite_ui(
     };
     ui.separator();
     ui.strong("Elite imitation");
-    let running = matches!(status.phase, TrainingPhase::Running | TrainingPhase::Paused);
+    let running = status.is_running();
     // The sliders follow the trainer's schedule, except while one is being dragged.
     let mut shown = form.elite.unwrap_or(trainer);
     let mut released = false;

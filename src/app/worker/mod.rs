@@ -122,9 +122,7 @@ impl WorkerLink {
             Err(_) => Vec::new(),
         }
     }
-}
 
-impl WorkerLink {
     /// Stops the worker and waits for it: a training writes its checkpoint first. A training
     /// still pretraining has nothing to save and is left to end with the process. Commands
     /// sent after are ignored.
@@ -244,7 +242,7 @@ fn forward_to_worker(
     for command in training.read() {
         match command {
             TrainingCommand::Start(_) if status.is_active() => {
-                status.message = Some("a training is running: stop it first".into());
+                status.message = Some(training::ALREADY_TRAINING.into());
                 continue;
             }
             TrainingCommand::Start(_) => {

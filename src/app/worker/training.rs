@@ -43,17 +43,7 @@ impl TrainingRequest {
     fn options(&self) -> anyhow::Result<TrainOptions> {
         let mut preset = Preset::named(&self.preset)?;
         if let Some(tiles) = &self.tiles {
-            anyhow::ensure!(!tiles.is_empty(), "name at least one training task space");
-            if let Some(&bad) = tiles
-                .iter()
-                .find(|&&t| t >= crate::terrain::fuji::TILE_COUNT)
-            {
-                anyhow::bail!(
-                    "there is no Fuji task space {bad} (0 to {})",
-                    crate::terrain::fuji::TILE_COUNT - 1
-                );
-            }
-            preset.train_tiles = tiles.clone();
+            preset = preset.with_train_tiles(tiles.clone())?;
         }
         let episodes = self.episodes.unwrap_or(preset.episodes);
         anyhow::ensure!(episodes >= 1, "train at least one episode");
@@ -152,6 +142,9 @@ struct Control {
 }
 
 pub const DEFAULT_HAND_OVER_EVERY: u64 = 5;
+
+/// Why a second Start is refused (by the panel, and by the worker if one gets through).
+pub const ALREADY_TRAINING: &str = "a training is running: stop it first";
 
 /// The niceness the rest of the app gets while a training runs on this thread. Measured with
 /// `scripts/bench-app-training` (1280x720, 15 UAVs, quick preset): at 5 the window drew a
@@ -272,8 +265,12 @@ impl Worker {
             });
         }
         self.hand_over_every = control.hand_over_every;
-        // Whatever ended it, the work so far is kept.
-        let saved = trainer.checkpoint();
+        // Whatever ended it, the work so far is kept (a finished run's last round saved it).
+        let saved = if failure.is_none() && trainer.is_finished() {
+            Ok(())
+        } else {
+            trainer.checkpoint()
+        };
         self.phase.store(super::PHASE_IDLE, Ordering::SeqCst);
         let episode = trainer.episode();
         if saved.is_ok() {
@@ -341,7 +338,7 @@ impl Worker {
                     let _ = self
                         .events
                         .send(WorkerEvent::Training(TrainingEvent::Refused(
-                            "a training is running: stop it first".into(),
+                            ALREADY_TRAINING.into(),
                         )));
                 }
                 // The reward sliders steer the training and the worker's own episodes.
@@ -471,6 +468,11 @@ impl TrainingStatus {
             self.phase,
             TrainingPhase::Preparing(_) | TrainingPhase::Running | TrainingPhase::Paused
         )
+    }
+
+    /// Set up and training (paused or not): Pause and Stop apply.
+    pub fn is_running(&self) -> bool {
+        matches!(self.phase, TrainingPhase::Running | TrainingPhase::Paused)
     }
 
     /// Takes one report from the worker; returns a command for the mission, if any.
