@@ -33,7 +33,8 @@ pub struct PretrainArgs {
 
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// fa-eimarl, or the ablations eimarl (no FEN) and famarl (no elite imitation).
+    /// fa-eimarl; the ablations eimarl (no FEN) and famarl (no elite imitation); the
+    /// baselines matd3, maddpg, masac and mappo.
     #[arg(long, default_value = "fa-eimarl")]
     algo: String,
     /// The mission to learn (its terrain becomes each training task space in turn).
@@ -84,6 +85,7 @@ pub struct EvalArgs {
 
 #[derive(Debug, Args)]
 pub struct PolicyBenchArgs {
+    /// Any algorithm `train` knows.
     #[arg(long, default_value = "fa-eimarl")]
     algo: String,
     #[arg(long, default_value_t = 4)]
@@ -138,10 +140,9 @@ mod enabled {
     use crate::learn::policy::{LoadedPolicy, PolicyMeta};
     use crate::learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
     use crate::learn::{DeviceChoice, device};
-    use crate::planner::{Pilot, fly};
+    use crate::planner::PilotChoice;
+    use crate::planner::evaluation::{EvalSummary, fly_episodes, mission_over};
     use crate::scenario::{Mission, Scenario};
-    use crate::sim::{Env, EpisodeMetrics};
-    use crate::trajectory::Trajectory;
     use anyhow::Context;
     use serde::Serialize;
     use std::path::Path;
@@ -342,35 +343,6 @@ mod enabled {
         Ok(())
     }
 
-    /// One evaluation episode.
-    #[derive(Debug, Serialize)]
-    struct EvalEpisode {
-        seed: u64,
-        #[serde(flatten)]
-        metrics: EpisodeMetrics,
-    }
-
-    /// Per task space and overall.
-    #[derive(Debug, Serialize)]
-    struct EvalSummary {
-        terrain: String,
-        episodes: usize,
-        /// Mean M2.
-        coverage: f64,
-        min_coverage: f64,
-        /// Mean M3, with T_end for an episode that did not reach M_th.
-        completion_time_s: f64,
-        max_completion_time_s: f64,
-        /// Episodes that reached M_th.
-        completed: usize,
-        /// Mean M1.
-        reward_per_agent: f64,
-        flyouts: u64,
-        collisions: u64,
-        #[serde(skip_serializing_if = "Vec::is_empty")]
-        runs: Vec<EvalEpisode>,
-    }
-
     #[derive(Debug, Serialize)]
     struct EvalReport {
         policy: String,
@@ -378,33 +350,6 @@ mod enabled {
         episodes_trained: u64,
         tiles: Vec<EvalSummary>,
         overall: EvalSummary,
-    }
-
-    fn summarise(terrain: String, runs: Vec<EvalEpisode>, end_s: f64) -> EvalSummary {
-        let n = runs.len().max(1) as f64;
-        let times: Vec<f64> = runs
-            .iter()
-            .map(|r| r.metrics.completion_or_end_s(end_s))
-            .collect();
-        EvalSummary {
-            terrain,
-            episodes: runs.len(),
-            coverage: runs.iter().map(|r| r.metrics.coverage).sum::<f64>() / n,
-            min_coverage: runs
-                .iter()
-                .map(|r| r.metrics.coverage)
-                .fold(f64::INFINITY, f64::min),
-            completion_time_s: times.iter().sum::<f64>() / n,
-            max_completion_time_s: times.iter().copied().fold(0.0, f64::max),
-            completed: runs
-                .iter()
-                .filter(|r| r.metrics.completion_time_s.is_some())
-                .count(),
-            reward_per_agent: runs.iter().map(|r| r.metrics.reward_per_agent).sum::<f64>() / n,
-            flyouts: runs.iter().map(|r| r.metrics.flyouts).sum(),
-            collisions: runs.iter().map(|r| r.metrics.collisions).sum(),
-            runs,
-        }
     }
 
     pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
@@ -431,53 +376,44 @@ mod enabled {
         let mut tiles = Vec::new();
         let mut all = Vec::new();
         let mut k = 0;
+        let pilot = PilotChoice::Policy(Arc::new(loaded));
         for terrain in &terrains {
-            let mut s = scenario.clone();
-            s.terrain.source = terrain.clone();
-            if args.mission.terrain.is_none() {
-                s.terrain.centre_lonlat = None;
-            }
-            let mission = Arc::new(Mission::new(s, &base_dir)?);
+            let mission = if args.mission.terrain.is_some() {
+                Arc::new(Mission::new(scenario.clone(), &base_dir)?)
+            } else {
+                mission_over(&scenario, terrain, &base_dir)?
+            };
+            let flown = fly_episodes(
+                &mission,
+                &pilot,
+                args.episodes,
+                args.seed,
+                args.trajectory.is_some(),
+                &mut |_| {
+                    k += 1;
+                    bar.set_position(k);
+                },
+            );
             let mut runs = Vec::new();
-            for e in 0..args.episodes {
-                let seed = args.seed.wrapping_add(e);
-                let mut env = Env::with_seed(mission.clone(), seed);
-                let mut pilot = loaded.pilot();
-                let mut trajectory = args
-                    .trajectory
-                    .as_ref()
-                    .map(|_| Trajectory::starting_at(&env));
-                fly(&mut env, &mut pilot as &mut dyn Pilot, |env| {
-                    if let Some(t) = trajectory.as_mut() {
-                        t.record(env);
-                    }
-                });
+            for (e, (run, trajectory)) in flown.into_iter().enumerate() {
                 if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
                     let path = if total == 1 {
                         path.clone()
                     } else {
-                        numbered(path, &terrain.replace([':', '/'], ""), e)
+                        numbered(path, &terrain.replace([':', '/'], ""), e as u64)
                     };
                     crate::io::write_atomically(&path, t.to_csv().as_bytes()).with_context(
                         || format!("cannot write the trajectory to {}", path.display()),
                     )?;
                 }
-                runs.push(EvalEpisode {
-                    seed,
-                    metrics: env.metrics(),
-                });
-                k += 1;
-                bar.set_position(k);
+                runs.push(run);
             }
-            let summary = summarise(mission.terrain.name.clone(), runs, end_s);
-            all.extend(summary.runs.iter().map(|r| EvalEpisode {
-                seed: r.seed,
-                metrics: r.metrics.clone(),
-            }));
+            let summary = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
+            all.extend(summary.runs.iter().cloned());
             tiles.push(summary);
         }
         bar.finish_and_clear();
-        let mut overall = summarise("all".into(), all, end_s);
+        let mut overall = EvalSummary::of("all".into(), all, end_s);
         overall.runs.clear();
         let report = EvalReport {
             policy: args.policy.display().to_string(),

@@ -2,6 +2,7 @@
 //! object on stdout; failures print one `error:` line on stderr and exit non-zero.
 
 mod bench;
+mod experiment;
 mod learn;
 mod mission;
 mod terrain;
@@ -47,10 +48,13 @@ enum Command {
         #[command(subcommand)]
         command: learn::PretrainCommand,
     },
-    /// Train FA-EIMARL (or an ablation) across the Fuji task spaces.
+    /// Train FA-EIMARL (or an ablation, or a baseline) across the Fuji task spaces.
     Train(learn::TrainArgs),
     /// Fly a trained policy on held-out task spaces (or any terrain) and report M1-M3.
     Eval(learn::EvalArgs),
+    /// Reproduce a table or figure of the paper (or all): train what it needs, evaluate, and
+    /// write its CSV, PNG and markdown beside the paper's figures; or emit it for Slurm.
+    Experiment(experiment::ExperimentArgs),
     /// Measure the simulator's, the app's or a learner's speed.
     Bench {
         #[command(subcommand)]
@@ -256,7 +260,8 @@ struct AppTrainArgs {
     /// episode so the Training panel's curves show.
     #[arg(long)]
     train: bool,
-    /// fa-eimarl, or the ablations eimarl and famarl.
+    /// fa-eimarl, the ablations eimarl and famarl, or the baselines matd3, maddpg, masac and
+    /// mappo.
     #[arg(long, default_value = "fa-eimarl", requires = "train")]
     algo: String,
     /// quick, paper, or a preset file.
@@ -386,6 +391,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Pretrain { command }) => learn::pretrain(command),
         Some(Command::Train(args)) => learn::train(args),
         Some(Command::Eval(args)) => learn::eval(args),
+        Some(Command::Experiment(args)) => experiment::experiment(args),
         Some(Command::Bench { command }) => match command {
             BenchCommand::Sim(args) => bench::sim(args),
             BenchCommand::App(args) => bench_app(args),

@@ -4,10 +4,10 @@
 
 use crate::learn::config::{Algorithm, Preset};
 use crate::learn::fen::Fen;
+use crate::learn::learner::Learner;
 use crate::learn::nn;
 use crate::learn::policy::{Policy, PolicyMeta};
 use crate::learn::replay::{Layout, Replay, Transition};
-use crate::learn::td3::Td3;
 use crate::scenario::{Mission, Scenario};
 use crate::sim::Env;
 use rand::RngExt;
@@ -61,7 +61,7 @@ pub fn policy(
         obs_len: env.observation_len(),
         feat_len: fen.as_ref().map_or(0, Fen::features),
     };
-    let mut td3 = Td3::new(preset.learner.clone(), layout, 0, device);
+    let mut learner = Learner::new(algorithm, preset, layout, 0, device);
     let meta = PolicyMeta {
         format: "terrasweep-policy".into(),
         version: 1,
@@ -76,15 +76,24 @@ pub fn policy(
         preset: preset.name.clone(),
         train_tiles: Vec::new(),
     };
-    let actors = std::mem::replace(
-        &mut td3.actors,
-        Td3::new(preset.learner.clone(), layout, 0, device).actors,
-    );
+    let actors = learner.actors().detached_copy();
     let policy = Policy::from_parts(meta, actors, fen, device);
     let mut decisions = vec![[0.0; 3]; env.uav_count()];
     let inference_s = median_per_call(500, || policy.decide(&env, &mut decisions));
 
-    // Updates on a replay of random transitions.
+    let update_s = if learner.is_off_policy() {
+        off_policy_update_s(&mut learner, layout, preset.learner.batch, device)
+    } else {
+        on_policy_update_s(&mut learner, &env, layout)
+    };
+    Ok(PolicyCost {
+        inference_ms: inference_s * 1e3,
+        updates_per_s: 1.0 / update_s,
+    })
+}
+
+/// Seconds per update of an off-policy learner, on a replay of random transitions.
+fn off_policy_update_s(learner: &mut Learner, layout: Layout, batch: usize, device: Device) -> f64 {
     let mut replay = Replay::new(layout, 4096);
     let mut rng = nn::rng(0, 40);
     let n = layout.agents;
@@ -114,13 +123,43 @@ pub fn policy(
         });
     }
     let mut sample_rng = nn::rng(0, 41);
-    let batch_size = preset.learner.batch;
-    let update_s = median_per_call(20, || {
-        let batch = replay.sample(&mut sample_rng, batch_size, device);
-        td3.update(&batch);
-    });
-    Ok(PolicyCost {
-        inference_ms: inference_s * 1e3,
-        updates_per_s: 1.0 / update_s,
+    median_per_call(20, || {
+        let b = replay.sample(&mut sample_rng, batch, device);
+        learner.update(&b);
     })
+}
+
+/// Seconds per minibatch update of an on-policy learner: rounds of 200 random decisions (a
+/// quick-preset episode), the round's update timed and divided by its minibatch updates.
+fn on_policy_update_s(learner: &mut Learner, env: &Env, layout: Layout) -> f64 {
+    let mut rng = nn::rng(0, 40);
+    let n = layout.agents;
+    let mut per_update = Vec::new();
+    for _ in 0..3 {
+        for _ in 0..200 {
+            let obs: Vec<f32> = (0..n * layout.obs_len)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let mut out = vec![[0.0; 3]; n];
+            learner.explore(&obs, &[], 0.0, &mut rng, &mut out);
+            learner.observe(&crate::learn::rollout::DecisionRecord {
+                decided: vec![true],
+                obs: obs.clone(),
+                active: vec![1.0; n],
+                decisions: out.iter().flatten().map(|&c| c as f32).collect(),
+                rewards: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+                next_obs: obs,
+                outcomes: vec![env.outcome()],
+                discounts: vec![0.9],
+                ..Default::default()
+            });
+        }
+        let before = learner.updates();
+        let start = Instant::now();
+        learner.finish_round(&mut rng);
+        let updates = (learner.updates() - before).max(1);
+        per_update.push(start.elapsed().as_secs_f64() / updates as f64);
+    }
+    per_update.sort_by(f64::total_cmp);
+    per_update[1]
 }

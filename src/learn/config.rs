@@ -5,6 +5,8 @@
 use crate::learn::dqpn::DqpnConfig;
 use crate::learn::elite::EliteConfig;
 use crate::learn::fen::FenConfig;
+use crate::learn::ppo::PpoConfig;
+use crate::learn::sac::SacConfig;
 use crate::learn::td3::Td3Config;
 use crate::scenario::{Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
@@ -12,8 +14,8 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
-/// FA-EIMARL and its ablations (paper Sec 6.4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// FA-EIMARL, its ablations (paper Sec 6.4) and the baselines (Sec 6.2, SPEC 9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
     /// FEN features and elite imitation.
@@ -22,10 +24,59 @@ pub enum Algorithm {
     Eimarl,
     /// The FEN without elite imitation.
     Famarl,
+    /// Twin centralised critics, target smoothing and delayed actors: FA-EIMARL's learner
+    /// without the FEN and elite imitation.
+    Matd3,
+    /// One centralised critic, deterministic actors updated every step, Gaussian exploration.
+    Maddpg,
+    /// Squashed Gaussian actors, twin centralised critics, automatic entropy tuning.
+    Masac,
+    /// Gaussian actors, a centralised value function, GAE and the clipped objective.
+    Mappo,
+}
+
+/// How an algorithm learns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LearnerKind {
+    /// Deterministic actors and centralised Q critics (TD3 and DDPG).
+    Td3(Td3Variant),
+    Sac,
+    Ppo,
+}
+
+/// What tells TD3 from DDPG.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Td3Variant {
+    /// 2: twin critics and the clipped double-Q target; 1: one critic.
+    pub critics: usize,
+    pub target_smoothing: bool,
+    /// The actors learn every `policy_delay`-th critic update (otherwise every one).
+    pub delayed_actor: bool,
+}
+
+impl Td3Variant {
+    pub const TD3: Td3Variant = Td3Variant {
+        critics: 2,
+        target_smoothing: true,
+        delayed_actor: true,
+    };
+    pub const DDPG: Td3Variant = Td3Variant {
+        critics: 1,
+        target_smoothing: false,
+        delayed_actor: false,
+    };
 }
 
 impl Algorithm {
-    pub const ALL: [Algorithm; 3] = [Algorithm::FaEimarl, Algorithm::Eimarl, Algorithm::Famarl];
+    pub const ALL: [Algorithm; 7] = [
+        Algorithm::FaEimarl,
+        Algorithm::Eimarl,
+        Algorithm::Famarl,
+        Algorithm::Matd3,
+        Algorithm::Maddpg,
+        Algorithm::Masac,
+        Algorithm::Mappo,
+    ];
 
     pub fn uses_fen(self) -> bool {
         matches!(self, Algorithm::FaEimarl | Algorithm::Famarl)
@@ -35,11 +86,39 @@ impl Algorithm {
         matches!(self, Algorithm::FaEimarl | Algorithm::Eimarl)
     }
 
+    pub fn learner(self) -> LearnerKind {
+        match self {
+            Algorithm::FaEimarl | Algorithm::Eimarl | Algorithm::Famarl | Algorithm::Matd3 => {
+                LearnerKind::Td3(Td3Variant::TD3)
+            }
+            Algorithm::Maddpg => LearnerKind::Td3(Td3Variant::DDPG),
+            Algorithm::Masac => LearnerKind::Sac,
+            Algorithm::Mappo => LearnerKind::Ppo,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Algorithm::FaEimarl => "fa-eimarl",
             Algorithm::Eimarl => "eimarl",
             Algorithm::Famarl => "famarl",
+            Algorithm::Matd3 => "matd3",
+            Algorithm::Maddpg => "maddpg",
+            Algorithm::Masac => "masac",
+            Algorithm::Mappo => "mappo",
+        }
+    }
+
+    /// As the paper writes it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Algorithm::FaEimarl => "FA-EIMARL",
+            Algorithm::Eimarl => "EIMARL",
+            Algorithm::Famarl => "FAMARL",
+            Algorithm::Matd3 => "MATD3",
+            Algorithm::Maddpg => "MADDPG",
+            Algorithm::Masac => "MASAC",
+            Algorithm::Mappo => "MAPPO",
         }
     }
 }
@@ -57,7 +136,10 @@ impl FromStr for Algorithm {
         Algorithm::ALL
             .into_iter()
             .find(|a| a.name() == s)
-            .ok_or_else(|| format!("unknown algorithm {s:?}: expected fa-eimarl, eimarl or famarl"))
+            .ok_or_else(|| {
+                let names: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
+                format!("unknown algorithm {s:?}: expected {}", names.join(", "))
+            })
     }
 }
 
@@ -83,6 +165,13 @@ pub struct Preset {
     #[serde(default)]
     pub scenario: toml::Table,
     pub learner: Td3Config,
+    /// MASAC's entropy tuning (the rest of its learner is `[learner]`'s).
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// MAPPO's rollout updates (learning rates, widths, gamma and reward scale are
+    /// `[learner]`'s).
+    #[serde(default)]
+    pub ppo: PpoConfig,
     pub elite: EliteConfig,
     pub fen: FenConfig,
     pub dqpn: DqpnConfig,
@@ -151,7 +240,8 @@ impl Preset {
     fn validate(&self) -> Result<(), String> {
         let l = &self.learner;
         let tiles = crate::terrain::fuji::TILE_COUNT;
-        let checks: [(&str, bool); 16] = [
+        let (sac, ppo) = (&self.sac, &self.ppo);
+        let checks: [(&str, bool); 18] = [
             ("episodes must be at least 1", self.episodes >= 1),
             (
                 "train_tiles must name Fuji task spaces 0-9",
@@ -200,6 +290,18 @@ impl Preset {
                 l.policy_delay >= 1,
             ),
             ("learner.xi must be in (0, 1]", l.xi > 0.0 && l.xi <= 1.0),
+            (
+                "sac needs alpha_lr > 0 and initial_alpha > 0",
+                sac.alpha_lr > 0.0 && sac.initial_alpha > 0.0,
+            ),
+            (
+                "ppo needs epochs and minibatches >= 1, clip in (0, 1), gae_lambda in [0, 1]",
+                ppo.epochs >= 1
+                    && ppo.minibatches >= 1
+                    && ppo.clip > 0.0
+                    && ppo.clip < 1.0
+                    && (0.0..=1.0).contains(&ppo.gae_lambda),
+            ),
             (
                 "fen needs positive epochs, batch, features and flights",
                 self.fen.epochs >= 1
@@ -303,12 +405,11 @@ mod tests {
         );
         let bad = format!("{QUICK}\n[scenario.fleet]\nuavs = 0\n");
         assert!(Preset::parse("x", &bad).is_err());
-        assert!(
-            "maddpg"
-                .parse::<Algorithm>()
-                .unwrap_err()
-                .contains("fa-eimarl")
-        );
+        let err = "ddpg".parse::<Algorithm>().unwrap_err();
+        assert!(err.contains("fa-eimarl") && err.contains("mappo"), "{err}");
+        for a in Algorithm::ALL {
+            assert_eq!(a.name().parse::<Algorithm>(), Ok(a));
+        }
         assert_eq!("famarl".parse::<Algorithm>(), Ok(Algorithm::Famarl));
     }
 

@@ -1,12 +1,13 @@
-//! Learning (the `learn` feature): FA-EIMARL (SPEC 9, paper Sec 5) and its ablations on
-//! libtorch through tch, driving the one simulator.
+//! Learning (the `learn` feature): FA-EIMARL (SPEC 9, paper Sec 5), its ablations and the
+//! four baselines on libtorch through tch, driving the one simulator.
 //!
 //! - `nn`: ensembles of MLPs, Adam with checkpointable state, soft updates and blending;
 //! - `dqpn`, `fen`: the detection quality prediction and feature extraction networks and their
 //!   pretraining;
 //! - `replay`, `rollout`: the replay buffer and decision-level episodes over `sim::batch`,
 //!   shared by every learner;
-//! - `td3`, `elite`: the twin-critic learner and elite imitation;
+//! - `td3` (FA-EIMARL's learner, MATD3, MADDPG), `sac` (MASAC), `ppo` (MAPPO), sharing
+//!   `critic` (the centralised view and Q critics) behind `learner`; `elite`: elite imitation;
 //! - `train`: Algorithm 3 with metrics, checkpoints and resume; `steering`: changes to a
 //!   running training (reward, elite-imitation schedule, imitate now, stop) and their log;
 //!   `policy`: a trained policy as a pilot; `config`: algorithms and presets.
@@ -17,13 +18,18 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod critic;
 pub mod dqpn;
 pub mod elite;
+pub mod experiment;
 pub mod fen;
+pub mod learner;
 pub mod nn;
 pub mod policy;
+pub mod ppo;
 pub mod replay;
 pub mod rollout;
+pub mod sac;
 pub mod steering;
 pub mod td3;
 pub mod train;

@@ -7,7 +7,8 @@
 use crate::learn::checkpoint;
 use crate::learn::config::Algorithm;
 use crate::learn::fen::{self, Fen, FenConfig};
-use crate::learn::nn::{self, Activation, EnsembleMlp};
+use crate::learn::learner::ActorHead;
+use crate::learn::nn::{self, EnsembleMlp};
 use crate::learn::replay::ACTION_LEN;
 use crate::planner::Pilot;
 use crate::scenario::{ControlSection, ObservationSection};
@@ -127,13 +128,10 @@ impl Policy {
             .as_ref()
             .map(|c| Fen::new(meta.observation.terrain_points, c, 0, device));
         let feat_len = fen.as_ref().map_or(0, Fen::features);
-        let mut sizes = vec![meta.obs_len + feat_len];
-        sizes.extend(&meta.actor_hidden);
-        sizes.push(ACTION_LEN);
-        let actors = EnsembleMlp::new(
+        let actors = ActorHead::of(meta.algorithm).actors(
             meta.agents,
-            &sizes,
-            Activation::Tanh,
+            meta.obs_len + feat_len,
+            &meta.actor_hidden,
             &mut nn::rng(0, 0),
             device,
         );
@@ -190,7 +188,8 @@ impl Policy {
         let input = padded
             .reshape([rows as i64, agents as i64, width])
             .transpose(0, 1);
-        let actions = tch::no_grad(|| self.actors.forward(&input));
+        let head = ActorHead::of(self.meta.algorithm);
+        let actions = tch::no_grad(|| head.action(self.actors.forward(&input)));
         let values = nn::values(&actions.transpose(0, 1));
         for (i, a) in out.iter_mut().enumerate().take(n) {
             *a = [0, 1, 2].map(|c| values[i * ACTION_LEN + c] as f64);

@@ -1,19 +1,22 @@
-//! The FA-EIMARL learner (SPEC 9, paper Sec 5.4, Eq. 40-43): one actor per UAV on (o, f), twin
-//! centralised critics with target copies, the clipped double-Q target, target policy
-//! smoothing, delayed actor updates and soft target updates, as in TD3.
+//! The FA-EIMARL learner (SPEC 9, paper Sec 5.4, Eq. 40-43), and the MATD3 and MADDPG
+//! baselines: one actor per UAV on (o, f), centralised critics with target copies
+//! ([`Critics`]); with [`Td3Variant::TD3`] twin critics, the clipped double-Q target, target
+//! policy smoothing and delayed actor updates, as in TD3; with [`Td3Variant::DDPG`] one critic,
+//! no smoothing and an actor update with every critic update, as in MADDPG.
 //!
 //! Actors: one per UAV, kept distinct because elite imitation copies between them; evaluated
-//! together as one ensemble. Critics: one twin pair shared by all UAVs (a deviation the issue
-//! allows: every update learns from every UAV's transitions). A critic sees all agents'
-//! observations and actions plus its agent's own feature, rotated so that agent comes first:
-//! (o_i, o_i+1, ..., a_i, a_i+1, ..., f_i). As in the paper, only the critics have target
-//! copies; the target action is the current actors' with clipped noise.
+//! together as one ensemble. As in the paper, only the critics have target copies; the target
+//! action is the current actors' (with clipped noise for TD3). MADDPG keeps that choice too, so
+//! the baselines differ from FA-EIMARL's learner only in what their names say.
 
-use crate::learn::nn::{self, Activation, Adam, EnsembleMlp};
+use crate::learn::config::Td3Variant;
+use crate::learn::critic::{self, Critics, Rotation};
+use crate::learn::learner::ActorHead;
+use crate::learn::nn::{self, Adam, EnsembleMlp};
 use crate::learn::replay::{ACTION_LEN, Batch, Layout};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
 /// The learner's hyperparameters (a preset's `[learner]` table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,54 +58,58 @@ pub struct UpdateStats {
 
 pub struct Td3 {
     pub config: Td3Config,
+    variant: Td3Variant,
     layout: Layout,
     device: Device,
     pub actors: EnsembleMlp,
-    critics: EnsembleMlp,
-    target_critics: EnsembleMlp,
+    critics: Critics,
     actor_opt: Adam,
-    critic_opt: Adam,
     actor_params: Vec<Tensor>,
-    critic_params: Vec<Tensor>,
     updates: u64,
-    /// Row i: the agents in agent i's critic input order (i, i+1, ...).
-    rotation: Tensor,
+    rotation: Rotation,
     noise_rng: ChaCha8Rng,
 }
 
 impl Td3 {
-    pub fn new(config: Td3Config, layout: Layout, seed: u64, device: Device) -> Td3 {
+    pub fn new(
+        config: Td3Config,
+        variant: Td3Variant,
+        layout: Layout,
+        seed: u64,
+        device: Device,
+    ) -> Td3 {
         let mut init = nn::rng(seed, 10);
         let n = layout.agents;
-        let actor_in = layout.obs_len + layout.feat_len;
-        let mut actor_sizes = vec![actor_in];
-        actor_sizes.extend(&config.actor_hidden);
-        actor_sizes.push(ACTION_LEN);
-        let actors = EnsembleMlp::new(n, &actor_sizes, Activation::Tanh, &mut init, device);
+        let actors = ActorHead::Tanh.actors(
+            n,
+            layout.obs_len + layout.feat_len,
+            &config.actor_hidden,
+            &mut init,
+            device,
+        );
         let critic_in = n * (layout.obs_len + ACTION_LEN) + layout.feat_len;
         let mut critic_sizes = vec![critic_in];
         critic_sizes.extend(&config.critic_hidden);
         critic_sizes.push(1);
-        let critics = EnsembleMlp::new(2, &critic_sizes, Activation::Identity, &mut init, device);
-        let target_critics = critics.detached_copy();
+        let critics = Critics::new(
+            variant.critics,
+            &critic_sizes,
+            config.critic_lr,
+            &mut init,
+            device,
+        );
         let actor_params = actors.parameters();
-        let critic_params = critics.parameters();
-        let rotation: Vec<i64> = (0..n)
-            .flat_map(|i| (0..n).map(move |k| ((i + k) % n) as i64))
-            .collect();
         Td3 {
             actor_opt: Adam::new(&actor_params, config.actor_lr),
-            critic_opt: Adam::new(&critic_params, config.critic_lr),
             config,
+            variant,
             layout,
             device,
             actors,
             critics,
-            target_critics,
             actor_params,
-            critic_params,
             updates: 0,
-            rotation: Tensor::from_slice(&rotation).to_device(device),
+            rotation: Rotation::new(n, device),
             noise_rng: nn::rng(seed, 11),
         }
     }
@@ -120,110 +127,60 @@ impl Td3 {
         self.actors.forward(input)
     }
 
-    /// `[batch, agents, x]` tensors to the actors' `[agents, batch, obs + feat]` input.
-    fn actor_input(obs: &Tensor, feat: Option<&Tensor>) -> Tensor {
-        let x = match feat {
-            Some(f) => Tensor::cat(&[obs, f], 2),
-            None => obs.shallow_clone(),
-        };
-        x.transpose(0, 1)
-    }
-
-    /// `[batch, agents, x]` to `[agents, batch, agents * x]`, agent i's row starting with its
-    /// own values.
-    fn rotated(&self, t: &Tensor) -> Tensor {
-        let s = t.size();
-        let (b, n, x) = (s[0], s[1], s[2]);
-        t.index_select(1, &self.rotation)
-            .reshape([b, n, n * x])
-            .transpose(0, 1)
-    }
-
-    /// Critic inputs `[agents * batch, in]` from rotated observations and actions.
-    fn critic_input(&self, obs_rot: &Tensor, act_rot: &Tensor, feat: Option<&Tensor>) -> Tensor {
-        let mut parts = vec![obs_rot.shallow_clone(), act_rot.shallow_clone()];
-        if let Some(f) = feat {
-            parts.push(f.transpose(0, 1));
-        }
-        let x = Tensor::cat(&parts, 2);
-        let s = x.size();
-        x.reshape([s[0] * s[1], s[2]])
-    }
-
-    fn twin(net: &EnsembleMlp, x: &Tensor) -> Tensor {
-        let s = x.size();
-        net.forward(&x.unsqueeze(0).expand([2, s[0], s[1]], false))
-            .squeeze_dim(2)
-    }
-
-    /// Per (agent, sample) weights: 1 where the agent was flying, `[agents * batch]`.
-    fn mask(active: &Tensor) -> Tensor {
-        active.transpose(0, 1).reshape([-1])
-    }
-
-    fn masked_mean(values: &Tensor, mask: &Tensor) -> Tensor {
-        (values * mask).sum(Kind::Float) / mask.sum(Kind::Float).clamp_min(1.0)
-    }
-
     /// One update from a sampled batch: the critics always, the actors every `policy_delay`-th
-    /// call (followed by the soft target update).
+    /// call for TD3 and every call for DDPG (followed by the soft target update).
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let n = self.layout.agents as i64;
-        let (reward_scale, policy_delay, xi) = (
-            self.config.reward_scale,
-            self.config.policy_delay,
-            self.config.xi,
-        );
-        let mask = Self::mask(&batch.active);
-        let obs_rot = self.rotated(&batch.obs);
-        let act_rot = self.rotated(&batch.actions);
+        let reward_scale = self.config.reward_scale;
+        let xi = self.config.xi;
+        let policy_delay = if self.variant.delayed_actor {
+            self.config.policy_delay
+        } else {
+            1
+        };
+        let mask = critic::agent_major(&batch.active);
+        let obs_rot = self.rotation.rotated(&batch.obs);
+        let act_rot = self.rotation.rotated(&batch.actions);
 
         let target = tch::no_grad(|| {
-            let next_in = Self::actor_input(&batch.next_obs, batch.next_feat.as_ref());
-            let mean = self.actors.forward(&next_in);
-            let noise = self.smoothing_noise(&mean.size());
-            let next_actions = (mean + noise).clamp(-1.0, 1.0).transpose(0, 1);
-            let x = self.critic_input(
-                &self.rotated(&batch.next_obs),
-                &self.rotated(&next_actions),
+            let next_in = critic::actor_input(&batch.next_obs, batch.next_feat.as_ref());
+            let mut next = self.actors.forward(&next_in);
+            if self.variant.target_smoothing {
+                let noise = self.smoothing_noise(&next.size());
+                next = (next + noise).clamp(-1.0, 1.0);
+            }
+            let x = critic::critic_input(
+                &self.rotation.rotated(&batch.next_obs),
+                &self.rotation.rotated(&next.transpose(0, 1)),
                 batch.next_feat.as_ref(),
             );
-            let q = Self::twin(&self.target_critics, &x).amin(0, false);
-            let rewards = batch.rewards.transpose(0, 1).reshape([-1]) * reward_scale;
+            let q = self.critics.target_min(&x);
+            let rewards = critic::agent_major(&batch.rewards) * reward_scale;
             let alive: Tensor = 1.0 - &batch.terminal;
             let bootstrap = (&batch.discount * alive).repeat([n]);
             rewards + bootstrap * q
         });
-        let x = self.critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
-        let q = Self::twin(&self.critics, &x);
-        let error = (q - target.unsqueeze(0))
-            .square()
-            .sum_dim_intlist(0, false, Kind::Float);
-        let critic_loss = Self::masked_mean(&error, &mask);
-        Adam::zero_grad(&self.critic_params);
-        critic_loss.backward();
-        self.critic_opt.step(&self.critic_params);
+        let x = critic::critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
+        let critic_loss = self.critics.regress(&x, &target, &mask);
         self.updates += 1;
 
         let mut stats = UpdateStats {
-            critic_loss: nn::scalar(&critic_loss),
+            critic_loss,
             actor_loss: None,
         };
         if self.updates.is_multiple_of(policy_delay) {
             let own = self
                 .actors
-                .forward(&Self::actor_input(&batch.obs, batch.feat.as_ref()));
+                .forward(&critic::actor_input(&batch.obs, batch.feat.as_ref()));
             let others = act_rot.narrow(2, ACTION_LEN as i64, (n - 1) * ACTION_LEN as i64);
             let act_pi = Tensor::cat(&[&own, &others], 2);
-            let x = self.critic_input(&obs_rot, &act_pi, batch.feat.as_ref());
-            let q1 = self.critics.forward_member(0, &x).squeeze_dim(1);
-            let actor_loss = -Self::masked_mean(&q1, &mask);
+            let x = critic::critic_input(&obs_rot, &act_pi, batch.feat.as_ref());
+            let actor_loss = -critic::masked_mean(&self.critics.first(&x), &mask);
             Adam::zero_grad(&self.actor_params);
             actor_loss.backward();
             self.actor_opt.step(&self.actor_params);
-            // The critics' gradients from this pass are not theirs to use.
-            Adam::zero_grad(&self.critic_params);
-            nn::soft_update(&self.target_critics, &self.critics, xi);
+            self.critics.clear_gradients();
+            self.critics.soft_update(xi);
             stats.actor_loss = Some(nn::scalar(&actor_loss));
         }
         stats
@@ -238,13 +195,16 @@ impl Td3 {
         nn::tensor(&values, shape, self.device)
     }
 
+    fn named_state(&self) -> Vec<(String, Tensor)> {
+        let mut out = self.actors.named("actors");
+        out.extend(self.actor_opt.named("actor_opt"));
+        out
+    }
+
     /// Everything an exact resume needs, by name.
     pub fn named(&self) -> Vec<(String, Tensor)> {
-        let mut out = self.actors.named("actors");
-        out.extend(self.critics.named("critics"));
-        out.extend(self.target_critics.named("target_critics"));
-        out.extend(self.actor_opt.named("actor_opt"));
-        out.extend(self.critic_opt.named("critic_opt"));
+        let mut out = self.named_state();
+        out.extend(self.critics.named());
         out.push((
             "td3.updates".into(),
             Tensor::from_slice(&[self.updates as i64]),
@@ -259,23 +219,10 @@ impl Td3 {
     }
 
     pub fn load(&mut self, from: &std::collections::HashMap<String, Tensor>) -> Result<(), String> {
-        let mut all = self.actors.named("actors");
-        all.extend(self.critics.named("critics"));
-        all.extend(self.target_critics.named("target_critics"));
-        all.extend(self.actor_opt.named("actor_opt"));
-        all.extend(self.critic_opt.named("critic_opt"));
-        // The optimisers' step counts are plain numbers, not tensors they hold.
-        let (counts, tensors): (Vec<_>, Vec<_>) =
-            all.into_iter().partition(|(k, _)| k.ends_with(".steps"));
-        nn::load_named(&tensors, from)?;
-        for (name, _) in counts {
-            let steps = crate::learn::checkpoint::int(from, &name)?;
-            if name.starts_with("actor_opt") {
-                self.actor_opt.set_steps(steps);
-            } else {
-                self.critic_opt.set_steps(steps);
-            }
-        }
+        let named = self.named_state();
+        let opt = &mut self.actor_opt;
+        critic::load_with_optimisers(named, from, |_, steps| opt.set_steps(steps))?;
+        self.critics.load(from)?;
         self.updates = crate::learn::checkpoint::int(from, "td3.updates")? as u64;
         self.noise_rng
             .set_word_pos(crate::learn::checkpoint::word_pos(from, "td3.noise_rng")?);
@@ -284,7 +231,7 @@ impl Td3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::learn::replay::{Replay, Transition};
     use rand::RngExt;
@@ -338,41 +285,69 @@ mod tests {
         }
     }
 
-    #[test]
-    fn updates_lower_the_critic_loss_and_the_actors_learn_the_bandit() {
+    /// Trains `variant` on the bandit; returns the mean critic loss of the first and the last
+    /// 20 updates and the actions it then takes for two observations.
+    fn learn_the_bandit(variant: Td3Variant) -> (f64, f64, Vec<f32>) {
         let layout = Layout {
             agents: 2,
             obs_len: 2,
             feat_len: 0,
         };
-        let mut td3 = Td3::new(config(), layout, 1, Device::Cpu);
+        let mut td3 = Td3::new(config(), variant, layout, 1, Device::Cpu);
         let mut replay = Replay::new(layout, 1000);
         let mut rng = nn::rng(1, 1);
         bandit(&mut replay, &mut rng, 1000);
-        let mut first = None;
-        let mut last = 0.0;
+        let (mut first, mut last) = (0.0, 0.0);
         for k in 0..1500 {
             let b = replay.sample(&mut rng, 64, Device::Cpu);
             let s = td3.update(&b);
             if k < 20 {
-                first = Some(first.unwrap_or(0.0) + s.critic_loss / 20.0);
+                first += s.critic_loss / 20.0;
             }
             if k >= 1480 {
                 last += s.critic_loss / 20.0;
             }
         }
-        let first = first.unwrap();
-        assert!(last < first * 0.5, "critic loss {first} -> {last}");
-        // The actors now point near their targets.
         let obs = nn::tensor(&[0.5, -0.5, -0.3, 0.8], &[2, 1, 2], Device::Cpu);
-        let a = nn::values(&td3.act(&obs));
-        assert!(
-            (a[0] - 0.5).abs() < 0.2 && (a[1] + 0.5).abs() < 0.2,
-            "{a:?}"
-        );
-        assert!(
-            (a[3] + 0.3).abs() < 0.2 && (a[4] - 0.8).abs() < 0.2,
-            "{a:?}"
-        );
+        (first, last, nn::values(&td3.act(&obs)))
+    }
+
+    #[test]
+    fn updates_lower_the_critic_loss_and_the_actors_learn_the_bandit() {
+        for (name, variant) in [("td3", Td3Variant::TD3), ("ddpg", Td3Variant::DDPG)] {
+            let (first, last, a) = learn_the_bandit(variant);
+            assert!(last < first * 0.5, "{name}: critic loss {first} -> {last}");
+            // The actors now point near their targets.
+            assert!(
+                (a[0] - 0.5).abs() < 0.2 && (a[1] + 0.5).abs() < 0.2,
+                "{name}: {a:?}"
+            );
+            assert!(
+                (a[3] + 0.3).abs() < 0.2 && (a[4] - 0.8).abs() < 0.2,
+                "{name}: {a:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn ddpg_updates_its_actors_every_step_and_td3_every_second() {
+        let layout = Layout {
+            agents: 2,
+            obs_len: 2,
+            feat_len: 0,
+        };
+        let mut replay = Replay::new(layout, 100);
+        let mut rng = nn::rng(2, 1);
+        bandit(&mut replay, &mut rng, 100);
+        for (variant, actor_updates) in [(Td3Variant::TD3, 5), (Td3Variant::DDPG, 10)] {
+            let mut td3 = Td3::new(config(), variant, layout, 1, Device::Cpu);
+            let n = (0..10)
+                .filter(|_| {
+                    let b = replay.sample(&mut rng, 16, Device::Cpu);
+                    td3.update(&b).actor_loss.is_some()
+                })
+                .count();
+            assert_eq!(n, actor_updates, "{variant:?}");
+        }
     }
 }

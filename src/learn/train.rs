@@ -1,7 +1,9 @@
 //! Training (Algorithm 3): pretrain the DQPN and the FEN when the run needs them and they are
 //! not there yet, then episode after episode on task spaces sampled from the training set:
-//! decisions with exploration noise, transitions into the replay buffer, TD3 updates, and elite
-//! imitation on its schedule. Metrics go to `metrics.csv` (one row per episode); checkpoints
+//! exploring decisions, transitions into the replay buffer and updates after every decision (the
+//! off-policy learners) or into the rollout storage and an update when the round is over
+//! (MAPPO), and elite imitation on its schedule. Metrics go to `metrics.csv` (one row per
+//! episode; for MAPPO `critic_loss` is its value loss); checkpoints
 //! hold everything an exact resume needs and are written atomically.
 
 use crate::learn::checkpoint;
@@ -9,12 +11,12 @@ use crate::learn::config::{Algorithm, Preset};
 use crate::learn::dqpn;
 use crate::learn::elite::EliteSchedule;
 use crate::learn::fen::{self, Fen};
+use crate::learn::learner::Learner;
 use crate::learn::nn;
 use crate::learn::policy::{Policy, PolicyMeta};
 use crate::learn::replay::{Layout, Replay, Transition};
 use crate::learn::rollout::{DecisionRecord, Rollout};
 use crate::learn::steering::{self, Adjustment, ChangeEvent, EventLog, Progress, Steer};
-use crate::learn::td3::Td3;
 use crate::scenario::{Mission, RewardSection, Scenario};
 use crate::sim::batch::FinishedEpisode;
 use anyhow::{Context, bail};
@@ -114,9 +116,10 @@ pub struct Trainer {
     rollout: Rollout,
     /// Flies elite imitation's evaluation episodes (its own seeds).
     evaluation: Rollout,
-    td3: Td3,
+    learner: Learner,
     fen: Option<Fen>,
-    replay: Replay,
+    /// The off-policy learners' transitions (MAPPO keeps its own rollouts).
+    replay: Option<Replay>,
     elite: Option<EliteSchedule>,
     explore_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
@@ -233,8 +236,16 @@ impl Trainer {
             obs_len,
             feat_len,
         };
-        let td3 = Td3::new(l.clone(), layout, options.seed, options.device);
-        let replay = Replay::new(layout, l.replay);
+        let learner = Learner::new(
+            options.algorithm,
+            preset,
+            layout,
+            options.seed,
+            options.device,
+        );
+        let replay = learner
+            .is_off_policy()
+            .then(|| Replay::new(layout, l.replay));
         let elite = options
             .algorithm
             .uses_elite_imitation()
@@ -244,7 +255,7 @@ impl Trainer {
             tile_names,
             rollout,
             evaluation,
-            td3,
+            learner,
             fen,
             replay,
             elite,
@@ -327,24 +338,6 @@ impl Trainer {
         }
     }
 
-    /// Deterministic actions for every UAV of a batch.
-    fn greedy(td3: &Td3, obs: &[f32], feat: &[f32], device: Device, out: &mut [[f64; 3]]) {
-        let l = td3.layout();
-        let rows = obs.len() / (l.obs_len * l.agents);
-        let shape = |w: usize| [rows as i64, l.agents as i64, w as i64];
-        let o = nn::tensor(obs, &shape(l.obs_len), device);
-        let x = if l.feat_len > 0 {
-            Tensor::cat(&[o, nn::tensor(feat, &shape(l.feat_len), device)], 2)
-        } else {
-            o
-        };
-        let a = tch::no_grad(|| td3.act(&x.transpose(0, 1)).transpose(0, 1));
-        let v = nn::values(&a);
-        for (i, d) in out.iter_mut().enumerate() {
-            *d = [0, 1, 2].map(|c| v[i * 3 + c] as f64);
-        }
-    }
-
     /// One round: an episode in every training environment, learning as it goes, and elite
     /// imitation when it is due. Returns the rows written to `metrics.csv`.
     pub fn run_episode(&mut self) -> anyhow::Result<Vec<EpisodeRow>> {
@@ -365,8 +358,8 @@ impl Trainer {
         let device = self.options.device;
         let fen_len = self.rollout.fen_input_len();
         let l = self.options.preset.learner.clone();
-        let (mut critic_sum, mut actor_sum, mut critic_n, mut actor_n) = (0.0, 0.0, 0u64, 0u64);
-        let updates_before = self.td3.updates();
+        let mut stats = Vec::new();
+        let updates_before = self.learner.updates();
         let round_start = self.rollout.batch().position();
         {
             let fen = &self.fen;
@@ -388,6 +381,7 @@ impl Trainer {
                     }
                     Steer::Abandon => {
                         self.rollout.batch_mut().restore(round_start);
+                        self.learner.abandon_round();
                         return Ok(Round::Abandoned);
                     }
                 }
@@ -395,8 +389,8 @@ impl Trainer {
             let fen = &self.fen;
             let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
             let explore = &mut self.explore_rng;
-            let td3 = &self.td3;
-            let warm = self.decisions < l.warmup_decisions;
+            let learner = &mut self.learner;
+            let warm = learner.warms_up() && self.decisions < l.warmup_decisions;
             // Over the preset's episodes, not `--episodes`: a run resumed with a larger target
             // keeps the schedule it started with.
             let horizon = self.options.preset.episodes.max(1);
@@ -410,38 +404,32 @@ impl Trainer {
                     }
                     return;
                 }
-                Self::greedy(td3, obs, feat, device, out);
-                for d in out.iter_mut() {
-                    for c in d.iter_mut() {
-                        *c = (*c + sigma * nn::normal(explore)).clamp(-1.0, 1.0);
-                    }
-                }
+                learner.explore(obs, feat, sigma, explore, out);
             };
             let record = self
                 .rollout
                 .decide(&mut choose, &mut features, &mut |_| {})?;
-            store(
-                &mut self.replay,
-                &record,
-                self.obs_len,
-                self.rollout.feat_len(),
-            );
+            self.learner.observe(&record);
+            if let Some(replay) = self.replay.as_mut() {
+                store(replay, &record, self.obs_len, self.rollout.feat_len());
+            }
             self.decisions += 1;
             self.env_steps += record.env_steps;
             finished.extend(record.finished);
-            if self.decisions >= l.warmup_decisions && self.replay.len() >= l.batch {
+            if let Some(replay) = self.replay.as_mut()
+                && self.decisions >= l.warmup_decisions
+                && replay.len() >= l.batch
+            {
                 for _ in 0..l.updates_per_decision {
-                    let batch = self.replay.sample(&mut self.sample_rng, l.batch, device);
-                    let s = self.td3.update(&batch);
-                    critic_sum += s.critic_loss;
-                    critic_n += 1;
-                    if let Some(a) = s.actor_loss {
-                        actor_sum += a;
-                        actor_n += 1;
-                    }
+                    let batch = replay.sample(&mut self.sample_rng, l.batch, device);
+                    stats.push(self.learner.update(&batch));
                 }
             }
         }
+        stats.extend(self.learner.finish_round(&mut self.sample_rng));
+        let critic_n = stats.len();
+        let critic_sum: f64 = stats.iter().map(|s| s.critic_loss).sum();
+        let actor: Vec<f64> = stats.iter().filter_map(|s| s.actor_loss).collect();
         let mut rows = Vec::with_capacity(finished.len());
         for f in &finished {
             self.episode += 1;
@@ -457,8 +445,9 @@ impl Trainer {
                 collisions: f.metrics.collisions,
                 redundant: f.metrics.redundant,
                 critic_loss: (critic_n > 0).then(|| critic_sum / critic_n as f64),
-                actor_loss: (actor_n > 0).then(|| actor_sum / actor_n as f64),
-                updates: self.td3.updates() - updates_before,
+                actor_loss: (!actor.is_empty())
+                    .then(|| actor.iter().sum::<f64>() / actor.len() as f64),
+                updates: self.learner.updates() - updates_before,
                 decisions: self.decisions - decisions_before,
                 env_steps: self.env_steps - steps_before,
                 ei_vartheta: self.elite.map(|e| e.vartheta),
@@ -476,7 +465,7 @@ impl Trainer {
             let imitation = self
                 .elite
                 .as_mut()
-                .map(|s| s.imitate(&self.td3.actors, &rewards));
+                .map(|s| s.imitate(self.learner.actors(), &rewards));
             if let (Some(row), Some(i)) = (rows.last_mut(), imitation) {
                 row.ei_elite = Some(i.elite);
                 row.ei_overhead_s = Some(start.elapsed().as_secs_f64());
@@ -600,14 +589,14 @@ impl Trainer {
         let device = self.options.device;
         let fen_len = self.evaluation.fen_input_len();
         let fen = &self.fen;
-        let td3 = &self.td3;
+        let learner = &self.learner;
         let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
         let n = self.evaluation.uavs_per_env();
         let mut rewards = vec![Vec::new(); n];
         self.evaluation.begin(&mut features);
         while !self.evaluation.all_done() {
             self.evaluation.decide(
-                &mut |obs, feat, out| Self::greedy(td3, obs, feat, device, out),
+                &mut |obs, feat, out| learner.greedy(obs, feat, out),
                 &mut features,
                 &mut |batch| {
                     for (i, r) in batch.rewards().iter().enumerate() {
@@ -628,11 +617,11 @@ impl Trainer {
         Ok(self
             .elite
             .as_mut()
-            .map(|s| s.imitate(&self.td3.actors, &rewards).elite))
+            .map(|s| s.imitate(self.learner.actors(), &rewards).elite))
     }
 
     fn meta(&self) -> serde_json::Value {
-        let l = self.td3.layout();
+        let l = self.learner.layout();
         serde_json::json!({
             "format": CHECKPOINT_FORMAT,
             "version": 1,
@@ -653,8 +642,10 @@ impl Trainer {
 
     /// Writes the checkpoint and the policy, each atomically.
     pub fn checkpoint(&self) -> anyhow::Result<()> {
-        let mut tensors = self.td3.named();
-        tensors.extend(self.replay.named());
+        let mut tensors = self.learner.named();
+        if let Some(replay) = &self.replay {
+            tensors.extend(replay.named());
+        }
         let words = |v: u128| Tensor::from_slice(&checkpoint::u128_words(v));
         tensors.push(("rng.explore".into(), words(self.explore_rng.get_word_pos())));
         tensors.push(("rng.sample".into(), words(self.sample_rng.get_word_pos())));
@@ -675,7 +666,7 @@ impl Trainer {
         Policy::save(
             &self.options.out,
             &self.policy_meta(),
-            &self.td3.actors,
+            self.learner.actors(),
             self.fen.as_ref(),
         )?;
         Ok(())
@@ -686,7 +677,7 @@ impl Trainer {
     pub fn policy_snapshot(&self) -> Policy {
         Policy::from_parts(
             self.policy_meta(),
-            self.td3.actors.detached_copy(),
+            self.learner.actors().detached_copy(),
             self.fen.as_ref().map(Fen::detached_copy),
             self.options.device,
         )
@@ -698,7 +689,7 @@ impl Trainer {
             format: "terrasweep-policy".into(),
             version: 1,
             algorithm: self.options.algorithm,
-            agents: self.td3.layout().agents,
+            agents: self.learner.layout().agents,
             obs_len: self.obs_len,
             actor_hidden: self.options.preset.learner.actor_hidden.clone(),
             fen: self.fen.as_ref().map(|_| self.options.preset.fen.clone()),
@@ -728,15 +719,17 @@ impl Trainer {
                 )));
             }
         }
-        self.td3.load(&tensors).map_err(fail)?;
+        self.learner.load(&tensors).map_err(fail)?;
         let t = |k: &str| {
             tensors
                 .get(k)
                 .ok_or_else(|| fail(format!("it has no tensor {k}")))
         };
-        self.replay
-            .load(t("replay.data")?, t("replay.position")?)
-            .map_err(fail)?;
+        if let Some(replay) = self.replay.as_mut() {
+            replay
+                .load(t("replay.data")?, t("replay.position")?)
+                .map_err(fail)?;
+        }
         let word = |k: &str| checkpoint::word_pos(&tensors, k).map_err(fail);
         self.explore_rng.set_word_pos(word("rng.explore")?);
         self.sample_rng.set_word_pos(word("rng.sample")?);
@@ -1001,7 +994,7 @@ pub fn pretrain_fen(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A preset small enough to train in seconds (the integration tests use it too).
@@ -1036,11 +1029,16 @@ mod tests {
     }
 
     fn train(out: &Path, episodes: u64, resume: bool) -> Vec<EpisodeRow> {
-        let mut t = Trainer::new(
-            options(out, Algorithm::FaEimarl, episodes, resume),
-            &mut |_| {},
-        )
-        .unwrap();
+        train_with(Algorithm::FaEimarl, out, episodes, resume)
+    }
+
+    fn train_with(
+        algorithm: Algorithm,
+        out: &Path,
+        episodes: u64,
+        resume: bool,
+    ) -> Vec<EpisodeRow> {
+        let mut t = Trainer::new(options(out, algorithm, episodes, resume), &mut |_| {}).unwrap();
         // The loop `terrasweep train` runs: it checkpoints when due and at the end.
         let mut rows = Vec::new();
         while !t.is_finished() {
@@ -1102,24 +1100,54 @@ mod tests {
     }
 
     #[test]
+    fn every_baseline_trains_interrupted_and_resumed_as_one_run_straight_through() {
+        for algorithm in [Algorithm::Maddpg, Algorithm::Masac, Algorithm::Mappo] {
+            let (straight, split) = (dir("base-straight"), dir("base-split"));
+            let rows = train_with(algorithm, &straight.0, 4, false);
+            assert!(rows.iter().any(|r| r.updates > 0), "{algorithm} updated");
+            assert!(
+                rows.iter()
+                    .all(|r| r.ei_elite.is_none() && r.ei_delta.is_none())
+            );
+            train_with(algorithm, &split.0, 2, false);
+            train_with(algorithm, &split.0, 4, true);
+            assert_eq!(metrics(&straight.0), metrics(&split.0), "{algorithm}");
+            assert!(
+                !straight.0.join("fen").exists(),
+                "{algorithm} pretrained a FEN it does not use"
+            );
+        }
+    }
+
+    #[test]
     fn the_saved_policy_decides_as_the_trainer_does() {
-        let out = dir("policy");
-        let mut t =
-            Trainer::new(options(&out.0, Algorithm::FaEimarl, 2, false), &mut |_| {}).unwrap();
-        t.run_episode().unwrap();
-        t.run_episode().unwrap();
-        t.save_policy().unwrap();
-        let policy = crate::learn::policy::Policy::load(&out.0, Device::Cpu).unwrap();
-        // Mid-episode: the UAVs have sensed terrain and moved.
-        let env = &t.rollout.batch().envs()[0];
-        let (obs, feat) = t.rollout.observations();
-        let mut trained = vec![[0.0; 3]; env.uav_count()];
-        Trainer::greedy(&t.td3, obs, feat, Device::Cpu, &mut trained);
-        let mut flown = vec![[0.0; 3]; env.uav_count()];
-        policy.decide(env, &mut flown);
-        for (a, b) in trained.iter().zip(&flown) {
-            for c in 0..3 {
-                assert!((a[c] - b[c]).abs() < 1e-5, "{trained:?} vs {flown:?}");
+        for algorithm in [
+            Algorithm::FaEimarl,
+            Algorithm::Maddpg,
+            Algorithm::Masac,
+            Algorithm::Mappo,
+        ] {
+            let out = dir("policy");
+            let mut t = Trainer::new(options(&out.0, algorithm, 2, false), &mut |_| {}).unwrap();
+            t.run_episode().unwrap();
+            t.run_episode().unwrap();
+            t.save_policy().unwrap();
+            let policy = crate::learn::policy::Policy::load(&out.0, Device::Cpu).unwrap();
+            assert_eq!(policy.meta.algorithm, algorithm);
+            // Mid-episode: the UAVs have sensed terrain and moved.
+            let env = &t.rollout.batch().envs()[0];
+            let (obs, feat) = t.rollout.observations();
+            let mut trained = vec![[0.0; 3]; env.uav_count()];
+            t.learner.greedy(obs, feat, &mut trained);
+            let mut flown = vec![[0.0; 3]; env.uav_count()];
+            policy.decide(env, &mut flown);
+            for (a, b) in trained.iter().zip(&flown) {
+                for c in 0..3 {
+                    assert!(
+                        (a[c] - b[c]).abs() < 1e-5,
+                        "{algorithm}: {trained:?} vs {flown:?}"
+                    );
+                }
             }
         }
     }

@@ -2,6 +2,7 @@
 //! seeded random flight (`random`) and hovering in place (`hold`). Learned policies implement the
 //! same [`Pilot`] trait.
 
+pub mod evaluation;
 pub mod lawnmower;
 
 use crate::sim::Env;

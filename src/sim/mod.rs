@@ -32,7 +32,7 @@ use crate::sim::reward::RewardTerms;
 use crate::terrain::TaskTerrain;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// One UAV's state.
@@ -95,7 +95,7 @@ pub enum SimError {
 }
 
 /// The metrics of an episode so far (M1-M3 and the counters behind them).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
     /// M2: mean of the visitation map.
     pub coverage: f64,
@@ -124,7 +124,7 @@ impl EpisodeMetrics {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CommMetrics {
     pub broadcasts_sent: u64,
     pub broadcasts_received: u64,
