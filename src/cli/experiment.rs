@@ -161,6 +161,9 @@ mod enabled {
         if emit.is_some() {
             let mut pass_on = vec!["--seeds".to_string(), args.seeds.to_string()];
             pass_on.extend(["--episodes".into(), episodes.to_string()]);
+            if let Some(only) = &args.only {
+                pass_on.extend(["--only".into(), only.join(",")]);
+            }
             let e = experiment::slurm::emit(&plan, &options, &pass_on)?;
             println!(
                 "{} training task(s) and a collection job written to {}",

@@ -1,6 +1,6 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
 //! input, the bundled Fuji DEM, determinism, step invariants, the planner's targets, mission
-//! export, the learners' commands, and the app rendered offscreen and in a virtual X server.
+//! export, the learners' commands, the experiments, and the app rendered offscreen and in a virtual X server.
 
 // Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -12,6 +12,8 @@ mod cli;
 mod common;
 mod dem_readers;
 mod determinism;
+#[cfg(feature = "learn")]
+mod experiments;
 mod export;
 mod fuji;
 mod fuzzing;

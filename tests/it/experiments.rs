@@ -1,0 +1,150 @@
+//! `terrasweep experiment` with a preset small enough to train in seconds: a plan trained and
+//! collected, complete runs reused, unfinished ones resumed only when asked, the baselines'
+//! policies flown like FA-EIMARL's, and clear errors.
+
+use crate::common::{Scratch, terrasweep, terrasweep_fails, terrasweep_json};
+
+const TINY: &str = "tests/data/tiny-preset.toml";
+
+fn ok(args: &[&str]) -> String {
+    let out = terrasweep(args);
+    assert!(
+        out.status.success(),
+        "terrasweep {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn an_experiment_trains_every_algorithm_builds_its_products_and_reuses_complete_runs() {
+    let scratch = Scratch::new("experiment");
+    let out = scratch.0.to_str().unwrap();
+    let args = [
+        "experiment",
+        "table3",
+        "--preset",
+        TINY,
+        "--episodes",
+        "2",
+        "--out",
+        out,
+        "--jobs",
+        "2",
+    ];
+    let first = ok(&args);
+    assert!(first.contains("5 still to train"), "{first}");
+    assert!(first.contains("estimated training time"), "{first}");
+    for ext in ["csv", "md", "png"] {
+        assert!(
+            scratch.path(&format!("table3.{ext}")).is_file(),
+            "table3.{ext}"
+        );
+    }
+    let md = std::fs::read_to_string(scratch.path("table3.md")).unwrap();
+    for label in [
+        "FA-EIMARL",
+        "MATD3",
+        "MADDPG",
+        "MASAC",
+        "MAPPO",
+        "lawnmower",
+        "bound",
+    ] {
+        assert!(
+            md.contains(&format!("| {label}")),
+            "{label} missing from\n{md}"
+        );
+    }
+    assert!(
+        md.contains("| 1236 |") && md.contains("> 2000"),
+        "the paper's column: {md}"
+    );
+    assert!(md.contains("Budget: every run trains 2 episodes"), "{md}");
+    let csv = std::fs::read_to_string(scratch.path("table3.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 5 + 2, "{csv}");
+    let metrics = scratch.path("runs/mappo/seed-0/metrics.csv");
+    let before = std::fs::read_to_string(&metrics).unwrap();
+
+    // Again: nothing to train, the same runs, the same table (but for its date).
+    let second = ok(&args);
+    assert!(second.contains("0 still to train"), "{second}");
+    assert_eq!(std::fs::read_to_string(&metrics).unwrap(), before);
+
+    // Every baseline's policy flies where FA-EIMARL's does.
+    for algo in ["maddpg", "masac", "mappo"] {
+        let policy = scratch.path(&format!("runs/{algo}/seed-0"));
+        let report = terrasweep_json(&[
+            "eval",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--tiles",
+            "8",
+            "--episodes",
+            "1",
+            "--json",
+        ]);
+        assert_eq!(report["algorithm"], algo);
+        let bench = terrasweep_json(&[
+            "bench", "policy", "--algo", algo, "--preset", TINY, "--json",
+        ]);
+        assert!(bench["inference_ms"].as_f64().unwrap() > 0.0);
+        assert!(bench["updates_per_s"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn an_unfinished_plan_resumes_from_its_checkpoints_only_when_asked() {
+    let scratch = Scratch::new("experiment-resume");
+    let out = scratch.0.to_str().unwrap();
+    let run = scratch.path("runs/mappo/seed-0");
+    ok(&[
+        "train",
+        "--algo",
+        "mappo",
+        "--preset",
+        TINY,
+        "--episodes",
+        "1",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let plan = [
+        "experiment",
+        "table3",
+        "--preset",
+        TINY,
+        "--episodes",
+        "2",
+        "--out",
+        out,
+        "--only",
+        "mappo",
+    ];
+    let err = terrasweep_fails(&plan);
+    assert!(err.contains("--resume") && err.contains("seed-0"), "{err}");
+    let resumed = ok(&[&plan[..], &["--resume"]].concat());
+    assert!(resumed.contains("resumes after episode 1"), "{resumed}");
+    let rows = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 3, "{rows}");
+}
+
+#[test]
+fn experiment_mistakes_are_one_clear_error() {
+    for (args, expected) in [
+        (vec!["experiment", "table9"], "expected table3"),
+        (vec!["experiment", "table3", "--emit", "pbs"], "slurm only"),
+        (vec!["experiment", "table3", "--seeds", "0"], "--seeds"),
+        (
+            vec!["experiment", "table3", "--only", "ddpg"],
+            "unknown algorithm",
+        ),
+        (
+            vec!["experiment", "table3", "--out", "a", "--collect", "b"],
+            "different folders",
+        ),
+    ] {
+        let err = terrasweep_fails(&args);
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+}
