@@ -150,7 +150,13 @@ mod enabled {
             episodes,
             resume: args.resume,
             jobs,
-            device: device(device_choice).map_err(anyhow::Error::msg)?,
+            // The device is the jobs' business when the plan runs elsewhere.
+            device: if emit.is_some() {
+                tch::Device::Cpu
+            } else {
+                device(device_choice).map_err(anyhow::Error::msg)?
+            },
+            device_arg: args.device.clone(),
         };
         let plan = Plan::new(name, &options)?;
         let command = std::iter::once("terrasweep".to_string())

@@ -187,6 +187,8 @@ pub struct ExperimentOptions {
     /// Runs trained side by side.
     pub jobs: usize,
     pub device: Device,
+    /// `--device` as given (what the Slurm scripts pass on).
+    pub device_arg: String,
 }
 
 impl ExperimentOptions {
@@ -601,6 +603,7 @@ mod tests {
             resume: false,
             jobs: 1,
             device: Device::Cpu,
+            device_arg: "cpu".into(),
         }
     }
 

@@ -51,6 +51,8 @@ pub fn train_commands(
             &run.seed.to_string(),
             "--episodes",
             &options.episodes.to_string(),
+            "--device",
+            &options.device_arg,
             "--out",
             &dir.display().to_string(),
         ]
@@ -216,6 +218,7 @@ mod tests {
             resume: false,
             jobs: 1,
             device: tch::Device::Cpu,
+            device_arg: "cpu".into(),
         };
         let plan = Plan::new(Experiment::Table3, &options).unwrap();
         let e = emit(&plan, &options, &["--seeds".into(), "1".into()]).unwrap();
