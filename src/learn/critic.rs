@@ -7,6 +7,7 @@
 //! plus its agent's own feature: (o_i, o_i+1, ..., a_i, a_i+1, ..., f_i).
 
 use crate::learn::nn::{self, Activation, Adam, EnsembleMlp};
+use crate::learn::replay::{ACTION_LEN, Layout};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use tch::{Device, Kind, Tensor};
@@ -95,6 +96,22 @@ impl Critics {
         }
     }
 
+    /// `members` critics of every agent's observation and action and one agent's feature
+    /// (`layout`), hidden layers `hidden`.
+    pub fn centralised(
+        members: usize,
+        layout: Layout,
+        hidden: &[usize],
+        lr: f64,
+        init: &mut ChaCha8Rng,
+        device: Device,
+    ) -> Critics {
+        let mut sizes = vec![layout.agents * (layout.obs_len + ACTION_LEN) + layout.feat_len];
+        sizes.extend(hidden);
+        sizes.push(1);
+        Critics::new(members, &sizes, lr, init, device)
+    }
+
     fn all(net: &EnsembleMlp, x: &Tensor) -> Tensor {
         let s = x.size();
         let k = net.members() as i64;
@@ -177,4 +194,49 @@ pub fn normal_tensor(rng: &mut ChaCha8Rng, shape: &[i64], device: Device) -> Ten
     let count: i64 = shape.iter().product();
     let values: Vec<f32> = (0..count).map(|_| nn::normal(rng) as f32).collect();
     nn::tensor(&values, shape, device)
+}
+
+/// An off-policy learner's update count and noise generator, checkpointed under a prefix
+/// (`td3.updates`, `td3.noise_rng`).
+#[derive(Debug)]
+pub struct Counters {
+    prefix: &'static str,
+    pub updates: u64,
+    pub noise_rng: ChaCha8Rng,
+}
+
+impl Counters {
+    pub fn new(prefix: &'static str, seed: u64) -> Counters {
+        Counters {
+            prefix,
+            updates: 0,
+            noise_rng: nn::rng(seed, 11),
+        }
+    }
+
+    pub fn named(&self) -> Vec<(String, Tensor)> {
+        vec![
+            (
+                format!("{}.updates", self.prefix),
+                Tensor::from_slice(&[self.updates as i64]),
+            ),
+            (
+                format!("{}.noise_rng", self.prefix),
+                Tensor::from_slice(&crate::learn::checkpoint::u128_words(
+                    self.noise_rng.get_word_pos(),
+                )),
+            ),
+        ]
+    }
+
+    pub fn load(&mut self, from: &HashMap<String, Tensor>) -> Result<(), String> {
+        let p = self.prefix;
+        self.updates = crate::learn::checkpoint::int(from, &format!("{p}.updates"))? as u64;
+        self.noise_rng
+            .set_word_pos(crate::learn::checkpoint::word_pos(
+                from,
+                &format!("{p}.noise_rng"),
+            )?);
+        Ok(())
+    }
 }

@@ -196,10 +196,11 @@ impl Learner {
     }
 
     fn device(&self) -> Device {
-        self.actors()
-            .parameters()
-            .first()
-            .map_or(Device::Cpu, Tensor::device)
+        match self {
+            Learner::Td3(l) => l.device(),
+            Learner::Sac(l) => l.device(),
+            Learner::Ppo(l) => l.device(),
+        }
     }
 
     /// What followed an exploring decision (MAPPO stores it; the trainer keeps the

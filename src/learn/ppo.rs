@@ -194,6 +194,10 @@ impl Ppo {
         self.layout
     }
 
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
     pub fn updates(&self) -> u64 {
         self.updates
     }

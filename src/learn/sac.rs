@@ -8,7 +8,7 @@
 //! trained policy flies) is tanh of the mean. The noise comes from a seeded Rust generator, so
 //! a run is reproducible and resumes exactly.
 
-use crate::learn::critic::{self, Critics, Rotation};
+use crate::learn::critic::{self, Counters, Critics, Rotation};
 use crate::learn::learner::ActorHead;
 use crate::learn::nn::{self, Adam, EnsembleMlp};
 use crate::learn::replay::{ACTION_LEN, Batch, Layout};
@@ -77,9 +77,8 @@ pub struct Sac {
     actor_params: Vec<Tensor>,
     log_alpha: Tensor,
     alpha_opt: Adam,
-    updates: u64,
     rotation: Rotation,
-    noise_rng: ChaCha8Rng,
+    counters: Counters,
 }
 
 impl Sac {
@@ -99,10 +98,14 @@ impl Sac {
             &mut init,
             device,
         );
-        let mut critic_sizes = vec![n * (layout.obs_len + ACTION_LEN) + layout.feat_len];
-        critic_sizes.extend(&config.critic_hidden);
-        critic_sizes.push(1);
-        let critics = Critics::new(2, &critic_sizes, config.critic_lr, &mut init, device);
+        let critics = Critics::centralised(
+            2,
+            layout,
+            &config.critic_hidden,
+            config.critic_lr,
+            &mut init,
+            device,
+        );
         let actor_params = actors.parameters();
         let log_alpha = Tensor::from_slice(&[sac.initial_alpha.ln() as f32])
             .to_device(device)
@@ -118,9 +121,8 @@ impl Sac {
             critics,
             actor_params,
             log_alpha,
-            updates: 0,
             rotation: Rotation::new(n, device),
-            noise_rng: nn::rng(seed, 11),
+            counters: Counters::new("sac", seed),
         }
     }
 
@@ -128,8 +130,12 @@ impl Sac {
         self.layout
     }
 
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
     pub fn updates(&self) -> u64 {
-        self.updates
+        self.counters.updates
     }
 
     pub fn alpha(&self) -> f64 {
@@ -162,7 +168,7 @@ impl Sac {
         if let Some(last) = shape.last_mut() {
             *last = ACTION_LEN as i64;
         }
-        let noise = critic::normal_tensor(&mut self.noise_rng, &shape, self.device);
+        let noise = critic::normal_tensor(&mut self.counters.noise_rng, &shape, self.device);
         sample(&output, &noise)
     }
 
@@ -191,7 +197,7 @@ impl Sac {
         });
         let x = critic::critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
         let critic_loss = self.critics.regress(&x, &target, &mask);
-        self.updates += 1;
+        self.counters.updates += 1;
 
         let input = critic::actor_input(&batch.obs, batch.feat.as_ref());
         let (own, log_prob) = self.draw(&input);
@@ -235,16 +241,7 @@ impl Sac {
     pub fn named(&self) -> Vec<(String, Tensor)> {
         let mut out = self.named_state();
         out.extend(self.critics.named());
-        out.push((
-            "sac.updates".into(),
-            Tensor::from_slice(&[self.updates as i64]),
-        ));
-        out.push((
-            "sac.noise_rng".into(),
-            Tensor::from_slice(&crate::learn::checkpoint::u128_words(
-                self.noise_rng.get_word_pos(),
-            )),
-        ));
+        out.extend(self.counters.named());
         out
     }
 
@@ -259,9 +256,7 @@ impl Sac {
             }
         })?;
         self.critics.load(from)?;
-        self.updates = crate::learn::checkpoint::int(from, "sac.updates")? as u64;
-        self.noise_rng
-            .set_word_pos(crate::learn::checkpoint::word_pos(from, "sac.noise_rng")?);
+        self.counters.load(from)?;
         Ok(())
     }
 }

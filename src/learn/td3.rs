@@ -10,11 +10,10 @@
 //! the baselines differ from FA-EIMARL's learner only in what their names say.
 
 use crate::learn::config::Td3Variant;
-use crate::learn::critic::{self, Critics, Rotation};
+use crate::learn::critic::{self, Counters, Critics, Rotation};
 use crate::learn::learner::ActorHead;
 use crate::learn::nn::{self, Adam, EnsembleMlp};
 use crate::learn::replay::{ACTION_LEN, Batch, Layout};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
@@ -65,9 +64,8 @@ pub struct Td3 {
     critics: Critics,
     actor_opt: Adam,
     actor_params: Vec<Tensor>,
-    updates: u64,
     rotation: Rotation,
-    noise_rng: ChaCha8Rng,
+    counters: Counters,
 }
 
 impl Td3 {
@@ -87,13 +85,10 @@ impl Td3 {
             &mut init,
             device,
         );
-        let critic_in = n * (layout.obs_len + ACTION_LEN) + layout.feat_len;
-        let mut critic_sizes = vec![critic_in];
-        critic_sizes.extend(&config.critic_hidden);
-        critic_sizes.push(1);
-        let critics = Critics::new(
+        let critics = Critics::centralised(
             variant.critics,
-            &critic_sizes,
+            layout,
+            &config.critic_hidden,
             config.critic_lr,
             &mut init,
             device,
@@ -108,9 +103,8 @@ impl Td3 {
             actors,
             critics,
             actor_params,
-            updates: 0,
             rotation: Rotation::new(n, device),
-            noise_rng: nn::rng(seed, 11),
+            counters: Counters::new("td3", seed),
         }
     }
 
@@ -118,8 +112,12 @@ impl Td3 {
         self.layout
     }
 
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
     pub fn updates(&self) -> u64 {
-        self.updates
+        self.counters.updates
     }
 
     /// Deterministic actions. `input`: `[agents, batch, obs + feat]` -> `[agents, batch, 3]`.
@@ -162,13 +160,13 @@ impl Td3 {
         });
         let x = critic::critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
         let critic_loss = self.critics.regress(&x, &target, &mask);
-        self.updates += 1;
+        self.counters.updates += 1;
 
         let mut stats = UpdateStats {
             critic_loss,
             actor_loss: None,
         };
-        if self.updates.is_multiple_of(policy_delay) {
+        if self.counters.updates.is_multiple_of(policy_delay) {
             let own = self
                 .actors
                 .forward(&critic::actor_input(&batch.obs, batch.feat.as_ref()));
@@ -190,7 +188,7 @@ impl Td3 {
         let count: i64 = shape.iter().product();
         let (sigma, clip) = (self.config.policy_noise, self.config.noise_clip);
         let values: Vec<f32> = (0..count)
-            .map(|_| (nn::normal(&mut self.noise_rng) * sigma).clamp(-clip, clip) as f32)
+            .map(|_| (nn::normal(&mut self.counters.noise_rng) * sigma).clamp(-clip, clip) as f32)
             .collect();
         nn::tensor(&values, shape, self.device)
     }
@@ -205,16 +203,7 @@ impl Td3 {
     pub fn named(&self) -> Vec<(String, Tensor)> {
         let mut out = self.named_state();
         out.extend(self.critics.named());
-        out.push((
-            "td3.updates".into(),
-            Tensor::from_slice(&[self.updates as i64]),
-        ));
-        out.push((
-            "td3.noise_rng".into(),
-            Tensor::from_slice(&crate::learn::checkpoint::u128_words(
-                self.noise_rng.get_word_pos(),
-            )),
-        ));
+        out.extend(self.counters.named());
         out
     }
 
@@ -223,9 +212,7 @@ impl Td3 {
         let opt = &mut self.actor_opt;
         critic::load_with_optimisers(named, from, |_, steps| opt.set_steps(steps))?;
         self.critics.load(from)?;
-        self.updates = crate::learn::checkpoint::int(from, "td3.updates")? as u64;
-        self.noise_rng
-            .set_word_pos(crate::learn::checkpoint::word_pos(from, "td3.noise_rng")?);
+        self.counters.load(from)?;
         Ok(())
     }
 }
@@ -235,6 +222,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::learn::replay::{Replay, Transition};
     use rand::RngExt;
+    use rand_chacha::ChaCha8Rng;
 
     pub fn config() -> Td3Config {
         Td3Config {

@@ -102,6 +102,17 @@ struct EvalCache {
     overall: EvalSummary,
 }
 
+/// Held-out figures of several seeds' runs: means (completion time: mean, min, max) and the
+/// episodes that reached M_th of all flown.
+#[derive(Debug, Clone, Copy)]
+struct OverSeeds {
+    completion_s: (f64, f64, f64),
+    coverage: f64,
+    reward_per_agent: f64,
+    completed: usize,
+    episodes: usize,
+}
+
 pub struct Collector<'a> {
     options: &'a ExperimentOptions,
     provenance: Provenance,
@@ -353,6 +364,23 @@ impl<'a> Collector<'a> {
         Ok(cache)
     }
 
+    /// Runs' held-out evaluations, over their seeds.
+    fn held_out_over_seeds(&self, runs: &[RunData]) -> anyhow::Result<OverSeeds> {
+        let evals: Vec<EvalCache> = runs
+            .iter()
+            .map(|r| self.held_out(r))
+            .collect::<anyhow::Result<_>>()?;
+        let of =
+            |f: fn(&EvalSummary) -> f64| evals.iter().map(|e| f(&e.overall)).collect::<Vec<_>>();
+        Ok(OverSeeds {
+            completion_s: spread(&of(|o| o.completion_time_s)),
+            coverage: spread(&of(|o| o.coverage)).0,
+            reward_per_agent: spread(&of(|o| o.reward_per_agent)).0,
+            completed: evals.iter().map(|e| e.overall.completed).sum(),
+            episodes: evals.iter().map(|e| e.overall.episodes).sum(),
+        })
+    }
+
     /// The lawnmower on the held-out task spaces, same seeds (cached in `OUT/`).
     fn lawnmower(&self) -> anyhow::Result<EvalSummary> {
         let path = self.out().join("eval-lawnmower.json");
@@ -438,6 +466,26 @@ impl<'a> Collector<'a> {
         Ok(())
     }
 
+    /// `p`'s PNG: our value beside the paper's in each group.
+    fn bars_beside_paper(
+        &self,
+        p: Experiment,
+        title: &str,
+        y_label: &str,
+        groups: &[(String, Vec<Option<f64>>)],
+        log: bool,
+    ) -> anyhow::Result<()> {
+        plot::bars(
+            &self.png(p),
+            title,
+            y_label,
+            &["terrasweep", "paper"],
+            groups,
+            log,
+        )?;
+        Ok(())
+    }
+
     fn png(&self, p: Experiment) -> PathBuf {
         self.out().join(format!("{p}.png"))
     }
@@ -462,15 +510,9 @@ impl<'a> Collector<'a> {
         );
         let mut groups = Vec::new();
         for (a, rs) in &runs {
-            let evals: Vec<EvalCache> = rs
-                .iter()
-                .map(|r| self.held_out(r))
-                .collect::<anyhow::Result<_>>()?;
-            let times: Vec<f64> = evals.iter().map(|e| e.overall.completion_time_s).collect();
-            let coverage = spread(&evals.iter().map(|e| e.overall.coverage).collect::<Vec<_>>()).0;
-            let completed: usize = evals.iter().map(|e| e.overall.completed).sum();
-            let episodes: usize = evals.iter().map(|e| e.overall.episodes).sum();
-            let (mean, lo, hi) = spread(&times);
+            let h = self.held_out_over_seeds(rs)?;
+            let (mean, lo, hi) = h.completion_s;
+            let (coverage, completed, episodes) = (h.coverage, h.completed, h.episodes);
             let paper = paper_table3(*a);
             let _ = writeln!(
                 md,
@@ -516,11 +558,10 @@ impl<'a> Collector<'a> {
              (> 2000 s); it is drawn at 2000 s in the plot. `{}.png` plots both columns.",
             Experiment::Table3
         );
-        plot::bars(
-            &self.png(Experiment::Table3),
+        self.bars_beside_paper(
+            Experiment::Table3,
             "Table 3: mean completion time on the held-out task spaces",
             "completion time (s)",
-            &["terrasweep", "paper"],
             &groups,
             false,
         )?;
@@ -646,11 +687,10 @@ impl<'a> Collector<'a> {
                 vec![Some(ms), Some(PAPER_TABLE4_MS[i])],
             ));
         }
-        plot::bars(
-            &self.png(Experiment::Table4),
+        self.bars_beside_paper(
+            Experiment::Table4,
             "Table 4: inference per decision step",
             "ms (log)",
-            &["terrasweep", "paper"],
             &groups,
             true,
         )?;
@@ -696,25 +736,8 @@ impl<'a> Collector<'a> {
         );
         let mut groups = Vec::new();
         for (n, rs) in &all {
-            let evals: Vec<EvalCache> = rs
-                .iter()
-                .map(|r| self.held_out(r))
-                .collect::<anyhow::Result<_>>()?;
-            let per_agent = spread(
-                &evals
-                    .iter()
-                    .map(|e| e.overall.reward_per_agent)
-                    .collect::<Vec<_>>(),
-            )
-            .0;
-            let time = spread(
-                &evals
-                    .iter()
-                    .map(|e| e.overall.completion_time_s)
-                    .collect::<Vec<_>>(),
-            )
-            .0;
-            let coverage = spread(&evals.iter().map(|e| e.overall.coverage).collect::<Vec<_>>()).0;
+            let h = self.held_out_over_seeds(rs)?;
+            let (per_agent, time, coverage) = (h.reward_per_agent, h.completion_s.0, h.coverage);
             let paper = FLEETS
                 .iter()
                 .position(|f| f == n)
@@ -734,11 +757,10 @@ impl<'a> Collector<'a> {
             );
             groups.push((format!("{n} UAVs"), vec![Some(total), paper]));
         }
-        plot::bars(
-            &self.png(Experiment::Table5),
+        self.bars_beside_paper(
+            Experiment::Table5,
             "Table 5: total task reward against fleet size",
             "reward",
-            &["terrasweep", "paper"],
             &groups,
             false,
         )?;
@@ -798,11 +820,10 @@ impl<'a> Collector<'a> {
                 vec![Some(exact_ms), Some(525.9)],
             ),
         ];
-        plot::bars(
-            &self.png(Experiment::Table6),
+        self.bars_beside_paper(
+            Experiment::Table6,
             "Table 6: time per DP detection quality",
             "ms (log)",
-            &["terrasweep", "paper"],
             &groups,
             true,
         )?;
@@ -900,11 +921,10 @@ impl<'a> Collector<'a> {
                 vec![Some(spread(&total_ms).0), Some(872.2)],
             ),
         ];
-        plot::bars(
-            &self.png(Experiment::Table7),
+        self.bars_beside_paper(
+            Experiment::Table7,
             "Table 7: elite imitation overhead",
             "ms (log)",
-            &["terrasweep", "paper"],
             &groups,
             true,
         )?;
@@ -953,11 +973,10 @@ impl<'a> Collector<'a> {
             );
             groups.push((a.label().to_string(), vec![Some(ms), paper]));
         }
-        plot::bars(
-            &self.png(Experiment::Table8),
+        self.bars_beside_paper(
+            Experiment::Table8,
             "Table 8: inference per decision step",
             "ms (log)",
-            &["terrasweep", "paper"],
             &groups,
             true,
         )?;
