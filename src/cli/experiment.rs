@@ -82,6 +82,10 @@ mod enabled {
         }
     }
 
+    fn product_steps(episodes: u64) -> u64 {
+        (episodes / 100).max(1)
+    }
+
     /// One bar over the whole plan's episodes.
     struct Bar(indicatif::ProgressBar);
 
@@ -90,8 +94,14 @@ mod enabled {
             self.0.inc(episodes);
         }
 
+        /// On the bar's line on a terminal; a line of its own otherwise (logs, Slurm).
         fn message(&self, text: &str) {
-            if !text.contains("epoch") {
+            if text.contains("epoch") {
+                return;
+            }
+            if self.0.is_hidden() {
+                eprintln!("{text}");
+            } else {
                 self.0.set_message(text.to_string());
             }
         }
@@ -180,7 +190,15 @@ mod enabled {
             return Ok(());
         }
 
-        let say = |m: &str| eprintln!("{m}");
+        // One bar over the whole plan: the episodes to train, then the products (each weighed
+        // as a hundredth of the training, at least one step).
+        let bar = crate::cli::progress(plan.products.len() as u64, "");
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "[{bar:30}] {percent}% of the plan ({elapsed} so far, {eta} to go) {msg}",
+        ) {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        let mut episodes = 0;
         if args.collect.is_none() {
             let pending = plan.pending(&options);
             let estimate = experiment::estimate(&plan, &options)?;
@@ -219,19 +237,14 @@ mod enabled {
                 return Ok(());
             }
             plan.check_resumable(&options)?;
-            let total: u64 = pending
+            episodes = pending
                 .iter()
                 .map(|(_, s)| match s {
                     RunState::Partial(e) => options.episodes.saturating_sub(*e),
                     _ => options.episodes,
                 })
                 .sum();
-            let bar = crate::cli::progress(total, "training");
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "[{bar:30}] {pos}/{len} episodes ({elapsed} so far, {eta} to go) {msg}",
-            ) {
-                bar.set_style(style.progress_chars("=> "));
-            }
+            bar.set_length(episodes + product_steps(episodes) * plan.products.len() as u64);
             let _ = ctrlc::set_handler(|| {
                 if INTERRUPTS.fetch_add(1, Ordering::SeqCst) >= 1 {
                     eprintln!("\nquitting without new checkpoints; the last ones are kept");
@@ -245,8 +258,8 @@ mod enabled {
             });
             let progress = Bar(bar.clone());
             experiment::train(&plan, &options, &STOP, &progress)?;
-            bar.finish_and_clear();
             if STOP.load(Ordering::SeqCst) {
+                bar.finish_and_clear();
                 println!(
                     "interrupted: every run is checkpointed; continue with the same command and \
                      --resume"
@@ -254,10 +267,12 @@ mod enabled {
                 return Ok(());
             }
         }
+        let say = |m: &str| Bar(bar.clone()).message(m);
         let collector = Collector::new(&options, Provenance::now(command), &say)?;
-        let written = collector
-            .collect(&plan.products)
-            .context("some products could not be built")?;
+        let steps = product_steps(episodes);
+        let written = collector.collect(&plan.products, &|_| bar.inc(steps));
+        bar.finish_and_clear();
+        let written = written.context("some products could not be built")?;
         for path in written {
             println!("{}", path.display());
         }

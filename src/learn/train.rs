@@ -1101,7 +1101,12 @@ pub(crate) mod tests {
 
     #[test]
     fn every_baseline_trains_interrupted_and_resumed_as_one_run_straight_through() {
-        for algorithm in [Algorithm::Maddpg, Algorithm::Masac, Algorithm::Mappo] {
+        for algorithm in [
+            Algorithm::Matd3,
+            Algorithm::Maddpg,
+            Algorithm::Masac,
+            Algorithm::Mappo,
+        ] {
             let (straight, split) = (dir("base-straight"), dir("base-split"));
             let rows = train_with(algorithm, &straight.0, 4, false);
             assert!(rows.iter().any(|r| r.updates > 0), "{algorithm} updated");

@@ -206,9 +206,13 @@ impl<'a> Collector<'a> {
         &self.options.out
     }
 
-    /// Builds `products`; a product that fails does not stop the others (their errors come
-    /// together at the end).
-    pub fn collect(&self, products: &[Experiment]) -> anyhow::Result<Vec<PathBuf>> {
+    /// Builds `products`, calling `built` after each; a product that fails does not stop the
+    /// others (their errors come together at the end).
+    pub fn collect(
+        &self,
+        products: &[Experiment],
+        built: &dyn Fn(Experiment),
+    ) -> anyhow::Result<Vec<PathBuf>> {
         std::fs::create_dir_all(self.out())
             .with_context(|| format!("cannot create {}", self.out().display()))?;
         let mut written = Vec::new();
@@ -219,6 +223,7 @@ impl<'a> Collector<'a> {
                 Ok(()) => written.push(self.out().join(format!("{p}.md"))),
                 Err(e) => failures.push(format!("{p}: {e:#}")),
             }
+            built(p);
         }
         if !failures.is_empty() {
             bail!("{}", failures.join("\n"));
