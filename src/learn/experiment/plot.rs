@@ -96,6 +96,29 @@ fn text<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
+/// `v` to three significant digits (no exponent).
+fn significant(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let decimals = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// Axis numbers with as many decimals as a span of `span` needs.
+fn number_format(span: f64) -> impl Fn(&f64) -> String {
+    let decimals = if span >= 50.0 {
+        0
+    } else if span >= 5.0 {
+        1
+    } else if span >= 0.5 {
+        2
+    } else {
+        4
+    };
+    move |v: &f64| format!("{v:.decimals$}")
+}
+
 fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
@@ -132,8 +155,11 @@ pub fn curves(
             .y_label_area_size(72)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(text)?;
+        let y_format = number_format(y1 - y0);
         chart
             .configure_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&y_format)
             .x_desc(x_label)
             .y_desc(y_label)
             .label_style((FONT, 16))
@@ -218,6 +244,7 @@ pub fn bars(
                     .disable_x_mesh()
                     .x_labels(2 * n + 1)
                     .x_label_formatter(&label_of)
+                    .y_label_formatter(&|v| significant(*v))
                     .y_desc(y_label)
                     .label_style((FONT, 16))
                     .axis_desc_style((FONT, 18))
@@ -289,6 +316,8 @@ pub fn top_view(
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .x_desc("east (m)")
             .y_desc("north (m)")
             .label_style((FONT, 15))
@@ -359,6 +388,15 @@ mod tests {
         let mut buf = vec![0; reader.output_buffer_size().unwrap()];
         let info = reader.next_frame(&mut buf).unwrap();
         (info, buf)
+    }
+
+    #[test]
+    fn axis_numbers_have_the_digits_their_size_needs() {
+        assert_eq!(significant(1839.0), "1839");
+        assert_eq!(significant(0.02661), "0.0266");
+        assert_eq!(significant(34.76), "34.8");
+        assert_eq!(number_format(2000.0)(&1500.0), "1500");
+        assert_eq!(number_format(1.0)(&0.5), "0.50");
     }
 
     #[test]
