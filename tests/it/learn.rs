@@ -209,7 +209,7 @@ fn learning_commands_report_bad_input_clearly() {
     let run = scratch.path("run");
     let run_s = run.to_str().unwrap();
     let err = terrasweep_fails(&[
-        "train", "--algo", "maddpg", "--preset", "quick", "--out", run_s,
+        "train", "--algo", "qmix", "--preset", "quick", "--out", run_s,
     ]);
     assert!(err.contains("unknown algorithm"), "{err}");
     let err = terrasweep_fails(&["train", "--preset", "fastest", "--out", run_s]);
