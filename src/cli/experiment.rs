@@ -236,7 +236,6 @@ mod enabled {
             if args.dry_run {
                 return Ok(());
             }
-            plan.check_resumable(&options)?;
             episodes = pending
                 .iter()
                 .map(|(_, s)| match s {
