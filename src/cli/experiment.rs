@@ -201,7 +201,7 @@ mod enabled {
         let mut episodes = 0;
         if args.collect.is_none() {
             let pending = plan.pending(&options);
-            let estimate = experiment::estimate(&plan, &options)?;
+            let estimate = experiment::estimate(&pending, &options)?;
             println!(
                 "experiment {name}, preset {}: {} training run(s) of {} episodes, {} still to \
                  train; then {}",
@@ -256,7 +256,7 @@ mod enabled {
                 );
             });
             let progress = Bar(bar.clone());
-            experiment::train(&plan, &options, &STOP, &progress)?;
+            experiment::train(&pending, &options, &STOP, &progress)?;
             if STOP.load(Ordering::SeqCst) {
                 bar.finish_and_clear();
                 println!(

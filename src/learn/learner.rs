@@ -141,12 +141,6 @@ impl Learner {
         !matches!(self, Learner::Ppo(_))
     }
 
-    /// Whether the first decisions of a run are uniform random (the off-policy learners'
-    /// warm-up; an on-policy learner must learn from its own policy's decisions).
-    pub fn warms_up(&self) -> bool {
-        self.is_off_policy()
-    }
-
     /// Deterministic decisions for every UAV of a batch (`obs`, `feat` as the rollout gives
     /// them).
     pub fn greedy(&self, obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]) {

@@ -98,9 +98,17 @@ struct Step {
     value: Vec<f32>,
     reward: Vec<f32>,
     active: Vec<f32>,
-    next_obs: Vec<f32>,
     discount: f32,
     terminal: bool,
+}
+
+/// One environment's decisions of the round.
+#[derive(Debug, Clone, Default)]
+struct Rollout {
+    steps: Vec<Step>,
+    /// The observation after the last step, to bootstrap from if that step did not end the
+    /// episode.
+    next_obs: Vec<f32>,
 }
 
 /// What the last exploring decision drew, for every UAV of the batch.
@@ -128,7 +136,7 @@ pub struct Ppo {
     updates: u64,
     drawn: Drawn,
     /// Per environment, the round's decisions so far.
-    storage: Vec<Vec<Step>>,
+    storage: Vec<Rollout>,
 }
 
 fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, x: &Tensor) -> Tensor {
@@ -251,14 +259,15 @@ impl Ppo {
         let n = self.layout.agents;
         let (ol, fl) = (self.layout.obs_len, self.layout.feat_len);
         if self.storage.len() != r.decided.len() {
-            self.storage = vec![Vec::new(); r.decided.len()];
+            self.storage = vec![Rollout::default(); r.decided.len()];
         }
         for (e, &decided) in r.decided.iter().enumerate() {
             if !decided {
                 continue;
             }
             let u = e * n..(e + 1) * n;
-            self.storage[e].push(Step {
+            let rollout = &mut self.storage[e];
+            rollout.steps.push(Step {
                 obs: r.obs[u.start * ol..u.end * ol].to_vec(),
                 feat: r.feat[u.start * fl..u.end * fl].to_vec(),
                 drawn: self.drawn.actions[u.start * ACTION_LEN..u.end * ACTION_LEN].to_vec(),
@@ -266,10 +275,13 @@ impl Ppo {
                 value: self.drawn.value[u.clone()].to_vec(),
                 reward: r.rewards[u.clone()].to_vec(),
                 active: r.active[u.clone()].to_vec(),
-                next_obs: r.next_obs[u.start * ol..u.end * ol].to_vec(),
                 discount: r.discounts[e],
                 terminal: r.outcomes[e].terminated,
             });
+            rollout.next_obs.clear();
+            rollout
+                .next_obs
+                .extend_from_slice(&r.next_obs[u.start * ol..u.end * ol]);
         }
     }
 
@@ -279,15 +291,16 @@ impl Ppo {
     }
 
     /// Advantages and returns (`[steps * agents]` each, step-major) of one environment's
-    /// decisions.
-    fn advantages(&self, steps: &[Step]) -> (Vec<f64>, Vec<f64>) {
+    /// decisions; an episode's end cuts the recursion.
+    fn advantages(&self, rollout: &Rollout) -> (Vec<f64>, Vec<f64>) {
+        let steps = &rollout.steps;
         let n = self.layout.agents;
         let scale = self.config.reward_scale;
         let lambda = self.ppo.gae_lambda;
         let last_value = match steps.last() {
             Some(last) if !last.terminal => {
                 let obs = nn::tensor(
-                    &last.next_obs,
+                    &rollout.next_obs,
                     &[1, n as i64, self.layout.obs_len as i64],
                     self.device,
                 );
@@ -301,6 +314,9 @@ impl Ppo {
         for i in 0..n {
             let (mut next_value, mut next_advantage) = (last_value[i] as f64, 0.0);
             for (t, step) in steps.iter().enumerate().rev() {
+                if step.terminal {
+                    (next_value, next_advantage) = (0.0, 0.0);
+                }
                 let v = step.value[i] as f64;
                 let discount = step.discount as f64;
                 let delta = step.reward[i] as f64 * scale + discount * next_value - v;
@@ -318,7 +334,7 @@ impl Ppo {
     /// `critic_loss` is the value loss, `actor_loss` the clipped surrogate's.
     pub fn finish_round(&mut self, rng: &mut ChaCha8Rng) -> Vec<UpdateStats> {
         let storage = std::mem::take(&mut self.storage);
-        let steps: Vec<&Step> = storage.iter().flatten().collect();
+        let steps: Vec<&Step> = storage.iter().flat_map(|r| &r.steps).collect();
         if steps.is_empty() {
             return Vec::new();
         }
@@ -508,11 +524,13 @@ mod tests {
             value: vec![value],
             reward: vec![reward],
             active: vec![1.0],
-            next_obs: vec![0.0],
             discount: 0.9,
             terminal,
         };
-        let (a, r) = ppo.advantages(&[step(1.0, 2.0, false), step(3.0, 4.0, true)]);
+        let (a, r) = ppo.advantages(&Rollout {
+            steps: vec![step(1.0, 2.0, false), step(3.0, 4.0, true)],
+            next_obs: vec![0.0],
+        });
         // delta_1 = 4 - 3 = 1 (terminal); delta_0 = 2 + 0.9 * 3 - 1 = 3.7;
         // A_0 = 3.7 + 0.9 * 0.5 * 1 = 4.15.
         assert!(
@@ -522,6 +540,15 @@ mod tests {
         assert!(
             (r[1] - 4.0).abs() < 1e-6 && (r[0] - 5.15).abs() < 1e-6,
             "{r:?}"
+        );
+        // An episode that ends inside the rollout takes nothing from the one after it.
+        let (a, _) = ppo.advantages(&Rollout {
+            steps: vec![step(1.0, 2.0, true), step(3.0, 4.0, true)],
+            next_obs: vec![0.0],
+        });
+        assert!(
+            (a[0] - 1.0).abs() < 1e-6 && (a[1] - 1.0).abs() < 1e-6,
+            "{a:?}"
         );
     }
 

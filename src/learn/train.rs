@@ -390,7 +390,9 @@ impl Trainer {
             let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
             let explore = &mut self.explore_rng;
             let learner = &mut self.learner;
-            let warm = learner.warms_up() && self.decisions < l.warmup_decisions;
+            // Only off-policy learners warm up on uniform random decisions: an on-policy one
+            // must learn from its own policy's.
+            let warm = learner.is_off_policy() && self.decisions < l.warmup_decisions;
             // Over the preset's episodes, not `--episodes`: a run resumed with a larger target
             // keeps the schedule it started with.
             let horizon = self.options.preset.episodes.max(1);

@@ -263,23 +263,7 @@ impl<'a> Collector<'a> {
             seed: 0,
             preset_fleet: uavs == self.fleet,
         };
-        let group = spec.dir(self.out());
-        let Some(parent) = group.parent() else {
-            return Ok(Vec::new());
-        };
-        let mut seeds: Vec<u64> = match std::fs::read_dir(parent) {
-            Ok(entries) => entries
-                .filter_map(|e| e.ok())
-                .filter_map(|e| {
-                    e.file_name()
-                        .to_str()
-                        .and_then(|n| n.strip_prefix("seed-"))
-                        .and_then(|s| s.parse().ok())
-                })
-                .collect(),
-            Err(_) => Vec::new(),
-        };
-        seeds.sort();
+        let seeds = spec.seeds_present(self.out());
         let mut out = Vec::new();
         for seed in seeds {
             let spec = RunSpec { seed, ..spec };

@@ -231,6 +231,26 @@ impl RunSpec {
     pub fn label(&self) -> String {
         format!("{} {} UAVs seed {}", self.algorithm, self.uavs, self.seed)
     }
+
+    /// The seeds of this run's group (same algorithm and fleet) that have a folder under `out`,
+    /// in ascending order; none if the group's folder does not exist.
+    pub fn seeds_present(&self, out: &Path) -> Vec<u64> {
+        let group = self.dir(out);
+        let Some(Ok(entries)) = group.parent().map(std::fs::read_dir) else {
+            return Vec::new();
+        };
+        let mut seeds: Vec<u64> = entries
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                e.file_name()
+                    .to_str()
+                    .and_then(|n| n.strip_prefix("seed-"))
+                    .and_then(|s| s.parse().ok())
+            })
+            .collect();
+        seeds.sort_unstable();
+        seeds
+    }
 }
 
 /// Where a run stands.
@@ -312,25 +332,6 @@ impl Plan {
             .filter(|(_, s)| *s != RunState::Complete)
             .collect()
     }
-
-    /// Refuses to start over runs that hold work, unless told to resume them.
-    pub fn check_resumable(&self, options: &ExperimentOptions) -> anyhow::Result<()> {
-        let partial: Vec<String> = self
-            .pending(options)
-            .iter()
-            .filter(|(_, s)| matches!(s, RunState::Partial(_)))
-            .map(|(r, _)| r.dir(&options.out).display().to_string())
-            .collect();
-        if !partial.is_empty() && !options.resume {
-            bail!(
-                "{} unfinished run(s) of this plan are in {} ({}): continue them with --resume",
-                partial.len(),
-                options.out.display(),
-                partial.join(", ")
-            );
-        }
-        Ok(())
-    }
 }
 
 /// Measured or estimated seconds per training episode of each algorithm and fleet.
@@ -367,7 +368,7 @@ fn seconds_per_episode(
     options: &ExperimentOptions,
     calibrated: &mut Vec<((Algorithm, usize), f64)>,
 ) -> anyhow::Result<(f64, String)> {
-    for seed in 0..options.seeds.max(1) + 8 {
+    for seed in run.seeds_present(&options.out) {
         let dir = RunSpec { seed, ..*run }.dir(&options.out);
         if let Ok(rows) = collect::read_metrics(&dir)
             && let Some(last) = rows.last()
@@ -421,11 +422,15 @@ fn seconds_per_episode(
     ))
 }
 
-pub fn estimate(plan: &Plan, options: &ExperimentOptions) -> anyhow::Result<Estimate> {
+/// How long the `pending` runs (from [`Plan::pending`]) will take to train.
+pub fn estimate(
+    pending: &[(RunSpec, RunState)],
+    options: &ExperimentOptions,
+) -> anyhow::Result<Estimate> {
     let mut calibrated = Vec::new();
     let mut per_run = Vec::new();
     let mut sources = Vec::new();
-    for (run, state) in plan.pending(options) {
+    for &(run, state) in pending {
         let (s, source) = seconds_per_episode(&run, options, &mut calibrated)?;
         if !source.is_empty() && !sources.contains(&source) {
             sources.push(source);
@@ -446,16 +451,37 @@ pub trait TrainingProgress: Sync {
     fn message(&self, text: &str);
 }
 
-/// Trains every pending run of the plan, `options.jobs` at a time, each resuming from its
-/// checkpoint; `stop` ends them after their current round, each checkpointed.
+/// Refuses to start over runs that hold work, unless told to resume them.
+fn check_resumable(
+    pending: &[(RunSpec, RunState)],
+    options: &ExperimentOptions,
+) -> anyhow::Result<()> {
+    let partial: Vec<String> = pending
+        .iter()
+        .filter(|(_, s)| matches!(s, RunState::Partial(_)))
+        .map(|(r, _)| r.dir(&options.out).display().to_string())
+        .collect();
+    if !partial.is_empty() && !options.resume {
+        bail!(
+            "{} unfinished run(s) of this plan are in {} ({}): continue them with --resume",
+            partial.len(),
+            options.out.display(),
+            partial.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Trains the `pending` runs (from [`Plan::pending`]), `options.jobs` at a time, each resuming
+/// from its checkpoint; `stop` ends them after their current round, each checkpointed.
 pub fn train(
-    plan: &Plan,
+    pending: &[(RunSpec, RunState)],
     options: &ExperimentOptions,
     stop: &AtomicBool,
     progress: &dyn TrainingProgress,
 ) -> anyhow::Result<()> {
-    plan.check_resumable(options)?;
-    let queue: Mutex<VecDeque<(RunSpec, RunState)>> = Mutex::new(plan.pending(options).into());
+    check_resumable(pending, options)?;
+    let queue: Mutex<VecDeque<(RunSpec, RunState)>> = Mutex::new(pending.iter().copied().collect());
     let failures: Mutex<Vec<String>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..options.jobs.max(1) {
