@@ -70,10 +70,11 @@ impl TilePicker {
         self.raster.transform.xy(self.centre[0], self.centre[1])
     }
 
-    /// The task space's half side in posts along (col, row).
-    pub fn half_side_posts(&self, size_m: f64) -> [f64; 2] {
-        let half = terrain::half_side_crs(&self.raster.crs, self.centre_crs(), size_m);
-        half.component_div(&self.raster.transform.step.abs()).into()
+    /// The task space's half side in posts along (col, row); None where the DEM's CRS cannot
+    /// project the chosen centre.
+    pub fn half_side_posts(&self, size_m: f64) -> Option<[f64; 2]> {
+        let half = terrain::half_side_crs(&self.raster.crs, self.centre_crs(), size_m).ok()?;
+        Some(half.component_div(&self.raster.transform.step.abs()).into())
     }
 }
 
@@ -190,7 +191,10 @@ impl Files {
         };
         self.spawn(async move {
             let mut scenario = scenario;
-            let centre = picker.raster.crs.lonlat_from_xy(picker.centre_crs());
+            let centre = match picker.raster.crs.lonlat_from_xy(picker.centre_crs()) {
+                Ok(c) => c,
+                Err(e) => return Outcome::Failed(format!("{}: {e}", picker.path.display())),
+            };
             scenario.terrain.source = TerrainSpec::Dem {
                 path: picker.path.clone(),
                 centre_lonlat: None,
@@ -389,7 +393,7 @@ mod tests {
             let picker = files.picker.as_mut().unwrap();
             assert_eq!(picker.centre, [600.0, 600.0]);
             // A 2 km square on 3 arc-second posts: about 26 posts east-west, 22 north-south.
-            let half = picker.half_side_posts(2000.0);
+            let half = picker.half_side_posts(2000.0).unwrap();
             assert!(
                 (half[0] - 13.2).abs() < 0.3 && (half[1] - 10.8).abs() < 0.3,
                 "{half:?}"

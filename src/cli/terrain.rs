@@ -7,13 +7,16 @@ use std::path::Path;
 
 pub fn info(file: &Path, json: bool) -> anyhow::Result<()> {
     let raster = read_dem(file)?;
-    let info = raster.info();
+    let info = raster
+        .info()
+        .with_context(|| format!("{}", file.display()))?;
     if json {
         return print_json(&info);
     }
     println!("{}", file.display());
     println!("  size        {} x {} posts", info.width, info.height);
     println!("  crs         {}", info.crs);
+    println!("  proj        {}", info.proj_string);
     let [lon0, lat0, lon1, lat1] = info.bounds_lonlat;
     println!("  bounds      lon {lon0:.5} .. {lon1:.5}, lat {lat0:.5} .. {lat1:.5}");
     println!(

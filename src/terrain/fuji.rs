@@ -86,25 +86,27 @@ struct Candidate {
     relief_m: f64,
 }
 
-fn inside_paper_box(raster: &Raster, corner: Point2) -> bool {
+fn inside_paper_box(raster: &Raster, corner: Point2) -> Result<bool, TerrainError> {
     // The box's edges are curved in UTM: test points along each side of the square.
     const PER_SIDE: usize = 8;
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
-    (0..=PER_SIDE).all(|k| {
+    for k in 0..=PER_SIDE {
         let t = k as f64 / PER_SIDE as f64 * TILE_SIZE_M;
-        [(t, 0.0), (t, TILE_SIZE_M), (0.0, t), (TILE_SIZE_M, t)]
-            .iter()
-            .all(|&(dx, dy)| {
-                let ll = raster.crs.lonlat_from_xy(corner + Vector2::new(dx, dy));
-                (lon0..=lon1).contains(&ll.x) && (lat0..=lat1).contains(&ll.y)
-            })
-    })
+        for (dx, dy) in [(t, 0.0), (t, TILE_SIZE_M), (0.0, t), (TILE_SIZE_M, t)] {
+            let ll = raster.crs.lonlat_from_xy(corner + Vector2::new(dx, dy))?;
+            if !((lon0..=lon1).contains(&ll.x) && (lat0..=lat1).contains(&ll.y)) {
+                return Ok(false);
+            }
+        }
+    }
+    Ok(true)
 }
 
 fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
     let corners = [[lon0, lat0], [lon1, lat0], [lon0, lat1], [lon1, lat1]]
         .map(|[lon, lat]| raster.crs.xy_from_lonlat(Point2::new(lon, lat)));
+    let corners = corners.into_iter().collect::<Result<Vec<_>, _>>()?;
     let min_e = corners.iter().map(|c| c[0]).fold(f64::INFINITY, f64::min);
     let max_e = corners
         .iter()
@@ -121,7 +123,7 @@ fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
         let mut e = (min_e / LATTICE_M).floor() * LATTICE_M;
         while e + TILE_SIZE_M <= max_e {
             let corner = Point2::new(e, n);
-            if inside_paper_box(raster, corner) {
+            if inside_paper_box(raster, corner)? {
                 let centre = corner + Vector2::repeat(TILE_SIZE_M / 2.0);
                 let (hf, _) = local_grid(raster, centre, TILE_SIZE_M, 0.0)?;
                 let (lo, hi) =
@@ -175,8 +177,8 @@ pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
             Ok(FujiTile {
                 index,
                 corner_utm_m: corner,
-                corner_lonlat: raster.crs.lonlat_from_xy(corner),
-                centre_lonlat: raster.crs.lonlat_from_xy(centre),
+                corner_lonlat: raster.crs.lonlat_from_xy(corner)?,
+                centre_lonlat: raster.crs.lonlat_from_xy(centre)?,
                 relief_m: t.relief_m(),
                 mean_slope_deg: t.mean_slope_deg(),
                 base_elevation_m: t.base_elevation_m,

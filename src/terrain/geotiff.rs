@@ -2,32 +2,23 @@
 //!
 //! One band of int8/16/32, uint8/16/32 or float32/64 samples, stripped or tiled, in any
 //! compression the crate decodes; geo-referenced by ModelPixelScale + ModelTiepoint or by a
-//! non-rotated ModelTransformation, with the CRS from the GeoKey directory and voids from the
-//! GDAL no-data tag (42113).
+//! non-rotated ModelTransformation, with the CRS from the GeoKey directory (see
+//! [`geokeys`]) and voids from the GDAL no-data tag (42113). Classic TIFF or BigTIFF.
 
 use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
-use crate::terrain::crs::Crs;
+use crate::terrain::geokeys::{self, GeoKeys};
 use crate::terrain::raster::{MAX_POSTS, PostTransform, Raster};
 use std::io::{Read, Seek, SeekFrom};
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
-
-const GEOKEY_MODEL_TYPE: u16 = 1024;
-const GEOKEY_RASTER_TYPE: u16 = 1025;
-const GEOKEY_GEOGRAPHIC_TYPE: u16 = 2048;
-const GEOKEY_PROJECTED_CS_TYPE: u16 = 3072;
-const MODEL_TYPE_PROJECTED: u16 = 1;
-const MODEL_TYPE_GEOGRAPHIC: u16 = 2;
-const RASTER_PIXEL_IS_POINT: u16 = 2;
-const USER_DEFINED: u16 = 32767;
 
 /// Tag values (GeoKeys, tie points, chunk offsets) are read within this many bytes: a tag that
 /// claims millions of values in a small file is refused before anything is allocated for it.
 const TAG_VALUES_LIMIT_BYTES: usize = 16 * 1024 * 1024;
 
 /// Every tag this reader asks the decoder for.
-const TAGS_READ: [Tag; 12] = [
+const TAGS_READ: [Tag; 14] = [
     Tag::SamplesPerPixel,
     Tag::BitsPerSample,
     Tag::Compression,
@@ -39,6 +30,8 @@ const TAGS_READ: [Tag; 12] = [
     Tag::ModelPixelScaleTag,
     Tag::ModelTiepointTag,
     Tag::GeoKeyDirectoryTag,
+    Tag::GeoDoubleParamsTag,
+    Tag::GeoAsciiParamsTag,
     Tag::GdalNodata,
 ];
 
@@ -83,9 +76,10 @@ pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainErro
     }
     check_data_is_there(&mut decoder, file_bytes, width as u64 * height as u64)?;
 
-    let geokeys = GeoKeys::read(&mut decoder)?;
+    let geokeys = read_geokeys(&mut decoder)?;
     let crs = geokeys.crs()?;
-    let pixel_is_point = geokeys.get(GEOKEY_RASTER_TYPE) == Some(RASTER_PIXEL_IS_POINT);
+    let pixel_is_point =
+        geokeys.short(geokeys::RASTER_TYPE) == Some(geokeys::RASTER_PIXEL_IS_POINT);
     let transform = read_transform(&mut decoder, pixel_is_point)?;
     let nodata = read_nodata(&mut decoder)?;
     // Room for the largest accepted raster in float64, and no more.
@@ -269,58 +263,20 @@ fn read_nodata<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<Option<f64>, 
     })
 }
 
-/// The GeoKey directory (tag 34735), short values only: all this reader needs.
-struct GeoKeys(Vec<(u16, u16)>);
-
-impl GeoKeys {
-    fn read<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<GeoKeys, TerrainError> {
-        let Some(value) = decoder.find_tag(Tag::GeoKeyDirectoryTag)? else {
-            return Err(TerrainError::Invalid(
-                "no GeoKey directory: the file is a TIFF but not a GeoTIFF".into(),
-            ));
-        };
-        let raw = value.into_u16_vec()?;
-        if raw.len() < 4 {
-            return Err(TerrainError::Invalid(
-                "the GeoKey directory is truncated".into(),
-            ));
-        }
-        let count = raw[3] as usize;
-        let entries = raw[4..]
-            .chunks_exact(4)
-            .take(count)
-            // Location 0: the value is stored in the entry itself.
-            .filter(|e| e[1] == 0)
-            .map(|e| (e[0], e[3]))
-            .collect();
-        Ok(GeoKeys(entries))
-    }
-
-    fn get(&self, key: u16) -> Option<u16> {
-        self.0.iter().find(|(k, _)| *k == key).map(|(_, v)| *v)
-    }
-
-    fn crs(&self) -> Result<Crs, TerrainError> {
-        let projected = self
-            .get(GEOKEY_PROJECTED_CS_TYPE)
-            .filter(|&c| c != USER_DEFINED);
-        let geographic = self
-            .get(GEOKEY_GEOGRAPHIC_TYPE)
-            .filter(|&c| c != USER_DEFINED);
-        match (self.get(GEOKEY_MODEL_TYPE), projected, geographic) {
-            (_, Some(code), _) => Crs::from_epsg(code as u32),
-            (Some(MODEL_TYPE_GEOGRAPHIC), _, Some(code)) | (None, None, Some(code)) => {
-                Crs::from_epsg(code as u32)
-            }
-            (Some(MODEL_TYPE_GEOGRAPHIC), _, None) => Ok(Crs::WGS84),
-            (Some(MODEL_TYPE_PROJECTED), None, _) => Err(TerrainError::UnsupportedCrs(
-                "a user-defined projection (only EPSG-coded UTM zones are supported)".into(),
-            )),
-            (model, _, _) => Err(TerrainError::UnsupportedCrs(format!(
-                "GeoKeys name no EPSG code (model type {model:?})"
-            ))),
-        }
-    }
+/// The GeoKey directory with its double and ASCII parameters.
+fn read_geokeys<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<GeoKeys, TerrainError> {
+    let Some(value) = decoder.find_tag(Tag::GeoKeyDirectoryTag)? else {
+        return Err(TerrainError::Invalid(
+            "no GeoKey directory: the file is a TIFF but not a GeoTIFF".into(),
+        ));
+    };
+    let directory = value.into_u16_vec()?;
+    let doubles = read_f64_tag(decoder, Tag::GeoDoubleParamsTag)?.unwrap_or_default();
+    let ascii = match decoder.find_tag(Tag::GeoAsciiParamsTag)? {
+        Some(value) => value.into_string()?,
+        None => String::new(),
+    };
+    GeoKeys::parse(&directory, &doubles, &ascii)
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! SRTM `.hgt` reader: a square of 1201 (3 arc-second) or 3601 (1 arc-second) big-endian int16
 //! posts, -32768 for voids, positioned by the file name (`N35E138.hgt` has its south-west post at
-//! 35 N, 138 E; rows run from north to south).
+//! 35 N, 138 E; rows run from north to south). Also inside the zip (`N35E138.hgt.zip`, as the
+//! tiles are distributed) or gzip (`.hgt.gz`) they come in.
 
 use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
@@ -59,6 +60,70 @@ pub fn check_size(len: u64) -> Result<(), TerrainError> {
     side_of(len).map(|_| ())
 }
 
+/// The largest `.hgt` there is, in bytes.
+const MAX_BYTES: u64 = 3601 * 3601 * 2;
+
+/// Reads the one `.hgt` inside a zip archive; `archive_name` places it if the entry's own name
+/// does not.
+pub fn read_hgt_zip<R: std::io::Read + std::io::Seek>(
+    source: R,
+    archive_name: &str,
+) -> Result<Raster, TerrainError> {
+    let invalid =
+        |e: zip::result::ZipError| TerrainError::Invalid(format!("not a readable zip: {e}"));
+    let mut archive = zip::ZipArchive::new(source).map_err(invalid)?;
+    let mut entries = Vec::new();
+    for i in 0..archive.len() {
+        if archive
+            .by_index_raw(i)
+            .map_err(invalid)?
+            .name()
+            .to_ascii_lowercase()
+            .ends_with(".hgt")
+        {
+            entries.push(i);
+        }
+    }
+    let [index] = entries[..] else {
+        return Err(TerrainError::Invalid(format!(
+            "the zip holds {} .hgt files; a DEM archive must hold exactly one",
+            entries.len()
+        )));
+    };
+    let mut entry = archive.by_index(index).map_err(invalid)?;
+    check_size(entry.size())?;
+    let name = entry.name().rsplit('/').next().unwrap_or("").to_string();
+    let bytes = read_at_most(&mut entry, MAX_BYTES)?;
+    let placed = if corner_from_file_name(&name).is_ok() {
+        name
+    } else {
+        archive_name.to_string()
+    };
+    read_hgt(&bytes, &placed)
+}
+
+/// Reads a gzipped `.hgt` (`N35E138.hgt.gz`).
+pub fn read_hgt_gz<R: std::io::Read>(source: R, file_name: &str) -> Result<Raster, TerrainError> {
+    let bytes = read_at_most(&mut flate2::read::GzDecoder::new(source), MAX_BYTES)?;
+    read_hgt(&bytes, file_name)
+}
+
+/// Decompresses up to `limit` bytes; more is an error, before it is held.
+fn read_at_most(source: &mut impl std::io::Read, limit: u64) -> Result<Vec<u8>, TerrainError> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    source
+        .take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| TerrainError::Invalid(format!("cannot decompress it: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(TerrainError::Invalid(format!(
+            "it decompresses to more than the {limit} bytes an .hgt can have"
+        )));
+    }
+    Ok(bytes)
+}
+
 /// Reads an `.hgt` file's bytes, named `file_name`.
 pub fn read_hgt(bytes: &[u8], file_name: &str) -> Result<Raster, TerrainError> {
     let side = side_of(bytes.len() as u64)?;
@@ -75,7 +140,7 @@ pub fn read_hgt(bytes: &[u8], file_name: &str) -> Result<Raster, TerrainError> {
         side,
         side,
         elevations_m,
-        Crs::WGS84,
+        Crs::wgs84(),
         PostTransform {
             origin: Point2::new(lon, lat + 1.0),
             step: Vector2::new(step_deg, -step_deg),
@@ -113,8 +178,8 @@ mod tests {
         assert_eq!(r.at(0, 0), 1000.0);
         assert!(r.at(1, 0).is_nan());
         assert_eq!(r.at(1200, 1200), 2.0);
-        assert_eq!(r.lonlat(0.0, 0.0), Point2::new(138.0, 36.0));
-        let se = r.lonlat(1200.0, 1200.0);
+        assert_eq!(r.lonlat(0.0, 0.0).unwrap(), Point2::new(138.0, 36.0));
+        let se = r.lonlat(1200.0, 1200.0).unwrap();
         assert!((se[0] - 139.0).abs() < 1e-12 && (se[1] - 35.0).abs() < 1e-12);
         assert_eq!(r.void_count(), 1);
     }

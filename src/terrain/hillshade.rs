@@ -4,6 +4,7 @@
 //! north-east on a north-up DEM), seen from straight above. Voids shade as 0 m. The
 //! shading is plain numbers, so the app only has to turn the grey levels into a texture.
 
+use crate::geometry::Vector2;
 use crate::terrain::raster::Raster;
 
 /// Grey levels, row by row from the raster's first row.
@@ -31,10 +32,12 @@ pub fn hillshade(raster: &Raster, max_side: usize) -> Hillshade {
         );
         if e.is_nan() { 0.0 } else { e as f64 }
     };
-    // One scale for the whole preview: it is a picture, not a measurement.
+    // One scale for the whole preview: it is a picture, not a measurement (and where the CRS
+    // cannot project the raster's centre, unit scale still draws one).
     let m = r
         .crs
-        .metres_per_unit(r.transform.xy(r.width as f64 / 2.0, r.height as f64 / 2.0));
+        .metres_per_unit(r.transform.xy(r.width as f64 / 2.0, r.height as f64 / 2.0))
+        .unwrap_or(Vector2::repeat(1.0));
     let (dx, dy) = (
         (r.transform.step[0] * m[0]).abs() * scale,
         (r.transform.step[1] * m[1]).abs() * scale,

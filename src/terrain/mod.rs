@@ -4,9 +4,12 @@
 //! metres (x east, y north, z up), with elevations shifted so the task space's lowest point is
 //! 0 m, some surrounding terrain beyond it, and the geo-reference back to longitude/latitude.
 
+pub mod ascii_grid;
 pub mod collider;
 pub mod crs;
 pub mod fuji;
+pub mod geokeys;
+pub mod georef;
 pub mod geotiff;
 pub mod heightfield;
 pub mod hgt;
@@ -14,9 +17,10 @@ pub mod hillshade;
 pub mod procedural;
 pub mod raster;
 
-use crate::geometry::{Point2, Vector2};
+use crate::geometry::Point2;
 use crate::terrain::collider::TerrainCollider;
 use crate::terrain::crs::Crs;
+pub use crate::terrain::georef::{Georef, half_side_crs, local_grid};
 use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::Raster;
 use std::fmt;
@@ -55,58 +59,60 @@ impl TerrainError {
     }
 }
 
-/// Reads a DEM file: SRTM `.hgt` by its extension, GeoTIFF otherwise. Only a regular file is
-/// opened (a FIFO would block, a device never ends), an `.hgt` must have one of its two sizes
-/// before it is read, and a GeoTIFF is decoded from the file as it goes, never read whole.
+/// Reads a DEM file, by its name: SRTM `.hgt` (also zipped, `.hgt.zip` or `.zip`, or gzipped,
+/// `.hgt.gz`), ESRI ASCII grid `.asc` (with the `.prj` beside it), GeoTIFF otherwise. Only a
+/// regular file is opened (a FIFO would block, a device never ends), an `.hgt` must have one
+/// of its two sizes before it is read, and a GeoTIFF or grid is decoded as it is read, never
+/// held whole.
 pub fn read_dem(path: &Path) -> Result<Raster, TerrainError> {
     let io = |source| TerrainError::Io {
         path: path.to_path_buf(),
         source,
     };
     let metadata = crate::io::regular_file(path).map_err(io)?;
-    let is_hgt = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("hgt"));
-    let result = if is_hgt {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let lower = name.to_ascii_lowercase();
+    let open = || {
+        std::fs::File::open(path)
+            .map(std::io::BufReader::new)
+            .map_err(io)
+    };
+    let result = if lower.ends_with(".hgt") {
         hgt::check_size(metadata.len()).and_then(|()| {
             let bytes = std::fs::read(path).map_err(io)?;
-            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
             hgt::read_hgt(&bytes, name)
         })
+    } else if lower.ends_with(".zip") {
+        open().and_then(|f| hgt::read_hgt_zip(f, name))
+    } else if lower.ends_with(".hgt.gz") {
+        open().and_then(|f| hgt::read_hgt_gz(f, &name[..name.len() - 3]))
+    } else if lower.ends_with(".asc") {
+        read_prj(path).and_then(|crs| {
+            open().and_then(|f| ascii_grid::read_ascii_grid(f, metadata.len(), crs))
+        })
     } else {
-        let file = std::fs::File::open(path).map_err(io)?;
-        geotiff::read_geotiff(std::io::BufReader::new(file))
+        open().and_then(geotiff::read_geotiff)
     };
     result.map_err(|e| e.in_file(path))
 }
 
-/// Maps local task-space metres to the DEM's CRS and to longitude/latitude:
-/// `local = (crs_xy - origin_crs) * metres_per_unit`. For a projected DEM the scale is 1; for a
-/// geographic one it is the equirectangular scale about the task space's centre.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Georef {
-    pub crs: Crs,
-    /// The local frame's origin (the task space's south-west corner) in the CRS.
-    pub origin_crs: Point2,
-    pub metres_per_unit: Vector2,
-}
-
-impl Georef {
-    pub fn crs_from_local(&self, local_m: Point2) -> Point2 {
-        self.origin_crs + local_m.coords.component_div(&self.metres_per_unit)
-    }
-
-    pub fn local_from_crs(&self, crs: Point2) -> Point2 {
-        Point2::from((crs - self.origin_crs).component_mul(&self.metres_per_unit))
-    }
-
-    pub fn lonlat_from_local(&self, local_m: Point2) -> Point2 {
-        self.crs.lonlat_from_xy(self.crs_from_local(local_m))
-    }
-
-    pub fn local_from_lonlat(&self, lonlat: Point2) -> Point2 {
-        self.local_from_crs(self.crs.xy_from_lonlat(lonlat))
-    }
+/// The CRS of an ESRI ASCII grid, from the `.prj` beside it (same stem).
+fn read_prj(grid: &Path) -> Result<Crs, TerrainError> {
+    let prj = ["prj", "PRJ"]
+        .iter()
+        .map(|e| grid.with_extension(e))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            TerrainError::UnsupportedCrs(format!(
+                "an ASCII grid's CRS comes from the .prj beside it, and there is no {}",
+                grid.with_extension("prj").display()
+            ))
+        })?;
+    let wkt = crate::io::read_text(&prj).map_err(|source| TerrainError::Io {
+        path: prj.clone(),
+        source,
+    })?;
+    Crs::from_wkt(wkt.trim()).map_err(|e| e.in_file(&prj))
 }
 
 /// Which terrain a mission flies over; the `--terrain` syntax.
@@ -246,7 +252,7 @@ impl TaskTerrain {
                 let path = base_dir.join(path);
                 let raster = read_dem(&path)?;
                 let centre = match centre_lonlat {
-                    Some(ll) => raster.crs.xy_from_lonlat(*ll),
+                    Some(ll) => raster.crs.xy_from_lonlat(*ll)?,
                     None => raster.transform.xy(
                         (raster.width as f64 - 1.0) / 2.0,
                         (raster.height as f64 - 1.0) / 2.0,
@@ -333,72 +339,10 @@ impl TaskTerrain {
     }
 }
 
-/// Half the side of a task space of side `size_m` centred on `centre_crs`, in the CRS's units
-/// along x and y: what the task space spans either side of its centre on a DEM.
-pub fn half_side_crs(crs: &Crs, centre_crs: Point2, size_m: f64) -> Vector2 {
-    Vector2::repeat(size_m / 2.0).component_div(&crs.metres_per_unit(centre_crs))
-}
-
-/// The raster's posts over a task space of side `size_m` centred on `centre_crs` and up to
-/// `surroundings_m` beyond it, in local metres (unshifted), with voids filled.
-pub fn local_grid(
-    raster: &Raster,
-    centre_crs: Point2,
-    size_m: f64,
-    surroundings_m: f64,
-) -> Result<(Heightfield, Georef), TerrainError> {
-    let metres_per_unit = raster.crs.metres_per_unit(centre_crs);
-    let half = half_side_crs(&raster.crs, centre_crs, size_m);
-    let georef = Georef {
-        crs: raster.crs,
-        origin_crs: centre_crs - half,
-        metres_per_unit,
-    };
-    // Posts in local metres: x = a_x + col * s_x, y = a_y + row * s_y (s_y < 0 north-up).
-    let post0 = georef.local_from_crs(raster.transform.origin);
-    let step = raster.transform.step.component_mul(&metres_per_unit);
-    let index_range = |axis: usize, count: usize, lo_m: f64, hi_m: f64| {
-        let (a, b) = (
-            (lo_m - post0[axis]) / step[axis],
-            (hi_m - post0[axis]) / step[axis],
-        );
-        let (first, last) = (a.min(b).floor(), a.max(b).ceil());
-        let clamp = |i: f64| i.clamp(0.0, count as f64 - 1.0) as usize;
-        let inside = first >= 0.0 && last <= count as f64 - 1.0;
-        (clamp(first), clamp(last), inside)
-    };
-    let (_, _, x_inside) = index_range(0, raster.width, 0.0, size_m);
-    let (_, _, y_inside) = index_range(1, raster.height, 0.0, size_m);
-    if !(x_inside && y_inside) {
-        let ll = raster.crs.lonlat_from_xy(centre_crs);
-        return Err(TerrainError::Invalid(format!(
-            "a {size_m} m task space centred at lon {:.5}, lat {:.5} does not fit inside the DEM",
-            ll[0], ll[1]
-        )));
-    }
-    let (c0, c1, _) = index_range(0, raster.width, -surroundings_m, size_m + surroundings_m);
-    let (r0, r1, _) = index_range(1, raster.height, -surroundings_m, size_m + surroundings_m);
-    let (cols, rows) = (c1 - c0 + 1, r1 - r0 + 1);
-    // Local rows run south to north; flip the raster's rows when they run north to south.
-    let north_up = step[1] < 0.0;
-    let mut heights = Vec::with_capacity(cols * rows);
-    for r in 0..rows {
-        let src_row = if north_up { r1 - r } else { r0 + r };
-        heights.extend((c0..=c1).map(|c| raster.at(c, src_row)));
-    }
-    let mut window = Raster::new(cols, rows, heights, raster.crs, raster.transform)?;
-    if window.void_count() > 0 {
-        window.fill_voids()?;
-    }
-    let south_row = if north_up { r1 } else { r0 };
-    let origin = post0 + Vector2::new(c0 as f64, south_row as f64).component_mul(&step);
-    let hf = Heightfield::new(cols, rows, origin, step.abs(), window.elevations_m);
-    Ok((hf, georef))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Vector2;
     use crate::terrain::raster::PostTransform;
 
     #[test]
@@ -491,7 +435,7 @@ mod tests {
             w,
             h,
             values,
-            Crs::WGS84,
+            Crs::wgs84(),
             PostTransform {
                 origin: Point2::new(138.65, 35.40),
                 step: Vector2::new(0.001, -0.001),
@@ -500,8 +444,8 @@ mod tests {
         .unwrap();
         let t = TaskTerrain::from_raster("test".into(), &raster, Point2::new(138.7, 35.35), 2000.0)
             .unwrap();
-        let g = t.georef.unwrap();
-        let centre = g.lonlat_from_local(Point2::new(1000.0, 1000.0));
+        let g = t.georef.clone().unwrap();
+        let centre = g.lonlat_from_local(Point2::new(1000.0, 1000.0)).unwrap();
         assert!((centre[0] - 138.7).abs() < 1e-9 && (centre[1] - 35.35).abs() < 1e-9);
         // Elevation rises 10 m per 0.001 degree of longitude, about 90.9 m at this latitude.
         let rise_per_m = 10.0 / (0.001 * crs::metres_per_degree(35.35)[0]);

@@ -45,9 +45,16 @@ pub struct Raster {
 pub struct RasterInfo {
     pub width: usize,
     pub height: usize,
+    /// Its name: `EPSG:n (title)` or `user-defined (PROJ string)`.
     pub crs: String,
+    pub epsg: Option<u32>,
+    /// The PROJ string it is computed with.
+    pub proj_string: String,
     /// `[min_lon, min_lat, max_lon, max_lat]` of the raster's extent (post cells' outer edges).
     pub bounds_lonlat: [f64; 4],
+    /// The extent's corners, lon/lat: upper left, upper right, lower right, lower left (first
+    /// and last row and column as stored), as `gdalinfo` lists them.
+    pub corners_lonlat: [[f64; 2]; 4],
     /// Post spacing in metres along x and y (at the raster's centre for a geographic CRS).
     pub resolution_m: [f64; 2],
     pub min_m: f64,
@@ -174,15 +181,24 @@ impl Raster {
         Ok(())
     }
 
+    /// Whether a point of the raster's CRS lies within its posts (where [`Raster::sample`] can
+    /// interpolate).
+    pub fn contains(&self, xy: Point2) -> bool {
+        let p = self.transform.col_row(xy);
+        p.x >= 0.0
+            && p.y >= 0.0
+            && p.x <= (self.width - 1) as f64
+            && p.y <= (self.height - 1) as f64
+    }
+
     /// Bilinear elevation at a point in the raster's CRS; None outside the posts or next to a
     /// void.
     pub fn sample(&self, xy: Point2) -> Option<f64> {
-        let col_row = self.transform.col_row(xy);
-        let (c, r) = (col_row.x, col_row.y);
-        if !(c >= 0.0 && r >= 0.0 && c <= (self.width - 1) as f64 && r <= (self.height - 1) as f64)
-        {
+        if !self.contains(xy) {
             return None;
         }
+        let col_row = self.transform.col_row(xy);
+        let (c, r) = (col_row.x, col_row.y);
         let (c0, r0) = (
             (c as usize).min(self.width - 2),
             (r as usize).min(self.height - 2),
@@ -196,11 +212,11 @@ impl Raster {
     }
 
     /// Longitude/latitude of a fractional post position.
-    pub fn lonlat(&self, col: f64, row: f64) -> Point2 {
+    pub fn lonlat(&self, col: f64, row: f64) -> Result<Point2, TerrainError> {
         self.crs.lonlat_from_xy(self.transform.xy(col, row))
     }
 
-    pub fn info(&self) -> RasterInfo {
+    pub fn info(&self) -> Result<RasterInfo, TerrainError> {
         let mut min_m = f64::INFINITY;
         let mut max_m = f64::NEG_INFINITY;
         let mut max_at = 0usize;
@@ -228,7 +244,7 @@ impl Raster {
             let t = k as f64 / EDGE_SAMPLES as f64;
             let (c, r) = (-0.5 + t * w, -0.5 + t * h);
             for (col, row) in [(c, -0.5), (c, h - 0.5), (-0.5, r), (w - 0.5, r)] {
-                let ll = self.lonlat(col, row);
+                let ll = self.lonlat(col, row)?;
                 bounds[0] = bounds[0].min(ll.x);
                 bounds[1] = bounds[1].min(ll.y);
                 bounds[2] = bounds[2].max(ll.x);
@@ -236,18 +252,28 @@ impl Raster {
             }
         }
         let centre = self.transform.xy((w - 1.0) / 2.0, (h - 1.0) / 2.0);
-        let scale = self.crs.metres_per_unit(centre);
+        let scale = self.crs.metres_per_unit(centre)?;
         let (max_m, min_m, max_lonlat) = if max_m.is_finite() {
             let (col, row) = (max_at % self.width, max_at / self.width);
-            (max_m, min_m, self.lonlat(col as f64, row as f64))
+            (max_m, min_m, self.lonlat(col as f64, row as f64)?)
         } else {
             (f64::NAN, f64::NAN, Point2::new(f64::NAN, f64::NAN))
         };
-        RasterInfo {
+        let corner = |col: f64, row: f64| self.lonlat(col, row).map(<[f64; 2]>::from);
+        let corners_lonlat = [
+            corner(-0.5, -0.5)?,
+            corner(w - 0.5, -0.5)?,
+            corner(w - 0.5, h - 0.5)?,
+            corner(-0.5, h - 0.5)?,
+        ];
+        Ok(RasterInfo {
             width: self.width,
             height: self.height,
             crs: self.crs.name(),
+            epsg: self.crs.epsg(),
+            proj_string: self.crs.proj_string().to_string(),
             bounds_lonlat: bounds,
+            corners_lonlat,
             resolution_m: [
                 (self.transform.step[0] * scale[0]).abs(),
                 (self.transform.step[1] * scale[1]).abs(),
@@ -256,7 +282,7 @@ impl Raster {
             max_m,
             max_lonlat: max_lonlat.into(),
             voids: self.void_count(),
-        }
+        })
     }
 }
 
@@ -269,7 +295,7 @@ mod tests {
             w,
             h,
             values,
-            Crs::WGS84,
+            Crs::wgs84(),
             PostTransform {
                 origin: Point2::new(138.0, 35.0),
                 step: Vector2::new(0.001, -0.001),
@@ -326,13 +352,14 @@ mod tests {
     #[test]
     fn info_reports_extent_and_highest_post() {
         let r = grid(3, 2, vec![1., 2., 3., 4., 9., 6.]);
-        let info = r.info();
+        let info = r.info().unwrap();
         assert_eq!(info.max_m, 9.0);
         assert_eq!(info.min_m, 1.0);
         assert!((info.max_lonlat[0] - 138.001).abs() < 1e-9);
         assert!((info.max_lonlat[1] - 34.999).abs() < 1e-9);
         assert!((info.bounds_lonlat[0] - 137.9995).abs() < 1e-9);
         assert!((info.bounds_lonlat[3] - 35.0005).abs() < 1e-9);
-        assert_eq!(info.crs, "EPSG:4326");
+        assert_eq!(info.crs, "EPSG:4326 (WGS 84)");
+        assert_eq!(info.corners_lonlat[2], [138.0025, 34.9985]);
     }
 }

@@ -138,14 +138,15 @@ fn a_tiff_without_geo_referencing_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("GeoKey"), "{err}");
-    let web_mercator = TestTiff {
-        crs: Some((1, 3857)),
+    // NAD27's shift to WGS84 needs a grid file terrasweep does not carry.
+    let nad27 = TestTiff {
+        crs: Some((1, 26711)),
         ..TestTiff::geographic(8, 8)
     };
-    let err = read_geotiff(Cursor::new(web_mercator.encode(|_, _| 1.0)))
+    let err = read_geotiff(Cursor::new(nad27.encode(|_, _| 1.0)))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("EPSG:3857"), "{err}");
+    assert!(err.contains("EPSG:26711 (NAD27 / UTM zone 11N)"), "{err}");
 }
 
 #[test]

@@ -7,7 +7,8 @@ fn terrain_info_on_the_bundled_dem() {
     let v = terrasweep_json(&["terrain", "info", "terrain/fuji_utm54n_30m.tif", "--json"]);
     assert_eq!(v["width"], 805);
     assert_eq!(v["height"], 542);
-    assert_eq!(v["crs"], "EPSG:8692");
+    assert_eq!(v["crs"], "EPSG:8692 (NAD83(MA11) / UTM zone 54N)");
+    assert_eq!(v["epsg"], 8692);
     assert_eq!(v["voids"], 0);
     let res = v["resolution_m"].as_array().unwrap();
     assert!((res[0].as_f64().unwrap() - 30.005).abs() < 0.01);
@@ -32,7 +33,8 @@ fn terrain_info_on_the_reference_srtm_crop() {
     let v = terrasweep_json(&["terrain", "info", path.to_str().unwrap(), "--json"]);
     assert_eq!(v["width"], 721);
     assert_eq!(v["height"], 361);
-    assert_eq!(v["crs"], "EPSG:4326");
+    assert_eq!(v["crs"], "EPSG:4326 (WGS 84)");
+    assert_eq!(v["epsg"], 4326);
     assert_eq!(v["min_m"], 443.0);
     assert_eq!(v["max_m"], 3759.0);
     assert_eq!(v["voids"], 0);

@@ -60,14 +60,14 @@ fn geographic_pixel_is_area_puts_posts_at_cell_centres() {
     let path = dir.path("dem.tif");
     TestTiff::geographic(10, 8).write(&path, elevation);
     let r = read_dem(&path).unwrap();
-    assert_eq!(r.crs, Crs::WGS84);
+    assert_eq!(r.crs, Crs::wgs84());
     // The tie point is the outer corner of the first cell; its post is half a pixel in.
-    let ll = r.lonlat(0.0, 0.0);
+    let ll = r.lonlat(0.0, 0.0).unwrap();
     assert!(
         (ll[0] - 138.6005).abs() < 1e-12 && (ll[1] - 35.3995).abs() < 1e-12,
         "{ll:?}"
     );
-    let info = r.info();
+    let info = r.info().unwrap();
     assert!((info.bounds_lonlat[0] - 138.6).abs() < 1e-12);
     assert!((info.bounds_lonlat[3] - 35.4).abs() < 1e-12);
     assert!((info.bounds_lonlat[2] - 138.61).abs() < 1e-12);
@@ -100,19 +100,20 @@ fn utm_geotiff_with_a_model_transformation() {
     };
     tiff.write(&path, elevation);
     let r = read_dem(&path).unwrap();
-    assert!(matches!(
-        r.crs,
-        Crs::Utm {
-            zone: 54,
-            north: true,
-            ..
-        }
-    ));
+    assert_eq!(r.crs.epsg(), Some(32654));
     assert_eq!(r.transform.origin, Point2::new(290_015.0, 3_915_985.0));
     assert_eq!(r.transform.step, Vector2::new(30.0, -30.0));
-    let info = r.info();
-    assert_eq!(info.crs, "EPSG:32654");
-    assert_eq!(info.resolution_m, [30.0, 30.0]);
+    let info = r.info().unwrap();
+    assert_eq!(info.crs, "EPSG:32654 (WGS 84 / UTM zone 54N)");
+    // 30 UTM metres are 30 / k on the ground; k is about 1.00014 here, 210 km west of the
+    // zone's central meridian.
+    for r in info.resolution_m {
+        assert!(
+            (r - 30.0 / 1.00014).abs() < 0.001,
+            "{:?}",
+            info.resolution_m
+        );
+    }
     // Near Fuji: (290000, 3916000) in zone 54N is about 138.69 E, 35.36 N.
     assert!(
         (info.bounds_lonlat[0] - 138.690).abs() < 0.01,
@@ -140,16 +141,10 @@ fn nad83_utm_is_read_as_its_utm_zone() {
     };
     tiff.write(&path, elevation);
     let r = read_dem(&path).unwrap();
-    assert!(matches!(
-        r.crs,
-        Crs::Utm {
-            epsg: 26910,
-            zone: 10,
-            north: true
-        }
-    ));
+    assert_eq!(r.crs.epsg(), Some(26910));
+    assert!(r.crs.name().contains("UTM zone 10N"), "{}", r.crs.name());
     // The central meridian of zone 10 is 123 W.
-    assert!((r.lonlat(0.0, 0.0)[0] + 123.0).abs() < 0.001);
+    assert!((r.lonlat(0.0, 0.0).unwrap()[0] + 123.0).abs() < 0.001);
 }
 
 #[test]
@@ -176,7 +171,7 @@ fn the_gdal_nodata_tag_marks_voids() {
         let mut raster = read_dem(&path).unwrap();
         assert_eq!(raster.void_count(), 2, "{sample:?} {nodata}");
         assert!(raster.at(2, 3).is_nan());
-        assert_eq!(raster.info().voids, 2);
+        assert_eq!(raster.info().unwrap().voids, 2);
         raster.fill_voids().unwrap();
         assert_eq!(raster.void_count(), 0);
         assert!(raster.at(2, 3) > 100.0);
@@ -203,7 +198,7 @@ fn hgt_files_are_placed_by_their_name() {
     let r = read_dem(&path).unwrap();
     assert_eq!((r.width, r.height), (1201, 1201));
     assert_eq!(r.void_count(), 1);
-    let info = r.info();
+    let info = r.info().unwrap();
     assert_eq!(info.max_m, 2400.0);
     assert_eq!(info.max_lonlat, [139.0, 35.0]);
     // 3 arc-seconds: about 75.6 m east-west and 92.4 m north-south at 35.5 N.

@@ -9,7 +9,7 @@ use terrasweep::terrain::{TaskTerrain, TerrainSpec, read_dem};
 #[test]
 fn the_bundled_dem_covers_the_paper_box_with_surroundings() {
     let dem = fuji::dem().unwrap();
-    let info = dem.info();
+    let info = dem.info().unwrap();
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
     let b = info.bounds_lonlat;
     assert!(
@@ -20,7 +20,7 @@ fn the_bundled_dem_covers_the_paper_box_with_surroundings() {
     // Every post of the box has an elevation sampled from both corners' neighbourhood.
     for ll in [[lon0, lat0], [lon1, lat0], [lon0, lat1], [lon1, lat1]] {
         assert!(
-            dem.sample(dem.crs.xy_from_lonlat(Point2::from(ll)))
+            dem.sample(dem.crs.xy_from_lonlat(Point2::from(ll)).unwrap())
                 .is_some(),
             "{ll:?}"
         );
@@ -70,7 +70,7 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
             Point2::new(0.0, TILE_SIZE_M),
             Point2::new(TILE_SIZE_M, TILE_SIZE_M),
         ] {
-            let [lon, lat]: [f64; 2] = g.lonlat_from_local(corner).into();
+            let [lon, lat]: [f64; 2] = g.lonlat_from_local(corner).unwrap().into();
             assert!(
                 (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat),
                 "tile {i}: {lon}, {lat}"
@@ -100,7 +100,7 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
                 138.601 + 0.198 * i as f64 / 100.0,
                 35.301 + 0.098 * j as f64 / 50.0,
             );
-            let ours = dem.sample(dem.crs.xy_from_lonlat(ll)).unwrap();
+            let ours = dem.sample(dem.crs.xy_from_lonlat(ll).unwrap()).unwrap();
             let theirs = reference.sample(ll).unwrap();
             diffs.push(ours - theirs);
         }
@@ -116,8 +116,8 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
         "mean {mean} median {median} p95 {p95}"
     );
     // Both put the summit in the same place.
-    let ours = dem.info().max_lonlat;
-    let theirs = reference.info().max_lonlat;
+    let ours = dem.info().unwrap().max_lonlat;
+    let theirs = reference.info().unwrap().max_lonlat;
     let m = terrasweep::terrain::crs::metres_per_degree(35.36);
     let apart_m = ((ours[0] - theirs[0]) * m[0]).hypot((ours[1] - theirs[1]) * m[1]);
     assert!(apart_m < 100.0, "summits {apart_m} m apart");

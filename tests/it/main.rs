@@ -1,5 +1,5 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
-//! input, the bundled Fuji DEM, determinism, step invariants, the planner's targets, mission
+//! input, the bundled Fuji DEM and its CRS fixtures, determinism, step invariants, the planner's targets, mission
 //! export, the learners' commands, the experiments, and the app rendered offscreen and in a virtual X server.
 
 // Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
@@ -10,6 +10,7 @@ mod app;
 mod bad_input;
 mod cli;
 mod common;
+mod crs_fixtures;
 mod dem_readers;
 mod determinism;
 #[cfg(feature = "learn")]

@@ -60,28 +60,32 @@ pub fn tile_picker_ui(
                 picker.centre = [(local.x / scale) as f64, (local.y / scale) as f64];
             }
             // The task space's square on the preview.
-            let half = picker.half_side_posts(size_m);
             let centre = response.rect.min
                 + egui::vec2(
                     picker.centre[0] as f32 * scale,
                     picker.centre[1] as f32 * scale,
                 );
-            let square = egui::Rect::from_center_size(
-                centre,
-                egui::vec2(2.0 * half[0] as f32 * scale, 2.0 * half[1] as f32 * scale),
-            );
-            ui.painter().rect_stroke(
-                square,
-                0.0,
-                egui::Stroke::new(2.0, egui::Color32::YELLOW),
-                egui::StrokeKind::Middle,
-            );
-            let centre = picker.raster.crs.lonlat_from_xy(picker.centre_crs());
-            let (lon, lat) = (centre.x, centre.y);
-            ui.label(format!(
-                "{}: centre lon {lon:.5}, lat {lat:.5}",
-                picker.path.display()
-            ));
+            if let Some(half) = picker.half_side_posts(size_m) {
+                let square = egui::Rect::from_center_size(
+                    centre,
+                    egui::vec2(2.0 * half[0] as f32 * scale, 2.0 * half[1] as f32 * scale),
+                );
+                ui.painter().rect_stroke(
+                    square,
+                    0.0,
+                    egui::Stroke::new(2.0, egui::Color32::YELLOW),
+                    egui::StrokeKind::Middle,
+                );
+            }
+            match picker.raster.crs.lonlat_from_xy(picker.centre_crs()) {
+                Ok(centre) => ui.label(format!(
+                    "{}: centre lon {:.5}, lat {:.5}",
+                    picker.path.display(),
+                    centre.x,
+                    centre.y
+                )),
+                Err(e) => ui.label(format!("{}: {e}", picker.path.display())),
+            };
             ui.label("click the preview to move the task space");
             fly = ui.button("Fly this task space").clicked();
         });
