@@ -1,6 +1,7 @@
 //! Any bytes as a GeoTIFF DEM: an error or a raster, never a panic, a hang or a huge allocation
 //! (libFuzzer's -rss_limit_mb and -malloc_limit_mb catch those). A raster that reads is then
-//! used the way `terrain info` and the task-space crop use it.
+//! used the way `terrain info` and the task-space crop use it (GeoKeys reach proj4rs: any
+//! projection parameters a file holds).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -8,8 +9,10 @@ use terrasweep::terrain::geotiff::read_geotiff;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(mut raster) = read_geotiff(std::io::Cursor::new(data)) {
-        let info = raster.info();
-        assert_eq!(info.width * info.height, raster.elevations_m.len());
+        // A CRS that cannot project the raster's corners is an error, not a panic.
+        if let Ok(info) = raster.info() {
+            assert_eq!(info.width * info.height, raster.elevations_m.len());
+        }
         let centre = raster
             .transform
             .xy(raster.width as f64 / 2.0, raster.height as f64 / 2.0);

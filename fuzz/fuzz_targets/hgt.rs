@@ -25,6 +25,7 @@ fuzz_target!(|data: &[u8]| {
     // instrumentation (tests/it/fuzzing.rs); the GeoTIFF target fills them on small rasters.
     if let Ok(raster) = result {
         assert_eq!(raster.width, 1201);
-        assert_eq!(raster.info().voids, raster.void_count());
+        let info = raster.info().expect("lon/lat always projects");
+        assert_eq!(info.voids, raster.void_count());
     }
 });

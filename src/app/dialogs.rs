@@ -107,7 +107,7 @@ impl Files {
         let dialog = match &purpose {
             Purpose::OpenDem => dialog
                 .set_title("Open a DEM")
-                .add_filter("DEM", &["tif", "tiff", "hgt"]),
+                .add_filter("DEM", &["tif", "tiff", "hgt", "zip", "gz", "asc"]),
             Purpose::OpenScenario => dialog
                 .set_title("Open a scenario")
                 .add_filter("Scenario", &["toml"]),

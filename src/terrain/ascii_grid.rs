@@ -245,7 +245,10 @@ mod tests {
                 "ncols 3000\nnrows 3000\nxllcorner 0\nyllcorner 0\ncellsize 1\n1",
                 "only",
             ),
-            ("ncols 2.5\nnrows 2\n", "not a post count"),
+            (
+                "ncols 2.5\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2",
+                "not a post count",
+            ),
             ("ncols", "no numeric value"),
             ("", "ends in its header"),
         ] {

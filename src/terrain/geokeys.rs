@@ -528,6 +528,78 @@ mod tests {
     }
 
     #[test]
+    fn any_projection_parameters_give_a_crs_or_an_error_never_a_panic() {
+        // Rule: whatever a file's GeoKeys hold, reading them and projecting through them
+        // returns, with a CRS or an error.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10);
+        let wild = [
+            0.0,
+            -0.0,
+            90.0,
+            -90.0,
+            180.0,
+            1e-300,
+            1e300,
+            f64::NAN,
+            f64::INFINITY,
+            -1.0,
+        ];
+        let params = [
+            PROJ_STD_PARALLEL_1,
+            PROJ_STD_PARALLEL_2,
+            PROJ_NAT_ORIGIN_LONG,
+            PROJ_NAT_ORIGIN_LAT,
+            PROJ_FALSE_EASTING,
+            PROJ_FALSE_NORTHING,
+            PROJ_CENTER_LONG,
+            PROJ_CENTER_LAT,
+            PROJ_SCALE_AT_NAT_ORIGIN,
+            GEOG_SEMI_MAJOR_AXIS,
+            GEOG_INV_FLATTENING,
+        ];
+        for _ in 0..3000 {
+            let method = rng.random_range(0u16..30);
+            let mut values: Vec<(u16, [f64; 1])> = Vec::new();
+            for &k in &params {
+                if rng.random_bool(0.7) {
+                    let v = if rng.random_bool(0.2) {
+                        wild[rng.random_range(0..wild.len())]
+                    } else {
+                        rng.random_range(-200.0..200.0)
+                    };
+                    values.push((k, [v]));
+                }
+            }
+            let doubles: Vec<(u16, &[f64])> = values.iter().map(|(k, v)| (*k, &v[..])).collect();
+            let geographic = if rng.random_bool(0.5) {
+                4326
+            } else {
+                USER_DEFINED
+            };
+            let k = keys(
+                &[
+                    (MODEL_TYPE, MODEL_TYPE_PROJECTED),
+                    (GEOGRAPHIC_TYPE, geographic),
+                    (PROJ_COORD_TRANS, method),
+                ],
+                &doubles,
+                &[],
+            );
+            if let Ok(crs) = k.crs() {
+                let ll = Point2::new(
+                    rng.random_range(-180.0..180.0),
+                    rng.random_range(-90.0..90.0),
+                );
+                if let Ok(xy) = crs.xy_from_lonlat(ll) {
+                    let _ = crs.lonlat_from_xy(xy);
+                    let _ = crs.metres_per_unit(xy);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn unsupported_methods_and_units_say_what_is_supported() {
         let k = keys(
             &[

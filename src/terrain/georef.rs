@@ -86,7 +86,8 @@ pub fn local_grid(
     let centre_lonlat = raster.crs.lonlat_from_xy(centre_crs)?;
     let (x_bearing, y_bearing) = grid_bearings_deg(&raster.crs, centre_crs)?;
     let turn = y_bearing;
-    let shear = x_bearing - y_bearing - 90.0;
+    // The axes' angle from square, in (-180, 180].
+    let shear = (x_bearing - y_bearing - 90.0 + 180.0).rem_euclid(360.0) - 180.0;
     if turn.abs() > MAX_GRID_TURN_DEG || shear.abs() > MAX_GRID_SHEAR_DEG {
         return Err(TerrainError::UnsupportedCrs(format!(
             "{}: at lon {:.5}, lat {:.5} its grid runs {y_bearing:.1} degrees from north and \
@@ -187,8 +188,11 @@ mod tests {
         // ETRS89-LAEA Europe at Fuji, 130 degrees of longitude from its centre.
         let crs = Crs::from_epsg(3035).unwrap();
         let centre = crs.xy_from_lonlat(Point2::new(138.7, 35.36)).unwrap();
-        let (turn, _) = grid_bearings_deg(&crs, centre).unwrap();
-        assert!((turn - 90.0).abs() > 30.0, "{turn}");
+        let (x, y) = grid_bearings_deg(&crs, centre).unwrap();
+        assert!(
+            (y - 125.2).abs() < 0.5 && (x + 175.1).abs() < 0.5,
+            "{x} {y}"
+        );
         let raster = Raster::new(
             100,
             100,
