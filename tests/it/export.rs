@@ -185,3 +185,43 @@ fn generated_terrain_cannot_be_exported() {
     ]);
     assert!(err.contains("bad.csv") && err.contains("line 1"), "{err}");
 }
+
+#[test]
+fn a_mission_flown_over_a_web_mercator_dem_lies_where_the_utm_original_says() {
+    // Rule: the lon/lat a trajectory (and so every export) gives a point is where that point
+    // is on Earth, whatever the DEM's CRS: over the Web Mercator fixture, each flown point's
+    // altitude is the UTM original's ground at that lon/lat plus the height flown, within the
+    // two DEMs' difference (GDAL's bilinear warp: about a metre RMS).
+    let dir = Scratch::new("export-web-mercator");
+    let csv = dir.path("flight.csv");
+    terrasweep_json(&[
+        "simulate",
+        "--terrain",
+        "dem:terrain/fixtures/fuji-3857.tif",
+        "--uavs",
+        "3",
+        "--json",
+        "--trajectory",
+        csv.to_str().unwrap(),
+    ]);
+    let t = Trajectory::from_csv(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    let fuji = terrasweep::terrain::fuji::dem().unwrap();
+    let (mut sum, mut n, mut worst) = (0.0, 0usize, 0.0f64);
+    for p in t.tracks.iter().flatten() {
+        let geo = p.geo.as_ref().expect("a DEM mission is geo-referenced");
+        let xy = fuji
+            .crs
+            .xy_from_lonlat(Point2::new(geo.lon, geo.lat))
+            .unwrap();
+        let ground = fuji.sample(xy).unwrap();
+        let off = geo.alt_amsl_m - (ground + p.height_agl_m);
+        sum += off * off;
+        n += 1;
+        worst = worst.max(off.abs());
+    }
+    let rms = (sum / n as f64).sqrt();
+    assert!(
+        n > 1000 && rms < 2.0 && worst < 15.0,
+        "{n} points: RMS {rms} m, worst {worst} m"
+    );
+}
