@@ -16,7 +16,10 @@ pub fn info(file: &Path, json: bool) -> anyhow::Result<()> {
     println!("{}", file.display());
     println!("  size        {} x {} posts", info.width, info.height);
     println!("  crs         {}", info.crs);
-    println!("  proj        {}", info.proj_string);
+    // A user-defined CRS's name is its PROJ string already.
+    if info.epsg.is_some() {
+        println!("  proj        {}", info.proj_string);
+    }
     let [lon0, lat0, lon1, lat1] = info.bounds_lonlat;
     println!("  bounds      lon {lon0:.5} .. {lon1:.5}, lat {lat0:.5} .. {lat1:.5}");
     println!(

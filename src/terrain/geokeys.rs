@@ -158,7 +158,7 @@ impl GeoKeys {
             }
             if self.has_user_defined_datum() {
                 let proj = format!("+proj=longlat {}", self.datum()?);
-                return Crs::from_proj_string(&proj, self.title());
+                return Crs::from_proj_string(&proj, self.title(&[GEOG_CITATION, GT_CITATION]));
             }
             // A geographic model with no datum at all: GDAL reads it as WGS84 too.
             return Ok(Crs::wgs84());
@@ -182,11 +182,12 @@ impl GeoKeys {
             })
     }
 
-    fn title(&self) -> &str {
-        [PCS_CITATION, GT_CITATION, GEOG_CITATION]
-            .iter()
+    /// The CRS's name from the first of the citation `keys` that is a name, not a WKT.
+    fn title(&self, keys: &[u16]) -> &str {
+        keys.iter()
             .filter_map(|&k| self.text(k))
-            .find(|t| !t.contains('['))
+            // GDAL cites a CRS it cannot name as "unknown".
+            .find(|t| !t.contains('[') && !t.eq_ignore_ascii_case("unknown"))
             .unwrap_or("")
     }
 
@@ -381,7 +382,7 @@ impl GeoKeys {
             "{projection} +x_0={x_0} +y_0={y_0} {} {units}",
             self.datum()?
         );
-        Crs::from_proj_string(&proj, self.title())
+        Crs::from_proj_string(&proj, self.title(&[PCS_CITATION, GT_CITATION]))
     }
 }
 

@@ -97,7 +97,7 @@ pub fn local_grid(
             raster.crs.name(),
             centre_lonlat.x,
             centre_lonlat.y,
-            90.0 + shear
+            shear.abs()
         )));
     }
     let metres_per_unit = raster.crs.metres_per_unit(centre_crs)?;
