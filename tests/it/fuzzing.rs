@@ -7,6 +7,8 @@
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff, terrasweep};
 use std::path::{Path, PathBuf};
 use terrasweep::scenario::Scenario;
+use terrasweep::terrain::ascii_grid::read_ascii_grid;
+use terrasweep::terrain::crs::Crs;
 use terrasweep::terrain::geotiff::read_geotiff;
 use terrasweep::terrain::hgt::read_hgt;
 use terrasweep::trajectory::Trajectory;
@@ -54,6 +56,10 @@ fn every_fuzz_seed_is_accepted_by_its_reader() {
     for (name, seed) in seed_files("hgt") {
         let (file_name, bytes) = hgt_from_seed(&seed);
         read_hgt(&bytes, &file_name).unwrap_or_else(|e| panic!("seed {name}: {e}"));
+    }
+    for (name, text) in seed_files("ascii_grid") {
+        read_ascii_grid(&text[..], text.len() as u64, Crs::wgs84())
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
     }
     for (name, text) in seed_files("scenario") {
         Scenario::parse(std::str::from_utf8(&text).unwrap())
@@ -203,6 +209,21 @@ fn write_fuzz_seeds() {
     let mut body = b"*s12w077.HGT\n".to_vec();
     body.extend_from_slice(&250i16.to_be_bytes());
     std::fs::write(dir.join("south-west.seed"), &body).unwrap();
+
+    let dir = seeds("ascii_grid");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("corner.asc"),
+        "ncols 4\nnrows 3\nxllcorner 138.6\nyllcorner 35.3\ncellsize 0.001\n\
+         NODATA_value -9999\n1 2 3 4\n5 -9999 7 8\n9.5 10 11 12\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("centre-dx-dy.asc"),
+        "NCOLS 3\nNROWS 2\nXLLCENTER 138.6\nYLLCENTER 35.3\nDX 0.001\nDY 0.002\n\
+         100 200 300\n400 500 600\n",
+    )
+    .unwrap();
 
     let dir = seeds("scenario");
     std::fs::create_dir_all(&dir).unwrap();
