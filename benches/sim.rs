@@ -1,7 +1,6 @@
 //! Criterion benchmarks of the simulator's hot paths: one exact DP evaluation, one step with 4
 //! and with 15 UAVs, a batch of environments stepped across threads; and of the terrain's: a
-//! UTM projection by the Krüger fast path and by the projection library, and reading the
-//! bundled Fuji DEM.
+//! UTM projection there and back, and reading the bundled Fuji DEM.
 
 // A benchmark on the bundled mission: a failed expect is a broken benchmark, not user data.
 #![allow(clippy::expect_used)]
@@ -110,18 +109,14 @@ fn terrain(c: &mut Criterion) {
     use terrasweep::geometry::Point2;
     use terrasweep::terrain::crs::Crs;
     let mut group = c.benchmark_group("terrain");
-    let kruger = Crs::from_epsg(32654).expect("EPSG:32654 is known");
-    let library = Crs::from_proj_string("+proj=utm +zone=54 +datum=WGS84", "")
-        .expect("a UTM PROJ string parses");
+    let utm = Crs::from_epsg(32654).expect("EPSG:32654 is known");
     let summit = Point2::new(138.7274, 35.3606);
-    for (name, crs) in [("kruger", &kruger), ("proj4rs", &library)] {
-        group.bench_function(format!("utm_forward_and_back_{name}"), |b| {
-            b.iter(|| {
-                let xy = crs.xy_from_lonlat(black_box(summit)).expect("projects");
-                crs.lonlat_from_xy(xy).expect("projects back")
-            })
-        });
-    }
+    group.bench_function("utm_forward_and_back", |b| {
+        b.iter(|| {
+            let xy = utm.xy_from_lonlat(black_box(summit)).expect("projects");
+            utm.lonlat_from_xy(xy).expect("projects back")
+        })
+    });
     let dem = Path::new(env!("CARGO_MANIFEST_DIR")).join("terrain/fuji_utm54n_30m.tif");
     group.sample_size(10);
     group.bench_function("read_fuji_dem", |b| {
@@ -130,5 +125,12 @@ fn terrain(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, dp_evaluation, step, batch, terrain);
+// No plots: plotters, built with the ab_glyph text backend for the experiments' figures (see
+// Cargo.toml), has no font for criterion's charts, and drawing one aborted the run after the
+// first benchmark. The figures are in the terminal and target/criterion/*/new/estimates.json.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = dp_evaluation, step, batch, terrain
+}
 criterion_main!(benches);

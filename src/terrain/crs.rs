@@ -9,10 +9,10 @@
 //! what it lacks is PROJ's grid-based datum shifts (NAD27, OSGB36 by OSTN15), which a DEM in
 //! such a datum is refused for, by name.
 //!
-//! Two families keep a path of their own, because they are most of the DEMs there are and their
-//! arithmetic is cheap and exact here: geographic lon/lat on datums within a DEM post of WGS84
-//! (NAD83, ETRS89, JGD2000/2011, GDA94/2020: taken as WGS84), and UTM on WGS84 or NAD83 by
-//! Krüger's series (which agrees with proj4rs to well under a millimetre: a test below).
+//! Geographic lon/lat on datums within a DEM post of WGS84 (NAD83, ETRS89, JGD2000/2011,
+//! GDA94/2020) is taken as WGS84 as it stands, with no arithmetic. UTM once had a path of its
+//! own (Krüger's series): it agreed with proj4rs within a millimetre but took 690 ns for a
+//! round trip against proj4rs's 428 ns (criterion, `terrain/utm_forward_and_back`), so it went.
 
 use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
@@ -36,8 +36,6 @@ struct Definition {
 enum Method {
     /// Longitude and latitude in degrees on a datum taken as WGS84.
     LonLat,
-    /// UTM easting and northing in metres, WGS84 (or NAD83, a metre away).
-    Utm { zone: u8, north: bool },
     /// Anything else, through proj4rs (`geographic`: its coordinates are degrees).
     Library { proj: Box<Proj>, geographic: bool },
 }
@@ -90,8 +88,6 @@ impl Crs {
         let title = wkt_name(definition.wkt).unwrap_or_default();
         let method = if IDENTITY_GEOGRAPHIC.contains(&code) {
             Method::LonLat
-        } else if let Some((zone, north)) = utm_zone_from_epsg(code) {
-            Method::Utm { zone, north }
         } else {
             library(definition.proj4).map_err(|e| {
                 TerrainError::UnsupportedCrs(format!("EPSG:{code} ({title}): {e} ({SUPPORTED})"))
@@ -161,7 +157,6 @@ impl Crs {
     pub fn is_geographic(&self) -> bool {
         match &self.0.method {
             Method::LonLat => true,
-            Method::Utm { .. } => false,
             Method::Library { geographic, .. } => *geographic,
         }
     }
@@ -170,7 +165,6 @@ impl Crs {
     pub fn lonlat_from_xy(&self, xy: Point2) -> Result<Point2, TerrainError> {
         match &self.0.method {
             Method::LonLat => Ok(xy),
-            Method::Utm { zone, north } => Ok(utm_inverse(*zone, *north, xy)),
             Method::Library { proj, geographic } => {
                 let input = if *geographic { to_radians(xy) } else { xy };
                 let out = self.project(proj, wgs84_lonlat(), input)?;
@@ -183,7 +177,6 @@ impl Crs {
     pub fn xy_from_lonlat(&self, lonlat: Point2) -> Result<Point2, TerrainError> {
         match &self.0.method {
             Method::LonLat => Ok(lonlat),
-            Method::Utm { zone, north } => Ok(utm_forward(*zone, *north, lonlat)),
             Method::Library { proj, geographic } => {
                 let out = self.project(wgs84_lonlat(), proj, to_radians(lonlat))?;
                 Ok(if *geographic {
@@ -285,33 +278,8 @@ fn wkt_epsg(wkt: &str) -> Option<u32> {
 /// ETRS89, GDA94, JGD2000, JGD2011, NAD83(2011), NAD83(CSRS), GDA2020.
 const IDENTITY_GEOGRAPHIC: [u32; 9] = [4326, 4269, 4258, 4283, 4612, 6668, 6318, 4617, 7844];
 
-/// The UTM zone and hemisphere of an EPSG code, for the WGS84 and NAD83 UTM families.
-fn utm_zone_from_epsg(code: u32) -> Option<(u8, bool)> {
-    let zone = |z: u32| (1..=60).contains(&z).then_some(z as u8);
-    match code {
-        32601..=32660 => zone(code - 32600).map(|z| (z, true)),
-        32701..=32760 => zone(code - 32700).map(|z| (z, false)),
-        // NAD83 / UTM zones 1N-23N.
-        26901..=26923 => zone(code - 26900).map(|z| (z, true)),
-        // NAD83(2011) / UTM zones 59N, 60N, then 1N-19N.
-        6328 => Some((59, true)),
-        6329 => Some((60, true)),
-        6330..=6348 => zone(code - 6329).map(|z| (z, true)),
-        // NAD83(MA11) / UTM zones 54N, 55N (Mariana Islands) and NAD83(PA11) / UTM 4N, 5N, 2S.
-        8692 => Some((54, true)),
-        8693 => Some((55, true)),
-        6634 => Some((4, true)),
-        6635 => Some((5, true)),
-        6636 => Some((2, false)),
-        _ => None,
-    }
-}
-
 const WGS84_A_M: f64 = 6_378_137.0;
 const WGS84_F: f64 = 1.0 / 298.257_223_563;
-const UTM_K0: f64 = 0.9996;
-const UTM_FALSE_EASTING_M: f64 = 500_000.0;
-const UTM_FALSE_NORTHING_SOUTH_M: f64 = 10_000_000.0;
 
 /// Metres per degree of longitude and of latitude at a latitude (degrees), from the WGS84 radii
 /// of curvature: the local scale of an equirectangular projection about that latitude.
@@ -328,171 +296,37 @@ pub fn metres_per_degree(lat_deg: f64) -> Vector2 {
     )
 }
 
-/// Coefficients of Krüger's series for the transverse Mercator projection (to n^4, accurate to
-/// well under a millimetre inside a UTM zone).
-struct Kruger {
-    rectifying_radius_m: f64,
-    alpha: [f64; 4],
-    beta: [f64; 4],
-    n: f64,
-}
-
-fn kruger() -> Kruger {
-    let n = WGS84_F / (2.0 - WGS84_F);
-    let (n2, n3, n4) = (n * n, n * n * n, n * n * n * n);
-    Kruger {
-        rectifying_radius_m: WGS84_A_M / (1.0 + n) * (1.0 + n2 / 4.0 + n4 / 64.0),
-        alpha: [
-            n / 2.0 - 2.0 * n2 / 3.0 + 5.0 * n3 / 16.0 + 41.0 * n4 / 180.0,
-            13.0 * n2 / 48.0 - 3.0 * n3 / 5.0 + 557.0 * n4 / 1440.0,
-            61.0 * n3 / 240.0 - 103.0 * n4 / 140.0,
-            49561.0 * n4 / 161280.0,
-        ],
-        beta: [
-            n / 2.0 - 2.0 * n2 / 3.0 + 37.0 * n3 / 96.0 - n4 / 360.0,
-            n2 / 48.0 + n3 / 15.0 - 437.0 * n4 / 1440.0,
-            17.0 * n3 / 480.0 - 37.0 * n4 / 840.0,
-            4397.0 * n4 / 161280.0,
-        ],
-        n,
-    }
-}
-
-fn central_meridian_deg(zone: u8) -> f64 {
-    -183.0 + 6.0 * zone as f64
-}
-
-fn utm_forward(zone: u8, north: bool, lonlat: Point2) -> Point2 {
-    let k = kruger();
-    let phi = lonlat[1].to_radians();
-    let lambda = (lonlat[0] - central_meridian_deg(zone)).to_radians();
-    let e = 2.0 * k.n.sqrt() / (1.0 + k.n);
-    let t = (phi.sin().atanh() - e * (e * phi.sin()).atanh()).sinh();
-    let xi = t.atan2(lambda.cos());
-    let eta = (lambda.sin() / (1.0 + t * t).sqrt()).atanh();
-    let mut x = eta;
-    let mut y = xi;
-    for (j, a) in k.alpha.iter().enumerate() {
-        let m = 2.0 * (j + 1) as f64;
-        x += a * (m * xi).cos() * (m * eta).sinh();
-        y += a * (m * xi).sin() * (m * eta).cosh();
-    }
-    let false_northing = if north {
-        0.0
-    } else {
-        UTM_FALSE_NORTHING_SOUTH_M
-    };
-    Point2::new(
-        UTM_FALSE_EASTING_M + UTM_K0 * k.rectifying_radius_m * x,
-        false_northing + UTM_K0 * k.rectifying_radius_m * y,
-    )
-}
-
-fn utm_inverse(zone: u8, north: bool, en: Point2) -> Point2 {
-    let k = kruger();
-    let false_northing = if north {
-        0.0
-    } else {
-        UTM_FALSE_NORTHING_SOUTH_M
-    };
-    let xi = (en[1] - false_northing) / (UTM_K0 * k.rectifying_radius_m);
-    let eta = (en[0] - UTM_FALSE_EASTING_M) / (UTM_K0 * k.rectifying_radius_m);
-    let mut xi_p = xi;
-    let mut eta_p = eta;
-    for (j, b) in k.beta.iter().enumerate() {
-        let m = 2.0 * (j + 1) as f64;
-        xi_p -= b * (m * xi).sin() * (m * eta).cosh();
-        eta_p -= b * (m * xi).cos() * (m * eta).sinh();
-    }
-    let chi = (xi_p.sin() / eta_p.cosh()).asin();
-    let lambda = eta_p.sinh().atan2(xi_p.cos());
-    // Conformal latitude chi to geodetic latitude phi, by fixed-point iteration on tan(phi).
-    let e2 = WGS84_F * (2.0 - WGS84_F);
-    let e = e2.sqrt();
-    let tau_conformal = chi.tan();
-    let mut tau = tau_conformal;
-    for _ in 0..8 {
-        let sigma = (e * (e * tau / (1.0 + tau * tau).sqrt()).atanh()).sinh();
-        let tau_c = tau * (1.0 + sigma * sigma).sqrt() - sigma * (1.0 + tau * tau).sqrt();
-        let dtau = (tau_conformal - tau_c) / (1.0 + tau_c * tau_c).sqrt()
-            * (1.0 + (1.0 - e2) * tau * tau)
-            / ((1.0 - e2) * (1.0 + tau * tau).sqrt());
-        tau += dtau;
-        if dtau.abs() < 1e-14 {
-            break;
-        }
-    }
-    Point2::new(
-        central_meridian_deg(zone) + lambda.to_degrees(),
-        tau.atan().to_degrees(),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn utm_matches_published_values() {
+    fn utm_matches_published_values_and_round_trips_within_a_millimetre() {
         // Mt Fuji summit region, zone 54N, against an independent Krüger implementation.
-        let en = Crs::from_epsg(32654)
-            .unwrap()
-            .xy_from_lonlat(Point2::new(138.7272, 35.3608))
-            .unwrap();
+        let utm = Crs::from_epsg(32654).unwrap();
+        let en = utm.xy_from_lonlat(Point2::new(138.7272, 35.3608)).unwrap();
         assert!((en[0] - 293_499.68).abs() < 0.05, "{en:?}");
         assert!((en[1] - 3_915_426.62).abs() < 0.05, "{en:?}");
         // The central meridian maps to the false easting; the equator to northing 0.
-        let on_meridian = utm_forward(33, true, Point2::new(15.0, 0.0));
-        assert!((on_meridian[0] - 500_000.0).abs() < 1e-6);
-        assert!(on_meridian[1].abs() < 1e-6);
-    }
-
-    #[test]
-    fn utm_round_trips_within_a_millimetre() {
-        for &(zone, north, lon, lat) in &[
-            (54u8, true, 138.6, 35.3),
-            (54, true, 140.9, 60.0),
-            (33, false, 12.5, -45.0),
-            (1, true, -179.0, 0.5),
+        let on_meridian = Crs::from_epsg(32633)
+            .unwrap()
+            .xy_from_lonlat(Point2::new(15.0, 0.0))
+            .unwrap();
+        assert!((on_meridian[0] - 500_000.0).abs() < 1e-6 && on_meridian[1].abs() < 1e-6);
+        for &(code, lon, lat) in &[
+            (32654u32, 138.6, 35.3),
+            (32654, 140.9, 60.0),
+            (32733, 12.5, -45.0),
+            (32601, -179.0, 0.5),
+            (8692, 138.7, 35.36),
         ] {
-            let en = utm_forward(zone, north, Point2::new(lon, lat));
-            let back = utm_inverse(zone, north, en);
+            let crs = Crs::from_epsg(code).unwrap();
+            let back = crs
+                .lonlat_from_xy(crs.xy_from_lonlat(Point2::new(lon, lat)).unwrap())
+                .unwrap();
             let m = metres_per_degree(lat);
             let err_m = ((back[0] - lon) * m[0]).hypot((back[1] - lat) * m[1]);
-            assert!(err_m < 1e-3, "zone {zone} ({lon}, {lat}): {err_m} m");
-        }
-    }
-
-    #[test]
-    fn krugers_utm_agrees_with_the_library_to_a_millimetre() {
-        // Rule: the UTM fast path is kept only while it is the library's projection.
-        let library = |zone: u8, north: bool| {
-            let south = if north { "" } else { " +south" };
-            Crs::from_proj_string(&format!("+proj=utm +zone={zone}{south} +datum=WGS84"), "")
-                .unwrap()
-        };
-        for &(zone, north) in &[(54u8, true), (33, false), (1, true), (60, false)] {
-            let cm = central_meridian_deg(zone);
-            let proj = library(zone, north);
-            for dlon in [-3.5, -1.0, 0.0, 2.0, 3.5] {
-                for lat in [0.5, 20.0, 35.36, 60.0, 80.0] {
-                    let lat = if north { lat } else { -lat };
-                    let ll = Point2::new(cm + dlon, lat);
-                    let ours = utm_forward(zone, north, ll);
-                    let theirs = proj.xy_from_lonlat(ll).unwrap();
-                    assert!(
-                        (ours - theirs).norm() < 1e-3,
-                        "zone {zone} {ll:?}: {ours:?} vs {theirs:?}"
-                    );
-                    let back = utm_inverse(zone, north, theirs);
-                    let mut lib_back = proj.lonlat_from_xy(theirs).unwrap();
-                    // The library wraps longitudes into [-180, 180].
-                    lib_back.x += 360.0 * ((back.x - lib_back.x) / 360.0).round();
-                    let m = metres_per_degree(lat);
-                    let err_m = ((back - lib_back).component_mul(&m)).norm();
-                    assert!(err_m < 1e-3, "zone {zone} {ll:?}: inverse {err_m} m apart");
-                }
-            }
+            assert!(err_m < 1e-3, "EPSG:{code} ({lon}, {lat}): {err_m} m");
         }
     }
 
@@ -593,14 +427,17 @@ mod tests {
     }
 
     #[test]
-    fn nad83_utm_codes_are_their_utm_zone() {
-        for (code, zone, north) in [(8692, 54, true), (26910, 10, true), (32733, 33, false)] {
-            let crs = Crs::from_epsg(code).unwrap();
-            assert!(
-                matches!(crs.0.method, Method::Utm { zone: z, north: n } if z == zone && n == north),
-                "EPSG:{code}"
-            );
-        }
+    fn nad83_utm_is_its_wgs84_zone_within_a_metre() {
+        let ll = Point2::new(138.7, 35.36);
+        let wgs = Crs::from_epsg(32654).unwrap().xy_from_lonlat(ll).unwrap();
+        let ma11 = Crs::from_epsg(8692).unwrap().xy_from_lonlat(ll).unwrap();
+        assert!((ma11 - wgs).norm() < 1.0, "{ma11:?} vs {wgs:?}");
+        assert!(
+            Crs::from_epsg(26910)
+                .unwrap()
+                .name()
+                .contains("UTM zone 10N")
+        );
     }
 
     #[test]
