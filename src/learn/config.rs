@@ -152,6 +152,10 @@ pub struct Preset {
     /// Fuji task spaces trained on (Algorithm 3 samples one per episode) and held out.
     pub train_tiles: Vec<usize>,
     pub held_out_tiles: Vec<usize>,
+    /// Episodes an experiment flies each trained policy on each held-out task space (from new
+    /// start positions each). Five told the best learners apart by less than their noise.
+    #[serde(default = "default_held_out_episodes")]
+    pub held_out_episodes: u64,
     /// Each training task space is also flown with its relief multiplied by these factors
     /// (vertical exaggeration: steeper slopes than the training task spaces have, none of the
     /// held-out terrain). 1 alone: the task spaces as they are.
@@ -175,6 +179,10 @@ pub struct Preset {
     pub elite: EliteConfig,
     pub fen: FenConfig,
     pub dqpn: DqpnConfig,
+}
+
+fn default_held_out_episodes() -> u64 {
+    5
 }
 
 pub const QUICK: &str = include_str!("../../presets/quick.toml");

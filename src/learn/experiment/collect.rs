@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Held-out evaluation: episodes per task space and the first start seed (`eval`'s defaults).
-pub const EVAL_EPISODES: u64 = 5;
+/// Held-out evaluation's first start seed (`eval`'s default); the episodes per task space are
+/// the preset's `held_out_episodes`.
 pub const EVAL_SEED: u64 = 1_000_000;
 const EVAL_CACHE: &str = "eval-held-out.json";
 /// Episodes of the moving average the curves and M4 use (SPEC 10).
@@ -302,6 +302,11 @@ impl<'a> Collector<'a> {
         Ok(out)
     }
 
+    /// Episodes each policy flies on each held-out task space.
+    fn eval_episodes(&self) -> u64 {
+        self.options.preset.held_out_episodes
+    }
+
     fn held_out_terrains(&self) -> Vec<String> {
         self.options
             .preset
@@ -326,7 +331,7 @@ impl<'a> Collector<'a> {
         if let Ok(text) = crate::io::read_text(&path)
             && let Ok(cache) = serde_json::from_str::<EvalCache>(&text)
             && cache.episodes_trained == trained
-            && cache.episodes == EVAL_EPISODES
+            && cache.episodes == self.eval_episodes()
             && cache.seed == EVAL_SEED
         {
             return Ok(cache);
@@ -338,12 +343,12 @@ impl<'a> Collector<'a> {
             &scenario,
             &self.held_out_terrains(),
             &pilot,
-            EVAL_EPISODES,
+            self.eval_episodes(),
             EVAL_SEED,
         )?;
         let cache = EvalCache {
             episodes_trained: trained,
-            episodes: EVAL_EPISODES,
+            episodes: self.eval_episodes(),
             seed: EVAL_SEED,
             tiles,
             overall,
@@ -375,7 +380,8 @@ impl<'a> Collector<'a> {
         let path = self.out().join("eval-lawnmower.json");
         if let Ok(text) = crate::io::read_text(&path)
             && let Ok(summary) = serde_json::from_str::<EvalSummary>(&text)
-            && summary.episodes as u64 == EVAL_EPISODES * self.held_out_terrains().len() as u64
+            && summary.episodes as u64
+                == self.eval_episodes() * self.held_out_terrains().len() as u64
         {
             return Ok(summary);
         }
@@ -384,7 +390,7 @@ impl<'a> Collector<'a> {
             &self.eval_scenario(self.fleet)?,
             &self.held_out_terrains(),
             &pilot,
-            EVAL_EPISODES,
+            self.eval_episodes(),
             EVAL_SEED,
         )?;
         crate::io::write_atomically(&path, serde_json::to_string_pretty(&overall)?.as_bytes())
@@ -488,9 +494,10 @@ impl<'a> Collector<'a> {
         let terrains = self.held_out_terrains().join(", ");
         let _ = writeln!(
             md,
-            "Each trained policy flies {EVAL_EPISODES} episodes on each held-out task space \
+            "Each trained policy flies {} episodes on each held-out task space \
              ({terrains}; start seeds from {EVAL_SEED}); M3 is the time coverage reached M_th, \
              or T_end = {:.0} s when it did not. Ours: the mean over seeds (their range).\n",
+            self.eval_episodes(),
             self.scenario.time.end_s
         );
         md.push_str("| algorithm | seeds | completion time (s) | range over seeds | coverage | reached M_th | paper (s) |\n|---|---|---|---|---|---|---|\n");
@@ -716,9 +723,10 @@ impl<'a> Collector<'a> {
         let _ = writeln!(
             md,
             "FA-EIMARL trained with each fleet size, flown on the held-out task spaces \
-             ({EVAL_EPISODES} episodes each). The total task reward is the reward per agent \
+             ({} episodes each). The total task reward is the reward per agent \
              times the fleet; the paper's absolute rewards depend on unit choices it does not \
-             state (SPEC 11), so compare the trend.\n\n| UAVs | seeds | total reward | reward per agent | completion time (s) | coverage | paper total reward |\n|---|---|---|---|---|---|---|"
+             state (SPEC 11), so compare the trend.\n\n| UAVs | seeds | total reward | reward per agent | completion time (s) | coverage | paper total reward |\n|---|---|---|---|---|---|---|",
+            self.eval_episodes()
         );
         let mut csv = String::from(
             "uavs,seeds,total_reward,reward_per_agent,completion_time_s,coverage,paper_total_reward\n",
