@@ -7,13 +7,14 @@ use terrasweep::geometry::Point2;
 use terrasweep::terrain::{TaskTerrain, TerrainSpec};
 use terrasweep::trajectory::{TrackPoint, Trajectory};
 
-/// Flies 3 UAVs over Fuji task space 3 and returns the trajectory file and what it holds.
-fn flown(dir: &Scratch) -> (String, Trajectory) {
+/// Flies 3 UAVs over a terrain (Fuji task space 3 in most tests) and returns the trajectory
+/// file and what it holds.
+fn flown(dir: &Scratch, terrain: &str) -> (String, Trajectory) {
     let csv = dir.path("flight.csv");
     terrasweep_json(&[
         "simulate",
         "--terrain",
-        "fuji:3",
+        terrain,
         "--uavs",
         "3",
         "--json",
@@ -73,7 +74,7 @@ fn fuji3() -> TaskTerrain {
 #[test]
 fn qgroundcontrol_plans_parse_back_onto_the_terrain() {
     let dir = Scratch::new("export-qgc");
-    let (csv, trajectory) = flown(&dir);
+    let (csv, trajectory) = flown(&dir, "fuji:3");
     let out = dir.path("mission.plan");
     export(&csv, "qgc", &out);
     let terrain = fuji3();
@@ -110,7 +111,7 @@ fn qgroundcontrol_plans_parse_back_onto_the_terrain() {
 #[test]
 fn kml_lines_parse_back_onto_the_terrain() {
     let dir = Scratch::new("export-kml");
-    let (csv, trajectory) = flown(&dir);
+    let (csv, trajectory) = flown(&dir, "fuji:3");
     let out = dir.path("mission.kml");
     export(&csv, "kml", &out);
     let text = std::fs::read_to_string(&out).unwrap();
@@ -193,18 +194,7 @@ fn a_mission_flown_over_a_web_mercator_dem_lies_where_the_utm_original_says() {
     // altitude is the UTM original's ground at that lon/lat plus the height flown, within the
     // two DEMs' difference (GDAL's bilinear warp: about a metre RMS).
     let dir = Scratch::new("export-web-mercator");
-    let csv = dir.path("flight.csv");
-    terrasweep_json(&[
-        "simulate",
-        "--terrain",
-        "dem:terrain/fixtures/fuji-3857.tif",
-        "--uavs",
-        "3",
-        "--json",
-        "--trajectory",
-        csv.to_str().unwrap(),
-    ]);
-    let t = Trajectory::from_csv(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    let (_, t) = flown(&dir, "dem:terrain/fixtures/fuji-3857.tif");
     let fuji = terrasweep::terrain::fuji::dem().unwrap();
     let (mut sum, mut n, mut worst) = (0.0, 0usize, 0.0f64);
     for p in t.tracks.iter().flatten() {
