@@ -182,8 +182,8 @@ impl<'a, R: BufRead> Tokens<'a, R> {
         if self.token.is_empty() {
             return Ok(None);
         }
-        String::from_utf8(self.token.clone())
-            .map(Some)
+        std::str::from_utf8(&self.token)
+            .map(|t| Some(t.to_string()))
             .map_err(|_| TerrainError::Invalid("the grid is not text".into()))
     }
 }

@@ -189,18 +189,25 @@ impl Crs {
     }
 
     /// Metres on the ground per unit of x and of y near `xy`: the WGS84 radii of curvature
-    /// for lon/lat on WGS84, otherwise the projection's scale, from a small step each way.
+    /// for lon/lat on WGS84, otherwise the lengths of [`Crs::ground_axes_m`].
     pub fn metres_per_unit(&self, xy: Point2) -> Result<Vector2, TerrainError> {
         if let Method::LonLat = self.0.method {
             return Ok(metres_per_degree(xy.y));
         }
+        let [x_axis, y_axis] = self.ground_axes_m(xy)?;
+        Ok(Vector2::new(x_axis.norm(), y_axis.norm()))
+    }
+
+    /// Where one unit of x and one unit of y lead on the ground near `xy`: (east, north)
+    /// metres each, from a small step each way.
+    pub fn ground_axes_m(&self, xy: Point2) -> Result<[Vector2; 2], TerrainError> {
         let probe = if self.is_geographic() { 1e-4 } else { 10.0 };
         let at = |dx: f64, dy: f64| self.lonlat_from_xy(xy + Vector2::new(dx, dy));
         let (west, east) = (at(-probe, 0.0)?, at(probe, 0.0)?);
         let (south, north) = (at(0.0, -probe)?, at(0.0, probe)?);
         let m = metres_per_degree(0.5 * (south.y + north.y));
-        let ground = |a: Point2, b: Point2| (b - a).component_mul(&m).norm() / (2.0 * probe);
-        Ok(Vector2::new(ground(west, east), ground(south, north)))
+        let ground = |a: Point2, b: Point2| (b - a).component_mul(&m) / (2.0 * probe);
+        Ok([ground(west, east), ground(south, north)])
     }
 
     fn project(&self, from: &Proj, to: &Proj, p: Point2) -> Result<Point2, TerrainError> {

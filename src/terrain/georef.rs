@@ -10,7 +10,7 @@
 
 use crate::geometry::{Point2, Vector2};
 use crate::terrain::TerrainError;
-use crate::terrain::crs::{Crs, metres_per_degree};
+use crate::terrain::crs::Crs;
 use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::Raster;
 
@@ -53,26 +53,19 @@ impl Georef {
 /// The bearings (degrees clockwise from north) of the CRS's +x and +y axes on the ground at
 /// `xy`: 90 and 0 for a grid running east and north.
 pub fn grid_bearings_deg(crs: &Crs, xy: Point2) -> Result<(f64, f64), TerrainError> {
-    let probe = if crs.is_geographic() { 1e-4 } else { 10.0 };
-    let at = |dx: f64, dy: f64| crs.lonlat_from_xy(xy + Vector2::new(dx, dy));
-    let (west, east, south, north) = (
-        at(-probe, 0.0)?,
-        at(probe, 0.0)?,
-        at(0.0, -probe)?,
-        at(0.0, probe)?,
-    );
-    let m = metres_per_degree(0.5 * (south.y + north.y));
-    let bearing = |a: Point2, b: Point2| {
-        let d = (b - a).component_mul(&m);
-        d.x.atan2(d.y).to_degrees()
-    };
-    Ok((bearing(west, east), bearing(south, north)))
+    let bearing = |d: Vector2| d.x.atan2(d.y).to_degrees();
+    let [x_axis, y_axis] = crs.ground_axes_m(xy)?;
+    Ok((bearing(x_axis), bearing(y_axis)))
 }
 
 /// Half the side of a task space of side `size_m` centred on `centre_crs`, in the CRS's units
 /// along x and y: what the task space spans either side of its centre on a DEM.
 pub fn half_side_crs(crs: &Crs, centre_crs: Point2, size_m: f64) -> Result<Vector2, TerrainError> {
-    Ok(Vector2::repeat(size_m / 2.0).component_div(&crs.metres_per_unit(centre_crs)?))
+    Ok(half_side(crs.metres_per_unit(centre_crs)?, size_m))
+}
+
+fn half_side(metres_per_unit: Vector2, size_m: f64) -> Vector2 {
+    Vector2::repeat(size_m / 2.0).component_div(&metres_per_unit)
 }
 
 /// The raster's posts over a task space of side `size_m` centred on `centre_crs` and up to
@@ -101,7 +94,8 @@ pub fn local_grid(
         )));
     }
     let metres_per_unit = raster.crs.metres_per_unit(centre_crs)?;
-    let half = half_side_crs(&raster.crs, centre_crs, size_m)?;
+    // One scale for the frame and the task space's extent, probed once.
+    let half = half_side(metres_per_unit, size_m);
     let georef = Georef {
         crs: raster.crs.clone(),
         origin_crs: centre_crs - half,
@@ -151,6 +145,7 @@ pub fn local_grid(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::terrain::crs::metres_per_degree;
     use crate::terrain::raster::PostTransform;
 
     #[test]
