@@ -181,24 +181,15 @@ impl Raster {
         Ok(())
     }
 
-    /// Whether a point of the raster's CRS lies within its posts (where [`Raster::sample`] can
-    /// interpolate).
-    pub fn contains(&self, xy: Point2) -> bool {
-        let p = self.transform.col_row(xy);
-        p.x >= 0.0
-            && p.y >= 0.0
-            && p.x <= (self.width - 1) as f64
-            && p.y <= (self.height - 1) as f64
-    }
-
     /// Bilinear elevation at a point in the raster's CRS; None outside the posts or next to a
     /// void.
     pub fn sample(&self, xy: Point2) -> Option<f64> {
-        if !self.contains(xy) {
-            return None;
-        }
         let col_row = self.transform.col_row(xy);
         let (c, r) = (col_row.x, col_row.y);
+        if !(c >= 0.0 && r >= 0.0 && c <= (self.width - 1) as f64 && r <= (self.height - 1) as f64)
+        {
+            return None;
+        }
         let (c0, r0) = (
             (c as usize).min(self.width - 2),
             (r as usize).min(self.height - 2),
