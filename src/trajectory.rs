@@ -63,15 +63,14 @@ impl Trajectory {
             self.tracks.resize(env.uav_count(), Vec::new());
         }
         for (track, u) in self.tracks.iter_mut().zip(env.uavs()) {
-            // None over generated terrain, and where the DEM's CRS cannot project the point
-            // (kilometres from a centre it projected: not seen in practice).
-            let geo = terrain.georef.as_ref().and_then(|g| {
-                let ll = g.lonlat_from_local(u.position_m.xy()).ok()?;
-                Some(GeoPoint {
+            // None over generated terrain, which lies nowhere.
+            let geo = terrain.georef.as_ref().map(|g| {
+                let ll = g.lonlat_from_local(u.position_m.xy());
+                GeoPoint {
                     lon: ll.x,
                     lat: ll.y,
                     alt_amsl_m: u.position_m.z + terrain.base_elevation_m,
-                })
+                }
             });
             track.push(TrackPoint {
                 step: env.step_index(),

@@ -70,11 +70,12 @@ impl TilePicker {
         self.raster.transform.xy(self.centre[0], self.centre[1])
     }
 
-    /// The task space's half side in posts along (col, row); None where the DEM's CRS cannot
-    /// project the chosen centre.
-    pub fn half_side_posts(&self, size_m: f64) -> Option<[f64; 2]> {
-        let half = terrain::half_side_crs(&self.raster.crs, self.centre_crs(), size_m).ok()?;
-        Some(half.component_div(&self.raster.transform.step.abs()).into())
+    /// The task space's corners (south-west, south-east, north-east, north-west) as fractional
+    /// (col, row) of the raster; None where the DEM's CRS cannot project them.
+    pub fn outline_posts(&self, size_m: f64) -> Option<[[f64; 2]; 4]> {
+        let corners =
+            terrain::task_space_corners_crs(&self.raster.crs, self.centre_crs(), size_m).ok()?;
+        Some(corners.map(|xy| self.raster.transform.col_row(xy).into()))
     }
 }
 
@@ -392,11 +393,13 @@ mod tests {
             let mut files = app.world_mut().resource_mut::<Files>();
             let picker = files.picker.as_mut().unwrap();
             assert_eq!(picker.centre, [600.0, 600.0]);
-            // A 2 km square on 3 arc-second posts: about 26 posts east-west, 22 north-south.
-            let half = picker.half_side_posts(2000.0).unwrap();
+            // A 2 km square on 3 arc-second posts: about 26 posts east-west, 22 north-south,
+            // rows running south.
+            let [sw, _, ne, _] = picker.outline_posts(2000.0).unwrap();
+            let span = [ne[0] - sw[0], sw[1] - ne[1]];
             assert!(
-                (half[0] - 13.2).abs() < 0.3 && (half[1] - 10.8).abs() < 0.3,
-                "{half:?}"
+                (span[0] - 26.4).abs() < 0.6 && (span[1] - 21.6).abs() < 0.6,
+                "{span:?}"
             );
             picker.centre = [300.0, 900.0];
         }

@@ -6,16 +6,22 @@
 //! 1. Candidates: 2 km squares aligned with the UTM grid whose south-west corners lie on a 250 m
 //!    lattice of UTM coordinates and which lie wholly inside the paper's box, lon 138.6-138.8 E,
 //!    lat 35.3-35.4 N.
-//! 2. Each candidate's relief is its highest minus its lowest point (bilinear surface).
+//! 2. Each candidate's relief is its highest minus its lowest point (bilinear surface of the
+//!    DEM's posts, in UTM metres).
 //! 3. Ten target reliefs, geometrically spaced from [`RELIEF_MIN_M`] to [`RELIEF_MAX_M`]: gentle to
 //!    steep.
 //! 4. For each target in turn, from the gentlest, the candidate that overlaps no tile chosen so
 //!    far and whose relief is nearest the target (ties: the more southern, then the more western
 //!    corner) becomes the next tile. Tile N is the N-th target's.
+//!
+//! A tile's task space is then the 2 km square about its candidate's centre in the east-north
+//! plane tangent there (see [`crate::terrain::georef`]): turned from the UTM square by the grid
+//! convergence, 1.3 degrees, so its reported relief and slope are the task space's own.
 
 use crate::geometry::{Point2, Vector2};
+use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::Raster;
-use crate::terrain::{TaskTerrain, TerrainError, geotiff, local_grid};
+use crate::terrain::{TaskTerrain, TerrainError, geotiff};
 use serde::Serialize;
 use std::sync::OnceLock;
 
@@ -124,13 +130,9 @@ fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
         while e + TILE_SIZE_M <= max_e {
             let corner = Point2::new(e, n);
             if inside_paper_box(raster, corner)? {
-                let centre = corner + Vector2::repeat(TILE_SIZE_M / 2.0);
-                let (hf, _) = local_grid(raster, centre, TILE_SIZE_M, 0.0)?;
-                let (lo, hi) =
-                    hf.range_over(Point2::origin(), Point2::new(TILE_SIZE_M, TILE_SIZE_M));
                 out.push(Candidate {
                     corner,
-                    relief_m: hi - lo,
+                    relief_m: grid_square_relief_m(raster, corner)?,
                 });
             }
             e += LATTICE_M;
@@ -138,6 +140,53 @@ fn candidates(raster: &Raster) -> Result<Vec<Candidate>, TerrainError> {
         n += LATTICE_M;
     }
     Ok(out)
+}
+
+/// Relief of the square of side [`TILE_SIZE_M`] with south-west corner `corner`, aligned with
+/// the DEM's grid, over the bilinear surface of the DEM's posts in CRS units (the bundled DEM's
+/// columns run east).
+fn grid_square_relief_m(raster: &Raster, corner: Point2) -> Result<f64, TerrainError> {
+    let far = corner + Vector2::repeat(TILE_SIZE_M);
+    let (a, b) = (
+        raster.transform.col_row(corner),
+        raster.transform.col_row(far),
+    );
+    let clamp = |i: f64, n: usize| i.clamp(0.0, n as f64 - 1.0) as usize;
+    let (c0, c1) = (
+        clamp(a.x.min(b.x).floor(), raster.width),
+        clamp(a.x.max(b.x).ceil(), raster.width),
+    );
+    let (r0, r1) = (
+        clamp(a.y.min(b.y).floor(), raster.height),
+        clamp(a.y.max(b.y).ceil(), raster.height),
+    );
+    if c1 <= c0 || r1 <= r0 {
+        return Err(TerrainError::Invalid(format!(
+            "the square at ({}, {}) is not on the DEM",
+            corner.x, corner.y
+        )));
+    }
+    // Heightfield rows run south to north: the raster's run north to south where step.y < 0.
+    let north_up = raster.transform.step.y < 0.0;
+    let rows: Vec<usize> = if north_up {
+        (r0..=r1).rev().collect()
+    } else {
+        (r0..=r1).collect()
+    };
+    let heights = rows
+        .iter()
+        .flat_map(|&r| (c0..=c1).map(move |c| raster.at(c, r)))
+        .collect();
+    let south_row = if north_up { r1 } else { r0 };
+    let hf = Heightfield::new(
+        c1 - c0 + 1,
+        r1 - r0 + 1,
+        raster.transform.xy(c0 as f64, south_row as f64),
+        raster.transform.step.abs(),
+        heights,
+    );
+    let (lo, hi) = hf.range_over(corner, far);
+    Ok(hi - lo)
 }
 
 fn overlaps(a: Point2, b: Point2) -> bool {

@@ -20,7 +20,7 @@ pub mod raster;
 use crate::geometry::Point2;
 use crate::terrain::collider::TerrainCollider;
 use crate::terrain::crs::Crs;
-pub use crate::terrain::georef::{Georef, half_side_crs, local_grid};
+pub use crate::terrain::georef::{Georef, local_grid, task_space_corners_crs};
 use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::Raster;
 use std::fmt;
@@ -263,8 +263,8 @@ impl TaskTerrain {
         }
     }
 
-    /// A task space of side `size_m` centred on `centre_crs` (the raster's CRS), with the
-    /// raster's posts, no resampling. Voids are filled.
+    /// A task space of side `size_m` centred on `centre_crs` (the raster's CRS), in the
+    /// east-north plane tangent at its centre (see [`georef`]). Voids are filled.
     pub fn from_raster(
         name: String,
         raster: &Raster,
@@ -445,13 +445,19 @@ mod tests {
         let t = TaskTerrain::from_raster("test".into(), &raster, Point2::new(138.7, 35.35), 2000.0)
             .unwrap();
         let g = t.georef.clone().unwrap();
-        let centre = g.lonlat_from_local(Point2::new(1000.0, 1000.0)).unwrap();
+        let centre = g.lonlat_from_local(Point2::new(1000.0, 1000.0));
         assert!((centre[0] - 138.7).abs() < 1e-9 && (centre[1] - 35.35).abs() < 1e-9);
         // Elevation rises 10 m per 0.001 degree of longitude, about 90.9 m at this latitude.
         let rise_per_m = 10.0 / (0.001 * crs::metres_per_degree(35.35)[0]);
         let dz = t.elevation_m(1500.0, 700.0) - t.elevation_m(500.0, 700.0);
         assert!((dz - 1000.0 * rise_per_m).abs() < 1e-2, "{dz}");
-        assert!(t.elevation_m(0.0, 0.0).abs() < 1e-3);
+        // Meridians lean on the tangent plane (0.006 degrees 1 km west of the centre), so the
+        // lowest point is the north-west corner, 0.2 m of longitude west of the south-west one.
+        assert!(
+            t.elevation_m(0.0, 0.0).abs() < 0.05,
+            "{}",
+            t.elevation_m(0.0, 0.0)
+        );
         // Too close to the raster's edge for a 2 km task space.
         assert!(
             TaskTerrain::from_raster("x".into(), &raster, Point2::new(138.655, 35.35), 2000.0)

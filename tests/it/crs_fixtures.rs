@@ -91,23 +91,18 @@ fn the_same_task_space_from_every_crs_is_the_same_terrain_and_mission() {
     let cycle_s = Scenario::default().time.detection_cycle_s;
     let reference_s = lawnmower_completion_s(reference.clone());
     for (name, _) in files() {
-        let terrain = match cut(&fixtures().join(&name)) {
-            Ok(t) => t,
-            // LAEA Europe's grid at Fuji is turned far from north: refused, by name.
-            Err(e) if name == "fuji-3035.tif" => {
-                assert!(e.contains("EPSG:3035") && e.contains("from north"), "{e}");
-                continue;
-            }
-            Err(e) => panic!("{name}: {e}"),
-        };
+        // LAEA Europe's grid at Fuji runs 125 degrees from north, 30 degrees from square: it
+        // is resampled onto east-north like the others.
+        let terrain = cut(&fixtures().join(&name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         let g = terrain.georef.clone().unwrap();
-        // The same places: elevations above the datum at the same lon/lat, every 50 m.
+        // The same places: elevations above the datum at the same lon/lat, every 50 m; and the
+        // same local frame, east and north about the same centre, whatever the CRS.
         let (mut sum, mut n) = (0.0, 0);
         for j in 0..=40 {
             for i in 0..=40 {
                 let p = Point2::new(i as f64 * 50.0, j as f64 * 50.0);
-                let ll = reference_g.lonlat_from_local(p).unwrap();
-                let q = g.local_from_lonlat(ll).unwrap();
+                let q = g.local_from_lonlat(reference_g.lonlat_from_local(p));
+                assert!((q - p).norm() < 0.01, "{name}: {p:?} is at {q:?}");
                 let ours = terrain.elevation_m(q.x, q.y) + terrain.base_elevation_m;
                 let theirs = reference.elevation_m(p.x, p.y) + reference.base_elevation_m;
                 sum += (ours - theirs).powi(2);
@@ -115,11 +110,13 @@ fn the_same_task_space_from_every_crs_is_the_same_terrain_and_mission() {
             }
         }
         let rms_m = (sum / n as f64).sqrt();
+        eprintln!("{name}: elevation RMS {rms_m:.2} m");
         assert!(
             rms_m < 5.0,
             "{name}: elevation RMS {rms_m:.2} m against the UTM original"
         );
         let t = lawnmower_completion_s(terrain);
+        eprintln!("{name}: lawnmower {t} s, the UTM original {reference_s} s");
         assert!(
             (t - reference_s).abs() <= cycle_s,
             "{name}: the lawnmower completes at {t} s, over the UTM original at {reference_s} s"

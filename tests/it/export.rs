@@ -28,7 +28,7 @@ fn flown(dir: &Scratch, terrain: &str) -> (String, Trajectory) {
 /// Checks one exported waypoint against the terrain and the flown track.
 fn check_waypoint(terrain: &TaskTerrain, track: &[TrackPoint], lon: f64, lat: f64, alt: f64) {
     let g = terrain.georef.as_ref().unwrap();
-    let [x, y]: [f64; 2] = g.local_from_lonlat(Point2::new(lon, lat)).unwrap().into();
+    let [x, y]: [f64; 2] = g.local_from_lonlat(Point2::new(lon, lat)).into();
     let size = terrain.size_m;
     assert!(
         (-1e-3..=size + 1e-3).contains(&x) && (-1e-3..=size + 1e-3).contains(&y),

@@ -70,7 +70,7 @@ fn tiles_do_not_overlap_lie_in_the_box_and_span_gentle_to_steep() {
             Point2::new(0.0, TILE_SIZE_M),
             Point2::new(TILE_SIZE_M, TILE_SIZE_M),
         ] {
-            let [lon, lat]: [f64; 2] = g.lonlat_from_local(corner).unwrap().into();
+            let [lon, lat]: [f64; 2] = g.lonlat_from_local(corner).into();
             assert!(
                 (lon0..=lon1).contains(&lon) && (lat0..=lat1).contains(&lat),
                 "tile {i}: {lon}, {lat}"
@@ -121,4 +121,36 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
     let m = terrasweep::terrain::crs::metres_per_degree(35.36);
     let apart_m = ((ours[0] - theirs[0]) * m[0]).hypot((ours[1] - theirs[1]) * m[1]);
     assert!(apart_m < 100.0, "summits {apart_m} m apart");
+}
+
+#[test]
+fn a_task_space_resampled_onto_east_north_keeps_the_dems_surface() {
+    // Rule: the east-north task space's ground is the DEM's own (its bilinear surface at the
+    // same place) within a fraction of the DEM's own error (a median 6.2 m against SRTM), on
+    // every tile. Measured: RMS 0.59 m (fuji:1) to 1.67 m (fuji:9, the steepest).
+    let dem = fuji::dem().unwrap();
+    let mut worst_rms_m: f64 = 0.0;
+    for tile in 0..fuji::TILE_COUNT {
+        let t = TaskTerrain::load(
+            &TerrainSpec::Fuji { tile },
+            TILE_SIZE_M,
+            std::path::Path::new("."),
+        )
+        .unwrap();
+        let g = t.georef.as_ref().unwrap();
+        let (mut sum, mut n) = (0.0, 0);
+        for j in 0..=80 {
+            for i in 0..=80 {
+                let p = Point2::new(i as f64 * 25.0, j as f64 * 25.0);
+                let theirs = dem.sample(g.crs_from_local(p).unwrap()).unwrap();
+                let ours = t.elevation_m(p.x, p.y) + t.base_elevation_m;
+                sum += (ours - theirs).powi(2);
+                n += 1;
+            }
+        }
+        let rms_m = (sum / n as f64).sqrt();
+        eprintln!("fuji:{tile}: resampled against the DEM's own surface, RMS {rms_m:.2} m");
+        worst_rms_m = worst_rms_m.max(rms_m);
+    }
+    assert!(worst_rms_m < 2.5, "{worst_rms_m}");
 }

@@ -59,23 +59,16 @@ pub fn tile_picker_ui(
                 let local = pos - response.rect.min;
                 picker.centre = [(local.x / scale) as f64, (local.y / scale) as f64];
             }
-            // The task space's square on the preview.
-            let centre = response.rect.min
-                + egui::vec2(
-                    picker.centre[0] as f32 * scale,
-                    picker.centre[1] as f32 * scale,
-                );
-            if let Some(half) = picker.half_side_posts(size_m) {
-                let square = egui::Rect::from_center_size(
-                    centre,
-                    egui::vec2(2.0 * half[0] as f32 * scale, 2.0 * half[1] as f32 * scale),
-                );
-                ui.painter().rect_stroke(
-                    square,
-                    0.0,
+            // The task space's square on the preview (turned where the DEM's grid does not run
+            // east and north).
+            if let Some(corners) = picker.outline_posts(size_m) {
+                let on_preview = |[c, r]: [f64; 2]| {
+                    response.rect.min + egui::vec2(c as f32 * scale, r as f32 * scale)
+                };
+                ui.painter().add(egui::Shape::closed_line(
+                    corners.map(on_preview).to_vec(),
                     egui::Stroke::new(2.0, egui::Color32::YELLOW),
-                    egui::StrokeKind::Middle,
-                );
+                ));
             }
             match picker.raster.crs.lonlat_from_xy(picker.centre_crs()) {
                 Ok(centre) => ui.label(format!(
