@@ -122,6 +122,18 @@ fn terrain(c: &mut Criterion) {
     group.bench_function("read_fuji_dem", |b| {
         b.iter(|| terrasweep::terrain::read_dem(&dem).expect("the bundled DEM reads"))
     });
+    // A scenario's terrain: the task space and its 2 km surroundings resampled onto the
+    // east-north plane (about 200 x 200 posts), its collider and its shift.
+    let fuji = terrasweep::terrain::fuji::dem().expect("the bundled DEM decodes");
+    let centre = terrasweep::terrain::fuji::tile(3)
+        .expect("tile 3 exists")
+        .centre_utm_m();
+    group.bench_function("cut_fuji_task_space", |b| {
+        b.iter(|| {
+            terrasweep::terrain::TaskTerrain::from_raster(String::new(), fuji, centre, 2000.0)
+                .expect("tile 3 cuts")
+        })
+    });
     group.finish();
 }
 

@@ -20,7 +20,7 @@ use crate::geometry::{Point2, Vector2, Vector3};
 use crate::terrain::TerrainError;
 use crate::terrain::crs::Crs;
 use crate::terrain::heightfield::Heightfield;
-use crate::terrain::raster::{PostTransform, Raster};
+use crate::terrain::raster::{MAX_POSTS, PostTransform, Raster};
 
 const WGS84_A_M: f64 = 6_378_137.0;
 const WGS84_F: f64 = 1.0 / 298.257_223_563;
@@ -203,6 +203,79 @@ fn sample_cubic(raster: &Raster, col_row: Point2) -> f64 {
     z
 }
 
+/// The most posts a task space with its surroundings may be resampled onto (4096 x 4096: 6 km
+/// at 1.5 m posts), so that a DEM's spacing cannot ask for more memory than a DEM may take.
+const MAX_TASK_POSTS: u64 = MAX_POSTS / 4;
+
+/// Posts between the lattice's, along each axis, where a post's place on the raster is
+/// interpolated rather than projected.
+const LATTICE_POSTS: usize = 16;
+/// How far, in posts, an interpolated place may be from the projected one at a lattice cell's
+/// centre.
+const LATTICE_TOLERANCE_POSTS: f64 = 1e-3;
+
+/// `exact(col, row)` for every post of a `cols x rows` grid, row by row: projected on a lattice
+/// every [`LATTICE_POSTS`] posts and bilinear between, which is 100 times faster than projecting
+/// every post. The map from the tangent plane to a CRS bends by millimetres over a lattice cell
+/// (about 500 m); each cell's centre is projected too, and a cell whose centre is off by more
+/// than [`LATTICE_TOLERANCE_POSTS`], or whose corners do not all project, is projected post
+/// by post.
+fn raster_positions(
+    cols: usize,
+    rows: usize,
+    exact: impl Fn(usize, usize) -> Option<Point2>,
+) -> Vec<Option<Point2>> {
+    let nodes = |n: usize| {
+        let mut v: Vec<usize> = (0..n).step_by(LATTICE_POSTS).collect();
+        if v.last() != Some(&(n - 1)) {
+            v.push(n - 1);
+        }
+        v
+    };
+    let (node_cols, node_rows) = (nodes(cols), nodes(rows));
+    let lattice: Vec<Option<Point2>> = node_rows
+        .iter()
+        .flat_map(|&r| node_cols.iter().map(move |&c| (c, r)))
+        .map(|(c, r)| exact(c, r))
+        .collect();
+    let mut out = vec![None; cols * rows];
+    for (j, rows_of_cell) in node_rows.windows(2).enumerate() {
+        for (i, cols_of_cell) in node_cols.windows(2).enumerate() {
+            let (c0, c1, r0, r1) = (
+                cols_of_cell[0],
+                cols_of_cell[1],
+                rows_of_cell[0],
+                rows_of_cell[1],
+            );
+            let node = |di: usize, dj: usize| lattice[(j + dj) * node_cols.len() + i + di];
+            let corners = [node(0, 0), node(1, 0), node(0, 1), node(1, 1)];
+            let interpolated = |c: usize, r: usize| {
+                let [p00, p10, p01, p11] = corners.map(|p| p.unwrap_or(Point2::origin()).coords);
+                let u = (c - c0) as f64 / (c1 - c0) as f64;
+                let v = (r - r0) as f64 / (r1 - r0) as f64;
+                let south = p00 + (p10 - p00) * u;
+                let north = p01 + (p11 - p01) * u;
+                Point2::from(south + (north - south) * v)
+            };
+            let (cm, rm) = ((c0 + c1) / 2, (r0 + r1) / 2);
+            let trusted = corners.iter().all(Option::is_some)
+                && exact(cm, rm).is_some_and(|p| {
+                    (p - interpolated(cm, rm)).abs().max() <= LATTICE_TOLERANCE_POSTS
+                });
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    out[r * cols + c] = if trusted {
+                        Some(interpolated(c, r))
+                    } else {
+                        exact(c, r)
+                    };
+                }
+            }
+        }
+    }
+    out
+}
+
 /// The raster resampled onto the local frame of a task space of side `size_m` centred on
 /// `centre_crs` (the raster's CRS), with up to `surroundings_m` beyond it on each side where the
 /// DEM reaches; unshifted, voids filled first.
@@ -221,6 +294,25 @@ pub fn local_grid(
             centre_lonlat.x, centre_lonlat.y
         ))
     };
+    // The task space's edges on the DEM first: cheap, and it bounds the grid below by the
+    // DEM's own posts.
+    let (w, h) = ((raster.width - 1) as f64, (raster.height - 1) as f64);
+    let on_dem = |local: Point2| {
+        georef.crs_from_local(local).is_ok_and(|xy| {
+            let p = raster.transform.col_row(xy);
+            (0.0..=w).contains(&p.x) && (0.0..=h).contains(&p.y)
+        })
+    };
+    const EDGE_PROBES: usize = 8;
+    let edges_on_dem = (0..=EDGE_PROBES).all(|k| {
+        let t = k as f64 / EDGE_PROBES as f64 * size_m;
+        [(t, 0.0), (t, size_m), (0.0, t), (size_m, t)]
+            .into_iter()
+            .all(|(x, y)| on_dem(Point2::new(x, y)))
+    });
+    if !edges_on_dem {
+        return Err(does_not_fit());
+    }
     // The posts: x = phase.x + k spacing.x, through the DEM post nearest the centre.
     let nearest = raster.transform.col_row(centre_crs).map(f64::round);
     let phase = georef
@@ -236,23 +328,30 @@ pub fn local_grid(
         )
         .map(f64::ceil),
     );
-    let (cols, rows) = ((k1.x - k0.x) as usize + 1, (k1.y - k0.y) as usize + 1);
+    let posts = k1 - k0 + Vector2::repeat(1.0);
+    if !(posts.x * posts.y <= MAX_TASK_POSTS as f64) {
+        return Err(TerrainError::Invalid(format!(
+            "a {size_m} m task space and its {surroundings_m} m surroundings on the DEM's posts \
+             ({:.3} x {:.3} m apart on the ground) would take {:.0} x {:.0} posts, more than the \
+             {MAX_TASK_POSTS} a task space may have",
+            spacing.x, spacing.y, posts.x, posts.y
+        )));
+    }
+    let (cols, rows) = (posts.x as usize, posts.y as usize);
     let post_m = |c: usize, r: usize| {
         Point2::from(phase + (k0 + Vector2::new(c as f64, r as f64)).component_mul(&spacing))
     };
     // Each post's fractional (col, row) on the raster; None beyond it or its CRS.
-    let (w, h) = ((raster.width - 1) as f64, (raster.height - 1) as f64);
-    let mut sources: Vec<Option<Point2>> = Vec::with_capacity(cols * rows);
-    for r in 0..rows {
-        for c in 0..cols {
-            let at = georef
-                .crs_from_local(post_m(c, r))
-                .ok()
-                .map(|xy| raster.transform.col_row(xy))
-                .filter(|p| (0.0..=w).contains(&p.x) && (0.0..=h).contains(&p.y));
-            sources.push(at);
-        }
-    }
+    let exact = |c: usize, r: usize| {
+        georef
+            .crs_from_local(post_m(c, r))
+            .ok()
+            .map(|xy| raster.transform.col_row(xy))
+    };
+    let sources: Vec<Option<Point2>> = raster_positions(cols, rows, exact)
+        .into_iter()
+        .map(|p| p.filter(|p| (0.0..=w).contains(&p.x) && (0.0..=h).contains(&p.y)))
+        .collect();
     // Shrink the grid side by side until every post is on the DEM, each time dropping the side
     // with the largest share of posts beyond it (a row beyond the DEM's north edge before the
     // columns beyond its east edge that also make that row partly beyond); the task space
@@ -508,6 +607,53 @@ mod tests {
     }
 
     #[test]
+    fn interpolated_places_agree_with_projected_ones_and_a_bent_cell_is_projected() {
+        // Rule: every post's place is within LATTICE_TOLERANCE_POSTS of its projection.
+        let utm = Crs::from_epsg(32654).unwrap();
+        let g = Georef::new(utm.clone(), Point2::new(138.7, 35.36), 2000.0);
+        let exact = |c: usize, r: usize| {
+            g.crs_from_local(Point2::new(
+                c as f64 * 30.0 - 2000.0,
+                r as f64 * 30.0 - 2000.0,
+            ))
+            .ok()
+            .map(|xy| xy / 30.0)
+        };
+        let (cols, rows) = (203, 190);
+        let places = raster_positions(cols, rows, exact);
+        let worst = (0..rows)
+            .flat_map(|r| (0..cols).map(move |c| (c, r)))
+            .map(|(c, r)| {
+                (places[r * cols + c].unwrap() - exact(c, r).unwrap())
+                    .abs()
+                    .max()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst <= LATTICE_TOLERANCE_POSTS, "{worst}");
+        // A map that bends sharply inside one lattice cell: that cell is projected post by
+        // post, the others still interpolated.
+        let bent = |c: usize, r: usize| {
+            let x = c as f64;
+            Some(Point2::new(
+                if x > 20.0 { x + (x - 20.0).powi(2) } else { x },
+                r as f64,
+            ))
+        };
+        let places = raster_positions(40, 20, bent);
+        for r in 0..20 {
+            for c in 0..40 {
+                assert_eq!(places[r * 40 + c], bent(c, r), "{c} {r}");
+            }
+        }
+        // A corner that does not project leaves its cell to the posts themselves.
+        let holed =
+            |c: usize, r: usize| (c != 0 || r != 0).then(|| Point2::new(c as f64, r as f64));
+        let places = raster_positions(40, 20, holed);
+        assert_eq!(places[0], None);
+        assert_eq!(places[1], Some(Point2::new(1.0, 0.0)));
+    }
+
+    #[test]
     fn a_task_space_beyond_the_dem_is_refused() {
         let raster = raster_of(Crs::wgs84(), Point2::new(138.7, 35.36), 0.001, 20, |_| 1.0);
         let err = local_grid(&raster, Point2::new(138.7, 35.36), 2000.0, 0.0).unwrap_err();
@@ -515,6 +661,11 @@ mod tests {
             err.to_string().contains("does not fit inside the DEM"),
             "{err}"
         );
+        // Posts 3 mm apart, enough of them for the task space: its 9 km of surroundings would
+        // take 6 x 10^6 posts a side, refused before anything that size is allocated.
+        let specks = raster_of(Crs::wgs84(), Point2::new(138.7, 35.36), 3e-8, 1200, |_| 1.0);
+        let err = local_grid(&specks, Point2::new(138.7, 35.36), 2.0, 9000.0).unwrap_err();
+        assert!(err.to_string().contains("more than the"), "{err}");
         // With surroundings the grid stops within a post of the DEM's edge, 20 posts (1818 m)
         // east of the centre.
         let raster = raster_of(Crs::wgs84(), Point2::new(138.7, 35.36), 0.001, 41, |_| 1.0);
