@@ -40,7 +40,8 @@ pub fn tiles(json: bool) -> anyhow::Result<()> {
         return print_json(&serde_json::json!({ "tiles": tiles }));
     }
     println!(
-        "tile  SW corner (UTM 54N)     SW corner (lon, lat)    relief   mean slope  lowest (AMSL)"
+        "tile  UTM square's SW corner  task space's SW corner  relief   mean slope  lowest (AMSL)\n\
+         \x20     (54N, the rule's pick)  (lon, lat, east-north)"
     );
     for t in tiles {
         println!(

@@ -42,9 +42,10 @@ pub const PAPER_BOX_LONLAT: [f64; 4] = [138.6, 35.3, 138.8, 35.4];
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FujiTile {
     pub index: usize,
-    /// South-west corner, UTM zone 54N easting and northing.
+    /// South-west corner of the candidate UTM square the rule chose (zone 54N easting and
+    /// northing); the task space is the east-north square about the same centre.
     pub corner_utm_m: Point2,
-    /// South-west corner as longitude/latitude.
+    /// The task space's south-west corner as longitude/latitude.
     pub corner_lonlat: Point2,
     pub centre_lonlat: Point2,
     pub relief_m: f64,
@@ -223,10 +224,13 @@ pub fn select_tiles(raster: &Raster) -> Result<Vec<FujiTile>, TerrainError> {
         .map(|(index, &corner)| {
             let centre = corner + Vector2::repeat(TILE_SIZE_M / 2.0);
             let t = TaskTerrain::from_raster(String::new(), raster, centre, TILE_SIZE_M)?;
+            let georef = t.georef.as_ref().ok_or_else(|| {
+                TerrainError::Invalid("a task space cut from a DEM lies somewhere".into())
+            })?;
             Ok(FujiTile {
                 index,
                 corner_utm_m: corner,
-                corner_lonlat: raster.crs.lonlat_from_xy(corner)?,
+                corner_lonlat: georef.lonlat_from_local(Point2::origin()),
                 centre_lonlat: raster.crs.lonlat_from_xy(centre)?,
                 relief_m: t.relief_m(),
                 mean_slope_deg: t.mean_slope_deg(),

@@ -10,7 +10,7 @@
 //! with Keys' cubic convolution (GDAL's "cubic"): it passes through the posts and, unlike
 //! bilinear resampling, does not flatten slopes between them. The grid passes through the DEM
 //! post nearest the centre, so where the DEM's grid already runs east and north (lon/lat, Web
-//! Mercator) the new posts fall on the DEM's own, within centimetres across a task space.
+//! Mercator) the new posts fall on the DEM's own, within 0.5 % of a post across a task space.
 //!
 //! Elevations stay the DEM's (above its vertical datum at each post's longitude and latitude):
 //! the tangent plane falls below the ellipsoid by d^2 / 2R, 0.16 m at a task space's corner,
@@ -561,12 +561,44 @@ mod tests {
         assert!((width_m - 2000.0).abs() < 1.0, "{width_m}");
         let mid = g.lonlat_from_local(Point2::new(1000.0, 1000.0));
         assert!((mid - centre_ll).norm() < 1e-9);
-        // The centre post is the DEM's own.
+        // The centre post is the DEM's own, and the others are within a few hundredths of a
+        // post of the DEM's.
         let c = hf.locate(1000.0, 1000.0);
         let post = hf.post_xy(c.col, c.row)
             + Vector2::new(c.u.round(), c.v.round()).component_mul(&hf.spacing_m());
         let dem_post = g.local_from_crs(centre).unwrap();
         assert!((post - dem_post).norm() < 1e-6, "{post:?} {dem_post:?}");
+        assert!(off_the_dems_posts(&hf, &g, &raster) < 0.01);
+    }
+
+    /// How far (in posts, the largest over x and y) a heightfield's posts over the task space
+    /// lie from the raster's nearest.
+    fn off_the_dems_posts(hf: &Heightfield, g: &Georef, raster: &Raster) -> f64 {
+        let mut worst: f64 = 0.0;
+        for r in 0..hf.rows() {
+            for c in 0..hf.cols() {
+                let p = hf.post_xy(c, r);
+                if (0.0..=g.size_m).contains(&p.x) && (0.0..=g.size_m).contains(&p.y) {
+                    let at = raster.transform.col_row(g.crs_from_local(p).unwrap());
+                    worst = worst.max((at - at.map(f64::round)).abs().max());
+                }
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_lon_lat_dem_keeps_its_own_posts() {
+        // Meridians lean on the tangent plane and degrees of longitude shrink northwards, so
+        // the posts drift off the DEM's away from the centre: measured, 0.0043 of a post
+        // (0.1 m) at worst over a task space on 1 arc-second posts.
+        let centre = Point2::new(138.7, 35.36);
+        let raster = raster_of(Crs::wgs84(), centre, 1.0 / 3600.0, 301, |ll| {
+            east_north_of_fuji(ll).x
+        });
+        let (hf, g) = local_grid(&raster, centre, 2000.0, 0.0).unwrap();
+        let off = off_the_dems_posts(&hf, &g, &raster);
+        assert!(off < 0.01, "{off}");
     }
 
     #[test]
