@@ -329,7 +329,8 @@ pub fn local_grid(
         .map(f64::ceil),
     );
     let posts = k1 - k0 + Vector2::repeat(1.0);
-    if !(posts.x * posts.y <= MAX_TASK_POSTS as f64) {
+    let post_count = posts.x * posts.y;
+    if !post_count.is_finite() || post_count > MAX_TASK_POSTS as f64 {
         return Err(TerrainError::Invalid(format!(
             "a {size_m} m task space and its {surroundings_m} m surroundings on the DEM's posts \
              ({:.3} x {:.3} m apart on the ground) would take {:.0} x {:.0} posts, more than the \
