@@ -99,6 +99,30 @@ impl Heightfield {
         (self.origin_m, self.post_xy(self.cols - 1, self.rows - 1))
     }
 
+    /// A hash of the grid, its place and every post (FNV-1a over their bits): the same for the
+    /// same terrain on any machine and build, so what was computed on a terrain can say which.
+    pub fn fingerprint(&self) -> u64 {
+        const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+        const PRIME: u64 = 0x0100_0000_01b3;
+        let words = [self.cols as u64, self.rows as u64]
+            .into_iter()
+            .chain(
+                [
+                    self.origin_m.x,
+                    self.origin_m.y,
+                    self.spacing_m.x,
+                    self.spacing_m.y,
+                ]
+                .map(f64::to_bits),
+            )
+            .chain(self.heights_m.iter().map(|h| h.to_bits() as u64));
+        words.fold(OFFSET, |hash, word| {
+            word.to_le_bytes()
+                .iter()
+                .fold(hash, |h, &b| (h ^ b as u64).wrapping_mul(PRIME))
+        })
+    }
+
     /// Shifts every elevation by `dz_m`.
     pub fn offset(&mut self, dz_m: f64) {
         for h in &mut self.heights_m {
@@ -263,6 +287,28 @@ mod tests {
         // Beyond the grid the edge value holds.
         assert!((hf.elevation_m(-5.0, -5.0) - 0.0).abs() < 1e-12);
         assert!((hf.elevation_m(50.0, 50.0) - 40.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_fingerprint_changes_with_any_post_and_only_then() {
+        let a = plane();
+        assert_eq!(a.fingerprint(), plane().fingerprint());
+        // Pinned: the same on every machine and build.
+        assert_eq!(a.fingerprint(), 0x7196_4ed1_7779_c2a6);
+        let mut b = plane();
+        b.heights_m[17] += 0.001;
+        assert_ne!(a.fingerprint(), b.fingerprint());
+        let mut c = plane();
+        c.offset(0.0);
+        assert_eq!(a.fingerprint(), c.fingerprint());
+        let moved = Heightfield::new(
+            a.cols(),
+            a.rows(),
+            Point2::new(0.5, 0.0),
+            a.spacing_m(),
+            a.heights_m().to_vec(),
+        );
+        assert_ne!(a.fingerprint(), moved.fingerprint());
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! The products: for each table and figure a CSV, a PNG and a markdown table with the paper's
 //! figure beside ours, in `OUT/`, built from the complete runs in `OUT/runs/` (and, for the
 //! cheap ones, from measurements made now). Evaluations of a run's policy are cached in its
-//! folder (`eval-held-out.json`, for the number of episodes it was trained).
+//! folder (`eval-held-out.json`, for the episodes it was trained, the episodes flown and the
+//! held-out task spaces' fingerprints).
 
 use super::plot::{self, Curve};
 use super::{
@@ -98,6 +99,10 @@ struct EvalCache {
     episodes_trained: u64,
     episodes: u64,
     seed: u64,
+    /// The held-out task spaces flown ([`Collector::held_out_terrain_key`]); none in caches
+    /// written before it was kept, which are flown again.
+    #[serde(default)]
+    terrain_key: Option<String>,
     tiles: Vec<EvalSummary>,
     overall: EvalSummary,
 }
@@ -316,6 +321,22 @@ impl<'a> Collector<'a> {
             .collect()
     }
 
+    /// The held-out task spaces' fingerprints, one per task space: a change to the DEM or to
+    /// how a task space is cut from it makes cached evaluations stale.
+    fn held_out_terrain_key(&self) -> anyhow::Result<String> {
+        let size_m = self.eval_scenario(self.fleet)?.terrain.size_m;
+        let keys = self
+            .held_out_terrains()
+            .iter()
+            .map(|name| {
+                let spec = name.parse().map_err(anyhow::Error::msg)?;
+                let terrain = crate::terrain::TaskTerrain::load(&spec, size_m, Path::new("."))?;
+                Ok(format!("{name}={:016x}", terrain.heightfield.fingerprint()))
+            })
+            .collect::<anyhow::Result<Vec<String>>>()?;
+        Ok(keys.join(","))
+    }
+
     /// The scenario a policy of `uavs` UAVs flies in evaluation.
     fn eval_scenario(&self, uavs: usize) -> anyhow::Result<Scenario> {
         Ok(self
@@ -328,11 +349,13 @@ impl<'a> Collector<'a> {
     fn held_out(&self, run: &RunData) -> anyhow::Result<EvalCache> {
         let path = run.dir.join(EVAL_CACHE);
         let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
+        let terrain_key = self.held_out_terrain_key()?;
         if let Ok(text) = crate::io::read_text(&path)
             && let Ok(cache) = serde_json::from_str::<EvalCache>(&text)
             && cache.episodes_trained == trained
             && cache.episodes == self.eval_episodes()
             && cache.seed == EVAL_SEED
+            && cache.terrain_key.as_ref() == Some(&terrain_key)
         {
             return Ok(cache);
         }
@@ -350,6 +373,7 @@ impl<'a> Collector<'a> {
             episodes_trained: trained,
             episodes: self.eval_episodes(),
             seed: EVAL_SEED,
+            terrain_key: Some(terrain_key),
             tiles,
             overall,
         };
@@ -375,16 +399,10 @@ impl<'a> Collector<'a> {
         })
     }
 
-    /// The lawnmower on the held-out task spaces, same seeds (cached in `OUT/`).
+    /// The lawnmower on the held-out task spaces, same seeds: flown on every collection (it
+    /// takes seconds), so it is always on today's terrain, and written to `OUT/`.
     fn lawnmower(&self) -> anyhow::Result<EvalSummary> {
         let path = self.out().join("eval-lawnmower.json");
-        if let Ok(text) = crate::io::read_text(&path)
-            && let Ok(summary) = serde_json::from_str::<EvalSummary>(&text)
-            && summary.episodes as u64
-                == self.eval_episodes() * self.held_out_terrains().len() as u64
-        {
-            return Ok(summary);
-        }
         let pilot = PilotChoice::Planner(PlannerKind::Lawnmower);
         let (_, overall) = evaluation::evaluate(
             &self.eval_scenario(self.fleet)?,
