@@ -210,6 +210,9 @@ fn a_mission_flown_over_a_web_mercator_dem_lies_where_the_utm_original_says() {
         worst = worst.max(off.abs());
     }
     let rms = (sum / n as f64).sqrt();
+    eprintln!(
+        "{n} flown points: altitude off the UTM original's by RMS {rms:.2} m, worst {worst:.1} m"
+    );
     assert!(
         n > 1000 && rms < 2.0 && worst < 15.0,
         "{n} points: RMS {rms} m, worst {worst} m"
