@@ -285,17 +285,18 @@ fn wkt_epsg(wkt: &str) -> Option<u32> {
 /// ETRS89, GDA94, JGD2000, JGD2011, NAD83(2011), NAD83(CSRS), GDA2020.
 const IDENTITY_GEOGRAPHIC: [u32; 9] = [4326, 4269, 4258, 4283, 4612, 6668, 6318, 4617, 7844];
 
-const WGS84_A_M: f64 = 6_378_137.0;
-const WGS84_F: f64 = 1.0 / 298.257_223_563;
+/// The WGS84 ellipsoid: semi-major axis, flattening and first eccentricity squared.
+pub const WGS84_A_M: f64 = 6_378_137.0;
+pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
+pub const WGS84_E2: f64 = WGS84_F * (2.0 - WGS84_F);
 
 /// Metres per degree of longitude and of latitude at a latitude (degrees), from the WGS84 radii
 /// of curvature: the local scale of an equirectangular projection about that latitude.
 pub fn metres_per_degree(lat_deg: f64) -> Vector2 {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
     let phi = lat_deg.to_radians();
-    let w = (1.0 - e2 * phi.sin().powi(2)).sqrt();
+    let w = (1.0 - WGS84_E2 * phi.sin().powi(2)).sqrt();
     let prime_vertical = WGS84_A_M / w;
-    let meridional = WGS84_A_M * (1.0 - e2) / (w * w * w);
+    let meridional = WGS84_A_M * (1.0 - WGS84_E2) / (w * w * w);
     let per_radian_to_per_degree = std::f64::consts::PI / 180.0;
     Vector2::new(
         prime_vertical * phi.cos() * per_radian_to_per_degree,
@@ -459,7 +460,7 @@ mod tests {
         let s = web
             .metres_per_unit(web.xy_from_lonlat(summit).unwrap())
             .unwrap();
-        let (cos, e2) = (35.3606f64.to_radians().cos(), WGS84_F * (2.0 - WGS84_F));
+        let (cos, e2) = (35.3606f64.to_radians().cos(), WGS84_E2);
         let w2 = 1.0 - e2 * (1.0 - cos * cos);
         let (sx, sy) = (cos / w2.sqrt(), cos * (1.0 - e2) / w2.powf(1.5));
         assert!(

@@ -18,12 +18,9 @@
 
 use crate::geometry::{Point2, Vector2, Vector3};
 use crate::terrain::TerrainError;
-use crate::terrain::crs::Crs;
+use crate::terrain::crs::{Crs, WGS84_A_M, WGS84_E2, WGS84_F};
 use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::{MAX_POSTS, PostTransform, Raster};
-
-const WGS84_A_M: f64 = 6_378_137.0;
-const WGS84_F: f64 = 1.0 / 298.257_223_563;
 
 /// How far a DEM's grid axes may be from east and north for the new grid to keep the DEM's
 /// spacing along each axis; beyond it, both axes take the side of a square of a cell's area.
@@ -103,30 +100,28 @@ impl Frame {
 
 /// Earth-centred, Earth-fixed metres of a point on the WGS84 ellipsoid.
 fn ecef_from_lonlat(lonlat: Point2) -> Vector3 {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
     let (lambda, phi) = (lonlat.x.to_radians(), lonlat.y.to_radians());
-    let n = WGS84_A_M / (1.0 - e2 * phi.sin().powi(2)).sqrt();
+    let n = WGS84_A_M / (1.0 - WGS84_E2 * phi.sin().powi(2)).sqrt();
     Vector3::new(
         n * phi.cos() * lambda.cos(),
         n * phi.cos() * lambda.sin(),
-        n * (1.0 - e2) * phi.sin(),
+        n * (1.0 - WGS84_E2) * phi.sin(),
     )
 }
 
 /// Longitude and latitude of the ellipsoid normal through an Earth-centred point near the
 /// surface (Bowring's formula, then two fixed-point steps: sub-millimetre at any height here).
 fn lonlat_from_ecef(p: Vector3) -> Point2 {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
     let b = WGS84_A_M * (1.0 - WGS84_F);
-    let ep2 = e2 / (1.0 - e2);
+    let ep2 = WGS84_E2 / (1.0 - WGS84_E2);
     let r = p.x.hypot(p.y);
     let theta = (p.z * WGS84_A_M).atan2(r * b);
     let mut phi =
-        (p.z + ep2 * b * theta.sin().powi(3)).atan2(r - e2 * WGS84_A_M * theta.cos().powi(3));
+        (p.z + ep2 * b * theta.sin().powi(3)).atan2(r - WGS84_E2 * WGS84_A_M * theta.cos().powi(3));
     for _ in 0..2 {
-        let n = WGS84_A_M / (1.0 - e2 * phi.sin().powi(2)).sqrt();
+        let n = WGS84_A_M / (1.0 - WGS84_E2 * phi.sin().powi(2)).sqrt();
         let h = r / phi.cos() - n;
-        phi = (p.z / r / (1.0 - e2 * n / (n + h))).atan();
+        phi = (p.z / r / (1.0 - WGS84_E2 * n / (n + h))).atan();
     }
     Point2::new(p.y.atan2(p.x).to_degrees(), phi.to_degrees())
 }
