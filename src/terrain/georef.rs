@@ -291,12 +291,10 @@ pub fn local_grid(
     };
     // The task space's edges on the DEM first: cheap, and it bounds the grid below by the
     // DEM's own posts.
-    let (w, h) = ((raster.width - 1) as f64, (raster.height - 1) as f64);
     let on_dem = |local: Point2| {
-        georef.crs_from_local(local).is_ok_and(|xy| {
-            let p = raster.transform.col_row(xy);
-            (0.0..=w).contains(&p.x) && (0.0..=h).contains(&p.y)
-        })
+        georef
+            .crs_from_local(local)
+            .is_ok_and(|xy| raster.within_posts(raster.transform.col_row(xy)))
     };
     const EDGE_PROBES: usize = 8;
     let edges_on_dem = (0..=EDGE_PROBES).all(|k| {
@@ -346,7 +344,7 @@ pub fn local_grid(
     };
     let sources: Vec<Option<Point2>> = raster_positions(cols, rows, exact)
         .into_iter()
-        .map(|p| p.filter(|p| (0.0..=w).contains(&p.x) && (0.0..=h).contains(&p.y)))
+        .map(|p| p.filter(|&p| raster.within_posts(p)))
         .collect();
     // Shrink the grid side by side until every post is on the DEM, each time dropping the side
     // with the largest share of posts beyond it (a row beyond the DEM's north edge before the

@@ -181,15 +181,21 @@ impl Raster {
         Ok(())
     }
 
+    /// Whether a fractional (col, row) lies within the posts, where they can be interpolated
+    /// (false for NaN).
+    pub fn within_posts(&self, col_row: Point2) -> bool {
+        (0.0..=(self.width - 1) as f64).contains(&col_row.x)
+            && (0.0..=(self.height - 1) as f64).contains(&col_row.y)
+    }
+
     /// Bilinear elevation at a point in the raster's CRS; None outside the posts or next to a
     /// void.
     pub fn sample(&self, xy: Point2) -> Option<f64> {
         let col_row = self.transform.col_row(xy);
-        let (c, r) = (col_row.x, col_row.y);
-        if !(c >= 0.0 && r >= 0.0 && c <= (self.width - 1) as f64 && r <= (self.height - 1) as f64)
-        {
+        if !self.within_posts(col_row) {
             return None;
         }
+        let (c, r) = (col_row.x, col_row.y);
         let (c0, r0) = (
             (c as usize).min(self.width - 2),
             (r as usize).min(self.height - 2),
