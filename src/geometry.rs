@@ -13,3 +13,35 @@ pub type Point3 = nalgebra::Point3<f64>;
 pub type Vector3 = nalgebra::Vector3<f64>;
 pub type Point2 = nalgebra::Point2<f64>;
 pub type Vector2 = nalgebra::Vector2<f64>;
+
+/// Points along the four sides of a square of side `side`, as offsets from its south-west
+/// corner: each side cut into `per_side` equal steps, both ends included (corners appear
+/// twice). For probing where a square lies when a map bends its edges.
+pub fn square_outline(side: f64, per_side: usize) -> impl Iterator<Item = Vector2> {
+    (0..=per_side).flat_map(move |k| {
+        let t = k as f64 / per_side as f64 * side;
+        [(t, 0.0), (t, side), (0.0, t), (side, t)].map(|(x, y)| Vector2::new(x, y))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_outline_walks_every_side_and_reaches_every_corner() {
+        let points: Vec<Vector2> = square_outline(10.0, 4).collect();
+        assert_eq!(points.len(), 20);
+        for p in &points {
+            let on_side = [p.x, p.y].iter().any(|&c| c == 0.0 || c == 10.0);
+            assert!(on_side && (0.0..=10.0).contains(&p.x) && (0.0..=10.0).contains(&p.y));
+        }
+        for corner in [(0.0, 0.0), (10.0, 0.0), (0.0, 10.0), (10.0, 10.0)] {
+            assert!(
+                points.contains(&Vector2::new(corner.0, corner.1)),
+                "{corner:?}"
+            );
+        }
+        assert!(points.contains(&Vector2::new(2.5, 10.0)));
+    }
+}

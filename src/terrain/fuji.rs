@@ -18,7 +18,7 @@
 //! plane tangent there (see [`crate::terrain::georef`]): turned from the UTM square by the grid
 //! convergence, 1.3 degrees, so its reported relief and slope are the task space's own.
 
-use crate::geometry::{Point2, Vector2};
+use crate::geometry::{Point2, Vector2, square_outline};
 use crate::terrain::heightfield::Heightfield;
 use crate::terrain::raster::Raster;
 use crate::terrain::{TaskTerrain, TerrainError, geotiff};
@@ -97,13 +97,10 @@ fn inside_paper_box(raster: &Raster, corner: Point2) -> Result<bool, TerrainErro
     // The box's edges are curved in UTM: test points along each side of the square.
     const PER_SIDE: usize = 8;
     let [lon0, lat0, lon1, lat1] = PAPER_BOX_LONLAT;
-    for k in 0..=PER_SIDE {
-        let t = k as f64 / PER_SIDE as f64 * TILE_SIZE_M;
-        for (dx, dy) in [(t, 0.0), (t, TILE_SIZE_M), (0.0, t), (TILE_SIZE_M, t)] {
-            let ll = raster.crs.lonlat_from_xy(corner + Vector2::new(dx, dy))?;
-            if !((lon0..=lon1).contains(&ll.x) && (lat0..=lat1).contains(&ll.y)) {
-                return Ok(false);
-            }
+    for offset in square_outline(TILE_SIZE_M, PER_SIDE) {
+        let ll = raster.crs.lonlat_from_xy(corner + offset)?;
+        if !((lon0..=lon1).contains(&ll.x) && (lat0..=lat1).contains(&ll.y)) {
+            return Ok(false);
         }
     }
     Ok(true)

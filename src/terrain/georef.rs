@@ -16,7 +16,7 @@
 //! the tangent plane falls below the ellipsoid by d^2 / 2R, 0.16 m at a task space's corner,
 //! which the models do not need.
 
-use crate::geometry::{Point2, Vector2, Vector3};
+use crate::geometry::{Point2, Vector2, Vector3, square_outline};
 use crate::terrain::TerrainError;
 use crate::terrain::crs::{Crs, WGS84_A_M, WGS84_E2, WGS84_F};
 use crate::terrain::heightfield::Heightfield;
@@ -297,13 +297,7 @@ pub fn local_grid(
             .is_ok_and(|xy| raster.within_posts(raster.transform.col_row(xy)))
     };
     const EDGE_PROBES: usize = 8;
-    let edges_on_dem = (0..=EDGE_PROBES).all(|k| {
-        let t = k as f64 / EDGE_PROBES as f64 * size_m;
-        [(t, 0.0), (t, size_m), (0.0, t), (size_m, t)]
-            .into_iter()
-            .all(|(x, y)| on_dem(Point2::new(x, y)))
-    });
-    if !edges_on_dem {
+    if !square_outline(size_m, EDGE_PROBES).all(|offset| on_dem(Point2::from(offset))) {
         return Err(does_not_fit());
     }
     // The posts: x = phase.x + k spacing.x, through the DEM post nearest the centre.
