@@ -125,6 +125,8 @@ pub struct Collector<'a> {
     fleet: usize,
     scenario: Scenario,
     say: &'a dyn Fn(&str),
+    /// [`Collector::held_out_terrain_key`], made on first use: the same for every run.
+    held_out_terrain_key: std::cell::OnceCell<String>,
 }
 
 /// Mean, minimum and maximum.
@@ -204,6 +206,7 @@ impl<'a> Collector<'a> {
             fleet: scenario.fleet.uavs,
             scenario,
             say,
+            held_out_terrain_key: std::cell::OnceCell::new(),
         })
     }
 
@@ -323,7 +326,10 @@ impl<'a> Collector<'a> {
 
     /// The held-out task spaces' fingerprints, one per task space: a change to the DEM or to
     /// how a task space is cut from it makes cached evaluations stale.
-    fn held_out_terrain_key(&self) -> anyhow::Result<String> {
+    fn held_out_terrain_key(&self) -> anyhow::Result<&str> {
+        if let Some(key) = self.held_out_terrain_key.get() {
+            return Ok(key);
+        }
         let size_m = self.eval_scenario(self.fleet)?.terrain.size_m;
         let keys = self
             .held_out_terrains()
@@ -334,7 +340,7 @@ impl<'a> Collector<'a> {
                 Ok(format!("{name}={:016x}", terrain.heightfield.fingerprint()))
             })
             .collect::<anyhow::Result<Vec<String>>>()?;
-        Ok(keys.join(","))
+        Ok(self.held_out_terrain_key.get_or_init(|| keys.join(",")))
     }
 
     /// The scenario a policy of `uavs` UAVs flies in evaluation.
@@ -355,7 +361,7 @@ impl<'a> Collector<'a> {
             && cache.episodes_trained == trained
             && cache.episodes == self.eval_episodes()
             && cache.seed == EVAL_SEED
-            && cache.terrain_key.as_ref() == Some(&terrain_key)
+            && cache.terrain_key.as_deref() == Some(terrain_key)
         {
             return Ok(cache);
         }
@@ -373,7 +379,7 @@ impl<'a> Collector<'a> {
             episodes_trained: trained,
             episodes: self.eval_episodes(),
             seed: EVAL_SEED,
-            terrain_key: Some(terrain_key),
+            terrain_key: Some(terrain_key.to_string()),
             tiles,
             overall,
         };
