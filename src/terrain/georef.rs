@@ -244,8 +244,8 @@ fn raster_positions(
             );
             let node = |di: usize, dj: usize| lattice[(j + dj) * node_cols.len() + i + di];
             let corners = [node(0, 0), node(1, 0), node(0, 1), node(1, 1)];
+            let [p00, p10, p01, p11] = corners.map(|p| p.unwrap_or(Point2::origin()).coords);
             let interpolated = |c: usize, r: usize| {
-                let [p00, p10, p01, p11] = corners.map(|p| p.unwrap_or(Point2::origin()).coords);
                 let u = (c - c0) as f64 / (c1 - c0) as f64;
                 let v = (r - r0) as f64 / (r1 - r0) as f64;
                 let south = p00 + (p10 - p00) * u;
