@@ -3,8 +3,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use terrasweep::terrain::ascii_grid::read_ascii_grid;
-use terrasweep::terrain::crs::Crs;
+use terrasweep_core::terrain::ascii_grid::read_ascii_grid;
+use terrasweep_core::terrain::crs::Crs;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(mut raster) = read_ascii_grid(data, data.len() as u64, Crs::wgs84()) {

@@ -5,8 +5,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use terrasweep::terrain::geotiff::read_geotiff;
-use terrasweep::terrain::local_grid;
+use terrasweep_core::terrain::geotiff::read_geotiff;
+use terrasweep_core::terrain::local_grid;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(mut raster) = read_geotiff(std::io::Cursor::new(data)) {

@@ -4,7 +4,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use terrasweep::terrain::hgt::read_hgt;
+use terrasweep_core::terrain::hgt::read_hgt;
 
 const SMALL_BYTES: usize = 1201 * 1201 * 2;
 

@@ -1,10 +1,11 @@
 //! `terrasweep bench sim`: simulator throughput and the cost of one exact DP evaluation.
 
 use crate::cli::print_json;
-use crate::geometry::Point3;
-use crate::scenario::{Mission, Scenario};
-use crate::sim::Env;
-use crate::sim::batch::EnvBatch;
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::batch::EnvBatch;
 use clap::Args;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,27 +18,27 @@ use std::time::Instant;
 pub struct SimBenchArgs {
     /// UAVs per environment.
     #[arg(long, default_value_t = 4)]
-    uavs: usize,
+    pub uavs: usize,
     /// Environments stepped together.
     #[arg(long, default_value_t = 64)]
-    envs: usize,
+    pub envs: usize,
     /// Steps per environment in the all-threads run (the one-thread run does a quarter).
     #[arg(long, default_value_t = 4000)]
-    steps: u64,
+    pub steps: u64,
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 #[derive(Debug, Serialize)]
 struct SimBench {
-    uav_steps_per_s: f64,
-    uav_steps_per_s_1thread: f64,
-    dp_eval_us: f64,
-    threads: usize,
-    uavs: usize,
-    envs: usize,
-    steps: u64,
-    terrain: String,
+    pub uav_steps_per_s: f64,
+    pub uav_steps_per_s_1thread: f64,
+    pub dp_eval_us: f64,
+    pub threads: usize,
+    pub uavs: usize,
+    pub envs: usize,
+    pub steps: u64,
+    pub terrain: String,
 }
 
 pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {

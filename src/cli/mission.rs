@@ -1,12 +1,13 @@
 //! `terrasweep detect` and `terrasweep simulate`.
 
 use crate::cli::{DetectArgs, MissionArgs, SimulateArgs, print_json};
-use crate::geometry::Point3;
-use crate::planner::{PilotChoice, fly};
-use crate::scenario::{Mission, Scenario};
-use crate::sim::{Env, EpisodeMetrics};
-use crate::terrain::TerrainSpec;
-use crate::trajectory::Trajectory;
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::planner::{PilotChoice, fly};
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::{Env, EpisodeMetrics};
+use terrasweep_core::terrain::TerrainSpec;
+use terrasweep_core::trajectory::Trajectory;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -34,8 +35,7 @@ pub fn scenario_from(
             },
             other => other.clone(),
         };
-        scenario.terrain.source = spec.to_string();
-        scenario.terrain.centre_lonlat = None;
+        scenario = scenario.over_terrain(&spec.to_string());
     }
     edit(&mut scenario);
     scenario.validate()?;
@@ -118,7 +118,8 @@ struct SimulateReport<'a> {
     seed: u64,
 }
 
-pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
+/// Flies the mission with `pilot` (what `args.planner` names, resolved by the binary).
+pub fn simulate(args: SimulateArgs, pilot: PilotChoice) -> anyhow::Result<()> {
     let mission = load_mission(&args.mission, |s| {
         if let Some(n) = args.uavs {
             s.fleet.uavs = n;
@@ -128,7 +129,8 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
         }
     })?;
     let mut env = Env::new(mission.clone());
-    let mut pilot = args.planner.pilot(mission.scenario.fleet.seed);
+    let planner = pilot;
+    let mut pilot = planner.pilot(mission.scenario.fleet.seed);
     let mut trajectory = args
         .trajectory
         .as_ref()
@@ -142,7 +144,7 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
     });
     bar.finish_and_clear();
     if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
-        crate::io::write_atomically(path, t.to_csv().as_bytes())
+        terrasweep_core::io::write_atomically(path, t.to_csv().as_bytes())
             .with_context(|| format!("cannot write the trajectory to {}", path.display()))?;
     }
     let metrics = env.metrics();
@@ -150,12 +152,12 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<()> {
         return print_json(&SimulateReport {
             metrics: &metrics,
             terrain: &mission.terrain.name,
-            planner: args.planner.to_string(),
+            planner: planner.to_string(),
             uavs: env.uav_count(),
             seed: env.seed(),
         });
     }
-    print_summary(&env, &args.planner, &metrics);
+    print_summary(&env, &planner, &metrics);
     Ok(())
 }
 

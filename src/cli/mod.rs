@@ -1,17 +1,25 @@
 //! The command line. Every command prints a human summary, or with `--json` exactly one JSON
 //! object on stdout; failures print one `error:` line on stderr and exit non-zero.
 
-mod bench;
-mod experiment;
-mod learn;
-mod mission;
-mod terrain;
+//!
+//! Two binaries parse this one [`Cli`]: `terrasweep` links only the core and runs the commands
+//! it can ([`run_core`]); a command that needs the learners (libtorch) or the app (Bevy) it hands
+//! to `terrasweep-full` beside it ([`needs_full`], [`hand_over_to_full`]), so `--version`,
+//! `terrain`, `detect`, `simulate` with a planner and `export` never load either.
 
-use crate::planner::{PilotChoice, PlannerKind};
-use crate::terrain::TerrainSpec;
+pub mod bench;
+pub mod experiment;
+pub mod learn;
+pub mod mission;
+pub mod pilot;
+pub mod terrain;
+
+pub use pilot::PilotName;
+use terrasweep_core::planner::PilotChoice;
+use terrasweep_core::terrain::TerrainSpec;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
@@ -25,11 +33,11 @@ use std::process::ExitCode;
 )]
 pub struct Cli {
     #[command(subcommand)]
-    command: Option<Command>,
+    pub command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
-enum Command {
+pub enum Command {
     /// Open the mission planner in a window, or render it offscreen to a PNG.
     App(AppArgs),
     /// Inspect DEM files and the bundled Mt Fuji task spaces.
@@ -63,7 +71,7 @@ enum Command {
 }
 
 #[derive(Debug, Subcommand)]
-enum TerrainCommand {
+pub enum TerrainCommand {
     /// Size, CRS, extent, resolution, elevation range and voids of a GeoTIFF or .hgt DEM.
     Info {
         file: PathBuf,
@@ -78,7 +86,7 @@ enum TerrainCommand {
 }
 
 #[derive(Debug, Subcommand)]
-enum BenchCommand {
+pub enum BenchCommand {
     /// Simulator throughput over all threads and on one, and one exact DP evaluation.
     Sim(bench::SimBenchArgs),
     /// The app's frame times, startup, simulated speed and peak memory.
@@ -88,23 +96,23 @@ enum BenchCommand {
 }
 
 #[derive(Debug, Args)]
-struct AppBenchArgs {
+pub struct AppBenchArgs {
     #[arg(long, value_enum, default_value = "window")]
-    render: RenderArg,
+    pub render: RenderArg,
     #[arg(long, default_value_t = 15)]
-    uavs: usize,
+    pub uavs: usize,
     #[arg(long, default_value = "1280x720")]
-    size: Size,
+    pub size: Size,
     #[arg(long, default_value_t = 20)]
-    frames: u32,
+    pub frames: u32,
     #[arg(long, default_value_t = 100.0)]
-    speed: f64,
+    pub speed: f64,
     #[arg(long)]
-    json: bool,
+    pub json: bool,
     /// With --train, the frames are rendered while a training runs in the background (on the
     /// scenario `terrasweep train` learns by default, whatever --uavs flies).
     #[command(flatten)]
-    train: AppTrainArgs,
+    pub train: AppTrainArgs,
 }
 
 /// Which mission: a scenario file and a terrain to fly it over.
@@ -112,39 +120,39 @@ struct AppBenchArgs {
 pub struct MissionArgs {
     /// Scenario file (TOML); without it, the paper's scenario on Fuji task space 0.
     #[arg(long, value_name = "FILE")]
-    scenario: Option<PathBuf>,
+    pub scenario: Option<PathBuf>,
     /// Overrides the scenario's terrain: fuji:N, flat, plane:SLOPE_DEG,
     /// procedural:SEED[:RELIEF_M] or dem:FILE (the centre 2 km x 2 km of FILE).
     #[arg(long, value_name = "SPEC")]
-    terrain: Option<TerrainSpec>,
+    pub terrain: Option<TerrainSpec>,
 }
 
 #[derive(Debug, Args)]
-struct DetectArgs {
+pub struct DetectArgs {
     #[command(flatten)]
-    mission: MissionArgs,
+    pub mission: MissionArgs,
     /// UAV x in the task space, metres from its west edge.
     #[arg(long, allow_negative_numbers = true)]
-    x: f64,
+    pub x: f64,
     /// UAV y in the task space, metres from its south edge.
     #[arg(long, allow_negative_numbers = true)]
-    y: f64,
+    pub y: f64,
     /// UAV height above the ground at (x, y), metres.
     #[arg(long, allow_negative_numbers = true)]
-    height: f64,
+    pub height: f64,
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum RenderArg {
+pub enum RenderArg {
     Window,
     Offscreen,
 }
 
 /// `WIDTHxHEIGHT` in pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Size(u32, u32);
+pub struct Size(pub u32, pub u32);
 
 impl std::str::FromStr for Size {
     type Err = String;
@@ -168,40 +176,40 @@ impl std::str::FromStr for Size {
 }
 
 #[derive(Debug, Args)]
-struct AppArgs {
+pub struct AppArgs {
     #[command(flatten)]
-    mission: MissionArgs,
+    pub mission: MissionArgs,
     /// lawnmower, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
-    #[arg(long, default_value = "lawnmower", value_parser = PilotChoice::load)]
-    planner: PilotChoice,
+    #[arg(long, default_value = "lawnmower")]
+    pub planner: PilotName,
     /// window: an interactive window; offscreen: no window and no display server, the frame
     /// goes to --out.
     #[arg(long, value_enum, default_value = "window")]
-    render: RenderArg,
+    pub render: RenderArg,
     /// Write the last frame to this PNG (required offscreen, unless recording).
     #[arg(long, value_name = "FILE.png")]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
     #[arg(long, default_value = "1280x720")]
-    size: Size,
+    pub size: Size,
     /// Quit after this many frames (offscreen the default is 3).
     #[arg(long)]
-    frames: Option<u32>,
+    pub frames: Option<u32>,
     /// Write numbered PNG frames here at a fixed simulated rate, and an MP4 when ffmpeg is on
     /// PATH.
     #[arg(long, value_name = "DIR")]
-    record: Option<PathBuf>,
+    pub record: Option<PathBuf>,
     /// Simulated seconds per wall-clock second (1-100).
     #[arg(long, default_value_t = 10.0)]
-    speed: f64,
+    pub speed: f64,
     /// Fly the mission this far, simulated seconds, before the first frame (offscreen default
     /// 300, so the snapshot shows the fleet at work).
     #[arg(long, value_name = "SECONDS")]
-    start_at: Option<f64>,
+    pub start_at: Option<f64>,
     /// The camera's first view: 3d, or top (the top-down map).
     #[arg(long, value_enum, default_value = "3d")]
-    view: ViewArg,
+    pub view: ViewArg,
     #[command(flatten)]
-    train: AppTrainArgs,
+    pub train: AppTrainArgs,
 }
 
 /// What `terrasweep` alone (the app, no arguments) trains: nothing.
@@ -212,7 +220,7 @@ impl Default for AppTrainArgs {
             algo: "fa-eimarl".into(),
             preset: "quick".into(),
             train_tiles: None,
-            train_out: PathBuf::from("runs/training"),
+            train_out: None,
             train_seed: 0,
             resume: false,
             episodes: None,
@@ -221,123 +229,130 @@ impl Default for AppTrainArgs {
     }
 }
 
-#[cfg(feature = "app")]
-impl AppTrainArgs {
-    /// The training to start with the app, if `--train`.
-    fn request(
-        &self,
-        scenario: &crate::scenario::Scenario,
-    ) -> anyhow::Result<Option<crate::app::worker::training::TrainingRequest>> {
-        anyhow::ensure!(
-            (0.0..=10.0).contains(&self.frame_period),
-            "--frame-period {} is out of range: allowed 0 to 10 seconds",
-            self.frame_period
-        );
-        if !self.train {
-            return Ok(None);
-        }
-        Ok(Some(crate::app::worker::training::TrainingRequest {
-            algorithm: self.algo.parse().map_err(anyhow::Error::msg)?,
-            preset: self.preset.clone(),
-            tiles: self.train_tiles.clone(),
-            seed: self.train_seed,
-            out: self.train_out.clone(),
-            resume: self.resume,
-            episodes: self.episodes,
-            scenario: scenario.clone(),
-        }))
-    }
-}
-
 /// While training, a window draws a frame at most this often, seconds, unless told otherwise:
 /// not at all (the trainer's priority over the renderer is enough, see app/worker/training.rs).
-const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 0.0;
+pub const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 0.0;
 
 /// A training started with the app (the Training panel, filled in and started).
 #[derive(Debug, Args)]
-struct AppTrainArgs {
+pub struct AppTrainArgs {
     /// Train in the background from the start; offscreen, the snapshot waits for the first
     /// episode so the Training panel's curves show.
     #[arg(long)]
-    train: bool,
+    pub train: bool,
     /// fa-eimarl, the ablations eimarl and famarl, or the baselines matd3, maddpg, masac and
     /// mappo.
     #[arg(long, default_value = "fa-eimarl", requires = "train")]
-    algo: String,
+    pub algo: String,
     /// quick, paper, or a preset file.
     #[arg(long, default_value = "quick", requires = "train")]
-    preset: String,
+    pub preset: String,
     /// Fuji task spaces to train on instead of the preset's.
     #[arg(long, value_delimiter = ',', requires = "train")]
-    train_tiles: Option<Vec<usize>>,
-    /// The training's folder (metrics.csv, events.csv, checkpoint, policy).
-    #[arg(
-        long,
-        value_name = "DIR",
-        default_value = "runs/training",
-        requires = "train"
-    )]
-    train_out: PathBuf,
+    pub train_tiles: Option<Vec<usize>>,
+    /// The training's folder (metrics.csv, events.csv, checkpoint, policy); the Training
+    /// panel's folder unless given.
+    #[arg(long, value_name = "DIR", requires = "train")]
+    pub train_out: Option<PathBuf>,
     #[arg(long, default_value_t = 0, requires = "train")]
-    train_seed: u64,
+    pub train_seed: u64,
     /// Continue the run in --train-out from its checkpoint.
     #[arg(long, requires = "train")]
-    resume: bool,
+    pub resume: bool,
     /// Episodes in all (the preset's number otherwise).
     #[arg(long, requires = "train")]
-    episodes: Option<u64>,
+    pub episodes: Option<u64>,
     /// While training, a window draws a frame at most this often (0: as fast as it can; the
     /// trainer has priority over the renderer either way).
     #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_TRAINING_FRAME_PERIOD_S)]
-    frame_period: f64,
+    pub frame_period: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ViewArg {
+pub enum ViewArg {
     #[value(name = "3d")]
     ThreeD,
     Top,
 }
 
 #[derive(Debug, Args)]
-struct ExportArgs {
+pub struct ExportArgs {
     /// Trajectory CSV written by `terrasweep simulate --trajectory`.
     #[arg(long, value_name = "FILE")]
-    trajectory: PathBuf,
+    pub trajectory: PathBuf,
     /// qgc: QGroundControl .plan, one file per UAV (-uavN before the extension when there are
     /// several); kml: one KML file with a line per UAV.
     #[arg(long)]
-    format: crate::export::ExportFormat,
+    pub format: terrasweep_core::export::ExportFormat,
     #[arg(long, value_name = "FILE")]
-    out: PathBuf,
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]
-struct SimulateArgs {
+pub struct SimulateArgs {
     #[command(flatten)]
-    mission: MissionArgs,
+    pub mission: MissionArgs,
     /// Number of UAVs (1-64), overriding the scenario's.
     #[arg(long)]
-    uavs: Option<usize>,
+    pub uavs: Option<usize>,
     /// lawnmower, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
-    #[arg(long, default_value = "lawnmower", value_parser = PilotChoice::load)]
-    planner: PilotChoice,
+    #[arg(long, default_value = "lawnmower")]
+    pub planner: PilotName,
     /// Seed of the start positions and the random planner, overriding the scenario's.
     #[arg(long)]
-    seed: Option<u64>,
+    pub seed: Option<u64>,
     #[arg(long)]
-    json: bool,
+    pub json: bool,
     /// Writes every UAV's position at every step to this CSV file.
     #[arg(long, value_name = "OUT.csv")]
-    trajectory: Option<PathBuf>,
+    pub trajectory: Option<PathBuf>,
 }
 
-/// Parses the arguments and runs the command.
+impl AppArgs {
+    /// `terrasweep` with no command: the mission planner in a window, on the paper's mission.
+    pub fn window() -> AppArgs {
+        AppArgs {
+            mission: MissionArgs {
+                scenario: None,
+                terrain: None,
+            },
+            planner: PilotName::lawnmower(),
+            render: RenderArg::Window,
+            out: None,
+            size: Size(1280, 720),
+            frames: None,
+            record: None,
+            speed: 10.0,
+            start_at: None,
+            view: ViewArg::ThreeD,
+            train: AppTrainArgs::default(),
+        }
+    }
+}
+
+/// Parses the arguments and runs the command, or hands it to `terrasweep-full`.
 pub fn main() -> ExitCode {
+    prepare_process();
+    let cli = Cli::parse();
+    finish(match needs_full(cli.command.as_ref()) {
+        Some(what) => Err(hand_over_to_full(what)),
+        None => match cli.command {
+            Some(command) => run_core(command, &|name: &PilotName| name.classical()),
+            None => Err(hand_over_to_full("the app")),
+        },
+    })
+}
+
+/// What every terrasweep process does first: a reader that goes away ends it quietly, and the
+/// desktop libraries get a runtime folder.
+pub fn prepare_process() {
     quiet_broken_pipe();
     private_runtime_dir();
-    let cli = Cli::parse();
-    match run(cli) {
+}
+
+/// The exit of a command: success, or its error on one `error:` line and a failure status.
+pub fn finish(result: anyhow::Result<()>) -> ExitCode {
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {}", error_line(&e));
@@ -346,9 +361,89 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// What a command needs that only `terrasweep-full` links (the learners' libtorch or the app's
+/// Bevy), if anything. `None` is the app too: `terrasweep` alone opens it.
+pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
+    const LEARNERS: &str = "the learners (libtorch)";
+    match command {
+        None | Some(Command::App(_)) => Some("the app"),
+        Some(Command::Bench {
+            command: BenchCommand::App(_),
+        }) => Some("the app"),
+        Some(
+            Command::Pretrain { .. }
+            | Command::Train(_)
+            | Command::Eval(_)
+            | Command::Experiment(_)
+            | Command::Bench {
+                command: BenchCommand::Policy(_),
+            },
+        ) => Some(LEARNERS),
+        Some(Command::Simulate(args)) if args.planner.is_learned() => {
+            Some("a learned policy (libtorch)")
+        }
+        Some(
+            Command::Terrain { .. }
+            | Command::Detect(_)
+            | Command::Simulate(_)
+            | Command::Export(_)
+            | Command::Bench {
+                command: BenchCommand::Sim(_),
+            },
+        ) => None,
+    }
+}
+
+/// The `terrasweep-full` beside this binary, given this process's arguments in its place.
+/// Returns only if it cannot start: with what is missing and the command that brings it.
+pub fn hand_over_to_full(what: &str) -> anyhow::Error {
+    let exe = match std::env::current_exe() {
+        Ok(exe) => exe,
+        Err(e) => return anyhow::anyhow!("cannot find this binary to start terrasweep-full: {e}"),
+    };
+    let full = exe.with_file_name("terrasweep-full");
+    if !full.is_file() {
+        return anyhow::anyhow!(
+            "this command needs {what}, in terrasweep-full, which is not built beside {}: \
+             build it with `cargo build --workspace` (or run `bash scripts/run`)",
+            exe.display()
+        );
+    }
+    if let Some(missing) = missing_libtorch() {
+        return anyhow::anyhow!(
+            "this command needs {what}, and libtorch is missing ({} is not there): install it \
+             with `bash scripts/setup`",
+            missing.display()
+        );
+    }
+    let mut command = std::process::Command::new(&full);
+    command.args(std::env::args_os().skip(1));
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        if let Some(arg0) = std::env::args_os().next() {
+            command.arg0(arg0);
+        }
+        let error = command.exec();
+        anyhow::anyhow!("cannot start {}: {error}", full.display())
+    }
+    #[cfg(not(unix))]
+    match command.status() {
+        Ok(status) => std::process::exit(status.code().unwrap_or(1)),
+        Err(error) => anyhow::anyhow!("cannot start {}: {error}", full.display()),
+    }
+}
+
+/// libtorch's CPU library where the build found it, when it is not there any more (and no
+/// LD_LIBRARY_PATH may bring it from elsewhere).
+fn missing_libtorch() -> Option<PathBuf> {
+    let lib = Path::new(option_env!("TERRASWEEP_LIBTORCH_LIB")?).join("libtorch_cpu.so");
+    (!lib.is_file() && std::env::var_os("LD_LIBRARY_PATH").is_none()).then_some(lib)
+}
+
 /// The error and its causes on one line, each cause once: library errors spell out their
 /// source in their own message, so a cause the line already ends with is not repeated.
-fn error_line(error: &anyhow::Error) -> String {
+pub fn error_line(error: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in error.chain() {
         let text = cause.to_string();
@@ -362,176 +457,44 @@ fn error_line(error: &anyhow::Error) -> String {
     line
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        None => app(AppArgs {
-            mission: MissionArgs {
-                scenario: None,
-                terrain: None,
-            },
-            planner: PilotChoice::Planner(PlannerKind::Lawnmower),
-            render: RenderArg::Window,
-            out: None,
-            size: Size(1280, 720),
-            frames: None,
-            record: None,
-            speed: 10.0,
-            start_at: None,
-            view: ViewArg::ThreeD,
-            train: AppTrainArgs::default(),
-        }),
-        Some(Command::App(args)) => app(args),
-        Some(Command::Terrain { command }) => match command {
+/// Runs a command the core alone can run; `pilot_of` turns a `--planner` into the pilot
+/// (`terrasweep-full`'s knows learned policies too).
+pub fn run_core(
+    command: Command,
+    pilot_of: &dyn Fn(&PilotName) -> anyhow::Result<PilotChoice>,
+) -> anyhow::Result<()> {
+    match command {
+        Command::Terrain { command } => match command {
             TerrainCommand::Info { file, json } => terrain::info(&file, json),
             TerrainCommand::Tiles { json } => terrain::tiles(json),
         },
-        Some(Command::Detect(args)) => mission::detect(args),
-        Some(Command::Simulate(args)) => mission::simulate(args),
-        Some(Command::Export(args)) => export(args),
-        Some(Command::Pretrain { command }) => learn::pretrain(command),
-        Some(Command::Train(args)) => learn::train(args),
-        Some(Command::Eval(args)) => learn::eval(args),
-        Some(Command::Experiment(args)) => experiment::experiment(args),
-        Some(Command::Bench { command }) => match command {
-            BenchCommand::Sim(args) => bench::sim(args),
-            BenchCommand::App(args) => bench_app(args),
-            BenchCommand::Policy(args) => learn::bench_policy(args),
-        },
-    }
-}
-
-#[cfg(feature = "app")]
-impl From<RenderArg> for crate::app::RenderMode {
-    fn from(r: RenderArg) -> Self {
-        match r {
-            RenderArg::Window => crate::app::RenderMode::Window,
-            RenderArg::Offscreen => crate::app::RenderMode::Offscreen,
+        Command::Detect(args) => mission::detect(args),
+        Command::Simulate(args) => {
+            let pilot = pilot_of(&args.planner)?;
+            mission::simulate(args, pilot)
         }
+        Command::Export(args) => export(args),
+        Command::Bench {
+            command: BenchCommand::Sim(args),
+        } => bench::sim(args),
+        other => anyhow::bail!(
+            "this command needs {}: run it with terrasweep-full",
+            needs_full(Some(&other)).unwrap_or("terrasweep-full")
+        ),
     }
-}
-
-#[cfg(feature = "app")]
-fn app(args: AppArgs) -> anyhow::Result<()> {
-    use crate::app::{AppOptions, RenderMode};
-    let render = RenderMode::from(args.render);
-    anyhow::ensure!(
-        args.speed.is_finite() && (1.0..=100.0).contains(&args.speed),
-        "--speed {} is out of range: allowed 1 to 100",
-        args.speed
-    );
-    anyhow::ensure!(
-        render == RenderMode::Window || args.out.is_some() || args.record.is_some(),
-        "--render offscreen needs --out FILE.png (or --record DIR): there is no window to look at"
-    );
-    if let Some(out) = &args.out {
-        anyhow::ensure!(
-            out.extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("png")),
-            "--out {} must name a .png file",
-            out.display()
-        );
-    }
-    let start_at_s = args.start_at.unwrap_or(if render == RenderMode::Offscreen {
-        300.0
-    } else {
-        0.0
-    });
-    anyhow::ensure!(
-        start_at_s.is_finite() && start_at_s >= 0.0,
-        "--start-at {start_at_s} must be zero or more seconds"
-    );
-    let mission = mission::load_mission(&args.mission, |_| {})?;
-    if args.record.is_some() {
-        crate::app::capture::check_ffmpeg()?;
-    }
-    let train = args.train.request(&mission.scenario)?;
-    crate::app::run(AppOptions {
-        mission,
-        planner: args.planner,
-        render,
-        size: bevy::math::UVec2::new(args.size.0, args.size.1),
-        frames: args.frames,
-        out: args.out,
-        record: args.record,
-        speed: args.speed,
-        start_at_s,
-        view: match args.view {
-            ViewArg::ThreeD => crate::app::camera::ViewMode::Perspective,
-            ViewArg::Top => crate::app::camera::ViewMode::TopDown,
-        },
-        training_frame_period_s: args.train.frame_period,
-        train,
-    })?;
-    Ok(())
-}
-
-/// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
-/// out and the heatmap filling) and reports what it measured.
-#[cfg(feature = "app")]
-fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
-    use crate::app::AppOptions;
-    let missions = MissionArgs {
-        scenario: None,
-        terrain: None,
-    };
-    let mission = mission::load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
-    let (default_scenario, _) = mission::scenario_from(&missions, |_| {})?;
-    let train = args.train.request(&default_scenario)?;
-    let report = crate::app::run(AppOptions {
-        mission,
-        planner: PilotChoice::Planner(PlannerKind::Lawnmower),
-        render: args.render.into(),
-        size: bevy::math::UVec2::new(args.size.0, args.size.1),
-        frames: Some(args.frames.max(2)),
-        out: None,
-        record: None,
-        speed: args.speed,
-        start_at_s: 100.0,
-        view: crate::app::camera::ViewMode::Perspective,
-        training_frame_period_s: args.train.frame_period,
-        train,
-    })?;
-    if args.json {
-        return print_json(&report);
-    }
-    println!("{} frames on {}", report.frames, report.adapter);
-    println!("  startup to first frame  {:.2} s", report.startup_s);
-    println!(
-        "  frame time              mean {:.3} s, p95 {:.3} s, max {:.3} s",
-        report.mean_frame_s, report.p95_frame_s, report.max_frame_s
-    );
-    println!("  simulated speed         {:.1}x", report.sim_speed);
-    if let Some(rss) = report.peak_rss_mib {
-        println!("  peak resident memory    {rss:.0} MiB");
-    }
-    Ok(())
-}
-
-#[cfg(not(feature = "app"))]
-fn app(_args: AppArgs) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "this terrasweep was built without the app (the `app` feature); rebuild with default features"
-    )
-}
-
-#[cfg(not(feature = "app"))]
-fn bench_app(_args: AppBenchArgs) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "this terrasweep was built without the app (the `app` feature); rebuild with default features"
-    )
 }
 
 fn export(args: ExportArgs) -> anyhow::Result<()> {
     use anyhow::Context;
-    let text = crate::io::read_text(&args.trajectory)
+    let text = terrasweep_core::io::read_text(&args.trajectory)
         .with_context(|| format!("cannot read {}", args.trajectory.display()))?;
-    let trajectory = crate::trajectory::Trajectory::from_csv(&text).with_context(|| {
+    let trajectory = terrasweep_core::trajectory::Trajectory::from_csv(&text).with_context(|| {
         format!(
             "{} is not a terrasweep trajectory",
             args.trajectory.display()
         )
     })?;
-    for path in crate::export::export(&trajectory, args.format, &args.out)? {
+    for path in terrasweep_core::export::export(&trajectory, args.format, &args.out)? {
         println!("wrote {}", path.display());
     }
     Ok(())
@@ -569,13 +532,13 @@ fn private_runtime_dir() {
 }
 
 /// Prints one JSON object on stdout.
-fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
+pub fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(value)?);
     Ok(())
 }
 
 /// A progress bar on stderr when it is a terminal; hidden otherwise.
-fn progress(len: u64, message: &'static str) -> indicatif::ProgressBar {
+pub fn progress(len: u64, message: &'static str) -> indicatif::ProgressBar {
     if !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
@@ -594,7 +557,7 @@ mod tests {
 
     #[test]
     fn an_error_line_names_each_cause_once() {
-        let missing = crate::terrain::read_dem(Path::new("/nonexistent/dem.tif")).unwrap_err();
+        let missing = terrasweep_core::terrain::read_dem(Path::new("/nonexistent/dem.tif")).unwrap_err();
         let error = anyhow::Error::new(missing).context("loading the mission");
         let io = error.chain().last().unwrap().to_string();
         let line = super::error_line(&error);

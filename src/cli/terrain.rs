@@ -1,7 +1,7 @@
 //! `terrasweep terrain ...`
 
 use crate::cli::print_json;
-use crate::terrain::{fuji, read_dem};
+use terrasweep_core::terrain::{fuji, read_dem};
 use anyhow::Context;
 use std::path::Path;
 

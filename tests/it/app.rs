@@ -200,7 +200,7 @@ fn a_recording_without_ffmpeg_is_refused_before_it_starts() {
 
 /// Pixels of each UAV's colour (unlit models, trails and footprints) in a snapshot.
 fn assert_fleet_shows(px: &[[u8; 3]], uavs: usize) {
-    for (i, rgb) in terrasweep::app::UAV_COLOURS.iter().take(uavs).enumerate() {
+    for (i, rgb) in terrasweep_app::UAV_COLOURS.iter().take(uavs).enumerate() {
         let n = px.iter().filter(|&&p| close(p, *rgb, 12)).count();
         assert!(n > 30, "UAV {i}: {n} pixels of {rgb:?}");
     }

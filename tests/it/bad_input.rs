@@ -4,9 +4,9 @@ use crate::common::{Georeference, Scratch, TestTiff, terrasweep_fails};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::Cursor;
-use terrasweep::scenario::Scenario;
-use terrasweep::terrain::geotiff::read_geotiff;
-use terrasweep::terrain::read_dem;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::terrain::geotiff::read_geotiff;
+use terrasweep_core::terrain::read_dem;
 
 fn valid_tiff() -> Vec<u8> {
     TestTiff::geographic(20, 12).encode(|c, r| (c + r) as f64)

@@ -4,11 +4,12 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use terrasweep::geometry::Point2;
-use terrasweep::planner::{PlannerKind, fly};
-use terrasweep::scenario::{Mission, Scenario};
-use terrasweep::sim::Env;
-use terrasweep::terrain::{TaskTerrain, TerrainSpec, read_dem};
+use terrasweep_core::geometry::Point2;
+use terrasweep_core::planner::{PlannerKind, fly};
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::Env;
+use terrasweep_core::terrain::{TaskTerrain, TerrainSpec, read_dem};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("terrain/fixtures")

@@ -2,9 +2,9 @@
 //! and tiles, compression, no-data, geographic and UTM geo-referencing.
 
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff};
-use terrasweep::geometry::{Point2, Vector2};
-use terrasweep::terrain::crs::Crs;
-use terrasweep::terrain::read_dem;
+use terrasweep_core::geometry::{Point2, Vector2};
+use terrasweep_core::terrain::crs::Crs;
+use terrasweep_core::terrain::read_dem;
 
 /// A recognisable elevation for post (col, row), small enough for 8-bit samples.
 fn elevation(col: u32, row: u32) -> f64 {

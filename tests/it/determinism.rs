@@ -2,10 +2,11 @@
 
 use std::path::Path;
 use std::sync::Arc;
-use terrasweep::planner::{PlannerKind, fly};
-use terrasweep::scenario::{Mission, Scenario};
-use terrasweep::sim::Env;
-use terrasweep::sim::batch::EnvBatch;
+use terrasweep_core::planner::{PlannerKind, fly};
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::batch::EnvBatch;
 
 fn mission(source: &str, bandwidth_hz: f64) -> Arc<Mission> {
     let mut s = Scenario::default();

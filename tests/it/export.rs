@@ -3,9 +3,9 @@
 
 use crate::common::{Scratch, terrasweep, terrasweep_fails, terrasweep_json};
 use std::path::Path;
-use terrasweep::geometry::Point2;
-use terrasweep::terrain::{TaskTerrain, TerrainSpec};
-use terrasweep::trajectory::{TrackPoint, Trajectory};
+use terrasweep_core::geometry::Point2;
+use terrasweep_core::terrain::{TaskTerrain, TerrainSpec};
+use terrasweep_core::trajectory::{TrackPoint, Trajectory};
 
 /// Flies 3 UAVs over a terrain (Fuji task space 3 in most tests) and returns the trajectory
 /// file and what it holds.
@@ -195,7 +195,7 @@ fn a_mission_flown_over_a_web_mercator_dem_lies_where_the_utm_original_says() {
     // two DEMs' difference (GDAL's bilinear warp: about a metre RMS).
     let dir = Scratch::new("export-web-mercator");
     let (_, t) = flown(&dir, "dem:terrain/fixtures/fuji-3857.tif");
-    let fuji = terrasweep::terrain::fuji::dem().unwrap();
+    let fuji = terrasweep_core::terrain::fuji::dem().unwrap();
     let (mut sum, mut n, mut worst) = (0.0, 0usize, 0.0f64);
     for p in t.tracks.iter().flatten() {
         let geo = p.geo.as_ref().expect("a DEM mission is geo-referenced");

@@ -2,9 +2,9 @@
 //! crop.
 
 use crate::common::reference_dem;
-use terrasweep::geometry::Point2;
-use terrasweep::terrain::fuji::{self, PAPER_BOX_LONLAT, TILE_SIZE_M};
-use terrasweep::terrain::{TaskTerrain, TerrainSpec, read_dem};
+use terrasweep_core::geometry::Point2;
+use terrasweep_core::terrain::fuji::{self, PAPER_BOX_LONLAT, TILE_SIZE_M};
+use terrasweep_core::terrain::{TaskTerrain, TerrainSpec, read_dem};
 
 #[test]
 fn the_bundled_dem_covers_the_paper_box_with_surroundings() {
@@ -118,7 +118,7 @@ fn the_bundled_dem_agrees_with_the_reference_srtm_crop() {
     // Both put the summit in the same place.
     let ours = dem.info().unwrap().max_lonlat;
     let theirs = reference.info().unwrap().max_lonlat;
-    let m = terrasweep::terrain::crs::metres_per_degree(35.36);
+    let m = terrasweep_core::terrain::crs::metres_per_degree(35.36);
     let apart_m = ((ours[0] - theirs[0]) * m[0]).hypot((ours[1] - theirs[1]) * m[1]);
     assert!(apart_m < 100.0, "summits {apart_m} m apart");
 }

@@ -6,12 +6,12 @@
 
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff, terrasweep};
 use std::path::{Path, PathBuf};
-use terrasweep::scenario::Scenario;
-use terrasweep::terrain::ascii_grid::read_ascii_grid;
-use terrasweep::terrain::crs::Crs;
-use terrasweep::terrain::geotiff::read_geotiff;
-use terrasweep::terrain::hgt::read_hgt;
-use terrasweep::trajectory::Trajectory;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::terrain::ascii_grid::read_ascii_grid;
+use terrasweep_core::terrain::crs::Crs;
+use terrasweep_core::terrain::geotiff::read_geotiff;
+use terrasweep_core::terrain::hgt::read_hgt;
+use terrasweep_core::trajectory::Trajectory;
 
 const SMALL_HGT_BYTES: usize = 1201 * 1201 * 2;
 
@@ -79,7 +79,7 @@ fn issue_fuzz_geotiff_a_tag_claiming_millions_of_values_is_refused_before_alloca
     // size is now checked first, and tags are read within a 16 MiB limit.
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/geotiff/oom-tag-count.tif");
-    let err = terrasweep::terrain::read_dem(&path).unwrap_err();
+    let err = terrasweep_core::terrain::read_dem(&path).unwrap_err();
     let message = err.to_string();
     assert!(
         message.contains("GeoKeyDirectoryTag claims 16777216 values"),
@@ -101,7 +101,7 @@ fn issue_fuzz_geotiff_float64_beyond_f32_is_a_void_and_every_void_fills() {
     // with their mean, NaN, and stayed a void. Such samples are voids now.
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("fuzz/regressions/geotiff/void-left-after-fill.tif");
-    let mut raster = terrasweep::terrain::read_dem(&path).unwrap();
+    let mut raster = terrasweep_core::terrain::read_dem(&path).unwrap();
     assert!(
         raster
             .elevations_m

@@ -3,8 +3,9 @@
 use proptest::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
-use terrasweep::scenario::{Mission, Scenario};
-use terrasweep::sim::Env;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::Env;
 
 fn terrain_source() -> impl Strategy<Value = String> {
     prop_oneof![

@@ -141,7 +141,6 @@ fn train_resume_eval_and_fly_a_policy() {
     assert_eq!(v["uavs"], 6);
     assert!(v["coverage"].as_f64().unwrap() > 0.0);
 
-    #[cfg(feature = "app")]
     {
         let shot = scratch.path("shot.png");
         let out = terrasweep(&[

@@ -5,7 +5,6 @@
 // Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-#[cfg(feature = "app")]
 mod app;
 mod bad_input;
 mod cli;
@@ -13,12 +12,10 @@ mod common;
 mod crs_fixtures;
 mod dem_readers;
 mod determinism;
-#[cfg(feature = "learn")]
 mod experiments;
 mod export;
 mod fuji;
 mod fuzzing;
 mod invariants;
-#[cfg(feature = "learn")]
 mod learn;
 mod planner_targets;

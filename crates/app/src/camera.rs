@@ -1,0 +1,224 @@
+//! The camera: orbit (left drag), pan (right or middle drag), zoom (wheel); a top-down map view
+//! (the paper's Figure 12, `T`) and a 3D view (Figure 13, `V`).
+
+use crate::capture::{OffscreenTarget, SoftwareRendering};
+use crate::mission::LiveMission;
+use crate::{LaunchOptions, WorldFrame};
+use bevy::camera::{RenderTarget, ScalingMode};
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
+use bevy::prelude::*;
+use bevy_egui::input::EguiWantsInput;
+
+pub struct CameraPlugin;
+
+/// Where the part of the picture the panels leave free is centred, as a fraction of the
+/// picture's height from its centre (x right, y down): the camera shifts the scene there.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct ViewShift(pub Vec2);
+
+impl Plugin for CameraPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<ViewShift>()
+            .add_systems(Startup, spawn_camera)
+            .add_systems(Update, (view_keys, orbit_controls, place_camera).chain());
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewMode {
+    /// Looking straight down, north up, orthographic.
+    TopDown,
+    /// Orbiting in perspective.
+    Perspective,
+}
+
+/// Where the camera looks from.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct OrbitCamera {
+    pub mode: ViewMode,
+    pub focus: Vec3,
+    /// Radians about the vertical, 0 looking north.
+    pub yaw: f32,
+    /// Radians above the horizon.
+    pub pitch: f32,
+    pub distance: f32,
+}
+
+impl OrbitCamera {
+    pub fn three_d(frame: &WorldFrame) -> OrbitCamera {
+        OrbitCamera {
+            mode: ViewMode::Perspective,
+            focus: Vec3::ZERO,
+            yaw: 0.6,
+            pitch: 0.62,
+            distance: frame.size_m * 1.9,
+        }
+    }
+
+    pub fn top_down(frame: &WorldFrame) -> OrbitCamera {
+        OrbitCamera {
+            mode: ViewMode::TopDown,
+            focus: Vec3::ZERO,
+            yaw: 0.0,
+            pitch: std::f32::consts::FRAC_PI_2,
+            distance: frame.size_m * 1.2,
+        }
+    }
+}
+
+fn spawn_camera(
+    mut commands: Commands,
+    frame: Res<WorldFrame>,
+    options: Option<Res<LaunchOptions>>,
+    target: Option<Res<OffscreenTarget>>,
+    software: Option<Res<SoftwareRendering>>,
+) {
+    let orbit = match options.map(|o| o.0.view) {
+        Some(ViewMode::TopDown) => OrbitCamera::top_down(&frame),
+        _ => OrbitCamera::three_d(&frame),
+    };
+    let mut camera = commands.spawn((
+        Camera3d::default(),
+        orbit,
+        // Colours on screen are the scene's own (the snapshot test looks for them).
+        Tonemapping::None,
+        Transform::default(),
+    ));
+    if software.is_some() {
+        camera.insert(Msaa::Off);
+    }
+    if let Some(target) = target {
+        camera.insert(RenderTarget::Image(target.0.clone().into()));
+    }
+}
+
+fn view_keys(
+    keys: Option<Res<ButtonInput<KeyCode>>>,
+    wants: Option<Res<EguiWantsInput>>,
+    frame: Res<WorldFrame>,
+    mut cameras: Query<&mut OrbitCamera>,
+) {
+    let Some(keys) = keys else { return };
+    if wants.is_some_and(|w| w.wants_any_keyboard_input()) {
+        return;
+    }
+    for mut orbit in &mut cameras {
+        if keys.just_pressed(KeyCode::KeyT) {
+            *orbit = OrbitCamera::top_down(&frame);
+        }
+        if keys.just_pressed(KeyCode::KeyV) {
+            *orbit = OrbitCamera::three_d(&frame);
+        }
+    }
+}
+
+fn orbit_controls(
+    mouse: Option<Res<ButtonInput<MouseButton>>>,
+    motion: Option<Res<AccumulatedMouseMotion>>,
+    scroll: Option<Res<AccumulatedMouseScroll>>,
+    wants: Option<Res<EguiWantsInput>>,
+    mut cameras: Query<&mut OrbitCamera>,
+) {
+    let (Some(mouse), Some(motion), Some(scroll)) = (mouse, motion, scroll) else {
+        return;
+    };
+    if wants.is_some_and(|w| w.wants_any_pointer_input()) {
+        return;
+    }
+    let wheel = match scroll.unit {
+        MouseScrollUnit::Line => scroll.delta.y,
+        MouseScrollUnit::Pixel => scroll.delta.y / 40.0,
+    };
+    for mut orbit in &mut cameras {
+        let d = motion.delta;
+        if mouse.pressed(MouseButton::Left) && orbit.mode == ViewMode::Perspective {
+            orbit.yaw -= d.x * 0.005;
+            orbit.pitch = (orbit.pitch + d.y * 0.005).clamp(0.05, 1.55);
+        }
+        if mouse.pressed(MouseButton::Right) || mouse.pressed(MouseButton::Middle) {
+            // Pan in the ground plane, scaled so the ground follows the pointer roughly.
+            let k = orbit.distance * 0.0012;
+            let (s, c) = orbit.yaw.sin_cos();
+            let right = Vec3::new(c, 0.0, -s);
+            let forward = Vec3::new(-s, 0.0, -c);
+            orbit.focus += (-d.x * right + d.y * forward) * k;
+        }
+        if wheel != 0.0 {
+            orbit.distance = (orbit.distance * 0.9f32.powf(wheel)).clamp(50.0, 20_000.0);
+        }
+    }
+}
+
+fn place_camera(
+    frame: Res<WorldFrame>,
+    mission: Res<LiveMission>,
+    shift: Res<ViewShift>,
+    mut cameras: Query<(&OrbitCamera, &mut Transform, &mut Projection)>,
+    mut relief_of: Local<Option<(u64, f32)>>,
+) {
+    // Look at the middle of the task space's height range (worked out once per mission).
+    let relief = match *relief_of {
+        Some((generation, relief)) if generation == mission.generation => relief,
+        _ => {
+            let relief = mission.env.terrain().relief_m() as f32;
+            *relief_of = Some((mission.generation, relief));
+            relief
+        }
+    };
+    for (orbit, mut transform, mut projection) in &mut cameras {
+        let focus = orbit.focus + Vec3::Y * relief * 0.5 * frame.exaggeration;
+        match orbit.mode {
+            ViewMode::TopDown => {
+                *transform = Transform::from_translation(
+                    focus + Vec3::Y * (orbit.distance + relief * frame.exaggeration),
+                )
+                .looking_at(focus, Vec3::NEG_Z);
+                let height = orbit.distance;
+                let current = match *projection {
+                    Projection::Orthographic(ref o) => match o.scaling_mode {
+                        ScalingMode::FixedVertical { viewport_height } => Some(viewport_height),
+                        _ => None,
+                    },
+                    _ => None,
+                };
+                if current != Some(height) {
+                    *projection = Projection::Orthographic(OrthographicProjection {
+                        scaling_mode: ScalingMode::FixedVertical {
+                            viewport_height: height,
+                        },
+                        far: 100_000.0,
+                        ..OrthographicProjection::default_3d()
+                    });
+                }
+            }
+            ViewMode::Perspective => {
+                let (sy, cy) = orbit.yaw.sin_cos();
+                let (sp, cp) = orbit.pitch.sin_cos();
+                let offset = Vec3::new(cp * sy, sp, cp * cy) * orbit.distance;
+                *transform = Transform::from_translation(focus + offset).looking_at(focus, Vec3::Y);
+                if !matches!(*projection, Projection::Perspective(_)) {
+                    *projection = Projection::Perspective(PerspectiveProjection {
+                        far: 100_000.0,
+                        ..default()
+                    });
+                } else if let Projection::Perspective(p) = projection.as_mut()
+                    && p.far < 100_000.0
+                {
+                    p.far = 100_000.0;
+                }
+            }
+        }
+        // Move the camera sideways so the focus shows in the middle of the free area.
+        let view_height = match projection.as_ref() {
+            Projection::Orthographic(o) => match o.scaling_mode {
+                ScalingMode::FixedVertical { viewport_height } => viewport_height,
+                _ => 0.0,
+            },
+            Projection::Perspective(p) => 2.0 * orbit.distance * (p.fov / 2.0).tan(),
+            _ => 0.0,
+        };
+        let (right, up) = (transform.right(), transform.up());
+        transform.translation -= (right * shift.0.x - up * shift.0.y) * view_height;
+    }
+}

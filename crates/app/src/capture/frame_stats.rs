@@ -1,0 +1,106 @@
+//! Frame times, simulated time and peak memory for `terrasweep bench app`, and what a run leaves
+//! for its caller.
+
+use crate::capture::AdapterSummary;
+use crate::mission::{LiveMission, SimClock};
+use bevy::prelude::*;
+use std::sync::{Arc, Mutex};
+
+/// What the run leaves for its caller: the app itself is gone once it has run (the window's
+/// event loop consumes it), so this is shared rather than read back from the world.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct RunRecord(pub Arc<Mutex<RunData>>);
+
+#[derive(Debug, Clone, Default)]
+pub struct RunData {
+    /// Why the app exited with an error, for the command line to print.
+    pub failure: Option<String>,
+    pub stats: Option<FrameStats>,
+}
+
+/// Frame times and simulated time, for `terrasweep bench app`.
+#[derive(Debug, Clone)]
+pub struct FrameStats {
+    started: std::time::Instant,
+    first_frame_s: Option<f64>,
+    /// Wall-clock time of each frame after the first.
+    frame_s: Vec<f64>,
+    /// Simulated and wall-clock seconds over the frames in which the mission was flying.
+    sim_s: f64,
+    flying_wall_s: f64,
+}
+
+/// Frames after the first that are left out of the frame-time figures: pipelines for what
+/// appears in the first frames are still compiling then.
+const WARM_UP_FRAMES: usize = 3;
+
+impl FrameStats {
+    pub fn new(started: std::time::Instant) -> FrameStats {
+        FrameStats {
+            started,
+            first_frame_s: None,
+            frame_s: Vec::new(),
+            sim_s: 0.0,
+            flying_wall_s: 0.0,
+        }
+    }
+
+    pub fn report(&self, adapter: &AdapterSummary) -> crate::RunReport {
+        let steady = &self.frame_s[self.frame_s.len().min(WARM_UP_FRAMES)..];
+        let mut sorted = steady.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        let wall: f64 = sorted.iter().sum();
+        crate::RunReport {
+            adapter: format!("{} ({})", adapter.name, adapter.backend),
+            frames: self.frame_s.len() + usize::from(self.first_frame_s.is_some()),
+            startup_s: self.first_frame_s.unwrap_or(0.0),
+            mean_frame_s: if n > 0 { wall / n as f64 } else { 0.0 },
+            p95_frame_s: sorted
+                .get((n * 95 / 100).min(n.saturating_sub(1)))
+                .copied()
+                .unwrap_or(0.0),
+            max_frame_s: sorted.last().copied().unwrap_or(0.0),
+            sim_speed: if self.flying_wall_s > 0.0 {
+                self.sim_s / self.flying_wall_s
+            } else {
+                0.0
+            },
+            peak_rss_mib: peak_rss_mib(),
+        }
+    }
+}
+
+/// VmHWM from /proc/self/status.
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Times each frame, and the simulated time it flew.
+pub(super) fn count_frame(
+    real: Res<Time<Real>>,
+    clock: Res<SimClock>,
+    mission: Res<LiveMission>,
+    record: Res<RunRecord>,
+) {
+    let Ok(mut data) = record.0.lock() else {
+        return;
+    };
+    let Some(stats) = data.stats.as_mut() else {
+        return;
+    };
+    match stats.first_frame_s {
+        None => stats.first_frame_s = Some(stats.started.elapsed().as_secs_f64()),
+        Some(_) => {
+            stats.frame_s.push(real.delta_secs_f64());
+            // A finished mission stands still: only flying frames say how fast it flies.
+            if !mission.env.is_done() {
+                stats.sim_s += clock.advanced_s;
+                stats.flying_wall_s += real.delta_secs_f64();
+            }
+        }
+    }
+}

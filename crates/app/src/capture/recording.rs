@@ -1,0 +1,245 @@
+//! Recordings: a screenshot of every frame as a numbered PNG, at a fixed simulated time per
+//! frame, then an MP4 with ffmpeg (`--record` refuses to start without it; the UI's Record
+//! button says so). Started from the command line or the UI.
+
+use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
+use crate::mission::{LiveMission, SimClock};
+use crate::{LaunchOptions, RECORDING_FPS, RenderMode};
+use anyhow::Context;
+use bevy::prelude::*;
+use bevy::render::view::screenshot::ScreenshotCaptured;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// A recording in progress.
+#[derive(Debug)]
+pub struct Recording {
+    pub dir: PathBuf,
+    pub frames_requested: usize,
+    /// No new frames; finish once the ones in flight are written.
+    stopping: bool,
+    written: Arc<AtomicUsize>,
+    pending: Arc<AtomicUsize>,
+    errors: Arc<Mutex<Vec<String>>>,
+}
+
+impl Recording {
+    pub fn start(dir: &Path) -> anyhow::Result<Recording> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        Ok(Recording {
+            dir: dir.to_path_buf(),
+            frames_requested: 0,
+            stopping: false,
+            written: Arc::new(AtomicUsize::new(0)),
+            pending: Arc::new(AtomicUsize::new(0)),
+            errors: Arc::new(Mutex::new(Vec::new())),
+        })
+    }
+
+    pub fn frames_written(&self) -> usize {
+        self.written.load(Ordering::SeqCst)
+    }
+
+    fn busy(&self) -> bool {
+        self.pending.load(Ordering::SeqCst) > 0
+    }
+}
+
+/// Offscreen snapshots and recordings fly at a fixed simulated time per frame.
+pub(super) fn start_scripted_recording(
+    options: Res<LaunchOptions>,
+    mut capture: ResMut<Capture>,
+    mut clock: ResMut<SimClock>,
+    mut commands: Commands,
+) {
+    let o = &options.0;
+    clock.speed = o.speed;
+    if let Some(dir) = &o.record {
+        match Recording::start(dir) {
+            Ok(r) => capture.recording = Some(r),
+            Err(e) => fail(&mut commands, format!("{e:#}")),
+        }
+    }
+    if o.render == RenderMode::Offscreen || o.record.is_some() {
+        clock.fixed_seconds_per_frame = Some(o.speed / RECORDING_FPS);
+    }
+}
+
+/// Screenshots a frame into the recording; starts and stops recordings the UI asks for, and
+/// finishes a stopped one once its last frames are written.
+pub(super) fn record_frame(
+    mut commands: Commands,
+    options: Res<LaunchOptions>,
+    target: Option<Res<OffscreenTarget>>,
+    mut capture: ResMut<Capture>,
+    mut clock: ResMut<SimClock>,
+    mission: Res<LiveMission>,
+) {
+    if capture.toggle_recording {
+        capture.toggle_recording = false;
+        match capture.recording.as_mut() {
+            Some(r) => r.stopping = true,
+            None => {
+                let stamp = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_secs())
+                    .unwrap_or(0);
+                match Recording::start(Path::new(&format!("terrasweep-recording-{stamp}"))) {
+                    Ok(r) => {
+                        capture.recording = Some(r);
+                        clock.fixed_seconds_per_frame = Some(clock.speed / RECORDING_FPS);
+                    }
+                    Err(e) => capture.last_recording = Some(format!("{e:#}")),
+                }
+            }
+        }
+    }
+    let Some(recording) = capture.recording.as_mut() else {
+        return;
+    };
+    if recording.stopping {
+        if !recording.busy() {
+            finish_recording(&mut capture, &mut clock, options.0.render);
+        }
+        return;
+    }
+    recording.frames_requested += 1;
+    let path = recording
+        .dir
+        .join(format!("frame_{:05}.png", recording.frames_requested));
+    let (written, pending, errors) = (
+        recording.written.clone(),
+        recording.pending.clone(),
+        recording.errors.clone(),
+    );
+    pending.fetch_add(1, Ordering::SeqCst);
+    commands
+        .spawn(screenshot(&options.0, target.as_deref()))
+        .observe(move |captured: On<ScreenshotCaptured>| {
+            match save_png(&captured.image, &path) {
+                Ok(()) => {
+                    written.fetch_add(1, Ordering::SeqCst);
+                }
+                Err(e) => {
+                    if let Ok(mut errors) = errors.lock() {
+                        errors.push(e);
+                    }
+                }
+            }
+            pending.fetch_sub(1, Ordering::SeqCst);
+        });
+    // A recording ends with its mission, or after the frames asked for: the scripted run's
+    // exit waits for its snapshot, and the frames rendered meanwhile are not the recording's.
+    let done = match options.0.frames {
+        Some(n) => recording.frames_requested >= n.max(1) as usize,
+        None => mission.env.is_done(),
+    };
+    if done {
+        recording.stopping = true;
+    }
+}
+
+/// Asks a recording to stop; true once there is none left.
+pub(super) fn stop_recording(capture: &mut Capture) -> bool {
+    match capture.recording.as_mut() {
+        Some(r) => {
+            r.stopping = true;
+            false
+        }
+        None => true,
+    }
+}
+
+/// A window closed mid-recording: make the MP4 of what was written.
+pub(super) fn finish_on_exit(
+    mut exits: MessageReader<AppExit>,
+    options: Res<LaunchOptions>,
+    mut capture: ResMut<Capture>,
+    mut clock: ResMut<SimClock>,
+) {
+    if exits.read().next().is_some() && capture.recording.is_some() {
+        finish_recording(&mut capture, &mut clock, options.0.render);
+    }
+}
+
+/// Makes the MP4 and leaves a summary for the UI.
+fn finish_recording(capture: &mut Capture, clock: &mut SimClock, render: RenderMode) {
+    let Some(recording) = capture.recording.take() else {
+        return;
+    };
+    let mut summary = format!(
+        "{} frames in {}",
+        recording.frames_written(),
+        recording.dir.display()
+    );
+    match encode_mp4(&recording.dir) {
+        Ok(Some(mp4)) => summary.push_str(&format!(", {}", mp4.display())),
+        Ok(None) => {
+            summary.push_str(" (no MP4: ffmpeg is not on PATH; `bash scripts/setup` installs it)")
+        }
+        Err(e) => summary.push_str(&format!(" (MP4 failed: {e})")),
+    }
+    if let Ok(errors) = recording.errors.lock()
+        && let Some(first) = errors.first()
+    {
+        summary.push_str(&format!("; {} frames failed: {first}", errors.len()));
+    }
+    capture.last_recording = Some(summary);
+    if render == RenderMode::Window {
+        clock.fixed_seconds_per_frame = None;
+    }
+}
+
+/// Joins the recording's PNGs into `mission.mp4` with ffmpeg, when ffmpeg is on PATH.
+fn encode_mp4(dir: &Path) -> Result<Option<PathBuf>, String> {
+    let Some(ffmpeg) = find_on_path("ffmpeg") else {
+        return Ok(None);
+    };
+    let out = dir.join("mission.mp4");
+    let tmp = dir.join(".mission.tmp.mp4");
+    let input = dir.join("frame_%05d.png");
+    // H.264 where ffmpeg has it, MPEG-4 Part 2 otherwise; even dimensions either way.
+    for codec in [
+        &["-c:v", "libx264", "-pix_fmt", "yuv420p"][..],
+        &["-c:v", "mpeg4", "-q:v", "3"][..],
+    ] {
+        let status = std::process::Command::new(&ffmpeg)
+            .args(["-y", "-loglevel", "error", "-framerate"])
+            .arg(format!("{RECORDING_FPS}"))
+            .arg("-i")
+            .arg(&input)
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+            .args(codec)
+            .args(["-f", "mp4"])
+            .arg(&tmp)
+            .status()
+            .map_err(|e| format!("cannot run ffmpeg: {e}"))?;
+        if status.success() {
+            std::fs::rename(&tmp, &out)
+                .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+            return Ok(Some(out));
+        }
+    }
+    let _ = std::fs::remove_file(&tmp);
+    Err("ffmpeg could not encode the frames".into())
+}
+
+/// The first file called `program` in the PATH's folders.
+/// `--record` makes a video: without ffmpeg that is an error before anything runs, not a
+/// recording that silently lacks its MP4.
+pub fn check_ffmpeg() -> anyhow::Result<()> {
+    match find_on_path("ffmpeg") {
+        Some(_) => Ok(()),
+        None => anyhow::bail!(
+            "--record encodes an MP4 with ffmpeg, which is not on PATH: `bash scripts/setup` \
+             installs it (Debian's ffmpeg)"
+        ),
+    }
+}
+
+pub fn find_on_path(program: &str) -> Option<PathBuf> {
+    std::env::split_paths(&std::env::var_os("PATH")?)
+        .map(|dir| dir.join(program))
+        .find(|p| p.is_file())
+}

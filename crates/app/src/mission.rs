@@ -1,0 +1,433 @@
+//! The simulated mission as ECS state: the core simulator and its pilot in a resource, a
+//! pausable clock that advances it at the user's speed whatever the frame rate, and UAV
+//! entities that follow it.
+
+use crate::WorldFrame;
+use terrasweep_core::planner::{Pilot, PilotChoice};
+use terrasweep_core::scenario::RewardSection;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::Env;
+use terrasweep_core::trajectory::Trajectory;
+use bevy::prelude::*;
+use std::sync::Arc;
+
+/// The mission's systems, in this order each frame.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MissionSet {
+    /// Apply commands and settings from the UI and the worker.
+    Commands,
+    /// Advance the simulator.
+    Advance,
+    /// Bring entities in line with the simulator.
+    Sync,
+}
+
+/// More steps than this in one frame are dropped rather than queued, so a stalled frame cannot
+/// make the next one stall longer. 2000 steps is a whole paper episode.
+pub const MAX_STEPS_PER_FRAME: u64 = 2000;
+
+pub struct MissionPlugin {
+    initial: Arc<Mission>,
+    planner: PilotChoice,
+}
+
+impl MissionPlugin {
+    pub fn new(initial: Arc<Mission>, planner: PilotChoice) -> MissionPlugin {
+        MissionPlugin { initial, planner }
+    }
+}
+
+impl Plugin for MissionPlugin {
+    fn build(&self, app: &mut App) {
+        let mission = LiveMission::new(self.initial.clone(), self.planner.clone());
+        app.insert_resource(RewardSettings(mission.env.reward_section()))
+            .insert_resource(WorldFrame {
+                size_m: mission.env.scenario().terrain.size_m as f32,
+                ..WorldFrame::default()
+            })
+            .insert_resource(mission)
+            .init_resource::<SimClock>()
+            .add_message::<MissionCommand>()
+            .configure_sets(
+                Update,
+                (MissionSet::Commands, MissionSet::Advance, MissionSet::Sync).chain(),
+            )
+            .add_systems(
+                Update,
+                (
+                    (apply_commands, apply_reward_settings)
+                        .chain()
+                        .in_set(MissionSet::Commands),
+                    advance_mission.in_set(MissionSet::Advance),
+                    (spawn_uavs, sync_uav_transforms)
+                        .chain()
+                        .in_set(MissionSet::Sync),
+                ),
+            );
+    }
+}
+
+/// Per-step series of the current episode, for the plots.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    pub time_s: Vec<f64>,
+    pub coverage: Vec<f64>,
+    /// Reward so far, summed over steps and averaged over the UAVs.
+    pub reward_per_agent: Vec<f64>,
+}
+
+/// The mission being flown.
+#[derive(Resource)]
+pub struct LiveMission {
+    pub env: Env,
+    pub planner: PilotChoice,
+    /// The trained policy the app was given or last flew, offered beside the planners.
+    pub policy: Option<PilotChoice>,
+    pilot: Box<dyn Pilot>,
+    actions: Vec<[f64; 3]>,
+    pub trajectory: Trajectory,
+    pub history: History,
+    /// Changes whenever the mission is replaced or reset, so views rebuild what depends on it.
+    pub generation: u64,
+}
+
+impl LiveMission {
+    pub fn new(spec: Arc<Mission>, planner: PilotChoice) -> LiveMission {
+        let env = Env::new(spec);
+        let mut m = LiveMission {
+            pilot: planner.pilot(env.seed()),
+            policy: planner.is_learned().then(|| planner.clone()),
+            planner,
+            actions: vec![[0.0; 3]; env.uav_count()],
+            trajectory: Trajectory::default(),
+            history: History::default(),
+            generation: 0,
+            env,
+        };
+        m.restart();
+        m
+    }
+
+    /// Back to the start: the scenario's start positions, a fresh pilot and empty records.
+    pub fn restart(&mut self) {
+        let seed = self.env.scenario().fleet.seed;
+        self.env.reset(seed);
+        self.pilot = self.planner.pilot(seed);
+        self.pilot.reset(&self.env);
+        self.trajectory = Trajectory::starting_at(&self.env);
+        self.history = History::default();
+        self.record_history();
+        self.generation += 1;
+    }
+
+    /// Flies with another pilot from where the UAVs are now.
+    pub fn set_pilot(&mut self, choice: PilotChoice) {
+        self.pilot = choice.pilot(self.env.seed());
+        if choice.is_learned() {
+            self.policy = Some(choice.clone());
+        }
+        self.planner = choice;
+        self.pilot.reset(&self.env);
+    }
+
+    /// One simulator step with the pilot's actions.
+    pub fn step(&mut self) {
+        if self.env.is_done() {
+            return;
+        }
+        self.pilot.act(&self.env, &mut self.actions);
+        if let Err(e) = self.env.step(&self.actions) {
+            bevy::log::error!("the mission cannot step: {e}");
+            return;
+        }
+        self.trajectory.record(&self.env);
+        self.record_history();
+    }
+
+    fn record_history(&mut self) {
+        let n = self.env.uav_count() as f64;
+        let h = &mut self.history;
+        h.time_s.push(self.env.time_s());
+        h.coverage.push(self.env.coverage());
+        h.reward_per_agent
+            .push(self.env.episode_rewards().iter().sum::<f64>() / n);
+    }
+}
+
+/// The mission's clock: simulated seconds per wall-clock second, or a fixed simulated time
+/// per frame (offscreen snapshots and recordings, so their frames do not depend on speed).
+#[derive(Resource, Debug, Clone)]
+pub struct SimClock {
+    pub speed: f64,
+    pub paused: bool,
+    /// Steps asked for one at a time ("step" while paused).
+    pub single_steps: u32,
+    pub fixed_seconds_per_frame: Option<f64>,
+    accumulator_s: f64,
+    /// Simulated seconds advanced in the last frame.
+    pub advanced_s: f64,
+    /// Simulated seconds per wall-clock second actually achieved, smoothed over about a second.
+    pub achieved_speed: f64,
+}
+
+impl Default for SimClock {
+    fn default() -> Self {
+        SimClock {
+            speed: 10.0,
+            paused: false,
+            single_steps: 0,
+            fixed_seconds_per_frame: None,
+            accumulator_s: 0.0,
+            advanced_s: 0.0,
+            achieved_speed: 0.0,
+        }
+    }
+}
+
+/// The reward's weights as the sliders set them; applied to the flying mission (and sent to the
+/// worker) whenever they change.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct RewardSettings(pub RewardSection);
+
+/// Requests to the mission from the UI and the worker.
+#[derive(Message, Debug, Clone)]
+pub enum MissionCommand {
+    /// Fly from the start again.
+    Restart,
+    /// Replace the mission (new terrain, fleet or scenario).
+    Replace(Arc<Mission>),
+    /// Fly on with another pilot.
+    SetPilot(PilotChoice),
+}
+
+/// A UAV of the mission; its Transform follows the simulator.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Uav {
+    pub index: usize,
+}
+
+fn apply_commands(
+    mut commands: MessageReader<MissionCommand>,
+    mut mission: ResMut<LiveMission>,
+    mut clock: ResMut<SimClock>,
+    mut rewards: ResMut<RewardSettings>,
+    mut frame: ResMut<WorldFrame>,
+) {
+    for command in commands.read() {
+        match command {
+            MissionCommand::Restart => mission.restart(),
+            MissionCommand::Replace(spec) => {
+                let generation = mission.generation;
+                let (planner, policy) = (mission.planner.clone(), mission.policy.clone());
+                *mission = LiveMission::new(spec.clone(), planner);
+                mission.policy = policy;
+                mission.generation = generation + 1;
+                rewards.0 = mission.env.reward_section();
+                frame.size_m = spec.scenario.terrain.size_m as f32;
+            }
+            MissionCommand::SetPilot(spec) => mission.set_pilot(spec.clone()),
+        }
+        clock.accumulator_s = 0.0;
+    }
+}
+
+fn apply_reward_settings(settings: Res<RewardSettings>, mut mission: ResMut<LiveMission>) {
+    if settings.is_changed() && mission.env.reward_section() != settings.0 {
+        mission.env.set_reward_section(settings.0);
+    }
+}
+
+fn advance_mission(
+    real: Res<Time<Real>>,
+    mut clock: ResMut<SimClock>,
+    mut mission: ResMut<LiveMission>,
+) {
+    let step_s = mission.env.scenario().time.step_s;
+    if !clock.paused {
+        clock.accumulator_s += match clock.fixed_seconds_per_frame {
+            Some(s) => s,
+            None => real.delta_secs_f64() * clock.speed,
+        };
+    }
+    let due = (clock.accumulator_s / step_s + 1e-9).floor() as u64;
+    clock.accumulator_s -= due as f64 * step_s;
+    let steps = due.min(MAX_STEPS_PER_FRAME) + clock.single_steps as u64;
+    clock.single_steps = 0;
+    let before = mission.env.time_s();
+    for _ in 0..steps {
+        if mission.env.is_done() {
+            break;
+        }
+        mission.step();
+    }
+    if mission.env.is_done() {
+        clock.accumulator_s = 0.0;
+    }
+    clock.advanced_s = mission.env.time_s() - before;
+    let dt = real.delta_secs_f64();
+    if dt > 0.0 {
+        // An exponential average with a time constant of one second.
+        let k = (dt / 1.0).min(1.0);
+        clock.achieved_speed += k * (clock.advanced_s / dt - clock.achieved_speed);
+    }
+}
+
+/// (Re)spawns one entity per UAV when the mission is replaced.
+fn spawn_uavs(
+    mut commands: Commands,
+    mission: Res<LiveMission>,
+    existing: Query<(Entity, &Uav)>,
+    mut spawned_for: Local<Option<(u64, usize)>>,
+) {
+    let wanted = (mission.generation, mission.env.uav_count());
+    if *spawned_for == Some(wanted) {
+        return;
+    }
+    let current = existing.iter().count();
+    if current != mission.env.uav_count() {
+        for (entity, _) in &existing {
+            commands.entity(entity).despawn();
+        }
+        for index in 0..mission.env.uav_count() {
+            commands.spawn((Uav { index }, Transform::default(), Visibility::default()));
+        }
+    }
+    *spawned_for = Some(wanted);
+}
+
+fn sync_uav_transforms(
+    mission: Res<LiveMission>,
+    frame: Res<WorldFrame>,
+    mut uavs: Query<(&Uav, &mut Transform)>,
+) {
+    let states = mission.env.uavs();
+    for (uav, mut transform) in &mut uavs {
+        let Some(state) = states.get(uav.index) else {
+            continue;
+        };
+        transform.translation = frame.world_from_local(state.position_m);
+        // Face the direction of flight.
+        let v = state.velocity_mps;
+        if v.xy().norm() > 0.5 {
+            let heading = (v.x as f32).atan2(v.y as f32);
+            transform.rotation = Quat::from_rotation_y(-heading);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use terrasweep_core::geometry::Point3;
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::scenario::Scenario;
+    use bevy::time::TimeUpdateStrategy;
+    use std::path::Path;
+    use std::time::Duration;
+
+    fn app(speed: f64, uavs: usize) -> App {
+        let mut s = Scenario::default();
+        s.terrain.source = "procedural:2".into();
+        s.fleet.uavs = uavs;
+        let spec = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_plugins(MissionPlugin::new(spec, PlannerKind::Lawnmower.into()))
+            .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+                500,
+            )));
+        app.world_mut().resource_mut::<SimClock>().speed = speed;
+        // The first update starts the clock at zero.
+        app.update();
+        app
+    }
+
+    #[test]
+    fn uav_entities_follow_the_simulator() {
+        let mut app = app(20.0, 3);
+        for _ in 0..8 {
+            app.update();
+        }
+        let world = app.world_mut();
+        let positions: Vec<Point3> = world
+            .resource::<LiveMission>()
+            .env
+            .uavs()
+            .iter()
+            .map(|u| u.position_m)
+            .collect();
+        let frame = *world.resource::<WorldFrame>();
+        let mut query = world.query::<(&Uav, &Transform)>();
+        let entities: Vec<(Uav, Transform)> = query.iter(world).map(|(u, t)| (*u, *t)).collect();
+        assert_eq!(entities.len(), 3);
+        for (uav, transform) in entities {
+            let expected = frame.world_from_local(positions[uav.index]);
+            assert!(
+                transform.translation.distance(expected) < 1e-3,
+                "UAV {}",
+                uav.index
+            );
+        }
+    }
+
+    #[test]
+    fn the_clock_runs_at_the_chosen_speed_whatever_the_frame_rate() {
+        // Invariant: at speed s the mission advances s simulated seconds per wall-clock second.
+        let mut app = app(100.0, 2);
+        let start = app.world().resource::<LiveMission>().env.time_s();
+        for _ in 0..4 {
+            app.update();
+        }
+        // Four frames of 0.5 s at 100x.
+        let advanced = app.world().resource::<LiveMission>().env.time_s() - start;
+        assert_eq!(advanced, 200.0);
+        app.world_mut().resource_mut::<SimClock>().paused = true;
+        app.update();
+        assert_eq!(
+            app.world().resource::<LiveMission>().env.time_s() - start,
+            200.0
+        );
+        app.world_mut().resource_mut::<SimClock>().single_steps = 1;
+        app.update();
+        assert_eq!(
+            app.world().resource::<LiveMission>().env.time_s() - start,
+            201.0
+        );
+    }
+
+    #[test]
+    fn a_slider_change_reaches_the_simulator() {
+        let mut app = app(1.0, 2);
+        let mut reward = app.world().resource::<RewardSettings>().0;
+        reward.pr = 42.0;
+        reward.a1 = 3.5;
+        app.world_mut().resource_mut::<RewardSettings>().0 = reward;
+        app.update();
+        let env_reward = app.world().resource::<LiveMission>().env.reward_section();
+        assert_eq!((env_reward.pr, env_reward.a1), (42.0, 3.5));
+    }
+
+    #[test]
+    fn restart_and_replace_rebuild_the_fleet() {
+        let mut app = app(50.0, 2);
+        app.update();
+        let generation = app.world().resource::<LiveMission>().generation;
+        app.world_mut().write_message(MissionCommand::Restart);
+        app.update();
+        let mission = app.world().resource::<LiveMission>();
+        assert!(mission.generation > generation);
+        assert!(mission.env.time_s() <= 25.0);
+
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 5;
+        let spec = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        app.world_mut().write_message(MissionCommand::Replace(spec));
+        app.update();
+        app.update();
+        let world = app.world_mut();
+        assert_eq!(world.resource::<LiveMission>().env.uav_count(), 5);
+        let mut query = world.query::<&Uav>();
+        assert_eq!(query.iter(world).count(), 5);
+    }
+}

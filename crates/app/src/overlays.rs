@@ -1,0 +1,212 @@
+//! Lines drawn over the scene each frame: UAV trails, each UAV's detection footprint (the DP it
+//! evaluates), a drop line to the ground, and the communication links coloured by SNR.
+
+use crate::mission::{LiveMission, MissionSet};
+use crate::{WorldFrame, uav_colour};
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::sim::comm::{Link, Node};
+use bevy::prelude::*;
+
+pub struct OverlaysPlugin;
+
+impl Plugin for OverlaysPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<OverlaySettings>()
+            .init_resource::<LinkSnapshot>()
+            .add_systems(
+                Update,
+                (update_links, draw_trails, draw_footprints, draw_links)
+                    .chain()
+                    .after(MissionSet::Sync),
+            );
+    }
+}
+
+#[derive(Resource, Debug, Clone, PartialEq)]
+pub struct OverlaySettings {
+    pub trails: bool,
+    /// How much of each trail to draw, simulated seconds.
+    pub trail_s: f64,
+    pub footprints: bool,
+    pub links: bool,
+    /// Also draw links that are down.
+    pub down_links: bool,
+}
+
+impl Default for OverlaySettings {
+    fn default() -> Self {
+        OverlaySettings {
+            trails: true,
+            trail_s: 600.0,
+            footprints: true,
+            links: true,
+            down_links: false,
+        }
+    }
+}
+
+/// The links of the current simulator step: UAV pairs, and each UAV to the base station.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct LinkSnapshot {
+    pub pairs: Vec<(usize, usize, Link)>,
+    pub base: Vec<(usize, Link)>,
+    taken_at: Option<(u64, u64)>,
+}
+
+/// Evaluates every link with the simulator's own link model, once per simulated step.
+fn update_links(
+    mission: Res<LiveMission>,
+    settings: Res<OverlaySettings>,
+    mut snapshot: ResMut<LinkSnapshot>,
+) {
+    let env = &mission.env;
+    let stamp = (mission.generation, env.step_index());
+    if !settings.links || snapshot.taken_at == Some(stamp) {
+        return;
+    }
+    let terrain = env.terrain();
+    let model = env.network().model();
+    let base = env.network().base_station_m();
+    let uavs = env.uavs();
+    snapshot.pairs.clear();
+    snapshot.base.clear();
+    for (i, a) in uavs.iter().enumerate().filter(|(_, u)| u.active) {
+        for (j, b) in uavs
+            .iter()
+            .enumerate()
+            .skip(i + 1)
+            .filter(|(_, u)| u.active)
+        {
+            let link = model.uav_pair_link(terrain, &Node::from(a), &Node::from(b));
+            snapshot.pairs.push((i, j, link));
+        }
+        snapshot
+            .base
+            .push((i, model.base_link(terrain, &Node::from(a), base)));
+    }
+    snapshot.taken_at = Some(stamp);
+}
+
+/// Red at the SNR threshold, through yellow, to green 30 dB above it.
+pub fn snr_colour(snr_db: f64, threshold_db: f64) -> Color {
+    let t = ((snr_db - threshold_db) / 30.0).clamp(0.0, 1.0) as f32;
+    if t < 0.5 {
+        Color::srgb(1.0, 2.0 * t, 0.0)
+    } else {
+        Color::srgb(2.0 - 2.0 * t, 1.0, 0.0)
+    }
+}
+
+fn draw_trails(
+    mut gizmos: Gizmos,
+    mission: Res<LiveMission>,
+    settings: Res<OverlaySettings>,
+    frame: Res<WorldFrame>,
+) {
+    if !settings.trails {
+        return;
+    }
+    let step_s = mission.env.scenario().time.step_s;
+    let keep = (settings.trail_s / step_s).ceil() as usize;
+    for (i, track) in mission.trajectory.tracks.iter().enumerate() {
+        let from = track.len().saturating_sub(keep);
+        gizmos.linestrip(
+            track[from..]
+                .iter()
+                .map(|p| frame.world_from_local(p.position_m)),
+            uav_colour(i),
+        );
+    }
+}
+
+fn draw_footprints(
+    mut gizmos: Gizmos,
+    mission: Res<LiveMission>,
+    settings: Res<OverlaySettings>,
+    frame: Res<WorldFrame>,
+) {
+    if !settings.footprints {
+        return;
+    }
+    let env = &mission.env;
+    let terrain = env.terrain();
+    let plots = env.plot_grid();
+    let plot_m = plots.plot_size_m();
+    const SAMPLES_PER_EDGE: usize = 10;
+    for (i, u) in env.uavs().iter().enumerate().filter(|(_, u)| u.active) {
+        let (x, y) = (u.position_m.x, u.position_m.y);
+        let ground = terrain.elevation_m(x, y);
+        gizmos.line(
+            frame.world_from_local(u.position_m),
+            frame.world_from_local(Point3::new(x, y, ground)),
+            Color::srgba(0.1, 0.1, 0.1, 0.6),
+        );
+        // The DP this UAV evaluates at the next detection, draped on the ground.
+        let corner = plots.corner_m(plots.plot_at(x, y));
+        let (x0, y0) = (corner.x, corner.y);
+        let corners = [
+            (x0, y0),
+            (x0 + plot_m, y0),
+            (x0 + plot_m, y0 + plot_m),
+            (x0, y0 + plot_m),
+            (x0, y0),
+        ];
+        let outline = corners.windows(2).flat_map(|w| {
+            let ((ax, ay), (bx, by)) = (w[0], w[1]);
+            (0..SAMPLES_PER_EDGE).map(move |k| {
+                let t = k as f64 / SAMPLES_PER_EDGE as f64;
+                (ax + t * (bx - ax), ay + t * (by - ay))
+            })
+        });
+        let points: Vec<Vec3> = outline
+            .chain(std::iter::once((x0, y0)))
+            .map(|(px, py)| {
+                frame.world_from_local(Point3::new(px, py, terrain.elevation_m(px, py) + 2.0))
+            })
+            .collect();
+        gizmos.linestrip(points, uav_colour(i));
+    }
+}
+
+fn draw_links(
+    mut gizmos: Gizmos,
+    mission: Res<LiveMission>,
+    settings: Res<OverlaySettings>,
+    snapshot: Res<LinkSnapshot>,
+    frame: Res<WorldFrame>,
+) {
+    if !settings.links {
+        return;
+    }
+    let env = &mission.env;
+    let threshold = env.network().model().snr_threshold_db;
+    let uavs = env.uavs();
+    let colour = |l: &Link| {
+        if l.up {
+            Some(snr_colour(l.snr_db, threshold))
+        } else if settings.down_links {
+            Some(Color::srgba(0.4, 0.0, 0.0, 0.5))
+        } else {
+            None
+        }
+    };
+    for (i, j, link) in &snapshot.pairs {
+        let (Some(a), Some(b)) = (uavs.get(*i), uavs.get(*j)) else {
+            continue;
+        };
+        if let Some(c) = colour(link) {
+            gizmos.line(
+                frame.world_from_local(a.position_m),
+                frame.world_from_local(b.position_m),
+                c,
+            );
+        }
+    }
+    let base = frame.world_from_local(env.network().base_station_m());
+    for (i, link) in &snapshot.base {
+        let Some(a) = uavs.get(*i) else { continue };
+        if let Some(c) = colour(link) {
+            gizmos.line(frame.world_from_local(a.position_m), base, c);
+        }
+    }
+}

@@ -1,0 +1,100 @@
+//! The egui panels, one system each, chained in the order egui lays them out: the status bar
+//! below, the Training panel above it when open, the controls on the left, per-UAV telemetry and live plots on the right; then the
+//! scene centres in the space they leave free; then the tile picker's and the messages' windows
+//! float above.
+//!
+//! - `status_bar`: frame rate, speed, the mission's state and the latest file message.
+//! - `controls_panel`: the mission (terrain, fleet, files), flying (pilot, fly / pause / step /
+//!   reset, speed), the reward's penalties and weights as live sliders, the view, export and
+//!   recording, and the background worker.
+//! - `telemetry_panel`: the fleet's telemetry and plots of this episode and of the worker's.
+//! - `training_panel`: a training in the background: its settings, Start / Pause / Stop, the
+//!   elite-imitation sliders and live curves (along the bottom, when open).
+//! - `tile_picker`: the window that places a task space on a DEM's hillshade.
+//! - `messages`: the error window.
+
+mod controls_panel;
+mod messages;
+mod status_bar;
+mod telemetry_panel;
+mod tile_picker;
+mod training_panel;
+pub use training_panel::TrainingForm;
+
+use crate::UAV_COLOURS;
+use crate::camera::ViewShift;
+use bevy::diagnostic::FrameTimeDiagnosticsPlugin;
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
+
+pub struct UiPlugin;
+
+impl Plugin for UiPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins((EguiPlugin::default(), FrameTimeDiagnosticsPlugin::default()))
+            .init_resource::<controls_panel::ControlsState>()
+            .init_resource::<RootUi>()
+            .init_resource::<training_panel::TrainingForm>()
+            .add_systems(
+                EguiPrimaryContextPass,
+                (
+                    open_root_ui,
+                    status_bar::status_bar_ui,
+                    training_panel::training_panel_ui,
+                    controls_panel::controls_panel_ui,
+                    telemetry_panel::telemetry_panel_ui,
+                    shift_view_into_free_space,
+                    tile_picker::tile_picker_ui,
+                    messages::messages_ui,
+                )
+                    .chain(),
+            );
+    }
+}
+
+/// The viewport-wide `Ui` the side panels are shown in, open from [`open_root_ui`] to
+/// [`shift_view_into_free_space`] in each egui pass. It is shared because each panel takes its
+/// side of what the panels shown before it left, and egui knows what is left only in this `Ui`.
+#[derive(Resource, Default)]
+struct RootUi(Option<egui::Ui>);
+
+impl RootUi {
+    /// The open root `Ui`; none outside the panels' part of the pass.
+    fn get(&mut self) -> Option<&mut egui::Ui> {
+        self.0.as_mut()
+    }
+}
+
+fn open_root_ui(mut contexts: EguiContexts, mut root: ResMut<RootUi>) -> Result {
+    let ctx = contexts.ctx_mut()?.clone();
+    root.0 = Some(egui::Ui::new(
+        ctx.clone(),
+        "terrasweep-root".into(),
+        egui::UiBuilder::new()
+            .layer_id(egui::LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    ));
+    Ok(())
+}
+
+/// The scene centres in what the panels leave free. Closes the root `Ui`: the panels are done.
+fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut shift: ResMut<ViewShift>) {
+    let Some(root) = root.0.take() else {
+        return;
+    };
+    let full = root.ctx().viewport_rect();
+    let free = root.available_rect_before_wrap();
+    if full.height() > 0.0 && free.width() > 0.0 {
+        let d = (free.center() - full.center()) / full.height();
+        let wanted = Vec2::new(d.x, d.y);
+        if shift.0.distance(wanted) > 1e-4 {
+            shift.0 = wanted;
+        }
+    }
+}
+
+/// A UAV's colour, as egui wants it.
+fn egui_colour(i: usize) -> egui::Color32 {
+    let [r, g, b] = UAV_COLOURS[i % UAV_COLOURS.len()];
+    egui::Color32::from_rgb(r, g, b)
+}

@@ -1,0 +1,134 @@
+//! The right panel: per-UAV telemetry, and live plots of this episode and of the episodes the
+//! worker flies in the background.
+
+use crate::mission::LiveMission;
+use crate::ui::{RootUi, egui_colour};
+use crate::worker::{EpisodeReport, WorkerStatus};
+use bevy::prelude::*;
+use bevy_egui::egui;
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+
+/// Shown after the controls: it takes the right of what they and the status bar leave.
+pub fn telemetry_panel_ui(
+    mut root: ResMut<RootUi>,
+    mission: Res<LiveMission>,
+    worker_status: Res<WorkerStatus>,
+) {
+    let Some(root) = root.get() else {
+        return;
+    };
+    egui::Panel::right("telemetry")
+        .default_size(380.0)
+        .resizable(true)
+        .show(root, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                telemetry_ui(ui, &mission);
+                plots_ui(ui, &mission, &worker_status);
+            });
+        });
+}
+
+fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
+    ui.heading("Fleet");
+    let env = &mission.env;
+    let battery = env.scenario().energy.battery_j;
+    egui::Grid::new("telemetry")
+        .striped(true)
+        .num_columns(7)
+        .show(ui, |ui| {
+            for h in [
+                "UAV",
+                "battery",
+                "height",
+                "SNR",
+                "detections",
+                "energy",
+                "",
+            ] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for (i, u) in env.uavs().iter().enumerate() {
+                ui.colored_label(egui_colour(i), format!("{i}"));
+                ui.label(format!("{:.1} %", u.battery_j / battery * 100.0));
+                ui.label(format!("{:.0} m", u.height_agl_m));
+                ui.label(
+                    u.last_base_snr_db
+                        .map_or("-".into(), |s| format!("{s:.1} dB")),
+                );
+                ui.label(format!("{} (q {:.2})", u.detections, u.last_quality));
+                ui.label(format!("{:.1} kJ", u.energy_used_j / 1000.0));
+                ui.label(if u.active { "" } else { "landed" });
+                ui.end_row();
+            }
+        });
+}
+
+fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStatus) {
+    let h = &mission.history;
+    let series = |ys: &[f64]| -> PlotPoints<'static> {
+        h.time_s.iter().zip(ys).map(|(&t, &y)| [t, y]).collect()
+    };
+    ui.heading("This episode");
+    Plot::new("coverage over time")
+        .height(130.0)
+        .include_y(0.0)
+        .include_y(1.0)
+        .x_axis_label("t (s)")
+        .legend(Legend::default())
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            plot.line(
+                Line::new("coverage", series(&h.coverage))
+                    .color(egui::Color32::from_rgb(33, 145, 140)),
+            );
+            let th = mission.env.scenario().detection.coverage_threshold;
+            plot.hline(egui_plot::HLine::new("threshold", th).color(egui::Color32::GRAY));
+        });
+    Plot::new("reward over time")
+        .height(110.0)
+        .x_axis_label("t (s)")
+        .legend(Legend::default())
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            plot.line(
+                Line::new("reward per UAV", series(&h.reward_per_agent))
+                    .color(egui::Color32::from_rgb(230, 120, 40)),
+            );
+        });
+    ui.heading("Episodes (background)");
+    let eps = &worker_status.episodes;
+    let per_episode = |f: &dyn Fn(&EpisodeReport) -> Option<f64>| -> PlotPoints<'static> {
+        eps.iter()
+            .filter_map(|e| f(e).map(|y| [e.index as f64, y]))
+            .collect()
+    };
+    Plot::new("coverage per episode")
+        .height(100.0)
+        .include_y(0.0)
+        .include_y(1.0)
+        .x_axis_label("episode")
+        .legend(Legend::default())
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            plot.line(Line::new(
+                "final coverage",
+                per_episode(&|e| Some(e.coverage)),
+            ));
+        });
+    Plot::new("reward per episode")
+        .height(100.0)
+        .x_axis_label("episode")
+        .legend(Legend::default())
+        .allow_scroll(false)
+        .show(ui, |plot| {
+            plot.line(Line::new(
+                "reward per UAV",
+                per_episode(&|e| Some(e.reward_per_agent)),
+            ));
+            plot.line(Line::new(
+                "completion (s)",
+                per_episode(&|e| e.completion_time_s),
+            ));
+        });
+}

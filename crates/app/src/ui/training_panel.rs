@@ -1,0 +1,437 @@
+//! The Training panel, along the bottom: what to train (algorithm, preset, task spaces, seed,
+//! folder, resume), Start / Pause / Stop, how often the mission gets the latest actor, the
+//! elite-imitation schedule's live sliders and "imitate now", and live curves of every episode
+//! (reward, coverage, completion time, losses, the schedule) with each change marked where it
+//! was made. The reward's sliders are the controls panel's: they steer a running training too.
+
+use crate::dialogs::{Files, current_scenario};
+use crate::mission::{LiveMission, RewardSettings};
+use crate::ui::RootUi;
+use crate::worker::training::{
+    FramePacing, TrainingCommand, TrainingPhase, TrainingRequest, TrainingStatus,
+};
+use terrasweep_learn::config::Algorithm;
+use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
+use terrasweep_learn::steering::Adjustment;
+use terrasweep_learn::train::EpisodeRow;
+use bevy::prelude::*;
+use bevy_egui::egui;
+use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
+use std::path::PathBuf;
+
+/// What the panel edits before "Start".
+#[derive(Resource, Debug, Clone)]
+pub struct TrainingForm {
+    pub open: bool,
+    pub algorithm: Algorithm,
+    pub preset: String,
+    /// Comma-separated Fuji task spaces; empty: the preset's.
+    pub tiles: String,
+    pub seed: u64,
+    pub out: String,
+    pub resume: bool,
+    /// Episodes in all; 0: the preset's.
+    pub episodes: u64,
+    /// The schedule as the sliders show it, while they are dragged.
+    elite: Option<EliteSchedule>,
+}
+
+impl Default for TrainingForm {
+    fn default() -> Self {
+        TrainingForm {
+            open: false,
+            algorithm: Algorithm::FaEimarl,
+            preset: "quick".into(),
+            tiles: String::new(),
+            seed: 0,
+            out: terrasweep_learn::train::TRAINING_DIR.into(),
+            resume: false,
+            episodes: 0,
+            elite: None,
+        }
+    }
+}
+
+impl TrainingForm {
+    /// The form as it would have been filled in to send `r` (a training started from the
+    /// command line shows what it runs).
+    pub fn showing(r: &TrainingRequest) -> TrainingForm {
+        TrainingForm {
+            open: true,
+            algorithm: r.algorithm,
+            preset: r.preset.clone(),
+            tiles: r
+                .tiles
+                .as_ref()
+                .map(|t| {
+                    t.iter()
+                        .map(|t| t.to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .unwrap_or_default(),
+            seed: r.seed,
+            out: r.out.display().to_string(),
+            resume: r.resume,
+            episodes: r.episodes.unwrap_or(0),
+            elite: None,
+        }
+    }
+
+    /// The request "Start" sends, or what is wrong with the form.
+    pub fn request(&self, scenario: terrasweep_core::scenario::Scenario) -> Result<TrainingRequest, String> {
+        let tiles = if self.tiles.trim().is_empty() {
+            None
+        } else {
+            Some(
+                self.tiles
+                    .split(',')
+                    .map(|t| {
+                        t.trim()
+                            .parse::<usize>()
+                            .map_err(|_| format!("task spaces: {:?} is not a number", t.trim()))
+                    })
+                    .collect::<Result<Vec<_>, _>>()?,
+            )
+        };
+        if self.out.trim().is_empty() {
+            return Err("choose a folder for the training".into());
+        }
+        Ok(TrainingRequest {
+            algorithm: self.algorithm,
+            preset: self.preset.trim().to_string(),
+            tiles,
+            seed: self.seed,
+            out: PathBuf::from(self.out.trim()),
+            resume: self.resume,
+            episodes: (self.episodes > 0).then_some(self.episodes),
+            scenario,
+        })
+    }
+}
+
+/// Shown after the status bar, so it spans the window's width above it.
+// A system's parameters are the resources it uses.
+#[allow(clippy::too_many_arguments)]
+pub fn training_panel_ui(
+    mut root: ResMut<RootUi>,
+    mut form: ResMut<TrainingForm>,
+    mut status: ResMut<TrainingStatus>,
+    mut files: ResMut<Files>,
+    mission: Res<LiveMission>,
+    rewards: Res<RewardSettings>,
+    pacing: Option<ResMut<FramePacing>>,
+    mut commands: MessageWriter<TrainingCommand>,
+) {
+    if let Some(folder) = files.training_folder.take() {
+        form.out = folder.display().to_string();
+    }
+    if !form.open {
+        return;
+    }
+    let Some(root) = root.get() else {
+        return;
+    };
+    egui::Panel::bottom("training")
+        .default_size(300.0)
+        .resizable(true)
+        .show(root, |ui| {
+            ui.horizontal_top(|ui| {
+                ui.vertical(|ui| {
+                    ui.set_width(300.0);
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        run_ui(
+                            ui,
+                            &mut form,
+                            &mut status,
+                            &mut files,
+                            &mission,
+                            &rewards,
+                            &mut commands,
+                        );
+                        elite_ui(ui, &mut form, &status, &mut commands);
+                        if let Some(mut pacing) = pacing {
+                            pacing_ui(ui, &mut pacing);
+                        }
+                    });
+                });
+                ui.separator();
+                curves_ui(ui, &status);
+            });
+        });
+}
+
+fn run_ui(
+    ui: &mut egui::Ui,
+    form: &mut TrainingForm,
+    status: &mut TrainingStatus,
+    files: &mut Files,
+    mission: &LiveMission,
+    rewards: &RewardSettings,
+    commands: &mut MessageWriter<TrainingCommand>,
+) {
+    ui.heading("Training");
+    let active = status.is_active();
+    ui.add_enabled_ui(!active, |ui| {
+        egui::ComboBox::from_label("algorithm")
+            .selected_text(form.algorithm.to_string())
+            .show_ui(ui, |ui| {
+                for a in Algorithm::ALL {
+                    ui.selectable_value(&mut form.algorithm, a, a.to_string());
+                }
+            });
+        ui.horizontal(|ui| {
+            ui.label("preset");
+            ui.add(
+                egui::TextEdit::singleline(&mut form.preset)
+                    .hint_text("quick, paper or a file")
+                    .desired_width(110.0),
+            );
+            ui.add(egui::DragValue::new(&mut form.seed).prefix("seed "));
+        });
+        ui.horizontal(|ui| {
+            ui.label("task spaces");
+            ui.add(
+                egui::TextEdit::singleline(&mut form.tiles)
+                    .hint_text("the preset's")
+                    .desired_width(90.0),
+            );
+            ui.add(
+                egui::DragValue::new(&mut form.episodes)
+                    .range(0..=1_000_000)
+                    .prefix("episodes "),
+            )
+            .on_hover_text("0: the preset's number");
+        });
+        ui.horizontal(|ui| {
+            ui.label("folder");
+            ui.add(egui::TextEdit::singleline(&mut form.out).desired_width(140.0));
+            if ui.button("Choose…").clicked() {
+                files.training_folder_dialog();
+            }
+        });
+        ui.checkbox(&mut form.resume, "resume from its checkpoint");
+    });
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!active, egui::Button::new("Start"))
+            .clicked()
+        {
+            match form.request(current_scenario(mission, rewards)) {
+                Ok(r) => {
+                    commands.write(TrainingCommand::Start(Box::new(r)));
+                }
+                Err(e) => status.message = Some(e),
+            }
+        }
+        let paused = status.phase == TrainingPhase::Paused;
+        let running = status.is_running();
+        if ui
+            .add_enabled(
+                running,
+                egui::Button::new(if paused { "Go on" } else { "Pause" }),
+            )
+            .clicked()
+        {
+            commands.write(TrainingCommand::Pause(!paused));
+        }
+        if ui.add_enabled(running, egui::Button::new("Stop")).clicked() {
+            commands.write(TrainingCommand::Stop);
+        }
+    });
+    let mut every = status.hand_over_every;
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut status.fly_latest, "fly the latest actor, every");
+        ui.add(
+            egui::DragValue::new(&mut every)
+                .range(1..=1000)
+                .suffix(" episodes"),
+        );
+    });
+    if every != status.hand_over_every {
+        commands.write(TrainingCommand::HandOverEvery(every));
+    }
+    ui.label(phase_line(status));
+    if let Some(m) = &status.message {
+        ui.label(m);
+    }
+}
+
+/// Only windows pace their frames (offscreen runs have no `FramePacing`).
+fn pacing_ui(ui: &mut egui::Ui, pacing: &mut FramePacing) {
+    let mut period = pacing.period_s;
+    ui.add(
+        egui::Slider::new(&mut period, 0.0..=3.0)
+            .suffix(" s")
+            .text("a frame every"),
+    )
+    .on_hover_text("while training: longer leaves the trainer more of the CPU");
+    if period != pacing.period_s {
+        pacing.period_s = period;
+    }
+}
+
+fn phase_line(status: &TrainingStatus) -> String {
+    let progress = status
+        .progress
+        .as_ref()
+        .map(|p| format!("episode {} of {}", p.episode, p.target_episodes))
+        .unwrap_or_default();
+    let saved = status
+        .last_checkpoint
+        .map(|e| format!(", checkpoint after {e}"))
+        .unwrap_or_default();
+    match &status.phase {
+        TrainingPhase::Idle => "not training".into(),
+        TrainingPhase::Preparing(m) => format!("preparing: {m}"),
+        TrainingPhase::Running => format!("training: {progress}{saved}"),
+        TrainingPhase::Paused => format!("paused: {progress}{saved}"),
+        TrainingPhase::Ended => format!("ended: {progress}{saved}"),
+    }
+}
+
+fn elite_ui(
+    ui: &mut egui::Ui,
+    form: &mut TrainingForm,
+    status: &TrainingStatus,
+    commands: &mut MessageWriter<TrainingCommand>,
+) {
+    let Some(trainer) = status.progress.as_ref().and_then(|p| p.elite) else {
+        return;
+    };
+    ui.separator();
+    ui.strong("Elite imitation");
+    let running = status.is_running();
+    // The sliders follow the trainer's schedule, except while one is being dragged.
+    let mut shown = form.elite.unwrap_or(trainer);
+    let mut released = false;
+    ui.add_enabled_ui(running, |ui| {
+        for p in EliteParameter::ALL {
+            let mut v = shown.get(p);
+            let range = p.range();
+            let logarithmic = matches!(p, EliteParameter::Delta | EliteParameter::Delta0);
+            let slider = egui::Slider::new(&mut v, range)
+                .logarithmic(logarithmic)
+                .text(label(p));
+            let response = ui.add(slider);
+            if response.changed() {
+                let _ = shown.set(p, v);
+                form.elite = Some(shown);
+            }
+            if response.drag_stopped() || (response.changed() && !response.dragged()) {
+                released = true;
+                if v != trainer.get(p) {
+                    commands.write(TrainingCommand::Adjust(Adjustment::Elite(p, v)));
+                }
+            }
+        }
+        ui.horizontal(|ui| {
+            if ui.button("Imitate now").clicked() {
+                commands.write(TrainingCommand::Adjust(Adjustment::ImitateNow));
+            }
+            ui.label(format!("{} imitations", trainer.imitations));
+        });
+    });
+    if released {
+        form.elite = None;
+    }
+}
+
+fn label(p: EliteParameter) -> &'static str {
+    match p {
+        EliteParameter::Vartheta => "vartheta now",
+        EliteParameter::Vartheta0 => "vartheta initial",
+        EliteParameter::Delta => "delta now (episode)",
+        EliteParameter::Delta0 => "delta initial",
+        EliteParameter::VarthetaFactor => "vartheta factor",
+        EliteParameter::DeltaFactor => "delta factor",
+        EliteParameter::B1 => "b1 (mean)",
+        EliteParameter::B2 => "b2 (variance)",
+    }
+}
+
+/// The curves: a plot each, side by side, with a vertical line where each change was made.
+fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
+    let rows = &status.rows;
+    let series = |f: &dyn Fn(&EpisodeRow) -> Option<f64>| -> PlotPoints<'static> {
+        rows.iter()
+            .filter_map(|r| f(r).map(|y| [r.episode as f64, y]))
+            .collect()
+    };
+    let plot_width = ((ui.available_width() - 24.0) / 4.0).max(120.0);
+    let height = ui.available_height().clamp(120.0, 400.0);
+    let changes = |plot: &mut egui_plot::PlotUi| {
+        for e in &status.events {
+            plot.vline(
+                VLine::new(
+                    format!("{} {} → {}", e.parameter, e.old, e.new),
+                    e.episode as f64,
+                )
+                .color(egui::Color32::from_gray(150)),
+            );
+        }
+    };
+    let plot = |id: &str| {
+        Plot::new(id.to_string())
+            .width(plot_width)
+            .height(height)
+            .x_axis_label("episode")
+            .legend(Legend::default())
+            .allow_scroll(false)
+    };
+    ui.horizontal_top(|ui| {
+        plot("training reward").show(ui, |p| {
+            p.line(Line::new("reward per UAV", series(&|r| Some(r.reward))));
+            changes(p);
+        });
+        plot("training coverage")
+            .include_y(0.0)
+            .include_y(1.0)
+            .show(ui, |p| {
+                p.line(Line::new("coverage", series(&|r| Some(r.coverage))));
+                changes(p);
+            });
+        plot("training completion").show(ui, |p| {
+            p.line(Line::new(
+                "completion (s)",
+                series(&|r| r.completion_time_s),
+            ));
+            changes(p);
+        });
+        plot("training losses").show(ui, |p| {
+            p.line(Line::new("critic loss", series(&|r| r.critic_loss)));
+            p.line(Line::new("actor loss", series(&|r| r.actor_loss)));
+            p.line(Line::new("EI vartheta", series(&|r| r.ei_vartheta)));
+            changes(p);
+        });
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_form_showing_a_request_sends_that_request() {
+        let request = TrainingRequest {
+            algorithm: Algorithm::Eimarl,
+            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/tiny-preset.toml").into(),
+            tiles: Some(vec![2, 5]),
+            seed: 9,
+            out: PathBuf::from("runs/x"),
+            resume: true,
+            episodes: Some(40),
+            scenario: terrasweep_core::scenario::Scenario::default(),
+        };
+        let form = TrainingForm::showing(&request);
+        assert_eq!(form.request(request.scenario.clone()), Ok(request));
+        let bad = TrainingForm {
+            tiles: "1, x".into(),
+            ..TrainingForm::default()
+        };
+        let e = bad
+            .request(terrasweep_core::scenario::Scenario::default())
+            .unwrap_err();
+        assert!(e.contains("\"x\""), "{e}");
+    }
+}

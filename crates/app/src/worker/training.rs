@@ -1,0 +1,768 @@
+//! Training in the background: the worker thread runs the trainer `terrasweep train` runs
+//! (`learn::train::Trainer::train_round`, no second implementation), steered between two
+//! decisions by the app: the reward sliders, the elite-imitation sliders and "imitate now",
+//! pause and stop. It streams every episode's row and every change to the Training panel, and
+//! every N episodes hands the mission its latest actor. Stopping, closing the app and a failed
+//! round each write a checkpoint first.
+
+use super::{Worker, WorkerCommand, WorkerEvent};
+use crate::mission::{LiveMission, MissionCommand, RewardSettings};
+use terrasweep_learn::config::Algorithm;
+use terrasweep_learn::preset::Preset;
+use terrasweep_learn::elite::EliteSchedule;
+use terrasweep_learn::policy::LoadedPolicy;
+use terrasweep_learn::steering::{Adjustment, ChangeEvent, Progress, Steer};
+use terrasweep_learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
+use terrasweep_core::planner::PilotChoice;
+use terrasweep_core::scenario::{RewardSection, RewardWeight, Scenario};
+use bevy::prelude::*;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::TryRecvError;
+use std::sync::{Arc, Mutex};
+
+/// What the Training panel starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingRequest {
+    pub algorithm: Algorithm,
+    /// quick, paper, or a preset file.
+    pub preset: String,
+    /// Training task spaces instead of the preset's.
+    pub tiles: Option<Vec<usize>>,
+    pub seed: u64,
+    pub out: PathBuf,
+    /// Continue the run saved in `out` from its checkpoint.
+    pub resume: bool,
+    /// Episodes in all (the preset's number otherwise).
+    pub episodes: Option<u64>,
+    /// The mission to learn: the app's scenario, its reward as the sliders set it (its terrain
+    /// becomes each training task space in turn).
+    pub scenario: Scenario,
+}
+
+impl TrainingRequest {
+    fn options(&self) -> anyhow::Result<TrainOptions> {
+        let mut preset = Preset::named(&self.preset)?;
+        if let Some(tiles) = &self.tiles {
+            preset = preset.with_train_tiles(tiles.clone())?;
+        }
+        let episodes = self.episodes.unwrap_or(preset.episodes);
+        anyhow::ensure!(episodes >= 1, "train at least one episode");
+        Ok(TrainOptions {
+            algorithm: self.algorithm,
+            preset,
+            scenario: self.scenario.clone(),
+            episodes,
+            out: self.out.clone(),
+            seed: self.seed,
+            resume: self.resume,
+            device: tch::Device::Cpu,
+        })
+    }
+}
+
+/// Requests to the training, from the UI (and from tests, as the UI would send them).
+#[derive(Message, Debug, Clone, PartialEq)]
+pub enum TrainingCommand {
+    Start(Box<TrainingRequest>),
+    Pause(bool),
+    /// Stop after the decision in progress, writing a checkpoint.
+    Stop,
+    Adjust(Adjustment),
+    /// Hand the mission the latest actor every this many episodes.
+    HandOverEvery(u64),
+}
+
+/// [`Progress`] without its borrows: where the trainer stands, as it reports it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingProgress {
+    pub episode: u64,
+    pub target_episodes: u64,
+    pub decision: u64,
+    /// The reward in force in the trainer's environments.
+    pub reward: RewardSection,
+    pub elite: Option<EliteSchedule>,
+    pub changes: Vec<ChangeEvent>,
+    pub refused: Vec<String>,
+    pub paused: bool,
+}
+
+impl TrainingProgress {
+    fn new(p: &Progress, paused: bool) -> TrainingProgress {
+        TrainingProgress {
+            episode: p.episode,
+            target_episodes: p.target_episodes,
+            decision: p.decision,
+            reward: p.reward,
+            elite: p.elite,
+            changes: p.changes.to_vec(),
+            refused: p.refused.to_vec(),
+            paused,
+        }
+    }
+}
+
+/// What the training reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainingEvent {
+    /// Setting up: pretraining the FEN or the DQPN, resuming.
+    Preparing(String),
+    /// The trainer is set up in this folder.
+    Started(PathBuf),
+    Progress(TrainingProgress),
+    Episode(EpisodeRow),
+    /// The latest actor, for the mission (a policy in memory, sharing nothing with the trainer).
+    Actor {
+        pilot: PilotChoice,
+        episode: u64,
+    },
+    Checkpoint {
+        episode: u64,
+    },
+    /// A request refused (a training is running already, ...).
+    Refused(String),
+    Ended {
+        why: String,
+        failed: bool,
+    },
+}
+
+/// Why a training stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stop {
+    Asked,
+    /// The app is closing: the worker exits after the checkpoint.
+    Closing,
+}
+
+/// The steering's state on the worker thread.
+struct Control {
+    paused: bool,
+    stop: Option<Stop>,
+    hand_over_every: u64,
+}
+
+pub const DEFAULT_HAND_OVER_EVERY: u64 = 5;
+
+/// Why a second Start is refused (by the panel, and by the worker if one gets through).
+pub const ALREADY_TRAINING: &str = "a training is running: stop it first";
+
+/// The niceness the rest of the app gets while a training runs on this thread. Measured with
+/// `scripts/bench-app-training` (1280x720, 15 UAVs, quick preset): at 5 the window drew a
+/// frame every 0.78 s on average and the training ran as fast as `terrasweep train`; at 10
+/// frames took 0.95 s and at 0 (the renderer's threads on both cores) the training ran at 76%.
+const OTHERS_NICE: i32 = 5;
+
+/// Gives the calling thread (the trainer) the CPU before every other thread of the process:
+/// the renderer (on a CPU-only machine lavapipe's threads take both cores for each frame), the
+/// UI and Bevy's task pools are made nicer. Rendering only waits where the trainer would have
+/// waited for it; without a training running, niceness changes nothing. Threads started later
+/// (the trainer's own) keep the nice value of their creator. Linux only; elsewhere nothing.
+fn put_trainer_first() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid has no preconditions.
+        let me = unsafe { libc::gettid() };
+        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+            return;
+        };
+        for task in tasks.flatten() {
+            let Some(tid) = task
+                .file_name()
+                .to_str()
+                .and_then(|t| t.parse::<i32>().ok())
+            else {
+                continue;
+            };
+            if tid == me {
+                continue;
+            }
+            // SAFETY: get/setpriority on a thread id of this process; a thread that has
+            // ended in between makes them fail, which is harmless.
+            unsafe {
+                let now = libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t);
+                if now < OTHERS_NICE {
+                    libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, OTHERS_NICE);
+                }
+            }
+        }
+    }
+}
+
+impl Worker {
+    /// Runs a training to its end: finished, stopped, failed, or the app closing. False when
+    /// the worker should exit.
+    pub(super) fn train(&mut self, request: TrainingRequest) -> bool {
+        let send = |events: &std::sync::mpsc::Sender<WorkerEvent>, e| {
+            let _ = events.send(WorkerEvent::Training(e));
+        };
+        // One intra-op thread: the other core renders (see learn/mod.rs).
+        tch::set_num_threads(1);
+        put_trainer_first();
+        self.phase.store(super::PHASE_PREPARING, Ordering::SeqCst);
+        let events = self.events.clone();
+        let trainer = request.options().and_then(|options| {
+            Trainer::new(options, &mut |m| {
+                send(&events, TrainingEvent::Preparing(m.to_string()))
+            })
+        });
+        let mut trainer = match trainer {
+            Ok(t) => t,
+            Err(e) => {
+                self.phase.store(super::PHASE_IDLE, Ordering::SeqCst);
+                send(
+                    &self.events,
+                    TrainingEvent::Ended {
+                        why: format!("{e:#}"),
+                        failed: true,
+                    },
+                );
+                return true;
+            }
+        };
+        self.phase.store(super::PHASE_TRAINING, Ordering::SeqCst);
+        send(
+            &self.events,
+            TrainingEvent::Started(trainer.out().to_path_buf()),
+        );
+        let mut control = Control {
+            paused: false,
+            stop: None,
+            hand_over_every: self.hand_over_every,
+        };
+        trainer.take_progress(|p| {
+            send(
+                &self.events,
+                TrainingEvent::Progress(TrainingProgress::new(p, false)),
+            )
+        });
+        self.hand_over(&trainer);
+        let mut since_hand_over = 0;
+        let mut failure = None;
+        while !trainer.is_finished() && control.stop.is_none() {
+            match trainer.train_round(&mut |p| self.steer(p, &mut control)) {
+                Ok(Round::Finished(rows)) => {
+                    since_hand_over += rows.len() as u64;
+                    for row in rows {
+                        send(&self.events, TrainingEvent::Episode(row));
+                    }
+                    if since_hand_over >= control.hand_over_every {
+                        self.hand_over(&trainer);
+                        since_hand_over = 0;
+                    }
+                }
+                Ok(Round::Abandoned) => {}
+                Err(e) => {
+                    failure = Some(format!("{e:#}"));
+                    break;
+                }
+            }
+            let paused = control.paused;
+            trainer.take_progress(|p| {
+                send(
+                    &self.events,
+                    TrainingEvent::Progress(TrainingProgress::new(p, paused)),
+                )
+            });
+        }
+        self.hand_over_every = control.hand_over_every;
+        // Whatever ended it, the work so far is kept (a finished run's last round saved it).
+        let saved = if failure.is_none() && trainer.is_finished() {
+            Ok(())
+        } else {
+            trainer.checkpoint()
+        };
+        self.phase.store(super::PHASE_IDLE, Ordering::SeqCst);
+        let episode = trainer.episode();
+        if saved.is_ok() {
+            send(&self.events, TrainingEvent::Checkpoint { episode });
+        }
+        self.hand_over(&trainer);
+        let (why, failed) = match (failure, saved) {
+            (Some(e), _) => (format!("{e} (checkpoint after episode {episode})"), true),
+            (None, Err(e)) => (format!("the checkpoint failed: {e:#}"), true),
+            (None, Ok(())) => match control.stop {
+                Some(Stop::Asked) => (format!("stopped after episode {episode}"), false),
+                Some(Stop::Closing) => (format!("closed after episode {episode}"), false),
+                None => (format!("finished its {episode} episodes"), false),
+            },
+        };
+        send(&self.events, TrainingEvent::Ended { why, failed });
+        control.stop != Some(Stop::Closing)
+    }
+
+    /// Sends the mission the trainer's actor as it stands.
+    fn hand_over(&self, trainer: &Trainer) {
+        let pilot = LoadedPolicy {
+            dir: trainer.out().to_path_buf(),
+            policy: Arc::new(Mutex::new(trainer.policy_snapshot())),
+        }
+        .into_choice();
+        let _ = self
+            .events
+            .send(WorkerEvent::Training(TrainingEvent::Actor {
+                pilot,
+                episode: trainer.episode(),
+            }));
+    }
+
+    /// Between two decisions: reports what changed, takes every command that has come (waits
+    /// for one while paused) and says what the trainer should do.
+    fn steer(&mut self, progress: &Progress, control: &mut Control) -> Vec<Steer> {
+        if !progress.changes.is_empty() || !progress.refused.is_empty() {
+            self.report(progress, control.paused);
+        }
+        let mut out = Vec::new();
+        let mut in_force = progress.reward;
+        while control.stop.is_none() {
+            let command = if control.paused && out.is_empty() {
+                match self.commands.recv() {
+                    Ok(c) => c,
+                    Err(_) => WorkerCommand::Shutdown,
+                }
+            } else {
+                match self.commands.try_recv() {
+                    Ok(c) => c,
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => WorkerCommand::Shutdown,
+                }
+            };
+            match command {
+                WorkerCommand::Training(TrainingCommand::Pause(p)) => {
+                    control.paused = p;
+                    self.report(progress, p);
+                }
+                WorkerCommand::Training(TrainingCommand::Stop) => control.stop = Some(Stop::Asked),
+                WorkerCommand::Training(TrainingCommand::Adjust(a)) => out.push(Steer::Adjust(a)),
+                WorkerCommand::Training(TrainingCommand::HandOverEvery(n)) => {
+                    control.hand_over_every = n.max(1);
+                }
+                WorkerCommand::Training(TrainingCommand::Start(_)) => {
+                    let _ = self
+                        .events
+                        .send(WorkerEvent::Training(TrainingEvent::Refused(
+                            ALREADY_TRAINING.into(),
+                        )));
+                }
+                // The reward sliders steer the training (each weight that differs from the one
+                // in force, so the run's own weights shown on the sliders are no change) and
+                // the worker's own episodes.
+                WorkerCommand::SetReward(r) => {
+                    for w in RewardWeight::ALL {
+                        if r.weight(w) != in_force.weight(w) {
+                            out.push(Steer::Adjust(Adjustment::Reward(w, r.weight(w))));
+                            *in_force.weight_mut(w) = r.weight(w);
+                        }
+                    }
+                    self.apply(WorkerCommand::SetReward(r));
+                }
+                other => {
+                    if !self.apply(other) {
+                        control.stop = Some(Stop::Closing);
+                    }
+                }
+            }
+        }
+        if control.stop.is_some() {
+            out.push(Steer::Abandon);
+        }
+        out
+    }
+
+    fn report(&self, progress: &Progress, paused: bool) {
+        let _ = self
+            .events
+            .send(WorkerEvent::Training(TrainingEvent::Progress(
+                TrainingProgress::new(progress, paused),
+            )));
+    }
+}
+
+/// While a training runs, a window draws a frame at most every `period_s` seconds (0: as fast
+/// as it can), for an operator who wants still more of the CPU for the trainer than its
+/// priority gives it ([`put_trainer_first`]). The main thread sleeps out the rest of the
+/// period (input waits for the next frame; the mission's clock is wall-clock time, so it keeps
+/// its speed). Only windowed runs have it (`AppOptions::training_frame_period_s`); offscreen
+/// frames are counted, not timed.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct FramePacing {
+    pub period_s: f64,
+    /// Frames that waited, for tests and the curious.
+    pub paced_frames: u64,
+}
+
+impl FramePacing {
+    pub fn new(period_s: f64) -> FramePacing {
+        FramePacing {
+            period_s,
+            paced_frames: 0,
+        }
+    }
+}
+
+/// At the start of a frame: while training, wait until a period has passed since the last.
+// (Bevy's reactive winit modes were tried first: its own wake-ups redraw at once regardless.)
+pub(super) fn pace_frames_while_training(
+    status: Res<TrainingStatus>,
+    pacing: Option<ResMut<FramePacing>>,
+    mut last_frame: Local<Option<std::time::Instant>>,
+) {
+    let Some(mut pacing) = pacing else {
+        return;
+    };
+    if status.is_active()
+        && pacing.period_s > 0.0
+        && let Some(last) = *last_frame
+    {
+        let period = std::time::Duration::from_secs_f64(pacing.period_s.min(10.0));
+        let left = period.saturating_sub(last.elapsed());
+        if !left.is_zero() {
+            std::thread::sleep(left);
+            pacing.paced_frames += 1;
+        }
+    }
+    *last_frame = Some(std::time::Instant::now());
+}
+
+/// Where the training stands, for the UI: what the worker has reported.
+#[derive(Resource, Debug, Clone)]
+pub struct TrainingStatus {
+    pub phase: TrainingPhase,
+    /// The folder of the run (set once it has started).
+    pub out: Option<PathBuf>,
+    /// Every episode's row since the run started in the app.
+    pub rows: Vec<EpisodeRow>,
+    /// Every change made while it ran.
+    pub events: Vec<ChangeEvent>,
+    /// The trainer's latest report.
+    pub progress: Option<TrainingProgress>,
+    pub last_checkpoint: Option<u64>,
+    /// The episode of the latest actor handed over.
+    pub last_actor: Option<u64>,
+    /// The mission flies each actor handed over.
+    pub fly_latest: bool,
+    pub hand_over_every: u64,
+    /// The latest message: a refusal, a failure, how the run ended.
+    pub message: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainingPhase {
+    Idle,
+    Preparing(String),
+    Running,
+    Paused,
+    Ended,
+}
+
+impl Default for TrainingStatus {
+    fn default() -> Self {
+        TrainingStatus {
+            phase: TrainingPhase::Idle,
+            out: None,
+            rows: Vec::new(),
+            events: Vec::new(),
+            progress: None,
+            last_checkpoint: None,
+            last_actor: None,
+            fly_latest: true,
+            hand_over_every: DEFAULT_HAND_OVER_EVERY,
+            message: None,
+        }
+    }
+}
+
+impl TrainingStatus {
+    pub fn is_active(&self) -> bool {
+        matches!(
+            self.phase,
+            TrainingPhase::Preparing(_) | TrainingPhase::Running | TrainingPhase::Paused
+        )
+    }
+
+    /// Set up and training (paused or not): Pause and Stop apply.
+    pub fn is_running(&self) -> bool {
+        matches!(self.phase, TrainingPhase::Running | TrainingPhase::Paused)
+    }
+
+    /// Takes one report from the worker; returns a command for the mission, if any.
+    pub(super) fn receive(
+        &mut self,
+        event: TrainingEvent,
+        mission: &LiveMission,
+        rewards: &mut RewardSettings,
+    ) -> Vec<MissionCommand> {
+        let mut commands = Vec::new();
+        match event {
+            TrainingEvent::Preparing(m) => self.phase = TrainingPhase::Preparing(m),
+            TrainingEvent::Started(out) => {
+                self.phase = TrainingPhase::Running;
+                self.out = Some(out);
+                self.rows.clear();
+                self.events.clear();
+                self.progress = None;
+                self.message = None;
+            }
+            TrainingEvent::Progress(p) => {
+                if self.progress.is_none() {
+                    // The sliders show the weights the run trains with (a resumed run's own).
+                    let weights = rewards.0.with_weights_of(&p.reward);
+                    if weights != rewards.0 {
+                        rewards.0 = weights;
+                    }
+                }
+                self.events.extend(p.changes.iter().cloned());
+                if let Some(r) = p.refused.last() {
+                    self.message = Some(r.clone());
+                }
+                if self.is_active() {
+                    self.phase = if p.paused {
+                        TrainingPhase::Paused
+                    } else {
+                        TrainingPhase::Running
+                    };
+                }
+                self.progress = Some(p);
+            }
+            TrainingEvent::Episode(row) => self.rows.push(row),
+            TrainingEvent::Actor { pilot, episode } => {
+                self.last_actor = Some(episode);
+                if self.fly_latest {
+                    commands.push(MissionCommand::SetPilot(pilot));
+                    // A finished mission flies the new actor from the start.
+                    if mission.env.is_done() {
+                        commands.push(MissionCommand::Restart);
+                    }
+                }
+            }
+            TrainingEvent::Checkpoint { episode } => self.last_checkpoint = Some(episode),
+            TrainingEvent::Refused(m) => self.message = Some(m),
+            TrainingEvent::Ended { why, failed } => {
+                self.phase = TrainingPhase::Ended;
+                self.message = Some(if failed { format!("error: {why}") } else { why });
+            }
+        }
+        commands
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::MissionPlugin;
+    use crate::worker::WorkerPlugin;
+    use terrasweep_learn::elite::EliteParameter;
+    use terrasweep_learn::steering::{EVENTS, read_events};
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::sim::Mission;
+    use bevy::time::TimeUpdateStrategy;
+    use std::path::Path;
+    use std::time::{Duration, Instant};
+
+    struct Dir(PathBuf);
+
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn dir(name: &str) -> Dir {
+        let d = std::env::temp_dir().join(format!("terrasweep-app-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        Dir(d)
+    }
+
+    /// The app's mission and worker on MinimalPlugins, time stepped by hand.
+    fn app() -> App {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        let spec = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_plugins(MissionPlugin::new(spec, PlannerKind::Hold.into()))
+            .add_plugins(WorkerPlugin)
+            .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+                500,
+            )));
+        app.update();
+        app
+    }
+
+    /// A training of the tiny test preset, as the panel's Start sends it.
+    fn tiny(out: &Path, episodes: u64, resume: bool) -> TrainingRequest {
+        TrainingRequest {
+            algorithm: Algorithm::FaEimarl,
+            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/tiny-preset.toml").into(),
+            tiles: None,
+            seed: 5,
+            out: out.to_path_buf(),
+            resume,
+            episodes: Some(episodes),
+            scenario: Scenario::default(),
+        }
+    }
+
+    fn start(app: &mut App, out: &Path, episodes: u64) {
+        let request = tiny(out, episodes, false);
+        app.world_mut()
+            .write_message(TrainingCommand::Start(Box::new(request)));
+    }
+
+    /// The run in `out`, resumed outside the app.
+    fn resume(out: &Path) -> Trainer {
+        Trainer::new(tiny(out, 100_000, true).options().unwrap(), &mut |_| {}).unwrap()
+    }
+
+    /// Frames until `done` holds (the worker thread takes its time; nothing here is timed).
+    fn update_until(app: &mut App, what: &str, mut done: impl FnMut(&mut App) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(300);
+        while !done(app) {
+            assert!(Instant::now() < deadline, "never saw: {what}");
+            app.update();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn status(app: &App) -> &TrainingStatus {
+        app.world().resource::<TrainingStatus>()
+    }
+
+    #[test]
+    fn training_episodes_reach_the_plots_and_the_handed_over_actor_flies_the_mission() {
+        let out = dir("stream");
+        let mut app = app();
+        // As a window has it: frames are paced while the training runs, not after.
+        app.insert_resource(FramePacing::new(0.05));
+        let paced = |a: &App| a.world().resource::<FramePacing>().paced_frames;
+        start(&mut app, &out.0, 4);
+        app.world_mut()
+            .write_message(TrainingCommand::HandOverEvery(2));
+        update_until(&mut app, "the training ends", |a| {
+            status(a).phase == TrainingPhase::Ended
+        });
+        let while_training = paced(&app);
+        assert!(while_training > 0, "frames are paced while training");
+        for _ in 0..3 {
+            app.update();
+        }
+        assert_eq!(paced(&app), while_training, "and not after");
+        let s = status(&app);
+        assert_eq!(s.message.as_deref(), Some("finished its 4 episodes"));
+        let episodes: Vec<u64> = s.rows.iter().map(|r| r.episode).collect();
+        assert_eq!(episodes, [1, 2, 3, 4], "every episode reached the plots");
+        assert_eq!((s.last_actor, s.last_checkpoint), (Some(4), Some(4)));
+        // The rows are the ones metrics.csv holds.
+        let csv = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 5);
+
+        let mission = app.world().resource::<LiveMission>();
+        assert_eq!(
+            mission.planner.to_string(),
+            format!("policy:{}", out.0.display()),
+            "the mission flies the trained actor"
+        );
+        let saved = LoadedPolicy::load(&out.0).unwrap();
+        assert_eq!(saved.meta().episodes_trained, 4);
+        // Flown from the start, the mission moves as the saved policy (the last actor handed
+        // over) flies the same mission on its own.
+        app.world_mut().write_message(MissionCommand::Restart);
+        for _ in 0..6 {
+            app.update();
+        }
+        let mission = app.world().resource::<LiveMission>();
+        let steps = mission.env.step_index();
+        assert!(steps >= 10, "{steps} steps");
+        let saved = saved.into_choice();
+        let mut env = terrasweep_core::sim::Env::new(mission.env.mission().clone());
+        let seed = env.scenario().fleet.seed;
+        env.reset(seed);
+        let mut pilot = saved.pilot(seed);
+        pilot.reset(&env);
+        let mut actions = vec![[0.0; 3]; env.uav_count()];
+        for _ in 0..steps {
+            pilot.act(&env, &mut actions);
+            env.step(&actions).unwrap();
+        }
+        for (flown, alone) in mission.env.uavs().iter().zip(env.uavs()) {
+            assert!((flown.position_m - alone.position_m).norm() < 1e-9);
+        }
+        // Restarting keeps the weights.
+        app.world_mut().write_message(MissionCommand::Restart);
+        app.update();
+        assert!(app.world().resource::<LiveMission>().planner.is_learned());
+    }
+
+    #[test]
+    fn slider_changes_and_imitate_now_reach_the_running_trainer() {
+        let out = dir("steer");
+        let mut app = app();
+        start(&mut app, &out.0, 100_000);
+        update_until(&mut app, "the first episode", |a| {
+            !status(a).rows.is_empty()
+        });
+        // What the reward sliders and the elite-imitation sliders write.
+        let mut weights = app.world().resource::<RewardSettings>().0;
+        weights.pr = 9.0;
+        weights.a1 = 2.5;
+        app.world_mut().resource_mut::<RewardSettings>().0 = weights;
+        app.world_mut()
+            .write_message(TrainingCommand::Adjust(Adjustment::Elite(
+                EliteParameter::Delta0,
+                300.0,
+            )));
+        app.world_mut()
+            .write_message(TrainingCommand::Adjust(Adjustment::ImitateNow));
+        // The trainer reports its own weights and schedule: they are what changed.
+        update_until(&mut app, "the trainer's new weights and schedule", |a| {
+            let s = status(a);
+            s.progress.as_ref().is_some_and(|p| {
+                p.reward.pr == 9.0
+                    && p.reward.a1 == 2.5
+                    && p.elite.is_some_and(|e| e.initial_delta() == 300.0)
+            }) && s.events.iter().any(|e| e.parameter == "imitate_now")
+        });
+        app.world_mut().write_message(TrainingCommand::Stop);
+        update_until(&mut app, "the stop", |a| {
+            status(a).phase == TrainingPhase::Ended
+        });
+        let logged: Vec<String> = read_events(&out.0.join(EVENTS))
+            .unwrap()
+            .into_iter()
+            .map(|e| e.parameter)
+            .collect();
+        for p in ["pr", "a1", "ei_delta0", "imitate_now"] {
+            assert!(logged.iter().any(|l| l == p), "{p} is not in {logged:?}");
+        }
+        // The resumed run carries the changed values.
+        let resumed = resume(&out.0);
+        assert_eq!(resumed.reward_section().pr, 9.0);
+        assert_eq!(
+            resumed.elite_schedule().map(|e| e.initial_delta()),
+            Some(300.0)
+        );
+    }
+
+    #[test]
+    fn closing_the_app_during_training_leaves_a_checkpoint_that_resumes() {
+        let out = dir("close");
+        let mut app = app();
+        start(&mut app, &out.0, 100_000);
+        update_until(&mut app, "two episodes", |a| status(a).rows.len() >= 2);
+        app.world_mut().write_message(AppExit::Success);
+        // The exit stops the worker, which checkpoints before it ends.
+        app.update();
+        assert!(
+            app.world()
+                .resource::<super::super::WorkerLink>()
+                .is_stopped()
+        );
+        // Nothing lost: the checkpoint holds every episode metrics.csv has (the tiny preset's
+        // own checkpoints come every 3 episodes).
+        let written = std::fs::read_to_string(out.0.join("metrics.csv")).unwrap();
+        let episodes = written.lines().count() as u64 - 1;
+        assert!(episodes >= 2);
+        let resumed = resume(&out.0);
+        assert_eq!(resumed.episode(), episodes);
+    }
+}

@@ -1,0 +1,15 @@
+//! terrasweep's core: the terrain, the simulator, the planners, scenarios, trajectories and
+//! export. Plain Rust with no rendering stack and no libtorch; the learners
+//! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
+//!
+//! Its modules are layers, each using only those before it in this list (ARCHITECTURE.md;
+//! `tests/layers.rs` checks it).
+
+pub mod geometry;
+pub mod io;
+pub mod terrain;
+pub mod scenario;
+pub mod sim;
+pub mod planner;
+pub mod trajectory;
+pub mod export;

@@ -1,0 +1,363 @@
+//! Classical pilots that fly the simulator: a terrain-following boustrophedon (`lawnmower`),
+//! seeded random flight (`random`) and hovering in place (`hold`). Learned policies implement the
+//! same [`Pilot`] trait.
+
+pub mod evaluation;
+pub mod lawnmower;
+
+use crate::sim::Env;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt;
+use std::str::FromStr;
+use std::sync::Arc;
+
+/// Something that chooses every UAV's action each step.
+pub trait Pilot: Send + Sync {
+    /// Prepares for the episode `env` has just been reset to.
+    fn reset(&mut self, env: &Env);
+    /// Writes one action in [-1, 1]^3 per UAV for the next step.
+    fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]);
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlannerKind {
+    Lawnmower,
+    Random,
+    Hold,
+}
+
+impl PlannerKind {
+    pub const ALL: [PlannerKind; 3] = [
+        PlannerKind::Lawnmower,
+        PlannerKind::Random,
+        PlannerKind::Hold,
+    ];
+
+    /// A pilot of this kind; `seed` drives the random one.
+    pub fn pilot(self, seed: u64) -> Box<dyn Pilot> {
+        match self {
+            PlannerKind::Lawnmower => Box::new(lawnmower::Lawnmower::default()),
+            PlannerKind::Random => Box::new(RandomPilot::new(seed)),
+            PlannerKind::Hold => Box::new(Hold),
+        }
+    }
+}
+
+impl FromStr for PlannerKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "lawnmower" => Ok(PlannerKind::Lawnmower),
+            "random" => Ok(PlannerKind::Random),
+            "hold" => Ok(PlannerKind::Hold),
+            _ => Err(format!(
+                "unknown planner {s:?}: expected lawnmower, random or hold"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for PlannerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            PlannerKind::Lawnmower => "lawnmower",
+            PlannerKind::Random => "random",
+            PlannerKind::Hold => "hold",
+        })
+    }
+}
+
+/// How a learned pilot's name begins: `policy:DIR`, the folder a training wrote.
+pub const POLICY_PREFIX: &str = "policy:";
+
+/// Something that makes a pilot for each episode, and names it: a trained policy, say (the
+/// learners implement it; the core knows only this trait).
+pub trait PilotSource: fmt::Display + Send + Sync {
+    /// A fresh pilot for one episode.
+    fn pilot(&self) -> Box<dyn Pilot>;
+}
+
+/// Who flies a mission: a classical planner, or a learned pilot (a trained policy). Cheap to
+/// clone: a learned pilot's source is shared.
+#[derive(Clone)]
+pub enum PilotChoice {
+    Planner(PlannerKind),
+    Learned(Arc<dyn PilotSource>),
+}
+
+impl PilotChoice {
+    pub fn is_learned(&self) -> bool {
+        matches!(self, PilotChoice::Learned(_))
+    }
+
+    /// A pilot for one episode; `seed` drives the random planner.
+    pub fn pilot(&self, seed: u64) -> Box<dyn Pilot> {
+        match self {
+            PilotChoice::Planner(kind) => kind.pilot(seed),
+            PilotChoice::Learned(source) => source.pilot(),
+        }
+    }
+}
+
+impl PartialEq for PilotChoice {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (PilotChoice::Planner(a), PilotChoice::Planner(b)) => a == b,
+            (PilotChoice::Learned(a), PilotChoice::Learned(b)) => {
+                std::ptr::addr_eq(Arc::as_ptr(a), Arc::as_ptr(b))
+            }
+            _ => false,
+        }
+    }
+}
+
+impl From<PlannerKind> for PilotChoice {
+    fn from(kind: PlannerKind) -> Self {
+        PilotChoice::Planner(kind)
+    }
+}
+
+impl fmt::Display for PilotChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PilotChoice::Planner(kind) => kind.fmt(f),
+            PilotChoice::Learned(source) => source.fmt(f),
+        }
+    }
+}
+
+impl fmt::Debug for PilotChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+
+/// Every UAV hovers where it is.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Hold;
+
+impl Pilot for Hold {
+    fn reset(&mut self, _env: &Env) {}
+
+    fn act(&mut self, _env: &Env, actions: &mut [[f64; 3]]) {
+        actions.fill([0.0; 3]);
+    }
+}
+
+/// Each UAV flies a random action, drawn anew every detection cycle.
+#[derive(Debug, Clone)]
+pub struct RandomPilot {
+    rng: ChaCha8Rng,
+    current: Vec<[f64; 3]>,
+}
+
+impl RandomPilot {
+    pub fn new(seed: u64) -> RandomPilot {
+        RandomPilot {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            current: Vec::new(),
+        }
+    }
+}
+
+impl Pilot for RandomPilot {
+    fn reset(&mut self, env: &Env) {
+        self.current = vec![[0.0; 3]; env.uav_count()];
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
+        // Never reset, or reset for another fleet: start over for this one.
+        if self.current.len() != env.uav_count() {
+            self.reset(env);
+        }
+        if env.step_index().is_multiple_of(env.detection_every()) {
+            for a in &mut self.current {
+                *a = [0; 3].map(|_| self.rng.random_range(-1.0..=1.0));
+            }
+        }
+        actions.copy_from_slice(&self.current[..actions.len()]);
+    }
+}
+
+/// Runs one episode from the env's current state to its end, calling `each_step` after every
+/// step. Returns the number of steps taken.
+pub fn fly(env: &mut Env, pilot: &mut dyn Pilot, mut each_step: impl FnMut(&Env)) -> u64 {
+    let mut actions = vec![[0.0; 3]; env.uav_count()];
+    pilot.reset(env);
+    let start = env.step_index();
+    while !env.is_done() {
+        pilot.act(env, &mut actions);
+        // One action per UAV, always: the count cannot be wrong.
+        if env.step(&actions).is_err() {
+            unreachable!("fly passes one action per UAV");
+        }
+        each_step(env);
+    }
+    env.step_index() - start
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::sim::Mission;
+    use std::path::Path;
+    use std::sync::Arc;
+
+    /// The episode's metrics flattened to (key, value), nested keys joined by dots.
+    fn flatten(metrics: &crate::sim::EpisodeMetrics) -> Vec<(String, f64)> {
+        fn walk(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, f64)>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, v) in m {
+                        walk(&format!("{prefix}{k}."), v, out);
+                    }
+                }
+                serde_json::Value::Array(a) => {
+                    for (i, v) in a.iter().enumerate() {
+                        walk(&format!("{prefix}{i}."), v, out);
+                    }
+                }
+                serde_json::Value::Number(n) => out.push((
+                    prefix.trim_end_matches('.').into(),
+                    n.as_f64().unwrap_or(f64::NAN),
+                )),
+                _ => out.push((prefix.trim_end_matches('.').into(), f64::NAN)),
+            }
+        }
+        let mut out = Vec::new();
+        walk("", &serde_json::to_value(metrics).unwrap(), &mut out);
+        out
+    }
+
+    #[test]
+    fn a_pilot_acts_before_reset_and_after_a_reset_for_another_fleet() {
+        // Acting without a reset, or with one for a smaller fleet, flies; it never panics.
+        let env_of = |uavs: usize| {
+            let mut s = Scenario::default();
+            s.terrain.source = "flat".into();
+            s.fleet.uavs = uavs;
+            Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()))
+        };
+        let (small, big) = (env_of(2), env_of(4));
+        for kind in PlannerKind::ALL {
+            let mut pilot = kind.pilot(0);
+            let mut actions = vec![[9.0; 3]; 4];
+            pilot.act(&big, &mut actions);
+            pilot.reset(&small);
+            pilot.act(&big, &mut actions);
+            let in_range = actions.iter().flatten().all(|a| (-1.0..=1.0).contains(a));
+            assert!(in_range, "{kind:?}: {actions:?}");
+        }
+    }
+
+    #[test]
+    fn golden_metrics_of_every_planner_on_fuji_3() {
+        // A change to any model or planner shows up here as a diff someone must explain (and
+        // then pin anew). Counts are exact; real values to 1e-9 relative, because libm's
+        // transcendental functions may differ in the last bit between CPUs.
+        let golden: [(PlannerKind, &[(&str, f64)]); 3] = [
+            (
+                PlannerKind::Lawnmower,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 1056.0),
+                    ("comm.broadcasts_sent", 352.0),
+                    ("comm.records_delivered", 352.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", 880.0),
+                    ("coverage", 0.8516347500631809),
+                    ("detections", 352.0),
+                    ("energy_j.0", 61256.85341730396),
+                    ("energy_j.1", 62134.68277852006),
+                    ("energy_j.2", 60075.03270476471),
+                    ("energy_j.3", 60703.10120734325),
+                    ("flyouts", 0.0),
+                    ("near_events", 0.0),
+                    ("record_latency_mean_s", 0.0),
+                    ("redundant", 7.0),
+                    ("reward_per_agent", 1450.0766642058693),
+                    ("sensed_plots", 341.0),
+                    ("steps", 880.0),
+                ],
+            ),
+            (
+                PlannerKind::Random,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 2400.0),
+                    ("comm.broadcasts_sent", 800.0),
+                    ("comm.records_delivered", 800.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", f64::NAN),
+                    ("coverage", 0.37715800008469796),
+                    ("detections", 800.0),
+                    ("energy_j.0", 101218.5332539961),
+                    ("energy_j.1", 101276.0840546257),
+                    ("energy_j.2", 96064.21852431567),
+                    ("energy_j.3", 102806.0898114228),
+                    ("flyouts", 3376.0),
+                    ("near_events", 72.0),
+                    ("record_latency_mean_s", 0.0),
+                    ("redundant", 487.0),
+                    ("reward_per_agent", -42847.251942914605),
+                    ("sensed_plots", 138.0),
+                    ("steps", 2000.0),
+                ],
+            ),
+            (
+                PlannerKind::Hold,
+                &[
+                    ("collisions", 0.0),
+                    ("comm.broadcasts_received", 2400.0),
+                    ("comm.broadcasts_sent", 800.0),
+                    ("comm.records_delivered", 800.0),
+                    ("comm.records_lost", 0.0),
+                    ("comm.records_relayed", 0.0),
+                    ("completion_time_s", f64::NAN),
+                    ("coverage", 0.00800175),
+                    ("detections", 800.0),
+                    ("energy_j.0", 52125.09629864869),
+                    ("energy_j.1", 52125.09629864869),
+                    ("energy_j.2", 52125.09629864869),
+                    ("energy_j.3", 52125.09629864869),
+                    ("flyouts", 0.0),
+                    ("near_events", 0.0),
+                    ("record_latency_mean_s", 0.0),
+                    ("redundant", 398.0),
+                    ("reward_per_agent", -533.6215612840006),
+                    ("sensed_plots", 2.0),
+                    ("steps", 2000.0),
+                ],
+            ),
+        ];
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:3".into();
+        let mission = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        for (kind, expected) in golden {
+            let mut env = Env::with_seed(mission.clone(), 11);
+            fly(&mut env, kind.pilot(11).as_mut(), |_| {});
+            let got = flatten(&env.metrics());
+            let text: Vec<String> = got
+                .iter()
+                .map(|(k, v)| format!("(\"{k}\", {v:?})").replace("NaN", "f64::NAN"))
+                .collect();
+            assert_eq!(got.len(), expected.len(), "{kind:?}: {}", text.join(", "));
+            for ((k, v), (ek, ev)) in got.iter().zip(expected) {
+                assert_eq!(k, ek);
+                // None (not reached) is NaN on both sides.
+                let close =
+                    (v.is_nan() && ev.is_nan()) || (v - ev).abs() <= 1e-9 * ev.abs().max(1.0);
+                assert!(
+                    close,
+                    "{kind:?} {k}: {v:?}, pinned {ev:?}: {}",
+                    text.join(", ")
+                );
+            }
+        }
+    }
+}

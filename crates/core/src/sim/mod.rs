@@ -1,0 +1,1077 @@
+//! The mission simulator: one `step(actions)` for every user (planners, learners, the app).
+//!
+//! Each step, in this order: every active UAV moves (clamped into R^3) and spends energy; on a
+//! detection step (k % t_d == 0) every active UAV evaluates the DP under it (exactly, or with
+//! the DQPN when the scenario says so), samples terrain points inside it for the FEN, sends the
+//! record to the base station and broadcasts its position and belief map; records due a retry
+//! are retried; then distances, rewards, coverage, termination and observations are updated.
+//!
+//! What a learner reads after a step: the rewards, each UAV's observation (one contiguous f32
+//! buffer), its FEN input, the global state for centralised critics, the active mask, and
+//! whether the episode terminated (coverage reached, or no UAV left) or was truncated (K_end).
+
+pub mod batch;
+pub mod comm;
+pub mod control;
+pub mod detection;
+pub mod dqpn;
+pub mod energy;
+pub mod kinematics;
+pub mod mission;
+pub mod observation;
+pub mod plots;
+pub mod reward;
+
+use crate::geometry::{Point3, Vector3, distance};
+use crate::scenario::FlightBand;
+use crate::scenario::{HeightPenalty, RewardSection, Scenario};
+pub use mission::{Mission, MissionError};
+use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
+use crate::sim::detection::Detector;
+use crate::sim::energy::EnergyModel;
+use crate::sim::plots::PlotGrid;
+use crate::sim::reward::RewardTerms;
+use crate::terrain::TaskTerrain;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// One UAV's state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct UavState {
+    pub position_m: Point3,
+    pub velocity_mps: Vector3,
+    /// Height above the ground below it.
+    pub height_agl_m: f64,
+    pub battery_j: f64,
+    pub energy_used_j: f64,
+    pub active: bool,
+    pub detections: u32,
+    /// Q_overall of its last detection.
+    pub last_quality: f64,
+    /// SNR of its link to the base station when it last sent a record.
+    pub last_base_snr_db: Option<f64>,
+}
+
+impl From<&UavState> for Node {
+    fn from(u: &UavState) -> Node {
+        Node {
+            position_m: u.position_m,
+            height_agl_m: u.height_agl_m,
+            active: u.active,
+        }
+    }
+}
+
+/// A detection made this step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Detection {
+    pub uav: usize,
+    pub plot: [usize; 2],
+    pub quality: f64,
+}
+
+/// How a step left the episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct StepOutcome {
+    /// The episode reached its end state: coverage M_th, or no UAV active. Nothing follows, so
+    /// a learner does not bootstrap past it.
+    pub terminated: bool,
+    /// The episode was cut off at K_end with the mission unfinished.
+    pub truncated: bool,
+}
+
+impl StepOutcome {
+    pub fn is_done(self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("{got} actions for {expected} UAVs: give one [a_x, a_y, a_z] per UAV")]
+    ActionCount { expected: usize, got: usize },
+    #[error("{0}")]
+    Mismatch(String),
+}
+
+/// The metrics of an episode so far (M1-M3 and the counters behind them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    /// M2: mean of the visitation map.
+    pub coverage: f64,
+    /// M3: first time with coverage >= M_th; None while not reached.
+    pub completion_time_s: Option<f64>,
+    pub steps: u64,
+    /// M1: summed reward, averaged over the UAVs.
+    pub reward_per_agent: f64,
+    pub energy_j: Vec<f64>,
+    pub detections: u64,
+    pub redundant: u64,
+    pub flyouts: u64,
+    pub near_events: u64,
+    pub collisions: u64,
+    /// DPs with M(DP) >= Q_th.
+    pub sensed_plots: usize,
+    pub comm: CommMetrics,
+    /// Mean latency of the records that reached the base station.
+    pub record_latency_mean_s: Option<f64>,
+}
+
+impl EpisodeMetrics {
+    /// M3 as the paper reports it: the completion time, or T_end when coverage was not reached.
+    pub fn completion_or_end_s(&self, end_s: f64) -> f64 {
+        self.completion_time_s.unwrap_or(end_s)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CommMetrics {
+    pub broadcasts_sent: u64,
+    pub broadcasts_received: u64,
+    pub records_delivered: u64,
+    pub records_relayed: u64,
+    pub records_lost: u64,
+}
+
+/// Scenario constants the step needs, resolved once per mission.
+#[derive(Debug, Clone)]
+struct Constants {
+    step_s: f64,
+    end_step: u64,
+    detection_every: u64,
+    plots: PlotGrid,
+    observation_len: usize,
+    band: FlightBand,
+    energy: EnergyModel,
+    detector: Detector,
+    terrain_points: usize,
+    points_per_detection: usize,
+}
+
+impl Constants {
+    fn new(mission: &Mission) -> Constants {
+        let s = &mission.scenario;
+        let energy = EnergyModel::new(&s.energy, &s.comm);
+        let detector = mission.detector.clone();
+        let steps = |seconds: f64| (seconds / s.time.step_s).round() as u64;
+        Constants {
+            step_s: s.time.step_s,
+            end_step: steps(s.time.end_s),
+            detection_every: steps(s.time.detection_cycle_s),
+            plots: detector.plot_grid(s.terrain.size_m),
+            observation_len: observation::observation_len(&s.observation),
+            band: s.flight.band(),
+            energy,
+            detector,
+            terrain_points: s.observation.terrain_points,
+            points_per_detection: s.observation.terrain_points_per_detection,
+        }
+    }
+}
+
+/// The terrain points (x, y, elevation, local metres) a UAV has sampled inside the DPs it
+/// detected, newest last, at most `capacity` (older ones are overwritten).
+#[derive(Debug, Clone)]
+struct SensedPoints {
+    points: Vec<[f32; 3]>,
+    next: usize,
+}
+
+impl SensedPoints {
+    fn reset(&mut self, ground: [f32; 3]) {
+        self.points.clear();
+        self.points.push(ground);
+        self.next = 0;
+    }
+
+    fn push(&mut self, p: [f32; 3], capacity: usize) {
+        if self.points.len() < capacity {
+            self.points.push(p);
+        } else {
+            self.points[self.next] = p;
+            self.next = (self.next + 1) % capacity;
+        }
+    }
+}
+
+/// The FEN's input scales: horizontal offsets and heights relative to the UAV are divided by
+/// these, so the points of the last few DPs are about [-1, 1].
+pub const FEN_HORIZONTAL_SCALE_M: f64 = 500.0;
+pub const FEN_VERTICAL_SCALE_M: f64 = 100.0;
+
+/// A simulated mission.
+#[derive(Debug, Clone)]
+pub struct Env {
+    mission: Arc<Mission>,
+    k: Constants,
+    /// The reward's weights and rules; the scenario's at first, changeable while flying.
+    reward: RewardSection,
+    seed: u64,
+    step: u64,
+    outcome: StepOutcome,
+    uavs: Vec<UavState>,
+    active: Vec<bool>,
+    nodes: Vec<Node>,
+    visitation: Vec<f32>,
+    visitation_sum: f64,
+    network: Network,
+    nearest_m: Vec<f64>,
+    previous_nearest_m: Vec<f64>,
+    height_dev_m: Vec<f64>,
+    completion_step: Option<u64>,
+    rewards: Vec<f64>,
+    terms: Vec<RewardTerms>,
+    reward_sums: Vec<f64>,
+    term_sums: Vec<RewardTerms>,
+    detections: Vec<Detection>,
+    counters: Counters,
+    observations: Vec<f32>,
+    sensed: Vec<SensedPoints>,
+    /// Draws the terrain points sampled at detections; seeded from the episode's seed.
+    sensing_rng: ChaCha8Rng,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Counters {
+    detections: u64,
+    redundant: u64,
+    flyouts: u64,
+    near_events: u64,
+    collisions: u64,
+}
+
+/// The base station's position over a mission's terrain.
+fn base_station_m(mission: &Mission) -> Point3 {
+    let base = &mission.scenario.base_station;
+    Point3::new(
+        base.x_m,
+        base.y_m,
+        mission.terrain.elevation_m(base.x_m, base.y_m) + base.height_m,
+    )
+}
+
+fn network_for(mission: &Mission, k: &Constants) -> Network {
+    let s = &mission.scenario;
+    Network::new(
+        LinkModel::new(&s.comm, &k.energy),
+        &s.comm,
+        s.time.step_s,
+        s.fleet.uavs,
+        k.plots.count(),
+        base_station_m(mission),
+    )
+}
+
+impl Env {
+    /// A simulator for the mission, reset with the scenario's seed.
+    pub fn new(mission: Arc<Mission>) -> Env {
+        let seed = mission.scenario.fleet.seed;
+        Self::with_seed(mission, seed)
+    }
+
+    pub fn with_seed(mission: Arc<Mission>, seed: u64) -> Env {
+        let s = &mission.scenario;
+        let n = s.fleet.uavs;
+        let k = Constants::new(&mission);
+        let plots = k.plots.count();
+        let network = network_for(&mission, &k);
+        let observation_len = k.observation_len;
+        let mut env = Env {
+            reward: s.reward,
+            seed,
+            step: 0,
+            outcome: StepOutcome::default(),
+            uavs: Vec::with_capacity(n),
+            active: vec![true; n],
+            nodes: Vec::with_capacity(n),
+            visitation: vec![0.0; plots],
+            visitation_sum: 0.0,
+            network,
+            nearest_m: vec![f64::INFINITY; n],
+            previous_nearest_m: vec![f64::INFINITY; n],
+            height_dev_m: vec![0.0; n],
+            completion_step: None,
+            rewards: vec![0.0; n],
+            terms: vec![RewardTerms::default(); n],
+            reward_sums: vec![0.0; n],
+            term_sums: vec![RewardTerms::default(); n],
+            detections: Vec::with_capacity(n),
+            counters: Counters::default(),
+            observations: vec![0.0; n * observation_len],
+            sensed: vec![
+                SensedPoints {
+                    points: Vec::with_capacity(k.terrain_points),
+                    next: 0,
+                };
+                n
+            ],
+            sensing_rng: ChaCha8Rng::seed_from_u64(seed),
+            k,
+            mission,
+        };
+        env.reset(seed);
+        env
+    }
+
+    /// Starts a new episode on another mission (another task space, any terrain) with the same
+    /// fleet size, DP grid and observation: the buffers are kept, the mission's constants,
+    /// links and base station are taken anew. The reward section becomes the new mission's.
+    pub fn reset_onto(&mut self, mission: Arc<Mission>, seed: u64) -> Result<(), SimError> {
+        let k = Constants::new(&mission);
+        let (old, new) = (&self.mission.scenario, &mission.scenario);
+        if new.fleet.uavs != old.fleet.uavs
+            || k.plots.per_side() != self.k.plots.per_side()
+            || k.observation_len != self.k.observation_len
+        {
+            return Err(SimError::Mismatch(format!(
+                "cannot move a {} UAV, {} x {} DP mission onto one with {} UAVs and {} x {} DPs \
+                 (or another observation)",
+                old.fleet.uavs,
+                self.k.plots.per_side(),
+                self.k.plots.per_side(),
+                new.fleet.uavs,
+                k.plots.per_side(),
+                k.plots.per_side()
+            )));
+        }
+        self.network = network_for(&mission, &k);
+        self.reward = mission.scenario.reward;
+        self.k = k;
+        self.mission = mission;
+        self.reset(seed);
+        Ok(())
+    }
+
+    /// Starts a new episode. Random start positions are drawn from `seed`.
+    pub fn reset(&mut self, seed: u64) {
+        self.seed = seed;
+        let s = &self.mission.scenario;
+        let terrain = &self.mission.terrain;
+        let size = s.terrain.size_m;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.uavs.clear();
+        for i in 0..s.fleet.uavs {
+            let (x, y, h) = match s.fleet.starts.get(i) {
+                Some(p) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.band.mid_m())),
+                None => (
+                    rng.random_range(0.0..=size),
+                    rng.random_range(0.0..=size),
+                    self.k.band.mid_m(),
+                ),
+            };
+            let ground = terrain.elevation_m(x, y);
+            self.uavs.push(UavState {
+                position_m: Point3::new(x, y, ground + h),
+                velocity_mps: Vector3::zeros(),
+                height_agl_m: h,
+                battery_j: s.energy.battery_j,
+                energy_used_j: 0.0,
+                active: true,
+                detections: 0,
+                last_quality: 0.0,
+                last_base_snr_db: None,
+            });
+            // Before its first detection a UAV knows the ground right below it.
+            self.sensed[i].reset([x as f32, y as f32, ground as f32]);
+        }
+        // The sensing draws are a stream of their own, so they leave the starts unchanged.
+        self.sensing_rng = ChaCha8Rng::seed_from_u64(seed);
+        self.sensing_rng.set_stream(1);
+        self.active.fill(true);
+        self.step = 0;
+        self.outcome = StepOutcome::default();
+        self.visitation.fill(0.0);
+        self.visitation_sum = 0.0;
+        self.completion_step = None;
+        self.rewards.fill(0.0);
+        self.terms.fill(RewardTerms::default());
+        self.reward_sums.fill(0.0);
+        self.term_sums.fill(RewardTerms::default());
+        self.detections.clear();
+        self.counters = Counters::default();
+        self.sync_nodes();
+        self.network.reset(&self.nodes);
+        self.update_nearest();
+        for i in 0..self.uavs.len() {
+            self.height_dev_m[i] = self.uavs[i].height_agl_m - self.k.band.mid_m();
+        }
+        self.write_observations();
+    }
+
+    /// Advances one step. `actions` holds one `[a_x, a_y, a_z]` in [-1, 1]^3 per UAV (values
+    /// outside are clipped; inactive UAVs ignore theirs); any other count is an error. A
+    /// finished episode does not move until `reset`: stepping it returns its last outcome.
+    pub fn step(&mut self, actions: &[[f64; 3]]) -> Result<StepOutcome, SimError> {
+        if actions.len() != self.uavs.len() {
+            return Err(SimError::ActionCount {
+                expected: self.uavs.len(),
+                got: actions.len(),
+            });
+        }
+        if self.outcome.is_done() {
+            return Ok(self.outcome);
+        }
+        let mission = Arc::clone(&self.mission);
+        let (s, terrain) = (&mission.scenario, &*mission.terrain);
+        self.step += 1;
+        self.network.begin_step(self.step);
+        self.terms.fill(RewardTerms::default());
+
+        for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
+            if !uav.active {
+                uav.velocity_mps = Vector3::zeros();
+                continue;
+            }
+            let moved =
+                kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s);
+            let accel_mps2 = (moved.velocity_mps - uav.velocity_mps) / self.k.step_s;
+            // The battery cannot give more than it holds; empty, the UAV stops at once (no
+            // detection in this step).
+            let energy_j = self
+                .k
+                .energy
+                .step_energy_j(moved.velocity_mps, accel_mps2, self.k.step_s)
+                .min(uav.battery_j);
+            uav.position_m = moved.position_m;
+            uav.velocity_mps = moved.velocity_mps;
+            let p = moved.position_m;
+            uav.height_agl_m = p.z - terrain.elevation_m(p.x, p.y);
+            uav.energy_used_j += energy_j;
+            uav.battery_j -= energy_j;
+            if uav.battery_j <= 0.0 {
+                uav.battery_j = 0.0;
+                uav.active = false;
+                self.active[i] = false;
+            }
+            let t = &mut self.terms[i];
+            t.energy_j = energy_j;
+            t.flyout = moved.clamped as u8 as f64;
+            let deviation = uav.height_agl_m - self.k.band.mid_m();
+            t.height_m = match self.reward.height_penalty {
+                HeightPenalty::Deviation => deviation.abs(),
+                HeightPenalty::Variation => (deviation - self.height_dev_m[i]).abs(),
+            };
+            self.height_dev_m[i] = deviation;
+            self.counters.flyouts += moved.clamped as u64;
+        }
+        self.sync_nodes();
+
+        if self.step.is_multiple_of(self.k.detection_every) {
+            self.detect();
+            for d in 0..self.detections.len() {
+                let uav = self.detections[d].uav;
+                self.network.send_record(terrain, &self.nodes, uav);
+                self.uavs[uav].last_base_snr_db =
+                    Some(self.network.base_link(terrain, &self.nodes, uav).snr_db);
+            }
+            self.network.broadcast(terrain, &self.nodes);
+        } else {
+            self.detections.clear();
+        }
+        self.network.process_retries(terrain, &self.nodes);
+
+        std::mem::swap(&mut self.nearest_m, &mut self.previous_nearest_m);
+        self.update_nearest();
+        let (safety, collision) = (
+            self.reward.safety_distance_m,
+            self.reward.collision_distance_m,
+        );
+        for i in 0..self.uavs.len() {
+            if !self.uavs[i].active {
+                continue;
+            }
+            let (d, before) = (self.nearest_m[i], self.previous_nearest_m[i]);
+            let t = &mut self.terms[i];
+            if d < safety {
+                self.counters.near_events += 1;
+                if before.is_finite() {
+                    t.near_m = (before - d).max(0.0);
+                }
+            }
+            if d < collision {
+                t.collision = 1.0;
+                self.counters.collisions += 1;
+            }
+        }
+        for i in 0..self.uavs.len() {
+            let was_active = self.uavs[i].active || self.terms[i].energy_j > 0.0;
+            self.rewards[i] = if was_active {
+                self.reward.reward(&self.terms[i])
+            } else {
+                0.0
+            };
+            self.reward_sums[i] += self.rewards[i];
+            self.term_sums[i].accumulate(&self.terms[i]);
+        }
+        let coverage = self.coverage();
+        if self.completion_step.is_none() && coverage >= s.detection.coverage_threshold {
+            self.completion_step = Some(self.step);
+        }
+        let terminated = self.completion_step.is_some() || !self.active.contains(&true);
+        self.outcome = StepOutcome {
+            terminated,
+            truncated: !terminated && self.step >= self.k.end_step,
+        };
+        if self.outcome.is_done() {
+            self.network.finish();
+        }
+        self.write_observations();
+        Ok(self.outcome)
+    }
+
+    /// Every active UAV evaluates the DP under it and samples terrain points inside it; when
+    /// two look at one DP in the same step the better detection gets the credit.
+    fn detect(&mut self) {
+        let mission = Arc::clone(&self.mission);
+        let (s, terrain) = (&mission.scenario, &*mission.terrain);
+        let plot_m = self.k.plots.plot_size_m();
+        self.detections.clear();
+        for (i, uav) in self.uavs.iter().enumerate() {
+            if !uav.active {
+                continue;
+            }
+            let p = uav.position_m;
+            let plot = self.k.plots.plot_at(p.x, p.y);
+            let quality = match &mission.dqpn {
+                Some(dqpn) => dqpn.quality(&self.k.detector, plot, p),
+                None => self.k.detector.quality(terrain, plot, p),
+            };
+            self.detections.push(Detection {
+                uav: i,
+                plot,
+                quality,
+            });
+            for _ in 0..self.k.points_per_detection {
+                let x = (plot[0] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
+                let y = (plot[1] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
+                let z = terrain.elevation_m(x, y);
+                self.sensed[i].push([x as f32, y as f32, z as f32], self.k.terrain_points);
+            }
+        }
+        let q_th = s.detection.quality_threshold as f32;
+        for d in 0..self.detections.len() {
+            let Detection { uav, plot, quality } = self.detections[d];
+            let index = self.k.plots.index(plot);
+            let before = self.visitation[index];
+            let beaten = self.detections.iter().any(|o| {
+                o.plot == plot && (o.quality > quality || (o.quality == quality && o.uav < uav))
+            });
+            let t = &mut self.terms[uav];
+            if before >= q_th {
+                t.redundant = 1.0;
+                self.counters.redundant += 1;
+            }
+            if !beaten {
+                t.coverage_gain = (quality - before as f64).max(0.0);
+            }
+            self.counters.detections += 1;
+            let u = &mut self.uavs[uav];
+            u.detections += 1;
+            u.last_quality = quality;
+            self.network.note_detection(uav, index, quality as f32);
+        }
+        for d in &self.detections {
+            let index = self.k.plots.index(d.plot);
+            let v = &mut self.visitation[index];
+            if d.quality as f32 > *v {
+                self.visitation_sum += d.quality - *v as f64;
+                *v = d.quality as f32;
+            }
+        }
+    }
+
+    fn sync_nodes(&mut self) {
+        self.nodes.clear();
+        self.nodes.extend(self.uavs.iter().map(Node::from));
+    }
+
+    /// d_UAV: distance to the nearest other active UAV (infinite when alone).
+    fn update_nearest(&mut self) {
+        for i in 0..self.uavs.len() {
+            let p = self.uavs[i].position_m;
+            self.nearest_m[i] = self
+                .uavs
+                .iter()
+                .enumerate()
+                .filter(|&(j, u)| j != i && u.active)
+                .map(|(_, u)| distance(&p, &u.position_m))
+                .fold(f64::INFINITY, f64::min);
+        }
+    }
+
+    fn write_observations(&mut self) {
+        let mut out = std::mem::take(&mut self.observations);
+        let mission = Arc::clone(&self.mission);
+        for (i, o) in out.chunks_exact_mut(self.k.observation_len).enumerate() {
+            observation::write(self, i, &mission.scenario.observation, o);
+        }
+        self.observations = out;
+    }
+
+    pub fn mission(&self) -> &Arc<Mission> {
+        &self.mission
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.mission.scenario
+    }
+
+    pub fn terrain(&self) -> &TaskTerrain {
+        &self.mission.terrain
+    }
+
+    pub fn detector(&self) -> &Detector {
+        &self.k.detector
+    }
+
+    pub fn energy_model(&self) -> &EnergyModel {
+        &self.k.energy
+    }
+
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    pub fn uav_count(&self) -> usize {
+        self.uavs.len()
+    }
+
+    pub fn uavs(&self) -> &[UavState] {
+        &self.uavs
+    }
+
+    /// Whether each UAV is still flying (its battery not empty).
+    pub fn active_mask(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Steps taken this episode.
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.step as f64 * self.k.step_s
+    }
+
+    pub fn end_step(&self) -> u64 {
+        self.k.end_step
+    }
+
+    pub fn detection_every(&self) -> u64 {
+        self.k.detection_every
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.outcome.is_done()
+    }
+
+    /// How the last step left the episode.
+    pub fn outcome(&self) -> StepOutcome {
+        self.outcome
+    }
+
+    /// M3 so far: when coverage first reached the threshold.
+    pub fn completion_time_s(&self) -> Option<f64> {
+        self.completion_step.map(|k| k as f64 * self.k.step_s)
+    }
+
+    /// The detection plots; maps over them (`visitation_map`, beliefs) are row-major on it.
+    pub fn plot_grid(&self) -> PlotGrid {
+        self.k.plots
+    }
+
+    /// The true visitation map M(DP), row-major from the south-west DP.
+    pub fn visitation_map(&self) -> &[f32] {
+        &self.visitation
+    }
+
+    /// M_V: the mean of the visitation map.
+    pub fn coverage(&self) -> f64 {
+        (self.visitation_sum / self.visitation.len() as f64).min(1.0)
+    }
+
+    /// Rewards of the last step, one per UAV.
+    pub fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+
+    /// Raw reward terms of the last step, one per UAV.
+    pub fn reward_terms(&self) -> &[RewardTerms] {
+        &self.terms
+    }
+
+    /// Raw reward terms summed over the episode, one per UAV.
+    pub fn episode_terms(&self) -> &[RewardTerms] {
+        &self.term_sums
+    }
+
+    /// Rewards summed over the episode, one per UAV.
+    pub fn episode_rewards(&self) -> &[f64] {
+        &self.reward_sums
+    }
+
+    /// Detections made in the last step.
+    pub fn detections(&self) -> &[Detection] {
+        &self.detections
+    }
+
+    /// The reward's weights, penalties, distances and height rule in force.
+    pub fn reward_section(&self) -> RewardSection {
+        self.reward
+    }
+
+    /// New weights and rules apply from the next step on.
+    pub fn set_reward_section(&mut self, reward: RewardSection) {
+        self.reward = reward;
+    }
+
+    /// Values in one UAV's observation.
+    pub fn observation_len(&self) -> usize {
+        self.k.observation_len
+    }
+
+    /// All observations, `observation_len()` values per UAV.
+    pub fn observations(&self) -> &[f32] {
+        &self.observations
+    }
+
+    pub fn observation(&self, uav: usize) -> &[f32] {
+        let len = self.k.observation_len;
+        &self.observations[uav * len..(uav + 1) * len]
+    }
+
+    /// Values in one UAV's FEN input: n_sample points (x, y, elevation) relative to the UAV,
+    /// then the time fraction k / K_end.
+    pub fn fen_input_len(&self) -> usize {
+        fen_input_len(self.k.terrain_points)
+    }
+
+    /// Writes UAV `uav`'s FEN input (SPEC 9) with the scenario's n_sample points.
+    pub fn write_fen_input(&self, uav: usize, out: &mut [f32]) {
+        self.write_fen_input_of(uav, self.k.terrain_points, out);
+    }
+
+    /// Writes UAV `uav`'s FEN input with `points` points: the terrain points it has sensed,
+    /// oldest first, relative to it and scaled by [`FEN_HORIZONTAL_SCALE_M`] and
+    /// [`FEN_VERTICAL_SCALE_M`]; with fewer sensed than asked for the sensed ones repeat (the
+    /// FEN max-pools over points, so a repeat adds nothing). Last, the time fraction.
+    pub fn write_fen_input_of(&self, uav: usize, points: usize, out: &mut [f32]) {
+        let p = self.uavs[uav].position_m;
+        let sensed = &self.sensed[uav];
+        // The ring's write position is its oldest point once it is full.
+        let count = sensed.points.len();
+        for (j, v) in out[..points * 3].chunks_exact_mut(3).enumerate() {
+            let q = sensed.points[(sensed.next + j) % count];
+            v[0] = ((q[0] as f64 - p[0]) / FEN_HORIZONTAL_SCALE_M) as f32;
+            v[1] = ((q[1] as f64 - p[1]) / FEN_HORIZONTAL_SCALE_M) as f32;
+            v[2] = ((q[2] as f64 - p[2]) / FEN_VERTICAL_SCALE_M) as f32;
+        }
+        out[points * 3] = self.time_fraction();
+    }
+
+    /// The FEN inputs of every UAV, one after the other.
+    pub fn write_fen_inputs(&self, out: &mut [f32]) {
+        let len = self.fen_input_len();
+        for (i, o) in out.chunks_exact_mut(len).enumerate() {
+            self.write_fen_input(i, o);
+        }
+    }
+
+    /// Values in the global state.
+    pub fn global_state_len(&self) -> usize {
+        self.visitation.len() + self.uavs.len() * 5 + 1
+    }
+
+    /// The true state for centralised critics and value functions, each value about [-1, 1]:
+    /// the true visitation map, then per UAV x, y, height offset from mid-band, battery
+    /// fraction and active (1 or 0), then the time fraction.
+    pub fn write_global_state(&self, out: &mut [f32]) {
+        let s = self.scenario();
+        let size = s.terrain.size_m;
+        let half_band = self.k.band.half_depth_m();
+        let plots = self.visitation.len();
+        out[..plots].copy_from_slice(&self.visitation);
+        for (u, o) in self.uavs.iter().zip(out[plots..].chunks_exact_mut(5)) {
+            o[0] = (u.position_m[0] / size * 2.0 - 1.0) as f32;
+            o[1] = (u.position_m[1] / size * 2.0 - 1.0) as f32;
+            o[2] = ((u.height_agl_m - self.k.band.mid_m()) / half_band) as f32;
+            o[3] = (u.battery_j / s.energy.battery_j) as f32;
+            o[4] = u.active as u8 as f32;
+        }
+        out[plots + self.uavs.len() * 5] = self.time_fraction();
+    }
+
+    /// k / K_end.
+    pub fn time_fraction(&self) -> f32 {
+        (self.step as f64 / self.k.end_step as f64) as f32
+    }
+
+    pub fn comm_counters(&self) -> &CommCounters {
+        &self.network.counters
+    }
+
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let c = &self.network.counters;
+        let n = self.uavs.len() as f64;
+        let q_th = self.mission.scenario.detection.quality_threshold as f32;
+        let reached = c.records_delivered + c.records_relayed;
+        EpisodeMetrics {
+            coverage: self.coverage(),
+            completion_time_s: self.completion_time_s(),
+            steps: self.step,
+            reward_per_agent: self.reward_sums.iter().sum::<f64>() / n,
+            energy_j: self.uavs.iter().map(|u| u.energy_used_j).collect(),
+            detections: self.counters.detections,
+            redundant: self.counters.redundant,
+            flyouts: self.counters.flyouts,
+            near_events: self.counters.near_events,
+            collisions: self.counters.collisions,
+            sensed_plots: self.visitation.iter().filter(|&&m| m >= q_th).count(),
+            comm: CommMetrics {
+                broadcasts_sent: c.broadcasts_sent,
+                broadcasts_received: c.broadcasts_received,
+                records_delivered: c.records_delivered,
+                records_relayed: c.records_relayed,
+                records_lost: c.records_lost,
+            },
+            record_latency_mean_s: (reached > 0)
+                .then(|| c.record_latency_total_steps as f64 * self.k.step_s / reached as f64),
+        }
+    }
+}
+
+/// Values in a FEN input of `points` points.
+pub fn fen_input_len(points: usize) -> usize {
+    points * 3 + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// A mission over flat ground with the UAVs started where the test says.
+    fn env(starts: &[[f64; 3]], edit: impl FnOnce(&mut Scenario)) -> Env {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = starts.len();
+        s.fleet.starts = starts.iter().map(|p| p.to_vec()).collect();
+        edit(&mut s);
+        Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()))
+    }
+
+    fn hover(env: &mut Env, steps: usize) {
+        let actions = vec![[0.0; 3]; env.uav_count()];
+        for _ in 0..steps {
+            env.step(&actions).unwrap();
+        }
+    }
+
+    #[test]
+    fn detection_happens_every_cycle_and_raises_coverage() {
+        let mut e = env(&[[50.0, 50.0, 75.0]], |_| {});
+        hover(&mut e, 9);
+        assert_eq!(e.coverage(), 0.0);
+        assert!(e.detections().is_empty());
+        hover(&mut e, 1);
+        assert_eq!(e.detections().len(), 1);
+        assert_eq!(e.visitation_map()[0], 1.0);
+        assert_eq!(e.coverage(), 1.0 / 400.0);
+        assert_eq!(e.reward_terms()[0].coverage_gain, 1.0);
+        // The second look at a sensed DP gains nothing and is redundant.
+        hover(&mut e, 10);
+        assert_eq!(e.reward_terms()[0].coverage_gain, 0.0);
+        assert_eq!(e.reward_terms()[0].redundant, 1.0);
+        assert_eq!(e.metrics().redundant, 1);
+    }
+
+    #[test]
+    fn the_better_of_two_detections_of_one_dp_gets_the_credit() {
+        // Both over DP (0, 0); the one at 40 m sees about half of it, the one at 75 m all.
+        let mut e = env(&[[50.0, 50.0, 40.0], [50.0, 54.0, 75.0]], |s| {
+            s.flight.band_min_m = 30.0
+        });
+        hover(&mut e, 10);
+        let t = e.reward_terms();
+        assert_eq!(t[0].coverage_gain, 0.0);
+        assert_eq!(t[1].coverage_gain, 1.0);
+        assert_eq!(e.visitation_map()[0], 1.0);
+    }
+
+    #[test]
+    fn the_mission_ends_at_the_coverage_threshold() {
+        let mut e = env(&[[50.0, 50.0, 75.0], [250.0, 50.0, 75.0]], |s| {
+            s.detection.coverage_threshold = 0.005
+        });
+        hover(&mut e, 9);
+        assert!(!e.is_done());
+        assert!(e.step(&[[0.0; 3]; 2]).unwrap().terminated);
+        let m = e.metrics();
+        assert_eq!((m.completion_time_s, m.steps), (Some(10.0), 10));
+        // A finished episode stays put.
+        assert!(e.step(&[[1.0, 1.0, 1.0]; 2]).unwrap().terminated);
+        assert_eq!(e.step_index(), 10);
+    }
+
+    #[test]
+    fn the_mission_ends_at_t_end_or_when_every_battery_is_empty() {
+        let mut e = env(&[[50.0, 50.0, 75.0]], |s| s.time.end_s = 30.0);
+        hover(&mut e, 29);
+        assert!(!e.is_done());
+        hover(&mut e, 1);
+        assert!(e.is_done() && e.metrics().completion_time_s.is_none());
+
+        // 26.06 W hovering: a 100 J battery lasts 3.84 s.
+        let mut e = env(&[[50.0, 50.0, 75.0]], |s| s.energy.battery_j = 100.0);
+        hover(&mut e, 3);
+        assert!(e.uavs()[0].active && !e.is_done());
+        hover(&mut e, 1);
+        assert!(!e.uavs()[0].active && e.is_done());
+        assert_eq!(e.uavs()[0].battery_j, 0.0);
+    }
+
+    #[test]
+    fn a_uav_whose_battery_empties_does_not_detect_in_that_step() {
+        // Hovering draws about 26.06 J a step: 9.5 steps' worth runs out in step 10, a
+        // detection step.
+        let per_step = {
+            let e = env(&[[50.0, 50.0, 75.0]], |_| {});
+            20.0 + e.energy_model().communication_w + e.energy_model().hover_w
+        };
+        let mut e = env(&[[50.0, 50.0, 75.0]], |s| {
+            s.energy.battery_j = 9.5 * per_step
+        });
+        hover(&mut e, 10);
+        assert!(!e.uavs()[0].active);
+        assert!(e.detections().is_empty());
+        assert_eq!(e.coverage(), 0.0);
+        // It paid for what the battery still had, no more.
+        assert!((e.uavs()[0].energy_used_j - 9.5 * per_step).abs() < 1e-6);
+    }
+
+    #[test]
+    fn others_unheard_for_three_cycles_leave_the_observation() {
+        // 20 MHz and 2.7 km apart: they never hear each other after the start.
+        let mut e = env(&[[50.0, 50.0, 75.0], [1950.0, 1950.0, 75.0]], |s| {
+            s.comm.bandwidth_hz = 20e6
+        });
+        hover(&mut e, 30);
+        assert!(
+            e.observation(0)[6] < 1.0,
+            "the start position is still believed"
+        );
+        hover(&mut e, 1);
+        assert_eq!(&e.observation(0)[3..7], &[0.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn each_reward_term_appears_alone() {
+        // Energy only: hovering costs (20 + 0.113 + 5.949) J a step, a2 = 0.001.
+        let mut e = env(&[[500.0, 500.0, 75.0]], |_| {});
+        hover(&mut e, 1);
+        let t = e.reward_terms()[0];
+        let hover_j = 20.0 + e.energy_model().communication_w + e.energy_model().hover_w;
+        assert!((t.energy_j - hover_j).abs() < 1e-9);
+        assert!((e.rewards()[0] + 0.001 * hover_j).abs() < 1e-12);
+        assert_eq!(
+            (
+                t.flyout,
+                t.collision,
+                t.near_m,
+                t.redundant,
+                t.coverage_gain,
+                t.height_m
+            ),
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        );
+
+        // Height: 60 m up is 15 m below mid-band.
+        let mut e = env(&[[500.0, 500.0, 60.0]], |_| {});
+        hover(&mut e, 1);
+        assert!((e.reward_terms()[0].height_m - 15.0).abs() < 1e-9);
+
+        // Fly-out: pushing against the west edge.
+        let mut e = env(&[[0.0, 500.0, 75.0]], |_| {});
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
+        assert_eq!(e.reward_terms()[0].flyout, 1.0);
+        assert_eq!(e.metrics().flyouts, 1);
+
+        // Near and collision: two UAVs closing from 50 m to 30 m, then 3 m apart.
+        let mut e = env(&[[500.0, 500.0, 75.0], [550.0, 500.0, 75.0]], |_| {});
+        e.step(&[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]).unwrap();
+        let t = e.reward_terms();
+        assert!((t[0].near_m - 20.0).abs() < 1e-9 && (t[1].near_m - 20.0).abs() < 1e-9);
+        assert_eq!(t[0].collision, 0.0);
+        let mut e = env(&[[500.0, 500.0, 75.0], [503.0, 500.0, 75.0]], |_| {});
+        hover(&mut e, 1);
+        assert_eq!(e.reward_terms()[0].collision, 1.0);
+        assert_eq!(e.metrics().collisions, 2);
+    }
+
+    #[test]
+    fn the_variation_height_penalty_charges_changes_only() {
+        let mut e = env(&[[500.0, 500.0, 60.0]], |s| {
+            s.reward.height_penalty = HeightPenalty::Variation
+        });
+        hover(&mut e, 1);
+        assert_eq!(e.reward_terms()[0].height_m, 0.0);
+        e.step(&[[0.0, 0.0, 1.0]]).unwrap();
+        assert!((e.reward_terms()[0].height_m - 5.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_new_reward_weight_applies_from_the_next_step() {
+        let mut e = env(&[[0.0, 500.0, 75.0]], |_| {});
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
+        let before = e.rewards()[0];
+        e.set_reward_section(RewardSection {
+            po: 0.0,
+            ..e.reward_section()
+        });
+        e.step(&[[-1.0, 0.0, 0.0]]).unwrap();
+        assert!((e.rewards()[0] - (before + 50.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn broadcasts_share_the_map_when_links_are_up() {
+        let mut e = env(&[[50.0, 50.0, 75.0], [1950.0, 1950.0, 75.0]], |_| {});
+        hover(&mut e, 10);
+        let net = e.network();
+        assert_eq!(net.belief_map(0)[0], 1.0);
+        assert_eq!(net.belief_map(1)[0], 1.0, "UAV 1 heard of UAV 0's DP");
+        assert_eq!(net.belief_map(0)[399], 1.0);
+        assert_eq!(e.comm_counters().broadcasts_received, 2);
+        assert_eq!(e.comm_counters().records_delivered, 2);
+    }
+
+    #[test]
+    fn a_wideband_link_drops_and_records_are_retried_relayed_or_lost() {
+        // 20 MHz: a 2.7 km link is down; the base station at (0, 0) hears the near UAV only.
+        let mut e = env(
+            &[
+                [50.0, 50.0, 75.0],
+                [1950.0, 1950.0, 75.0],
+                [150.0, 50.0, 75.0],
+            ],
+            |s| s.comm.bandwidth_hz = 20e6,
+        );
+        hover(&mut e, 10);
+        let net = e.network();
+        assert_eq!(net.belief_map(1)[0], 0.0, "too far to hear");
+        assert_eq!(net.belief_map(2)[0], 1.0, "close enough");
+        hover(&mut e, 3);
+        let c = *e.comm_counters();
+        // UAV 0 and 2 deliver; UAV 1 retries three times, then has no relay within range.
+        assert_eq!(
+            (c.records_delivered, c.records_relayed, c.records_lost),
+            (2, 0, 1)
+        );
+    }
+}

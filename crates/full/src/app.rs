@@ -1,0 +1,139 @@
+//! `terrasweep app` and `terrasweep bench app`: the desktop app, on the command line's mission.
+
+use terrasweep::cli::mission::{load_mission, scenario_from};
+use terrasweep::cli::{AppArgs, AppBenchArgs, AppTrainArgs, MissionArgs, RenderArg, ViewArg, print_json};
+use terrasweep_app::worker::training::TrainingRequest;
+use terrasweep_learn::train::TRAINING_DIR;
+use terrasweep_app::{AppOptions, RenderMode};
+use terrasweep_core::planner::{PilotChoice, PlannerKind};
+use terrasweep_core::scenario::Scenario;
+
+fn render_mode(r: RenderArg) -> RenderMode {
+    match r {
+        RenderArg::Window => RenderMode::Window,
+        RenderArg::Offscreen => RenderMode::Offscreen,
+    }
+}
+
+/// The training to start with the app, if `--train`.
+fn training_request(
+    args: &AppTrainArgs,
+    scenario: &Scenario,
+) -> anyhow::Result<Option<TrainingRequest>> {
+    anyhow::ensure!(
+        (0.0..=10.0).contains(&args.frame_period),
+        "--frame-period {} is out of range: allowed 0 to 10 seconds",
+        args.frame_period
+    );
+    if !args.train {
+        return Ok(None);
+    }
+    Ok(Some(TrainingRequest {
+        algorithm: args.algo.parse().map_err(anyhow::Error::msg)?,
+        preset: args.preset.clone(),
+        tiles: args.train_tiles.clone(),
+        seed: args.train_seed,
+        out: args
+            .train_out
+            .clone()
+            .unwrap_or_else(|| TRAINING_DIR.into()),
+        resume: args.resume,
+        episodes: args.episodes,
+        scenario: scenario.clone(),
+    }))
+}
+
+pub fn app(args: AppArgs) -> anyhow::Result<()> {
+    let render = render_mode(args.render);
+    anyhow::ensure!(
+        args.speed.is_finite() && (1.0..=100.0).contains(&args.speed),
+        "--speed {} is out of range: allowed 1 to 100",
+        args.speed
+    );
+    anyhow::ensure!(
+        render == RenderMode::Window || args.out.is_some() || args.record.is_some(),
+        "--render offscreen needs --out FILE.png (or --record DIR): there is no window to look at"
+    );
+    if let Some(out) = &args.out {
+        anyhow::ensure!(
+            out.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("png")),
+            "--out {} must name a .png file",
+            out.display()
+        );
+    }
+    let start_at_s = args.start_at.unwrap_or(if render == RenderMode::Offscreen {
+        300.0
+    } else {
+        0.0
+    });
+    anyhow::ensure!(
+        start_at_s.is_finite() && start_at_s >= 0.0,
+        "--start-at {start_at_s} must be zero or more seconds"
+    );
+    let planner = terrasweep_learn::policy::pilot_choice(args.planner.as_str())
+        .map_err(anyhow::Error::msg)?;
+    let mission = load_mission(&args.mission, |_| {})?;
+    if args.record.is_some() {
+        terrasweep_app::capture::check_ffmpeg()?;
+    }
+    let train = training_request(&args.train, &mission.scenario)?;
+    terrasweep_app::run(AppOptions {
+        mission,
+        planner,
+        render,
+        size: bevy::math::UVec2::new(args.size.0, args.size.1),
+        frames: args.frames,
+        out: args.out,
+        record: args.record,
+        speed: args.speed,
+        start_at_s,
+        view: match args.view {
+            ViewArg::ThreeD => terrasweep_app::camera::ViewMode::Perspective,
+            ViewArg::Top => terrasweep_app::camera::ViewMode::TopDown,
+        },
+        training_frame_period_s: args.train.frame_period,
+        train,
+    })?;
+    Ok(())
+}
+
+/// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
+/// out and the heatmap filling) and reports what it measured.
+pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
+    let missions = MissionArgs {
+        scenario: None,
+        terrain: None,
+    };
+    let mission = load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
+    let (default_scenario, _) = scenario_from(&missions, |_| {})?;
+    let train = training_request(&args.train, &default_scenario)?;
+    let report = terrasweep_app::run(AppOptions {
+        mission,
+        planner: PilotChoice::Planner(PlannerKind::Lawnmower),
+        render: render_mode(args.render),
+        size: bevy::math::UVec2::new(args.size.0, args.size.1),
+        frames: Some(args.frames.max(2)),
+        out: None,
+        record: None,
+        speed: args.speed,
+        start_at_s: 100.0,
+        view: terrasweep_app::camera::ViewMode::Perspective,
+        training_frame_period_s: args.train.frame_period,
+        train,
+    })?;
+    if args.json {
+        return print_json(&report);
+    }
+    println!("{} frames on {}", report.frames, report.adapter);
+    println!("  startup to first frame  {:.2} s", report.startup_s);
+    println!(
+        "  frame time              mean {:.3} s, p95 {:.3} s, max {:.3} s",
+        report.mean_frame_s, report.p95_frame_s, report.max_frame_s
+    );
+    println!("  simulated speed         {:.1}x", report.sim_speed);
+    if let Some(rss) = report.peak_rss_mib {
+        println!("  peak resident memory    {rss:.0} MiB");
+    }
+    Ok(())
+}

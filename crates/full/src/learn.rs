@@ -1,0 +1,379 @@
+//! `terrasweep pretrain`, `train`, `eval` and `bench policy`: the learners on the command line.
+
+use std::path::PathBuf;
+use terrasweep::cli::MissionArgs;
+use terrasweep::cli::learn::{EvalArgs, PolicyBenchArgs, PretrainCommand, TrainArgs};
+use terrasweep::cli::mission::scenario_from;
+use terrasweep::cli::print_json;
+use terrasweep_learn::config::Algorithm;
+use terrasweep_learn::preset::Preset;
+use terrasweep_learn::policy::{LoadedPolicy, PolicyMeta};
+use terrasweep_learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
+use terrasweep_learn::{DeviceChoice, device};
+use terrasweep_core::planner::evaluation::{EvalSummary, fly_episodes, mission_over};
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Mission;
+use anyhow::Context;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+fn device_of(text: &str) -> anyhow::Result<tch::Device> {
+    let choice: DeviceChoice = text.parse().map_err(anyhow::Error::msg)?;
+    device(choice).map_err(anyhow::Error::msg)
+}
+
+fn algorithm_of(text: &str) -> anyhow::Result<Algorithm> {
+    text.parse().map_err(anyhow::Error::msg)
+}
+
+fn say(json: bool) -> impl FnMut(&str) {
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    move |m: &str| {
+        if !json || terminal {
+            eprintln!("{m}");
+        }
+    }
+}
+
+pub fn pretrain(command: PretrainCommand) -> anyhow::Result<()> {
+    let (kind, args) = match command {
+        PretrainCommand::Dqpn(a) => ("dqpn", a),
+        PretrainCommand::Fen(a) => ("fen", a),
+    };
+    let preset = Preset::named(&args.preset)?;
+    let device = device_of(&args.device)?;
+    let scenario = preset.apply(&Scenario::default())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("pretrain-{kind}")));
+    let mut progress = quiet_progress(args.json);
+    if kind == "dqpn" {
+        let r = terrasweep_learn::train::pretrain_dqpn(
+            &preset,
+            &scenario,
+            args.seed,
+            device,
+            &out,
+            &mut progress,
+        )?;
+        if args.json {
+            return print_json(&r);
+        }
+        println!("DQPN written to {}", out.join("dqpn.json").display());
+        println!(
+            "  held-out task spaces {:?}: MAE {:.4}, max error {:.4} ({} samples)",
+            preset.held_out_tiles, r.mae, r.max_error, r.held_out_samples
+        );
+        println!(
+            "  training: MAE {:.4} over {} samples, {} epochs, {:.0} s",
+            r.train_mae, r.train_samples, r.epochs, r.wall_s
+        );
+        println!(
+            "  time per prediction {:.2} us, per exact evaluation {:.2} us",
+            r.predict_us, r.exact_us
+        );
+    } else {
+        let (_, r) = terrasweep_learn::train::pretrain_fen(
+            &preset,
+            &scenario,
+            args.seed,
+            device,
+            &out,
+            &mut progress,
+        )?;
+        if args.json {
+            return print_json(&r);
+        }
+        println!("FEN written to {}", out.join("fen.safetensors").display());
+        println!(
+            "  held-out flights: task space accuracy {:.3}, position cell accuracy {:.3} \
+             ({} samples)",
+            r.task_accuracy, r.cell_accuracy, r.held_out_samples
+        );
+        println!(
+            "  training: {:.3} and {:.3} over {} samples, {} epochs, {:.0} s",
+            r.train_task_accuracy, r.train_cell_accuracy, r.train_samples, r.epochs, r.wall_s
+        );
+        let cost: Vec<String> = r
+            .cost_us_by_points
+            .iter()
+            .map(|(p, us)| format!("{p}: {us:.1} us"))
+            .collect();
+        println!("  forward pass for 4 UAVs by points: {}", cost.join(", "));
+    }
+    Ok(())
+}
+
+/// Messages on a terminal, one line per epoch at most every second.
+fn quiet_progress(json: bool) -> impl FnMut(&str) {
+    let mut say = say(json);
+    let mut last = Instant::now() - std::time::Duration::from_secs(10);
+    move |m: &str| {
+        if last.elapsed().as_secs_f64() >= 1.0 || !m.contains("epoch") {
+            say(m);
+            last = Instant::now();
+        }
+    }
+}
+
+/// Ctrl-C presses seen; the first asks for a clean stop, the second quits at once.
+static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
+
+fn catch_interrupts() {
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTS.fetch_add(1, Ordering::SeqCst) >= 1 {
+            eprintln!("\nquitting without a new checkpoint; the last one is kept");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\nstopping after this episode to write a checkpoint (Ctrl-C again to quit now)"
+        );
+    });
+}
+
+pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let algorithm = algorithm_of(&args.algo)?;
+    let preset = Preset::named(&args.preset)?;
+    let episodes = args.episodes.unwrap_or(preset.episodes);
+    anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+    let device = device_of(&args.device)?;
+    let (scenario, _) = scenario_from(
+        &MissionArgs {
+            scenario: args.scenario.clone(),
+            terrain: None,
+        },
+        |_| {},
+    )?;
+    let options = TrainOptions {
+        algorithm,
+        preset,
+        scenario,
+        episodes,
+        out: args.out.clone(),
+        seed: args.seed,
+        resume: args.resume,
+        device,
+    };
+    let mut trainer = Trainer::new(options, &mut say(false))?;
+    if trainer.is_finished() {
+        println!(
+            "{} has finished its {} episodes already",
+            args.out.display(),
+            trainer.episode()
+        );
+        return Ok(());
+    }
+    catch_interrupts();
+    let bar = terrasweep::cli::progress(episodes, "training");
+    bar.set_position(trainer.episode());
+    let mut recent: Vec<EpisodeRow> = Vec::new();
+    while !trainer.is_finished() && INTERRUPTS.load(Ordering::SeqCst) == 0 {
+        let Round::Finished(rows) = trainer.train_round(&mut |_| Vec::new())? else {
+            continue;
+        };
+        for row in rows {
+            recent.push(row);
+            if recent.len() > 20 {
+                recent.remove(0);
+            }
+        }
+        let n = recent.len().max(1) as f64;
+        bar.set_position(trainer.episode());
+        bar.set_message(format!(
+            "training  reward {:.0}  coverage {:.3}",
+            recent.iter().map(|r| r.reward).sum::<f64>() / n,
+            recent.iter().map(|r| r.coverage).sum::<f64>() / n
+        ));
+    }
+    // Interrupted: the finished run's checkpoint came with its last round.
+    if !trainer.is_finished() {
+        trainer.checkpoint()?;
+    }
+    bar.finish_and_clear();
+    let n = recent.len().max(1) as f64;
+    println!(
+        "{} episodes of {algorithm} in {:.0} s; the last {}: reward {:.1}, coverage {:.3}",
+        trainer.episode(),
+        trainer.wall_s(),
+        recent.len(),
+        recent.iter().map(|r| r.reward).sum::<f64>() / n,
+        recent.iter().map(|r| r.coverage).sum::<f64>() / n,
+    );
+    println!(
+        "checkpoint and policy in {} (metrics.csv, policy.safetensors)",
+        trainer.out().display()
+    );
+    if INTERRUPTS.load(Ordering::SeqCst) > 0 {
+        println!("interrupted: continue with --resume");
+    }
+    Ok(())
+}
+
+#[derive(Debug, Serialize)]
+struct EvalReport {
+    policy: String,
+    algorithm: Algorithm,
+    episodes_trained: u64,
+    tiles: Vec<EvalSummary>,
+    overall: EvalSummary,
+}
+
+pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
+    let loaded = LoadedPolicy::load(&args.policy)?;
+    let meta: PolicyMeta = loaded.meta();
+    let (scenario, base_dir) = scenario_from(&args.mission, |_| {})?;
+    let terrains: Vec<String> = match &args.mission.terrain {
+        Some(_) => vec![scenario.terrain.source.clone()],
+        None => {
+            for &t in &args.tiles {
+                anyhow::ensure!(
+                    t < terrasweep_core::terrain::fuji::TILE_COUNT,
+                    "--tiles {t}: the Fuji task spaces are 0-{}",
+                    terrasweep_core::terrain::fuji::TILE_COUNT - 1
+                );
+            }
+            args.tiles.iter().map(|t| format!("fuji:{t}")).collect()
+        }
+    };
+    let end_s = scenario.time.end_s;
+    let total = terrains.len() as u64 * args.episodes;
+    let bar = terrasweep::cli::progress(total, "evaluating");
+    let mut tiles = Vec::new();
+    let mut all = Vec::new();
+    let mut k = 0;
+    let pilot = loaded.into_choice();
+    for terrain in &terrains {
+        let mission = if args.mission.terrain.is_some() {
+            Arc::new(Mission::new(scenario.clone(), &base_dir)?)
+        } else {
+            mission_over(&scenario, terrain, &base_dir)?
+        };
+        let flown = fly_episodes(
+            &mission,
+            &pilot,
+            args.episodes,
+            args.seed,
+            args.trajectory.is_some(),
+            &mut |_| {
+                k += 1;
+                bar.set_position(k);
+            },
+        );
+        let mut runs = Vec::new();
+        for (e, (run, trajectory)) in flown.into_iter().enumerate() {
+            if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
+                let path = if total == 1 {
+                    path.clone()
+                } else {
+                    numbered(path, &terrain.replace([':', '/'], ""), e as u64)
+                };
+                terrasweep_core::io::write_atomically(&path, t.to_csv().as_bytes()).with_context(
+                    || format!("cannot write the trajectory to {}", path.display()),
+                )?;
+            }
+            runs.push(run);
+        }
+        let summary = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
+        all.extend(summary.runs.iter().cloned());
+        tiles.push(summary);
+    }
+    bar.finish_and_clear();
+    let mut overall = EvalSummary::of("all".into(), all, end_s);
+    overall.runs.clear();
+    let report = EvalReport {
+        policy: args.policy.display().to_string(),
+        algorithm: meta.algorithm,
+        episodes_trained: meta.episodes_trained,
+        tiles,
+        overall,
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    println!(
+        "{} ({}, {} episodes trained), {} episodes per terrain",
+        report.policy, report.algorithm, report.episodes_trained, args.episodes
+    );
+    for t in report.tiles.iter().chain(std::iter::once(&report.overall)) {
+        println!(
+            "  {:<14} coverage {:.3} (min {:.3}), completion {:.0} s (max {:.0} s, {}/{} \
+             reached M_th), reward {:.1}, {} fly-outs, {} collisions",
+            t.terrain,
+            t.coverage,
+            t.min_coverage,
+            t.completion_time_s,
+            t.max_completion_time_s,
+            t.completed,
+            t.episodes,
+            t.reward_per_agent,
+            t.flyouts,
+            t.collisions
+        );
+    }
+    Ok(())
+}
+
+/// `dir/name.csv` -> `dir/name-TAG-K.csv`.
+fn numbered(path: &Path, tag: &str, k: u64) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    path.with_file_name(format!("{stem}-{tag}-{k}{ext}"))
+}
+
+#[derive(Debug, Serialize)]
+struct PolicyBench {
+    algorithm: Algorithm,
+    uavs: usize,
+    /// One decision step for all UAVs: observations, FEN, actors.
+    inference_ms: f64,
+    updates_per_s: f64,
+    threads: i32,
+    preset: String,
+}
+
+pub fn bench_policy(args: PolicyBenchArgs) -> anyhow::Result<()> {
+    let algorithm = algorithm_of(&args.algo)?;
+    anyhow::ensure!(
+        (1..=terrasweep_core::scenario::MAX_UAVS).contains(&args.uavs),
+        "--uavs {} is out of range: allowed 1 to {}",
+        args.uavs,
+        terrasweep_core::scenario::MAX_UAVS
+    );
+    let preset = Preset::named(&args.preset)?;
+    let device = device_of("cpu")?;
+    let mut scenario = preset.apply(&Scenario::default())?;
+    scenario.fleet.uavs = args.uavs;
+    let r = terrasweep_learn::bench::policy(algorithm, &preset, scenario, device)?;
+    let report = PolicyBench {
+        algorithm,
+        uavs: args.uavs,
+        inference_ms: r.inference_ms,
+        updates_per_s: r.updates_per_s,
+        threads: tch::get_num_threads(),
+        preset: preset.name.clone(),
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    println!(
+        "{algorithm}, {} UAVs, preset {}, {} libtorch thread(s)",
+        args.uavs, report.preset, report.threads
+    );
+    println!(
+        "  inference  {:.4} ms per decision step (all UAVs, FEN included)",
+        report.inference_ms
+    );
+    println!("  updates    {:.0} per second", report.updates_per_s);
+    Ok(())
+}

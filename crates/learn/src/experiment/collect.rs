@@ -1,0 +1,1253 @@
+//! The products: for each table and figure a CSV, a PNG and a markdown table with the paper's
+//! figure beside ours, in `OUT/`, built from the complete runs in `OUT/runs/` (and, for the
+//! cheap ones, from measurements made now). Evaluations of a run's policy are cached in its
+//! folder (`eval-held-out.json`, for the episodes it was trained, the episodes flown and the
+//! held-out task spaces' fingerprints).
+
+use super::plot::{self, Curve};
+use super::{
+    ABLATION, COMPARISON, Experiment, ExperimentOptions, FLEETS, Provenance, RunSpec, RunState,
+};
+use crate::config::Algorithm;
+use terrasweep_core::planner::evaluation::{self, EvalSummary};
+use terrasweep_core::planner::{PilotChoice, PlannerKind};
+use terrasweep_core::scenario::Scenario;
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Held-out evaluation's first start seed (`eval`'s default); the episodes per task space are
+/// the preset's `held_out_episodes`.
+pub use terrasweep_core::planner::evaluation::EVAL_SEED;
+const EVAL_CACHE: &str = "eval-held-out.json";
+/// Episodes of the moving average the curves and M4 use (SPEC 10).
+const WINDOW: usize = 20;
+
+/// The columns of `metrics.csv` the products read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsRow {
+    pub episode: u64,
+    pub reward: f64,
+    pub coverage: f64,
+    pub env_steps: u64,
+    pub ei_elite: Option<usize>,
+    pub ei_overhead_s: Option<f64>,
+    pub wall_s: f64,
+}
+
+/// A run's `metrics.csv`, by column name.
+pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<MetricsRow>> {
+    let path = dir.join(crate::train::METRICS);
+    let text =
+        terrasweep_core::io::read_text(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{} has no column {name}", path.display()))
+    };
+    let (episode, reward, coverage, env_steps, elite, overhead, wall) = (
+        column("episode")?,
+        column("reward")?,
+        column("coverage")?,
+        column("env_steps")?,
+        column("ei_elite")?,
+        column("ei_overhead_s")?,
+        column("wall_s")?,
+    );
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        let bad = || anyhow::anyhow!("{} line {}: not a metrics row", path.display(), i + 2);
+        let cell = |k: usize| cells.get(k).copied().ok_or_else(bad);
+        let number = |k: usize| -> anyhow::Result<f64> { cell(k)?.parse().map_err(|_| bad()) };
+        let optional = |k: usize| -> anyhow::Result<Option<f64>> {
+            let c = cell(k)?;
+            if c.is_empty() {
+                Ok(None)
+            } else {
+                c.parse().map(Some).map_err(|_| bad())
+            }
+        };
+        rows.push(MetricsRow {
+            episode: number(episode)? as u64,
+            reward: number(reward)?,
+            coverage: number(coverage)?,
+            env_steps: number(env_steps)? as u64,
+            ei_elite: optional(elite)?.map(|e| e as usize),
+            ei_overhead_s: optional(overhead)?,
+            wall_s: number(wall)?,
+        });
+    }
+    Ok(rows)
+}
+
+/// A complete run and its learning curve.
+#[derive(Debug, Clone)]
+struct RunData {
+    spec: RunSpec,
+    dir: PathBuf,
+    rows: Vec<MetricsRow>,
+}
+
+/// Cached held-out evaluation of a policy.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct EvalCache {
+    episodes_trained: u64,
+    episodes: u64,
+    seed: u64,
+    /// The held-out task spaces flown ([`Collector::held_out_terrain_key`]); none in caches
+    /// written before it was kept, which are flown again.
+    #[serde(default)]
+    terrain_key: Option<String>,
+    tiles: Vec<EvalSummary>,
+    overall: EvalSummary,
+}
+
+/// Held-out figures of several seeds' runs: means (completion time: mean, min, max) and the
+/// episodes that reached M_th of all flown.
+#[derive(Debug, Clone, Copy)]
+struct OverSeeds {
+    completion_s: (f64, f64, f64),
+    coverage: f64,
+    reward_per_agent: f64,
+    completed: usize,
+    episodes: usize,
+}
+
+pub struct Collector<'a> {
+    options: &'a ExperimentOptions,
+    provenance: Provenance,
+    /// The preset's fleet and scenario.
+    fleet: usize,
+    scenario: Scenario,
+    say: &'a dyn Fn(&str),
+    /// [`Collector::held_out_terrain_key`], made on first use: the same for every run.
+    held_out_terrain_key: std::cell::OnceCell<String>,
+}
+
+/// Mean, minimum and maximum.
+fn spread(values: &[f64]) -> (f64, f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (mean, lo, hi)
+}
+
+/// The 20-episode moving average (shorter at the start).
+fn moving_average(values: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= WINDOW {
+            sum -= values[i - WINDOW];
+        }
+        out.push(sum / (i + 1).min(WINDOW) as f64);
+    }
+    out
+}
+
+/// M4: the first episode after which the moving average of M1 stays within 5% of its final
+/// value.
+pub fn convergence_episode(rewards: &[f64]) -> Option<u64> {
+    let ma = moving_average(rewards);
+    let last = *ma.last()?;
+    let tolerance = 0.05 * last.abs();
+    let mut first = ma.len();
+    for (i, v) in ma.iter().enumerate().rev() {
+        if (v - last).abs() > tolerance {
+            break;
+        }
+        first = i;
+    }
+    Some(first as u64 + 1)
+}
+
+fn paper_table3(a: Algorithm) -> Option<(f64, &'static str)> {
+    match a {
+        Algorithm::FaEimarl => Some((1236.0, "1236")),
+        Algorithm::Matd3 => Some((1839.0, "1839")),
+        Algorithm::Maddpg => Some((1842.0, "1842")),
+        Algorithm::Masac => Some((1927.0, "1927")),
+        Algorithm::Mappo => Some((2000.0, "> 2000")),
+        _ => None,
+    }
+}
+
+fn paper_table8_ms(a: Algorithm) -> Option<f64> {
+    match a {
+        Algorithm::FaEimarl => Some(34.76),
+        Algorithm::Matd3 => Some(172.74),
+        Algorithm::Maddpg => Some(162.39),
+        Algorithm::Masac => Some(320.21),
+        Algorithm::Mappo => Some(59.79),
+        _ => None,
+    }
+}
+
+const PAPER_TABLE4_MS: [f64; 5] = [34.71, 35.36, 37.28, 37.42, 39.61];
+const PAPER_TABLE5_REWARD: [f64; 5] = [4541.68, 4356.57, 4069.32, 3932.35, 3614.98];
+
+impl<'a> Collector<'a> {
+    pub fn new(
+        options: &'a ExperimentOptions,
+        provenance: Provenance,
+        say: &'a dyn Fn(&str),
+    ) -> anyhow::Result<Collector<'a>> {
+        let scenario = options.preset.apply(&Scenario::default())?;
+        Ok(Collector {
+            options,
+            provenance,
+            fleet: scenario.fleet.uavs,
+            scenario,
+            say,
+            held_out_terrain_key: std::cell::OnceCell::new(),
+        })
+    }
+
+    fn out(&self) -> &Path {
+        &self.options.out
+    }
+
+    /// Builds `products`, calling `built` after each; a product that fails does not stop the
+    /// others (their errors come together at the end).
+    pub fn collect(
+        &self,
+        products: &[Experiment],
+        built: &dyn Fn(Experiment),
+    ) -> anyhow::Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(self.out())
+            .with_context(|| format!("cannot create {}", self.out().display()))?;
+        let mut written = Vec::new();
+        let mut failures = Vec::new();
+        for &p in products {
+            (self.say)(&format!("building {p}"));
+            match self.product(p) {
+                Ok(()) => written.push(self.out().join(format!("{p}.md"))),
+                Err(e) => failures.push(format!("{p}: {e:#}")),
+            }
+            built(p);
+        }
+        if !failures.is_empty() {
+            bail!("{}", failures.join("\n"));
+        }
+        Ok(written)
+    }
+
+    fn product(&self, p: Experiment) -> anyhow::Result<()> {
+        match p {
+            Experiment::Table3 => self.table3(),
+            Experiment::Fig7 => {
+                self.curves_product(p, &COMPARISON, "reward", "M1, reward per agent")
+            }
+            Experiment::Fig8 => self.curves_product(p, &COMPARISON, "coverage", "M2, coverage"),
+            Experiment::Fig11 => {
+                self.curves_product(p, &ABLATION, "reward", "M1, reward per agent")
+            }
+            Experiment::Table4 => self.table4(),
+            Experiment::Table5 => self.table5(),
+            Experiment::Table6 => self.table6(),
+            Experiment::Table7 => self.table7(),
+            Experiment::Table8 => self.table8(),
+            Experiment::Fig9 => self.fig9(),
+            Experiment::Fig10 => self.fig10(),
+            Experiment::Fig12 => self.fig12(),
+            Experiment::Fig13 => self.fig13(),
+            Experiment::All => Ok(()),
+        }
+    }
+
+    /// The complete runs of `algorithm` with `uavs` UAVs, by seed (every seed there is, not
+    /// only the plan's).
+    fn runs(&self, algorithm: Algorithm, uavs: usize) -> anyhow::Result<Vec<RunData>> {
+        let spec = RunSpec {
+            algorithm,
+            uavs,
+            seed: 0,
+            preset_fleet: uavs == self.fleet,
+        };
+        let seeds = spec.seeds_present(self.out());
+        let mut out = Vec::new();
+        for seed in seeds {
+            let spec = RunSpec { seed, ..spec };
+            let dir = spec.dir(self.out());
+            if super::run_state(&dir, self.options.episodes) != RunState::Complete {
+                continue;
+            }
+            let mut rows = read_metrics(&dir)?;
+            rows.truncate(self.options.episodes as usize);
+            out.push(RunData { spec, dir, rows });
+        }
+        Ok(out)
+    }
+
+    fn runs_of(&self, algorithms: &[Algorithm]) -> anyhow::Result<Vec<(Algorithm, Vec<RunData>)>> {
+        let mut out = Vec::new();
+        for &a in algorithms {
+            let runs = self.runs(a, self.fleet)?;
+            if !runs.is_empty() {
+                out.push((a, runs));
+            }
+        }
+        if out.is_empty() {
+            bail!(
+                "{} holds no complete run of {} yet: train them first (`terrasweep experiment \
+                 ... --out {}`)",
+                self.out().display(),
+                algorithms
+                    .iter()
+                    .map(|a| a.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                self.out().display()
+            );
+        }
+        Ok(out)
+    }
+
+    /// Episodes each policy flies on each held-out task space.
+    fn eval_episodes(&self) -> u64 {
+        self.options.preset.held_out_episodes
+    }
+
+    fn held_out_terrains(&self) -> Vec<String> {
+        self.options
+            .preset
+            .held_out_tiles
+            .iter()
+            .map(|t| format!("fuji:{t}"))
+            .collect()
+    }
+
+    /// The held-out task spaces' fingerprints, one per task space: a change to the DEM or to
+    /// how a task space is cut from it makes cached evaluations stale.
+    fn held_out_terrain_key(&self) -> anyhow::Result<&str> {
+        if let Some(key) = self.held_out_terrain_key.get() {
+            return Ok(key);
+        }
+        let size_m = self.eval_scenario(self.fleet)?.terrain.size_m;
+        let keys = self
+            .held_out_terrains()
+            .iter()
+            .map(|name| {
+                let spec = name.parse().map_err(anyhow::Error::msg)?;
+                let terrain = terrasweep_core::terrain::TaskTerrain::load(&spec, size_m, Path::new("."))?;
+                Ok(format!("{name}={:016x}", terrain.heightfield.fingerprint()))
+            })
+            .collect::<anyhow::Result<Vec<String>>>()?;
+        Ok(self.held_out_terrain_key.get_or_init(|| keys.join(",")))
+    }
+
+    /// The scenario a policy of `uavs` UAVs flies in evaluation.
+    fn eval_scenario(&self, uavs: usize) -> anyhow::Result<Scenario> {
+        Ok(self
+            .options
+            .preset
+            .apply(&self.options.scenario_for(uavs))?)
+    }
+
+    /// The run's policy on the held-out task spaces (cached in its folder).
+    fn held_out(&self, run: &RunData) -> anyhow::Result<EvalCache> {
+        let path = run.dir.join(EVAL_CACHE);
+        let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
+        let terrain_key = self.held_out_terrain_key()?;
+        if let Ok(text) = terrasweep_core::io::read_text(&path)
+            && let Ok(cache) = serde_json::from_str::<EvalCache>(&text)
+            && cache.episodes_trained == trained
+            && cache.episodes == self.eval_episodes()
+            && cache.seed == EVAL_SEED
+            && cache.terrain_key.as_deref() == Some(terrain_key)
+        {
+            return Ok(cache);
+        }
+        (self.say)(&format!("evaluating {}", run.spec.label()));
+        let pilot = crate::policy::load_pilot(&run.dir).map_err(anyhow::Error::msg)?;
+        let scenario = self.eval_scenario(run.spec.uavs)?;
+        let (tiles, overall) = evaluation::evaluate(
+            &scenario,
+            &self.held_out_terrains(),
+            &pilot,
+            self.eval_episodes(),
+            EVAL_SEED,
+        )?;
+        let cache = EvalCache {
+            episodes_trained: trained,
+            episodes: self.eval_episodes(),
+            seed: EVAL_SEED,
+            terrain_key: Some(terrain_key.to_string()),
+            tiles,
+            overall,
+        };
+        terrasweep_core::io::write_atomically(&path, serde_json::to_string_pretty(&cache)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(cache)
+    }
+
+    /// Runs' held-out evaluations, over their seeds.
+    fn held_out_over_seeds(&self, runs: &[RunData]) -> anyhow::Result<OverSeeds> {
+        let evals: Vec<EvalCache> = runs
+            .iter()
+            .map(|r| self.held_out(r))
+            .collect::<anyhow::Result<_>>()?;
+        let of =
+            |f: fn(&EvalSummary) -> f64| evals.iter().map(|e| f(&e.overall)).collect::<Vec<_>>();
+        Ok(OverSeeds {
+            completion_s: spread(&of(|o| o.completion_time_s)),
+            coverage: spread(&of(|o| o.coverage)).0,
+            reward_per_agent: spread(&of(|o| o.reward_per_agent)).0,
+            completed: evals.iter().map(|e| e.overall.completed).sum(),
+            episodes: evals.iter().map(|e| e.overall.episodes).sum(),
+        })
+    }
+
+    /// The lawnmower on the held-out task spaces, same seeds: flown on every collection (it
+    /// takes seconds), so it is always on today's terrain, and written to `OUT/`.
+    fn lawnmower(&self) -> anyhow::Result<EvalSummary> {
+        let path = self.out().join("eval-lawnmower.json");
+        let pilot = PilotChoice::Planner(PlannerKind::Lawnmower);
+        let (_, overall) = evaluation::evaluate(
+            &self.eval_scenario(self.fleet)?,
+            &self.held_out_terrains(),
+            &pilot,
+            self.eval_episodes(),
+            EVAL_SEED,
+        )?;
+        terrasweep_core::io::write_atomically(&path, serde_json::to_string_pretty(&overall)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(overall)
+    }
+
+    /// SPEC 12's bound: one DP per UAV per detection cycle.
+    fn bound_s(&self, uavs: usize) -> f64 {
+        let s = &self.scenario;
+        let plots = terrasweep_core::sim::plots::PlotGrid::new(s.terrain.size_m, s.detection.plot_size_m)
+            .count() as f64;
+        (s.detection.coverage_threshold * plots / uavs as f64).ceil() * s.time.detection_cycle_s
+    }
+
+    /// The markdown header every product starts with.
+    fn header(&self, title: &str, runs: &[(Algorithm, Vec<RunData>)]) -> String {
+        let p = &self.provenance;
+        let mut md = format!("# {title}\n\n");
+        let _ = writeln!(
+            md,
+            "Made by `{}` on {}, on {}. Preset `{}`.",
+            p.command, p.date_utc, p.machine, self.options.preset.name
+        );
+        if !runs.is_empty() {
+            let _ = writeln!(
+                md,
+                "\nBudget: every run trains {} episodes ({}'s own figure); per algorithm the \
+                 mean over its seeds of the environment steps and the wall time that took:\n",
+                self.options.episodes, self.options.preset.name
+            );
+            md.push_str("| algorithm | seeds | episodes | environment steps | wall time |\n|---|---|---|---|---|\n");
+            for (a, rs) in runs {
+                let steps: Vec<f64> = rs
+                    .iter()
+                    .map(|r| r.rows.iter().map(|x| x.env_steps as f64).sum())
+                    .collect();
+                let wall: Vec<f64> = rs
+                    .iter()
+                    .map(|r| r.rows.last().map_or(0.0, |x| x.wall_s))
+                    .collect();
+                let wall = spread(&wall).0;
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {:.0} | {} |",
+                    a.label(),
+                    seeds_of(rs),
+                    self.options.episodes,
+                    spread(&steps).0,
+                    if wall < 120.0 {
+                        format!("{wall:.0} s")
+                    } else {
+                        format!("{:.0} min", wall / 60.0)
+                    }
+                );
+            }
+        }
+        md.push('\n');
+        md
+    }
+
+    fn write(&self, p: Experiment, csv: &str, md: &str) -> anyhow::Result<()> {
+        for (ext, text) in [("csv", csv), ("md", md)] {
+            let path = self.out().join(format!("{p}.{ext}"));
+            terrasweep_core::io::write_atomically(&path, text.as_bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// `p`'s PNG: our value beside the paper's in each group.
+    fn bars_beside_paper(
+        &self,
+        p: Experiment,
+        title: &str,
+        y_label: &str,
+        groups: &[(String, Vec<Option<f64>>)],
+        log: bool,
+    ) -> anyhow::Result<()> {
+        plot::bars(
+            &self.png(p),
+            title,
+            y_label,
+            &["terrasweep", "paper"],
+            groups,
+            log,
+        )?;
+        Ok(())
+    }
+
+    fn png(&self, p: Experiment) -> PathBuf {
+        self.out().join(format!("{p}.png"))
+    }
+
+    fn table3(&self) -> anyhow::Result<()> {
+        let runs = self.runs_of(&COMPARISON)?;
+        let mut md = self.header(
+            "Table 3: mean task completion time on the held-out task spaces",
+            &runs,
+        );
+        let terrains = self.held_out_terrains().join(", ");
+        let _ = writeln!(
+            md,
+            "Each trained policy flies {} episodes on each held-out task space \
+             ({terrains}; start seeds from {EVAL_SEED}); M3 is the time coverage reached M_th, \
+             or T_end = {:.0} s when it did not. Ours: the mean over seeds (their range).\n",
+            self.eval_episodes(),
+            self.scenario.time.end_s
+        );
+        md.push_str("| algorithm | seeds | completion time (s) | range over seeds | coverage | reached M_th | paper (s) |\n|---|---|---|---|---|---|---|\n");
+        let mut csv = String::from(
+            "algorithm,seeds,completion_time_s,min_s,max_s,coverage,completed,episodes,paper_s\n",
+        );
+        let mut groups = Vec::new();
+        for (a, rs) in &runs {
+            let h = self.held_out_over_seeds(rs)?;
+            let (mean, lo, hi) = h.completion_s;
+            let (coverage, completed, episodes) = (h.coverage, h.completed, h.episodes);
+            let paper = paper_table3(*a);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {mean:.0} | {lo:.0}-{hi:.0} | {coverage:.3} | {completed}/{episodes} | {} |",
+                a.label(),
+                seeds_of(rs),
+                paper.map_or("-", |p| p.1)
+            );
+            let _ = writeln!(
+                csv,
+                "{},{},{mean},{lo},{hi},{coverage},{completed},{episodes},{}",
+                a.name(),
+                rs.len(),
+                paper.map_or(String::new(), |p| p.0.to_string())
+            );
+            groups.push((a.label().to_string(), vec![Some(mean), paper.map(|p| p.0)]));
+        }
+        let mower = self.lawnmower()?;
+        let _ = writeln!(
+            md,
+            "| lawnmower (classical) | - | {:.0} | - | {:.3} | {}/{} | - |",
+            mower.completion_time_s, mower.coverage, mower.completed, mower.episodes
+        );
+        let _ = writeln!(
+            csv,
+            "lawnmower,,{},,,{},{},{},",
+            mower.completion_time_s, mower.coverage, mower.completed, mower.episodes
+        );
+        let bound = self.bound_s(self.fleet);
+        let _ = writeln!(
+            md,
+            "| bound: one DP per UAV per cycle | - | {bound:.0} | - | - | - | - |"
+        );
+        let _ = writeln!(csv, "bound,,{bound},,,,,,");
+        groups.push((
+            "lawnmower".into(),
+            vec![Some(mower.completion_time_s), None],
+        ));
+        groups.push(("bound".into(), vec![Some(bound), None]));
+        let _ = writeln!(
+            md,
+            "\nThe paper's MAPPO \"fails to complete the task within the specified time\" \
+             (> 2000 s); it is drawn at 2000 s in the plot. `{}.png` plots both columns.",
+            Experiment::Table3
+        );
+        self.bars_beside_paper(
+            Experiment::Table3,
+            "Table 3: mean completion time on the held-out task spaces",
+            "completion time (s)",
+            &groups,
+            false,
+        )?;
+        self.write(Experiment::Table3, &csv, &md)
+    }
+
+    fn curves_product(
+        &self,
+        p: Experiment,
+        algorithms: &[Algorithm],
+        column: &str,
+        y_label: &str,
+    ) -> anyhow::Result<()> {
+        let runs = self.runs_of(algorithms)?;
+        let value = |r: &MetricsRow| {
+            if column == "reward" {
+                r.reward
+            } else {
+                r.coverage
+            }
+        };
+        let (title, paper) = match p {
+            Experiment::Fig7 => (
+                "Figure 7: reward during training",
+                "FA-EIMARL reaches the highest reward and converges fastest; MADDPG, MATD3 and \
+                 MASAC reach similar, lower levels; MAPPO is the lowest and does not converge \
+                 within 2000 episodes.",
+            ),
+            Experiment::Fig8 => (
+                "Figure 8: coverage during training",
+                "FA-EIMARL covers the task space best; MADDPG and MATD3 outperform MASAC; MAPPO \
+                 is the lowest.",
+            ),
+            _ => (
+                "Figure 11: the ablation, reward during training",
+                "Removing either the FEN (EIMARL) or elite imitation (FAMARL) lowers the reward; \
+                 EIMARL, without the FEN, is the lowest.",
+            ),
+        };
+        let mut md = self.header(title, &runs);
+        let _ = writeln!(
+            md,
+            "Curves: the {WINDOW}-episode moving average of each run, then the mean (line) and \
+             the range (band) over seeds. Below: its last 100 episodes, and M4, the first \
+             episode after which the moving average of M1 stays within 5% of its final value \
+             (mean over seeds).\n\nThe paper: {paper}\n"
+        );
+        let _ = writeln!(
+            md,
+            "| algorithm | seeds | {column}, last 100 episodes | range over seeds | M4 convergence episode |\n|---|---|---|---|---|"
+        );
+        let mut csv = format!("episode,algorithm,seeds,{column}_mean,{column}_min,{column}_max\n");
+        let mut curves = Vec::new();
+        for (a, rs) in &runs {
+            let per_seed: Vec<Vec<f64>> = rs
+                .iter()
+                .map(|r| moving_average(&r.rows.iter().map(value).collect::<Vec<_>>()))
+                .collect();
+            let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
+            let stride = (len / 400).max(1);
+            let mut points = Vec::new();
+            for e in (0..len).filter(|e| e % stride == stride - 1 || *e + 1 == len) {
+                let values: Vec<f64> = per_seed.iter().map(|s| s[e]).collect();
+                let (mean, lo, hi) = spread(&values);
+                points.push(((e + 1) as f64, mean, lo, hi));
+                let _ = writeln!(csv, "{},{},{},{mean},{lo},{hi}", e + 1, a.name(), rs.len());
+            }
+            curves.push(Curve {
+                label: format!(
+                    "{} ({} seed{})",
+                    a.label(),
+                    rs.len(),
+                    if rs.len() == 1 { "" } else { "s" }
+                ),
+                points,
+            });
+            let tail: Vec<f64> = rs
+                .iter()
+                .map(|r| {
+                    let v: Vec<f64> = r.rows.iter().rev().take(100).map(value).collect();
+                    spread(&v).0
+                })
+                .collect();
+            let m4: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| {
+                    convergence_episode(&r.rows.iter().map(|x| x.reward).collect::<Vec<_>>())
+                })
+                .map(|e| e as f64)
+                .collect();
+            let (mean, lo, hi) = spread(&tail);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {mean:.3} | {lo:.3}-{hi:.3} | {:.0} |",
+                a.label(),
+                seeds_of(rs),
+                spread(&m4).0
+            );
+        }
+        plot::curves(&self.png(p), title, "episode", y_label, &curves)?;
+        self.write(p, &csv, &md)
+    }
+
+    fn table4(&self) -> anyhow::Result<()> {
+        let mut md = self.header(
+            "Table 4: inference time per decision step against the number of UAVs",
+            &[],
+        );
+        let _ = writeln!(
+            md,
+            "FA-EIMARL's decision step for the whole fleet (observations, FEN features, every \
+             actor), median of 5 x 500 calls (`terrasweep bench policy --uavs N`), networks of \
+             the preset's sizes.\n\n| UAVs | ours (ms) | paper (ms) |\n|---|---|---|"
+        );
+        let mut csv = String::from("uavs,inference_ms,paper_ms\n");
+        let mut groups = Vec::new();
+        for (i, &n) in FLEETS.iter().enumerate() {
+            let ms = self.inference_ms(Algorithm::FaEimarl, n)?;
+            let _ = writeln!(md, "| {n} | {ms:.4} | {} |", PAPER_TABLE4_MS[i]);
+            let _ = writeln!(csv, "{n},{ms},{}", PAPER_TABLE4_MS[i]);
+            groups.push((
+                format!("{n} UAVs"),
+                vec![Some(ms), Some(PAPER_TABLE4_MS[i])],
+            ));
+        }
+        self.bars_beside_paper(
+            Experiment::Table4,
+            "Table 4: inference per decision step",
+            "ms (log)",
+            &groups,
+            true,
+        )?;
+        self.write(Experiment::Table4, &csv, &md)
+    }
+
+    fn inference_ms(&self, algorithm: Algorithm, uavs: usize) -> anyhow::Result<f64> {
+        let mut scenario = self.eval_scenario(uavs)?;
+        scenario.fleet.uavs = uavs;
+        let device =
+            crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
+        Ok(
+            crate::bench::policy(algorithm, &self.options.preset, scenario, device)?
+                .inference_ms,
+        )
+    }
+
+    fn table5(&self) -> anyhow::Result<()> {
+        let mut all = Vec::new();
+        for &n in &FLEETS {
+            let runs = self.runs(Algorithm::FaEimarl, n)?;
+            if !runs.is_empty() {
+                all.push((n, runs));
+            }
+        }
+        if all.is_empty() {
+            bail!("no complete FA-EIMARL run of any fleet size yet");
+        }
+        let budget: Vec<(Algorithm, Vec<RunData>)> = all
+            .iter()
+            .map(|(_, r)| (Algorithm::FaEimarl, r.clone()))
+            .collect();
+        let mut md = self.header("Table 5: reward against the number of UAVs", &budget);
+        let _ = writeln!(
+            md,
+            "FA-EIMARL trained with each fleet size, flown on the held-out task spaces \
+             ({} episodes each). The total task reward is the reward per agent \
+             times the fleet; the paper's absolute rewards depend on unit choices it does not \
+             state (SPEC 11), so compare the trend.\n\n| UAVs | seeds | total reward | reward per agent | completion time (s) | coverage | paper total reward |\n|---|---|---|---|---|---|---|",
+            self.eval_episodes()
+        );
+        let mut csv = String::from(
+            "uavs,seeds,total_reward,reward_per_agent,completion_time_s,coverage,paper_total_reward\n",
+        );
+        let mut groups = Vec::new();
+        for (n, rs) in &all {
+            let h = self.held_out_over_seeds(rs)?;
+            let (per_agent, time, coverage) = (h.reward_per_agent, h.completion_s.0, h.coverage);
+            let paper = FLEETS
+                .iter()
+                .position(|f| f == n)
+                .map(|i| PAPER_TABLE5_REWARD[i]);
+            let total = per_agent * *n as f64;
+            let _ = writeln!(
+                md,
+                "| {n} | {} | {total:.1} | {per_agent:.1} | {time:.0} | {coverage:.3} | {} |",
+                seeds_of(rs),
+                paper.map_or("-".into(), |p| p.to_string())
+            );
+            let _ = writeln!(
+                csv,
+                "{n},{},{total},{per_agent},{time},{coverage},{}",
+                rs.len(),
+                paper.map_or(String::new(), |p| p.to_string())
+            );
+            groups.push((format!("{n} UAVs"), vec![Some(total), paper]));
+        }
+        self.bars_beside_paper(
+            Experiment::Table5,
+            "Table 5: total task reward against fleet size",
+            "reward",
+            &groups,
+            false,
+        )?;
+        self.write(Experiment::Table5, &csv, &md)
+    }
+
+    /// The DQPN pretrained for the experiments (`OUT/dqpn/`), trained now if missing.
+    fn dqpn_report(&self) -> anyhow::Result<crate::dqpn::DqpnReport> {
+        let dir = self.out().join("dqpn");
+        let path = dir.join("report.json");
+        if let Ok(text) = terrasweep_core::io::read_text(&path)
+            && let Ok(r) = serde_json::from_str(&text)
+        {
+            return Ok(r);
+        }
+        (self.say)("pretraining the DQPN");
+        let device =
+            crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
+        crate::train::pretrain_dqpn(
+            &self.options.preset,
+            &self.scenario,
+            0,
+            device,
+            &dir,
+            &mut |_| {},
+        )
+    }
+
+    fn table6(&self) -> anyhow::Result<()> {
+        let r = self.dqpn_report()?;
+        let mut md = self.header(
+            "Table 6: DQPN prediction against the exact computation",
+            &[],
+        );
+        let (predict_ms, exact_ms) = (r.predict_us / 1e3, r.exact_us / 1e3);
+        let _ = writeln!(
+            md,
+            "One DP's detection quality, as the simulator computes it: the DQPN's prediction \
+             against the exact evaluation of its 10,000 cells (`terrasweep pretrain dqpn`, \
+             {} epochs, held-out task spaces {:?}). Held-out MAE {:.4}, max error {:.4}.\n\n| approach | ours (ms) | paper (ms) |\n|---|---|---|\n| DQPN prediction | {predict_ms:.4} | 0.4442 |\n| direct computation | {exact_ms:.4} | 525.9 |\n\nSpeed-up: ours {:.1}x, the paper's 1184x.",
+            r.epochs,
+            self.options.preset.held_out_tiles,
+            r.mae,
+            r.max_error,
+            exact_ms / predict_ms.max(1e-12)
+        );
+        let csv = format!(
+            "approach,time_ms,paper_ms\ndqpn,{predict_ms},0.4442\nexact,{exact_ms},525.9\n"
+        );
+        let groups = vec![
+            (
+                "DQPN prediction".to_string(),
+                vec![Some(predict_ms), Some(0.4442)],
+            ),
+            (
+                "direct computation".to_string(),
+                vec![Some(exact_ms), Some(525.9)],
+            ),
+        ];
+        self.bars_beside_paper(
+            Experiment::Table6,
+            "Table 6: time per DP detection quality",
+            "ms (log)",
+            &groups,
+            true,
+        )?;
+        self.write(Experiment::Table6, &csv, &md)
+    }
+
+    fn fig10(&self) -> anyhow::Result<()> {
+        let r = self.dqpn_report()?;
+        let mut md = self.header("Figure 10: DQPN loss during training", &[]);
+        let _ = writeln!(
+            md,
+            "Mean squared error per epoch on the training samples and on the held-out task \
+             spaces. The paper shows the loss falling quickly and staying low. Ours after {} \
+             epochs: training MSE {:.5}, held-out MSE {:.5} (MAE {:.4}).",
+            r.epochs,
+            r.loss.last().map_or(f64::NAN, |l| l.0),
+            r.loss.last().map_or(f64::NAN, |l| l.1),
+            r.mae
+        );
+        let mut csv = String::from("epoch,train_mse,held_out_mse\n");
+        for (i, (a, b)) in r.loss.iter().enumerate() {
+            let _ = writeln!(csv, "{},{a},{b}", i + 1);
+        }
+        let curve = |label: &str, f: fn(&(f64, f64)) -> f64| Curve {
+            label: label.into(),
+            points: r
+                .loss
+                .iter()
+                .enumerate()
+                .map(|(i, l)| ((i + 1) as f64, f(l), f(l), f(l)))
+                .collect(),
+        };
+        plot::curves(
+            &self.png(Experiment::Fig10),
+            "Figure 10: DQPN loss",
+            "epoch",
+            "MSE",
+            &[curve("training", |l| l.0), curve("held out", |l| l.1)],
+        )?;
+        self.write(Experiment::Fig10, &csv, &md)
+    }
+
+    fn table7(&self) -> anyhow::Result<()> {
+        let runs = self.runs_of(&[Algorithm::FaEimarl])?;
+        let mut md = self.header("Table 7: the cost of elite imitation", &runs);
+        let _ = writeln!(
+            md,
+            "Each imitation flies one evaluation episode without exploration noise and blends \
+             the elite's parameters into every other actor (Eq. 39); its wall time is the \
+             `ei_overhead_s` column of `metrics.csv`. Parameters: those of one actor times the \
+             actors that copy it.\n\n| | imitations | mean overhead (ms) | parameters copied | total overhead (ms) | share of training time |\n|---|---|---|---|---|---|"
+        );
+        let mut csv = String::from(
+            "seed,imitations,mean_overhead_ms,parameters,total_overhead_ms,share_of_training\n",
+        );
+        let mut mean_ms = Vec::new();
+        let mut total_ms = Vec::new();
+        for r in &runs[0].1 {
+            let overheads: Vec<f64> = r
+                .rows
+                .iter()
+                .filter(|x| x.ei_elite.is_some())
+                .filter_map(|x| x.ei_overhead_s)
+                .collect();
+            let total = overheads.iter().sum::<f64>() * 1e3;
+            let mean = total / overheads.len().max(1) as f64;
+            let wall = r.rows.last().map_or(0.0, |x| x.wall_s);
+            let parameters = self.copied_parameters(&r.dir)?;
+            let _ = writeln!(
+                md,
+                "| seed {} | {} | {mean:.2} | {parameters} | {total:.1} | {:.3}% |",
+                r.spec.seed,
+                overheads.len(),
+                100.0 * total / 1e3 / wall.max(1e-9)
+            );
+            let _ = writeln!(
+                csv,
+                "{},{},{mean},{parameters},{total},{}",
+                r.spec.seed,
+                overheads.len(),
+                total / 1e3 / wall.max(1e-9)
+            );
+            mean_ms.push(mean);
+            total_ms.push(total);
+        }
+        let _ = writeln!(md, "| paper | - | 85.09 | 2300 | 872.2 | - |");
+        let _ = writeln!(csv, "paper,,85.09,2300,872.2,");
+        let groups = vec![
+            (
+                "mean overhead (ms)".to_string(),
+                vec![Some(spread(&mean_ms).0), Some(85.09)],
+            ),
+            (
+                "total overhead (ms)".to_string(),
+                vec![Some(spread(&total_ms).0), Some(872.2)],
+            ),
+        ];
+        self.bars_beside_paper(
+            Experiment::Table7,
+            "Table 7: elite imitation overhead",
+            "ms (log)",
+            &groups,
+            true,
+        )?;
+        self.write(Experiment::Table7, &csv, &md)
+    }
+
+    /// Parameters one imitation copies: one actor's, into every other actor.
+    fn copied_parameters(&self, dir: &Path) -> anyhow::Result<usize> {
+        let meta = super::policy_meta(dir).context("the run has no readable policy")?;
+        let feat = meta.fen.as_ref().map_or(0, |f| f.features);
+        let mut sizes = vec![meta.obs_len + feat];
+        sizes.extend(&meta.actor_hidden);
+        sizes.push(crate::replay::ACTION_LEN);
+        let per_actor: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
+        Ok(per_actor * meta.agents.saturating_sub(1))
+    }
+
+    fn table8(&self) -> anyhow::Result<()> {
+        let mut md = self.header(
+            "Table 8: inference time per decision step, per algorithm",
+            &[],
+        );
+        let _ = writeln!(
+            md,
+            "One decision step for the {} UAVs (observations, FEN features where the algorithm \
+             has them, every actor), median of 5 x 500 calls, networks of the preset's sizes. \
+             Target: under 0.1 ms for every algorithm.\n\n| algorithm | ours (ms) | paper (ms) |\n|---|---|---|",
+            self.fleet
+        );
+        let mut csv = String::from("algorithm,inference_ms,paper_ms\n");
+        let mut groups = Vec::new();
+        for a in COMPARISON {
+            let ms = self.inference_ms(a, self.fleet)?;
+            let paper = paper_table8_ms(a);
+            let _ = writeln!(
+                md,
+                "| {} | {ms:.4} | {} |",
+                a.label(),
+                paper.map_or("-".into(), |p| p.to_string())
+            );
+            let _ = writeln!(
+                csv,
+                "{},{ms},{}",
+                a.name(),
+                paper.map_or(String::new(), |p| p.to_string())
+            );
+            groups.push((a.label().to_string(), vec![Some(ms), paper]));
+        }
+        self.bars_beside_paper(
+            Experiment::Table8,
+            "Table 8: inference per decision step",
+            "ms (log)",
+            &groups,
+            true,
+        )?;
+        self.write(Experiment::Table8, &csv, &md)
+    }
+
+    fn fig9(&self) -> anyhow::Result<()> {
+        // The FEN of FA-EIMARL's first seed is the preset's, pretrained with seed 0; otherwise
+        // one is pretrained now.
+        let seeded = RunSpec {
+            algorithm: Algorithm::FaEimarl,
+            uavs: self.fleet,
+            seed: 0,
+            preset_fleet: true,
+        }
+        .dir(self.out())
+        .join("fen");
+        let dir = if seeded.join("report.json").is_file() {
+            seeded
+        } else {
+            self.out().join("fen")
+        };
+        let path = dir.join("report.json");
+        let report: crate::fen::FenReport = match terrasweep_core::io::read_text(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+        {
+            Some(r) => r,
+            None => {
+                (self.say)("pretraining the FEN");
+                let device = crate::device(crate::DeviceChoice::Cpu)
+                    .map_err(anyhow::Error::msg)?;
+                crate::train::pretrain_fen(
+                    &self.options.preset,
+                    &self.scenario,
+                    0,
+                    device,
+                    &dir,
+                    &mut |_| {},
+                )?
+                .1
+            }
+        };
+        let mut md = self.header(
+            "Figure 9: FEN cost against the number of sampled points",
+            &[],
+        );
+        let _ = writeln!(
+            md,
+            "One forward pass of the FEN for 4 UAVs against the points each UAV's array holds \
+             (`{}`). The paper: the cost grows less than linearly with the points and stays \
+             small beside the UAVs' inference time.\n\n| points | ours (us) |\n|---|---|",
+            path.display()
+        );
+        let mut csv = String::from("points,forward_us\n");
+        for (p, us) in &report.cost_us_by_points {
+            let _ = writeln!(md, "| {p} | {us:.1} |");
+            let _ = writeln!(csv, "{p},{us}");
+        }
+        let points: Vec<(f64, f64, f64, f64)> = report
+            .cost_us_by_points
+            .iter()
+            .map(|&(p, us)| (p as f64, us, us, us))
+            .collect();
+        plot::curves(
+            &self.png(Experiment::Fig9),
+            "Figure 9: FEN forward pass cost",
+            "sampled points",
+            "microseconds (4 UAVs)",
+            &[Curve {
+                label: "terrasweep".into(),
+                points,
+            }],
+        )?;
+        self.write(Experiment::Fig9, &csv, &md)
+    }
+
+    /// FA-EIMARL's first complete run: the policy the views fly.
+    fn view_policy(&self) -> anyhow::Result<RunData> {
+        self.runs(Algorithm::FaEimarl, self.fleet)?
+            .into_iter()
+            .next()
+            .context("no complete FA-EIMARL run yet")
+    }
+
+    fn fig12(&self) -> anyhow::Result<()> {
+        let run = self.view_policy()?;
+        let terrain = self
+            .held_out_terrains()
+            .into_iter()
+            .next()
+            .context("the preset holds no task space out")?;
+        let pilot = crate::policy::load_pilot(&run.dir).map_err(anyhow::Error::msg)?;
+        let mission =
+            evaluation::mission_over(&self.eval_scenario(self.fleet)?, &terrain, Path::new("."))?;
+        let flown = evaluation::fly_episodes(&mission, &pilot, 1, EVAL_SEED, true, &mut |_| {});
+        let Some((episode, Some(trajectory))) = flown.into_iter().next() else {
+            bail!("the flight recorded no trajectory");
+        };
+        let side = mission.terrain.size_m;
+        let posts = 200;
+        let heights: Vec<f32> = (0..posts)
+            .flat_map(|r| (0..posts).map(move |c| (r, c)))
+            .map(|(r, c)| {
+                let (x, y) = (
+                    (c as f64 + 0.5) * side / posts as f64,
+                    (r as f64 + 0.5) * side / posts as f64,
+                );
+                mission.terrain.elevation_m(x, y) as f32 + mission.terrain.base_elevation_m as f32
+            })
+            .collect();
+        let paths: Vec<(String, Vec<(f64, f64)>)> = trajectory
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                (
+                    format!("UAV {}", i + 1),
+                    t.iter().map(|p| (p.position_m.x, p.position_m.y)).collect(),
+                )
+            })
+            .collect();
+        let m = &episode.metrics;
+        let title = format!(
+            "Figure 12: {} over {terrain}, coverage {:.3}",
+            Algorithm::FaEimarl.label(),
+            m.coverage
+        );
+        plot::top_view(
+            &self.png(Experiment::Fig12),
+            &title,
+            &heights,
+            posts,
+            side,
+            &paths,
+        )?;
+        let mut md = self.header(
+            "Figure 12: trained trajectories over the elevation heatmap",
+            &[],
+        );
+        let _ = writeln!(
+            md,
+            "FA-EIMARL (`{}`, seed {}) flies held-out task space {terrain} from start seed \
+             {EVAL_SEED}: coverage {:.3}, completion time {}, {} redundant detections, {} \
+             fly-outs. Elevations are above the geoid. The paper's figure shows high coverage \
+             with little overlap, each UAV finding its own part of the task space. The \
+             trajectory is `fig12.csv` (`terrasweep export` turns it into a QGroundControl plan).",
+            run.dir.display(),
+            run.spec.seed,
+            m.coverage,
+            m.completion_time_s
+                .map_or("not reached".into(), |t| format!("{t:.0} s")),
+            m.redundant,
+            m.flyouts
+        );
+        self.write(Experiment::Fig12, &trajectory.to_csv(), &md)
+    }
+
+    fn fig13(&self) -> anyhow::Result<()> {
+        let run = self.view_policy()?;
+        let terrain = self
+            .held_out_terrains()
+            .into_iter()
+            .next()
+            .context("the preset holds no task space out")?;
+        let exe = std::env::current_exe().context("cannot find the terrasweep binary")?;
+        let png = self.png(Experiment::Fig13);
+        let start_at = (self.scenario.time.end_s * 0.5).round();
+        let policy = format!("policy:{}", run.dir.display());
+        let args: Vec<String> = [
+            "app",
+            "--render",
+            "offscreen",
+            "--planner",
+            &policy,
+            "--terrain",
+            &terrain,
+            "--view",
+            "3d",
+            "--start-at",
+            &start_at.to_string(),
+            "--size",
+            "1280x720",
+            "--out",
+            &png.display().to_string(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        (self.say)("rendering the 3D view");
+        let output = std::process::Command::new(&exe)
+            .args(&args)
+            .output()
+            .with_context(|| format!("cannot run {}", exe.display()))?;
+        if !output.status.success() {
+            bail!(
+                "the app's offscreen render failed ({}): {}",
+                output.status,
+                String::from_utf8_lossy(&output.stderr).trim()
+            );
+        }
+        let command = format!("terrasweep {}", args.join(" "));
+        let mut md = self.header("Figure 13: the 3D view of trained trajectories", &[]);
+        let _ = writeln!(
+            md,
+            "A headless render from the app (Vulkan, software rendering on a CPU-only machine): \
+             FA-EIMARL flying held-out task space {terrain}, {start_at:.0} s into the mission, \
+             with the coverage heatmap on the terrain. Made by `{command}`. The paper's figure \
+             shows the UAVs keeping a steady height over the changing elevation."
+        );
+        self.write(Experiment::Fig13, &format!("command\n\"{command}\"\n"), &md)
+    }
+}
+
+fn seeds_of(runs: &[RunData]) -> String {
+    runs.iter()
+        .map(|r| r.spec.seed.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The runs `plan` needs that are not complete, for a message.
+pub fn missing(plan: &super::Plan, options: &ExperimentOptions) -> Vec<String> {
+    plan.pending(options)
+        .iter()
+        .map(|(r, _)| r.label())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convergence_is_where_the_moving_average_settles_within_five_percent() {
+        let mut rewards: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        rewards.extend(std::iter::repeat_n(100.0, 200));
+        let e = convergence_episode(&rewards).unwrap();
+        // The moving average reaches 95 about 15 episodes after the plateau begins.
+        assert!((100..=120).contains(&e), "{e}");
+        assert_eq!(convergence_episode(&[5.0; 50]), Some(1));
+        assert_eq!(convergence_episode(&[]), None);
+    }
+
+    #[test]
+    fn a_moving_average_starts_short_and_then_spans_twenty_episodes() {
+        let values: Vec<f64> = (1..=40).map(f64::from).collect();
+        let ma = moving_average(&values);
+        assert_eq!(ma[0], 1.0);
+        assert_eq!(ma[1], 1.5);
+        assert_eq!(ma[39], (21..=40).sum::<i32>() as f64 / 20.0);
+    }
+}

@@ -1,0 +1,201 @@
+//! Every learner behind one face, for the trainer, the benchmarks and the policies: the
+//! off-policy ones (TD3 and DDPG in [`Td3`], SAC in [`Sac`]) learn from the replay buffer
+//! after every decision, MAPPO ([`Ppo`]) from its rollout storage when a round is over.
+
+use crate::config::{Algorithm, LearnerKind};
+use crate::preset::Preset;
+use crate::nn::{self, EnsembleMlp};
+use crate::ppo::Ppo;
+use crate::replay::{ACTION_LEN, Batch, Layout};
+use crate::rollout::DecisionRecord;
+use crate::sac::Sac;
+use crate::critic::UpdateStats;
+use crate::td3::Td3;
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use tch::{Device, Tensor};
+
+pub enum Learner {
+    Td3(Td3),
+    Sac(Sac),
+    Ppo(Ppo),
+}
+
+/// Decisions of a batch of environments: `obs` `[rows * agents * obs_len]` and `feat`
+/// `[rows * agents * feat_len]` to `[rows, agents, x]` tensors.
+pub fn decision_tensors(
+    layout: Layout,
+    obs: &[f32],
+    feat: &[f32],
+    device: Device,
+) -> (Tensor, Option<Tensor>) {
+    let rows = obs.len() / (layout.obs_len * layout.agents).max(1);
+    let shape = |w: usize| [rows as i64, layout.agents as i64, w as i64];
+    let o = nn::tensor(obs, &shape(layout.obs_len), device);
+    let f = (layout.feat_len > 0).then(|| nn::tensor(feat, &shape(layout.feat_len), device));
+    (o, f)
+}
+
+/// `[rows, agents, 3]` actions into one decision per UAV.
+fn write_actions(actions: &Tensor, out: &mut [[f64; 3]]) {
+    let v = nn::values(actions);
+    for (i, d) in out.iter_mut().enumerate() {
+        *d = [0, 1, 2].map(|c| v[i * ACTION_LEN + c] as f64);
+    }
+}
+
+impl Learner {
+    pub fn new(
+        algorithm: Algorithm,
+        preset: &Preset,
+        layout: Layout,
+        seed: u64,
+        device: Device,
+    ) -> Learner {
+        let config = preset.learner.clone();
+        match algorithm.learner() {
+            LearnerKind::Td3(variant) => {
+                Learner::Td3(Td3::new(config, variant, layout, seed, device))
+            }
+            LearnerKind::Sac => {
+                Learner::Sac(Sac::new(config, preset.sac.clone(), layout, seed, device))
+            }
+            LearnerKind::Ppo => {
+                Learner::Ppo(Ppo::new(config, preset.ppo.clone(), layout, seed, device))
+            }
+        }
+    }
+
+    pub fn actors(&self) -> &EnsembleMlp {
+        match self {
+            Learner::Td3(l) => &l.actors,
+            Learner::Sac(l) => &l.actors,
+            Learner::Ppo(l) => &l.actors,
+        }
+    }
+
+    pub fn layout(&self) -> Layout {
+        match self {
+            Learner::Td3(l) => l.layout(),
+            Learner::Sac(l) => l.layout(),
+            Learner::Ppo(l) => l.layout(),
+        }
+    }
+
+    pub fn updates(&self) -> u64 {
+        match self {
+            Learner::Td3(l) => l.updates(),
+            Learner::Sac(l) => l.updates(),
+            Learner::Ppo(l) => l.updates(),
+        }
+    }
+
+    /// Learns from the replay buffer after every decision (otherwise from its own rollouts,
+    /// once a round is over).
+    pub fn is_off_policy(&self) -> bool {
+        !matches!(self, Learner::Ppo(_))
+    }
+
+    /// Deterministic decisions for every UAV of a batch (`obs`, `feat` as the rollout gives
+    /// them).
+    pub fn greedy(&self, obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]) {
+        let layout = self.layout();
+        let device = self.device();
+        let (o, f) = decision_tensors(layout, obs, feat, device);
+        let input = crate::critic::actor_input(&o, f.as_ref());
+        let a = tch::no_grad(|| match self {
+            Learner::Td3(l) => l.act(&input),
+            Learner::Sac(l) => l.act(&input),
+            Learner::Ppo(l) => l.act(&input),
+        });
+        write_actions(&a.transpose(0, 1), out);
+    }
+
+    /// Exploring decisions: the deterministic ones plus Gaussian noise of `sigma` for TD3 and
+    /// DDPG, draws from the policy for SAC and PPO; every random number from `rng`.
+    pub fn explore(
+        &mut self,
+        obs: &[f32],
+        feat: &[f32],
+        sigma: f64,
+        rng: &mut ChaCha8Rng,
+        out: &mut [[f64; 3]],
+    ) {
+        let (layout, device) = (self.layout(), self.device());
+        match self {
+            Learner::Td3(_) => {
+                self.greedy(obs, feat, out);
+                for d in out.iter_mut() {
+                    for c in d.iter_mut() {
+                        *c = (*c + sigma * nn::normal(rng)).clamp(-1.0, 1.0);
+                    }
+                }
+            }
+            Learner::Sac(l) => {
+                let (o, f) = decision_tensors(layout, obs, feat, device);
+                let input = crate::critic::actor_input(&o, f.as_ref());
+                let a = tch::no_grad(|| l.explore(&input, rng));
+                write_actions(&a.transpose(0, 1), out);
+            }
+            Learner::Ppo(l) => {
+                let (o, f) = decision_tensors(layout, obs, feat, device);
+                write_actions(&l.explore(&o, f.as_ref(), rng), out);
+            }
+        }
+    }
+
+    fn device(&self) -> Device {
+        match self {
+            Learner::Td3(l) => l.device(),
+            Learner::Sac(l) => l.device(),
+            Learner::Ppo(l) => l.device(),
+        }
+    }
+
+    /// What followed an exploring decision (MAPPO stores it; the trainer keeps the
+    /// off-policy learners' transitions in the replay buffer).
+    pub fn observe(&mut self, record: &DecisionRecord) {
+        if let Learner::Ppo(l) = self {
+            l.observe(record);
+        }
+    }
+
+    /// One off-policy update from a sampled batch.
+    pub fn update(&mut self, batch: &Batch) -> UpdateStats {
+        match self {
+            Learner::Td3(l) => l.update(batch),
+            Learner::Sac(l) => l.update(batch),
+            Learner::Ppo(_) => UpdateStats::default(),
+        }
+    }
+
+    /// The end of a round: MAPPO's update over it.
+    pub fn finish_round(&mut self, rng: &mut ChaCha8Rng) -> Vec<UpdateStats> {
+        match self {
+            Learner::Ppo(l) => l.finish_round(rng),
+            _ => Vec::new(),
+        }
+    }
+
+    pub fn abandon_round(&mut self) {
+        if let Learner::Ppo(l) = self {
+            l.abandon_round();
+        }
+    }
+
+    pub fn named(&self) -> Vec<(String, Tensor)> {
+        match self {
+            Learner::Td3(l) => l.named(),
+            Learner::Sac(l) => l.named(),
+            Learner::Ppo(l) => l.named(),
+        }
+    }
+
+    pub fn load(&mut self, from: &HashMap<String, Tensor>) -> Result<(), String> {
+        match self {
+            Learner::Td3(l) => l.load(from),
+            Learner::Sac(l) => l.load(from),
+            Learner::Ppo(l) => l.load(from),
+        }
+    }
+}

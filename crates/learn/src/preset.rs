@@ -1,0 +1,307 @@
+//! Presets: a TOML file in `presets/` that says what it changes from the paper's Table 2 and
+//! why; `--preset quick|paper` names a bundled one, any other value is read as a path. The
+//! experiment's configuration, above the learners' (as BenchMARL keeps experiment, algorithm
+//! and model configurations apart).
+
+use crate::config::LearnerConfig;
+use crate::dqpn::DqpnConfig;
+use crate::elite::EliteConfig;
+use crate::fen::FenConfig;
+use crate::ppo::PpoConfig;
+use crate::sac::SacConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use terrasweep_core::scenario::{Scenario, ScenarioError};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preset {
+    pub name: String,
+    /// Training episodes unless `--episodes` says otherwise.
+    pub episodes: u64,
+    /// Fuji task spaces trained on (Algorithm 3 samples one per episode) and held out.
+    pub train_tiles: Vec<usize>,
+    pub held_out_tiles: Vec<usize>,
+    /// Episodes an experiment flies each trained policy on each held-out task space (from new
+    /// start positions each). Five told the best learners apart by less than their noise.
+    #[serde(default = "default_held_out_episodes")]
+    pub held_out_episodes: u64,
+    /// Each training task space is also flown with its relief multiplied by these factors
+    /// (vertical exaggeration: steeper slopes than the training task spaces have, none of the
+    /// held-out terrain). 1 alone: the task spaces as they are.
+    #[serde(default = "crate::dqpn::unexaggerated")]
+    pub train_relief_factors: Vec<f64>,
+    /// Environments flown side by side per round of training.
+    pub envs: usize,
+    /// Episodes between checkpoints.
+    pub checkpoint_every: u64,
+    /// Changes to the scenario the learners fly, as scenario TOML (merged key by key).
+    #[serde(default)]
+    pub scenario: toml::Table,
+    pub learner: LearnerConfig,
+    /// MASAC's entropy tuning (the rest of its learner is `[learner]`'s).
+    #[serde(default)]
+    pub sac: SacConfig,
+    /// MAPPO's rollout updates (learning rates, widths, gamma and reward scale are
+    /// `[learner]`'s).
+    #[serde(default)]
+    pub ppo: PpoConfig,
+    pub elite: EliteConfig,
+    pub fen: FenConfig,
+    pub dqpn: DqpnConfig,
+}
+
+fn default_held_out_episodes() -> u64 {
+    5
+}
+
+pub const QUICK: &str = include_str!("../../../presets/quick.toml");
+pub const PAPER: &str = include_str!("../../../presets/paper.toml");
+
+#[derive(Debug, thiserror::Error)]
+pub enum PresetError {
+    #[error("cannot read the preset {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("preset {name}: {message}")]
+    Invalid { name: String, message: String },
+    #[error("preset {name}: its [scenario] changes: {source}")]
+    Scenario { name: String, source: ScenarioError },
+}
+
+impl Preset {
+    /// `quick`, `paper`, or the path of a preset file.
+    pub fn named(name: &str) -> Result<Preset, PresetError> {
+        let text = match name {
+            "quick" => QUICK.to_string(),
+            "paper" => PAPER.to_string(),
+            path if path.ends_with(".toml") || Path::new(path).exists() => {
+                terrasweep_core::io::read_text(Path::new(path)).map_err(|source| PresetError::Io {
+                    path: path.into(),
+                    source,
+                })?
+            }
+            other => {
+                return Err(PresetError::Invalid {
+                    name: other.into(),
+                    message: "unknown preset: expected quick, paper or a preset file".into(),
+                });
+            }
+        };
+        Self::parse(name, &text)
+    }
+
+    pub fn parse(name: &str, text: &str) -> Result<Preset, PresetError> {
+        let invalid = |message: String| PresetError::Invalid {
+            name: name.into(),
+            message,
+        };
+        let preset: Preset =
+            toml::from_str(text).map_err(|e| invalid(e.to_string().trim_end().to_string()))?;
+        preset.validate().map_err(invalid)?;
+        preset.apply(&Scenario::default())?;
+        Ok(preset)
+    }
+
+    /// The preset training on `tiles` instead of its own task spaces (checked as its own are).
+    pub fn with_train_tiles(mut self, tiles: Vec<usize>) -> Result<Preset, PresetError> {
+        self.train_tiles = tiles;
+        self.validate().map_err(|message| PresetError::Invalid {
+            name: self.name.clone(),
+            message,
+        })?;
+        Ok(self)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let l = &self.learner;
+        let tiles = terrasweep_core::terrain::fuji::TILE_COUNT;
+        let (sac, ppo) = (&self.sac, &self.ppo);
+        let checks: [(&str, bool); 18] = [
+            ("episodes must be at least 1", self.episodes >= 1),
+            (
+                "train_tiles must name Fuji task spaces 0-9",
+                !self.train_tiles.is_empty() && self.train_tiles.iter().all(|&t| t < tiles),
+            ),
+            (
+                "held_out_tiles must name Fuji task spaces 0-9",
+                self.held_out_tiles.iter().all(|&t| t < tiles),
+            ),
+            ("envs must be 1 to 64", (1..=64).contains(&self.envs)),
+            (
+                "train_relief_factors must be 0.1 to 10",
+                relief_factors_are_valid(&self.train_relief_factors),
+            ),
+            (
+                "dqpn.relief_factors must be 0.1 to 10",
+                relief_factors_are_valid(&self.dqpn.relief_factors),
+            ),
+            (
+                "checkpoint_every must be at least 1",
+                self.checkpoint_every >= 1,
+            ),
+            (
+                "learner.gamma must be in (0, 1]",
+                l.gamma > 0.0 && l.gamma <= 1.0,
+            ),
+            (
+                "learner.actor_lr and critic_lr must be positive",
+                l.actor_lr > 0.0 && l.critic_lr > 0.0,
+            ),
+            (
+                "learner.batch must be at least 1 and at most learner.replay",
+                l.batch >= 1 && l.batch <= l.replay,
+            ),
+            (
+                "learner.actor_hidden and critic_hidden need at least one layer of 1 or more",
+                !l.actor_hidden.is_empty()
+                    && !l.critic_hidden.is_empty()
+                    && l.actor_hidden
+                        .iter()
+                        .chain(&l.critic_hidden)
+                        .all(|&w| w >= 1),
+            ),
+            (
+                "learner.policy_delay must be at least 1",
+                l.policy_delay >= 1,
+            ),
+            ("learner.xi must be in (0, 1]", l.xi > 0.0 && l.xi <= 1.0),
+            (
+                "sac needs alpha_lr > 0 and initial_alpha > 0",
+                sac.alpha_lr > 0.0 && sac.initial_alpha > 0.0,
+            ),
+            (
+                "ppo needs epochs and minibatches >= 1, clip in (0, 1), gae_lambda in [0, 1]",
+                ppo.epochs >= 1
+                    && ppo.minibatches >= 1
+                    && ppo.clip > 0.0
+                    && ppo.clip < 1.0
+                    && (0.0..=1.0).contains(&ppo.gae_lambda),
+            ),
+            (
+                "fen needs positive epochs, batch, features and flights",
+                self.fen.epochs >= 1
+                    && self.fen.batch >= 1
+                    && self.fen.features >= 1
+                    && self.fen.flights_per_tile >= 1
+                    && self.fen.samples_per_flight >= 1,
+            ),
+            (
+                "dqpn needs positive epochs, batch and samples",
+                self.dqpn.epochs >= 1 && self.dqpn.batch >= 1 && self.dqpn.samples_per_tile >= 1,
+            ),
+            (
+                "elite needs delta0 >= 1 and factors above 0",
+                self.elite.delta0 >= 1.0
+                    && self.elite.vartheta_factor > 0.0
+                    && self.elite.delta_factor > 0.0,
+            ),
+        ];
+        for (message, ok) in checks {
+            if !ok {
+                return Err(message.into());
+            }
+        }
+        Ok(())
+    }
+
+    /// `base` with the preset's `[scenario]` changes, validated.
+    pub fn apply(&self, base: &Scenario) -> Result<Scenario, PresetError> {
+        let fail = |source: ScenarioError| PresetError::Scenario {
+            name: self.name.clone(),
+            source,
+        };
+        let mut table = toml::Table::try_from(base).map_err(|e| {
+            fail(ScenarioError::Invalid(format!(
+                "cannot represent the scenario: {e}"
+            )))
+        })?;
+        merge(&mut table, &self.scenario);
+        let text =
+            toml::to_string(&table).map_err(|e| fail(ScenarioError::Invalid(e.to_string())))?;
+        Scenario::parse(&text).map_err(fail)
+    }
+}
+
+/// Merges `changes` into `into`, table by table.
+fn merge(into: &mut toml::Table, changes: &toml::Table) {
+    for (key, value) in changes {
+        match (into.get_mut(key), value) {
+            (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+            _ => {
+                into.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
+/// Vertical exaggerations a preset may train on: at least one, each 0.1 to 10.
+fn relief_factors_are_valid(factors: &[f64]) -> bool {
+    !factors.is_empty() && factors.iter().all(|f| (0.1..=10.0).contains(f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Algorithm;
+    use terrasweep_core::scenario::{ObservationLayout, VerticalControl};
+
+    #[test]
+    fn the_bundled_presets_parse_and_change_only_what_they_say() {
+        let quick = Preset::named("quick").unwrap();
+        let s = quick.apply(&Scenario::default()).unwrap();
+        assert_eq!(s.observation.layout, ObservationLayout::Extended);
+        assert_eq!(s.control.vertical, VerticalControl::Height);
+        let mut paper_reward = Scenario::default().reward;
+        paper_reward.height_penalty = terrasweep_core::scenario::HeightPenalty::Variation;
+        assert_eq!(
+            s.reward, paper_reward,
+            "the weights stay the paper's; only the height penalty takes Eq. 21's form"
+        );
+        assert_eq!(quick.train_relief_factors, vec![1.0, 1.4]);
+        let paper = Preset::named("paper").unwrap();
+        assert_eq!(
+            paper.apply(&Scenario::default()).unwrap(),
+            Scenario::default()
+        );
+        assert_eq!(paper.episodes, 10_000);
+        assert_eq!(paper.learner.actor_lr, 1e-5);
+        assert_eq!(paper.learner.replay, 1 << 16);
+    }
+
+    #[test]
+    fn bad_presets_and_algorithms_are_named() {
+        let err = Preset::named("fastest").unwrap_err().to_string();
+        assert!(err.contains("unknown preset"), "{err}");
+        let bad = QUICK.replace("episodes = ", "episodes = 0 #");
+        assert!(
+            Preset::parse("x", &bad)
+                .unwrap_err()
+                .to_string()
+                .contains("episodes")
+        );
+        let bad = format!("{QUICK}\n[scenario.fleet]\nuavs = 0\n");
+        assert!(Preset::parse("x", &bad).is_err());
+        let err = "ddpg".parse::<Algorithm>().unwrap_err();
+        assert!(err.contains("fa-eimarl") && err.contains("mappo"), "{err}");
+        for a in Algorithm::ALL {
+            assert_eq!(a.name().parse::<Algorithm>(), Ok(a));
+        }
+        assert_eq!("famarl".parse::<Algorithm>(), Ok(Algorithm::Famarl));
+    }
+
+    #[test]
+    fn dqpn_relief_factors_are_range_checked_like_the_training_ones() {
+        for factors in ["[0.0]", "[1.0, 50.0]", "[]"] {
+            let bad = QUICK.replace(
+                "relief_factors = [1.0, 1.4, 1.8]",
+                &format!("relief_factors = {factors}"),
+            );
+            assert_ne!(bad, QUICK, "the quick preset's DQPN relief factors moved");
+            let err = Preset::parse("x", &bad).unwrap_err().to_string();
+            assert!(err.contains("dqpn.relief_factors"), "{factors}: {err}");
+        }
+    }
+}

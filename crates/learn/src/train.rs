@@ -1,0 +1,1297 @@
+//! Training (Algorithm 3): pretrain the DQPN and the FEN when the run needs them and they are
+//! not there yet, then episode after episode on task spaces sampled from the training set:
+//! exploring decisions, transitions into the replay buffer and updates after every decision (the
+//! off-policy learners) or into the rollout storage and an update when the round is over
+//! (MAPPO), and elite imitation on its schedule. Metrics go to `metrics.csv` (one row per
+//! episode; for MAPPO `critic_loss` is its value loss); checkpoints
+//! hold everything an exact resume needs and are written atomically.
+
+use crate::checkpoint;
+use crate::config::Algorithm;
+use crate::preset::Preset;
+use crate::dqpn;
+use crate::elite::EliteSchedule;
+use crate::fen::{self, Fen};
+use crate::learner::Learner;
+use crate::nn;
+use crate::policy::{Policy, PolicyMeta};
+use crate::replay::{Layout, Replay, Transition};
+use crate::rollout::{DecisionRecord, Rollout};
+use crate::steering::{Adjustment, ChangeEvent, EventLog, Progress, Steer};
+use terrasweep_core::scenario::{RewardSection, Scenario};
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::batch::FinishedEpisode;
+use anyhow::{Context, bail};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+use tch::{Device, Tensor};
+
+
+/// Where a training started from the app writes its run, unless told otherwise.
+pub const TRAINING_DIR: &str = "runs/training";
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+pub const METRICS: &str = "metrics.csv";
+const CHECKPOINT_FORMAT: &str = "terrasweep-checkpoint";
+
+/// What a training run is.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub algorithm: Algorithm,
+    pub preset: Preset,
+    /// The mission to learn (its terrain is replaced by each training task space).
+    pub scenario: Scenario,
+    pub episodes: u64,
+    pub out: PathBuf,
+    pub seed: u64,
+    pub resume: bool,
+    pub device: Device,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRow {
+    pub episode: u64,
+    pub tile: String,
+    pub seed: u64,
+    /// M1: the episode's reward per agent (raw, as the simulator gives it).
+    pub reward: f64,
+    pub coverage: f64,
+    pub completion_time_s: Option<f64>,
+    pub steps: u64,
+    pub flyouts: u64,
+    pub collisions: u64,
+    pub redundant: u64,
+    /// Mean losses of the updates made during the episode.
+    pub critic_loss: Option<f64>,
+    pub actor_loss: Option<f64>,
+    pub updates: u64,
+    pub decisions: u64,
+    pub env_steps: u64,
+    pub ei_vartheta: Option<f64>,
+    pub ei_delta: Option<f64>,
+    /// The elite, when this episode imitated.
+    pub ei_elite: Option<usize>,
+    /// Wall time of the imitation (its evaluation episode and the copying), seconds.
+    pub ei_overhead_s: Option<f64>,
+    pub wall_s: f64,
+}
+
+const COLUMNS: &str = "episode,tile,seed,reward,coverage,completion_time_s,steps,flyouts,\
+                       collisions,redundant,critic_loss,actor_loss,updates,decisions,env_steps,\
+                       ei_vartheta,ei_delta,ei_elite,ei_overhead_s,wall_s";
+
+impl EpisodeRow {
+    fn csv(&self) -> String {
+        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            self.tile,
+            self.seed,
+            self.reward,
+            self.coverage,
+            opt(self.completion_time_s),
+            self.steps,
+            self.flyouts,
+            self.collisions,
+            self.redundant,
+            opt(self.critic_loss),
+            opt(self.actor_loss),
+            self.updates,
+            self.decisions,
+            self.env_steps,
+            opt(self.ei_vartheta),
+            opt(self.ei_delta),
+            self.ei_elite.map(|e| e.to_string()).unwrap_or_default(),
+            opt(self.ei_overhead_s),
+            self.wall_s,
+        )
+    }
+}
+
+pub struct Trainer {
+    options: TrainOptions,
+    tile_names: Vec<String>,
+    rollout: Rollout,
+    /// Flies elite imitation's evaluation episodes (its own seeds).
+    evaluation: Rollout,
+    learner: Learner,
+    fen: Option<Fen>,
+    /// The off-policy learners' transitions (MAPPO keeps its own rollouts).
+    replay: Option<Replay>,
+    elite: Option<EliteSchedule>,
+    explore_rng: ChaCha8Rng,
+    sample_rng: ChaCha8Rng,
+    episode: u64,
+    decisions: u64,
+    env_steps: u64,
+    wall_before_s: f64,
+    started: Instant,
+    /// `metrics.csv`, open for appending once the run is set up.
+    metrics: Option<std::fs::File>,
+    /// `events.csv`: the changes made while it ran.
+    events: Option<EventLog>,
+    /// Changes made and changes refused (with why) since the steering last heard of them.
+    unreported: (Vec<ChangeEvent>, Vec<String>),
+    obs_len: usize,
+}
+
+/// How a round of training ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Round {
+    /// Its episodes, as written to `metrics.csv`.
+    Finished(Vec<EpisodeRow>),
+    /// Given up when asked ([`Steer::Abandon`]): no rows; a checkpoint written now resumes with
+    /// the same episodes.
+    Abandoned,
+}
+
+/// The scenario over each Fuji task space of `tiles`, each also with its relief multiplied by
+/// every factor other than 1.
+fn fuji_missions(
+    scenario: &Scenario,
+    tiles: &[usize],
+    relief_factors: &[f64],
+) -> anyhow::Result<(Vec<Arc<Mission>>, Vec<String>)> {
+    let mut missions = Vec::new();
+    let mut names = Vec::new();
+    for &t in tiles {
+        let s = scenario.clone().over_terrain(&format!("fuji:{t}"));
+        let mission = Mission::new(s.clone(), Path::new("."))?;
+        for &factor in relief_factors {
+            if factor == 1.0 {
+                missions.push(Arc::new(mission.clone()));
+                names.push(format!("fuji:{t}"));
+            } else {
+                let terrain = Arc::new(mission.terrain.exaggerated(factor));
+                missions.push(Arc::new(Mission::with_terrain(
+                    s.clone(),
+                    terrain,
+                    Path::new("."),
+                )?));
+                names.push(format!("fuji:{t}x{factor}"));
+            }
+        }
+    }
+    Ok((missions, names))
+}
+
+impl Trainer {
+    /// Sets a run up in `options.out`: a fresh one, or with `resume` the one saved there.
+    pub fn new(options: TrainOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Trainer> {
+        let out = &options.out;
+        let checkpoint_path = out.join(CHECKPOINT);
+        if options.resume && !checkpoint_path.is_file() {
+            bail!(
+                "--resume: {} holds no checkpoint to resume from",
+                out.display()
+            );
+        }
+        if !options.resume && checkpoint_path.exists() {
+            bail!(
+                "{} already holds a training run: continue it with --resume, or choose another \
+                 --out",
+                out.display()
+            );
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        let preset = &options.preset;
+        let mut scenario = preset.apply(&options.scenario)?;
+
+        if preset.dqpn.use_in_training {
+            let model = ensure_dqpn(&options, &scenario, progress)?;
+            scenario.detection.use_dqpn = true;
+            scenario.detection.dqpn_model = model.to_string_lossy().into_owned();
+        }
+        let fen = if options.algorithm.uses_fen() {
+            Some(ensure_fen(&options, &scenario, progress)?)
+        } else {
+            None
+        };
+        let feat_len = fen.as_ref().map_or(0, Fen::features);
+
+        let (missions, tile_names) =
+            fuji_missions(&scenario, &preset.train_tiles, &preset.train_relief_factors)?;
+        let l = &preset.learner;
+        let rollout = Rollout::new(
+            missions.clone(),
+            preset.envs,
+            options.seed,
+            l.gamma,
+            feat_len,
+        )?;
+        let evaluation = Rollout::new(
+            missions,
+            1,
+            options.seed.wrapping_add(1 << 40),
+            l.gamma,
+            feat_len,
+        )?;
+        let obs_len = rollout.obs_len();
+        let layout = Layout {
+            agents: rollout.uavs_per_env(),
+            obs_len,
+            feat_len,
+        };
+        let learner = Learner::new(
+            options.algorithm,
+            preset,
+            layout,
+            options.seed,
+            options.device,
+        );
+        let replay = learner
+            .is_off_policy()
+            .then(|| Replay::new(layout, l.replay));
+        let elite = options
+            .algorithm
+            .uses_elite_imitation()
+            .then(|| EliteSchedule::new(&preset.elite));
+        let metrics_path = out.join(METRICS);
+        let mut trainer = Trainer {
+            tile_names,
+            rollout,
+            evaluation,
+            learner,
+            fen,
+            replay,
+            elite,
+            explore_rng: nn::rng(options.seed, 1),
+            sample_rng: nn::rng(options.seed, 2),
+            episode: 0,
+            decisions: 0,
+            env_steps: 0,
+            wall_before_s: 0.0,
+            started: Instant::now(),
+            metrics: None,
+            events: None,
+            unreported: (Vec::new(), Vec::new()),
+            obs_len,
+            options,
+        };
+        if trainer.options.resume {
+            trainer.restore(&checkpoint_path)?;
+            progress(&format!(
+                "resuming {} after episode {}",
+                trainer.options.out.display(),
+                trainer.episode
+            ));
+        } else {
+            trainer.write_run_description(&scenario)?;
+        }
+        trainer.metrics = Some(open_metrics(&metrics_path, trainer.episode)?);
+        let resumed_at = trainer.options.resume.then_some(trainer.decisions);
+        trainer.events = Some(EventLog::open(&trainer.options.out, resumed_at)?);
+        trainer.started = Instant::now();
+        Ok(trainer)
+    }
+
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    /// Episodes between checkpoints (the preset's).
+    pub fn checkpoint_every(&self) -> u64 {
+        self.options.preset.checkpoint_every
+    }
+
+    pub fn target_episodes(&self) -> u64 {
+        self.options.episodes
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.episode >= self.options.episodes
+    }
+
+    pub fn wall_s(&self) -> f64 {
+        self.wall_before_s + self.started.elapsed().as_secs_f64()
+    }
+
+    pub fn elite_schedule(&self) -> Option<&EliteSchedule> {
+        self.elite.as_ref()
+    }
+
+    pub fn elite_schedule_mut(&mut self) -> Option<&mut EliteSchedule> {
+        self.elite.as_mut()
+    }
+
+    /// The reward in force in the training environments.
+    pub fn reward_section(&self) -> RewardSection {
+        self.rollout.batch().envs()[0].reward_section()
+    }
+
+    /// New reward weights for every training environment, from their next step.
+    pub fn set_reward_section(&mut self, reward: RewardSection) {
+        self.rollout.batch_mut().set_reward_section(reward);
+        self.evaluation.batch_mut().set_reward_section(reward);
+    }
+
+    fn features_of(fen: &Option<Fen>, len: usize, device: Device, inputs: &[f32]) -> Vec<f32> {
+        match fen {
+            Some(f) => {
+                tch::no_grad(|| nn::values(&f.forward(&fen::inputs_tensor(inputs, len, device))))
+            }
+            None => Vec::new(),
+        }
+    }
+
+    /// One round: an episode in every training environment, learning as it goes, and elite
+    /// imitation when it is due. Returns the rows written to `metrics.csv`.
+    pub fn run_episode(&mut self) -> anyhow::Result<Vec<EpisodeRow>> {
+        match self.run_episode_steered(&mut |_| Vec::new())? {
+            Round::Finished(rows) => Ok(rows),
+            Round::Abandoned => Ok(Vec::new()),
+        }
+    }
+
+    /// A round as [`Trainer::run_episode`], asking `steer` before every decision what to change
+    /// or whether to give up. `steer` may block (a paused training waits inside it). A change
+    /// the trainer refuses (an elite value on a learner without elite imitation, a value out
+    /// of range) does not stop the training: the next [`Progress`] says why.
+    pub fn run_episode_steered(
+        &mut self,
+        steer: &mut dyn FnMut(&Progress) -> Vec<Steer>,
+    ) -> anyhow::Result<Round> {
+        let device = self.options.device;
+        let fen_len = self.rollout.fen_input_len();
+        let l = self.options.preset.learner.clone();
+        let mut stats = Vec::new();
+        let updates_before = self.learner.updates();
+        let round_start = self.rollout.batch().position();
+        {
+            let fen = &self.fen;
+            let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+            self.rollout.begin(&mut features);
+        }
+        let mut finished: Vec<FinishedEpisode> = Vec::new();
+        let (decisions_before, steps_before) = (self.decisions, self.env_steps);
+        while !self.rollout.all_done() {
+            let asked = steer(&self.progress());
+            self.unreported.0.clear();
+            self.unreported.1.clear();
+            for s in asked {
+                match s {
+                    Steer::Adjust(a) => {
+                        if let Err(e) = self.adjust(&a) {
+                            self.unreported.1.push(format!("{e:#}"));
+                        }
+                    }
+                    Steer::Abandon => {
+                        self.rollout.batch_mut().restore(round_start);
+                        self.learner.abandon_round();
+                        return Ok(Round::Abandoned);
+                    }
+                }
+            }
+            let fen = &self.fen;
+            let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+            let explore = &mut self.explore_rng;
+            let learner = &mut self.learner;
+            // Only off-policy learners warm up on uniform random decisions: an on-policy one
+            // must learn from its own policy's.
+            let warm = learner.is_off_policy() && self.decisions < l.warmup_decisions;
+            // Over the preset's episodes, not `--episodes`: a run resumed with a larger target
+            // keeps the schedule it started with.
+            let horizon = self.options.preset.episodes.max(1);
+            let progress = (self.episode as f64 / horizon as f64).min(1.0);
+            let sigma =
+                l.exploration_noise + (l.exploration_noise_final - l.exploration_noise) * progress;
+            let mut choose = |obs: &[f32], feat: &[f32], out: &mut [[f64; 3]]| {
+                if warm {
+                    for d in out.iter_mut() {
+                        *d = [0; 3].map(|_| explore.random_range(-1.0..=1.0));
+                    }
+                    return;
+                }
+                learner.explore(obs, feat, sigma, explore, out);
+            };
+            let record = self
+                .rollout
+                .decide(&mut choose, &mut features, &mut |_| {})?;
+            self.learner.observe(&record);
+            if let Some(replay) = self.replay.as_mut() {
+                store(replay, &record, self.obs_len, self.rollout.feat_len());
+            }
+            self.decisions += 1;
+            self.env_steps += record.env_steps;
+            finished.extend(record.finished);
+            if let Some(replay) = self.replay.as_mut()
+                && self.decisions >= l.warmup_decisions
+                && replay.len() >= l.batch
+            {
+                for _ in 0..l.updates_per_decision {
+                    let batch = replay.sample(&mut self.sample_rng, l.batch, device);
+                    stats.push(self.learner.update(&batch));
+                }
+            }
+        }
+        stats.extend(self.learner.finish_round(&mut self.sample_rng));
+        let critic_n = stats.len();
+        let critic_sum: f64 = stats.iter().map(|s| s.critic_loss).sum();
+        let actor: Vec<f64> = stats.iter().filter_map(|s| s.actor_loss).collect();
+        let mut rows = Vec::with_capacity(finished.len());
+        for f in &finished {
+            self.episode += 1;
+            rows.push(EpisodeRow {
+                episode: self.episode,
+                tile: self.tile_names[f.task].clone(),
+                seed: f.seed,
+                reward: f.metrics.reward_per_agent,
+                coverage: f.metrics.coverage,
+                completion_time_s: f.metrics.completion_time_s,
+                steps: f.metrics.steps,
+                flyouts: f.metrics.flyouts,
+                collisions: f.metrics.collisions,
+                redundant: f.metrics.redundant,
+                critic_loss: (critic_n > 0).then(|| critic_sum / critic_n as f64),
+                actor_loss: (!actor.is_empty())
+                    .then(|| actor.iter().sum::<f64>() / actor.len() as f64),
+                updates: self.learner.updates() - updates_before,
+                decisions: self.decisions - decisions_before,
+                env_steps: self.env_steps - steps_before,
+                ei_vartheta: self.elite.map(|e| e.vartheta),
+                ei_delta: self.elite.map(|e| e.delta),
+                ei_elite: None,
+                ei_overhead_s: None,
+                wall_s: 0.0,
+            });
+        }
+        if let Some(schedule) = self.elite
+            && schedule.due(self.episode)
+        {
+            let start = Instant::now();
+            let rewards = self.evaluation_rewards()?;
+            let imitation = self
+                .elite
+                .as_mut()
+                .map(|s| s.imitate(self.learner.actors(), &rewards));
+            if let (Some(row), Some(i)) = (rows.last_mut(), imitation) {
+                row.ei_elite = Some(i.elite);
+                row.ei_overhead_s = Some(start.elapsed().as_secs_f64());
+                row.ei_vartheta = self.elite.map(|e| e.vartheta);
+                row.ei_delta = self.elite.map(|e| e.delta);
+            }
+        }
+        let wall = self.wall_s();
+        let path = self.options.out.join(METRICS);
+        for row in &mut rows {
+            row.wall_s = wall;
+            if let Some(file) = self.metrics.as_mut() {
+                writeln!(file, "{}", row.csv())
+                    .and_then(|()| file.flush())
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
+        Ok(Round::Finished(rows))
+    }
+
+    /// Where the training stands, with the changes not reported yet (they are reported once:
+    /// the next call to `steer`, or [`Trainer::take_progress`], clears them).
+    fn progress(&self) -> Progress<'_> {
+        Progress {
+            episode: self.episode,
+            target_episodes: self.options.episodes,
+            decision: self.decisions,
+            reward: self.reward_section(),
+            elite: self.elite,
+            changes: &self.unreported.0,
+            refused: &self.unreported.1,
+        }
+    }
+
+    /// [`Progress`] between rounds, as `steer` would see it; clears what it reports.
+    pub fn take_progress<T>(&mut self, f: impl FnOnce(&Progress) -> T) -> T {
+        let t = f(&self.progress());
+        self.unreported.0.clear();
+        self.unreported.1.clear();
+        t
+    }
+
+    /// A steered round, then a checkpoint when the round crossed a multiple of the preset's
+    /// `checkpoint_every` or finished the run: the loop of `terrasweep train` and of the app's
+    /// training alike. A loop that stops before the run is finished checkpoints itself.
+    pub fn train_round(
+        &mut self,
+        steer: &mut dyn FnMut(&Progress) -> Vec<Steer>,
+    ) -> anyhow::Result<Round> {
+        let before = self.episode;
+        let round = self.run_episode_steered(steer)?;
+        let every = self.checkpoint_every().max(1);
+        if self.episode / every > before / every || self.is_finished() {
+            self.checkpoint()?;
+        }
+        Ok(round)
+    }
+
+    /// Applies a change now and logs it in `events.csv`; returns what it logged.
+    pub fn adjust(&mut self, adjustment: &Adjustment) -> anyhow::Result<Vec<ChangeEvent>> {
+        let (episode, decision) = (self.episode, self.decisions);
+        let event = move |parameter: &str, old: f64, new: f64| ChangeEvent {
+            episode,
+            decision,
+            parameter: parameter.to_string(),
+            old,
+            new,
+        };
+        let mut events = Vec::new();
+        match adjustment {
+            Adjustment::Reward(weight, value) => {
+                let range = weight.range();
+                if !(value.is_finite() && range.contains(value)) {
+                    bail!(
+                        "{} = {value} is out of range: allowed {} to {}",
+                        weight.name(),
+                        range.start(),
+                        range.end()
+                    );
+                }
+                let mut reward = self.reward_section();
+                let old = reward.weight(*weight);
+                if old != *value {
+                    *reward.weight_mut(*weight) = *value;
+                    events.push(event(weight.name(), old, *value));
+                    self.set_reward_section(reward);
+                }
+            }
+            Adjustment::Elite(parameter, value) => {
+                let Some(schedule) = self.elite.as_mut() else {
+                    bail!(
+                        "{} has no elite imitation to change",
+                        self.options.algorithm
+                    );
+                };
+                let old = schedule.get(*parameter);
+                schedule
+                    .set(*parameter, *value)
+                    .map_err(anyhow::Error::msg)?;
+                events.push(event(parameter.name(), old, *value));
+            }
+            Adjustment::ImitateNow => {
+                let Some(before) = self.elite else {
+                    bail!("{} has no elite imitation", self.options.algorithm);
+                };
+                if let Some(elite) = self.imitate_now()? {
+                    // For imitate_now, old is the vartheta it blended with, new the elite.
+                    events.push(event("imitate_now", before.vartheta, elite as f64));
+                    if let Some(after) = self.elite {
+                        events.push(event("ei_vartheta", before.vartheta, after.vartheta));
+                        events.push(event("ei_delta", before.delta, after.delta));
+                    }
+                }
+            }
+        }
+        if let Some(log) = self.events.as_mut() {
+            log.write(&events)?;
+        }
+        self.unreported.0.extend(events.iter().cloned());
+        Ok(events)
+    }
+
+    /// Elite imitation's evaluation episode: every actor without noise, each agent's step
+    /// rewards.
+    fn evaluation_rewards(&mut self) -> anyhow::Result<Vec<Vec<f64>>> {
+        let device = self.options.device;
+        let fen_len = self.evaluation.fen_input_len();
+        let fen = &self.fen;
+        let learner = &self.learner;
+        let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
+        let n = self.evaluation.uavs_per_env();
+        let mut rewards = vec![Vec::new(); n];
+        self.evaluation.begin(&mut features);
+        while !self.evaluation.all_done() {
+            self.evaluation.decide(
+                &mut |obs, feat, out| learner.greedy(obs, feat, out),
+                &mut features,
+                &mut |batch| {
+                    for (i, r) in batch.rewards().iter().enumerate() {
+                        rewards[i].push(*r);
+                    }
+                },
+            )?;
+        }
+        Ok(rewards)
+    }
+
+    /// Imitates the elite now, whatever the schedule says (it still advances).
+    pub fn imitate_now(&mut self) -> anyhow::Result<Option<usize>> {
+        if self.elite.is_none() {
+            return Ok(None);
+        }
+        let rewards = self.evaluation_rewards()?;
+        Ok(self
+            .elite
+            .as_mut()
+            .map(|s| s.imitate(self.learner.actors(), &rewards).elite))
+    }
+
+    fn meta(&self) -> serde_json::Value {
+        let l = self.learner.layout();
+        serde_json::json!({
+            "format": CHECKPOINT_FORMAT,
+            "version": 1,
+            "algorithm": self.options.algorithm,
+            "preset": self.options.preset.name,
+            "agents": l.agents,
+            "obs_len": l.obs_len,
+            "feat_len": l.feat_len,
+            "seed": self.options.seed,
+            "episode": self.episode,
+            "decisions": self.decisions,
+            "env_steps": self.env_steps,
+            "wall_s": self.wall_s(),
+            "elite": self.elite,
+            "reward": self.reward_section(),
+        })
+    }
+
+    /// Writes the checkpoint and the policy, each atomically.
+    pub fn checkpoint(&self) -> anyhow::Result<()> {
+        let mut tensors = self.learner.named();
+        if let Some(replay) = &self.replay {
+            tensors.extend(replay.named());
+        }
+        let words = |v: u128| Tensor::from_slice(&checkpoint::u128_words(v));
+        tensors.push(("rng.explore".into(), words(self.explore_rng.get_word_pos())));
+        tensors.push(("rng.sample".into(), words(self.sample_rng.get_word_pos())));
+        for (name, r) in [("rollout", &self.rollout), ("evaluation", &self.evaluation)] {
+            let p = r.batch().position();
+            tensors.push((
+                format!("{name}.episodes"),
+                Tensor::from_slice(&[p.episodes_started as i64]),
+            ));
+            tensors.push((format!("{name}.sampler"), words(p.sampler_word_pos)));
+        }
+        checkpoint::save(&self.options.out.join(CHECKPOINT), &tensors, &self.meta())?;
+        self.save_policy()?;
+        Ok(())
+    }
+
+    pub fn save_policy(&self) -> anyhow::Result<()> {
+        Policy::save(
+            &self.options.out,
+            &self.policy_meta(),
+            self.learner.actors(),
+            self.fen.as_ref(),
+        )?;
+        Ok(())
+    }
+
+    /// The policy as it stands, in memory, sharing nothing with the trainer (what the app
+    /// hands its mission while training goes on).
+    pub fn policy_snapshot(&self) -> Policy {
+        Policy::from_parts(
+            self.policy_meta(),
+            self.learner.actors().detached_copy(),
+            self.fen.as_ref().map(Fen::detached_copy),
+            self.options.device,
+        )
+    }
+
+    fn policy_meta(&self) -> PolicyMeta {
+        let scenario = &self.rollout.batch().envs()[0].scenario();
+        PolicyMeta {
+            format: crate::policy::FORMAT.into(),
+            version: crate::policy::VERSION,
+            algorithm: self.options.algorithm,
+            agents: self.learner.layout().agents,
+            obs_len: self.obs_len,
+            actor_hidden: self.options.preset.learner.actor_hidden.clone(),
+            fen: self.fen.as_ref().map(|_| self.options.preset.fen.clone()),
+            observation: scenario.observation.clone(),
+            control: scenario.control,
+            episodes_trained: self.episode,
+            preset: self.options.preset.name.clone(),
+            train_tiles: self.tile_names.clone(),
+        }
+    }
+
+    fn restore(&mut self, path: &Path) -> anyhow::Result<()> {
+        let (tensors, meta) = checkpoint::load(path)?;
+        let fail = |m: String| anyhow::anyhow!("{}: {m}", path.display());
+        let get = |key: &str| meta.get(key).cloned().unwrap_or(serde_json::Value::Null);
+        if get("format") != CHECKPOINT_FORMAT {
+            return Err(fail("not a terrasweep training checkpoint".into()));
+        }
+        let expected = self.meta();
+        for key in ["algorithm", "agents", "obs_len", "feat_len"] {
+            if get(key) != expected[key] {
+                return Err(fail(format!(
+                    "it was made by a run with {key} = {}, this run has {} (another algorithm, \
+                     fleet or observation)",
+                    get(key),
+                    expected[key]
+                )));
+            }
+        }
+        self.learner.load(&tensors).map_err(fail)?;
+        let t = |k: &str| {
+            tensors
+                .get(k)
+                .ok_or_else(|| fail(format!("it has no tensor {k}")))
+        };
+        if let Some(replay) = self.replay.as_mut() {
+            replay
+                .load(t("replay.data")?, t("replay.position")?)
+                .map_err(fail)?;
+        }
+        let word = |k: &str| checkpoint::word_pos(&tensors, k).map_err(fail);
+        self.explore_rng.set_word_pos(word("rng.explore")?);
+        self.sample_rng.set_word_pos(word("rng.sample")?);
+        for (name, r) in [
+            ("rollout", &mut self.rollout),
+            ("evaluation", &mut self.evaluation),
+        ] {
+            let episodes = checkpoint::int(&tensors, &format!("{name}.episodes")).map_err(fail)?;
+            let sampler =
+                checkpoint::word_pos(&tensors, &format!("{name}.sampler")).map_err(fail)?;
+            r.batch_mut().restore(terrasweep_core::sim::batch::BatchPosition {
+                episodes_started: episodes as u64,
+                sampler_word_pos: sampler,
+            });
+        }
+        let number = |k: &str| {
+            get(k)
+                .as_f64()
+                .ok_or_else(|| fail(format!("meta.json has no {k}")))
+        };
+        self.episode = number("episode")? as u64;
+        self.decisions = number("decisions")? as u64;
+        self.env_steps = number("env_steps")? as u64;
+        self.wall_before_s = number("wall_s")?;
+        if self.elite.is_some() {
+            self.elite = Some(
+                serde_json::from_value(get("elite"))
+                    .map_err(|e| fail(format!("its elite-imitation schedule: {e}")))?,
+            );
+        }
+        // The weights in force when it was saved (changed while it ran, perhaps); checkpoints
+        // from before they were kept go on with the preset's.
+        if !get("reward").is_null() {
+            let reward: RewardSection = serde_json::from_value(get("reward"))
+                .map_err(|e| fail(format!("its reward: {e}")))?;
+            self.set_reward_section(reward);
+        }
+        Ok(())
+    }
+
+    fn write_run_description(&self, scenario: &Scenario) -> anyhow::Result<()> {
+        let o = &self.options;
+        let description = serde_json::json!({
+            "algorithm": o.algorithm,
+            "seed": o.seed,
+            "episodes": o.episodes,
+            "device": format!("{:?}", o.device),
+            "preset": o.preset,
+            "scenario": scenario,
+            "train_tiles": self.tile_names,
+        });
+        let path = o.out.join("run.json");
+        terrasweep_core::io::write_atomically(
+            &path,
+            serde_json::to_string_pretty(&description)?.as_bytes(),
+        )
+        .with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    pub fn out(&self) -> &Path {
+        &self.options.out
+    }
+
+    /// The tensors of a checkpoint as a map (for tests that compare runs).
+    pub fn load_checkpoint(path: &Path) -> anyhow::Result<HashMap<String, Tensor>> {
+        Ok(checkpoint::load(path)?.0)
+    }
+}
+
+/// Puts the joint transition of every environment that decided into the replay buffer.
+fn store(replay: &mut Replay, r: &DecisionRecord, obs_len: usize, feat_len: usize) {
+    let n = r.decided.len().max(1);
+    let per_env = r.active.len() / n;
+    let (ol, fl) = (obs_len, feat_len);
+    for (e, &decided) in r.decided.iter().enumerate() {
+        if !decided {
+            continue;
+        }
+        let u = e * per_env..(e + 1) * per_env;
+        replay.push(&Transition {
+            obs: &r.obs[u.start * ol..u.end * ol],
+            feat: &r.feat[u.start * fl..u.end * fl],
+            actions: &r.decisions[u.start * 3..u.end * 3],
+            rewards: &r.rewards[u.clone()],
+            next_obs: &r.next_obs[u.start * ol..u.end * ol],
+            next_feat: &r.next_feat[u.start * fl..u.end * fl],
+            active: &r.active[u],
+            terminal: r.outcomes[e].terminated,
+            discount: r.discounts[e],
+        });
+    }
+}
+
+/// Opens `metrics.csv` for appending after `episode` rows: a fresh file with its header, or,
+/// on resume, the rows up to `episode` (anything after the checkpoint is dropped, so a run
+/// resumed after a crash has each episode once).
+fn open_metrics(path: &Path, episode: u64) -> anyhow::Result<std::fs::File> {
+    let mut text = format!("{COLUMNS}\n");
+    if episode > 0 {
+        let old = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {} to resume it", path.display()))?;
+        for line in old.lines().skip(1) {
+            let Some(Ok(n)) = line.split(',').next().map(str::parse::<u64>) else {
+                continue;
+            };
+            if n <= episode && line.split(',').count() == COLUMNS.split(',').count() {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+    }
+    terrasweep_core::io::write_atomically(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot append to {}", path.display()))
+}
+
+/// The DQPN of this run: `OUT/dqpn/dqpn.json`, trained now unless it is there.
+fn ensure_dqpn(
+    options: &TrainOptions,
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<PathBuf> {
+    let dir = options.out.join("dqpn");
+    let model = dir.join("dqpn.json");
+    if model.is_file() {
+        terrasweep_core::sim::dqpn::DqpnModel::load(&model)?;
+        return Ok(std::path::absolute(&model).unwrap_or(model));
+    }
+    progress("pretraining the DQPN");
+    pretrain_dqpn(
+        &options.preset,
+        scenario,
+        options.seed,
+        options.device,
+        &dir,
+        progress,
+    )?;
+    Ok(std::path::absolute(&model).unwrap_or(model))
+}
+
+/// Trains the DQPN on the preset's training tiles, measures it on the held-out ones and
+/// writes `dqpn.json`, `report.json` and `loss.csv` into `dir`.
+pub fn pretrain_dqpn(
+    preset: &Preset,
+    scenario: &Scenario,
+    seed: u64,
+    device: Device,
+    dir: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<dqpn::DqpnReport> {
+    let mut exact = scenario.clone();
+    exact.detection.use_dqpn = false;
+    let (mut train, _) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
+    for spec in &preset.dqpn.extra_terrains {
+        let mut s = exact.clone();
+        s.terrain.source = spec.clone();
+        train
+            .push(Arc::new(Mission::new(s, Path::new(".")).with_context(
+                || format!("the DQPN's extra terrain {spec:?}"),
+            )?));
+    }
+    let (held, _) = fuji_missions(&exact, &preset.held_out_tiles, &[1.0])?;
+    anyhow::ensure!(
+        !held.is_empty(),
+        "the preset holds no task space out to measure the DQPN on"
+    );
+    let epochs = preset.dqpn.epochs;
+    let (model, report) = dqpn::pretrain(&train, &held, &preset.dqpn, seed, device, &mut |e, l| {
+        progress(&format!("DQPN epoch {e}/{epochs}: MSE {l:.5}"))
+    })
+    .map_err(|e| anyhow::anyhow!("DQPN: {e}"))?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |name: &str, bytes: &[u8]| {
+        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
+            .with_context(|| format!("cannot write {}", dir.join(name).display()))
+    };
+    let mut curve = String::from("epoch,train_mse,held_out_mse\n");
+    for (i, (a, b)) in report.loss.iter().enumerate() {
+        curve.push_str(&format!("{},{a},{b}\n", i + 1));
+    }
+    write("loss.csv", curve.as_bytes())?;
+    write(
+        "report.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write("dqpn.json", model.to_json()?.as_bytes())?;
+    Ok(report)
+}
+
+const FEN_FILE: &str = "fen.safetensors";
+
+/// The FEN of this run: `OUT/fen/fen.safetensors`, pretrained now unless it is there.
+fn ensure_fen(
+    options: &TrainOptions,
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<Fen> {
+    let dir = options.out.join("fen");
+    let path = dir.join(FEN_FILE);
+    let preset = &options.preset;
+    if path.is_file() {
+        let (tensors, _) = checkpoint::load(&path)?;
+        let fen = Fen::new(
+            scenario.observation.terrain_points,
+            &preset.fen,
+            options.seed,
+            options.device,
+        );
+        fen::load_into(&fen, &tensors).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        return Ok(fen);
+    }
+    progress("pretraining the FEN");
+    let (fen, _) = pretrain_fen(
+        preset,
+        scenario,
+        options.seed,
+        options.device,
+        &dir,
+        progress,
+    )?;
+    Ok(fen)
+}
+
+/// Pretrains the FEN on the preset's training tiles and writes `fen.safetensors`,
+/// `report.json` and `loss.csv` into `dir`.
+pub fn pretrain_fen(
+    preset: &Preset,
+    scenario: &Scenario,
+    seed: u64,
+    device: Device,
+    dir: &Path,
+    progress: &mut dyn FnMut(&str),
+) -> anyhow::Result<(Fen, fen::FenReport)> {
+    let mut exact = scenario.clone();
+    exact.detection.use_dqpn = false;
+    let (train, names) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
+    let epochs = preset.fen.epochs;
+    let (fen, report) = fen::pretrain(&train, names, &preset.fen, seed, device, &mut |e, l| {
+        progress(&format!("FEN epoch {e}/{epochs}: loss {l:.4}"))
+    });
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let write = |name: &str, bytes: &[u8]| {
+        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
+            .with_context(|| format!("cannot write {}", dir.join(name).display()))
+    };
+    let mut curve = String::from("epoch,loss\n");
+    for (i, l) in report.loss.iter().enumerate() {
+        curve.push_str(&format!("{},{l}\n", i + 1));
+    }
+    write("loss.csv", curve.as_bytes())?;
+    write(
+        "report.json",
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    let meta = serde_json::json!({"format": "terrasweep-fen", "config": preset.fen,
+        "points": fen.points(), "report": report});
+    checkpoint::save(&dir.join(FEN_FILE), &fen.named(), &meta)?;
+    Ok((fen, report))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A preset small enough to train in seconds (the integration tests use it too).
+    pub const TINY: &str = include_str!("../../../tests/data/tiny-preset.toml");
+
+    struct Dir(PathBuf);
+
+    impl Drop for Dir {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
+    fn dir(name: &str) -> Dir {
+        let d =
+            std::env::temp_dir().join(format!("terrasweep-train-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        Dir(d)
+    }
+
+    fn options(out: &Path, algorithm: Algorithm, episodes: u64, resume: bool) -> TrainOptions {
+        TrainOptions {
+            algorithm,
+            preset: Preset::parse("tiny", TINY).unwrap(),
+            scenario: Scenario::default(),
+            episodes,
+            out: out.to_path_buf(),
+            seed: 3,
+            resume,
+            device: Device::Cpu,
+        }
+    }
+
+    fn train(out: &Path, episodes: u64, resume: bool) -> Vec<EpisodeRow> {
+        train_with(Algorithm::FaEimarl, out, episodes, resume)
+    }
+
+    fn train_with(
+        algorithm: Algorithm,
+        out: &Path,
+        episodes: u64,
+        resume: bool,
+    ) -> Vec<EpisodeRow> {
+        let mut t = Trainer::new(options(out, algorithm, episodes, resume), &mut |_| {}).unwrap();
+        // The loop `terrasweep train` runs: it checkpoints when due and at the end.
+        let mut rows = Vec::new();
+        while !t.is_finished() {
+            if let Round::Finished(r) = t.train_round(&mut |_| Vec::new()).unwrap() {
+                rows.extend(r);
+            }
+        }
+        rows
+    }
+
+    /// metrics.csv without its wall-clock columns.
+    fn metrics(out: &Path) -> Vec<String> {
+        let text = std::fs::read_to_string(out.join(METRICS)).unwrap();
+        let header: Vec<&str> = COLUMNS.split(',').collect();
+        text.lines()
+            .map(|l| {
+                l.split(',')
+                    .zip(&header)
+                    .filter(|(_, h)| !matches!(**h, "wall_s" | "ei_overhead_s"))
+                    .map(|(v, _)| v)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    }
+
+    #[test]
+    fn training_interrupted_and_resumed_equals_one_run_straight_through() {
+        let (straight, split) = (dir("straight"), dir("split"));
+        let rows = train(&straight.0, 6, false);
+        assert_eq!(rows.len(), 6);
+        assert!(
+            rows.iter().any(|r| r.ei_elite.is_some()),
+            "elite imitation ran"
+        );
+        assert!(rows.iter().any(|r| r.updates > 0), "the learner updated");
+        let tiles: std::collections::BTreeSet<_> = rows.iter().map(|r| r.tile.clone()).collect();
+        assert_eq!(tiles.len(), 2, "episodes sample both task spaces");
+
+        train(&split.0, 3, false);
+        // A run that died after its checkpoint leaves rows the checkpoint does not hold.
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(split.0.join(METRICS))
+            .unwrap();
+        writeln!(f, "4,fuji:0,123,half a line").unwrap();
+        train(&split.0, 6, true);
+        assert_eq!(metrics(&straight.0), metrics(&split.0));
+        let a = Trainer::load_checkpoint(&straight.0.join(CHECKPOINT)).unwrap();
+        let b = Trainer::load_checkpoint(&split.0.join(CHECKPOINT)).unwrap();
+        assert_eq!(a.len(), b.len());
+        for (name, t) in &a {
+            let same = t.size() == b[name].size() && t.equal(&b[name]);
+            assert!(same, "{name} differs");
+        }
+        // The policy flies: it was written beside the checkpoint.
+        let policy = crate::policy::LoadedPolicy::load(&straight.0).unwrap();
+        assert_eq!(policy.meta().episodes_trained, 6);
+    }
+
+    #[test]
+    fn every_baseline_trains_interrupted_and_resumed_as_one_run_straight_through() {
+        for algorithm in [
+            Algorithm::Matd3,
+            Algorithm::Maddpg,
+            Algorithm::Masac,
+            Algorithm::Mappo,
+        ] {
+            let (straight, split) = (dir("base-straight"), dir("base-split"));
+            let rows = train_with(algorithm, &straight.0, 4, false);
+            assert!(rows.iter().any(|r| r.updates > 0), "{algorithm} updated");
+            assert!(
+                rows.iter()
+                    .all(|r| r.ei_elite.is_none() && r.ei_delta.is_none())
+            );
+            train_with(algorithm, &split.0, 2, false);
+            train_with(algorithm, &split.0, 4, true);
+            assert_eq!(metrics(&straight.0), metrics(&split.0), "{algorithm}");
+            assert!(
+                !straight.0.join("fen").exists(),
+                "{algorithm} pretrained a FEN it does not use"
+            );
+        }
+    }
+
+    #[test]
+    fn the_saved_policy_decides_as_the_trainer_does() {
+        for algorithm in [
+            Algorithm::FaEimarl,
+            Algorithm::Maddpg,
+            Algorithm::Masac,
+            Algorithm::Mappo,
+        ] {
+            let out = dir("policy");
+            let mut t = Trainer::new(options(&out.0, algorithm, 2, false), &mut |_| {}).unwrap();
+            t.run_episode().unwrap();
+            t.run_episode().unwrap();
+            t.save_policy().unwrap();
+            let policy = crate::policy::Policy::load(&out.0, Device::Cpu).unwrap();
+            assert_eq!(policy.meta.algorithm, algorithm);
+            // Mid-episode: the UAVs have sensed terrain and moved.
+            let env = &t.rollout.batch().envs()[0];
+            let (obs, feat) = t.rollout.observations();
+            let mut trained = vec![[0.0; 3]; env.uav_count()];
+            t.learner.greedy(obs, feat, &mut trained);
+            let mut flown = vec![[0.0; 3]; env.uav_count()];
+            policy.decide(env, &mut flown);
+            for (a, b) in trained.iter().zip(&flown) {
+                for c in 0..3 {
+                    assert!(
+                        (a[c] - b[c]).abs() < 1e-5,
+                        "{algorithm}: {trained:?} vs {flown:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn changes_while_training_reach_the_trainer_are_logged_and_survive_a_resume() {
+        use crate::elite::EliteParameter;
+        use terrasweep_core::scenario::RewardWeight;
+        let out = dir("steer");
+        let mut t =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, false), &mut |_| {}).unwrap();
+        let paper = t.reward_section();
+        let wanted_pr = paper.pr * 2.0;
+        let mut asked = 0;
+        let round = t
+            .train_round(&mut |_| {
+                asked += 1;
+                match asked {
+                    2 => vec![
+                        Steer::Adjust(Adjustment::Reward(RewardWeight::Pr, wanted_pr)),
+                        Steer::Adjust(Adjustment::Reward(RewardWeight::A1, 3.0)),
+                        // The weight it has already: nothing to log.
+                        Steer::Adjust(Adjustment::Reward(RewardWeight::Pn, paper.pn)),
+                        Steer::Adjust(Adjustment::Elite(EliteParameter::Delta0, 4.0)),
+                    ],
+                    3 => vec![Steer::Adjust(Adjustment::ImitateNow)],
+                    _ => Vec::new(),
+                }
+            })
+            .unwrap();
+        assert!(matches!(round, Round::Finished(ref rows) if rows.len() == 1));
+        // Every training environment flies the new weights.
+        for env in t.rollout.batch().envs() {
+            assert_eq!(
+                (env.reward_section().pr, env.reward_section().a1),
+                (wanted_pr, 3.0)
+            );
+        }
+        let schedule = t.elite_schedule().copied().unwrap();
+        assert_eq!(schedule.imitations, 1, "imitate now ran");
+        assert_eq!((schedule.initial_delta(), schedule.delta), (4.0, 8.0));
+        let events = steering::read_events(&out.0.join(steering::EVENTS)).unwrap();
+        let names: Vec<&str> = events.iter().map(|e| e.parameter.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "pr",
+                "a1",
+                "ei_delta0",
+                "imitate_now",
+                "ei_vartheta",
+                "ei_delta"
+            ]
+        );
+        assert_eq!((events[0].old, events[0].new), (paper.pr, wanted_pr));
+        assert!(
+            events
+                .iter()
+                .all(|e| e.episode == 0 && (e.decision == 1 || e.decision == 2))
+        );
+
+        // Abandoned mid-round, checkpointed, resumed: the changed values carry over and the
+        // abandoned round's episode is flown again.
+        let mut asked = 0;
+        let round = t
+            .run_episode_steered(&mut |_| {
+                asked += 1;
+                if asked == 3 {
+                    vec![Steer::Abandon]
+                } else {
+                    Vec::new()
+                }
+            })
+            .unwrap();
+        assert_eq!(round, Round::Abandoned);
+        assert_eq!(t.episode(), 1);
+        t.checkpoint().unwrap();
+        let next_seed = {
+            let mut probe =
+                Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
+            probe.run_episode().unwrap()[0].seed
+        };
+        drop(t);
+        let resumed =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
+        assert_eq!(resumed.reward_section().pr, wanted.pr);
+        assert_eq!(resumed.elite_schedule().copied(), Some(schedule));
+        assert_eq!(
+            steering::read_events(&out.0.join(steering::EVENTS))
+                .unwrap()
+                .len(),
+            events.len()
+        );
+        let straight = dir("steer-straight");
+        let rows = train(&straight.0, 2, false);
+        assert_eq!(
+            next_seed, rows[1].seed,
+            "the abandoned episode is flown again"
+        );
+    }
+
+    #[test]
+    fn a_checkpoint_round_trip_is_exact() {
+        let out = dir("roundtrip");
+        train(&out.0, 3, false);
+        let first = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();
+        // Resuming loads every tensor; saving again at once writes the same ones.
+        let t = Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
+        assert_eq!(t.episode(), 3);
+        t.checkpoint().unwrap();
+        let again = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();
+        for (name, v) in &first {
+            assert!(v.equal(&again[name]), "{name} changed in the round trip");
+        }
+    }
+
+    #[test]
+    fn runs_refuse_what_would_lose_work_or_mix_runs() {
+        let out = dir("refuse");
+        let err = |o: TrainOptions| Trainer::new(o, &mut |_| {}).err().unwrap().to_string();
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, true));
+        assert!(e.contains("holds no checkpoint"), "{e}");
+        train(&out.0, 2, false);
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, false));
+        assert!(e.contains("--resume"), "{e}");
+        let e = err(options(&out.0, Algorithm::Eimarl, 3, true));
+        assert!(e.contains("algorithm"), "{e}");
+        std::fs::write(out.0.join(CHECKPOINT), b"garbage").unwrap();
+        let e = err(options(&out.0, Algorithm::FaEimarl, 3, true));
+        assert!(e.contains("checkpoint"), "{e}");
+    }
+}

@@ -1,0 +1,61 @@
+//! `--planner NAME`: a classical planner's name, or `policy:DIR` (a policy `terrasweep train`
+//! wrote). The command line only tells the two apart; loading a policy is the learners' job
+//! (`terrasweep_learn::policy::pilot_choice`), in `terrasweep-full`.
+
+use std::fmt;
+use std::str::FromStr;
+use terrasweep_core::planner::{POLICY_PREFIX, PilotChoice, PlannerKind};
+
+/// A `--planner` value, checked for its form: a planner's name, or `policy:DIR`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PilotName(String);
+
+impl PilotName {
+    pub fn lawnmower() -> PilotName {
+        PilotName(PlannerKind::Lawnmower.to_string())
+    }
+
+    /// Whether it names a learned policy (which only `terrasweep-full` can fly).
+    pub fn is_learned(&self) -> bool {
+        self.0.starts_with(POLICY_PREFIX)
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The classical planner it names; a policy needs the learners.
+    pub fn classical(&self) -> anyhow::Result<PilotChoice> {
+        match self.0.parse::<PlannerKind>() {
+            Ok(kind) => Ok(PilotChoice::Planner(kind)),
+            Err(_) => anyhow::bail!(
+                "--planner {}: flying a learned policy needs terrasweep-full (the learners)",
+                self.0
+            ),
+        }
+    }
+}
+
+impl FromStr for PilotName {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.strip_prefix(POLICY_PREFIX) {
+            Some("") => Err(format!(
+                "{s:?} names no folder: expected {POLICY_PREFIX}DIR, a policy `terrasweep \
+                 train` wrote"
+            )),
+            Some(_) => Ok(PilotName(s.to_string())),
+            None => s
+                .parse::<PlannerKind>()
+                .map(|_| PilotName(s.to_string()))
+                .map_err(|e| format!("{e} (or {POLICY_PREFIX}DIR, a policy `terrasweep train` wrote)")),
+        }
+    }
+}
+
+impl fmt::Display for PilotName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
