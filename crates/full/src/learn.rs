@@ -8,7 +8,8 @@ use terrasweep::cli::print_json;
 use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::preset::Preset;
 use terrasweep_learn::policy::{LoadedPolicy, PolicyMeta};
-use terrasweep_learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
+use terrasweep_learn::metrics::EpisodeRow;
+use terrasweep_learn::train::{Round, TrainOptions, Trainer};
 use terrasweep_learn::{DeviceChoice, device};
 use terrasweep_core::planner::evaluation::{EvalSummary, fly_episodes, mission_over};
 use terrasweep_core::scenario::Scenario;
@@ -52,7 +53,7 @@ pub fn pretrain(command: PretrainCommand) -> anyhow::Result<()> {
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("pretrain-{kind}")));
     let mut progress = quiet_progress(args.json);
     if kind == "dqpn" {
-        let r = terrasweep_learn::train::pretrain_dqpn(
+        let r = terrasweep_learn::pretrain::pretrain_dqpn(
             &preset,
             &scenario,
             args.seed,
@@ -77,7 +78,7 @@ pub fn pretrain(command: PretrainCommand) -> anyhow::Result<()> {
             r.predict_us, r.exact_us
         );
     } else {
-        let (_, r) = terrasweep_learn::train::pretrain_fen(
+        let (_, r) = terrasweep_learn::pretrain::pretrain_fen(
             &preset,
             &scenario,
             args.seed,

@@ -64,20 +64,15 @@ pub fn policy(
         feat_len: fen.as_ref().map_or(0, Fen::features),
     };
     let mut learner = Learner::new(algorithm, preset, layout, 0, device);
-    let meta = PolicyMeta {
-        format: crate::policy::FORMAT.into(),
-        version: crate::policy::VERSION,
+    let meta = PolicyMeta::new(
         algorithm,
-        agents: layout.agents,
-        obs_len: layout.obs_len,
-        actor_hidden: preset.learner.actor_hidden.clone(),
-        fen: fen.as_ref().map(|_| preset.fen.clone()),
-        observation: s.observation.clone(),
-        control: s.control,
-        episodes_trained: 0,
-        preset: preset.name.clone(),
-        train_tiles: Vec::new(),
-    };
+        preset,
+        &s,
+        layout,
+        fen.is_some(),
+        0,
+        Vec::new(),
+    );
     let actors = learner.actors().detached_copy();
     let policy = Policy::from_parts(meta, actors, fen, device);
     let mut decisions = vec![[0.0; 3]; env.uav_count()];

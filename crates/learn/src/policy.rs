@@ -6,12 +6,13 @@
 
 use crate::checkpoint;
 use crate::config::Algorithm;
+use crate::preset::Preset;
 use crate::fen::{self, Fen, FenConfig};
 use crate::actor::ActorHead;
 use crate::nn::{self, EnsembleMlp};
-use crate::replay::ACTION_LEN;
+use crate::replay::{ACTION_LEN, Layout};
 use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource, PlannerKind};
-use terrasweep_core::scenario::{ControlSection, ObservationSection};
+use terrasweep_core::scenario::{ControlSection, ObservationSection, Scenario};
 use terrasweep_core::sim::control::Controller;
 use terrasweep_core::sim::{Env, observation};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,36 @@ pub struct PolicyMeta {
     pub episodes_trained: u64,
     pub preset: String,
     pub train_tiles: Vec<String>,
+}
+
+impl PolicyMeta {
+    /// What a policy of `algorithm` says about itself: the layout's actors and observations,
+    /// flown with the scenario's observation and control, after `episodes_trained` episodes
+    /// of `preset` on `train_tiles`.
+    pub fn new(
+        algorithm: Algorithm,
+        preset: &Preset,
+        scenario: &Scenario,
+        layout: Layout,
+        with_fen: bool,
+        episodes_trained: u64,
+        train_tiles: Vec<String>,
+    ) -> PolicyMeta {
+        PolicyMeta {
+            format: FORMAT.into(),
+            version: VERSION,
+            algorithm,
+            agents: layout.agents,
+            obs_len: layout.obs_len,
+            actor_hidden: preset.learner.actor_hidden.clone(),
+            fen: with_fen.then(|| preset.fen.clone()),
+            observation: scenario.observation.clone(),
+            control: scenario.control,
+            episodes_trained,
+            preset: preset.name.clone(),
+            train_tiles,
+        }
+    }
 }
 
 pub struct Policy {

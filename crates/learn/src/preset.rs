@@ -11,6 +11,8 @@ use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use std::sync::Arc;
+use terrasweep_core::sim::Mission;
 use terrasweep_core::scenario::{Scenario, ScenarioError};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -240,6 +242,36 @@ fn merge(into: &mut toml::Table, changes: &toml::Table) {
 /// Vertical exaggerations a preset may train on: at least one, each 0.1 to 10.
 fn relief_factors_are_valid(factors: &[f64]) -> bool {
     !factors.is_empty() && factors.iter().all(|f| (0.1..=10.0).contains(f))
+}
+
+/// The scenario over each Fuji task space of `tiles`, each also with its relief multiplied by
+/// every factor other than 1.
+pub fn fuji_missions(
+    scenario: &Scenario,
+    tiles: &[usize],
+    relief_factors: &[f64],
+) -> anyhow::Result<(Vec<Arc<Mission>>, Vec<String>)> {
+    let mut missions = Vec::new();
+    let mut names = Vec::new();
+    for &t in tiles {
+        let s = scenario.clone().over_terrain(&format!("fuji:{t}"));
+        let mission = Mission::new(s.clone(), Path::new("."))?;
+        for &factor in relief_factors {
+            if factor == 1.0 {
+                missions.push(Arc::new(mission.clone()));
+                names.push(format!("fuji:{t}"));
+            } else {
+                let terrain = Arc::new(mission.terrain.exaggerated(factor));
+                missions.push(Arc::new(Mission::with_terrain(
+                    s.clone(),
+                    terrain,
+                    Path::new("."),
+                )?));
+                names.push(format!("fuji:{t}x{factor}"));
+            }
+        }
+    }
+    Ok((missions, names))
 }
 
 #[cfg(test)]

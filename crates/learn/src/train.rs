@@ -1,5 +1,5 @@
 //! Training (Algorithm 3): pretrain the DQPN and the FEN when the run needs them and they are
-//! not there yet, then episode after episode on task spaces sampled from the training set:
+//! not there yet (`pretrain`), then episode after episode on task spaces sampled from the training set:
 //! exploring decisions, transitions into the replay buffer and updates after every decision (the
 //! off-policy learners) or into the rollout storage and an update when the round is over
 //! (MAPPO), and elite imitation on its schedule. Metrics go to `metrics.csv` (one row per
@@ -8,8 +8,9 @@
 
 use crate::checkpoint;
 use crate::config::Algorithm;
-use crate::preset::Preset;
-use crate::dqpn;
+use crate::metrics::{self, EpisodeRow, METRICS};
+use crate::pretrain;
+use crate::preset::{Preset, fuji_missions};
 use crate::elite::EliteSchedule;
 use crate::fen::{self, Fen};
 use crate::learner::Learner;
@@ -19,16 +20,13 @@ use crate::replay::{Layout, Replay, Transition};
 use crate::rollout::{DecisionRecord, Rollout};
 use crate::steering::{Adjustment, ChangeEvent, EventLog, Progress, Steer};
 use terrasweep_core::scenario::{RewardSection, Scenario};
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::FinishedEpisode;
 use anyhow::{Context, bail};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::time::Instant;
 use tch::{Device, Tensor};
 
@@ -36,7 +34,6 @@ use tch::{Device, Tensor};
 /// Where a training started from the app writes its run, unless told otherwise.
 pub const TRAINING_DIR: &str = "runs/training";
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
-pub const METRICS: &str = "metrics.csv";
 const CHECKPOINT_FORMAT: &str = "terrasweep-checkpoint";
 
 /// What a training run is.
@@ -51,68 +48,6 @@ pub struct TrainOptions {
     pub seed: u64,
     pub resume: bool,
     pub device: Device,
-}
-
-/// One row of `metrics.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct EpisodeRow {
-    pub episode: u64,
-    pub tile: String,
-    pub seed: u64,
-    /// M1: the episode's reward per agent (raw, as the simulator gives it).
-    pub reward: f64,
-    pub coverage: f64,
-    pub completion_time_s: Option<f64>,
-    pub steps: u64,
-    pub flyouts: u64,
-    pub collisions: u64,
-    pub redundant: u64,
-    /// Mean losses of the updates made during the episode.
-    pub critic_loss: Option<f64>,
-    pub actor_loss: Option<f64>,
-    pub updates: u64,
-    pub decisions: u64,
-    pub env_steps: u64,
-    pub ei_vartheta: Option<f64>,
-    pub ei_delta: Option<f64>,
-    /// The elite, when this episode imitated.
-    pub ei_elite: Option<usize>,
-    /// Wall time of the imitation (its evaluation episode and the copying), seconds.
-    pub ei_overhead_s: Option<f64>,
-    pub wall_s: f64,
-}
-
-const COLUMNS: &str = "episode,tile,seed,reward,coverage,completion_time_s,steps,flyouts,\
-                       collisions,redundant,critic_loss,actor_loss,updates,decisions,env_steps,\
-                       ei_vartheta,ei_delta,ei_elite,ei_overhead_s,wall_s";
-
-impl EpisodeRow {
-    fn csv(&self) -> String {
-        let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
-            self.episode,
-            self.tile,
-            self.seed,
-            self.reward,
-            self.coverage,
-            opt(self.completion_time_s),
-            self.steps,
-            self.flyouts,
-            self.collisions,
-            self.redundant,
-            opt(self.critic_loss),
-            opt(self.actor_loss),
-            self.updates,
-            self.decisions,
-            self.env_steps,
-            opt(self.ei_vartheta),
-            opt(self.ei_delta),
-            self.ei_elite.map(|e| e.to_string()).unwrap_or_default(),
-            opt(self.ei_overhead_s),
-            self.wall_s,
-        )
-    }
 }
 
 pub struct Trainer {
@@ -152,36 +87,6 @@ pub enum Round {
     Abandoned,
 }
 
-/// The scenario over each Fuji task space of `tiles`, each also with its relief multiplied by
-/// every factor other than 1.
-fn fuji_missions(
-    scenario: &Scenario,
-    tiles: &[usize],
-    relief_factors: &[f64],
-) -> anyhow::Result<(Vec<Arc<Mission>>, Vec<String>)> {
-    let mut missions = Vec::new();
-    let mut names = Vec::new();
-    for &t in tiles {
-        let s = scenario.clone().over_terrain(&format!("fuji:{t}"));
-        let mission = Mission::new(s.clone(), Path::new("."))?;
-        for &factor in relief_factors {
-            if factor == 1.0 {
-                missions.push(Arc::new(mission.clone()));
-                names.push(format!("fuji:{t}"));
-            } else {
-                let terrain = Arc::new(mission.terrain.exaggerated(factor));
-                missions.push(Arc::new(Mission::with_terrain(
-                    s.clone(),
-                    terrain,
-                    Path::new("."),
-                )?));
-                names.push(format!("fuji:{t}x{factor}"));
-            }
-        }
-    }
-    Ok((missions, names))
-}
-
 impl Trainer {
     /// Sets a run up in `options.out`: a fresh one, or with `resume` the one saved there.
     pub fn new(options: TrainOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Trainer> {
@@ -205,12 +110,26 @@ impl Trainer {
         let mut scenario = preset.apply(&options.scenario)?;
 
         if preset.dqpn.use_in_training {
-            let model = ensure_dqpn(&options, &scenario, progress)?;
+            let model = pretrain::ensure_dqpn(
+                &options.out,
+                &options.preset,
+                &scenario,
+                options.seed,
+                options.device,
+                progress,
+            )?;
             scenario.detection.use_dqpn = true;
             scenario.detection.dqpn_model = model.to_string_lossy().into_owned();
         }
         let fen = if options.algorithm.uses_fen() {
-            Some(ensure_fen(&options, &scenario, progress)?)
+            Some(pretrain::ensure_fen(
+                &options.out,
+                &options.preset,
+                &scenario,
+                options.seed,
+                options.device,
+                progress,
+            )?)
         } else {
             None
         };
@@ -285,7 +204,7 @@ impl Trainer {
         } else {
             trainer.write_run_description(&scenario)?;
         }
-        trainer.metrics = Some(open_metrics(&metrics_path, trainer.episode)?);
+        trainer.metrics = Some(metrics::open(&metrics_path, trainer.episode)?);
         let resumed_at = trainer.options.resume.then_some(trainer.decisions);
         trainer.events = Some(EventLog::open(&trainer.options.out, resumed_at)?);
         trainer.started = Instant::now();
@@ -694,21 +613,15 @@ impl Trainer {
     }
 
     fn policy_meta(&self) -> PolicyMeta {
-        let scenario = &self.rollout.batch().envs()[0].scenario();
-        PolicyMeta {
-            format: crate::policy::FORMAT.into(),
-            version: crate::policy::VERSION,
-            algorithm: self.options.algorithm,
-            agents: self.learner.layout().agents,
-            obs_len: self.obs_len,
-            actor_hidden: self.options.preset.learner.actor_hidden.clone(),
-            fen: self.fen.as_ref().map(|_| self.options.preset.fen.clone()),
-            observation: scenario.observation.clone(),
-            control: scenario.control,
-            episodes_trained: self.episode,
-            preset: self.options.preset.name.clone(),
-            train_tiles: self.tile_names.clone(),
-        }
+        PolicyMeta::new(
+            self.options.algorithm,
+            &self.options.preset,
+            self.rollout.batch().envs()[0].scenario(),
+            self.learner.layout(),
+            self.fen.is_some(),
+            self.episode,
+            self.tile_names.clone(),
+        )
     }
 
     fn restore(&mut self, path: &Path) -> anyhow::Result<()> {
@@ -833,176 +746,6 @@ fn store(replay: &mut Replay, r: &DecisionRecord, obs_len: usize, feat_len: usiz
     }
 }
 
-/// Opens `metrics.csv` for appending after `episode` rows: a fresh file with its header, or,
-/// on resume, the rows up to `episode` (anything after the checkpoint is dropped, so a run
-/// resumed after a crash has each episode once).
-fn open_metrics(path: &Path, episode: u64) -> anyhow::Result<std::fs::File> {
-    let mut text = format!("{COLUMNS}\n");
-    if episode > 0 {
-        let old = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {} to resume it", path.display()))?;
-        for line in old.lines().skip(1) {
-            let Some(Ok(n)) = line.split(',').next().map(str::parse::<u64>) else {
-                continue;
-            };
-            if n <= episode && line.split(',').count() == COLUMNS.split(',').count() {
-                text.push_str(line);
-                text.push('\n');
-            }
-        }
-    }
-    terrasweep_core::io::write_atomically(path, text.as_bytes())
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    std::fs::OpenOptions::new()
-        .append(true)
-        .open(path)
-        .with_context(|| format!("cannot append to {}", path.display()))
-}
-
-/// The DQPN of this run: `OUT/dqpn/dqpn.json`, trained now unless it is there.
-fn ensure_dqpn(
-    options: &TrainOptions,
-    scenario: &Scenario,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<PathBuf> {
-    let dir = options.out.join("dqpn");
-    let model = dir.join("dqpn.json");
-    if model.is_file() {
-        terrasweep_core::sim::dqpn::DqpnModel::load(&model)?;
-        return Ok(std::path::absolute(&model).unwrap_or(model));
-    }
-    progress("pretraining the DQPN");
-    pretrain_dqpn(
-        &options.preset,
-        scenario,
-        options.seed,
-        options.device,
-        &dir,
-        progress,
-    )?;
-    Ok(std::path::absolute(&model).unwrap_or(model))
-}
-
-/// Trains the DQPN on the preset's training tiles, measures it on the held-out ones and
-/// writes `dqpn.json`, `report.json` and `loss.csv` into `dir`.
-pub fn pretrain_dqpn(
-    preset: &Preset,
-    scenario: &Scenario,
-    seed: u64,
-    device: Device,
-    dir: &Path,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<dqpn::DqpnReport> {
-    let mut exact = scenario.clone();
-    exact.detection.use_dqpn = false;
-    let (mut train, _) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
-    for spec in &preset.dqpn.extra_terrains {
-        let mut s = exact.clone();
-        s.terrain.source = spec.clone();
-        train
-            .push(Arc::new(Mission::new(s, Path::new(".")).with_context(
-                || format!("the DQPN's extra terrain {spec:?}"),
-            )?));
-    }
-    let (held, _) = fuji_missions(&exact, &preset.held_out_tiles, &[1.0])?;
-    anyhow::ensure!(
-        !held.is_empty(),
-        "the preset holds no task space out to measure the DQPN on"
-    );
-    let epochs = preset.dqpn.epochs;
-    let (model, report) = dqpn::pretrain(&train, &held, &preset.dqpn, seed, device, &mut |e, l| {
-        progress(&format!("DQPN epoch {e}/{epochs}: MSE {l:.5}"))
-    })
-    .map_err(|e| anyhow::anyhow!("DQPN: {e}"))?;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let write = |name: &str, bytes: &[u8]| {
-        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
-            .with_context(|| format!("cannot write {}", dir.join(name).display()))
-    };
-    let mut curve = String::from("epoch,train_mse,held_out_mse\n");
-    for (i, (a, b)) in report.loss.iter().enumerate() {
-        curve.push_str(&format!("{},{a},{b}\n", i + 1));
-    }
-    write("loss.csv", curve.as_bytes())?;
-    write(
-        "report.json",
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
-    write("dqpn.json", model.to_json()?.as_bytes())?;
-    Ok(report)
-}
-
-const FEN_FILE: &str = "fen.safetensors";
-
-/// The FEN of this run: `OUT/fen/fen.safetensors`, pretrained now unless it is there.
-fn ensure_fen(
-    options: &TrainOptions,
-    scenario: &Scenario,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<Fen> {
-    let dir = options.out.join("fen");
-    let path = dir.join(FEN_FILE);
-    let preset = &options.preset;
-    if path.is_file() {
-        let (tensors, _) = checkpoint::load(&path)?;
-        let fen = Fen::new(
-            scenario.observation.terrain_points,
-            &preset.fen,
-            options.seed,
-            options.device,
-        );
-        fen::load_into(&fen, &tensors).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        return Ok(fen);
-    }
-    progress("pretraining the FEN");
-    let (fen, _) = pretrain_fen(
-        preset,
-        scenario,
-        options.seed,
-        options.device,
-        &dir,
-        progress,
-    )?;
-    Ok(fen)
-}
-
-/// Pretrains the FEN on the preset's training tiles and writes `fen.safetensors`,
-/// `report.json` and `loss.csv` into `dir`.
-pub fn pretrain_fen(
-    preset: &Preset,
-    scenario: &Scenario,
-    seed: u64,
-    device: Device,
-    dir: &Path,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<(Fen, fen::FenReport)> {
-    let mut exact = scenario.clone();
-    exact.detection.use_dqpn = false;
-    let (train, names) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
-    let epochs = preset.fen.epochs;
-    let (fen, report) = fen::pretrain(&train, names, &preset.fen, seed, device, &mut |e, l| {
-        progress(&format!("FEN epoch {e}/{epochs}: loss {l:.4}"))
-    });
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let write = |name: &str, bytes: &[u8]| {
-        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
-            .with_context(|| format!("cannot write {}", dir.join(name).display()))
-    };
-    let mut curve = String::from("epoch,loss\n");
-    for (i, l) in report.loss.iter().enumerate() {
-        curve.push_str(&format!("{},{l}\n", i + 1));
-    }
-    write("loss.csv", curve.as_bytes())?;
-    write(
-        "report.json",
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
-    let meta = serde_json::json!({"format": "terrasweep-fen", "config": preset.fen,
-        "points": fen.points(), "report": report});
-    checkpoint::save(&dir.join(FEN_FILE), &fen.named(), &meta)?;
-    Ok((fen, report))
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -1062,7 +805,7 @@ pub(crate) mod tests {
     /// metrics.csv without its wall-clock columns.
     fn metrics(out: &Path) -> Vec<String> {
         let text = std::fs::read_to_string(out.join(METRICS)).unwrap();
-        let header: Vec<&str> = COLUMNS.split(',').collect();
+        let header: Vec<&str> = crate::metrics::COLUMNS.split(',').collect();
         text.lines()
             .map(|l| {
                 l.split(',')
@@ -1171,6 +914,7 @@ pub(crate) mod tests {
     fn changes_while_training_reach_the_trainer_are_logged_and_survive_a_resume() {
         use crate::elite::EliteParameter;
         use terrasweep_core::scenario::RewardWeight;
+        use crate::steering;
         let out = dir("steer");
         let mut t =
             Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, false), &mut |_| {}).unwrap();
@@ -1248,7 +992,7 @@ pub(crate) mod tests {
         drop(t);
         let resumed =
             Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
-        assert_eq!(resumed.reward_section().pr, wanted.pr);
+        assert_eq!(resumed.reward_section().pr, wanted_pr);
         assert_eq!(resumed.elite_schedule().copied(), Some(schedule));
         assert_eq!(
             steering::read_events(&out.0.join(steering::EVENTS))

@@ -13,7 +13,7 @@ use crate::worker::training::{
 use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
 use terrasweep_learn::steering::Adjustment;
-use terrasweep_learn::train::EpisodeRow;
+use terrasweep_learn::metrics::EpisodeRow;
 use bevy::prelude::*;
 use bevy_egui::egui;
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};

@@ -17,15 +17,22 @@ pub mod detection;
 pub mod dqpn;
 pub mod energy;
 pub mod kinematics;
+pub mod metrics;
 pub mod mission;
 pub mod observation;
 pub mod plots;
 pub mod reward;
+pub mod sensing;
+mod state;
 
 use crate::geometry::{Point3, Vector3, distance};
 use crate::scenario::FlightBand;
-use crate::scenario::{HeightPenalty, RewardSection, Scenario};
+use crate::scenario::{RewardSection, Scenario};
+pub use metrics::{CommMetrics, EpisodeMetrics};
+use metrics::Counters;
 pub use mission::{Mission, MissionError};
+pub use sensing::{FEN_HORIZONTAL_SCALE_M, FEN_VERTICAL_SCALE_M, fen_input_len};
+use sensing::SensedPoints;
 use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
 use crate::sim::energy::EnergyModel;
@@ -34,7 +41,7 @@ use crate::sim::reward::RewardTerms;
 use crate::terrain::TaskTerrain;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::sync::Arc;
 
 /// One UAV's state.
@@ -96,45 +103,6 @@ pub enum SimError {
     Mismatch(String),
 }
 
-/// The metrics of an episode so far (M1-M3 and the counters behind them).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeMetrics {
-    /// M2: mean of the visitation map.
-    pub coverage: f64,
-    /// M3: first time with coverage >= M_th; None while not reached.
-    pub completion_time_s: Option<f64>,
-    pub steps: u64,
-    /// M1: summed reward, averaged over the UAVs.
-    pub reward_per_agent: f64,
-    pub energy_j: Vec<f64>,
-    pub detections: u64,
-    pub redundant: u64,
-    pub flyouts: u64,
-    pub near_events: u64,
-    pub collisions: u64,
-    /// DPs with M(DP) >= Q_th.
-    pub sensed_plots: usize,
-    pub comm: CommMetrics,
-    /// Mean latency of the records that reached the base station.
-    pub record_latency_mean_s: Option<f64>,
-}
-
-impl EpisodeMetrics {
-    /// M3 as the paper reports it: the completion time, or T_end when coverage was not reached.
-    pub fn completion_or_end_s(&self, end_s: f64) -> f64 {
-        self.completion_time_s.unwrap_or(end_s)
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CommMetrics {
-    pub broadcasts_sent: u64,
-    pub broadcasts_received: u64,
-    pub records_delivered: u64,
-    pub records_relayed: u64,
-    pub records_lost: u64,
-}
-
 /// Scenario constants the step needs, resolved once per mission.
 #[derive(Debug, Clone)]
 struct Constants {
@@ -171,36 +139,6 @@ impl Constants {
     }
 }
 
-/// The terrain points (x, y, elevation, local metres) a UAV has sampled inside the DPs it
-/// detected, newest last, at most `capacity` (older ones are overwritten).
-#[derive(Debug, Clone)]
-struct SensedPoints {
-    points: Vec<[f32; 3]>,
-    next: usize,
-}
-
-impl SensedPoints {
-    fn reset(&mut self, ground: [f32; 3]) {
-        self.points.clear();
-        self.points.push(ground);
-        self.next = 0;
-    }
-
-    fn push(&mut self, p: [f32; 3], capacity: usize) {
-        if self.points.len() < capacity {
-            self.points.push(p);
-        } else {
-            self.points[self.next] = p;
-            self.next = (self.next + 1) % capacity;
-        }
-    }
-}
-
-/// The FEN's input scales: horizontal offsets and heights relative to the UAV are divided by
-/// these, so the points of the last few DPs are about [-1, 1].
-pub const FEN_HORIZONTAL_SCALE_M: f64 = 500.0;
-pub const FEN_VERTICAL_SCALE_M: f64 = 100.0;
-
 /// A simulated mission.
 #[derive(Debug, Clone)]
 pub struct Env {
@@ -231,15 +169,6 @@ pub struct Env {
     sensed: Vec<SensedPoints>,
     /// Draws the terrain points sampled at detections; seeded from the episode's seed.
     sensing_rng: ChaCha8Rng,
-}
-
-#[derive(Debug, Clone, Copy, Default)]
-struct Counters {
-    detections: u64,
-    redundant: u64,
-    flyouts: u64,
-    near_events: u64,
-    collisions: u64,
 }
 
 /// The base station's position over a mission's terrain.
@@ -449,10 +378,7 @@ impl Env {
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
             let deviation = uav.height_agl_m - self.k.band.mid_m();
-            t.height_m = match self.reward.height_penalty {
-                HeightPenalty::Deviation => deviation.abs(),
-                HeightPenalty::Variation => (deviation - self.height_dev_m[i]).abs(),
-            };
+            t.height_m = self.reward.height_penalty.term_m(deviation, self.height_dev_m[i]);
             self.height_dev_m[i] = deviation;
             self.counters.flyouts += moved.clamped as u64;
         }
@@ -474,26 +400,17 @@ impl Env {
 
         std::mem::swap(&mut self.nearest_m, &mut self.previous_nearest_m);
         self.update_nearest();
-        let (safety, collision) = (
-            self.reward.safety_distance_m,
-            self.reward.collision_distance_m,
-        );
         for i in 0..self.uavs.len() {
             if !self.uavs[i].active {
                 continue;
             }
-            let (d, before) = (self.nearest_m[i], self.previous_nearest_m[i]);
-            let t = &mut self.terms[i];
-            if d < safety {
-                self.counters.near_events += 1;
-                if before.is_finite() {
-                    t.near_m = (before - d).max(0.0);
-                }
-            }
-            if d < collision {
-                t.collision = 1.0;
-                self.counters.collisions += 1;
-            }
+            let (near, collided) = self.terms[i].set_proximity(
+                self.nearest_m[i],
+                self.previous_nearest_m[i],
+                &self.reward,
+            );
+            self.counters.near_events += near as u64;
+            self.counters.collisions += collided as u64;
         }
         for i in 0..self.uavs.len() {
             let was_active = self.uavs[i].active || self.terms[i].energy_j > 0.0;
@@ -747,67 +664,6 @@ impl Env {
         &self.observations[uav * len..(uav + 1) * len]
     }
 
-    /// Values in one UAV's FEN input: n_sample points (x, y, elevation) relative to the UAV,
-    /// then the time fraction k / K_end.
-    pub fn fen_input_len(&self) -> usize {
-        fen_input_len(self.k.terrain_points)
-    }
-
-    /// Writes UAV `uav`'s FEN input (SPEC 9) with the scenario's n_sample points.
-    pub fn write_fen_input(&self, uav: usize, out: &mut [f32]) {
-        self.write_fen_input_of(uav, self.k.terrain_points, out);
-    }
-
-    /// Writes UAV `uav`'s FEN input with `points` points: the terrain points it has sensed,
-    /// oldest first, relative to it and scaled by [`FEN_HORIZONTAL_SCALE_M`] and
-    /// [`FEN_VERTICAL_SCALE_M`]; with fewer sensed than asked for the sensed ones repeat (the
-    /// FEN max-pools over points, so a repeat adds nothing). Last, the time fraction.
-    pub fn write_fen_input_of(&self, uav: usize, points: usize, out: &mut [f32]) {
-        let p = self.uavs[uav].position_m;
-        let sensed = &self.sensed[uav];
-        // The ring's write position is its oldest point once it is full.
-        let count = sensed.points.len();
-        for (j, v) in out[..points * 3].chunks_exact_mut(3).enumerate() {
-            let q = sensed.points[(sensed.next + j) % count];
-            v[0] = ((q[0] as f64 - p[0]) / FEN_HORIZONTAL_SCALE_M) as f32;
-            v[1] = ((q[1] as f64 - p[1]) / FEN_HORIZONTAL_SCALE_M) as f32;
-            v[2] = ((q[2] as f64 - p[2]) / FEN_VERTICAL_SCALE_M) as f32;
-        }
-        out[points * 3] = self.time_fraction();
-    }
-
-    /// The FEN inputs of every UAV, one after the other.
-    pub fn write_fen_inputs(&self, out: &mut [f32]) {
-        let len = self.fen_input_len();
-        for (i, o) in out.chunks_exact_mut(len).enumerate() {
-            self.write_fen_input(i, o);
-        }
-    }
-
-    /// Values in the global state.
-    pub fn global_state_len(&self) -> usize {
-        self.visitation.len() + self.uavs.len() * 5 + 1
-    }
-
-    /// The true state for centralised critics and value functions, each value about [-1, 1]:
-    /// the true visitation map, then per UAV x, y, height offset from mid-band, battery
-    /// fraction and active (1 or 0), then the time fraction.
-    pub fn write_global_state(&self, out: &mut [f32]) {
-        let s = self.scenario();
-        let size = s.terrain.size_m;
-        let half_band = self.k.band.half_depth_m();
-        let plots = self.visitation.len();
-        out[..plots].copy_from_slice(&self.visitation);
-        for (u, o) in self.uavs.iter().zip(out[plots..].chunks_exact_mut(5)) {
-            o[0] = (u.position_m[0] / size * 2.0 - 1.0) as f32;
-            o[1] = (u.position_m[1] / size * 2.0 - 1.0) as f32;
-            o[2] = ((u.height_agl_m - self.k.band.mid_m()) / half_band) as f32;
-            o[3] = (u.battery_j / s.energy.battery_j) as f32;
-            o[4] = u.active as u8 as f32;
-        }
-        out[plots + self.uavs.len() * 5] = self.time_fraction();
-    }
-
     /// k / K_end.
     pub fn time_fraction(&self) -> f32 {
         (self.step as f64 / self.k.end_step as f64) as f32
@@ -817,44 +673,12 @@ impl Env {
         &self.network.counters
     }
 
-    pub fn metrics(&self) -> EpisodeMetrics {
-        let c = &self.network.counters;
-        let n = self.uavs.len() as f64;
-        let q_th = self.mission.scenario.detection.quality_threshold as f32;
-        let reached = c.records_delivered + c.records_relayed;
-        EpisodeMetrics {
-            coverage: self.coverage(),
-            completion_time_s: self.completion_time_s(),
-            steps: self.step,
-            reward_per_agent: self.reward_sums.iter().sum::<f64>() / n,
-            energy_j: self.uavs.iter().map(|u| u.energy_used_j).collect(),
-            detections: self.counters.detections,
-            redundant: self.counters.redundant,
-            flyouts: self.counters.flyouts,
-            near_events: self.counters.near_events,
-            collisions: self.counters.collisions,
-            sensed_plots: self.visitation.iter().filter(|&&m| m >= q_th).count(),
-            comm: CommMetrics {
-                broadcasts_sent: c.broadcasts_sent,
-                broadcasts_received: c.broadcasts_received,
-                records_delivered: c.records_delivered,
-                records_relayed: c.records_relayed,
-                records_lost: c.records_lost,
-            },
-            record_latency_mean_s: (reached > 0)
-                .then(|| c.record_latency_total_steps as f64 * self.k.step_s / reached as f64),
-        }
-    }
-}
-
-/// Values in a FEN input of `points` points.
-pub fn fen_input_len(points: usize) -> usize {
-    points * 3 + 1
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::HeightPenalty;
     use std::path::Path;
 
     /// A mission over flat ground with the UAVs started where the test says.

@@ -2,7 +2,7 @@
 //! apart from the weights (the scenario's `[reward]` section) so a weight changed mid-mission
 //! applies from the next step and the episode's terms can be re-weighted at any time.
 
-use crate::scenario::RewardSection;
+use crate::scenario::{HeightPenalty, RewardSection};
 use serde::Serialize;
 
 /// One UAV's raw reward terms for one step (or summed over steps), unweighted.
@@ -33,6 +33,38 @@ impl RewardTerms {
         self.near_m += t.near_m;
         self.collision += t.collision;
         self.energy_j += t.energy_j;
+    }
+}
+
+impl RewardTerms {
+    /// The proximity terms of a UAV whose nearest other UAV is `nearest_m` away, `before_m` a
+    /// step ago (infinite: none): [d < d_safety] max(0, d(k-1) - d(k)), and [d < d_collision].
+    /// Returns whether it came near and whether it collided, for the episode's counters.
+    pub fn set_proximity(
+        &mut self,
+        nearest_m: f64,
+        before_m: f64,
+        reward: &RewardSection,
+    ) -> (bool, bool) {
+        let near = nearest_m < reward.safety_distance_m;
+        if near && before_m.is_finite() {
+            self.near_m = (before_m - nearest_m).max(0.0);
+        }
+        let collided = nearest_m < reward.collision_distance_m;
+        if collided {
+            self.collision = 1.0;
+        }
+        (near, collided)
+    }
+}
+
+impl HeightPenalty {
+    /// The height term of a UAV `deviation_m` off mid-band, `previous_m` the step before.
+    pub fn term_m(self, deviation_m: f64, previous_m: f64) -> f64 {
+        match self {
+            HeightPenalty::Deviation => deviation_m.abs(),
+            HeightPenalty::Variation => (deviation_m - previous_m).abs(),
+        }
     }
 }
 

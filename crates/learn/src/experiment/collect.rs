@@ -8,82 +8,21 @@ use super::plot::{self, Curve};
 use super::{
     ABLATION, COMPARISON, Experiment, ExperimentOptions, FLEETS, Provenance, RunSpec, RunState,
 };
+use super::eval_cache::{EvalCache, EvalKey};
+use super::paper;
+use super::stats::{WINDOW, convergence_episode, moving_average, spread};
+use crate::metrics::{MetricsRow, read_metrics};
 use crate::config::Algorithm;
 use terrasweep_core::planner::evaluation::{self, EvalSummary};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
 use anyhow::{Context, bail};
-use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Held-out evaluation's first start seed (`eval`'s default); the episodes per task space are
 /// the preset's `held_out_episodes`.
 pub use terrasweep_core::planner::evaluation::EVAL_SEED;
-const EVAL_CACHE: &str = "eval-held-out.json";
-/// Episodes of the moving average the curves and M4 use (SPEC 10).
-const WINDOW: usize = 20;
-
-/// The columns of `metrics.csv` the products read.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MetricsRow {
-    pub episode: u64,
-    pub reward: f64,
-    pub coverage: f64,
-    pub env_steps: u64,
-    pub ei_elite: Option<usize>,
-    pub ei_overhead_s: Option<f64>,
-    pub wall_s: f64,
-}
-
-/// A run's `metrics.csv`, by column name.
-pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<MetricsRow>> {
-    let path = dir.join(crate::train::METRICS);
-    let text =
-        terrasweep_core::io::read_text(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let column = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .with_context(|| format!("{} has no column {name}", path.display()))
-    };
-    let (episode, reward, coverage, env_steps, elite, overhead, wall) = (
-        column("episode")?,
-        column("reward")?,
-        column("coverage")?,
-        column("env_steps")?,
-        column("ei_elite")?,
-        column("ei_overhead_s")?,
-        column("wall_s")?,
-    );
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let cells: Vec<&str> = line.split(',').collect();
-        let bad = || anyhow::anyhow!("{} line {}: not a metrics row", path.display(), i + 2);
-        let cell = |k: usize| cells.get(k).copied().ok_or_else(bad);
-        let number = |k: usize| -> anyhow::Result<f64> { cell(k)?.parse().map_err(|_| bad()) };
-        let optional = |k: usize| -> anyhow::Result<Option<f64>> {
-            let c = cell(k)?;
-            if c.is_empty() {
-                Ok(None)
-            } else {
-                c.parse().map(Some).map_err(|_| bad())
-            }
-        };
-        rows.push(MetricsRow {
-            episode: number(episode)? as u64,
-            reward: number(reward)?,
-            coverage: number(coverage)?,
-            env_steps: number(env_steps)? as u64,
-            ei_elite: optional(elite)?.map(|e| e as usize),
-            ei_overhead_s: optional(overhead)?,
-            wall_s: number(wall)?,
-        });
-    }
-    Ok(rows)
-}
 
 /// A complete run and its learning curve.
 #[derive(Debug, Clone)]
@@ -91,20 +30,6 @@ struct RunData {
     spec: RunSpec,
     dir: PathBuf,
     rows: Vec<MetricsRow>,
-}
-
-/// Cached held-out evaluation of a policy.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct EvalCache {
-    episodes_trained: u64,
-    episodes: u64,
-    seed: u64,
-    /// The held-out task spaces flown ([`Collector::held_out_terrain_key`]); none in caches
-    /// written before it was kept, which are flown again.
-    #[serde(default)]
-    terrain_key: Option<String>,
-    tiles: Vec<EvalSummary>,
-    overall: EvalSummary,
 }
 
 /// Held-out figures of several seeds' runs: means (completion time: mean, min, max) and the
@@ -128,70 +53,6 @@ pub struct Collector<'a> {
     /// [`Collector::held_out_terrain_key`], made on first use: the same for every run.
     held_out_terrain_key: std::cell::OnceCell<String>,
 }
-
-/// Mean, minimum and maximum.
-fn spread(values: &[f64]) -> (f64, f64, f64) {
-    let n = values.len().max(1) as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    (mean, lo, hi)
-}
-
-/// The 20-episode moving average (shorter at the start).
-fn moving_average(values: &[f64]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(values.len());
-    let mut sum = 0.0;
-    for (i, v) in values.iter().enumerate() {
-        sum += v;
-        if i >= WINDOW {
-            sum -= values[i - WINDOW];
-        }
-        out.push(sum / (i + 1).min(WINDOW) as f64);
-    }
-    out
-}
-
-/// M4: the first episode after which the moving average of M1 stays within 5% of its final
-/// value.
-pub fn convergence_episode(rewards: &[f64]) -> Option<u64> {
-    let ma = moving_average(rewards);
-    let last = *ma.last()?;
-    let tolerance = 0.05 * last.abs();
-    let mut first = ma.len();
-    for (i, v) in ma.iter().enumerate().rev() {
-        if (v - last).abs() > tolerance {
-            break;
-        }
-        first = i;
-    }
-    Some(first as u64 + 1)
-}
-
-fn paper_table3(a: Algorithm) -> Option<(f64, &'static str)> {
-    match a {
-        Algorithm::FaEimarl => Some((1236.0, "1236")),
-        Algorithm::Matd3 => Some((1839.0, "1839")),
-        Algorithm::Maddpg => Some((1842.0, "1842")),
-        Algorithm::Masac => Some((1927.0, "1927")),
-        Algorithm::Mappo => Some((2000.0, "> 2000")),
-        _ => None,
-    }
-}
-
-fn paper_table8_ms(a: Algorithm) -> Option<f64> {
-    match a {
-        Algorithm::FaEimarl => Some(34.76),
-        Algorithm::Matd3 => Some(172.74),
-        Algorithm::Maddpg => Some(162.39),
-        Algorithm::Masac => Some(320.21),
-        Algorithm::Mappo => Some(59.79),
-        _ => None,
-    }
-}
-
-const PAPER_TABLE4_MS: [f64; 5] = [34.71, 35.36, 37.28, 37.42, 39.61];
-const PAPER_TABLE5_REWARD: [f64; 5] = [4541.68, 4356.57, 4069.32, 3932.35, 3614.98];
 
 impl<'a> Collector<'a> {
     pub fn new(
@@ -353,16 +214,15 @@ impl<'a> Collector<'a> {
 
     /// The run's policy on the held-out task spaces (cached in its folder).
     fn held_out(&self, run: &RunData) -> anyhow::Result<EvalCache> {
-        let path = run.dir.join(EVAL_CACHE);
         let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
         let terrain_key = self.held_out_terrain_key()?;
-        if let Ok(text) = terrasweep_core::io::read_text(&path)
-            && let Ok(cache) = serde_json::from_str::<EvalCache>(&text)
-            && cache.episodes_trained == trained
-            && cache.episodes == self.eval_episodes()
-            && cache.seed == EVAL_SEED
-            && cache.terrain_key.as_deref() == Some(terrain_key)
-        {
+        let wanted = EvalKey {
+            episodes_trained: trained,
+            episodes: self.eval_episodes(),
+            seed: EVAL_SEED,
+            terrain_key: terrain_key.to_string(),
+        };
+        if let Some(cache) = EvalCache::read(&run.dir, &wanted) {
             return Ok(cache);
         }
         (self.say)(&format!("evaluating {}", run.spec.label()));
@@ -375,17 +235,7 @@ impl<'a> Collector<'a> {
             self.eval_episodes(),
             EVAL_SEED,
         )?;
-        let cache = EvalCache {
-            episodes_trained: trained,
-            episodes: self.eval_episodes(),
-            seed: EVAL_SEED,
-            terrain_key: Some(terrain_key.to_string()),
-            tiles,
-            overall,
-        };
-        terrasweep_core::io::write_atomically(&path, serde_json::to_string_pretty(&cache)?.as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(cache)
+        EvalCache::write(&run.dir, wanted, tiles, overall)
     }
 
     /// Runs' held-out evaluations, over their seeds.
@@ -533,7 +383,7 @@ impl<'a> Collector<'a> {
             let h = self.held_out_over_seeds(rs)?;
             let (mean, lo, hi) = h.completion_s;
             let (coverage, completed, episodes) = (h.coverage, h.completed, h.episodes);
-            let paper = paper_table3(*a);
+            let paper = paper::table3(*a);
             let _ = writeln!(
                 md,
                 "| {} | {} | {mean:.0} | {lo:.0}-{hi:.0} | {coverage:.3} | {completed}/{episodes} | {} |",
@@ -700,11 +550,11 @@ impl<'a> Collector<'a> {
         let mut groups = Vec::new();
         for (i, &n) in FLEETS.iter().enumerate() {
             let ms = self.inference_ms(Algorithm::FaEimarl, n)?;
-            let _ = writeln!(md, "| {n} | {ms:.4} | {} |", PAPER_TABLE4_MS[i]);
-            let _ = writeln!(csv, "{n},{ms},{}", PAPER_TABLE4_MS[i]);
+            let _ = writeln!(md, "| {n} | {ms:.4} | {} |", paper::TABLE4_MS[i]);
+            let _ = writeln!(csv, "{n},{ms},{}", paper::TABLE4_MS[i]);
             groups.push((
                 format!("{n} UAVs"),
-                vec![Some(ms), Some(PAPER_TABLE4_MS[i])],
+                vec![Some(ms), Some(paper::TABLE4_MS[i])],
             ));
         }
         self.bars_beside_paper(
@@ -762,7 +612,7 @@ impl<'a> Collector<'a> {
             let paper = FLEETS
                 .iter()
                 .position(|f| f == n)
-                .map(|i| PAPER_TABLE5_REWARD[i]);
+                .map(|i| paper::TABLE5_REWARD[i]);
             let total = per_agent * *n as f64;
             let _ = writeln!(
                 md,
@@ -800,7 +650,7 @@ impl<'a> Collector<'a> {
         (self.say)("pretraining the DQPN");
         let device =
             crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
-        crate::train::pretrain_dqpn(
+        crate::pretrain::pretrain_dqpn(
             &self.options.preset,
             &self.scenario,
             0,
@@ -979,7 +829,7 @@ impl<'a> Collector<'a> {
         let mut groups = Vec::new();
         for a in COMPARISON {
             let ms = self.inference_ms(a, self.fleet)?;
-            let paper = paper_table8_ms(a);
+            let paper = paper::table8_ms(a);
             let _ = writeln!(
                 md,
                 "| {} | {ms:.4} | {} |",
@@ -1030,7 +880,7 @@ impl<'a> Collector<'a> {
                 (self.say)("pretraining the FEN");
                 let device = crate::device(crate::DeviceChoice::Cpu)
                     .map_err(anyhow::Error::msg)?;
-                crate::train::pretrain_fen(
+                crate::pretrain::pretrain_fen(
                     &self.options.preset,
                     &self.scenario,
                     0,
@@ -1225,29 +1075,4 @@ pub fn missing(plan: &super::Plan, options: &ExperimentOptions) -> Vec<String> {
         .iter()
         .map(|(r, _)| r.label())
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn convergence_is_where_the_moving_average_settles_within_five_percent() {
-        let mut rewards: Vec<f64> = (0..100).map(|i| i as f64).collect();
-        rewards.extend(std::iter::repeat_n(100.0, 200));
-        let e = convergence_episode(&rewards).unwrap();
-        // The moving average reaches 95 about 15 episodes after the plateau begins.
-        assert!((100..=120).contains(&e), "{e}");
-        assert_eq!(convergence_episode(&[5.0; 50]), Some(1));
-        assert_eq!(convergence_episode(&[]), None);
-    }
-
-    #[test]
-    fn a_moving_average_starts_short_and_then_spans_twenty_episodes() {
-        let values: Vec<f64> = (1..=40).map(f64::from).collect();
-        let ma = moving_average(&values);
-        assert_eq!(ma[0], 1.0);
-        assert_eq!(ma[1], 1.5);
-        assert_eq!(ma[39], (21..=40).sum::<i32>() as f64 / 20.0);
-    }
 }

@@ -10,8 +10,11 @@
 //! - `plot`: the PNGs; `collect`: every product; `slurm`: the job array and its collection.
 
 pub mod collect;
+pub mod eval_cache;
+pub mod paper;
 pub mod plot;
 pub mod slurm;
+pub mod stats;
 
 use crate::config::Algorithm;
 use crate::preset::Preset;
@@ -371,7 +374,7 @@ fn seconds_per_episode(
 ) -> anyhow::Result<(f64, String)> {
     for seed in run.seeds_present(&options.out) {
         let dir = RunSpec { seed, ..*run }.dir(&options.out);
-        if let Ok(rows) = collect::read_metrics(&dir)
+        if let Ok(rows) = crate::metrics::read_metrics(&dir)
             && let Some(last) = rows.last()
             && last.episode >= 20
         {

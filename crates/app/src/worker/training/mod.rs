@@ -5,127 +5,27 @@
 //! every N episodes hands the mission its latest actor. Stopping, closing the app and a failed
 //! round each write a checkpoint first.
 
+mod cpu;
+mod messages;
+mod status;
+
+pub use cpu::FramePacing;
+pub(super) use cpu::pace_frames_while_training;
+pub use messages::{
+    ALREADY_TRAINING, DEFAULT_HAND_OVER_EVERY, TrainingCommand, TrainingEvent, TrainingProgress,
+    TrainingRequest,
+};
+pub use status::{TrainingPhase, TrainingStatus};
+
 use super::{Worker, WorkerCommand, WorkerEvent};
-use crate::mission::{LiveMission, MissionCommand, RewardSettings};
-use terrasweep_learn::config::Algorithm;
-use terrasweep_learn::preset::Preset;
-use terrasweep_learn::elite::EliteSchedule;
-use terrasweep_learn::policy::LoadedPolicy;
-use terrasweep_learn::steering::{Adjustment, ChangeEvent, Progress, Steer};
-use terrasweep_learn::train::{EpisodeRow, Round, TrainOptions, Trainer};
-use terrasweep_core::planner::PilotChoice;
-use terrasweep_core::scenario::{RewardSection, RewardWeight, Scenario};
-use bevy::prelude::*;
-use std::path::PathBuf;
+use cpu::put_trainer_first;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::TryRecvError;
 use std::sync::{Arc, Mutex};
-
-/// What the Training panel starts.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrainingRequest {
-    pub algorithm: Algorithm,
-    /// quick, paper, or a preset file.
-    pub preset: String,
-    /// Training task spaces instead of the preset's.
-    pub tiles: Option<Vec<usize>>,
-    pub seed: u64,
-    pub out: PathBuf,
-    /// Continue the run saved in `out` from its checkpoint.
-    pub resume: bool,
-    /// Episodes in all (the preset's number otherwise).
-    pub episodes: Option<u64>,
-    /// The mission to learn: the app's scenario, its reward as the sliders set it (its terrain
-    /// becomes each training task space in turn).
-    pub scenario: Scenario,
-}
-
-impl TrainingRequest {
-    fn options(&self) -> anyhow::Result<TrainOptions> {
-        let mut preset = Preset::named(&self.preset)?;
-        if let Some(tiles) = &self.tiles {
-            preset = preset.with_train_tiles(tiles.clone())?;
-        }
-        let episodes = self.episodes.unwrap_or(preset.episodes);
-        anyhow::ensure!(episodes >= 1, "train at least one episode");
-        Ok(TrainOptions {
-            algorithm: self.algorithm,
-            preset,
-            scenario: self.scenario.clone(),
-            episodes,
-            out: self.out.clone(),
-            seed: self.seed,
-            resume: self.resume,
-            device: tch::Device::Cpu,
-        })
-    }
-}
-
-/// Requests to the training, from the UI (and from tests, as the UI would send them).
-#[derive(Message, Debug, Clone, PartialEq)]
-pub enum TrainingCommand {
-    Start(Box<TrainingRequest>),
-    Pause(bool),
-    /// Stop after the decision in progress, writing a checkpoint.
-    Stop,
-    Adjust(Adjustment),
-    /// Hand the mission the latest actor every this many episodes.
-    HandOverEvery(u64),
-}
-
-/// [`Progress`] without its borrows: where the trainer stands, as it reports it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrainingProgress {
-    pub episode: u64,
-    pub target_episodes: u64,
-    pub decision: u64,
-    /// The reward in force in the trainer's environments.
-    pub reward: RewardSection,
-    pub elite: Option<EliteSchedule>,
-    pub changes: Vec<ChangeEvent>,
-    pub refused: Vec<String>,
-    pub paused: bool,
-}
-
-impl TrainingProgress {
-    fn new(p: &Progress, paused: bool) -> TrainingProgress {
-        TrainingProgress {
-            episode: p.episode,
-            target_episodes: p.target_episodes,
-            decision: p.decision,
-            reward: p.reward,
-            elite: p.elite,
-            changes: p.changes.to_vec(),
-            refused: p.refused.to_vec(),
-            paused,
-        }
-    }
-}
-
-/// What the training reports.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TrainingEvent {
-    /// Setting up: pretraining the FEN or the DQPN, resuming.
-    Preparing(String),
-    /// The trainer is set up in this folder.
-    Started(PathBuf),
-    Progress(TrainingProgress),
-    Episode(EpisodeRow),
-    /// The latest actor, for the mission (a policy in memory, sharing nothing with the trainer).
-    Actor {
-        pilot: PilotChoice,
-        episode: u64,
-    },
-    Checkpoint {
-        episode: u64,
-    },
-    /// A request refused (a training is running already, ...).
-    Refused(String),
-    Ended {
-        why: String,
-        failed: bool,
-    },
-}
+use terrasweep_core::scenario::RewardWeight;
+use terrasweep_learn::policy::LoadedPolicy;
+use terrasweep_learn::steering::{Adjustment, Progress, Steer};
+use terrasweep_learn::train::{Round, Trainer};
 
 /// Why a training stops.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,53 +40,6 @@ struct Control {
     paused: bool,
     stop: Option<Stop>,
     hand_over_every: u64,
-}
-
-pub const DEFAULT_HAND_OVER_EVERY: u64 = 5;
-
-/// Why a second Start is refused (by the panel, and by the worker if one gets through).
-pub const ALREADY_TRAINING: &str = "a training is running: stop it first";
-
-/// The niceness the rest of the app gets while a training runs on this thread. Measured with
-/// `scripts/bench-app-training` (1280x720, 15 UAVs, quick preset): at 5 the window drew a
-/// frame every 0.78 s on average and the training ran as fast as `terrasweep train`; at 10
-/// frames took 0.95 s and at 0 (the renderer's threads on both cores) the training ran at 76%.
-const OTHERS_NICE: i32 = 5;
-
-/// Gives the calling thread (the trainer) the CPU before every other thread of the process:
-/// the renderer (on a CPU-only machine lavapipe's threads take both cores for each frame), the
-/// UI and Bevy's task pools are made nicer. Rendering only waits where the trainer would have
-/// waited for it; without a training running, niceness changes nothing. Threads started later
-/// (the trainer's own) keep the nice value of their creator. Linux only; elsewhere nothing.
-fn put_trainer_first() {
-    #[cfg(target_os = "linux")]
-    {
-        // SAFETY: gettid has no preconditions.
-        let me = unsafe { libc::gettid() };
-        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-            return;
-        };
-        for task in tasks.flatten() {
-            let Some(tid) = task
-                .file_name()
-                .to_str()
-                .and_then(|t| t.parse::<i32>().ok())
-            else {
-                continue;
-            };
-            if tid == me {
-                continue;
-            }
-            // SAFETY: get/setpriority on a thread id of this process; a thread that has
-            // ended in between makes them fail, which is harmless.
-            unsafe {
-                let now = libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t);
-                if now < OTHERS_NICE {
-                    libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, OTHERS_NICE);
-                }
-            }
-        }
-    }
 }
 
 impl Worker {
@@ -378,178 +231,14 @@ impl Worker {
     }
 }
 
-/// While a training runs, a window draws a frame at most every `period_s` seconds (0: as fast
-/// as it can), for an operator who wants still more of the CPU for the trainer than its
-/// priority gives it ([`put_trainer_first`]). The main thread sleeps out the rest of the
-/// period (input waits for the next frame; the mission's clock is wall-clock time, so it keeps
-/// its speed). Only windowed runs have it (`AppOptions::training_frame_period_s`); offscreen
-/// frames are counted, not timed.
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
-pub struct FramePacing {
-    pub period_s: f64,
-    /// Frames that waited, for tests and the curious.
-    pub paced_frames: u64,
-}
-
-impl FramePacing {
-    pub fn new(period_s: f64) -> FramePacing {
-        FramePacing {
-            period_s,
-            paced_frames: 0,
-        }
-    }
-}
-
-/// At the start of a frame: while training, wait until a period has passed since the last.
-// (Bevy's reactive winit modes were tried first: its own wake-ups redraw at once regardless.)
-pub(super) fn pace_frames_while_training(
-    status: Res<TrainingStatus>,
-    pacing: Option<ResMut<FramePacing>>,
-    mut last_frame: Local<Option<std::time::Instant>>,
-) {
-    let Some(mut pacing) = pacing else {
-        return;
-    };
-    if status.is_active()
-        && pacing.period_s > 0.0
-        && let Some(last) = *last_frame
-    {
-        let period = std::time::Duration::from_secs_f64(pacing.period_s.min(10.0));
-        let left = period.saturating_sub(last.elapsed());
-        if !left.is_zero() {
-            std::thread::sleep(left);
-            pacing.paced_frames += 1;
-        }
-    }
-    *last_frame = Some(std::time::Instant::now());
-}
-
-/// Where the training stands, for the UI: what the worker has reported.
-#[derive(Resource, Debug, Clone)]
-pub struct TrainingStatus {
-    pub phase: TrainingPhase,
-    /// The folder of the run (set once it has started).
-    pub out: Option<PathBuf>,
-    /// Every episode's row since the run started in the app.
-    pub rows: Vec<EpisodeRow>,
-    /// Every change made while it ran.
-    pub events: Vec<ChangeEvent>,
-    /// The trainer's latest report.
-    pub progress: Option<TrainingProgress>,
-    pub last_checkpoint: Option<u64>,
-    /// The episode of the latest actor handed over.
-    pub last_actor: Option<u64>,
-    /// The mission flies each actor handed over.
-    pub fly_latest: bool,
-    pub hand_over_every: u64,
-    /// The latest message: a refusal, a failure, how the run ended.
-    pub message: Option<String>,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub enum TrainingPhase {
-    Idle,
-    Preparing(String),
-    Running,
-    Paused,
-    Ended,
-}
-
-impl Default for TrainingStatus {
-    fn default() -> Self {
-        TrainingStatus {
-            phase: TrainingPhase::Idle,
-            out: None,
-            rows: Vec::new(),
-            events: Vec::new(),
-            progress: None,
-            last_checkpoint: None,
-            last_actor: None,
-            fly_latest: true,
-            hand_over_every: DEFAULT_HAND_OVER_EVERY,
-            message: None,
-        }
-    }
-}
-
-impl TrainingStatus {
-    pub fn is_active(&self) -> bool {
-        matches!(
-            self.phase,
-            TrainingPhase::Preparing(_) | TrainingPhase::Running | TrainingPhase::Paused
-        )
-    }
-
-    /// Set up and training (paused or not): Pause and Stop apply.
-    pub fn is_running(&self) -> bool {
-        matches!(self.phase, TrainingPhase::Running | TrainingPhase::Paused)
-    }
-
-    /// Takes one report from the worker; returns a command for the mission, if any.
-    pub(super) fn receive(
-        &mut self,
-        event: TrainingEvent,
-        mission: &LiveMission,
-        rewards: &mut RewardSettings,
-    ) -> Vec<MissionCommand> {
-        let mut commands = Vec::new();
-        match event {
-            TrainingEvent::Preparing(m) => self.phase = TrainingPhase::Preparing(m),
-            TrainingEvent::Started(out) => {
-                self.phase = TrainingPhase::Running;
-                self.out = Some(out);
-                self.rows.clear();
-                self.events.clear();
-                self.progress = None;
-                self.message = None;
-            }
-            TrainingEvent::Progress(p) => {
-                if self.progress.is_none() {
-                    // The sliders show the weights the run trains with (a resumed run's own).
-                    let weights = rewards.0.with_weights_of(&p.reward);
-                    if weights != rewards.0 {
-                        rewards.0 = weights;
-                    }
-                }
-                self.events.extend(p.changes.iter().cloned());
-                if let Some(r) = p.refused.last() {
-                    self.message = Some(r.clone());
-                }
-                if self.is_active() {
-                    self.phase = if p.paused {
-                        TrainingPhase::Paused
-                    } else {
-                        TrainingPhase::Running
-                    };
-                }
-                self.progress = Some(p);
-            }
-            TrainingEvent::Episode(row) => self.rows.push(row),
-            TrainingEvent::Actor { pilot, episode } => {
-                self.last_actor = Some(episode);
-                if self.fly_latest {
-                    commands.push(MissionCommand::SetPilot(pilot));
-                    // A finished mission flies the new actor from the start.
-                    if mission.env.is_done() {
-                        commands.push(MissionCommand::Restart);
-                    }
-                }
-            }
-            TrainingEvent::Checkpoint { episode } => self.last_checkpoint = Some(episode),
-            TrainingEvent::Refused(m) => self.message = Some(m),
-            TrainingEvent::Ended { why, failed } => {
-                self.phase = TrainingPhase::Ended;
-                self.message = Some(if failed { format!("error: {why}") } else { why });
-            }
-        }
-        commands
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::MissionPlugin;
+    use crate::mission::{LiveMission, MissionCommand, MissionPlugin, RewardSettings};
+    use bevy::prelude::*;
+    use std::path::PathBuf;
+    use terrasweep_learn::config::Algorithm;
+    use terrasweep_core::scenario::Scenario;
     use crate::worker::WorkerPlugin;
     use terrasweep_learn::elite::EliteParameter;
     use terrasweep_learn::steering::{EVENTS, read_events};

@@ -1,0 +1,85 @@
+//! An episode's metrics (M1-M3 and the counters behind them), as every command and product
+//! reports them: counted by the step, summed up here.
+
+use crate::sim::Env;
+use serde::{Deserialize, Serialize};
+
+/// The metrics of an episode so far (M1-M3 and the counters behind them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMetrics {
+    /// M2: mean of the visitation map.
+    pub coverage: f64,
+    /// M3: first time with coverage >= M_th; None while not reached.
+    pub completion_time_s: Option<f64>,
+    pub steps: u64,
+    /// M1: summed reward, averaged over the UAVs.
+    pub reward_per_agent: f64,
+    pub energy_j: Vec<f64>,
+    pub detections: u64,
+    pub redundant: u64,
+    pub flyouts: u64,
+    pub near_events: u64,
+    pub collisions: u64,
+    /// DPs with M(DP) >= Q_th.
+    pub sensed_plots: usize,
+    pub comm: CommMetrics,
+    /// Mean latency of the records that reached the base station.
+    pub record_latency_mean_s: Option<f64>,
+}
+
+impl EpisodeMetrics {
+    /// M3 as the paper reports it: the completion time, or T_end when coverage was not reached.
+    pub fn completion_or_end_s(&self, end_s: f64) -> f64 {
+        self.completion_time_s.unwrap_or(end_s)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CommMetrics {
+    pub broadcasts_sent: u64,
+    pub broadcasts_received: u64,
+    pub records_delivered: u64,
+    pub records_relayed: u64,
+    pub records_lost: u64,
+}
+
+/// What the step counts for the metrics.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Counters {
+    pub(super) detections: u64,
+    pub(super) redundant: u64,
+    pub(super) flyouts: u64,
+    pub(super) near_events: u64,
+    pub(super) collisions: u64,
+}
+
+impl Env {
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let c = &self.network.counters;
+        let n = self.uavs.len() as f64;
+        let q_th = self.mission.scenario.detection.quality_threshold as f32;
+        let reached = c.records_delivered + c.records_relayed;
+        EpisodeMetrics {
+            coverage: self.coverage(),
+            completion_time_s: self.completion_time_s(),
+            steps: self.step,
+            reward_per_agent: self.reward_sums.iter().sum::<f64>() / n,
+            energy_j: self.uavs.iter().map(|u| u.energy_used_j).collect(),
+            detections: self.counters.detections,
+            redundant: self.counters.redundant,
+            flyouts: self.counters.flyouts,
+            near_events: self.counters.near_events,
+            collisions: self.counters.collisions,
+            sensed_plots: self.visitation.iter().filter(|&&m| m >= q_th).count(),
+            comm: CommMetrics {
+                broadcasts_sent: c.broadcasts_sent,
+                broadcasts_received: c.broadcasts_received,
+                records_delivered: c.records_delivered,
+                records_relayed: c.records_relayed,
+                records_lost: c.records_lost,
+            },
+            record_latency_mean_s: (reached > 0)
+                .then(|| c.record_latency_total_steps as f64 * self.k.step_s / reached as f64),
+        }
+    }
+}
