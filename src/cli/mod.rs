@@ -230,7 +230,7 @@ impl Default for AppTrainArgs {
 }
 
 /// While training, a window draws a frame at most this often, seconds, unless told otherwise:
-/// not at all (the trainer's priority over the renderer is enough, see app/worker/training.rs).
+/// not at all (the trainer's priority over the renderer is enough, see crates/app/src/worker/training/cpu.rs).
 pub const DEFAULT_TRAINING_FRAME_PERIOD_S: f64 = 0.0;
 
 /// A training started with the app (the Training panel, filled in and started).

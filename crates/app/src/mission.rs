@@ -1,6 +1,12 @@
-//! The simulated mission as ECS state: the core simulator and its pilot in a resource, a
-//! pausable clock that advances it at the user's speed whatever the frame rate, and UAV
-//! entities that follow it.
+//! The simulated mission as ECS state: the core simulator and its pilot in a resource, advanced
+//! on Bevy's own clocks, and UAV entities that follow it.
+//!
+//! The clock: `Time<Virtual>` runs at the speed the user sets (`set_relative_speed_f64`) and
+//! pauses; `Time<Fixed>`, whose timestep is the scenario's `time.step_s`, runs `FixedUpdate`
+//! once per simulator step ([`step_mission`]), so the mission keeps its speed whatever the
+//! frame rate. Offscreen snapshots and recordings fly a fixed simulated time per frame by
+//! advancing Bevy's time by one frame at their frame rate (`TimeUpdateStrategy::ManualDuration`,
+//! capture/recording.rs).
 
 use crate::WorldFrame;
 use terrasweep_core::planner::{Pilot, PilotChoice};
@@ -22,9 +28,14 @@ pub enum MissionSet {
     Sync,
 }
 
-/// More steps than this in one frame are dropped rather than queued, so a stalled frame cannot
-/// make the next one stall longer. 2000 steps is a whole paper episode.
-pub const MAX_STEPS_PER_FRAME: u64 = 2000;
+/// The mission's speed until the user or the command line sets another, simulated seconds per
+/// wall-clock second.
+pub const DEFAULT_SPEED: f64 = 10.0;
+
+/// A frame longer than this (wall-clock) flies the mission only this far, at the speed set: a
+/// stalled or suspended window does not make the next frame fly a whole mission (at 100x,
+/// 20 s are 2000 steps, a whole paper episode).
+pub const MAX_FRAME_DELTA: std::time::Duration = std::time::Duration::from_secs(20);
 
 pub struct MissionPlugin {
     initial: Arc<Mission>,
@@ -40,14 +51,23 @@ impl MissionPlugin {
 impl Plugin for MissionPlugin {
     fn build(&self, app: &mut App) {
         let mission = LiveMission::new(self.initial.clone(), self.planner.clone());
-        app.insert_resource(RewardSettings(mission.env.reward_section()))
+        // Inserted whether or not TimePlugin came first: it only fills in what is missing.
+        let mut virtual_time = Time::<Virtual>::from_max_delta(MAX_FRAME_DELTA);
+        virtual_time.set_relative_speed_f64(DEFAULT_SPEED);
+        app.insert_resource(virtual_time)
+            .insert_resource(Time::<Fixed>::from_seconds(
+                mission.env.scenario().time.step_s,
+            ))
+            .insert_resource(RewardSettings(mission.env.reward_section()))
             .insert_resource(WorldFrame {
                 size_m: mission.env.scenario().terrain.size_m as f32,
                 ..WorldFrame::default()
             })
             .insert_resource(mission)
-            .init_resource::<SimClock>()
+            .init_resource::<SingleSteps>()
+            .init_resource::<SimSpeed>()
             .add_message::<MissionCommand>()
+            .add_systems(FixedUpdate, step_mission)
             .configure_sets(
                 Update,
                 (MissionSet::Commands, MissionSet::Advance, MissionSet::Sync).chain(),
@@ -58,7 +78,9 @@ impl Plugin for MissionPlugin {
                     (apply_commands, apply_reward_settings)
                         .chain()
                         .in_set(MissionSet::Commands),
-                    advance_mission.in_set(MissionSet::Advance),
+                    (take_single_steps, measure_speed)
+                        .chain()
+                        .in_set(MissionSet::Advance),
                     (spawn_uavs, sync_uav_transforms)
                         .chain()
                         .in_set(MissionSet::Sync),
@@ -89,6 +111,8 @@ pub struct LiveMission {
     pub history: History,
     /// Changes whenever the mission is replaced or reset, so views rebuild what depends on it.
     pub generation: u64,
+    /// Steps flown since the app started, across restarts: how fast it flies.
+    steps_flown: u64,
 }
 
 impl LiveMission {
@@ -102,6 +126,7 @@ impl LiveMission {
             trajectory: Trajectory::default(),
             history: History::default(),
             generation: 0,
+            steps_flown: 0,
             env,
         };
         m.restart();
@@ -140,8 +165,13 @@ impl LiveMission {
             bevy::log::error!("the mission cannot step: {e}");
             return;
         }
+        self.steps_flown += 1;
         self.trajectory.record(&self.env);
         self.record_history();
+    }
+
+    pub fn steps_flown(&self) -> u64 {
+        self.steps_flown
     }
 
     fn record_history(&mut self) {
@@ -154,34 +184,16 @@ impl LiveMission {
     }
 }
 
-/// The mission's clock: simulated seconds per wall-clock second, or a fixed simulated time
-/// per frame (offscreen snapshots and recordings, so their frames do not depend on speed).
-#[derive(Resource, Debug, Clone)]
-pub struct SimClock {
-    pub speed: f64,
-    pub paused: bool,
-    /// Steps asked for one at a time ("step" while paused).
-    pub single_steps: u32,
-    pub fixed_seconds_per_frame: Option<f64>,
-    accumulator_s: f64,
-    /// Simulated seconds advanced in the last frame.
-    pub advanced_s: f64,
-    /// Simulated seconds per wall-clock second actually achieved, smoothed over about a second.
-    pub achieved_speed: f64,
-}
+/// Single steps asked for while paused (the controls' "Step"), flown in the next frame.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SingleSteps(pub u32);
 
-impl Default for SimClock {
-    fn default() -> Self {
-        SimClock {
-            speed: 10.0,
-            paused: false,
-            single_steps: 0,
-            fixed_seconds_per_frame: None,
-            accumulator_s: 0.0,
-            advanced_s: 0.0,
-            achieved_speed: 0.0,
-        }
-    }
+/// What the clock achieved: simulated seconds flown in the last frame, and simulated seconds
+/// per wall-clock second, smoothed over about a second.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
+pub struct SimSpeed {
+    pub advanced_s: f64,
+    pub achieved: f64,
 }
 
 /// The reward's weights as the sliders set them; applied to the flying mission (and sent to the
@@ -209,7 +221,7 @@ pub struct Uav {
 fn apply_commands(
     mut commands: MessageReader<MissionCommand>,
     mut mission: ResMut<LiveMission>,
-    mut clock: ResMut<SimClock>,
+    mut fixed: ResMut<Time<Fixed>>,
     mut rewards: ResMut<RewardSettings>,
     mut frame: ResMut<WorldFrame>,
 ) {
@@ -219,15 +231,20 @@ fn apply_commands(
             MissionCommand::Replace(spec) => {
                 let generation = mission.generation;
                 let (planner, policy) = (mission.planner.clone(), mission.policy.clone());
+                let steps_flown = mission.steps_flown;
                 *mission = LiveMission::new(spec.clone(), planner);
                 mission.policy = policy;
+                mission.steps_flown = steps_flown;
                 mission.generation = generation + 1;
                 rewards.0 = mission.env.reward_section();
                 frame.size_m = spec.scenario.terrain.size_m as f32;
+                fixed.set_timestep_seconds(spec.scenario.time.step_s);
             }
             MissionCommand::SetPilot(spec) => mission.set_pilot(spec.clone()),
         }
-        clock.accumulator_s = 0.0;
+        // Time owed to the old mission (or pilot) is not flown by the new one.
+        let owed = fixed.overstep();
+        fixed.discard_overstep(owed);
     }
 }
 
@@ -237,39 +254,44 @@ fn apply_reward_settings(settings: Res<RewardSettings>, mut mission: ResMut<Live
     }
 }
 
-fn advance_mission(
-    real: Res<Time<Real>>,
-    mut clock: ResMut<SimClock>,
-    mut mission: ResMut<LiveMission>,
-) {
-    let step_s = mission.env.scenario().time.step_s;
-    if !clock.paused {
-        clock.accumulator_s += match clock.fixed_seconds_per_frame {
-            Some(s) => s,
-            None => real.delta_secs_f64() * clock.speed,
-        };
+/// One simulator step: what `Time<Fixed>` runs for every `time.step_s` of virtual time.
+pub fn step_mission(mut mission: ResMut<LiveMission>, mut fixed: ResMut<Time<Fixed>>) {
+    if mission.env.is_done() {
+        // A finished mission owes nothing: a restart starts from now.
+        let owed = fixed.overstep();
+        fixed.discard_overstep(owed);
+        return;
     }
-    let due = (clock.accumulator_s / step_s + 1e-9).floor() as u64;
-    clock.accumulator_s -= due as f64 * step_s;
-    let steps = due.min(MAX_STEPS_PER_FRAME) + clock.single_steps as u64;
-    clock.single_steps = 0;
-    let before = mission.env.time_s();
-    for _ in 0..steps {
+    mission.step();
+}
+
+fn take_single_steps(mut steps: ResMut<SingleSteps>, mut mission: ResMut<LiveMission>) {
+    for _ in 0..std::mem::take(&mut steps.0) {
         if mission.env.is_done() {
             break;
         }
         mission.step();
     }
-    if mission.env.is_done() {
-        clock.accumulator_s = 0.0;
+}
+
+/// Simulated time flown in this frame, and per wall-clock second (an exponential average with a
+/// time constant of one second). Wall-clock, whatever Bevy's time is told (offscreen runs
+/// advance it by a fixed amount per frame).
+fn measure_speed(
+    mission: Res<LiveMission>,
+    mut speed: ResMut<SimSpeed>,
+    mut last: Local<Option<(std::time::Instant, u64)>>,
+) {
+    let now = (std::time::Instant::now(), mission.steps_flown());
+    if let Some((at, steps)) = *last {
+        speed.advanced_s = (now.1 - steps) as f64 * mission.env.scenario().time.step_s;
+        let dt = now.0.duration_since(at).as_secs_f64();
+        if dt > 0.0 {
+            let k = dt.min(1.0);
+            speed.achieved += k * (speed.advanced_s / dt - speed.achieved);
+        }
     }
-    clock.advanced_s = mission.env.time_s() - before;
-    let dt = real.delta_secs_f64();
-    if dt > 0.0 {
-        // An exponential average with a time constant of one second.
-        let k = (dt / 1.0).min(1.0);
-        clock.achieved_speed += k * (clock.advanced_s / dt - clock.achieved_speed);
-    }
+    *last = Some(now);
 }
 
 /// (Re)spawns one entity per UAV when the mission is replaced.
@@ -336,7 +358,9 @@ mod tests {
             .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
                 500,
             )));
-        app.world_mut().resource_mut::<SimClock>().speed = speed;
+        app.world_mut()
+            .resource_mut::<Time<Virtual>>()
+            .set_relative_speed_f64(speed);
         // The first update starts the clock at zero.
         app.update();
         app
@@ -381,13 +405,13 @@ mod tests {
         // Four frames of 0.5 s at 100x.
         let advanced = app.world().resource::<LiveMission>().env.time_s() - start;
         assert_eq!(advanced, 200.0);
-        app.world_mut().resource_mut::<SimClock>().paused = true;
+        app.world_mut().resource_mut::<Time<Virtual>>().pause();
         app.update();
         assert_eq!(
             app.world().resource::<LiveMission>().env.time_s() - start,
             200.0
         );
-        app.world_mut().resource_mut::<SimClock>().single_steps = 1;
+        app.world_mut().resource_mut::<SingleSteps>().0 = 1;
         app.update();
         assert_eq!(
             app.world().resource::<LiveMission>().env.time_s() - start,

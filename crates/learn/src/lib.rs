@@ -1,16 +1,19 @@
-//! Learning (the `learn` feature): FA-EIMARL (SPEC 9, paper Sec 5), its ablations and the
-//! four baselines on libtorch through tch, driving the one simulator.
+//! Learning (the `terrasweep-learn` crate): FA-EIMARL (SPEC 9, paper Sec 5), its ablations and
+//! the four baselines on libtorch through tch, driving the one simulator.
 //!
+//! - `config` (a leaf): the algorithms, how each learns, the `[learner]` table they share;
 //! - `nn`: ensembles of MLPs, Adam with checkpointable state, soft updates and blending;
-//! - `dqpn`, `fen`: the detection quality prediction and feature extraction networks and their
-//!   pretraining;
+//! - `dqpn`, `fen`: the detection quality prediction and feature extraction networks;
+//!   `pretrain`: their pretraining, alone or for a run;
 //! - `replay`, `rollout`: the replay buffer and decision-level episodes over `sim::batch`,
 //!   shared by every learner;
-//! - `td3` (FA-EIMARL's learner, MATD3, MADDPG), `sac` (MASAC), `ppo` (MAPPO), sharing
-//!   `critic` (the centralised view and Q critics) behind `learner`; `elite`: elite imitation;
-//! - `train`: Algorithm 3 with metrics, checkpoints and resume; `steering`: changes to a
-//!   running training (reward, elite-imitation schedule, imitate now, stop) and their log;
-//!   `policy`: a trained policy as a pilot; `config`: algorithms and presets.
+//! - `actor` (the actors' heads) and `critic` (the centralised view, the Q critics and the TD
+//!   target), shared by `td3` (FA-EIMARL's learner, MATD3, MADDPG), `sac` (MASAC) and `ppo`
+//!   (MAPPO); `preset` above them (the experiment's configuration, theirs included);
+//!   `learner`, the dispatcher, on top; `elite`: elite imitation;
+//! - `train`: Algorithm 3 with checkpoints and resume; `metrics`: metrics.csv; `steering`:
+//!   changes to a running training (a reward weight, the elite-imitation schedule, imitate
+//!   now, stop) and their log; `policy`: a trained policy as a pilot.
 //!
 //! libtorch runs with one intra-op thread per learner: on this kind of machine more threads
 //! made small updates several times slower.

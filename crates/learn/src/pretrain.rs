@@ -12,24 +12,75 @@ use tch::Device;
 use terrasweep_core::scenario::Scenario;
 use terrasweep_core::sim::Mission;
 
-/// The DQPN of this run: `OUT/dqpn/dqpn.json`, trained now unless it is there.
-pub fn ensure_dqpn(
-    out: &Path,
-    preset: &Preset,
-    scenario: &Scenario,
-    seed: u64,
-    device: Device,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<PathBuf> {
-    let dir = out.join("dqpn");
-    let model = dir.join("dqpn.json");
-    if model.is_file() {
-        terrasweep_core::sim::dqpn::DqpnModel::load(&model)?;
-        return Ok(std::path::absolute(&model).unwrap_or(model));
+/// A training run's own pretrained networks: in its folder `out`, made with its preset, seed
+/// and device when they are not there yet.
+pub struct RunNetworks<'a> {
+    pub out: &'a Path,
+    pub preset: &'a Preset,
+    pub seed: u64,
+    pub device: Device,
+}
+
+impl RunNetworks<'_> {
+    /// The run's DQPN: `OUT/dqpn/dqpn.json`, trained now unless it is there.
+    pub fn dqpn(
+        &self,
+        scenario: &Scenario,
+        progress: &mut dyn FnMut(&str),
+    ) -> anyhow::Result<PathBuf> {
+        let dir = self.out.join("dqpn");
+        let model = dir.join("dqpn.json");
+        if model.is_file() {
+            terrasweep_core::sim::dqpn::DqpnModel::load(&model)?;
+            return Ok(std::path::absolute(&model).unwrap_or(model));
+        }
+        progress("pretraining the DQPN");
+        pretrain_dqpn(self.preset, scenario, self.seed, self.device, &dir, progress)?;
+        Ok(std::path::absolute(&model).unwrap_or(model))
     }
-    progress("pretraining the DQPN");
-    pretrain_dqpn(preset, scenario, seed, device, &dir, progress)?;
-    Ok(std::path::absolute(&model).unwrap_or(model))
+
+    /// The run's FEN: `OUT/fen/fen.safetensors`, pretrained now unless it is there.
+    pub fn fen(&self, scenario: &Scenario, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Fen> {
+        let dir = self.out.join("fen");
+        let path = dir.join(FEN_FILE);
+        if path.is_file() {
+            let (tensors, _) = checkpoint::load(&path)?;
+            let fen = Fen::new(
+                scenario.observation.terrain_points,
+                &self.preset.fen,
+                self.seed,
+                self.device,
+            );
+            fen::load_into(&fen, &tensors)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            return Ok(fen);
+        }
+        progress("pretraining the FEN");
+        let (fen, _) = pretrain_fen(self.preset, scenario, self.seed, self.device, &dir, progress)?;
+        Ok(fen)
+    }
+}
+
+/// A pretraining's loss curve (`loss.csv`, `header` then one row per epoch) and its report
+/// (`report.json`), written into `dir`.
+fn write_pretraining(
+    dir: &Path,
+    header: &str,
+    epochs: impl Iterator<Item = String>,
+    report: &impl serde::Serialize,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut curve = format!("{header}\n");
+    for (i, row) in epochs.enumerate() {
+        curve.push_str(&format!("{},{row}\n", i + 1));
+    }
+    write_into(dir, "loss.csv", curve.as_bytes())?;
+    write_into(dir, "report.json", serde_json::to_string_pretty(report)?.as_bytes())
+}
+
+fn write_into(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+    terrasweep_core::io::write_atomically(&dir.join(name), bytes)
+        .with_context(|| format!("cannot write {}", dir.join(name).display()))
 }
 
 /// Trains the DQPN on the preset's training tiles, measures it on the held-out ones and
@@ -63,47 +114,17 @@ pub fn pretrain_dqpn(
         progress(&format!("DQPN epoch {e}/{epochs}: MSE {l:.5}"))
     })
     .map_err(|e| anyhow::anyhow!("DQPN: {e}"))?;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let write = |name: &str, bytes: &[u8]| {
-        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
-            .with_context(|| format!("cannot write {}", dir.join(name).display()))
-    };
-    let mut curve = String::from("epoch,train_mse,held_out_mse\n");
-    for (i, (a, b)) in report.loss.iter().enumerate() {
-        curve.push_str(&format!("{},{a},{b}\n", i + 1));
-    }
-    write("loss.csv", curve.as_bytes())?;
-    write(
-        "report.json",
-        serde_json::to_string_pretty(&report)?.as_bytes(),
+    write_pretraining(
+        dir,
+        "epoch,train_mse,held_out_mse",
+        report.loss.iter().map(|(a, b)| format!("{a},{b}")),
+        &report,
     )?;
-    write("dqpn.json", model.to_json()?.as_bytes())?;
+    write_into(dir, "dqpn.json", model.to_json()?.as_bytes())?;
     Ok(report)
 }
 
 const FEN_FILE: &str = "fen.safetensors";
-
-/// The FEN of this run: `OUT/fen/fen.safetensors`, pretrained now unless it is there.
-pub fn ensure_fen(
-    out: &Path,
-    preset: &Preset,
-    scenario: &Scenario,
-    seed: u64,
-    device: Device,
-    progress: &mut dyn FnMut(&str),
-) -> anyhow::Result<Fen> {
-    let dir = out.join("fen");
-    let path = dir.join(FEN_FILE);
-    if path.is_file() {
-        let (tensors, _) = checkpoint::load(&path)?;
-        let fen = Fen::new(scenario.observation.terrain_points, &preset.fen, seed, device);
-        fen::load_into(&fen, &tensors).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        return Ok(fen);
-    }
-    progress("pretraining the FEN");
-    let (fen, _) = pretrain_fen(preset, scenario, seed, device, &dir, progress)?;
-    Ok(fen)
-}
 
 /// Pretrains the FEN on the preset's training tiles and writes `fen.safetensors`,
 /// `report.json` and `loss.csv` into `dir`.
@@ -122,19 +143,11 @@ pub fn pretrain_fen(
     let (fen, report) = fen::pretrain(&train, names, &preset.fen, seed, device, &mut |e, l| {
         progress(&format!("FEN epoch {e}/{epochs}: loss {l:.4}"))
     });
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let write = |name: &str, bytes: &[u8]| {
-        terrasweep_core::io::write_atomically(&dir.join(name), bytes)
-            .with_context(|| format!("cannot write {}", dir.join(name).display()))
-    };
-    let mut curve = String::from("epoch,loss\n");
-    for (i, l) in report.loss.iter().enumerate() {
-        curve.push_str(&format!("{},{l}\n", i + 1));
-    }
-    write("loss.csv", curve.as_bytes())?;
-    write(
-        "report.json",
-        serde_json::to_string_pretty(&report)?.as_bytes(),
+    write_pretraining(
+        dir,
+        "epoch,loss",
+        report.loss.iter().map(|l| format!("{l}")),
+        &report,
     )?;
     let meta = serde_json::json!({"format": "terrasweep-fen", "config": preset.fen,
         "points": fen.points(), "report": report});

@@ -109,27 +109,19 @@ impl Trainer {
         let preset = &options.preset;
         let mut scenario = preset.apply(&options.scenario)?;
 
+        let networks = pretrain::RunNetworks {
+            out: &options.out,
+            preset: &options.preset,
+            seed: options.seed,
+            device: options.device,
+        };
         if preset.dqpn.use_in_training {
-            let model = pretrain::ensure_dqpn(
-                &options.out,
-                &options.preset,
-                &scenario,
-                options.seed,
-                options.device,
-                progress,
-            )?;
+            let model = networks.dqpn(&scenario, progress)?;
             scenario.detection.use_dqpn = true;
             scenario.detection.dqpn_model = model.to_string_lossy().into_owned();
         }
         let fen = if options.algorithm.uses_fen() {
-            Some(pretrain::ensure_fen(
-                &options.out,
-                &options.preset,
-                &scenario,
-                options.seed,
-                options.device,
-                progress,
-            )?)
+            Some(networks.fen(&scenario, progress)?)
         } else {
             None
         };

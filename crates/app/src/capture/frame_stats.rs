@@ -2,7 +2,7 @@
 //! for its caller.
 
 use crate::capture::AdapterSummary;
-use crate::mission::{LiveMission, SimClock};
+use crate::mission::{LiveMission, SimSpeed};
 use bevy::prelude::*;
 use std::sync::{Arc, Mutex};
 
@@ -80,12 +80,16 @@ fn peak_rss_mib() -> Option<f64> {
 }
 
 /// Times each frame, and the simulated time it flew.
+// Wall-clock, whatever Bevy's time is told: offscreen runs advance it by a fixed amount per frame.
 pub(super) fn count_frame(
-    real: Res<Time<Real>>,
-    clock: Res<SimClock>,
+    speed: Res<SimSpeed>,
     mission: Res<LiveMission>,
     record: Res<RunRecord>,
+    mut last_frame: Local<Option<std::time::Instant>>,
 ) {
+    let now = std::time::Instant::now();
+    let frame_s = last_frame.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+    *last_frame = Some(now);
     let Ok(mut data) = record.0.lock() else {
         return;
     };
@@ -95,11 +99,11 @@ pub(super) fn count_frame(
     match stats.first_frame_s {
         None => stats.first_frame_s = Some(stats.started.elapsed().as_secs_f64()),
         Some(_) => {
-            stats.frame_s.push(real.delta_secs_f64());
+            stats.frame_s.push(frame_s);
             // A finished mission stands still: only flying frames say how fast it flies.
             if !mission.env.is_done() {
-                stats.sim_s += clock.advanced_s;
-                stats.flying_wall_s += real.delta_secs_f64();
+                stats.sim_s += speed.advanced_s;
+                stats.flying_wall_s += frame_s;
             }
         }
     }

@@ -3,7 +3,8 @@
 //! button says so). Started from the command line or the UI.
 
 use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
-use crate::mission::{LiveMission, SimClock};
+use crate::mission::LiveMission;
+use bevy::time::TimeUpdateStrategy;
 use crate::{LaunchOptions, RECORDING_FPS, RenderMode};
 use anyhow::Context;
 use bevy::prelude::*;
@@ -46,15 +47,23 @@ impl Recording {
     }
 }
 
-/// Offscreen snapshots and recordings fly at a fixed simulated time per frame.
+/// Bevy's time advanced by one frame at the recording's frame rate, whatever the frames take:
+/// at speed s each frame flies s / RECORDING_FPS simulated seconds.
+fn one_recorded_frame() -> TimeUpdateStrategy {
+    TimeUpdateStrategy::ManualDuration(std::time::Duration::from_secs_f64(1.0 / RECORDING_FPS))
+}
+
+/// The command line's speed; offscreen snapshots and recordings fly at a fixed simulated time
+/// per frame.
 pub(super) fn start_scripted_recording(
     options: Res<LaunchOptions>,
     mut capture: ResMut<Capture>,
-    mut clock: ResMut<SimClock>,
+    mut clock: ResMut<Time<Virtual>>,
+    mut strategy: ResMut<TimeUpdateStrategy>,
     mut commands: Commands,
 ) {
     let o = &options.0;
-    clock.speed = o.speed;
+    clock.set_relative_speed_f64(o.speed);
     if let Some(dir) = &o.record {
         match Recording::start(dir) {
             Ok(r) => capture.recording = Some(r),
@@ -62,7 +71,7 @@ pub(super) fn start_scripted_recording(
         }
     }
     if o.render == RenderMode::Offscreen || o.record.is_some() {
-        clock.fixed_seconds_per_frame = Some(o.speed / RECORDING_FPS);
+        *strategy = one_recorded_frame();
     }
 }
 
@@ -73,7 +82,7 @@ pub(super) fn record_frame(
     options: Res<LaunchOptions>,
     target: Option<Res<OffscreenTarget>>,
     mut capture: ResMut<Capture>,
-    mut clock: ResMut<SimClock>,
+    mut strategy: ResMut<TimeUpdateStrategy>,
     mission: Res<LiveMission>,
 ) {
     if capture.toggle_recording {
@@ -88,7 +97,7 @@ pub(super) fn record_frame(
                 match Recording::start(Path::new(&format!("terrasweep-recording-{stamp}"))) {
                     Ok(r) => {
                         capture.recording = Some(r);
-                        clock.fixed_seconds_per_frame = Some(clock.speed / RECORDING_FPS);
+                        *strategy = one_recorded_frame();
                     }
                     Err(e) => capture.last_recording = Some(format!("{e:#}")),
                 }
@@ -100,7 +109,7 @@ pub(super) fn record_frame(
     };
     if recording.stopping {
         if !recording.busy() {
-            finish_recording(&mut capture, &mut clock, options.0.render);
+            finish_recording(&mut capture, &mut strategy, options.0.render);
         }
         return;
     }
@@ -156,15 +165,19 @@ pub(super) fn finish_on_exit(
     mut exits: MessageReader<AppExit>,
     options: Res<LaunchOptions>,
     mut capture: ResMut<Capture>,
-    mut clock: ResMut<SimClock>,
+    mut strategy: ResMut<TimeUpdateStrategy>,
 ) {
     if exits.read().next().is_some() && capture.recording.is_some() {
-        finish_recording(&mut capture, &mut clock, options.0.render);
+        finish_recording(&mut capture, &mut strategy, options.0.render);
     }
 }
 
 /// Makes the MP4 and leaves a summary for the UI.
-fn finish_recording(capture: &mut Capture, clock: &mut SimClock, render: RenderMode) {
+fn finish_recording(
+    capture: &mut Capture,
+    strategy: &mut TimeUpdateStrategy,
+    render: RenderMode,
+) {
     let Some(recording) = capture.recording.take() else {
         return;
     };
@@ -187,7 +200,7 @@ fn finish_recording(capture: &mut Capture, clock: &mut SimClock, render: RenderM
     }
     capture.last_recording = Some(summary);
     if render == RenderMode::Window {
-        clock.fixed_seconds_per_frame = None;
+        *strategy = TimeUpdateStrategy::Automatic;
     }
 }
 

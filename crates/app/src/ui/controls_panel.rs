@@ -6,7 +6,7 @@ use crate::WorldFrame;
 use crate::camera::OrbitCamera;
 use crate::capture::Capture;
 use crate::dialogs::{Files, current_scenario};
-use crate::mission::{LiveMission, MissionCommand, RewardSettings, SimClock};
+use crate::mission::{LiveMission, MissionCommand, RewardSettings, SingleSteps};
 use crate::overlays::OverlaySettings;
 use crate::scene::SceneSettings;
 use crate::ui::TrainingForm;
@@ -85,7 +85,8 @@ pub fn controls_panel_ui(
     mut root: ResMut<RootUi>,
     mut state: ResMut<ControlsState>,
     mission: Res<LiveMission>,
-    mut clock: ResMut<SimClock>,
+    mut clock: ResMut<Time<Virtual>>,
+    mut single_steps: ResMut<SingleSteps>,
     mut rewards: ResMut<RewardSettings>,
     mut frame: ResMut<WorldFrame>,
     mut overlays: ResMut<OverlaySettings>,
@@ -120,7 +121,14 @@ pub fn controls_panel_ui(
                     &mut files,
                     &mut commands,
                 );
-                fly_ui(ui, &mission, &mut clock, &worker, &mut files, &mut commands);
+                fly_ui(
+                    ui,
+                    &mission,
+                    (&mut clock, &mut single_steps),
+                    &worker,
+                    &mut files,
+                    &mut commands,
+                );
                 reward_ui(ui, &mut rewards, &mission);
                 view_ui(ui, &mut frame, &mut overlays, &mut scene, &mut cameras);
                 output_ui(ui, &mut state, &mission, &mut files, &mut capture);
@@ -289,7 +297,7 @@ fn apply_mission_edits(
 fn fly_ui(
     ui: &mut egui::Ui,
     mission: &LiveMission,
-    clock: &mut ResMut<SimClock>,
+    (clock, single_steps): (&mut ResMut<Time<Virtual>>, &mut ResMut<SingleSteps>),
     worker: &WorkerLink,
     files: &mut ResMut<Files>,
     commands: &mut MessageWriter<MissionCommand>,
@@ -330,24 +338,28 @@ fn fly_ui(
                 }
             });
             ui.horizontal(|ui| {
-                let label = if clock.paused { "Fly" } else { "Pause" };
+                let label = if clock.is_paused() { "Fly" } else { "Pause" };
                 if ui.button(label).clicked() {
-                    clock.paused = !clock.paused;
+                    clock.toggle();
                 }
                 if ui.button("Step").clicked() {
-                    clock.paused = true;
-                    clock.single_steps += 1;
+                    clock.pause();
+                    single_steps.0 += 1;
                 }
                 if ui.button("Reset").clicked() {
                     commands.write(MissionCommand::Restart);
                 }
             });
+            let mut speed = clock.relative_speed_f64();
             ui.add(
-                egui::Slider::new(&mut clock.speed, 1.0..=100.0)
+                egui::Slider::new(&mut speed, 1.0..=100.0)
                     .logarithmic(true)
                     .suffix("x")
                     .text("speed"),
             );
+            if speed != clock.relative_speed_f64() {
+                clock.set_relative_speed_f64(speed);
+            }
         });
 }
 

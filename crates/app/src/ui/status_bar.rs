@@ -2,7 +2,7 @@
 //! background episodes and the latest file message.
 
 use crate::dialogs::Files;
-use crate::mission::{LiveMission, SimClock};
+use crate::mission::{LiveMission, SimSpeed};
 use crate::ui::RootUi;
 use crate::worker::WorkerStatus;
 use bevy::diagnostic::{DiagnosticsStore, FrameTimeDiagnosticsPlugin};
@@ -13,7 +13,8 @@ use bevy_egui::egui;
 pub fn status_bar_ui(
     mut root: ResMut<RootUi>,
     mission: Res<LiveMission>,
-    clock: Res<SimClock>,
+    clock: Res<Time<Virtual>>,
+    speed: Res<SimSpeed>,
     worker_status: Res<WorkerStatus>,
     files: Res<Files>,
     diagnostics: Res<DiagnosticsStore>,
@@ -27,10 +28,10 @@ pub fn status_bar_ui(
             .get(&FrameTimeDiagnosticsPlugin::FPS)
             .and_then(|d| d.smoothed())
             .unwrap_or(0.0);
-        let achieved = clock.achieved_speed;
+        let achieved = speed.achieved;
         let state = if env.is_done() {
             "done"
-        } else if clock.paused {
+        } else if clock.is_paused() {
             "paused"
         } else {
             "flying"
@@ -40,7 +41,7 @@ pub fn status_bar_ui(
             ui.separator();
             ui.label(format!(
                 "speed {:.0}x set, {achieved:.0}x actual",
-                clock.speed
+                clock.relative_speed_f64()
             ));
             ui.separator();
             ui.label(format!(
