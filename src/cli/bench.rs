@@ -1,11 +1,6 @@
 //! `terrasweep bench sim`: simulator throughput and the cost of one exact DP evaluation.
 
 use crate::cli::print_json;
-use terrasweep_core::geometry::Point3;
-use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::Env;
-use terrasweep_core::sim::batch::EnvBatch;
 use clap::Args;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -13,6 +8,11 @@ use serde::Serialize;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::batch::EnvBatch;
 
 #[derive(Debug, Args)]
 pub struct SimBenchArgs {

@@ -1,6 +1,10 @@
 //! `terrasweep detect` and `terrasweep simulate`.
 
 use crate::cli::{DetectArgs, MissionArgs, SimulateArgs, print_json};
+use anyhow::Context;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use terrasweep_core::geometry::Point3;
 use terrasweep_core::planner::{PilotChoice, fly};
 use terrasweep_core::scenario::Scenario;
@@ -8,10 +12,6 @@ use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::{Env, EpisodeMetrics};
 use terrasweep_core::terrain::TerrainSpec;
 use terrasweep_core::trajectory::Trajectory;
-use anyhow::Context;
-use serde::Serialize;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// The scenario named on the command line (or the paper's), with the overrides applied, and
 /// the folder its relative DEM paths resolve against.

@@ -14,13 +14,13 @@ pub mod mission;
 pub mod pilot;
 pub mod terrain;
 
-pub use pilot::PilotName;
-use terrasweep_core::planner::PilotChoice;
-use terrasweep_core::terrain::TerrainSpec;
 use clap::{Args, Parser, Subcommand};
+pub use pilot::PilotName;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use terrasweep_core::planner::PilotChoice;
+use terrasweep_core::terrain::TerrainSpec;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -488,12 +488,13 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
     use anyhow::Context;
     let text = terrasweep_core::io::read_text(&args.trajectory)
         .with_context(|| format!("cannot read {}", args.trajectory.display()))?;
-    let trajectory = terrasweep_core::trajectory::Trajectory::from_csv(&text).with_context(|| {
-        format!(
-            "{} is not a terrasweep trajectory",
-            args.trajectory.display()
-        )
-    })?;
+    let trajectory =
+        terrasweep_core::trajectory::Trajectory::from_csv(&text).with_context(|| {
+            format!(
+                "{} is not a terrasweep trajectory",
+                args.trajectory.display()
+            )
+        })?;
     for path in terrasweep_core::export::export(&trajectory, args.format, &args.out)? {
         println!("wrote {}", path.display());
     }
@@ -557,7 +558,8 @@ mod tests {
 
     #[test]
     fn an_error_line_names_each_cause_once() {
-        let missing = terrasweep_core::terrain::read_dem(Path::new("/nonexistent/dem.tif")).unwrap_err();
+        let missing =
+            terrasweep_core::terrain::read_dem(Path::new("/nonexistent/dem.tif")).unwrap_err();
         let error = anyhow::Error::new(missing).context("loading the mission");
         let io = error.chain().last().unwrap().to_string();
         let line = super::error_line(&error);

@@ -49,7 +49,9 @@ impl FromStr for PilotName {
             None => s
                 .parse::<PlannerKind>()
                 .map(|_| PilotName(s.to_string()))
-                .map_err(|e| format!("{e} (or {POLICY_PREFIX}DIR, a policy `terrasweep train` wrote)")),
+                .map_err(|e| {
+                    format!("{e} (or {POLICY_PREFIX}DIR, a policy `terrasweep train` wrote)")
+                }),
         }
     }
 }

@@ -1,9 +1,9 @@
 //! `terrasweep terrain ...`
 
 use crate::cli::print_json;
-use terrasweep_core::terrain::{fuji, read_dem};
 use anyhow::Context;
 use std::path::Path;
+use terrasweep_core::terrain::{fuji, read_dem};
 
 pub fn info(file: &Path, json: bool) -> anyhow::Result<()> {
     let raster = read_dem(file)?;

@@ -7,8 +7,8 @@ use std::sync::Arc;
 use terrasweep_core::geometry::Point2;
 use terrasweep_core::planner::{PlannerKind, fly};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 use terrasweep_core::terrain::{TaskTerrain, TerrainSpec, read_dem};
 
 fn fixtures() -> PathBuf {

@@ -4,8 +4,8 @@ use std::path::Path;
 use std::sync::Arc;
 use terrasweep_core::planner::{PlannerKind, fly};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::EnvBatch;
 
 fn mission(source: &str, bandwidth_hz: f64) -> Arc<Mission> {

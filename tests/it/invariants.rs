@@ -4,8 +4,8 @@ use proptest::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 
 fn terrain_source() -> impl Strategy<Value = String> {
     prop_oneof![

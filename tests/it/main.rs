@@ -1,6 +1,7 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
 //! input, the bundled Fuji DEM and its CRS fixtures, determinism, step invariants, the planner's targets, mission
-//! export, the learners' commands, the experiments, and the app rendered offscreen and in a virtual X server.
+//! export, the learners' commands, the experiments, the app rendered offscreen and in a virtual X
+//! server, and start-up (the core binary alone, and its hand-over to terrasweep-full).
 
 // Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -19,3 +20,4 @@ mod fuzzing;
 mod invariants;
 mod learn;
 mod planner_targets;
+mod startup;

@@ -6,8 +6,8 @@ use std::path::Path;
 use std::sync::Arc;
 use terrasweep_core::planner::{PlannerKind, fly};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 
 #[test]
 fn lawnmower_covers_every_fuji_tile_within_1000_s() {

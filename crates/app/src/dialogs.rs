@@ -4,6 +4,10 @@
 //! shows an error and changes nothing.
 
 use crate::mission::{LiveMission, MissionCommand, RewardSettings};
+use bevy::prelude::*;
+use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use terrasweep_core::export::{self, ExportFormat};
 use terrasweep_core::geometry::Point2;
 use terrasweep_core::planner::PilotChoice;
@@ -12,10 +16,6 @@ use terrasweep_core::sim::{Mission, MissionError};
 use terrasweep_core::terrain::raster::Raster;
 use terrasweep_core::terrain::{self, TaskTerrain, TerrainSpec, read_dem};
 use terrasweep_core::trajectory::Trajectory;
-use bevy::prelude::*;
-use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 pub struct DialogsPlugin;
 
@@ -335,9 +335,9 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
 mod tests {
     use super::*;
     use crate::mission::MissionPlugin;
-    use terrasweep_core::planner::PlannerKind;
     use bevy::time::TimeUpdateStrategy;
     use std::time::Duration;
+    use terrasweep_core::planner::PlannerKind;
 
     fn app() -> App {
         let mut s = Scenario::default();

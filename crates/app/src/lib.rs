@@ -24,12 +24,12 @@ pub mod scene;
 pub mod ui;
 pub mod worker;
 
-use terrasweep_core::geometry::Point3;
-use terrasweep_core::planner::PilotChoice;
-use terrasweep_core::sim::Mission;
 use bevy::prelude::*;
 use std::path::PathBuf;
 use std::sync::Arc;
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::planner::PilotChoice;
+use terrasweep_core::sim::Mission;
 
 /// How the app renders.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

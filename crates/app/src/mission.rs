@@ -9,13 +9,13 @@
 //! capture/recording.rs).
 
 use crate::WorldFrame;
-use terrasweep_core::planner::{Pilot, PilotChoice};
-use terrasweep_core::scenario::RewardSection;
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::Env;
-use terrasweep_core::trajectory::Trajectory;
 use bevy::prelude::*;
 use std::sync::Arc;
+use terrasweep_core::planner::{Pilot, PilotChoice};
+use terrasweep_core::scenario::RewardSection;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::trajectory::Trajectory;
 
 /// The mission's systems, in this order each frame.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -340,12 +340,12 @@ fn sync_uav_transforms(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use terrasweep_core::geometry::Point3;
-    use terrasweep_core::planner::PlannerKind;
-    use terrasweep_core::scenario::Scenario;
     use bevy::time::TimeUpdateStrategy;
     use std::path::Path;
     use std::time::Duration;
+    use terrasweep_core::geometry::Point3;
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::scenario::Scenario;
 
     fn app(speed: f64, uavs: usize) -> App {
         let mut s = Scenario::default();

@@ -3,9 +3,9 @@
 
 use crate::mission::{LiveMission, MissionSet};
 use crate::{WorldFrame, uav_colour};
+use bevy::prelude::*;
 use terrasweep_core::geometry::Point3;
 use terrasweep_core::sim::comm::{Link, Node};
-use bevy::prelude::*;
 
 pub struct OverlaysPlugin;
 

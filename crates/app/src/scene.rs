@@ -7,14 +7,14 @@
 use crate::capture::SoftwareRendering;
 use crate::mission::{LiveMission, MissionSet, Uav};
 use crate::{WorldFrame, uav_colour};
-use terrasweep_core::geometry::Point3;
-use terrasweep_core::terrain::TaskTerrain;
 use bevy::asset::RenderAssetUsages;
 use bevy::image::ImageSampler;
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use std::sync::Arc;
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::terrain::TaskTerrain;
 
 /// Cells of the task-space mesh along a side (20 m at 2 km: DP edges fall on grid lines).
 const TILE_CELLS: usize = 100;

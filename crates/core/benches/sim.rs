@@ -13,8 +13,8 @@ use std::path::Path;
 use std::sync::Arc;
 use terrasweep_core::geometry::Point3;
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::EnvBatch;
 
 fn mission(uavs: usize) -> Arc<Mission> {

@@ -5,11 +5,11 @@
 //! Its modules are layers, each using only those before it in this list (ARCHITECTURE.md;
 //! `tests/layers.rs` checks it).
 
+pub mod export;
 pub mod geometry;
 pub mod io;
-pub mod terrain;
+pub mod planner;
 pub mod scenario;
 pub mod sim;
-pub mod planner;
+pub mod terrain;
 pub mod trajectory;
-pub mod export;

@@ -10,6 +10,9 @@
 //! What counts is every `crate::module` path outside a file's `#[cfg(test)] mod tests` (unit
 //! tests sit at the bottom of the file they test and may fly it with what sits above).
 
+// Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
@@ -49,7 +52,12 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 /// The top-level module a file belongs to; `None` for the crate root.
 fn module_of(src: &Path, file: &Path) -> Option<String> {
     let rel = file.strip_prefix(src).unwrap();
-    let first = rel.components().next()?.as_os_str().to_string_lossy().into_owned();
+    let first = rel
+        .components()
+        .next()?
+        .as_os_str()
+        .to_string_lossy()
+        .into_owned();
     let name = first.trim_end_matches(".rs").to_string();
     (!matches!(name.as_str(), "lib" | "main")).then_some(name)
 }
@@ -96,7 +104,10 @@ fn module_graph(src: &Path) -> Graph {
     let mut files = Vec::new();
     rust_files(src, &mut files);
     let modules: BTreeSet<String> = files.iter().filter_map(|f| module_of(src, f)).collect();
-    let mut graph: Graph = modules.iter().map(|m| (m.clone(), BTreeSet::new())).collect();
+    let mut graph: Graph = modules
+        .iter()
+        .map(|m| (m.clone(), BTreeSet::new()))
+        .collect();
     for file in &files {
         let Some(from) = module_of(src, file) else {
             continue;
@@ -181,7 +192,10 @@ fn every_core_module_uses_only_what_its_row_of_the_layer_table_allows() {
     for (i, (module, allowed)) in CORE_TABLE.iter().enumerate() {
         for a in *allowed {
             let above = CORE_TABLE[..i].iter().any(|(m, _)| m == a);
-            assert!(above, "the table lets {module} use {a}, which is not above it");
+            assert!(
+                above,
+                "the table lets {module} use {a}, which is not above it"
+            );
         }
     }
     assert!(wrong.is_empty(), "up the layer table: {}", wrong.join("; "));
@@ -192,7 +206,10 @@ fn no_two_modules_of_a_crate_use_each_other() {
     // In every crate, the top-level modules' uses form no circle.
     for src in CRATES {
         let graph = module_graph(&repo().join(src));
-        assert!(graph.len() > 1 || src.ends_with("full/src") || src == "src", "{src}: {graph:?}");
+        assert!(
+            graph.len() > 1 || src.ends_with("full/src") || src == "src",
+            "{src}: {graph:?}"
+        );
         if let Some(found) = cycle(&graph) {
             panic!("{src}: a circle of modules: {}", found.join(" -> "));
         }

@@ -1,12 +1,14 @@
 //! `terrasweep app` and `terrasweep bench app`: the desktop app, on the command line's mission.
 
 use terrasweep::cli::mission::{load_mission, scenario_from};
-use terrasweep::cli::{AppArgs, AppBenchArgs, AppTrainArgs, MissionArgs, RenderArg, ViewArg, print_json};
+use terrasweep::cli::{
+    AppArgs, AppBenchArgs, AppTrainArgs, MissionArgs, RenderArg, ViewArg, print_json,
+};
 use terrasweep_app::worker::training::TrainingRequest;
-use terrasweep_learn::train::TRAINING_DIR;
 use terrasweep_app::{AppOptions, RenderMode};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
+use terrasweep_learn::train::TRAINING_DIR;
 
 fn render_mode(r: RenderArg) -> RenderMode {
     match r {

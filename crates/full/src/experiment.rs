@@ -1,17 +1,17 @@
 //! `terrasweep experiment NAME`: a table or figure of the paper (or all of them) trained,
 //! evaluated and written, locally or as Slurm jobs.
 
+use anyhow::{Context, bail};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use terrasweep::cli::experiment::ExperimentArgs;
 use terrasweep_learn::config::Algorithm;
-use terrasweep_learn::preset::Preset;
 use terrasweep_learn::experiment::{
     self, Experiment, ExperimentOptions, Plan, Provenance, RunSpec, RunState, TrainingProgress,
     collect::Collector,
 };
+use terrasweep_learn::preset::Preset;
 use terrasweep_learn::{DeviceChoice, device};
-use anyhow::{Context, bail};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 static INTERRUPTS: AtomicUsize = AtomicUsize::new(0);
 static STOP: AtomicBool = AtomicBool::new(false);

@@ -1,25 +1,25 @@
 //! `terrasweep pretrain`, `train`, `eval` and `bench policy`: the learners on the command line.
 
+use anyhow::Context;
+use serde::Serialize;
+use std::path::Path;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
 use terrasweep::cli::MissionArgs;
 use terrasweep::cli::learn::{EvalArgs, PolicyBenchArgs, PretrainCommand, TrainArgs};
 use terrasweep::cli::mission::scenario_from;
 use terrasweep::cli::print_json;
-use terrasweep_learn::config::Algorithm;
-use terrasweep_learn::preset::Preset;
-use terrasweep_learn::policy::{LoadedPolicy, PolicyMeta};
-use terrasweep_learn::metrics::EpisodeRow;
-use terrasweep_learn::train::{Round, TrainOptions, Trainer};
-use terrasweep_learn::{DeviceChoice, device};
 use terrasweep_core::planner::evaluation::{EvalSummary, fly_episodes, mission_over};
 use terrasweep_core::scenario::Scenario;
 use terrasweep_core::sim::Mission;
-use anyhow::Context;
-use serde::Serialize;
-use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use terrasweep_learn::config::Algorithm;
+use terrasweep_learn::metrics::EpisodeRow;
+use terrasweep_learn::policy::{LoadedPolicy, PolicyMeta};
+use terrasweep_learn::preset::Preset;
+use terrasweep_learn::train::{Round, TrainOptions, Trainer};
+use terrasweep_learn::{DeviceChoice, device};
 
 fn device_of(text: &str) -> anyhow::Result<tch::Device> {
     let choice: DeviceChoice = text.parse().map_err(anyhow::Error::msg)?;
@@ -130,9 +130,7 @@ fn catch_interrupts() {
             eprintln!("\nquitting without a new checkpoint; the last one is kept");
             std::process::exit(130);
         }
-        eprintln!(
-            "\nstopping after this episode to write a checkpoint (Ctrl-C again to quit now)"
-        );
+        eprintln!("\nstopping after this episode to write a checkpoint (Ctrl-C again to quit now)");
     });
 }
 

@@ -3,20 +3,20 @@
 //! networks of the preset's sizes (the cost does not depend on the weights).
 
 use crate::config::Algorithm;
-use crate::preset::Preset;
 use crate::fen::Fen;
 use crate::learner::Learner;
 use crate::nn;
 use crate::policy::{Policy, PolicyMeta};
+use crate::preset::Preset;
 use crate::replay::{Layout, Replay, Transition};
-use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::Env;
 use rand::RngExt;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 use tch::Device;
+use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 
 pub struct PolicyCost {
     pub inference_ms: f64,
@@ -64,15 +64,7 @@ pub fn policy(
         feat_len: fen.as_ref().map_or(0, Fen::features),
     };
     let mut learner = Learner::new(algorithm, preset, layout, 0, device);
-    let meta = PolicyMeta::new(
-        algorithm,
-        preset,
-        &s,
-        layout,
-        fen.is_some(),
-        0,
-        Vec::new(),
-    );
+    let meta = PolicyMeta::new(algorithm, preset, &s, layout, fen.is_some(), 0, Vec::new());
     let actors = learner.actors().detached_copy();
     let policy = Policy::from_parts(meta, actors, fen, device);
     let mut decisions = vec![[0.0; 3]; env.uav_count()];

@@ -232,11 +232,10 @@ impl Counters {
     pub fn load(&mut self, from: &HashMap<String, Tensor>) -> Result<(), String> {
         let p = self.prefix;
         self.updates = crate::checkpoint::int(from, &format!("{p}.updates"))? as u64;
-        self.noise_rng
-            .set_word_pos(crate::checkpoint::word_pos(
-                from,
-                &format!("{p}.noise_rng"),
-            )?);
+        self.noise_rng.set_word_pos(crate::checkpoint::word_pos(
+            from,
+            &format!("{p}.noise_rng"),
+        )?);
         Ok(())
     }
 }
@@ -273,4 +272,3 @@ pub struct UpdateStats {
     pub critic_loss: f64,
     pub actor_loss: Option<f64>,
 }
-

@@ -4,11 +4,7 @@
 //! value on held-out task spaces. The trained model is exported to the simulator's own format
 //! (`sim::dqpn::DqpnModel`), which runs it without libtorch.
 
-use terrasweep_core::geometry::Point3;
 use crate::nn::{self, Activation, Adam, EnsembleMlp};
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::detection::Detector;
-use terrasweep_core::sim::dqpn::{self, DqpnInput, DqpnModel, Layer};
 use rand::RngExt;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -16,6 +12,10 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 use tch::{Device, Tensor};
+use terrasweep_core::geometry::Point3;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::detection::Detector;
+use terrasweep_core::sim::dqpn::{self, DqpnInput, DqpnModel, Layer};
 
 const KERNEL: i64 = 3;
 
@@ -385,8 +385,8 @@ pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use terrasweep_core::scenario::Scenario;
     use std::path::Path;
+    use terrasweep_core::scenario::Scenario;
 
     fn mission(source: &str) -> Arc<Mission> {
         let mut s = Scenario::default();

@@ -5,14 +5,14 @@
 //! 10 x 8 grid of the task space) from flights over the training task spaces, then frozen.
 
 use crate::nn::{self, Activation, Adam, EnsembleMlp};
-use terrasweep_core::planner::{PlannerKind, fly};
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::Env;
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};
+use terrasweep_core::planner::{PlannerKind, fly};
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
 
 /// The position-cell grid of the pretraining head: columns along x, rows along y.
 pub const CELL_COLUMNS: usize = 10;
@@ -359,8 +359,8 @@ pub fn inputs_tensor(values: &[f32], len: usize, device: Device) -> Tensor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use terrasweep_core::scenario::Scenario;
     use std::path::Path;
+    use terrasweep_core::scenario::Scenario;
 
     fn config() -> FenConfig {
         FenConfig {

@@ -3,13 +3,13 @@
 //! after every decision, MAPPO ([`Ppo`]) from its rollout storage when a round is over.
 
 use crate::config::{Algorithm, LearnerKind};
-use crate::preset::Preset;
+use crate::critic::UpdateStats;
 use crate::nn::{self, EnsembleMlp};
 use crate::ppo::Ppo;
+use crate::preset::Preset;
 use crate::replay::{ACTION_LEN, Batch, Layout};
 use crate::rollout::DecisionRecord;
 use crate::sac::Sac;
-use crate::critic::UpdateStats;
 use crate::td3::Td3;
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;

@@ -110,8 +110,8 @@ pub struct MetricsRow {
 /// A run's `metrics.csv`, by column name.
 pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<MetricsRow>> {
     let path = dir.join(METRICS);
-    let text =
-        terrasweep_core::io::read_text(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = terrasweep_core::io::read_text(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let column = |name: &str| {

@@ -4,21 +4,21 @@
 //! commands the UAVs through the control it was trained with, whatever the mission's own
 //! observation and control sections say.
 
+use crate::actor::ActorHead;
 use crate::checkpoint;
 use crate::config::Algorithm;
-use crate::preset::Preset;
 use crate::fen::{self, Fen, FenConfig};
-use crate::actor::ActorHead;
 use crate::nn::{self, EnsembleMlp};
+use crate::preset::Preset;
 use crate::replay::{ACTION_LEN, Layout};
-use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource, PlannerKind};
-use terrasweep_core::scenario::{ControlSection, ObservationSection, Scenario};
-use terrasweep_core::sim::control::Controller;
-use terrasweep_core::sim::{Env, observation};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tch::{Device, Tensor};
+use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource, PlannerKind};
+use terrasweep_core::scenario::{ControlSection, ObservationSection, Scenario};
+use terrasweep_core::sim::control::Controller;
+use terrasweep_core::sim::{Env, observation};
 
 pub const FILE: &str = "policy.safetensors";
 /// A policy file's identity: its format's name and version, checked when it is read.

@@ -11,13 +11,13 @@
 //! between rounds) never holds a half-filled storage. A decision held for N steps discounts by
 //! gamma^N, as in the off-policy learners; lambda applies per decision.
 
-use crate::critic::{self, Rotation};
 use crate::actor::ActorHead;
+use crate::config::LearnerConfig;
+use crate::critic::UpdateStats;
+use crate::critic::{self, Rotation};
 use crate::nn::{self, Activation, Adam, EnsembleMlp};
 use crate::replay::{ACTION_LEN, Layout};
 use crate::rollout::DecisionRecord;
-use crate::config::LearnerConfig;
-use crate::critic::UpdateStats;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -487,8 +487,8 @@ impl Ppo {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use terrasweep_core::sim::StepOutcome;
     use rand::RngExt;
+    use terrasweep_core::sim::StepOutcome;
 
     #[test]
     fn running_normalisation_matches_the_mean_and_variance_of_everything_seen() {

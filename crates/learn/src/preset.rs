@@ -12,8 +12,8 @@ use crate::sac::SacConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
-use terrasweep_core::sim::Mission;
 use terrasweep_core::scenario::{Scenario, ScenarioError};
+use terrasweep_core::sim::Mission;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -80,9 +80,11 @@ impl Preset {
             "quick" => QUICK.to_string(),
             "paper" => PAPER.to_string(),
             path if path.ends_with(".toml") || Path::new(path).exists() => {
-                terrasweep_core::io::read_text(Path::new(path)).map_err(|source| PresetError::Io {
-                    path: path.into(),
-                    source,
+                terrasweep_core::io::read_text(Path::new(path)).map_err(|source| {
+                    PresetError::Io {
+                        path: path.into(),
+                        source,
+                    }
                 })?
             }
             other => {

@@ -35,7 +35,14 @@ impl RunNetworks<'_> {
             return Ok(std::path::absolute(&model).unwrap_or(model));
         }
         progress("pretraining the DQPN");
-        pretrain_dqpn(self.preset, scenario, self.seed, self.device, &dir, progress)?;
+        pretrain_dqpn(
+            self.preset,
+            scenario,
+            self.seed,
+            self.device,
+            &dir,
+            progress,
+        )?;
         Ok(std::path::absolute(&model).unwrap_or(model))
     }
 
@@ -56,7 +63,14 @@ impl RunNetworks<'_> {
             return Ok(fen);
         }
         progress("pretraining the FEN");
-        let (fen, _) = pretrain_fen(self.preset, scenario, self.seed, self.device, &dir, progress)?;
+        let (fen, _) = pretrain_fen(
+            self.preset,
+            scenario,
+            self.seed,
+            self.device,
+            &dir,
+            progress,
+        )?;
         Ok(fen)
     }
 }
@@ -75,7 +89,11 @@ fn write_pretraining(
         curve.push_str(&format!("{},{row}\n", i + 1));
     }
     write_into(dir, "loss.csv", curve.as_bytes())?;
-    write_into(dir, "report.json", serde_json::to_string_pretty(report)?.as_bytes())
+    write_into(
+        dir,
+        "report.json",
+        serde_json::to_string_pretty(report)?.as_bytes(),
+    )
 }
 
 fn write_into(dir: &Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {

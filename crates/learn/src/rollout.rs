@@ -4,11 +4,11 @@
 //! [`Rollout::decide`] with a function that picks the decisions; the terminal transition of
 //! every environment is part of the record, read before the next episode starts.
 
+use std::sync::Arc;
 use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::{EnvBatch, FinishedEpisode};
 use terrasweep_core::sim::control::Controller;
 use terrasweep_core::sim::{SimError, StepOutcome};
-use std::sync::Arc;
 
 /// One decision of every environment that was still flying, and what followed it.
 #[derive(Debug, Clone, Default)]
@@ -219,8 +219,8 @@ impl Rollout {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use terrasweep_core::scenario::{ControlSection, HorizontalControl, Scenario, VerticalControl};
     use std::path::Path;
+    use terrasweep_core::scenario::{ControlSection, HorizontalControl, Scenario, VerticalControl};
 
     #[test]
     fn a_decision_is_held_and_its_reward_is_the_discounted_sum_of_its_steps() {

@@ -8,12 +8,12 @@
 //! trained policy flies) is tanh of the mean. The noise comes from a seeded Rust generator, so
 //! a run is reproducible and resumes exactly.
 
-use crate::critic::{self, Counters, Critics, Rotation};
 use crate::actor::{ActorHead, squashed_gaussian_action};
-use crate::nn::{self, Adam, EnsembleMlp};
-use crate::replay::{ACTION_LEN, Batch, Layout};
 use crate::config::LearnerConfig;
 use crate::critic::UpdateStats;
+use crate::critic::{self, Counters, Critics, Rotation};
+use crate::nn::{self, Adam, EnsembleMlp};
+use crate::replay::{ACTION_LEN, Batch, Layout};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;

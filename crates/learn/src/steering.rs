@@ -6,10 +6,10 @@
 //! goes on with them.
 
 use crate::elite::{EliteParameter, EliteSchedule};
-use terrasweep_core::scenario::{RewardSection, RewardWeight};
 use anyhow::Context;
 use std::io::Write;
 use std::path::Path;
+use terrasweep_core::scenario::{RewardSection, RewardWeight};
 
 pub const EVENTS: &str = "events.csv";
 const COLUMNS: &str = "episode,decision,parameter,old,new";
@@ -126,8 +126,8 @@ impl EventLog {
 
 /// The events of a run's `events.csv` (lines that do not parse are skipped).
 pub fn read_events(path: &Path) -> anyhow::Result<Vec<ChangeEvent>> {
-    let text =
-        terrasweep_core::io::read_text(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = terrasweep_core::io::read_text(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
     Ok(text
         .lines()
         .skip(1)

@@ -9,9 +9,9 @@
 //! action is the current actors' (with clipped noise for TD3). MADDPG keeps that choice too, so
 //! the baselines differ from FA-EIMARL's learner only in what their names say.
 
+use crate::actor::ActorHead;
 use crate::config::{LearnerConfig, Td3Variant};
 use crate::critic::{self, Counters, Critics, Rotation, UpdateStats};
-use crate::actor::ActorHead;
 use crate::nn::{self, Adam, EnsembleMlp};
 use crate::replay::{Batch, Layout};
 use tch::{Device, Tensor};

@@ -8,19 +8,17 @@
 
 use crate::checkpoint;
 use crate::config::Algorithm;
-use crate::metrics::{self, EpisodeRow, METRICS};
-use crate::pretrain;
-use crate::preset::{Preset, fuji_missions};
 use crate::elite::EliteSchedule;
 use crate::fen::{self, Fen};
 use crate::learner::Learner;
+use crate::metrics::{self, EpisodeRow, METRICS};
 use crate::nn;
 use crate::policy::{Policy, PolicyMeta};
+use crate::preset::{Preset, fuji_missions};
+use crate::pretrain;
 use crate::replay::{Layout, Replay, Transition};
 use crate::rollout::{DecisionRecord, Rollout};
 use crate::steering::{Adjustment, ChangeEvent, EventLog, Progress, Steer};
-use terrasweep_core::scenario::{RewardSection, Scenario};
-use terrasweep_core::sim::batch::FinishedEpisode;
 use anyhow::{Context, bail};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -29,7 +27,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Tensor};
-
+use terrasweep_core::scenario::{RewardSection, Scenario};
+use terrasweep_core::sim::batch::FinishedEpisode;
 
 /// Where a training started from the app writes its run, unless told otherwise.
 pub const TRAINING_DIR: &str = "runs/training";
@@ -655,10 +654,11 @@ impl Trainer {
             let episodes = checkpoint::int(&tensors, &format!("{name}.episodes")).map_err(fail)?;
             let sampler =
                 checkpoint::word_pos(&tensors, &format!("{name}.sampler")).map_err(fail)?;
-            r.batch_mut().restore(terrasweep_core::sim::batch::BatchPosition {
-                episodes_started: episodes as u64,
-                sampler_word_pos: sampler,
-            });
+            r.batch_mut()
+                .restore(terrasweep_core::sim::batch::BatchPosition {
+                    episodes_started: episodes as u64,
+                    sampler_word_pos: sampler,
+                });
         }
         let number = |k: &str| {
             get(k)
@@ -905,8 +905,8 @@ pub(crate) mod tests {
     #[test]
     fn changes_while_training_reach_the_trainer_are_logged_and_survive_a_resume() {
         use crate::elite::EliteParameter;
-        use terrasweep_core::scenario::RewardWeight;
         use crate::steering;
+        use terrasweep_core::scenario::RewardWeight;
         let out = dir("steer");
         let mut t =
             Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, false), &mut |_| {}).unwrap();

@@ -4,11 +4,11 @@
 
 use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
 use crate::mission::LiveMission;
-use bevy::time::TimeUpdateStrategy;
 use crate::{LaunchOptions, RECORDING_FPS, RenderMode};
 use anyhow::Context;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::ScreenshotCaptured;
+use bevy::time::TimeUpdateStrategy;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -173,11 +173,7 @@ pub(super) fn finish_on_exit(
 }
 
 /// Makes the MP4 and leaves a summary for the UI.
-fn finish_recording(
-    capture: &mut Capture,
-    strategy: &mut TimeUpdateStrategy,
-    render: RenderMode,
-) {
+fn finish_recording(capture: &mut Capture, strategy: &mut TimeUpdateStrategy, render: RenderMode) {
     let Some(recording) = capture.recording.take() else {
         return;
     };

@@ -12,12 +12,12 @@ use crate::scene::SceneSettings;
 use crate::ui::TrainingForm;
 use crate::ui::{RootUi, egui_colour};
 use crate::worker::{WorkerCommand, WorkerLink, WorkerMode, WorkerStatus};
+use bevy::prelude::*;
+use bevy_egui::egui;
 use terrasweep_core::export::ExportFormat;
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::{RewardSection, RewardWeight};
 use terrasweep_core::terrain::fuji;
-use bevy::prelude::*;
-use bevy_egui::egui;
 
 /// Terrains offered in the mission panel.
 #[derive(Debug, Clone, PartialEq)]

@@ -3,12 +3,12 @@
 
 use crate::dialogs::{Files, current_scenario};
 use crate::mission::{LiveMission, RewardSettings};
-use terrasweep_core::terrain::hillshade::{Hillshade, hillshade};
 use bevy::asset::RenderAssetUsages;
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use bevy_egui::{EguiContexts, EguiTextureHandle, egui};
 use std::path::PathBuf;
+use terrasweep_core::terrain::hillshade::{Hillshade, hillshade};
 
 /// The preview's longer side, pixels.
 const PREVIEW_PIXELS: usize = 320;

@@ -10,14 +10,14 @@ use crate::ui::RootUi;
 use crate::worker::training::{
     FramePacing, TrainingCommand, TrainingPhase, TrainingRequest, TrainingStatus,
 };
-use terrasweep_learn::config::Algorithm;
-use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
-use terrasweep_learn::steering::Adjustment;
-use terrasweep_learn::metrics::EpisodeRow;
 use bevy::prelude::*;
 use bevy_egui::egui;
 use egui_plot::{Legend, Line, Plot, PlotPoints, VLine};
 use std::path::PathBuf;
+use terrasweep_learn::config::Algorithm;
+use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
+use terrasweep_learn::metrics::EpisodeRow;
+use terrasweep_learn::steering::Adjustment;
 
 /// What the panel edits before "Start".
 #[derive(Resource, Debug, Clone)]
@@ -79,7 +79,10 @@ impl TrainingForm {
     }
 
     /// The request "Start" sends, or what is wrong with the form.
-    pub fn request(&self, scenario: terrasweep_core::scenario::Scenario) -> Result<TrainingRequest, String> {
+    pub fn request(
+        &self,
+        scenario: terrasweep_core::scenario::Scenario,
+    ) -> Result<TrainingRequest, String> {
         let tiles = if self.tiles.trim().is_empty() {
             None
         } else {
@@ -415,7 +418,11 @@ mod tests {
     fn a_form_showing_a_request_sends_that_request() {
         let request = TrainingRequest {
             algorithm: Algorithm::Eimarl,
-            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/tiny-preset.toml").into(),
+            preset: concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../tests/data/tiny-preset.toml"
+            )
+            .into(),
             tiles: Some(vec![2, 5]),
             seed: 9,
             out: PathBuf::from("runs/x"),

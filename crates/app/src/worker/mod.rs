@@ -9,17 +9,17 @@ pub mod training;
 
 use crate::mission::{LiveMission, MissionCommand, RewardSettings};
 use crate::{LaunchOptions, RenderMode};
-use terrasweep_core::planner::{PilotChoice, fly};
-use terrasweep_core::scenario::RewardSection;
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::Env;
-use terrasweep_core::terrain::fuji;
 use bevy::prelude::*;
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use terrasweep_core::planner::{PilotChoice, fly};
+use terrasweep_core::scenario::RewardSection;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::Mission;
+use terrasweep_core::terrain::fuji;
 use training::{TrainingCommand, TrainingEvent, TrainingStatus};
 
 /// Where the worker's episodes fly.
@@ -299,9 +299,7 @@ impl Worker {
     }
 
     fn run(mut self) {
-        let _ = self
-            .events
-            .send(WorkerEvent::Pilot(self.planner.clone()));
+        let _ = self.events.send(WorkerEvent::Pilot(self.planner.clone()));
         loop {
             // Paused: wait for a command. Running: take what has come, then fly.
             if !self.running {
@@ -401,10 +399,13 @@ impl Worker {
         if let Some(m) = &self.tiles[tile] {
             return Ok(m.clone());
         }
-        let scenario = self.mission.scenario.clone().over_terrain(&format!("fuji:{tile}"));
-        let m = Arc::new(
-            Mission::new(scenario, std::path::Path::new(".")).map_err(|e| e.to_string())?,
-        );
+        let scenario = self
+            .mission
+            .scenario
+            .clone()
+            .over_terrain(&format!("fuji:{tile}"));
+        let m =
+            Arc::new(Mission::new(scenario, std::path::Path::new(".")).map_err(|e| e.to_string())?);
         self.tiles[tile] = Some(m.clone());
         Ok(m)
     }

@@ -3,8 +3,8 @@
 
 use crate::planner::{PilotChoice, fly};
 use crate::scenario::Scenario;
-use crate::sim::{Mission, MissionError};
 use crate::sim::{Env, EpisodeMetrics};
+use crate::sim::{Mission, MissionError};
 use crate::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 use std::path::Path;

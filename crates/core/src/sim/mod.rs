@@ -28,19 +28,19 @@ mod state;
 use crate::geometry::{Point3, Vector3, distance};
 use crate::scenario::FlightBand;
 use crate::scenario::{RewardSection, Scenario};
-pub use metrics::{CommMetrics, EpisodeMetrics};
-use metrics::Counters;
-pub use mission::{Mission, MissionError};
-pub use sensing::{FEN_HORIZONTAL_SCALE_M, FEN_VERTICAL_SCALE_M, fen_input_len};
-use sensing::SensedPoints;
 use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
 use crate::sim::energy::EnergyModel;
 use crate::sim::plots::PlotGrid;
 use crate::sim::reward::RewardTerms;
 use crate::terrain::TaskTerrain;
+use metrics::Counters;
+pub use metrics::{CommMetrics, EpisodeMetrics};
+pub use mission::{Mission, MissionError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sensing::SensedPoints;
+pub use sensing::{FEN_HORIZONTAL_SCALE_M, FEN_VERTICAL_SCALE_M, fen_input_len};
 use serde::Serialize;
 use std::sync::Arc;
 
@@ -122,7 +122,7 @@ impl Constants {
     fn new(mission: &Mission) -> Constants {
         let s = &mission.scenario;
         let energy = EnergyModel::new(&s.energy, &s.comm);
-        let detector = mission.detector.clone();
+        let detector = mission.detector;
         let steps = |seconds: f64| (seconds / s.time.step_s).round() as u64;
         Constants {
             step_s: s.time.step_s,
@@ -378,7 +378,10 @@ impl Env {
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
             let deviation = uav.height_agl_m - self.k.band.mid_m();
-            t.height_m = self.reward.height_penalty.term_m(deviation, self.height_dev_m[i]);
+            t.height_m = self
+                .reward
+                .height_penalty
+                .term_m(deviation, self.height_dev_m[i]);
             self.height_dev_m[i] = deviation;
             self.counters.flyouts += moved.clamped as u64;
         }
@@ -672,7 +675,6 @@ impl Env {
     pub fn comm_counters(&self) -> &CommCounters {
         &self.network.counters
     }
-
 }
 
 #[cfg(test)]

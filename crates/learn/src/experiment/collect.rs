@@ -4,21 +4,21 @@
 //! folder (`eval-held-out.json`, for the episodes it was trained, the episodes flown and the
 //! held-out task spaces' fingerprints).
 
+use super::eval_cache::{EvalCache, EvalKey};
+use super::paper;
 use super::plot::{self, Curve};
+use super::stats::{WINDOW, convergence_episode, moving_average, spread};
 use super::{
     ABLATION, COMPARISON, Experiment, ExperimentOptions, FLEETS, Provenance, RunSpec, RunState,
 };
-use super::eval_cache::{EvalCache, EvalKey};
-use super::paper;
-use super::stats::{WINDOW, convergence_episode, moving_average, spread};
-use crate::metrics::{MetricsRow, read_metrics};
 use crate::config::Algorithm;
-use terrasweep_core::planner::evaluation::{self, EvalSummary};
-use terrasweep_core::planner::{PilotChoice, PlannerKind};
-use terrasweep_core::scenario::Scenario;
+use crate::metrics::{MetricsRow, read_metrics};
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use terrasweep_core::planner::evaluation::{self, EvalSummary};
+use terrasweep_core::planner::{PilotChoice, PlannerKind};
+use terrasweep_core::scenario::Scenario;
 
 /// Held-out evaluation's first start seed (`eval`'s default); the episodes per task space are
 /// the preset's `held_out_episodes`.
@@ -197,7 +197,8 @@ impl<'a> Collector<'a> {
             .iter()
             .map(|name| {
                 let spec = name.parse().map_err(anyhow::Error::msg)?;
-                let terrain = terrasweep_core::terrain::TaskTerrain::load(&spec, size_m, Path::new("."))?;
+                let terrain =
+                    terrasweep_core::terrain::TaskTerrain::load(&spec, size_m, Path::new("."))?;
                 Ok(format!("{name}={:016x}", terrain.heightfield.fingerprint()))
             })
             .collect::<anyhow::Result<Vec<String>>>()?;
@@ -267,16 +268,20 @@ impl<'a> Collector<'a> {
             self.eval_episodes(),
             EVAL_SEED,
         )?;
-        terrasweep_core::io::write_atomically(&path, serde_json::to_string_pretty(&overall)?.as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        terrasweep_core::io::write_atomically(
+            &path,
+            serde_json::to_string_pretty(&overall)?.as_bytes(),
+        )
+        .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(overall)
     }
 
     /// SPEC 12's bound: one DP per UAV per detection cycle.
     fn bound_s(&self, uavs: usize) -> f64 {
         let s = &self.scenario;
-        let plots = terrasweep_core::sim::plots::PlotGrid::new(s.terrain.size_m, s.detection.plot_size_m)
-            .count() as f64;
+        let plots =
+            terrasweep_core::sim::plots::PlotGrid::new(s.terrain.size_m, s.detection.plot_size_m)
+                .count() as f64;
         (s.detection.coverage_threshold * plots / uavs as f64).ceil() * s.time.detection_cycle_s
     }
 
@@ -570,12 +575,8 @@ impl<'a> Collector<'a> {
     fn inference_ms(&self, algorithm: Algorithm, uavs: usize) -> anyhow::Result<f64> {
         let mut scenario = self.eval_scenario(uavs)?;
         scenario.fleet.uavs = uavs;
-        let device =
-            crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
-        Ok(
-            crate::bench::policy(algorithm, &self.options.preset, scenario, device)?
-                .inference_ms,
-        )
+        let device = crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
+        Ok(crate::bench::policy(algorithm, &self.options.preset, scenario, device)?.inference_ms)
     }
 
     fn table5(&self) -> anyhow::Result<()> {
@@ -648,8 +649,7 @@ impl<'a> Collector<'a> {
             return Ok(r);
         }
         (self.say)("pretraining the DQPN");
-        let device =
-            crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
+        let device = crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
         crate::pretrain::pretrain_dqpn(
             &self.options.preset,
             &self.scenario,
@@ -878,8 +878,7 @@ impl<'a> Collector<'a> {
             Some(r) => r,
             None => {
                 (self.say)("pretraining the FEN");
-                let device = crate::device(crate::DeviceChoice::Cpu)
-                    .map_err(anyhow::Error::msg)?;
+                let device = crate::device(crate::DeviceChoice::Cpu).map_err(anyhow::Error::msg)?;
                 crate::pretrain::pretrain_fen(
                     &self.options.preset,
                     &self.scenario,

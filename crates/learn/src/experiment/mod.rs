@@ -17,10 +17,9 @@ pub mod slurm;
 pub mod stats;
 
 use crate::config::Algorithm;
-use crate::preset::Preset;
 use crate::policy::PolicyMeta;
+use crate::preset::Preset;
 use crate::train::{Round, TrainOptions, Trainer};
-use terrasweep_core::scenario::Scenario;
 use anyhow::{Context, bail};
 use std::collections::VecDeque;
 use std::fmt;
@@ -29,6 +28,7 @@ use std::str::FromStr;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use tch::Device;
+use terrasweep_core::scenario::Scenario;
 
 /// One table or figure of the paper, or all of them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -624,7 +624,11 @@ mod tests {
     fn options(out: &Path) -> ExperimentOptions {
         let preset = Preset::parse("tiny", crate::train::tests::TINY).unwrap();
         ExperimentOptions {
-            preset_arg: concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/tiny-preset.toml").into(),
+            preset_arg: concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../tests/data/tiny-preset.toml"
+            )
+            .into(),
             episodes: 2,
             preset,
             out: out.to_path_buf(),

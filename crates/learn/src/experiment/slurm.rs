@@ -203,8 +203,8 @@ pub fn emit(
 mod tests {
     use super::*;
     use crate::config::Algorithm;
-    use crate::preset::Preset;
     use crate::experiment::Experiment;
+    use crate::preset::Preset;
 
     #[test]
     fn the_array_names_one_resumable_train_per_run_and_the_collection_depends_on_it() {

@@ -1,7 +1,10 @@
 //! What the app and the training on the worker thread say to each other: the request that
 //! starts one, the commands that steer it, and the events it reports.
 
+use bevy::prelude::*;
+use std::path::PathBuf;
 use terrasweep_core::planner::PilotChoice;
+use terrasweep_core::scenario::RewardSection;
 use terrasweep_core::scenario::Scenario;
 use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::elite::EliteSchedule;
@@ -9,9 +12,6 @@ use terrasweep_learn::metrics::EpisodeRow;
 use terrasweep_learn::preset::Preset;
 use terrasweep_learn::steering::{Adjustment, ChangeEvent, Progress};
 use terrasweep_learn::train::TrainOptions;
-use terrasweep_core::scenario::RewardSection;
-use bevy::prelude::*;
-use std::path::PathBuf;
 
 /// What the Training panel starts.
 #[derive(Debug, Clone, PartialEq)]

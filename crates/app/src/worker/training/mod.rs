@@ -235,18 +235,18 @@ impl Worker {
 mod tests {
     use super::*;
     use crate::mission::{LiveMission, MissionCommand, MissionPlugin, RewardSettings};
-    use bevy::prelude::*;
-    use std::path::PathBuf;
-    use terrasweep_learn::config::Algorithm;
-    use terrasweep_core::scenario::Scenario;
     use crate::worker::WorkerPlugin;
-    use terrasweep_learn::elite::EliteParameter;
-    use terrasweep_learn::steering::{EVENTS, read_events};
-    use terrasweep_core::planner::PlannerKind;
-    use terrasweep_core::sim::Mission;
+    use bevy::prelude::*;
     use bevy::time::TimeUpdateStrategy;
     use std::path::Path;
+    use std::path::PathBuf;
     use std::time::{Duration, Instant};
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::scenario::Scenario;
+    use terrasweep_core::sim::Mission;
+    use terrasweep_learn::config::Algorithm;
+    use terrasweep_learn::elite::EliteParameter;
+    use terrasweep_learn::steering::{EVENTS, read_events};
 
     struct Dir(PathBuf);
 
@@ -282,7 +282,11 @@ mod tests {
     fn tiny(out: &Path, episodes: u64, resume: bool) -> TrainingRequest {
         TrainingRequest {
             algorithm: Algorithm::FaEimarl,
-            preset: concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/tiny-preset.toml").into(),
+            preset: concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../tests/data/tiny-preset.toml"
+            )
+            .into(),
             tiles: None,
             seed: 5,
             out: out.to_path_buf(),
