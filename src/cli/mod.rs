@@ -25,6 +25,7 @@ use terrasweep_core::terrain::TerrainSpec;
 #[derive(Debug, Parser)]
 #[command(
     name = "terrasweep",
+    bin_name = "terrasweep",
     version,
     about = "Plan and simulate multi-UAV surveys of mountain terrain (FA-EIMARL, Drones 2025)",
     long_about = "Plan and simulate multi-UAV surveys of mountain terrain (FA-EIMARL, Drones \

@@ -14,7 +14,6 @@ use std::time::Instant;
 use tch::{Device, Tensor};
 use terrasweep_core::geometry::Point3;
 use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::detection::Detector;
 use terrasweep_core::sim::dqpn::{self, DqpnInput, DqpnModel, Layer};
 
 const KERNEL: i64 = 3;
@@ -99,7 +98,7 @@ pub fn dataset(tasks: &[Arc<Mission>], config: &DqpnConfig, rng: &mut ChaCha8Rng
         .flat_map(|m| factors.iter().map(move |f| (m, f)))
     {
         let s = &mission.scenario;
-        let detector = Detector::new(&s.detection);
+        let detector = mission.detector;
         let scaled;
         let terrain = if factor == 1.0 {
             &*mission.terrain
@@ -343,7 +342,7 @@ pub fn pretrain(
 pub fn timings(model: &DqpnModel, tasks: &[Arc<Mission>], rng: &mut ChaCha8Rng) -> (f64, f64) {
     const PROBES: usize = 4000;
     let mission = &tasks[0];
-    let detector = Detector::new(&mission.scenario.detection);
+    let detector = mission.detector;
     let terrain = &mission.terrain;
     let summaries = dqpn::plot_summaries(&detector, terrain, model.input);
     let plots = detector.plot_grid(terrain.size_m);

@@ -6,7 +6,6 @@
 //! episode; for MAPPO `critic_loss` is its value loss); checkpoints
 //! hold everything an exact resume needs and are written atomically.
 
-use crate::checkpoint;
 use crate::config::Algorithm;
 use crate::elite::EliteSchedule;
 use crate::fen::{self, Fen};
@@ -22,18 +21,18 @@ use crate::steering::{Adjustment, ChangeEvent, EventLog, Progress, Steer};
 use anyhow::{Context, bail};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tch::{Device, Tensor};
+use tch::Device;
 use terrasweep_core::scenario::{RewardSection, Scenario};
 use terrasweep_core::sim::batch::FinishedEpisode;
 
 /// Where a training started from the app writes its run, unless told otherwise.
 pub const TRAINING_DIR: &str = "runs/training";
-pub const CHECKPOINT: &str = "checkpoint.safetensors";
-const CHECKPOINT_FORMAT: &str = "terrasweep-checkpoint";
+
+mod resume;
+pub use resume::CHECKPOINT;
 
 /// What a training run is.
 #[derive(Debug, Clone)]
@@ -540,48 +539,6 @@ impl Trainer {
             .map(|s| s.imitate(self.learner.actors(), &rewards).elite))
     }
 
-    fn meta(&self) -> serde_json::Value {
-        let l = self.learner.layout();
-        serde_json::json!({
-            "format": CHECKPOINT_FORMAT,
-            "version": 1,
-            "algorithm": self.options.algorithm,
-            "preset": self.options.preset.name,
-            "agents": l.agents,
-            "obs_len": l.obs_len,
-            "feat_len": l.feat_len,
-            "seed": self.options.seed,
-            "episode": self.episode,
-            "decisions": self.decisions,
-            "env_steps": self.env_steps,
-            "wall_s": self.wall_s(),
-            "elite": self.elite,
-            "reward": self.reward_section(),
-        })
-    }
-
-    /// Writes the checkpoint and the policy, each atomically.
-    pub fn checkpoint(&self) -> anyhow::Result<()> {
-        let mut tensors = self.learner.named();
-        if let Some(replay) = &self.replay {
-            tensors.extend(replay.named());
-        }
-        let words = |v: u128| Tensor::from_slice(&checkpoint::u128_words(v));
-        tensors.push(("rng.explore".into(), words(self.explore_rng.get_word_pos())));
-        tensors.push(("rng.sample".into(), words(self.sample_rng.get_word_pos())));
-        for (name, r) in [("rollout", &self.rollout), ("evaluation", &self.evaluation)] {
-            let p = r.batch().position();
-            tensors.push((
-                format!("{name}.episodes"),
-                Tensor::from_slice(&[p.episodes_started as i64]),
-            ));
-            tensors.push((format!("{name}.sampler"), words(p.sampler_word_pos)));
-        }
-        checkpoint::save(&self.options.out.join(CHECKPOINT), &tensors, &self.meta())?;
-        self.save_policy()?;
-        Ok(())
-    }
-
     pub fn save_policy(&self) -> anyhow::Result<()> {
         Policy::save(
             &self.options.out,
@@ -615,76 +572,6 @@ impl Trainer {
         )
     }
 
-    fn restore(&mut self, path: &Path) -> anyhow::Result<()> {
-        let (tensors, meta) = checkpoint::load(path)?;
-        let fail = |m: String| anyhow::anyhow!("{}: {m}", path.display());
-        let get = |key: &str| meta.get(key).cloned().unwrap_or(serde_json::Value::Null);
-        if get("format") != CHECKPOINT_FORMAT {
-            return Err(fail("not a terrasweep training checkpoint".into()));
-        }
-        let expected = self.meta();
-        for key in ["algorithm", "agents", "obs_len", "feat_len"] {
-            if get(key) != expected[key] {
-                return Err(fail(format!(
-                    "it was made by a run with {key} = {}, this run has {} (another algorithm, \
-                     fleet or observation)",
-                    get(key),
-                    expected[key]
-                )));
-            }
-        }
-        self.learner.load(&tensors).map_err(fail)?;
-        let t = |k: &str| {
-            tensors
-                .get(k)
-                .ok_or_else(|| fail(format!("it has no tensor {k}")))
-        };
-        if let Some(replay) = self.replay.as_mut() {
-            replay
-                .load(t("replay.data")?, t("replay.position")?)
-                .map_err(fail)?;
-        }
-        let word = |k: &str| checkpoint::word_pos(&tensors, k).map_err(fail);
-        self.explore_rng.set_word_pos(word("rng.explore")?);
-        self.sample_rng.set_word_pos(word("rng.sample")?);
-        for (name, r) in [
-            ("rollout", &mut self.rollout),
-            ("evaluation", &mut self.evaluation),
-        ] {
-            let episodes = checkpoint::int(&tensors, &format!("{name}.episodes")).map_err(fail)?;
-            let sampler =
-                checkpoint::word_pos(&tensors, &format!("{name}.sampler")).map_err(fail)?;
-            r.batch_mut()
-                .restore(terrasweep_core::sim::batch::BatchPosition {
-                    episodes_started: episodes as u64,
-                    sampler_word_pos: sampler,
-                });
-        }
-        let number = |k: &str| {
-            get(k)
-                .as_f64()
-                .ok_or_else(|| fail(format!("meta.json has no {k}")))
-        };
-        self.episode = number("episode")? as u64;
-        self.decisions = number("decisions")? as u64;
-        self.env_steps = number("env_steps")? as u64;
-        self.wall_before_s = number("wall_s")?;
-        if self.elite.is_some() {
-            self.elite = Some(
-                serde_json::from_value(get("elite"))
-                    .map_err(|e| fail(format!("its elite-imitation schedule: {e}")))?,
-            );
-        }
-        // The weights in force when it was saved (changed while it ran, perhaps); checkpoints
-        // from before they were kept go on with the preset's.
-        if !get("reward").is_null() {
-            let reward: RewardSection = serde_json::from_value(get("reward"))
-                .map_err(|e| fail(format!("its reward: {e}")))?;
-            self.set_reward_section(reward);
-        }
-        Ok(())
-    }
-
     fn write_run_description(&self, scenario: &Scenario) -> anyhow::Result<()> {
         let o = &self.options;
         let description = serde_json::json!({
@@ -706,11 +593,6 @@ impl Trainer {
 
     pub fn out(&self) -> &Path {
         &self.options.out
-    }
-
-    /// The tensors of a checkpoint as a map (for tests that compare runs).
-    pub fn load_checkpoint(path: &Path) -> anyhow::Result<HashMap<String, Tensor>> {
-        Ok(checkpoint::load(path)?.0)
     }
 }
 
@@ -743,7 +625,7 @@ pub(crate) mod tests {
     use super::*;
 
     /// A preset small enough to train in seconds (the integration tests use it too).
-    pub const TINY: &str = include_str!("../../../tests/data/tiny-preset.toml");
+    pub const TINY: &str = include_str!("../../../../tests/data/tiny-preset.toml");
 
     struct Dir(PathBuf);
 
