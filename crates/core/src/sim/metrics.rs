@@ -63,7 +63,7 @@ impl Env {
             coverage: self.coverage(),
             completion_time_s: self.completion_time_s(),
             steps: self.step,
-            reward_per_agent: self.reward_sums.iter().sum::<f64>() / n,
+            reward_per_agent: self.ledger.sums.iter().sum::<f64>() / n,
             energy_j: self.uavs.iter().map(|u| u.energy_used_j).collect(),
             detections: self.counters.detections,
             redundant: self.counters.redundant,

@@ -32,7 +32,7 @@ use crate::sim::comm::{CommCounters, LinkModel, Network, Node};
 use crate::sim::detection::Detector;
 use crate::sim::energy::EnergyModel;
 use crate::sim::plots::PlotGrid;
-use crate::sim::reward::RewardTerms;
+use crate::sim::reward::{RewardLedger, RewardTerms};
 use crate::terrain::TaskTerrain;
 use metrics::Counters;
 pub use metrics::{CommMetrics, EpisodeMetrics};
@@ -159,10 +159,8 @@ pub struct Env {
     previous_nearest_m: Vec<f64>,
     height_dev_m: Vec<f64>,
     completion_step: Option<u64>,
-    rewards: Vec<f64>,
-    terms: Vec<RewardTerms>,
-    reward_sums: Vec<f64>,
-    term_sums: Vec<RewardTerms>,
+    /// This step's reward terms and rewards, and their sums over the episode.
+    ledger: RewardLedger,
     detections: Vec<Detection>,
     counters: Counters,
     observations: Vec<f32>,
@@ -222,10 +220,7 @@ impl Env {
             previous_nearest_m: vec![f64::INFINITY; n],
             height_dev_m: vec![0.0; n],
             completion_step: None,
-            rewards: vec![0.0; n],
-            terms: vec![RewardTerms::default(); n],
-            reward_sums: vec![0.0; n],
-            term_sums: vec![RewardTerms::default(); n],
+            ledger: RewardLedger::new(n),
             detections: Vec::with_capacity(n),
             counters: Counters::default(),
             observations: vec![0.0; n * observation_len],
@@ -314,10 +309,7 @@ impl Env {
         self.visitation.fill(0.0);
         self.visitation_sum = 0.0;
         self.completion_step = None;
-        self.rewards.fill(0.0);
-        self.terms.fill(RewardTerms::default());
-        self.reward_sums.fill(0.0);
-        self.term_sums.fill(RewardTerms::default());
+        self.ledger.reset();
         self.detections.clear();
         self.counters = Counters::default();
         self.sync_nodes();
@@ -346,7 +338,7 @@ impl Env {
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
         self.step += 1;
         self.network.begin_step(self.step);
-        self.terms.fill(RewardTerms::default());
+        self.ledger.begin_step();
 
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
@@ -374,7 +366,7 @@ impl Env {
                 uav.active = false;
                 self.active[i] = false;
             }
-            let t = &mut self.terms[i];
+            let t = &mut self.ledger.terms[i];
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
             let deviation = uav.height_agl_m - self.k.band.mid_m();
@@ -407,7 +399,7 @@ impl Env {
             if !self.uavs[i].active {
                 continue;
             }
-            let (near, collided) = self.terms[i].set_proximity(
+            let (near, collided) = self.ledger.terms[i].set_proximity(
                 self.nearest_m[i],
                 self.previous_nearest_m[i],
                 &self.reward,
@@ -415,16 +407,10 @@ impl Env {
             self.counters.near_events += near as u64;
             self.counters.collisions += collided as u64;
         }
-        for i in 0..self.uavs.len() {
-            let was_active = self.uavs[i].active || self.terms[i].energy_j > 0.0;
-            self.rewards[i] = if was_active {
-                self.reward.reward(&self.terms[i])
-            } else {
-                0.0
-            };
-            self.reward_sums[i] += self.rewards[i];
-            self.term_sums[i].accumulate(&self.terms[i]);
-        }
+        let uavs = &self.uavs;
+        self.ledger.close_step(&self.reward, |i, terms| {
+            uavs[i].active || terms.energy_j > 0.0
+        });
         let coverage = self.coverage();
         if self.completion_step.is_none() && coverage >= s.detection.coverage_threshold {
             self.completion_step = Some(self.step);
@@ -463,12 +449,13 @@ impl Env {
                 plot,
                 quality,
             });
-            for _ in 0..self.k.points_per_detection {
-                let x = (plot[0] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
-                let y = (plot[1] as f64 + self.sensing_rng.random_range(0.0..1.0)) * plot_m;
-                let z = terrain.elevation_m(x, y);
-                self.sensed[i].push([x as f32, y as f32, z as f32], self.k.terrain_points);
-            }
+            self.sensed[i].sample_plot(
+                &mut self.sensing_rng,
+                terrain,
+                plot,
+                plot_m,
+                (self.k.points_per_detection, self.k.terrain_points),
+            );
         }
         let q_th = s.detection.quality_threshold as f32;
         for d in 0..self.detections.len() {
@@ -478,7 +465,7 @@ impl Env {
             let beaten = self.detections.iter().any(|o| {
                 o.plot == plot && (o.quality > quality || (o.quality == quality && o.uav < uav))
             });
-            let t = &mut self.terms[uav];
+            let t = &mut self.ledger.terms[uav];
             if before >= q_th {
                 t.redundant = 1.0;
                 self.counters.redundant += 1;
@@ -619,22 +606,22 @@ impl Env {
 
     /// Rewards of the last step, one per UAV.
     pub fn rewards(&self) -> &[f64] {
-        &self.rewards
+        &self.ledger.rewards
     }
 
     /// Raw reward terms of the last step, one per UAV.
     pub fn reward_terms(&self) -> &[RewardTerms] {
-        &self.terms
+        &self.ledger.terms
     }
 
     /// Raw reward terms summed over the episode, one per UAV.
     pub fn episode_terms(&self) -> &[RewardTerms] {
-        &self.term_sums
+        &self.ledger.term_sums
     }
 
     /// Rewards summed over the episode, one per UAV.
     pub fn episode_rewards(&self) -> &[f64] {
-        &self.reward_sums
+        &self.ledger.sums
     }
 
     /// Detections made in the last step.

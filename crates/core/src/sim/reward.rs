@@ -36,6 +36,58 @@ impl RewardTerms {
     }
 }
 
+/// Each UAV's reward bookkeeping: this step's raw terms and its reward, and their sums over
+/// the episode. The step fills in the terms; `close_step` weighs them.
+#[derive(Debug, Clone)]
+pub struct RewardLedger {
+    pub terms: Vec<RewardTerms>,
+    pub rewards: Vec<f64>,
+    pub sums: Vec<f64>,
+    pub term_sums: Vec<RewardTerms>,
+}
+
+impl RewardLedger {
+    pub fn new(uavs: usize) -> RewardLedger {
+        RewardLedger {
+            terms: vec![RewardTerms::default(); uavs],
+            rewards: vec![0.0; uavs],
+            sums: vec![0.0; uavs],
+            term_sums: vec![RewardTerms::default(); uavs],
+        }
+    }
+
+    /// A new episode: nothing earned yet.
+    pub fn reset(&mut self) {
+        self.rewards.fill(0.0);
+        self.terms.fill(RewardTerms::default());
+        self.sums.fill(0.0);
+        self.term_sums.fill(RewardTerms::default());
+    }
+
+    /// A new step: no terms yet.
+    pub fn begin_step(&mut self) {
+        self.terms.fill(RewardTerms::default());
+    }
+
+    /// Weighs the step's terms with `reward`: a UAV that flew in the step (`flew(i, terms)`)
+    /// earns its reward, one that did not earns 0; the sums take both.
+    pub fn close_step(
+        &mut self,
+        reward: &RewardSection,
+        flew: impl Fn(usize, &RewardTerms) -> bool,
+    ) {
+        for i in 0..self.terms.len() {
+            self.rewards[i] = if flew(i, &self.terms[i]) {
+                reward.reward(&self.terms[i])
+            } else {
+                0.0
+            };
+            self.sums[i] += self.rewards[i];
+            self.term_sums[i].accumulate(&self.terms[i]);
+        }
+    }
+}
+
 impl RewardTerms {
     /// The proximity terms of a UAV whose nearest other UAV is `nearest_m` away, `before_m` a
     /// step ago (infinite: none): [d < d_safety] max(0, d(k-1) - d(k)), and [d < d_collision].

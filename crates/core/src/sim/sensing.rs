@@ -2,6 +2,9 @@
 //! it detects, kept in a ring, and its FEN input made of them.
 
 use crate::sim::Env;
+use crate::terrain::TaskTerrain;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
 
 /// The terrain points (x, y, elevation, local metres) a UAV has sampled inside the DPs it
 /// detected, newest last, at most `capacity` (older ones are overwritten).
@@ -18,7 +21,25 @@ impl SensedPoints {
         self.next = 0;
     }
 
-    pub(super) fn push(&mut self, p: [f32; 3], capacity: usize) {
+    /// Samples `count` points, seeded-random, inside plot `plot` (column, row) of side
+    /// `plot_m`, keeping at most `capacity`: `(count, capacity)`.
+    pub(super) fn sample_plot(
+        &mut self,
+        rng: &mut ChaCha8Rng,
+        terrain: &TaskTerrain,
+        plot: [usize; 2],
+        plot_m: f64,
+        (count, capacity): (usize, usize),
+    ) {
+        for _ in 0..count {
+            let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * plot_m;
+            let y = (plot[1] as f64 + rng.random_range(0.0..1.0)) * plot_m;
+            let z = terrain.elevation_m(x, y);
+            self.push([x as f32, y as f32, z as f32], capacity);
+        }
+    }
+
+    fn push(&mut self, p: [f32; 3], capacity: usize) {
         if self.points.len() < capacity {
             self.points.push(p);
         } else {
