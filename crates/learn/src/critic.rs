@@ -6,6 +6,8 @@
 //! learns from every UAV's transitions). A critic sees all agents' observations and actions
 //! plus its agent's own feature: (o_i, o_i+1, ..., a_i, a_i+1, ..., f_i).
 
+use crate::actor::ActorHead;
+use crate::config::LearnerConfig;
 use crate::nn::{self, Activation, Adam, EnsembleMlp};
 use crate::replay::{ACTION_LEN, Batch, Layout};
 use rand_chacha::ChaCha8Rng;
@@ -194,6 +196,78 @@ pub fn normal_tensor(rng: &mut ChaCha8Rng, shape: &[i64], device: Device) -> Ten
     let count: i64 = shape.iter().product();
     let values: Vec<f32> = (0..count).map(|_| nn::normal(rng) as f32).collect();
     nn::tensor(&values, shape, device)
+}
+
+/// What the off-policy learners (TD3 and DDPG in `td3`, SAC in `sac`) are built of: one actor
+/// per agent, evaluated as one ensemble, with its optimiser; centralised Q critics with their
+/// targets; the rotation that puts each agent first; the counters a resume restores.
+pub struct ActorCritic {
+    pub actors: EnsembleMlp,
+    pub actor_opt: Adam,
+    pub actor_params: Vec<Tensor>,
+    pub critics: Critics,
+    pub rotation: Rotation,
+    pub counters: Counters,
+}
+
+impl ActorCritic {
+    /// Initialised from `seed` as every fresh learner is: its actors of `head` first, then
+    /// `critics` centralised critics; the counters checkpointed under `prefix`.
+    pub fn new(
+        head: ActorHead,
+        critics: usize,
+        config: &LearnerConfig,
+        layout: Layout,
+        prefix: &'static str,
+        seed: u64,
+        device: Device,
+    ) -> ActorCritic {
+        let mut init = nn::rng(seed, 10);
+        let actors = head.actors(
+            layout.agents,
+            layout.obs_len + layout.feat_len,
+            &config.actor_hidden,
+            &mut init,
+            device,
+        );
+        let critics = Critics::centralised(
+            critics,
+            layout,
+            &config.critic_hidden,
+            config.critic_lr,
+            &mut init,
+            device,
+        );
+        let actor_params = actors.parameters();
+        ActorCritic {
+            actor_opt: Adam::new(&actor_params, config.actor_lr),
+            actors,
+            actor_params,
+            critics,
+            rotation: Rotation::new(layout.agents, device),
+            counters: Counters::new(prefix, seed),
+        }
+    }
+
+    /// The actors and their optimiser, by name.
+    pub fn named_actors(&self) -> Vec<(String, Tensor)> {
+        let mut out = self.actors.named("actors");
+        out.extend(self.actor_opt.named("actor_opt"));
+        out
+    }
+
+    /// The critics (with their targets and optimisers) and the counters, by name.
+    pub fn named_critics(&self) -> Vec<(String, Tensor)> {
+        let mut out = self.critics.named();
+        out.extend(self.counters.named());
+        out
+    }
+
+    /// Restores what `named_critics` named.
+    pub fn load_critics(&mut self, from: &HashMap<String, Tensor>) -> Result<(), String> {
+        self.critics.load(from)?;
+        self.counters.load(from)
+    }
 }
 
 /// An off-policy learner's update count and noise generator, checkpointed under a prefix

@@ -68,8 +68,8 @@ impl Learner {
 
     pub fn actors(&self) -> &EnsembleMlp {
         match self {
-            Learner::Td3(l) => &l.actors,
-            Learner::Sac(l) => &l.actors,
+            Learner::Td3(l) => &l.core.actors,
+            Learner::Sac(l) => &l.core.actors,
             Learner::Ppo(l) => &l.actors,
         }
     }

@@ -11,8 +11,8 @@
 use crate::actor::{ActorHead, squashed_gaussian_action};
 use crate::config::LearnerConfig;
 use crate::critic::UpdateStats;
-use crate::critic::{self, Counters, Critics, Rotation};
-use crate::nn::{self, Adam, EnsembleMlp};
+use crate::critic::{self, ActorCritic};
+use crate::nn::{self, Adam};
 use crate::replay::{ACTION_LEN, Batch, Layout};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -64,14 +64,9 @@ pub struct Sac {
     sac: SacConfig,
     layout: Layout,
     device: Device,
-    pub actors: EnsembleMlp,
-    critics: Critics,
-    actor_opt: Adam,
-    actor_params: Vec<Tensor>,
+    pub core: ActorCritic,
     log_alpha: Tensor,
     alpha_opt: Adam,
-    rotation: Rotation,
-    counters: Counters,
 }
 
 impl Sac {
@@ -82,40 +77,26 @@ impl Sac {
         seed: u64,
         device: Device,
     ) -> Sac {
-        let mut init = nn::rng(seed, 10);
-        let n = layout.agents;
-        let actors = ActorHead::SquashedGaussian.actors(
-            n,
-            layout.obs_len + layout.feat_len,
-            &config.actor_hidden,
-            &mut init,
-            device,
-        );
-        let critics = Critics::centralised(
+        let core = ActorCritic::new(
+            ActorHead::SquashedGaussian,
             2,
+            &config,
             layout,
-            &config.critic_hidden,
-            config.critic_lr,
-            &mut init,
+            "sac",
+            seed,
             device,
         );
-        let actor_params = actors.parameters();
         let log_alpha = Tensor::from_slice(&[sac.initial_alpha.ln() as f32])
             .to_device(device)
             .set_requires_grad(true);
         Sac {
-            actor_opt: Adam::new(&actor_params, config.actor_lr),
             alpha_opt: Adam::new(std::slice::from_ref(&log_alpha), sac.alpha_lr),
             config,
             sac,
             layout,
             device,
-            actors,
-            critics,
-            actor_params,
+            core,
             log_alpha,
-            rotation: Rotation::new(n, device),
-            counters: Counters::new("sac", seed),
         }
     }
 
@@ -128,7 +109,7 @@ impl Sac {
     }
 
     pub fn updates(&self) -> u64 {
-        self.counters.updates
+        self.core.counters.updates
     }
 
     pub fn alpha(&self) -> f64 {
@@ -141,12 +122,12 @@ impl Sac {
 
     /// Deterministic actions, `[agents, batch, obs + feat]` -> `[agents, batch, 3]`.
     pub fn act(&self, input: &Tensor) -> Tensor {
-        squashed_gaussian_action(&self.actors.forward(input))
+        squashed_gaussian_action(&self.core.actors.forward(input))
     }
 
     /// Actions drawn from the policy with noise from `rng`, `[agents, batch, 3]`.
     pub fn explore(&self, input: &Tensor, rng: &mut ChaCha8Rng) -> Tensor {
-        let output = self.actors.forward(input);
+        let output = self.core.actors.forward(input);
         let mut shape = output.size();
         if let Some(last) = shape.last_mut() {
             *last = ACTION_LEN as i64;
@@ -156,12 +137,12 @@ impl Sac {
     }
 
     fn draw(&mut self, input: &Tensor) -> (Tensor, Tensor) {
-        let output = self.actors.forward(input);
+        let output = self.core.actors.forward(input);
         let mut shape = output.size();
         if let Some(last) = shape.last_mut() {
             *last = ACTION_LEN as i64;
         }
-        let noise = critic::normal_tensor(&mut self.counters.noise_rng, &shape, self.device);
+        let noise = critic::normal_tensor(&mut self.core.counters.noise_rng, &shape, self.device);
         sample(&output, &noise)
     }
 
@@ -170,20 +151,20 @@ impl Sac {
     pub fn update(&mut self, batch: &Batch) -> UpdateStats {
         let n = self.layout.agents as i64;
         let mask = critic::agent_major(&batch.active);
-        let obs_rot = self.rotation.rotated(&batch.obs);
-        let act_rot = self.rotation.rotated(&batch.actions);
+        let obs_rot = self.core.rotation.rotated(&batch.obs);
+        let act_rot = self.core.rotation.rotated(&batch.actions);
         let alpha = self.alpha();
 
         let target = tch::no_grad(|| {
             let next_in = critic::actor_input(&batch.next_obs, batch.next_feat.as_ref());
             let (next, log_prob) = self.draw(&next_in);
-            let x = critic::next_critic_input(&self.rotation, batch, &next);
-            let soft_q = self.critics.target_min(&x) - log_prob.reshape([-1]) * alpha;
+            let x = critic::next_critic_input(&self.core.rotation, batch, &next);
+            let soft_q = self.core.critics.target_min(&x) - log_prob.reshape([-1]) * alpha;
             critic::td_target(batch, soft_q, self.config.reward_scale, n)
         });
         let x = critic::critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
-        let critic_loss = self.critics.regress(&x, &target, &mask);
-        self.counters.updates += 1;
+        let critic_loss = self.core.critics.regress(&x, &target, &mask);
+        self.core.counters.updates += 1;
 
         let input = critic::actor_input(&batch.obs, batch.feat.as_ref());
         let (own, log_prob) = self.draw(&input);
@@ -193,12 +174,14 @@ impl Sac {
             batch.feat.as_ref(),
         );
         let log_prob = log_prob.reshape([-1]);
-        let actor_loss =
-            critic::masked_mean(&(&log_prob * alpha - self.critics.online_min(&x)), &mask);
-        Adam::zero_grad(&self.actor_params);
+        let actor_loss = critic::masked_mean(
+            &(&log_prob * alpha - self.core.critics.online_min(&x)),
+            &mask,
+        );
+        Adam::zero_grad(&self.core.actor_params);
         actor_loss.backward();
-        self.actor_opt.step(&self.actor_params);
-        self.critics.clear_gradients();
+        self.core.actor_opt.step(&self.core.actor_params);
+        self.core.critics.clear_gradients();
 
         let entropy_gap = log_prob.detach() + self.target_entropy();
         let alpha_loss = -critic::masked_mean(&(&self.log_alpha * entropy_gap), &mask);
@@ -207,7 +190,7 @@ impl Sac {
         alpha_loss.backward();
         self.alpha_opt.step(&alpha_params);
 
-        self.critics.soft_update(self.config.xi);
+        self.core.critics.soft_update(self.config.xi);
         UpdateStats {
             critic_loss,
             actor_loss: Some(nn::scalar(&actor_loss)),
@@ -215,8 +198,7 @@ impl Sac {
     }
 
     fn named_state(&self) -> Vec<(String, Tensor)> {
-        let mut out = self.actors.named("actors");
-        out.extend(self.actor_opt.named("actor_opt"));
+        let mut out = self.core.named_actors();
         out.push(("sac.log_alpha".into(), self.log_alpha.shallow_clone()));
         out.extend(self.alpha_opt.named("alpha_opt"));
         out
@@ -225,14 +207,13 @@ impl Sac {
     /// Everything an exact resume needs, by name.
     pub fn named(&self) -> Vec<(String, Tensor)> {
         let mut out = self.named_state();
-        out.extend(self.critics.named());
-        out.extend(self.counters.named());
+        out.extend(self.core.named_critics());
         out
     }
 
     pub fn load(&mut self, from: &HashMap<String, Tensor>) -> Result<(), String> {
         let named = self.named_state();
-        let (actor_opt, alpha_opt) = (&mut self.actor_opt, &mut self.alpha_opt);
+        let (actor_opt, alpha_opt) = (&mut self.core.actor_opt, &mut self.alpha_opt);
         critic::load_with_optimisers(named, from, |name, steps| {
             if name.starts_with("alpha_opt") {
                 alpha_opt.set_steps(steps);
@@ -240,9 +221,7 @@ impl Sac {
                 actor_opt.set_steps(steps);
             }
         })?;
-        self.critics.load(from)?;
-        self.counters.load(from)?;
-        Ok(())
+        self.core.load_critics(from)
     }
 }
 

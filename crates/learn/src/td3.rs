@@ -11,8 +11,8 @@
 
 use crate::actor::ActorHead;
 use crate::config::{LearnerConfig, Td3Variant};
-use crate::critic::{self, Counters, Critics, Rotation, UpdateStats};
-use crate::nn::{self, Adam, EnsembleMlp};
+use crate::critic::{self, ActorCritic, UpdateStats};
+use crate::nn::{self, Adam};
 use crate::replay::{Batch, Layout};
 use tch::{Device, Tensor};
 
@@ -21,12 +21,7 @@ pub struct Td3 {
     variant: Td3Variant,
     layout: Layout,
     device: Device,
-    pub actors: EnsembleMlp,
-    critics: Critics,
-    actor_opt: Adam,
-    actor_params: Vec<Tensor>,
-    rotation: Rotation,
-    counters: Counters,
+    pub core: ActorCritic,
 }
 
 impl Td3 {
@@ -37,35 +32,21 @@ impl Td3 {
         seed: u64,
         device: Device,
     ) -> Td3 {
-        let mut init = nn::rng(seed, 10);
-        let n = layout.agents;
-        let actors = ActorHead::Tanh.actors(
-            n,
-            layout.obs_len + layout.feat_len,
-            &config.actor_hidden,
-            &mut init,
-            device,
-        );
-        let critics = Critics::centralised(
+        let core = ActorCritic::new(
+            ActorHead::Tanh,
             variant.critics,
+            &config,
             layout,
-            &config.critic_hidden,
-            config.critic_lr,
-            &mut init,
+            "td3",
+            seed,
             device,
         );
-        let actor_params = actors.parameters();
         Td3 {
-            actor_opt: Adam::new(&actor_params, config.actor_lr),
             config,
             variant,
             layout,
             device,
-            actors,
-            critics,
-            actor_params,
-            rotation: Rotation::new(n, device),
-            counters: Counters::new("td3", seed),
+            core,
         }
     }
 
@@ -78,12 +59,12 @@ impl Td3 {
     }
 
     pub fn updates(&self) -> u64 {
-        self.counters.updates
+        self.core.counters.updates
     }
 
     /// Deterministic actions. `input`: `[agents, batch, obs + feat]` -> `[agents, batch, 3]`.
     pub fn act(&self, input: &Tensor) -> Tensor {
-        self.actors.forward(input)
+        self.core.actors.forward(input)
     }
 
     /// One update from a sampled batch: the critics always, the actors every `policy_delay`-th
@@ -98,40 +79,41 @@ impl Td3 {
             1
         };
         let mask = critic::agent_major(&batch.active);
-        let obs_rot = self.rotation.rotated(&batch.obs);
-        let act_rot = self.rotation.rotated(&batch.actions);
+        let obs_rot = self.core.rotation.rotated(&batch.obs);
+        let act_rot = self.core.rotation.rotated(&batch.actions);
 
         let target = tch::no_grad(|| {
             let next_in = critic::actor_input(&batch.next_obs, batch.next_feat.as_ref());
-            let mut next = self.actors.forward(&next_in);
+            let mut next = self.core.actors.forward(&next_in);
             if self.variant.target_smoothing {
                 let noise = self.smoothing_noise(&next.size());
                 next = (next + noise).clamp(-1.0, 1.0);
             }
-            let x = critic::next_critic_input(&self.rotation, batch, &next);
-            let q = self.critics.target_min(&x);
+            let x = critic::next_critic_input(&self.core.rotation, batch, &next);
+            let q = self.core.critics.target_min(&x);
             critic::td_target(batch, q, reward_scale, n)
         });
         let x = critic::critic_input(&obs_rot, &act_rot, batch.feat.as_ref());
-        let critic_loss = self.critics.regress(&x, &target, &mask);
-        self.counters.updates += 1;
+        let critic_loss = self.core.critics.regress(&x, &target, &mask);
+        self.core.counters.updates += 1;
 
         let mut stats = UpdateStats {
             critic_loss,
             actor_loss: None,
         };
-        if self.counters.updates.is_multiple_of(policy_delay) {
+        if self.core.counters.updates.is_multiple_of(policy_delay) {
             let own = self
+                .core
                 .actors
                 .forward(&critic::actor_input(&batch.obs, batch.feat.as_ref()));
             let act_pi = critic::own_beside_replayed(&own, &act_rot, n);
             let x = critic::critic_input(&obs_rot, &act_pi, batch.feat.as_ref());
-            let actor_loss = -critic::masked_mean(&self.critics.first(&x), &mask);
-            Adam::zero_grad(&self.actor_params);
+            let actor_loss = -critic::masked_mean(&self.core.critics.first(&x), &mask);
+            Adam::zero_grad(&self.core.actor_params);
             actor_loss.backward();
-            self.actor_opt.step(&self.actor_params);
-            self.critics.clear_gradients();
-            self.critics.soft_update(xi);
+            self.core.actor_opt.step(&self.core.actor_params);
+            self.core.critics.clear_gradients();
+            self.core.critics.soft_update(xi);
             stats.actor_loss = Some(nn::scalar(&actor_loss));
         }
         stats
@@ -141,32 +123,25 @@ impl Td3 {
         let count: i64 = shape.iter().product();
         let (sigma, clip) = (self.config.policy_noise, self.config.noise_clip);
         let values: Vec<f32> = (0..count)
-            .map(|_| (nn::normal(&mut self.counters.noise_rng) * sigma).clamp(-clip, clip) as f32)
+            .map(|_| {
+                (nn::normal(&mut self.core.counters.noise_rng) * sigma).clamp(-clip, clip) as f32
+            })
             .collect();
         nn::tensor(&values, shape, self.device)
     }
 
-    fn named_state(&self) -> Vec<(String, Tensor)> {
-        let mut out = self.actors.named("actors");
-        out.extend(self.actor_opt.named("actor_opt"));
-        out
-    }
-
     /// Everything an exact resume needs, by name.
     pub fn named(&self) -> Vec<(String, Tensor)> {
-        let mut out = self.named_state();
-        out.extend(self.critics.named());
-        out.extend(self.counters.named());
+        let mut out = self.core.named_actors();
+        out.extend(self.core.named_critics());
         out
     }
 
     pub fn load(&mut self, from: &std::collections::HashMap<String, Tensor>) -> Result<(), String> {
-        let named = self.named_state();
-        let opt = &mut self.actor_opt;
+        let named = self.core.named_actors();
+        let opt = &mut self.core.actor_opt;
         critic::load_with_optimisers(named, from, |_, steps| opt.set_steps(steps))?;
-        self.critics.load(from)?;
-        self.counters.load(from)?;
-        Ok(())
+        self.core.load_critics(from)
     }
 }
 
