@@ -152,8 +152,19 @@ fn the_gdal_nodata_tag_marks_voids() {
     let dir = Scratch::new("nodata");
     for (sample, nodata, hole) in [
         (SampleType::I16, "-32768", -32768.0),
+        (SampleType::U16, "65535", 65535.0),
+        (SampleType::I32, "-9999", -9999.0),
         (SampleType::F32, "-9999.0", -9999.0),
         (SampleType::F32, "nan", f64::NAN),
+        // float32's lowest as GDAL and other tools write it, rounded (issue 21): GDAL casts the
+        // no-data value to the band's type before comparing.
+        (SampleType::F32, "-3.4028235e+38", f64::from(f32::MIN)),
+        (SampleType::F32, "-3.40282346639e+38", f64::from(f32::MIN)),
+        (
+            SampleType::F64,
+            "-3.4028234663852886e+38",
+            f64::from(f32::MIN),
+        ),
     ] {
         let path = dir.path("dem.tif");
         let tiff = TestTiff {

@@ -85,8 +85,8 @@ pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainErro
     // Room for the largest accepted raster in float64, and no more.
     let mut decoder = decoder.with_limits(limits((MAX_POSTS * 8) as usize));
 
-    // No-data is compared in the samples' own values (all exact in f64), before they become
-    // f32: a float64 no-data value that f32 cannot hold would otherwise be missed.
+    // No-data is compared in the samples' own type, as GDAL does, before they become f32: a
+    // float64 no-data value that f32 cannot hold would otherwise be missed.
     let elevations_m = match decoder.read_image()? {
         DecodingResult::U8(v) => elevations(v, nodata),
         DecodingResult::I8(v) => elevations(v, nodata),
@@ -111,15 +111,65 @@ pub fn read_geotiff<R: Read + Seek>(mut source: R) -> Result<Raster, TerrainErro
     )
 }
 
-/// Elevations from samples: no-data, NaN, infinities and float64 values beyond f32's range
-/// become NaN (a void). The last would otherwise become infinities, and filling a void between
-/// +inf and -inf gives NaN again: a void left after filling.
-fn elevations<T: Copy + Into<f64>>(samples: Vec<T>, nodata: Option<f64>) -> Vec<f32> {
+/// A band's sample type, and how GDAL matches its no-data value: the tag's number cast to the
+/// band's type, then compared sample by sample. A float32 band's no-data written as a rounded
+/// decimal (`-3.4028235e+38` for float32's lowest) is then still its lowest value, and an
+/// integer band's no-data outside its type's range marks nothing.
+trait Sample: Copy + PartialEq + Into<f64> {
+    /// The no-data value in this type, if it has one there.
+    fn nodata(value: f64) -> Option<Self>;
+
+    fn is_nan(self) -> bool {
+        false
+    }
+}
+
+macro_rules! integer_sample {
+    ($($t:ty),+) => {$(
+        impl Sample for $t {
+            fn nodata(value: f64) -> Option<$t> {
+                // `as` truncates toward zero, as C's cast does.
+                (value.is_finite() && (<$t>::MIN as f64..=<$t>::MAX as f64).contains(&value))
+                    .then(|| value as $t)
+            }
+        }
+    )+};
+}
+
+integer_sample!(u8, i8, u16, i16, u32, i32);
+
+impl Sample for f32 {
+    fn nodata(value: f64) -> Option<f32> {
+        // Rounds to the nearest f32: within half a unit of float32's lowest is its lowest.
+        Some(value as f32)
+    }
+
+    fn is_nan(self) -> bool {
+        self.is_nan()
+    }
+}
+
+impl Sample for f64 {
+    fn nodata(value: f64) -> Option<f64> {
+        Some(value)
+    }
+
+    fn is_nan(self) -> bool {
+        self.is_nan()
+    }
+}
+
+/// Elevations from samples: no-data (matched in the samples' own type), NaN, infinities and
+/// float64 values beyond f32's range become NaN (a void). The last would otherwise become
+/// infinities, and filling a void between +inf and -inf gives NaN again: a void left after
+/// filling.
+fn elevations<T: Sample>(samples: Vec<T>, nodata: Option<f64>) -> Vec<f32> {
+    let nodata = nodata.and_then(T::nodata);
     samples
         .into_iter()
         .map(|s| {
+            let is_nodata = nodata.is_some_and(|nd| s == nd || (nd.is_nan() && s.is_nan()));
             let v: f64 = s.into();
-            let is_nodata = nodata.is_some_and(|nd| v == nd || (nd.is_nan() && v.is_nan()));
             if is_nodata || !v.is_finite() || v.abs() > f64::from(f32::MAX) {
                 f32::NAN
             } else {
@@ -295,5 +345,41 @@ mod tests {
         let e = elevations(vec![f32::NAN, 1.0], Some(f64::NAN));
         assert!(e[0].is_nan());
         assert_eq!(e[1], 1.0);
+    }
+
+    #[test]
+    fn issue_21_a_float32_no_data_written_as_a_rounded_decimal_is_still_a_void() {
+        // float32's lowest, written with fewer digits than a double needs: GDAL casts the
+        // no-data value to float32 before comparing, and so does the reader.
+        for text in [
+            "-3.4028235e+38",
+            "-3.40282347e+38",
+            "-3.4028234663852886e+38",
+        ] {
+            let nodata: f64 = text.parse().unwrap();
+            let e = elevations(vec![f32::MIN, 1200.0], Some(nodata));
+            assert!(e[0].is_nan(), "{text}: {e:?}");
+            assert_eq!(e[1], 1200.0);
+        }
+    }
+
+    #[test]
+    fn no_data_is_cast_to_the_band_type_as_gdal_casts_it() {
+        // Each integer type matches its no-data cast to it, and none outside its range.
+        assert!(elevations(vec![255u8, 7], Some(255.0))[0].is_nan());
+        assert!(!elevations(vec![255u8, 7], Some(-9999.0))[0].is_nan());
+        assert!(elevations(vec![-128i8, 7], Some(-128.0))[0].is_nan());
+        assert!(elevations(vec![65535u16, 7], Some(65535.0))[0].is_nan());
+        assert!(!elevations(vec![0u16, 7], Some(-32768.0))[0].is_nan());
+        assert!(elevations(vec![-32768i16, 7], Some(-32768.0))[0].is_nan());
+        assert!(elevations(vec![u32::MAX, 7], Some(4294967295.0))[0].is_nan());
+        assert!(elevations(vec![-9999i32, 7], Some(-9999.0))[0].is_nan());
+        assert!(elevations(vec![-9999.0f64, 7.0], Some(-9999.0))[0].is_nan());
+        for e in [
+            elevations(vec![7u8], Some(255.0)),
+            elevations(vec![7i32], Some(-9999.0)),
+        ] {
+            assert_eq!(e, vec![7.0]);
+        }
     }
 }
