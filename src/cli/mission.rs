@@ -8,8 +8,7 @@ use std::sync::Arc;
 use terrasweep_core::geometry::Point3;
 use terrasweep_core::planner::{PilotChoice, fly};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
-use terrasweep_core::sim::{Env, EpisodeMetrics};
+use terrasweep_core::sim::{Env, EpisodeMetrics, Mission};
 use terrasweep_core::terrain::TerrainSpec;
 use terrasweep_core::trajectory::Trajectory;
 
@@ -118,8 +117,8 @@ struct SimulateReport<'a> {
     seed: u64,
 }
 
-/// Flies the mission with `pilot` (what `args.planner` names, resolved by the binary).
-pub fn simulate(args: SimulateArgs, pilot: PilotChoice) -> anyhow::Result<()> {
+/// Flies the mission with `planner` (what `args.planner` names, resolved by the binary).
+pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> {
     let mission = load_mission(&args.mission, |s| {
         if let Some(n) = args.uavs {
             s.fleet.uavs = n;
@@ -129,7 +128,6 @@ pub fn simulate(args: SimulateArgs, pilot: PilotChoice) -> anyhow::Result<()> {
         }
     })?;
     let mut env = Env::new(mission.clone());
-    let planner = pilot;
     let mut pilot = planner.pilot(mission.scenario.fleet.seed);
     let mut trajectory = args
         .trajectory

@@ -335,12 +335,10 @@ impl AppArgs {
 pub fn main() -> ExitCode {
     prepare_process();
     let cli = Cli::parse();
-    finish(match needs_full(cli.command.as_ref()) {
-        Some(what) => Err(hand_over_to_full(what)),
-        None => match cli.command {
-            Some(command) => run_core(command, &|name: &PilotName| name.classical()),
-            None => Err(hand_over_to_full("the app")),
-        },
+    finish(match (needs_full(cli.command.as_ref()), cli.command) {
+        (None, Some(command)) => run_core(command, &PilotName::classical),
+        // Without a command it is the app, which needs_full names too.
+        (what, _) => Err(hand_over_to_full(what.unwrap_or("the app"))),
     })
 }
 

@@ -1,8 +1,9 @@
 //! `--planner NAME`: a classical planner's name, or `policy:DIR` (a policy `terrasweep train`
-//! wrote). The command line only tells the two apart; loading a policy is the learners' job
-//! (`terrasweep_learn::policy::pilot_choice`), in `terrasweep-full`.
+//! wrote). The command line parses it once, here; loading a policy is the learners' job
+//! (`terrasweep_learn::policy::load_pilot`), in `terrasweep-full`.
 
 use std::fmt;
+use std::path::Path;
 use std::str::FromStr;
 use terrasweep_core::planner::{POLICY_PREFIX, PilotChoice, PlannerKind};
 
@@ -20,8 +21,9 @@ impl PilotName {
         self.0.starts_with(POLICY_PREFIX)
     }
 
-    pub fn as_str(&self) -> &str {
-        &self.0
+    /// The folder of the learned policy it names.
+    pub fn policy_dir(&self) -> Option<&Path> {
+        self.0.strip_prefix(POLICY_PREFIX).map(Path::new)
     }
 
     /// The classical planner it names; a policy needs the learners.

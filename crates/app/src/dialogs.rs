@@ -35,7 +35,7 @@ enum Outcome {
     /// A DEM read for the tile picker.
     Dem(PathBuf, Arc<Raster>),
     /// A mission ready to fly.
-    LiveMission(Arc<Mission>),
+    Mission(Arc<Mission>),
     /// A trained policy, loaded, to fly.
     Policy(PilotChoice),
     /// Something written; the message says what.
@@ -215,7 +215,7 @@ impl Files {
                     .map_err(|e| e.to_string())
             });
             match result {
-                Ok(m) => Outcome::LiveMission(Arc::new(m)),
+                Ok(m) => Outcome::Mission(Arc::new(m)),
                 Err(e) => Outcome::Failed(format!("{}: {e}", picker.path.display())),
             }
         });
@@ -225,7 +225,7 @@ impl Files {
     pub fn load_scenario(&mut self, scenario: Scenario, base_dir: PathBuf) {
         self.spawn(async move {
             match Mission::new(scenario, &base_dir) {
-                Ok(m) => Outcome::LiveMission(Arc::new(m)),
+                Ok(m) => Outcome::Mission(Arc::new(m)),
                 Err(e) => Outcome::Failed(e.to_string()),
             }
         });
@@ -238,7 +238,7 @@ impl Files {
                 .map_err(MissionError::from)
                 .and_then(|s| Mission::new(s, &base))
             {
-                Ok(m) => Outcome::LiveMission(Arc::new(m)),
+                Ok(m) => Outcome::Mission(Arc::new(m)),
                 Err(e) => Outcome::Failed(e.to_string()),
             }
         });
@@ -308,7 +308,7 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                 });
                 files.error = None;
             }
-            Outcome::LiveMission(m) => {
+            Outcome::Mission(m) => {
                 files.info = Some(format!(
                     "flying {} over {}",
                     m.scenario.name, m.terrain.name

@@ -13,8 +13,7 @@ use bevy::prelude::*;
 use std::sync::Arc;
 use terrasweep_core::planner::{Pilot, PilotChoice};
 use terrasweep_core::scenario::RewardSection;
-use terrasweep_core::sim::Env;
-use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::{Env, Mission};
 use terrasweep_core::trajectory::Trajectory;
 
 /// The mission's systems, in this order each frame.
@@ -240,7 +239,7 @@ fn apply_commands(
                 frame.size_m = spec.scenario.terrain.size_m as f32;
                 fixed.set_timestep_seconds(spec.scenario.time.step_s);
             }
-            MissionCommand::SetPilot(spec) => mission.set_pilot(spec.clone()),
+            MissionCommand::SetPilot(pilot) => mission.set_pilot(pilot.clone()),
         }
         // Time owed to the old mission (or pilot) is not flown by the new one.
         let owed = fixed.overstep();

@@ -2,8 +2,8 @@
 //! export. Plain Rust with no rendering stack and no libtorch; the learners
 //! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
 //!
-//! Its modules are layers, each using only those before it in this list (ARCHITECTURE.md;
-//! `tests/layers.rs` checks it).
+//! Its modules are layers: geometry, io, terrain, scenario, sim, trajectory, planner, export,
+//! each using only those before it (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
 
 pub mod export;
 pub mod geometry;

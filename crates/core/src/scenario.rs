@@ -398,6 +398,11 @@ impl RewardWeight {
         0.0..=1e6
     }
 
+    /// `value` for this weight, or the error naming it and its range.
+    pub fn check(self, value: f64) -> Result<(), ScenarioError> {
+        check(self.name(), value, self.range())
+    }
+
     /// What a slider offers: a few times the paper's value.
     pub fn slider_range(self) -> RangeInclusive<f64> {
         match self {

@@ -73,8 +73,7 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         start_at_s.is_finite() && start_at_s >= 0.0,
         "--start-at {start_at_s} must be zero or more seconds"
     );
-    let planner = terrasweep_learn::policy::pilot_choice(args.planner.as_str())
-        .map_err(anyhow::Error::msg)?;
+    let planner = crate::pilot_of(&args.planner)?;
     let mission = load_mission(&args.mission, |_| {})?;
     if args.record.is_some() {
         terrasweep_app::capture::check_ffmpeg()?;

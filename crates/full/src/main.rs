@@ -9,6 +9,7 @@ mod learn;
 use clap::Parser;
 use std::process::ExitCode;
 use terrasweep::cli::{AppArgs, BenchCommand, Cli, Command, PilotName};
+use terrasweep_core::planner::PilotChoice;
 
 fn main() -> ExitCode {
     terrasweep::cli::prepare_process();
@@ -29,8 +30,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Bench {
             command: BenchCommand::Policy(args),
         }) => learn::bench_policy(args),
-        Some(command) => terrasweep::cli::run_core(command, &|name: &PilotName| {
-            terrasweep_learn::policy::pilot_choice(name.as_str()).map_err(anyhow::Error::msg)
-        }),
+        Some(command) => terrasweep::cli::run_core(command, &pilot_of),
+    }
+}
+
+/// Who a `--planner` names: a classical planner, or the learned policy in its folder (loaded
+/// now).
+fn pilot_of(name: &PilotName) -> anyhow::Result<PilotChoice> {
+    match name.policy_dir() {
+        Some(dir) => terrasweep_learn::policy::load_pilot(dir).map_err(anyhow::Error::msg),
+        None => name.classical(),
     }
 }

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tch::{Device, Tensor};
-use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource, PlannerKind};
+use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource};
 use terrasweep_core::scenario::{ControlSection, ObservationSection, Scenario};
 use terrasweep_core::sim::control::Controller;
 use terrasweep_core::sim::{Env, observation};
@@ -274,17 +274,6 @@ impl PilotSource for LoadedPolicy {
 impl std::fmt::Display for LoadedPolicy {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{POLICY_PREFIX}{}", self.dir.display())
-    }
-}
-
-/// A `--planner` value: a planner's name, or `policy:DIR` (loaded now).
-pub fn pilot_choice(text: &str) -> Result<PilotChoice, String> {
-    match text.strip_prefix(POLICY_PREFIX) {
-        Some(dir) => load_pilot(Path::new(dir)),
-        None => text
-            .parse::<PlannerKind>()
-            .map(PilotChoice::Planner)
-            .map_err(|e| format!("{e} (or {POLICY_PREFIX}DIR, a policy `terrasweep train` wrote)")),
     }
 }
 

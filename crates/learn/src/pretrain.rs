@@ -115,8 +115,7 @@ pub fn pretrain_dqpn(
     exact.detection.use_dqpn = false;
     let (mut train, _) = fuji_missions(&exact, &preset.train_tiles, &[1.0])?;
     for spec in &preset.dqpn.extra_terrains {
-        let mut s = exact.clone();
-        s.terrain.source = spec.clone();
+        let s = exact.clone().over_terrain(spec);
         train
             .push(Arc::new(Mission::new(s, Path::new(".")).with_context(
                 || format!("the DQPN's extra terrain {spec:?}"),

@@ -228,8 +228,7 @@ impl Sac {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::replay::{Replay, Transition};
-    use rand::RngExt;
+    use crate::replay::Replay;
 
     fn config() -> LearnerConfig {
         let mut c = crate::td3::tests::config();
@@ -262,28 +261,7 @@ mod tests {
         let mut rng = nn::rng(1, 1);
         // The bandit of the TD3 test: each agent is paid minus its squared distance from the
         // action its observation names.
-        for _ in 0..1000 {
-            let obs: Vec<f32> = (0..4).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let actions: Vec<f32> = (0..6).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let rewards: Vec<f32> = (0..2)
-                .map(|i| {
-                    -((actions[3 * i] - obs[2 * i]).powi(2)
-                        + (actions[3 * i + 1] - obs[2 * i + 1]).powi(2)
-                        + actions[3 * i + 2].powi(2))
-                })
-                .collect();
-            replay.push(&Transition {
-                obs: &obs,
-                feat: &[],
-                actions: &actions,
-                rewards: &rewards,
-                next_obs: &obs,
-                next_feat: &[],
-                active: &[1.0, 1.0],
-                terminal: true,
-                discount: 0.99,
-            });
-        }
+        crate::td3::tests::bandit(&mut replay, &mut rng, 1000);
         let (mut first, mut last) = (0.0, 0.0);
         for k in 0..1500 {
             let b = replay.sample(&mut rng, 64, Device::Cpu);

@@ -175,7 +175,7 @@ pub(crate) mod tests {
 
     /// A one-step bandit for two agents: each is paid minus its squared distance from a target
     /// action that its observation names; episodes end at once.
-    fn bandit(replay: &mut Replay, rng: &mut ChaCha8Rng, count: usize) {
+    pub fn bandit(replay: &mut Replay, rng: &mut ChaCha8Rng, count: usize) {
         for _ in 0..count {
             let obs: Vec<f32> = (0..4).map(|_| rng.random_range(-1.0..1.0)).collect();
             let actions: Vec<f32> = (0..6).map(|_| rng.random_range(-1.0..1.0)).collect();

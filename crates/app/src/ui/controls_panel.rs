@@ -124,7 +124,8 @@ pub fn controls_panel_ui(
                 fly_ui(
                     ui,
                     &mission,
-                    (&mut clock, &mut single_steps),
+                    &mut clock,
+                    &mut single_steps,
                     &worker,
                     &mut files,
                     &mut commands,
@@ -297,7 +298,8 @@ fn apply_mission_edits(
 fn fly_ui(
     ui: &mut egui::Ui,
     mission: &LiveMission,
-    (clock, single_steps): (&mut ResMut<Time<Virtual>>, &mut ResMut<SingleSteps>),
+    clock: &mut ResMut<Time<Virtual>>,
+    single_steps: &mut ResMut<SingleSteps>,
     worker: &WorkerLink,
     files: &mut ResMut<Files>,
     commands: &mut MessageWriter<MissionCommand>,

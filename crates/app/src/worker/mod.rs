@@ -17,8 +17,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use terrasweep_core::planner::{PilotChoice, fly};
 use terrasweep_core::scenario::RewardSection;
-use terrasweep_core::sim::Env;
-use terrasweep_core::sim::Mission;
+use terrasweep_core::sim::{Env, Mission};
 use terrasweep_core::terrain::fuji;
 use training::{TrainingCommand, TrainingEvent, TrainingStatus};
 

@@ -454,7 +454,8 @@ impl Env {
                 terrain,
                 plot,
                 plot_m,
-                (self.k.points_per_detection, self.k.terrain_points),
+                self.k.points_per_detection,
+                self.k.terrain_points,
             );
         }
         let q_th = s.detection.quality_threshold as f32;

@@ -22,14 +22,15 @@ impl SensedPoints {
     }
 
     /// Samples `count` points, seeded-random, inside plot `plot` (column, row) of side
-    /// `plot_m`, keeping at most `capacity`: `(count, capacity)`.
+    /// `plot_m`, keeping at most `capacity`.
     pub(super) fn sample_plot(
         &mut self,
         rng: &mut ChaCha8Rng,
         terrain: &TaskTerrain,
         plot: [usize; 2],
         plot_m: f64,
-        (count, capacity): (usize, usize),
+        count: usize,
+        capacity: usize,
     ) {
         for _ in 0..count {
             let x = (plot[0] as f64 + rng.random_range(0.0..1.0)) * plot_m;

@@ -16,13 +16,9 @@ use crate::metrics::{MetricsRow, read_metrics};
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use terrasweep_core::planner::evaluation::{self, EvalSummary};
+use terrasweep_core::planner::evaluation::{self, EVAL_SEED, EvalSummary};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
-
-/// Held-out evaluation's first start seed (`eval`'s default); the episodes per task space are
-/// the preset's `held_out_episodes`.
-pub use terrasweep_core::planner::evaluation::EVAL_SEED;
 
 /// A complete run and its learning curve.
 #[derive(Debug, Clone)]

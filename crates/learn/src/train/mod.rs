@@ -1,10 +1,10 @@
 //! Training (Algorithm 3): pretrain the DQPN and the FEN when the run needs them and they are
-//! not there yet (`pretrain`), then episode after episode on task spaces sampled from the training set:
-//! exploring decisions, transitions into the replay buffer and updates after every decision (the
-//! off-policy learners) or into the rollout storage and an update when the round is over
-//! (MAPPO), and elite imitation on its schedule. Metrics go to `metrics.csv` (one row per
-//! episode; for MAPPO `critic_loss` is its value loss); checkpoints
-//! hold everything an exact resume needs and are written atomically.
+//! not there yet (`pretrain`), then episode after episode on task spaces sampled from the
+//! training set: exploring decisions, transitions into the replay buffer and updates after
+//! every decision (the off-policy learners) or into the rollout storage and an update when the
+//! round is over (MAPPO), and elite imitation on its schedule. Metrics go to `metrics.csv` (one
+//! row per episode; for MAPPO `critic_loss` is its value loss); checkpoints (`resume`) hold
+//! everything an exact resume needs and are written atomically.
 
 use crate::config::Algorithm;
 use crate::elite::EliteSchedule;
@@ -451,15 +451,7 @@ impl Trainer {
         let mut events = Vec::new();
         match adjustment {
             Adjustment::Reward(weight, value) => {
-                let range = weight.range();
-                if !(value.is_finite() && range.contains(value)) {
-                    bail!(
-                        "{} = {value} is out of range: allowed {} to {}",
-                        weight.name(),
-                        range.start(),
-                        range.end()
-                    );
-                }
+                weight.check(*value)?;
                 let mut reward = self.reward_section();
                 let old = reward.weight(*weight);
                 if old != *value {
