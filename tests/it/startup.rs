@@ -66,9 +66,18 @@ fn the_core_binary_links_no_libtorch_and_no_graphics_stack() {
         .output()
         .expect("ldd (libc-bin) is installed");
     assert!(out.status.success());
-    let needed = String::from_utf8_lossy(&out.stdout);
-    assert!(needed.contains("libc.so"), "{needed}");
+    let listing = String::from_utf8_lossy(&out.stdout);
+    // Only the libraries' names: the load addresses beside them are random hex, and
+    // "0x...fec1000" once read as "c10".
+    let names: Vec<&str> = listing
+        .lines()
+        .filter_map(|line| line.split_whitespace().next())
+        .collect();
+    assert!(names.iter().any(|name| name.starts_with("libc.so")), "{listing}");
     for library in ["torch", "c10", "vulkan", "libX11", "xkbcommon", "wayland"] {
-        assert!(!needed.contains(library), "{library}: {needed}");
+        assert!(
+            !names.iter().any(|name| name.contains(library)),
+            "{library}: {listing}"
+        );
     }
 }
