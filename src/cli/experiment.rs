@@ -9,7 +9,7 @@ pub struct ExperimentArgs {
     /// table3, fig7, fig8, fig11, table4, table5, table6, table7, table8, fig9, fig10, fig12,
     /// fig13, or all.
     pub name: String,
-    /// quick, paper, or a preset file.
+    /// quick, paper, sweep, or a preset file.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     /// Folder for the runs (`runs/`) and the products (NAME.csv, NAME.png, NAME.md).

@@ -1,6 +1,5 @@
-//! `terrasweep pretrain`, `train`, `eval` and `bench policy`: the learners on the command line.
+//! `terrasweep pretrain`, `train` and `bench policy`: the learners on the command line.
 
-use crate::cli::MissionArgs;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
 
@@ -19,7 +18,7 @@ pub struct PretrainArgs {
     /// Folder for the model, its report and its loss curve.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// quick, paper, or a preset file: the network's size, epochs and data.
+    /// quick, paper, sweep, or a preset file: the network's size, epochs and data.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     #[arg(long, default_value_t = 0)]
@@ -40,8 +39,9 @@ pub struct TrainArgs {
     /// The mission to learn (its terrain becomes each training task space in turn).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
-    /// quick, paper, or a preset file.
-    #[arg(long)]
+    /// quick, paper, sweep, or a preset file; without it, `best`: the design with the best
+    /// held-out figures measured so far (results/README.md).
+    #[arg(long, default_value = "best")]
     pub preset: String,
     /// Train this many episodes in all (the preset's number otherwise).
     #[arg(long)]
@@ -60,37 +60,13 @@ pub struct TrainArgs {
 }
 
 #[derive(Debug, Args)]
-pub struct EvalArgs {
-    /// A folder `terrasweep train` wrote.
-    #[arg(long, value_name = "DIR")]
-    pub policy: PathBuf,
-    #[command(flatten)]
-    pub mission: MissionArgs,
-    /// Fuji task spaces to fly (ignored with --terrain).
-    #[arg(long, value_delimiter = ',', default_value = "8,9")]
-    pub tiles: Vec<usize>,
-    /// Episodes per task space, each from new start positions.
-    #[arg(long, default_value_t = 5)]
-    pub episodes: u64,
-    /// Seed of the first episode's start positions (then +1 per episode).
-    #[arg(long, default_value_t = terrasweep_core::planner::evaluation::EVAL_SEED)]
-    pub seed: u64,
-    #[arg(long)]
-    pub json: bool,
-    /// Writes the flown trajectories here (one file per episode, `-TERRAIN-K` before the
-    /// extension, when there are several).
-    #[arg(long, value_name = "OUT.csv")]
-    pub trajectory: Option<PathBuf>,
-}
-
-#[derive(Debug, Args)]
 pub struct PolicyBenchArgs {
     /// Any algorithm `train` knows.
     #[arg(long, default_value = "fa-eimarl")]
     pub algo: String,
     #[arg(long, default_value_t = 4)]
     pub uavs: usize,
-    /// quick, paper, or a preset file: the networks' sizes.
+    /// quick, paper, sweep, or a preset file: the networks' sizes.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     #[arg(long)]

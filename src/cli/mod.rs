@@ -8,6 +8,7 @@
 //! `terrain`, `detect`, `simulate` with a planner and `export` never load either.
 
 pub mod bench;
+pub mod eval;
 pub mod experiment;
 pub mod learn;
 pub mod mission;
@@ -60,7 +61,7 @@ pub enum Command {
     /// Train FA-EIMARL (or an ablation, or a baseline) across the Fuji task spaces.
     Train(learn::TrainArgs),
     /// Fly a trained policy on held-out task spaces (or any terrain) and report M1-M3.
-    Eval(learn::EvalArgs),
+    Eval(eval::EvalArgs),
     /// Reproduce a table or figure of the paper (or all): train what it needs, evaluate, and
     /// write its CSV, PNG and markdown beside the paper's figures; or emit it for Slurm.
     Experiment(experiment::ExperimentArgs),
@@ -245,7 +246,7 @@ pub struct AppTrainArgs {
     /// mappo.
     #[arg(long, default_value = "fa-eimarl", requires = "train")]
     pub algo: String,
-    /// quick, paper, or a preset file.
+    /// quick, paper, sweep, or a preset file.
     #[arg(long, default_value = "quick", requires = "train")]
     pub preset: String,
     /// Fuji task spaces to train on instead of the preset's.
@@ -372,7 +373,6 @@ pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
         Some(
             Command::Pretrain { .. }
             | Command::Train(_)
-            | Command::Eval(_)
             | Command::Experiment(_)
             | Command::Bench {
                 command: BenchCommand::Policy(_),
@@ -381,10 +381,14 @@ pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
         Some(Command::Simulate(args)) if args.planner.is_learned() => {
             Some("a learned policy (libtorch)")
         }
+        Some(Command::Eval(args)) if args.pilot_name().is_learned() => {
+            Some("a learned policy (libtorch)")
+        }
         Some(
             Command::Terrain { .. }
             | Command::Detect(_)
             | Command::Simulate(_)
+            | Command::Eval(_)
             | Command::Export(_)
             | Command::Bench {
                 command: BenchCommand::Sim(_),
@@ -472,6 +476,7 @@ pub fn run_core(
             let pilot = pilot_of(&args.planner)?;
             mission::simulate(args, pilot)
         }
+        Command::Eval(args) => eval::eval(args, pilot_of),
         Command::Export(args) => export(args),
         Command::Bench {
             command: BenchCommand::Sim(args),

@@ -16,6 +16,11 @@ impl PilotName {
         PilotName(PlannerKind::Lawnmower.to_string())
     }
 
+    /// The learned policy in `dir`.
+    pub fn policy(dir: &Path) -> PilotName {
+        PilotName(format!("{POLICY_PREFIX}{}", dir.display()))
+    }
+
     /// Whether it names a learned policy (which only `terrasweep-full` can fly).
     pub fn is_learned(&self) -> bool {
         self.0.starts_with(POLICY_PREFIX)

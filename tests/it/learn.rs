@@ -268,12 +268,30 @@ fn learning_commands_report_bad_input_clearly() {
     assert!(err.contains("--episodes"), "{err}");
     let err = terrasweep_fails(&["bench", "policy", "--uavs", "0"]);
     assert!(err.contains("--uavs"), "{err}");
+
+    // eval: one pilot, a safety stop only where there is one, a fleet in range.
+    let err = terrasweep_fails(&["eval", "--policy", run_s, "--planner", "lawnmower"]);
+    assert!(err.contains("cannot be used with"), "{err}");
+    let err = terrasweep_fails(&["eval"]);
+    assert!(err.contains("--planner"), "{err}");
+    let err = terrasweep_fails(&["eval", "--planner", "lawnmower", "--no-safety-stop"]);
+    assert!(err.contains("no safety stop"), "{err}");
+    let err = terrasweep_fails(&["eval", "--planner", "lawnmower", "--uavs", "99"]);
+    assert!(err.contains("fleet.uavs"), "{err}");
+    let err = terrasweep_fails(&["train", "--preset", "fastest", "--out", run_s]);
+    assert!(err.contains("sweep"), "{err}");
 }
 
 #[test]
 fn the_committed_quick_policy_still_covers_the_held_out_task_spaces() {
     // A change to the observation, the controller or the simulator that the trained policy in
-    // results/quick no longer flies well must retrain it (and update the README's figures).
+    // results/quick no longer flies as committed must retrain it (and update the README's
+    // figures): each task space's first episode stays within 30 s (three detection cycles) and
+    // 5 % energy of results/quick/eval-fuji-8-9.json's episode with the same start seed, and
+    // the lawnmower beside it flies the committed episode.
+    let committed: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("results/quick/eval-fuji-8-9.json").unwrap())
+            .unwrap();
     let v = terrasweep_json(&[
         "eval",
         "--policy",
@@ -284,10 +302,32 @@ fn the_committed_quick_policy_still_covers_the_held_out_task_spaces() {
         "1",
         "--json",
     ]);
-    for tile in v["tiles"].as_array().unwrap() {
+    let first = |v: &serde_json::Value, pointer: &str| v.pointer(pointer).unwrap().clone();
+    for (k, tile) in v["tiles"].as_array().unwrap().iter().enumerate() {
         assert!(tile["min_coverage"].as_f64().unwrap() >= 0.85, "{tile}");
         assert_eq!(tile["completed"], 1, "{tile}");
         assert_eq!(tile["collisions"], 0, "{tile}");
         assert_eq!(tile["flyouts"], 0, "{tile}");
+        let now = &tile["runs"][0];
+        let then = first(&committed, &format!("/tiles/{k}/runs/0"));
+        assert_eq!(now["seed"], then["seed"]);
+        let time = |r: &serde_json::Value| r["completion_time_s"].as_f64().unwrap();
+        assert!(
+            (time(now) - time(&then)).abs() <= 30.0,
+            "{now} against {then}"
+        );
+        let energy = |r: &serde_json::Value| {
+            let e = r["energy_j"].as_array().unwrap();
+            e.iter().map(|x| x.as_f64().unwrap()).sum::<f64>() / e.len() as f64
+        };
+        assert!(
+            (energy(now) / energy(&then) - 1.0).abs() <= 0.05,
+            "{now} against {then}"
+        );
+        let mower = first(&v, &format!("/lawnmower/tiles/{k}/runs/0"));
+        let mower_then = first(&committed, &format!("/lawnmower/tiles/{k}/runs/0"));
+        assert_eq!(time(&mower), time(&mower_then));
     }
+    // Paired with the lawnmower per task space and over both.
+    assert_eq!(v["paired_to_lawnmower"].as_array().unwrap().len(), 3);
 }

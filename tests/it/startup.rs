@@ -34,13 +34,45 @@ fn the_core_binary_alone_runs_core_commands_and_names_what_the_others_need() {
     );
     let v: serde_json::Value = serde_json::from_slice(&flown.stdout).unwrap();
     assert_eq!(v["planner"], "lawnmower");
+    // eval with a classical planner is a core command, paired with the lawnmower.
+    let evaluated = run(
+        &alone,
+        &[
+            "eval",
+            "--planner",
+            "hold",
+            "--terrain",
+            "flat",
+            "--uavs",
+            "2",
+            "--episodes",
+            "2",
+            "--json",
+        ],
+    );
+    assert!(
+        evaluated.status.success(),
+        "{}",
+        String::from_utf8_lossy(&evaluated.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&evaluated.stdout).unwrap();
+    assert_eq!(
+        (v["pilot"].as_str(), v["uavs"].as_u64()),
+        (Some("hold"), Some(2))
+    );
+    let slower = v["paired_to_lawnmower"][0]["completion_time_s"]["lo"]
+        .as_f64()
+        .unwrap();
+    assert!(slower > 0.0, "hold is slower than the lawnmower: {v}");
 
-    let handed_over: [&[&str]; 5] = [
+    let handed_over: [&[&str]; 7] = [
         &[],
         &["app", "--render", "offscreen", "--out", "x.png"],
         &["train", "--preset", "quick", "--out", "runs/never"],
         &["experiment", "table3", "--dry-run"],
         &["simulate", "--planner", "policy:results/quick/fa-eimarl"],
+        &["eval", "--planner", "policy:results/quick/fa-eimarl"],
+        &["eval", "--policy", "results/quick/fa-eimarl"],
     ];
     for args in handed_over {
         let out = run(&alone, args);
@@ -73,7 +105,10 @@ fn the_core_binary_links_no_libtorch_and_no_graphics_stack() {
         .lines()
         .filter_map(|line| line.split_whitespace().next())
         .collect();
-    assert!(names.iter().any(|name| name.starts_with("libc.so")), "{listing}");
+    assert!(
+        names.iter().any(|name| name.starts_with("libc.so")),
+        "{listing}"
+    );
     for library in ["torch", "c10", "vulkan", "libX11", "xkbcommon", "wayland"] {
         assert!(
             !names.iter().any(|name| name.contains(library)),

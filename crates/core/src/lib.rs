@@ -2,8 +2,8 @@
 //! export. Plain Rust with no rendering stack and no libtorch; the learners
 //! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
 //!
-//! Its modules are layers: geometry, io, terrain, scenario, sim, trajectory, planner, export,
-//! each using only those before it (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
+//! Its modules are layers: geometry, io, stats, terrain, scenario, sim, trajectory, planner,
+//! export, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
 
 pub mod export;
 pub mod geometry;
@@ -11,5 +11,6 @@ pub mod io;
 pub mod planner;
 pub mod scenario;
 pub mod sim;
+pub mod stats;
 pub mod terrain;
 pub mod trajectory;

@@ -297,8 +297,18 @@ section! {
         pub horizontal: HorizontalControl = HorizontalControl::Velocity;
         /// `velocity`: a_z is the vertical velocity (SPEC 3). `height`: a_z picks a height
         /// above ground in the band, held by following the terrain under the vertical speed
-        /// limit.
+        /// limit. `best`: the autopilot picks the height that sees the next DP best.
         pub vertical: VerticalControl = VerticalControl::Velocity;
+        /// With `waypoint`: a waypoint over a DP the UAV believes sensed (or another UAV's) is
+        /// replaced by the free neighbouring DP the UAV believes unsensed nearest to it; with
+        /// none around, the UAV heads one DP towards the nearest it believes unsensed. A mask
+        /// on the action: the policy chooses among the DPs worth flying to.
+        pub skip_sensed: bool = false;
+        /// When a trained policy flies (not in training): the autopilot's safety stop holds
+        /// any step that would end within twice the collision distance of another UAV. Read
+        /// from the mission flown, whatever the policy's training said; `false` shows what the
+        /// policy itself learned (`eval --no-safety-stop`).
+        pub safety_stop: bool = true;
     }
 }
 
@@ -314,6 +324,10 @@ pub enum HorizontalControl {
 pub enum VerticalControl {
     Velocity,
     Height,
+    /// The height in the band that sees the DP ahead best by the exact model
+    /// (`Mission::detection_heights_m`, as the lawnmower flies), held by the same autopilot;
+    /// a_z is not used.
+    Best,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -20,11 +20,15 @@ use std::path::{Path, PathBuf};
 const CORE_TABLE: &[(&str, &[&str])] = &[
     ("geometry", &[]),
     ("io", &[]),
+    ("stats", &[]),
     ("terrain", &["geometry", "io"]),
     ("scenario", &["geometry", "io", "terrain"]),
     ("sim", &["geometry", "io", "terrain", "scenario"]),
     ("trajectory", &["geometry", "scenario", "sim"]),
-    ("planner", &["geometry", "scenario", "sim", "trajectory"]),
+    (
+        "planner",
+        &["geometry", "scenario", "sim", "stats", "trajectory"],
+    ),
     ("export", &["geometry", "io", "trajectory"]),
 ];
 

@@ -1,22 +1,16 @@
-//! `terrasweep pretrain`, `train`, `eval` and `bench policy`: the learners on the command line.
+//! `terrasweep pretrain`, `train` and `bench policy`: the learners on the command line.
 
-use anyhow::Context;
 use serde::Serialize;
-use std::path::Path;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use terrasweep::cli::MissionArgs;
-use terrasweep::cli::learn::{EvalArgs, PolicyBenchArgs, PretrainCommand, TrainArgs};
+use terrasweep::cli::learn::{PolicyBenchArgs, PretrainCommand, TrainArgs};
 use terrasweep::cli::mission::scenario_from;
 use terrasweep::cli::print_json;
-use terrasweep_core::planner::evaluation::{EvalSummary, fly_episodes, mission_over};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_core::sim::Mission;
 use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::metrics::EpisodeRow;
-use terrasweep_learn::policy::{LoadedPolicy, PolicyMeta};
 use terrasweep_learn::preset::Preset;
 use terrasweep_learn::train::{Round, TrainOptions, Trainer};
 use terrasweep_learn::{DeviceChoice, device};
@@ -210,124 +204,6 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         println!("interrupted: continue with --resume");
     }
     Ok(())
-}
-
-#[derive(Debug, Serialize)]
-struct EvalReport {
-    policy: String,
-    algorithm: Algorithm,
-    episodes_trained: u64,
-    tiles: Vec<EvalSummary>,
-    overall: EvalSummary,
-}
-
-pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
-    let loaded = LoadedPolicy::load(&args.policy)?;
-    let meta: PolicyMeta = loaded.meta();
-    let (scenario, base_dir) = scenario_from(&args.mission, |_| {})?;
-    let terrains: Vec<String> = match &args.mission.terrain {
-        Some(_) => vec![scenario.terrain.source.clone()],
-        None => {
-            for &t in &args.tiles {
-                anyhow::ensure!(
-                    t < terrasweep_core::terrain::fuji::TILE_COUNT,
-                    "--tiles {t}: the Fuji task spaces are 0-{}",
-                    terrasweep_core::terrain::fuji::TILE_COUNT - 1
-                );
-            }
-            args.tiles.iter().map(|t| format!("fuji:{t}")).collect()
-        }
-    };
-    let end_s = scenario.time.end_s;
-    let total = terrains.len() as u64 * args.episodes;
-    let bar = terrasweep::cli::progress(total, "evaluating");
-    let mut tiles = Vec::new();
-    let mut all = Vec::new();
-    let mut k = 0;
-    let pilot = loaded.into_choice();
-    for terrain in &terrains {
-        let mission = if args.mission.terrain.is_some() {
-            Arc::new(Mission::new(scenario.clone(), &base_dir)?)
-        } else {
-            mission_over(&scenario, terrain, &base_dir)?
-        };
-        let flown = fly_episodes(
-            &mission,
-            &pilot,
-            args.episodes,
-            args.seed,
-            args.trajectory.is_some(),
-            &mut |_| {
-                k += 1;
-                bar.set_position(k);
-            },
-        );
-        let mut runs = Vec::new();
-        for (e, (run, trajectory)) in flown.into_iter().enumerate() {
-            if let (Some(path), Some(t)) = (&args.trajectory, trajectory) {
-                let path = if total == 1 {
-                    path.clone()
-                } else {
-                    numbered(path, &terrain.replace([':', '/'], ""), e as u64)
-                };
-                terrasweep_core::io::write_atomically(&path, t.to_csv().as_bytes()).with_context(
-                    || format!("cannot write the trajectory to {}", path.display()),
-                )?;
-            }
-            runs.push(run);
-        }
-        let summary = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
-        all.extend(summary.runs.iter().cloned());
-        tiles.push(summary);
-    }
-    bar.finish_and_clear();
-    let mut overall = EvalSummary::of("all".into(), all, end_s);
-    overall.runs.clear();
-    let report = EvalReport {
-        policy: args.policy.display().to_string(),
-        algorithm: meta.algorithm,
-        episodes_trained: meta.episodes_trained,
-        tiles,
-        overall,
-    };
-    if args.json {
-        return print_json(&report);
-    }
-    println!(
-        "{} ({}, {} episodes trained), {} episodes per terrain",
-        report.policy, report.algorithm, report.episodes_trained, args.episodes
-    );
-    for t in report.tiles.iter().chain(std::iter::once(&report.overall)) {
-        println!(
-            "  {:<14} coverage {:.3} (min {:.3}), completion {:.0} s (max {:.0} s, {}/{} \
-             reached M_th), reward {:.1}, {} fly-outs, {} collisions",
-            t.terrain,
-            t.coverage,
-            t.min_coverage,
-            t.completion_time_s,
-            t.max_completion_time_s,
-            t.completed,
-            t.episodes,
-            t.reward_per_agent,
-            t.flyouts,
-            t.collisions
-        );
-    }
-    Ok(())
-}
-
-/// `dir/name.csv` -> `dir/name-TAG-K.csv`.
-fn numbered(path: &Path, tag: &str, k: u64) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let ext = path
-        .extension()
-        .map(|e| format!(".{}", e.to_string_lossy()))
-        .unwrap_or_default();
-    path.with_file_name(format!("{stem}-{tag}-{k}{ext}"))
 }
 
 #[derive(Debug, Serialize)]

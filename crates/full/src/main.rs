@@ -22,7 +22,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::App(args)) => app::app(args),
         Some(Command::Pretrain { command }) => learn::pretrain(command),
         Some(Command::Train(args)) => learn::train(args),
-        Some(Command::Eval(args)) => learn::eval(args),
         Some(Command::Experiment(args)) => experiment::experiment(args),
         Some(Command::Bench {
             command: BenchCommand::App(args),

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tch::{Device, Tensor};
-use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource};
+use terrasweep_core::planner::{POLICY_PREFIX, Pilot, PilotChoice, PilotSource, PilotTraining};
 use terrasweep_core::scenario::{ControlSection, ObservationSection, Scenario};
 use terrasweep_core::sim::control::Controller;
 use terrasweep_core::sim::{Env, observation};
@@ -177,9 +177,10 @@ impl Policy {
         })
     }
 
-    /// The controller the policy flies with: its training's, with the collision stops.
-    pub fn controller(&self) -> Controller {
-        Controller::flying(self.meta.control)
+    /// The controller the policy flies with: its training's, with the autopilot's safety stop
+    /// where `safety_stop` (the mission's `control.safety_stop`) asks for it.
+    pub fn controller(&self, safety_stop: bool) -> Controller {
+        Controller::flying(self.meta.control, safety_stop)
     }
 
     /// Deterministic decisions for every UAV of `env`, from the observations and FEN inputs
@@ -268,6 +269,14 @@ impl PilotSource for LoadedPolicy {
     fn pilot(&self) -> Box<dyn Pilot> {
         Box::new(LoadedPolicy::pilot(self))
     }
+
+    fn training(&self) -> PilotTraining {
+        let meta = self.meta();
+        PilotTraining {
+            algorithm: meta.algorithm.to_string(),
+            episodes_trained: meta.episodes_trained,
+        }
+    }
 }
 
 /// What `--planner policy:DIR` names.
@@ -303,8 +312,8 @@ impl PolicyPilot {
     pub fn new(policy: Arc<Mutex<Policy>>) -> PolicyPilot {
         let controller = policy
             .lock()
-            .map(|p| p.controller())
-            .unwrap_or_else(|e| e.into_inner().controller());
+            .map(|p| p.controller(true))
+            .unwrap_or_else(|e| e.into_inner().controller(true));
         PolicyPilot {
             policy,
             controller,
@@ -316,7 +325,9 @@ impl PolicyPilot {
 impl Pilot for PolicyPilot {
     fn reset(&mut self, env: &Env) {
         self.decisions = vec![[0.0; 3]; env.uav_count()];
-        self.controller = Controller::flying(self.controller.section());
+        // The safety stop is the mission's choice, not the training's.
+        let safety_stop = env.scenario().control.safety_stop;
+        self.controller = Controller::flying(self.controller.section(), safety_stop);
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {

@@ -59,6 +59,12 @@ fn default_held_out_episodes() -> u64 {
 
 pub const QUICK: &str = include_str!("../../../presets/quick.toml");
 pub const PAPER: &str = include_str!("../../../presets/paper.toml");
+pub const SWEEP: &str = include_str!("../../../presets/sweep.toml");
+
+/// What `best` names (`terrasweep train` without `--preset`): the design with the best
+/// measured held-out figures on the validation task spaces (results/README.md says which and
+/// by how much).
+pub const BEST: &str = "quick";
 
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
@@ -74,11 +80,16 @@ pub enum PresetError {
 }
 
 impl Preset {
-    /// `quick`, `paper`, or the path of a preset file.
+    /// `quick`, `paper`, `sweep`, `best` (one of those: [`BEST`]), or the path of a preset
+    /// file.
     pub fn named(name: &str) -> Result<Preset, PresetError> {
+        if name == "best" {
+            return Self::named(BEST);
+        }
         let text = match name {
             "quick" => QUICK.to_string(),
             "paper" => PAPER.to_string(),
+            "sweep" => SWEEP.to_string(),
             path if path.ends_with(".toml") || Path::new(path).exists() => {
                 terrasweep_core::io::read_text(Path::new(path)).map_err(|source| {
                     PresetError::Io {
@@ -90,7 +101,8 @@ impl Preset {
             other => {
                 return Err(PresetError::Invalid {
                     name: other.into(),
-                    message: "unknown preset: expected quick, paper or a preset file".into(),
+                    message: "unknown preset: expected quick, paper, sweep, best or a preset file"
+                        .into(),
                 });
             }
         };
@@ -123,7 +135,7 @@ impl Preset {
         let l = &self.learner;
         let tiles = terrasweep_core::terrain::fuji::TILE_COUNT;
         let (sac, ppo) = (&self.sac, &self.ppo);
-        let checks: [(&str, bool); 18] = [
+        let checks: [(&str, bool); 19] = [
             ("episodes must be at least 1", self.episodes >= 1),
             (
                 "train_tiles must name Fuji task spaces 0-9",
@@ -132,6 +144,14 @@ impl Preset {
             (
                 "held_out_tiles must name Fuji task spaces 0-9",
                 self.held_out_tiles.iter().all(|&t| t < tiles),
+            ),
+            (
+                "train_tiles and held_out_tiles must not share a task space (a held-out one \
+                 is never trained on)",
+                !self
+                    .train_tiles
+                    .iter()
+                    .any(|t| self.held_out_tiles.contains(t)),
             ),
             ("envs must be 1 to 64", (1..=64).contains(&self.envs)),
             (
@@ -303,6 +323,18 @@ mod tests {
         assert_eq!(paper.episodes, 10_000);
         assert_eq!(paper.learner.actor_lr, 1e-5);
         assert_eq!(paper.learner.replay, 1 << 16);
+        // The sweep preset is the quick one with the action masked, and nothing else.
+        let sweep = Preset::named("sweep").unwrap();
+        let mut masked = s.clone();
+        masked.control.skip_sensed = true;
+        assert_eq!(sweep.apply(&Scenario::default()).unwrap(), masked);
+        assert_eq!(
+            Preset::parse("x", &SWEEP.replace("name = \"sweep\"", "name = \"quick\""))
+                .unwrap()
+                .learner,
+            quick.learner
+        );
+        assert_eq!(Preset::named("best").unwrap().name, BEST);
     }
 
     #[test]
@@ -337,5 +369,32 @@ mod tests {
             let err = Preset::parse("x", &bad).unwrap_err().to_string();
             assert!(err.contains("dqpn.relief_factors"), "{factors}: {err}");
         }
+    }
+
+    #[test]
+    fn training_tiles_never_include_a_held_out_one() {
+        // A preset, or the training tiles a user picks (`--train-tiles`, the Training panel),
+        // may not train on a task space the preset holds out for evaluation.
+        let quick = Preset::named("quick").unwrap();
+        assert!(
+            quick
+                .train_tiles
+                .iter()
+                .all(|t| !quick.held_out_tiles.contains(t))
+        );
+        let held_out = quick.held_out_tiles[0];
+        let err = quick
+            .clone()
+            .with_train_tiles(vec![0, held_out])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("must not share a task space"), "{err}");
+        assert!(quick.clone().with_train_tiles(vec![0, 1]).is_ok());
+        let bad = QUICK.replace(
+            "train_tiles = [0, 1, 2, 3, 4, 5, 6, 7]",
+            "train_tiles = [7, 8]",
+        );
+        assert_ne!(bad, QUICK, "the quick preset's training tiles moved");
+        assert!(Preset::parse("x", &bad).is_err());
     }
 }

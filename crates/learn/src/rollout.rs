@@ -233,6 +233,7 @@ mod tests {
             decision_steps: 10,
             horizontal: HorizontalControl::Velocity,
             vertical: VerticalControl::Height,
+            ..ControlSection::default()
         };
         let m = Arc::new(Mission::new(s, Path::new(".")).unwrap());
         let mut r = Rollout::new(vec![m.clone()], 1, 0, 0.9, 0).unwrap();

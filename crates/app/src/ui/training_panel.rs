@@ -187,7 +187,7 @@ fn run_ui(
             ui.label("preset");
             ui.add(
                 egui::TextEdit::singleline(&mut form.preset)
-                    .hint_text("quick, paper or a file")
+                    .hint_text("quick, paper, sweep or a file")
                     .desired_width(110.0),
             );
             ui.add(egui::DragValue::new(&mut form.seed).prefix("seed "));

@@ -5,6 +5,7 @@ use crate::planner::{PilotChoice, fly};
 use crate::scenario::Scenario;
 use crate::sim::{Env, EpisodeMetrics};
 use crate::sim::{Mission, MissionError};
+use crate::stats::Interval;
 use crate::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -29,12 +30,33 @@ pub struct EvalSummary {
     /// Mean M3, with T_end for an episode that did not reach M_th.
     pub completion_time_s: f64,
     pub max_completion_time_s: f64,
+    /// M3's mean with its 95 % bootstrap interval over the episodes (None for none).
+    #[serde(default)]
+    pub completion_time_interval_s: Option<Interval>,
     /// Episodes that reached M_th.
     pub completed: usize,
     /// Mean M1.
     pub reward_per_agent: f64,
+    /// Mean over the episodes of the energy a UAV used (the fleet's mean).
+    #[serde(default)]
+    pub energy_per_uav_j: f64,
+    /// Mean per episode: detections of a DP already sensed to Q_th.
+    #[serde(default)]
+    pub redundant_detections: f64,
     pub flyouts: u64,
+    /// Steps a UAV spent within the safety distance of another, all episodes together.
+    #[serde(default)]
+    pub near_events: u64,
     pub collisions: u64,
+    /// Mean per episode: detection records that reached the base station (directly or
+    /// relayed), and those lost.
+    #[serde(default)]
+    pub records_delivered: f64,
+    #[serde(default)]
+    pub records_lost: f64,
+    /// Mean over the episodes that delivered any record of their mean latency.
+    #[serde(default)]
+    pub record_latency_s: Option<f64>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub runs: Vec<EvalEpisode>,
 }
@@ -42,29 +64,93 @@ pub struct EvalSummary {
 impl EvalSummary {
     pub fn of(terrain: String, runs: Vec<EvalEpisode>, end_s: f64) -> EvalSummary {
         let n = runs.len().max(1) as f64;
+        let mean = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
+            runs.iter().map(|r| f(&r.metrics)).sum::<f64>() / n
+        };
         let times: Vec<f64> = runs
             .iter()
             .map(|r| r.metrics.completion_or_end_s(end_s))
             .collect();
+        let latencies: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r.metrics.record_latency_mean_s)
+            .collect();
         EvalSummary {
             terrain,
             episodes: runs.len(),
-            coverage: runs.iter().map(|r| r.metrics.coverage).sum::<f64>() / n,
+            coverage: mean(&|m| m.coverage),
             min_coverage: runs
                 .iter()
                 .map(|r| r.metrics.coverage)
                 .fold(f64::INFINITY, f64::min),
             completion_time_s: times.iter().sum::<f64>() / n,
             max_completion_time_s: times.iter().copied().fold(0.0, f64::max),
+            completion_time_interval_s: Interval::of(&times),
             completed: runs
                 .iter()
                 .filter(|r| r.metrics.completion_time_s.is_some())
                 .count(),
-            reward_per_agent: runs.iter().map(|r| r.metrics.reward_per_agent).sum::<f64>() / n,
+            reward_per_agent: mean(&|m| m.reward_per_agent),
+            energy_per_uav_j: mean(&EpisodeMetrics::energy_per_uav_j),
+            redundant_detections: mean(&|m| m.redundant as f64),
             flyouts: runs.iter().map(|r| r.metrics.flyouts).sum(),
+            near_events: runs.iter().map(|r| r.metrics.near_events).sum(),
             collisions: runs.iter().map(|r| r.metrics.collisions).sum(),
+            records_delivered: mean(&|m| {
+                (m.comm.records_delivered + m.comm.records_relayed) as f64
+            }),
+            records_lost: mean(&|m| m.comm.records_lost as f64),
+            record_latency_s: (!latencies.is_empty())
+                .then(|| latencies.iter().sum::<f64>() / latencies.len() as f64),
             runs,
         }
+    }
+}
+
+/// One pilot against a baseline on the same episodes (the same start seeds over the same task
+/// spaces): the mean of the per-episode differences, pilot minus baseline, with their 95 %
+/// bootstrap intervals. Below zero over the whole interval: the pilot is faster (or uses less).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PairedDifference {
+    pub terrain: String,
+    pub baseline: String,
+    pub episodes: usize,
+    /// M3 (T_end where M_th was not reached).
+    pub completion_time_s: Interval,
+    pub energy_per_uav_j: Interval,
+    /// Episodes the pilot reached M_th in where the baseline did not, and the other way round.
+    pub only_pilot_completed: usize,
+    pub only_baseline_completed: usize,
+}
+
+impl PairedDifference {
+    /// Pairs the runs by seed; None unless both flew the same seeds (and at least one).
+    pub fn of(
+        pilot: &EvalSummary,
+        baseline: &EvalSummary,
+        baseline_name: &str,
+        end_s: f64,
+    ) -> Option<PairedDifference> {
+        let seeds = |s: &EvalSummary| s.runs.iter().map(|r| r.seed).collect::<Vec<_>>();
+        (seeds(pilot) == seeds(baseline)).then_some(())?;
+        let of = |s: &EvalSummary, f: &dyn Fn(&EpisodeMetrics) -> f64| {
+            s.runs.iter().map(|r| f(&r.metrics)).collect::<Vec<f64>>()
+        };
+        let time = |m: &EpisodeMetrics| m.completion_or_end_s(end_s);
+        let both = pilot.runs.iter().zip(&baseline.runs);
+        let done = |r: &EvalEpisode| r.metrics.completion_time_s.is_some();
+        Some(PairedDifference {
+            terrain: pilot.terrain.clone(),
+            baseline: baseline_name.to_string(),
+            episodes: pilot.runs.len(),
+            completion_time_s: Interval::of_paired(&of(pilot, &time), &of(baseline, &time))?,
+            energy_per_uav_j: Interval::of_paired(
+                &of(pilot, &EpisodeMetrics::energy_per_uav_j),
+                &of(baseline, &EpisodeMetrics::energy_per_uav_j),
+            )?,
+            only_pilot_completed: both.clone().filter(|(p, b)| done(p) && !done(b)).count(),
+            only_baseline_completed: both.filter(|(p, b)| !done(p) && done(b)).count(),
+        })
     }
 }
 

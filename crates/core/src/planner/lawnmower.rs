@@ -23,19 +23,15 @@
 use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::planner::Pilot;
 use crate::sim::Env;
+use crate::sim::mission::BAND_MARGIN_M;
 use crate::sim::plots::PlotGrid;
 use std::collections::VecDeque;
 
 /// Steps of look-ahead for the height profile, and the waypoints it may reach across.
 const HORIZON_STEPS: usize = 30;
 const LOOKAHEAD_WAYPOINTS: usize = 3;
-/// Distance from the band's edges the planner keeps, metres.
-const BAND_MARGIN_M: f64 = 1.0;
 /// A UAV within this of a waypoint's centre is over it.
 const ARRIVED_M: f64 = 0.5;
-
-/// Heights above ground tried for each DP, between the band's edges.
-const HEIGHT_CHOICES: usize = 11;
 
 #[derive(Debug, Clone, Default)]
 pub struct Lawnmower {
@@ -267,7 +263,7 @@ impl Pilot for Lawnmower {
             east_west
         };
         self.routes = better.1;
-        self.detection_height_m = best_heights(env);
+        self.detection_height_m = env.mission().detection_heights_m().to_vec();
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
@@ -321,41 +317,6 @@ impl Pilot for Lawnmower {
             *action = steer(env, p, &targets);
         }
     }
-}
-
-/// For every DP, the height above the ground at its centre, among evenly spaced heights in the
-/// band, that gives the best exact detection quality there; ties go to the one nearest mid-band.
-fn best_heights(env: &Env) -> Vec<f64> {
-    let s = env.scenario();
-    let band = s.flight.band();
-    let flyable = band.shrunk(BAND_MARGIN_M);
-    let (lo, hi, mid) = (flyable.min_m, flyable.max_m, band.mid_m());
-    let mut choices: Vec<f64> = (0..HEIGHT_CHOICES)
-        .map(|k| lo + (hi - lo) * k as f64 / (HEIGHT_CHOICES - 1) as f64)
-        .collect();
-    choices.push(mid);
-    choices.sort_by(|a, b| (a - mid).abs().total_cmp(&(b - mid).abs()));
-    let plots = env.plot_grid();
-    let terrain = env.terrain();
-    plots
-        .plots()
-        .map(|plot| {
-            let centre = plots.centre_m(plot);
-            let ground = terrain.elevation_m(centre.x, centre.y);
-            let mut best = (f64::NEG_INFINITY, mid);
-            for &h in &choices {
-                let q = env.detector().quality(
-                    terrain,
-                    plot,
-                    Point3::new(centre.x, centre.y, ground + h),
-                );
-                if q > best.0 {
-                    best = (q, h);
-                }
-            }
-            best.1
-        })
-        .collect()
 }
 
 /// The action that flies from `p` along `targets` (DP centres, each with the height above the

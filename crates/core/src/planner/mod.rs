@@ -77,6 +77,16 @@ pub const POLICY_PREFIX: &str = "policy:";
 pub trait PilotSource: fmt::Display + Send + Sync {
     /// A fresh pilot for one episode.
     fn pilot(&self) -> Box<dyn Pilot>;
+    /// What it says of its training, for the reports.
+    fn training(&self) -> PilotTraining;
+}
+
+/// How a learned pilot was made, as `eval` reports it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct PilotTraining {
+    /// The algorithm's name (`fa-eimarl`, ...).
+    pub algorithm: String,
+    pub episodes_trained: u64,
 }
 
 /// Who flies a mission: a classical planner, or a learned pilot (a trained policy). Cheap to
@@ -90,6 +100,14 @@ pub enum PilotChoice {
 impl PilotChoice {
     pub fn is_learned(&self) -> bool {
         matches!(self, PilotChoice::Learned(_))
+    }
+
+    /// A learned pilot's training; None for a classical planner.
+    pub fn training(&self) -> Option<PilotTraining> {
+        match self {
+            PilotChoice::Planner(_) => None,
+            PilotChoice::Learned(source) => Some(source.training()),
+        }
     }
 
     /// A pilot for one episode; `seed` drives the random planner.

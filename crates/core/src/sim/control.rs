@@ -56,11 +56,12 @@ impl Controller {
         }
     }
 
-    /// A controller for flying a trained policy: the autopilot also stops, as a safety layer,
-    /// any step that would end within twice the collision distance of another UAV.
-    pub fn flying(section: ControlSection) -> Controller {
+    /// A controller for flying a trained policy: with `safety_stop`, the autopilot also stops,
+    /// as a safety layer, any step that would end within twice the collision distance of
+    /// another UAV.
+    pub fn flying(section: ControlSection, safety_stop: bool) -> Controller {
         Controller {
-            collision_stops: true,
+            collision_stops: safety_stop,
             ..Controller::new(section)
         }
     }
@@ -97,6 +98,8 @@ impl Controller {
         // free), so two UAVs that want each other's place do not wait for each other forever.
         let separation_m = 2.0 * env.reward_section().collision_distance_m;
         let uavs = env.uavs();
+        let belief_of =
+            |i: usize, q: Point2| env.network().belief_map(i)[plots.index(plots.plot_at(q.x, q.y))];
         for (i, (u, d)) in uavs.iter().zip(&self.decisions).enumerate() {
             let p = u.position_m;
             let centre = plots.centre_m(plots.plot_at(p.x, p.y));
@@ -112,17 +115,35 @@ impl Controller {
                         .enumerate()
                         .any(|(j, o)| j != i && o.active && near(o.position_m.xy()))
             };
-            let waypoint = if !taken(wanted) {
+            // The mask: a DP the UAV's belief shows looked at (by it or by others it heard)
+            // is done, and so is the DP it is over (it detects there as it decides).
+            let unseen = |q: Point2| belief_of(i, q) <= 0.0;
+            let masked = (self.section.skip_sensed
+                && self.section.horizontal == HorizontalControl::Waypoint)
+                .then(|| {
+                    let here = plots.plot_at(centre.x, centre.y);
+                    let around: Vec<Point2> = (-1..=1)
+                        .flat_map(|dr| (-1..=1).map(move |dc| (dc, dr)))
+                        .filter(|&k| k != (0, 0))
+                        .filter_map(|(dc, dr)| plots.neighbour(here, dc, dr))
+                        .map(|q| plots.centre_m(q))
+                        .filter(|&q| unseen(q) && !taken(q))
+                        .collect();
+                    nearest_to(around, wanted).or_else(|| {
+                        let goal = nearest_unseen(env, i)?;
+                        let step = (goal - centre).map(|c| c.signum() * plot_m.min(c.abs()));
+                        let next = inside(centre + step);
+                        (!taken(next)).then_some(next)
+                    })
+                })
+                .flatten();
+            let waypoint = if let Some(q) = masked {
+                q
+            } else if !taken(wanted) {
                 wanted
             } else {
-                let mut free: Vec<Point2> = (-1..=1)
-                    .flat_map(|dy| (-1..=1).map(move |dx| Vector2::new(dx as f64, dy as f64)))
-                    .map(|k| inside(centre + k * plot_m))
-                    .filter(|&q| !taken(q))
-                    .collect();
-                let to_wanted = |q: &Point2| distance(q, &wanted);
-                free.sort_by(|a, b| to_wanted(a).total_cmp(&to_wanted(b)));
-                free.first().copied().unwrap_or(p.xy())
+                let free = neighbourhood(centre, plot_m, inside).filter(|&q| !taken(q));
+                nearest_to(free.collect(), wanted).unwrap_or(p.xy())
             };
             self.waypoints.push(waypoint);
         }
@@ -165,9 +186,23 @@ impl Controller {
                     wanted = Vector2::zeros();
                 }
             }
+            let band = s.flight.band();
             *a = match self.section.vertical {
                 VerticalControl::Velocity => [wanted.x / reach_m, wanted.y / reach_m, d[2]],
-                VerticalControl::Height => height_autopilot(env, i, wanted, d[2]),
+                VerticalControl::Height => {
+                    let target_agl_m =
+                        band.mid_m() + d[2] * band.half_depth_m() * (1.0 - HEIGHT_TARGET_MARGIN);
+                    height_autopilot(env, i, wanted, target_agl_m)
+                }
+                VerticalControl::Best => {
+                    let ahead = match self.section.horizontal {
+                        HorizontalControl::Waypoint => self.waypoints[i],
+                        HorizontalControl::Velocity => p + wanted,
+                    };
+                    let plots = env.plot_grid();
+                    let plot = plots.index(plots.plot_at(ahead.x, ahead.y));
+                    height_autopilot(env, i, wanted, env.mission().detection_heights_m()[plot])
+                }
             };
             ends.push(p + Vector2::new(a[0], a[1]) * reach_m);
         }
@@ -199,6 +234,46 @@ impl Controller {
     }
 }
 
+/// The centres of the DP about `centre` and of its eight neighbours, kept inside.
+fn neighbourhood(
+    centre: Point2,
+    plot_m: f64,
+    inside: impl Fn(Point2) -> Point2,
+) -> impl Iterator<Item = Point2> {
+    (-1..=1)
+        .flat_map(|dy| (-1..=1).map(move |dx| Vector2::new(dx as f64, dy as f64)))
+        .map(move |k| inside(centre + k * plot_m))
+}
+
+/// The point of `points` nearest to `wanted` (the first among equals).
+fn nearest_to(points: Vec<Point2>, wanted: Point2) -> Option<Point2> {
+    let to_wanted = |q: &Point2| distance(q, &wanted);
+    points
+        .into_iter()
+        .min_by(|a, b| to_wanted(a).total_cmp(&to_wanted(b)))
+}
+
+/// The centre of the DP nearest to UAV `i` (in flight time: the larger of the two components)
+/// that its belief shows never looked at, if any.
+fn nearest_unseen(env: &Env, i: usize) -> Option<Point2> {
+    let plots = env.plot_grid();
+    let p = env.uavs()[i].position_m.xy();
+    let belief = env.network().belief_map(i);
+    let flight = |q: &Point2| {
+        let d = q - p;
+        (d.x.abs().max(d.y.abs()), d.norm())
+    };
+    plots
+        .plots()
+        .filter(|&plot| belief[plots.index(plot)] <= 0.0)
+        .map(|plot| plots.centre_m(plot))
+        .min_by(|a, b| {
+            flight(a)
+                .partial_cmp(&flight(b))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+}
+
 /// How strongly waypoint components are eased towards DP centres (1 would flatten the easing
 /// completely at -1, 0 and 1, leaving a saturated actor no gradient).
 const EASING: f64 = 0.8;
@@ -212,14 +287,13 @@ fn snap(a: f64) -> f64 {
 }
 
 /// The action that moves `wanted` metres horizontally (or a halved part of it, down to none,
-/// where the band cannot follow the ground) while heading for the height `a_z` picks.
-fn height_autopilot(env: &Env, uav: usize, wanted: Vector2, a_z: f64) -> [f64; 3] {
+/// where the band cannot follow the ground) while heading for `target_agl_m` above ground.
+fn height_autopilot(env: &Env, uav: usize, wanted: Vector2, target_agl_m: f64) -> [f64; 3] {
     let s = env.scenario();
     let f = &s.flight;
     let band = f.band();
     let dt = s.time.step_s;
     let p = env.uavs()[uav].position_m;
-    let target_agl_m = band.mid_m() + a_z * band.half_depth_m() * (1.0 - HEIGHT_TARGET_MARGIN);
     let reach_m = f.max_speed_horizontal_mps * dt;
     let climb_m = f.max_speed_vertical_mps * dt;
     let mut scale = 1.0;
@@ -264,6 +338,7 @@ mod tests {
             decision_steps: 10,
             horizontal,
             vertical,
+            ..ControlSection::default()
         })
     }
 
@@ -367,11 +442,13 @@ mod tests {
         s.fleet.uavs = 2;
         s.fleet.starts = vec![vec![135.0, 150.0], vec![150.0, 150.0]];
         let mut e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
-        let mut c = Controller::flying(ControlSection {
+        let section = ControlSection {
             decision_steps: 10,
             horizontal: HorizontalControl::Velocity,
             vertical: VerticalControl::Height,
-        });
+            ..ControlSection::default()
+        };
+        let mut c = Controller::flying(section, true);
         c.decide(&e, &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]);
         let mut a = [[0.0; 3]; 2];
         for _ in 0..10 {
@@ -384,7 +461,9 @@ mod tests {
             "{p:?} {q:?}"
         );
         assert_eq!(e.metrics().collisions, 0);
-        // The training controller flies the first into the second, 5 m a step.
+        // The training controller, and a trained policy without its safety stop, fly the
+        // first into the second, 5 m a step.
+        assert_eq!(Controller::flying(section, false), Controller::new(section));
         let mut c = Controller::new(c.section());
         c.decide(&e, &[[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]);
         for _ in 0..3 {
@@ -392,6 +471,103 @@ mod tests {
             e.step(&a).unwrap();
         }
         assert!(e.metrics().collisions > 0);
+    }
+
+    #[test]
+    fn the_best_height_autopilot_detects_from_the_height_that_sees_the_dp_best() {
+        // With vertical = best, a UAV flown to a DP is, when it detects there, at the height
+        // Mission::detection_heights_m gives that DP (whatever a_z asks), and that height sees
+        // the DP at least as well as mid-band.
+        let mut s = Scenario::default();
+        s.terrain.source = "plane:12".into();
+        s.fleet.uavs = 1;
+        s.fleet.starts = vec![vec![450.0, 450.0]];
+        s.control = ControlSection {
+            decision_steps: 10,
+            horizontal: HorizontalControl::Waypoint,
+            vertical: VerticalControl::Best,
+            ..ControlSection::default()
+        };
+        let mission = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        let mut e = Env::new(mission.clone());
+        let plots = e.plot_grid();
+        let heights = mission.detection_heights_m();
+        let mid = e.scenario().flight.band().mid_m();
+        assert!(
+            heights.iter().any(|&h| (h - mid).abs() > 1.0),
+            "{heights:?}"
+        );
+        let mut c = Controller::new(e.scenario().control);
+        let mut a = [[0.0; 3]];
+        for _ in 0..4 {
+            c.decide(&e, &[[1.0, 0.0, -1.0]]);
+            for _ in 0..10 {
+                c.actions(&e, &mut a);
+                e.step(&a).unwrap();
+            }
+            let u = &e.uavs()[0];
+            let plot = plots.plot_at(u.position_m.x, u.position_m.y);
+            let best = heights[plots.index(plot)];
+            assert!(
+                (u.height_agl_m - best).abs() < 0.5,
+                "{} {best}",
+                u.height_agl_m
+            );
+            let centre = plots.centre_m(plot);
+            let ground = mission.terrain.elevation_m(centre.x, centre.y);
+            let quality = |h: f64| {
+                let uav_m = crate::geometry::Point3::new(centre.x, centre.y, ground + h);
+                mission.detector.quality(&mission.terrain, plot, uav_m)
+            };
+            assert!(quality(best) >= quality(mid));
+        }
+    }
+
+    #[test]
+    fn a_masked_waypoint_goes_only_where_nothing_was_looked_at() {
+        // With skip_sensed, a UAV never sets out for a DP its belief shows looked at while an
+        // unseen one is next to it, and with none next to it heads for the nearest unseen one.
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.fleet.uavs = 1;
+        s.fleet.starts = vec![vec![150.0, 150.0]];
+        s.control = ControlSection {
+            decision_steps: 10,
+            horizontal: HorizontalControl::Waypoint,
+            vertical: VerticalControl::Height,
+            skip_sensed: true,
+            ..ControlSection::default()
+        };
+        let mut e = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let plots = e.plot_grid();
+        let mut c = Controller::new(e.scenario().control);
+        let mut a = [[0.0; 3]];
+        let mut seen = std::collections::BTreeSet::new();
+        for decision in 0..60 {
+            // Always asking for the DP to the east: the mask sends it elsewhere once that is
+            // looked at.
+            c.decide(&e, &[[1.0, 0.0, 0.0]]);
+            let here = plots.plot_at(e.uavs()[0].position_m.x, e.uavs()[0].position_m.y);
+            let to = plots.plot_at(c.waypoints[0].x, c.waypoints[0].y);
+            let belief = e.network().belief_map(0);
+            let unseen_around = (-1..=1)
+                .flat_map(|dr| (-1..=1).map(move |dc| (dc, dr)))
+                .filter_map(|(dc, dr)| plots.neighbour(here, dc, dr))
+                .any(|q| q != here && belief[plots.index(q)] <= 0.0);
+            if unseen_around {
+                assert!(
+                    belief[plots.index(to)] <= 0.0 && to != here,
+                    "decision {decision}"
+                );
+            }
+            for _ in 0..10 {
+                c.actions(&e, &mut a);
+                e.step(&a).unwrap();
+            }
+            seen.insert(plots.plot_at(e.uavs()[0].position_m.x, e.uavs()[0].position_m.y));
+        }
+        // Sixty cycles, sixty different DPs: it never went back while there was anything new.
+        assert_eq!(seen.len(), 60, "{seen:?}");
     }
 
     #[test]

@@ -32,6 +32,11 @@ impl EpisodeMetrics {
     pub fn completion_or_end_s(&self, end_s: f64) -> f64 {
         self.completion_time_s.unwrap_or(end_s)
     }
+
+    /// The energy a UAV used, the fleet's mean.
+    pub fn energy_per_uav_j(&self) -> f64 {
+        self.energy_j.iter().sum::<f64>() / self.energy_j.len().max(1) as f64
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -7,7 +7,7 @@
 use super::eval_cache::{EvalCache, EvalKey};
 use super::paper;
 use super::plot::{self, Curve};
-use super::stats::{WINDOW, convergence_episode, moving_average, spread};
+use super::stats::{OverSeeds, WINDOW, convergence_episode, moving_average, over_seeds, spread};
 use super::{
     ABLATION, COMPARISON, Experiment, ExperimentOptions, FLEETS, Provenance, RunSpec, RunState,
 };
@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use terrasweep_core::planner::evaluation::{self, EVAL_SEED, EvalSummary};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
+use terrasweep_core::stats::Interval;
 
 /// A complete run and its learning curve.
 #[derive(Debug, Clone)]
@@ -26,17 +27,6 @@ struct RunData {
     spec: RunSpec,
     dir: PathBuf,
     rows: Vec<MetricsRow>,
-}
-
-/// Held-out figures of several seeds' runs: means (completion time: mean, min, max) and the
-/// episodes that reached M_th of all flown.
-#[derive(Debug, Clone, Copy)]
-struct OverSeeds {
-    completion_s: (f64, f64, f64),
-    coverage: f64,
-    reward_per_agent: f64,
-    completed: usize,
-    episodes: usize,
 }
 
 pub struct Collector<'a> {
@@ -48,6 +38,8 @@ pub struct Collector<'a> {
     say: &'a dyn Fn(&str),
     /// [`Collector::held_out_terrain_key`], made on first use: the same for every run.
     held_out_terrain_key: std::cell::OnceCell<String>,
+    /// [`Collector::lawnmower`], flown on first use.
+    lawnmower: std::cell::OnceCell<Vec<EvalSummary>>,
 }
 
 impl<'a> Collector<'a> {
@@ -64,6 +56,7 @@ impl<'a> Collector<'a> {
             scenario,
             say,
             held_out_terrain_key: std::cell::OnceCell::new(),
+            lawnmower: std::cell::OnceCell::new(),
         })
     }
 
@@ -209,8 +202,9 @@ impl<'a> Collector<'a> {
             .apply(&self.options.scenario_for(uavs))?)
     }
 
-    /// The run's policy on the held-out task spaces (cached in its folder).
-    fn held_out(&self, run: &RunData) -> anyhow::Result<EvalCache> {
+    /// The run's policy on the held-out task spaces (cached in its folder), with the
+    /// autopilot's safety stop or without it.
+    fn held_out(&self, run: &RunData, safety_stop: bool) -> anyhow::Result<EvalCache> {
         let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
         let terrain_key = self.held_out_terrain_key()?;
         let wanted = EvalKey {
@@ -218,13 +212,21 @@ impl<'a> Collector<'a> {
             episodes: self.eval_episodes(),
             seed: EVAL_SEED,
             terrain_key: terrain_key.to_string(),
+            safety_stop,
         };
-        if let Some(cache) = EvalCache::read(&run.dir, &wanted) {
+        let end_s = self.scenario.time.end_s;
+        if let Some(cache) = EvalCache::read(&run.dir, &wanted, end_s) {
             return Ok(cache);
         }
-        (self.say)(&format!("evaluating {}", run.spec.label()));
+        let without = if safety_stop {
+            ""
+        } else {
+            " without the safety stop"
+        };
+        (self.say)(&format!("evaluating {}{without}", run.spec.label()));
         let pilot = crate::policy::load_pilot(&run.dir).map_err(anyhow::Error::msg)?;
-        let scenario = self.eval_scenario(run.spec.uavs)?;
+        let mut scenario = self.eval_scenario(run.spec.uavs)?;
+        scenario.control.safety_stop = safety_stop;
         let (tiles, overall) = evaluation::evaluate(
             &scenario,
             &self.held_out_terrains(),
@@ -235,29 +237,30 @@ impl<'a> Collector<'a> {
         EvalCache::write(&run.dir, wanted, tiles, overall)
     }
 
-    /// Runs' held-out evaluations, over their seeds.
-    fn held_out_over_seeds(&self, runs: &[RunData]) -> anyhow::Result<OverSeeds> {
-        let evals: Vec<EvalCache> = runs
+    /// Runs' held-out evaluations, over their seeds, and paired with the lawnmower's.
+    fn held_out_over_seeds(
+        &self,
+        runs: &[RunData],
+        safety_stop: bool,
+    ) -> anyhow::Result<OverSeeds> {
+        let evals: Vec<Vec<EvalSummary>> = runs
             .iter()
-            .map(|r| self.held_out(r))
+            .map(|r| self.held_out(r, safety_stop).map(|e| e.tiles))
             .collect::<anyhow::Result<_>>()?;
-        let of =
-            |f: fn(&EvalSummary) -> f64| evals.iter().map(|e| f(&e.overall)).collect::<Vec<_>>();
-        Ok(OverSeeds {
-            completion_s: spread(&of(|o| o.completion_time_s)),
-            coverage: spread(&of(|o| o.coverage)).0,
-            reward_per_agent: spread(&of(|o| o.reward_per_agent)).0,
-            completed: evals.iter().map(|e| e.overall.completed).sum(),
-            episodes: evals.iter().map(|e| e.overall.episodes).sum(),
-        })
+        over_seeds(&evals, self.lawnmower()?, self.scenario.time.end_s)
+            .context("no run has a held-out evaluation")
     }
 
-    /// The lawnmower on the held-out task spaces, same seeds: flown on every collection (it
-    /// takes seconds), so it is always on today's terrain, and written to `OUT/`.
-    fn lawnmower(&self) -> anyhow::Result<EvalSummary> {
+    /// The lawnmower on the held-out task spaces, same seeds, per task space with its runs:
+    /// flown once per collection (it takes seconds), so it is always on today's terrain; its
+    /// overall figures are written to `OUT/eval-lawnmower.json`.
+    fn lawnmower(&self) -> anyhow::Result<&[EvalSummary]> {
+        if let Some(tiles) = self.lawnmower.get() {
+            return Ok(tiles);
+        }
         let path = self.out().join("eval-lawnmower.json");
         let pilot = PilotChoice::Planner(PlannerKind::Lawnmower);
-        let (_, overall) = evaluation::evaluate(
+        let (tiles, overall) = evaluation::evaluate(
             &self.eval_scenario(self.fleet)?,
             &self.held_out_terrains(),
             &pilot,
@@ -269,7 +272,7 @@ impl<'a> Collector<'a> {
             serde_json::to_string_pretty(&overall)?.as_bytes(),
         )
         .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(overall)
+        Ok(self.lawnmower.get_or_init(|| tiles))
     }
 
     /// SPEC 12's bound: one DP per UAV per detection cycle.
@@ -371,53 +374,117 @@ impl<'a> Collector<'a> {
             md,
             "Each trained policy flies {} episodes on each held-out task space \
              ({terrains}; start seeds from {EVAL_SEED}); M3 is the time coverage reached M_th, \
-             or T_end = {:.0} s when it did not. Ours: the mean over seeds (their range).\n",
+             or T_end = {:.0} s when it did not. Ours: the mean over seeds, each seed the mean \
+             of its episodes, with its 95 % bootstrap interval over the seeds in brackets (one \
+             seed: no interval). \"minus lawnmower\": each seed's mean over the same episodes \
+             (same task spaces, same start seeds) of the policy's figure minus the \
+             lawnmower's, over the seeds: below zero over its whole interval, the policy is \
+             faster (or uses less energy). Near events and collisions are counted with the \
+             autopilot's safety stop on, as an operator flies it.\n",
             self.eval_episodes(),
             self.scenario.time.end_s
         );
-        md.push_str("| algorithm | seeds | completion time (s) | range over seeds | coverage | reached M_th | paper (s) |\n|---|---|---|---|---|---|---|\n");
-        let mut csv = String::from(
-            "algorithm,seeds,completion_time_s,min_s,max_s,coverage,completed,episodes,paper_s\n",
+        md.push_str(
+            "| algorithm | seeds | completion time (s) | minus lawnmower (s) | energy per UAV (kJ) \
+             | minus lawnmower (kJ) | coverage | reached M_th | near events, collisions | paper \
+             (s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
         );
+        let mut csv = String::from(
+            "algorithm,seeds,completion_time_s,completion_lo_s,completion_hi_s,\
+             minus_lawnmower_s,minus_lawnmower_lo_s,minus_lawnmower_hi_s,energy_per_uav_j,\
+             energy_lo_j,energy_hi_j,energy_minus_lawnmower_j,energy_minus_lawnmower_lo_j,\
+             energy_minus_lawnmower_hi_j,coverage,completed,episodes,near_events,collisions,\
+             paper_s\n",
+        );
+        let shown = |i: Interval, seeds: usize, scale: f64| {
+            let i = i.scaled(scale);
+            if seeds > 1 {
+                format!("{i:.0}")
+            } else {
+                format!("{:.0}", i.mean)
+            }
+        };
+        let cells = |i: Option<Interval>| match i {
+            Some(i) => format!("{},{},{}", i.mean, i.lo, i.hi),
+            None => ",,".into(),
+        };
         let mut groups = Vec::new();
         for (a, rs) in &runs {
-            let h = self.held_out_over_seeds(rs)?;
-            let (mean, lo, hi) = h.completion_s;
-            let (coverage, completed, episodes) = (h.coverage, h.completed, h.episodes);
+            let h = self.held_out_over_seeds(rs, true)?;
             let paper = paper::table3(*a);
             let _ = writeln!(
                 md,
-                "| {} | {} | {mean:.0} | {lo:.0}-{hi:.0} | {coverage:.3} | {completed}/{episodes} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {:.3} | {}/{} | {}, {} | {} |",
                 a.label(),
                 seeds_of(rs),
+                shown(h.completion_s, h.seeds, 1.0),
+                h.paired_completion_s
+                    .map_or("-".into(), |d| shown(d, h.seeds, 1.0)),
+                shown(h.energy_per_uav_j, h.seeds, 1e-3),
+                h.paired_energy_per_uav_j
+                    .map_or("-".into(), |d| shown(d, h.seeds, 1e-3)),
+                h.coverage,
+                h.completed,
+                h.episodes,
+                h.near_events,
+                h.collisions,
                 paper.map_or("-", |p| p.1)
             );
             let _ = writeln!(
                 csv,
-                "{},{},{mean},{lo},{hi},{coverage},{completed},{episodes},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{}",
                 a.name(),
                 rs.len(),
+                cells(Some(h.completion_s)),
+                cells(h.paired_completion_s),
+                cells(Some(h.energy_per_uav_j)),
+                cells(h.paired_energy_per_uav_j),
+                h.coverage,
+                h.completed,
+                h.episodes,
+                h.near_events,
+                h.collisions,
                 paper.map_or(String::new(), |p| p.0.to_string())
             );
-            groups.push((a.label().to_string(), vec![Some(mean), paper.map(|p| p.0)]));
+            groups.push((
+                a.label().to_string(),
+                vec![Some(h.completion_s.mean), paper.map(|p| p.0)],
+            ));
         }
-        let mower = self.lawnmower()?;
+        let mower_tiles = self.lawnmower()?;
+        let runs_of_mower = mower_tiles
+            .iter()
+            .flat_map(|t| t.runs.iter().cloned())
+            .collect();
+        let mower = EvalSummary::of("all".into(), runs_of_mower, self.scenario.time.end_s);
         let _ = writeln!(
             md,
-            "| lawnmower (classical) | - | {:.0} | - | {:.3} | {}/{} | - |",
-            mower.completion_time_s, mower.coverage, mower.completed, mower.episodes
+            "| lawnmower (classical) | - | {:.0} | - | {:.0} | - | {:.3} | {}/{} | {}, {} | - |",
+            mower.completion_time_s,
+            mower.energy_per_uav_j / 1000.0,
+            mower.coverage,
+            mower.completed,
+            mower.episodes,
+            mower.near_events,
+            mower.collisions
         );
         let _ = writeln!(
             csv,
-            "lawnmower,,{},,,{},{},{},",
-            mower.completion_time_s, mower.coverage, mower.completed, mower.episodes
+            "lawnmower,,{},,,,,,{},,,,,,{},{},{},{},{},",
+            mower.completion_time_s,
+            mower.energy_per_uav_j,
+            mower.coverage,
+            mower.completed,
+            mower.episodes,
+            mower.near_events,
+            mower.collisions
         );
         let bound = self.bound_s(self.fleet);
         let _ = writeln!(
             md,
-            "| bound: one DP per UAV per cycle | - | {bound:.0} | - | - | - | - |"
+            "| bound: one DP per UAV per cycle | - | {bound:.0} | - | - | - | - | - | - | - |"
         );
-        let _ = writeln!(csv, "bound,,{bound},,,,,,");
+        let _ = writeln!(csv, "bound,,{bound},,,,,,,,,,,,,,,,,");
         groups.push((
             "lawnmower".into(),
             vec![Some(mower.completion_time_s), None],
@@ -429,6 +496,7 @@ impl<'a> Collector<'a> {
              (> 2000 s); it is drawn at 2000 s in the plot. `{}.png` plots both columns.",
             Experiment::Table3
         );
+        md.push_str(&self.safety_table(&runs)?);
         self.bars_beside_paper(
             Experiment::Table3,
             "Table 3: mean completion time on the held-out task spaces",
@@ -437,6 +505,38 @@ impl<'a> Collector<'a> {
             false,
         )?;
         self.write(Experiment::Table3, &csv, &md)
+    }
+
+    /// What the policies learned about keeping apart: the same held-out episodes flown with
+    /// the autopilot's safety stop (as an operator flies them) and without it, their near
+    /// events (steps within the safety distance of another UAV) and collisions.
+    fn safety_table(&self, runs: &[(Algorithm, Vec<RunData>)]) -> anyhow::Result<String> {
+        let mut md = String::from(
+            "\n## Safety: with the autopilot's safety stop and without it\n\nThe same \
+             episodes; near events are steps a UAV spent within the safety distance of \
+             another, collisions steps within the collision distance, summed over every \
+             episode of every seed. Without the stop is what the policy itself learned.\n\n\
+             | algorithm | seeds | episodes | near events, with | collisions, with | near \
+             events, without | collisions, without | completion time without (s) |\n\
+             |---|---|---|---|---|---|---|---|\n",
+        );
+        for (a, rs) in runs {
+            let with = self.held_out_over_seeds(rs, true)?;
+            let without = self.held_out_over_seeds(rs, false)?;
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} | {:.0} |",
+                a.label(),
+                seeds_of(rs),
+                with.episodes,
+                with.near_events,
+                with.collisions,
+                without.near_events,
+                without.collisions,
+                without.completion_s.mean
+            );
+        }
+        Ok(md)
     }
 
     fn curves_product(
@@ -604,8 +704,8 @@ impl<'a> Collector<'a> {
         );
         let mut groups = Vec::new();
         for (n, rs) in &all {
-            let h = self.held_out_over_seeds(rs)?;
-            let (per_agent, time, coverage) = (h.reward_per_agent, h.completion_s.0, h.coverage);
+            let h = self.held_out_over_seeds(rs, true)?;
+            let (per_agent, time, coverage) = (h.reward_per_agent, h.completion_s.mean, h.coverage);
             let paper = FLEETS
                 .iter()
                 .position(|f| f == n)

@@ -1,6 +1,7 @@
 //! `eval-held-out.json` in a run's folder: its policy's held-out evaluation, kept for the
 //! episodes it was trained, the episodes flown, their first seed and the held-out task spaces'
-//! fingerprints, and flown again when any of them changes. Its writer and reader together.
+//! fingerprints, and flown again when any of them changes; `eval-held-out-no-safety-stop.json`
+//! the same flown without the autopilot's safety stop. Their writer and reader together.
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -8,6 +9,7 @@ use std::path::Path;
 use terrasweep_core::planner::evaluation::EvalSummary;
 
 pub const EVAL_CACHE: &str = "eval-held-out.json";
+pub const EVAL_CACHE_NO_SAFETY_STOP: &str = "eval-held-out-no-safety-stop.json";
 
 /// What a cached evaluation must be of to be used.
 #[derive(Debug, Clone, PartialEq)]
@@ -16,6 +18,19 @@ pub struct EvalKey {
     pub episodes: u64,
     pub seed: u64,
     pub terrain_key: String,
+    /// Flown with the autopilot's safety stop (as an operator flies it) or without (what the
+    /// policy learned); each has its own file.
+    pub safety_stop: bool,
+}
+
+impl EvalKey {
+    fn file_name(&self) -> &'static str {
+        if self.safety_stop {
+            EVAL_CACHE
+        } else {
+            EVAL_CACHE_NO_SAFETY_STOP
+        }
+    }
 }
 
 /// Cached held-out evaluation of a policy.
@@ -33,15 +48,35 @@ pub struct EvalCache {
 }
 
 impl EvalCache {
-    /// The cache in `dir`, if there is one of what `wanted` says.
-    pub fn read(dir: &Path, wanted: &EvalKey) -> Option<EvalCache> {
-        let text = terrasweep_core::io::read_text(&dir.join(EVAL_CACHE)).ok()?;
+    /// The cache in `dir`, if there is one of what `wanted` says. The flown episodes are what
+    /// is kept; every figure is summed up again from them by today's code (T_end = `end_s`),
+    /// so a figure added since, or a summary that was computed otherwise, cannot linger.
+    pub fn read(dir: &Path, wanted: &EvalKey, end_s: f64) -> Option<EvalCache> {
+        let text = terrasweep_core::io::read_text(&dir.join(wanted.file_name())).ok()?;
         let cache = serde_json::from_str::<EvalCache>(&text).ok()?;
-        (cache.episodes_trained == wanted.episodes_trained
+        let complete = cache
+            .tiles
+            .iter()
+            .all(|t| t.runs.len() as u64 == cache.episodes);
+        (complete
+            && cache.episodes_trained == wanted.episodes_trained
             && cache.episodes == wanted.episodes
             && cache.seed == wanted.seed
             && cache.terrain_key.as_deref() == Some(wanted.terrain_key.as_str()))
-        .then_some(cache)
+        .then_some(())?;
+        let tiles: Vec<EvalSummary> = cache
+            .tiles
+            .into_iter()
+            .map(|t| EvalSummary::of(t.terrain, t.runs, end_s))
+            .collect();
+        let all = tiles.iter().flat_map(|t| t.runs.iter().cloned()).collect();
+        let mut overall = EvalSummary::of("all".into(), all, end_s);
+        overall.runs.clear();
+        Some(EvalCache {
+            tiles,
+            overall,
+            ..cache
+        })
     }
 
     /// Writes the evaluation of what `key` says into `dir` (atomically) and returns it.
@@ -51,6 +86,7 @@ impl EvalCache {
         tiles: Vec<EvalSummary>,
         overall: EvalSummary,
     ) -> anyhow::Result<EvalCache> {
+        let path = dir.join(key.file_name());
         let cache = EvalCache {
             episodes_trained: key.episodes_trained,
             episodes: key.episodes,
@@ -59,12 +95,126 @@ impl EvalCache {
             tiles,
             overall,
         };
-        let path = dir.join(EVAL_CACHE);
         terrasweep_core::io::write_atomically(
             &path,
             serde_json::to_string_pretty(&cache)?.as_bytes(),
         )
         .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(cache)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use terrasweep_core::planner::evaluation::EvalEpisode;
+    use terrasweep_core::sim::{CommMetrics, EpisodeMetrics};
+
+    fn summary() -> EvalSummary {
+        let metrics = EpisodeMetrics {
+            coverage: 0.86,
+            completion_time_s: Some(900.0),
+            steps: 900,
+            reward_per_agent: 10.0,
+            energy_j: vec![60_000.0],
+            detections: 90,
+            redundant: 1,
+            flyouts: 0,
+            near_events: 0,
+            collisions: 0,
+            sensed_plots: 85,
+            comm: CommMetrics {
+                broadcasts_sent: 0,
+                broadcasts_received: 0,
+                records_delivered: 90,
+                records_relayed: 0,
+                records_lost: 0,
+            },
+            record_latency_mean_s: Some(0.0),
+        };
+        EvalSummary::of(
+            "fuji:8".into(),
+            vec![EvalEpisode { seed: 7, metrics }],
+            2000.0,
+        )
+    }
+
+    fn key() -> EvalKey {
+        EvalKey {
+            episodes_trained: 100,
+            episodes: 1,
+            seed: 7,
+            terrain_key: "fuji:8=00ff".into(),
+            safety_stop: true,
+        }
+    }
+
+    #[test]
+    fn a_cache_is_used_only_for_what_it_was_made_of() {
+        // The cache is read back only for the same episodes trained, episodes flown, first seed
+        // and held-out terrain fingerprints, with every episode of every task space; a cache
+        // without its terrain key is flown again; a figure is always summed up anew from the
+        // episodes, so one missing from an older cache (or a stale one) is recomputed.
+        let dir =
+            std::env::temp_dir().join(format!("terrasweep-eval-cache-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let written = EvalCache::write(&dir, key(), vec![summary()], summary()).unwrap();
+        let read = EvalCache::read(&dir, &key(), 2000.0).expect("the same key reads the cache");
+        assert_eq!(
+            read.overall.completion_time_s,
+            written.overall.completion_time_s
+        );
+        assert_eq!(read.tiles[0].runs.len(), 1);
+        for changed in [
+            EvalKey {
+                episodes_trained: 101,
+                ..key()
+            },
+            EvalKey {
+                episodes: 2,
+                ..key()
+            },
+            EvalKey { seed: 8, ..key() },
+            EvalKey {
+                terrain_key: "fuji:8=00fe".into(),
+                ..key()
+            },
+            EvalKey {
+                safety_stop: false,
+                ..key()
+            },
+        ] {
+            assert!(
+                EvalCache::read(&dir, &changed, 2000.0).is_none(),
+                "{changed:?}"
+            );
+        }
+        let text = std::fs::read_to_string(dir.join(EVAL_CACHE)).unwrap();
+        let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        json.as_object_mut().unwrap().remove("terrain_key");
+        std::fs::write(dir.join(EVAL_CACHE), json.to_string()).unwrap();
+        assert!(
+            EvalCache::read(&dir, &key(), 2000.0).is_none(),
+            "no terrain key"
+        );
+        let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        for pointer in ["/overall", "/tiles/0"] {
+            let summary = json.pointer_mut(pointer).unwrap();
+            summary.as_object_mut().unwrap().remove("energy_per_uav_j");
+            summary["completion_time_s"] = serde_json::json!(1.0);
+        }
+        std::fs::write(dir.join(EVAL_CACHE), json.to_string()).unwrap();
+        let read = EvalCache::read(&dir, &key(), 2000.0).expect("an older cache is read");
+        assert_eq!(read.overall.energy_per_uav_j, 60_000.0);
+        assert_eq!(read.overall.completion_time_s, 900.0);
+        assert_eq!(read.tiles[0].completion_time_s, 900.0);
+        // An episode missing: flown again.
+        json["tiles"][0]["runs"] = serde_json::json!([]);
+        std::fs::write(dir.join(EVAL_CACHE), json.to_string()).unwrap();
+        assert!(
+            EvalCache::read(&dir, &key(), 2000.0).is_none(),
+            "an episode missing"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

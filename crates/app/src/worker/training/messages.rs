@@ -17,7 +17,7 @@ use terrasweep_learn::train::TrainOptions;
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainingRequest {
     pub algorithm: Algorithm,
-    /// quick, paper, or a preset file.
+    /// quick, paper, sweep, or a preset file.
     pub preset: String,
     /// Training task spaces instead of the preset's.
     pub tiles: Option<Vec<usize>>,
