@@ -101,7 +101,7 @@ pub fn eval(
     anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
     let name = args.pilot_name();
     anyhow::ensure!(
-        !(args.no_safety_stop && !name.is_learned()),
+        !args.no_safety_stop || name.is_learned(),
         "--no-safety-stop: {name} has no safety stop (only a learned policy's autopilot has one)"
     );
     let pilot = pilot_of(&name)?;

@@ -21,3 +21,4 @@ mod invariants;
 mod learn;
 mod planner_targets;
 mod startup;
+mod test_dems;

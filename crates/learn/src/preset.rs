@@ -64,7 +64,7 @@ pub const SWEEP: &str = include_str!("../../../presets/sweep.toml");
 /// What `best` names (`terrasweep train` without `--preset`): the design with the best
 /// measured held-out figures on the validation task spaces (results/README.md says which and
 /// by how much).
-pub const BEST: &str = "quick";
+pub const BEST: &str = "sweep";
 
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
