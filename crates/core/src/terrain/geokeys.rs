@@ -163,6 +163,11 @@ impl GeoKeys {
             // A geographic model with no datum at all: GDAL reads it as WGS84 too.
             return Ok(Crs::wgs84());
         }
+        // A user-defined (or missing) model type whose CRS is only the WKT in a citation, as
+        // ESRI's tools write it: the WKT says what the keys do not.
+        if let Some(wkt) = self.citation_wkt() {
+            return Crs::from_wkt(wkt);
+        }
         Err(TerrainError::UnsupportedCrs(format!(
             "the GeoKeys describe no CRS (model type {model:?}, no EPSG code, no projection)"
         )))
@@ -490,6 +495,33 @@ mod tests {
             (xy - Point2::new(15443063.5270748, 4212993.86452212)).norm() < 1e-3,
             "{xy:?}"
         );
+    }
+
+    #[test]
+    fn issue_21_a_user_defined_model_with_an_esri_wkt_in_its_citation_is_read() {
+        // GeoKeys that say "user-defined" for the model type and name no code, with the CRS
+        // only as an ESRI WKT in GTCitation (what ArcGIS writes): the WKT's CRS, not "the
+        // GeoKeys describe no CRS".
+        let wkt = r#"ESRI PE String = PROJCS["JGD_2011_Japan_Zone_8",GEOGCS["GCS_JGD_2011",DATUM["D_JGD_2011",SPHEROID["GRS_1980",6378137.0,298.257222101]],PRIMEM["Greenwich",0.0],UNIT["Degree",0.0174532925199433]],PROJECTION["Transverse_Mercator"],PARAMETER["False_Easting",0.0],PARAMETER["False_Northing",0.0],PARAMETER["Central_Meridian",138.5],PARAMETER["Scale_Factor",0.9999],PARAMETER["Latitude_Of_Origin",36.0],UNIT["Meter",1.0]]"#;
+        for model in [&[(MODEL_TYPE, USER_DEFINED)][..], &[]] {
+            let k = keys(model, &[], &[(GT_CITATION, wkt)]);
+            let crs = k.crs().unwrap();
+            let xy = crs.xy_from_lonlat(Point2::new(138.7274, 35.3606)).unwrap();
+            // EPSG:6676 gives (20665.3997, -70912.5779) m for this point.
+            assert!(
+                (xy - Point2::new(20665.3997136774, -70912.5778885334)).norm() < 1e-2,
+                "{xy:?}"
+            );
+        }
+        let err = keys(
+            &[(MODEL_TYPE, USER_DEFINED)],
+            &[],
+            &[(GT_CITATION, "unknown")],
+        )
+        .crs()
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("describe no CRS"), "{err}");
     }
 
     #[test]
