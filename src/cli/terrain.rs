@@ -20,6 +20,9 @@ pub fn info(file: &Path, json: bool) -> anyhow::Result<()> {
     if info.epsg.is_some() {
         println!("  proj        {}", info.proj_string);
     }
+    if let Some(note) = info.accuracy_note {
+        println!("  accuracy    {note}");
+    }
     let [lon0, lat0, lon1, lat1] = info.bounds_lonlat;
     println!("  bounds      lon {lon0:.5} .. {lon1:.5}, lat {lat0:.5} .. {lat1:.5}");
     println!(

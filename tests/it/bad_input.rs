@@ -138,15 +138,38 @@ fn a_tiff_without_geo_referencing_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("GeoKey"), "{err}");
-    // NAD27's shift to WGS84 needs a grid file terrasweep does not carry.
+}
+
+#[test]
+fn issue_21_a_nad27_geotiff_is_read_by_the_ballpark_transformation_and_says_so() {
+    // NAD27's shift to WGS84 needs a grid file terrasweep does not carry: it is read as PROJ
+    // reads it without the grid, and `terrain info` says what that costs.
+    let dir = Scratch::new("nad27");
     let nad27 = TestTiff {
         crs: Some((1, 26711)),
+        georeference: Georeference::ScaleTiepoint {
+            corner: [300_000.0, 3_820_000.0],
+            pixel: [30.0, 30.0],
+        },
         ..TestTiff::geographic(8, 8)
     };
-    let err = read_geotiff(Cursor::new(nad27.encode(|_, _| 1.0)))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("EPSG:26711 (NAD27 / UTM zone 11N)"), "{err}");
+    let bytes = nad27.encode(|_, _| 1.0);
+    let raster = read_geotiff(Cursor::new(&bytes)).unwrap();
+    assert!(raster.crs.accuracy_note().is_some());
+    let path = dir.path("nad27.tif");
+    std::fs::write(&path, &bytes).unwrap();
+    let out = crate::common::terrasweep(&["terrain", "info", path.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("EPSG:26711 (NAD27 / UTM zone 11N)"), "{text}");
+    assert!(
+        text.contains("accuracy    NAD27 without its NADCON grid shift"),
+        "{text}"
+    );
 }
 
 #[test]

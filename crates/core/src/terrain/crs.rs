@@ -6,8 +6,11 @@
 //! and WKT names) and WKT turned into PROJ strings by proj4wkt. Pure Rust rather than PROJ's C
 //! library through the `proj` crate: no system library to install or link, the same code in
 //! the fuzzers and the `--no-default-features` build, and a 4 MB table instead of a database;
-//! what it lacks is PROJ's grid-based datum shifts (NAD27, OSGB36 by OSTN15), which a DEM in
-//! such a datum is refused for, by name.
+//! what it lacks is PROJ's grid-based datum shifts (NAD27's NADCON grids). A CRS on NAD27 is
+//! read as PROJ itself reads it without the grid: by the ballpark transformation, NAD27's
+//! longitude and latitude taken as WGS84's on NAD27's ellipsoid (Clarke 1866), which puts a
+//! post up to about 100-200 m from where the grid would (the NAD27 to NAD83 shift over North
+//! America); [`Crs::accuracy_note`] says so, and `terrain info` prints it.
 //!
 //! Geographic lon/lat on datums within a DEM post of WGS84 (NAD83, ETRS89, JGD2000/2011,
 //! GDA94/2020) is taken as WGS84 as it stands, with no arithmetic. UTM once had a path of its
@@ -31,7 +34,14 @@ struct Definition {
     title: String,
     proj_string: String,
     method: Method,
+    /// Set when the CRS is computed by a ballpark transformation in place of a grid shift.
+    accuracy_note: Option<&'static str>,
 }
+
+/// What [`Crs::accuracy_note`] says of NAD27 read without its grid.
+const NAD27_BALLPARK: &str = "NAD27 without its NADCON grid shift (PROJ's ballpark: its \
+                              longitude and latitude taken as WGS84's): positions off by up to \
+                              about 100-200 m";
 
 enum Method {
     /// Longitude and latitude in degrees on a datum taken as WGS84.
@@ -71,6 +81,7 @@ impl Crs {
             title: title.to_string(),
             proj_string: proj_string.to_string(),
             method,
+            accuracy_note: None,
         }))
     }
 
@@ -86,34 +97,43 @@ impl Crs {
                 ))
             })?;
         let title = wkt_name(definition.wkt).unwrap_or_default();
-        let method = if IDENTITY_GEOGRAPHIC.contains(&code) {
-            Method::LonLat
+        let (method, proj_string, accuracy_note) = if IDENTITY_GEOGRAPHIC.contains(&code) {
+            (Method::LonLat, definition.proj4.to_string(), None)
         } else {
-            library(definition.proj4).map_err(|e| {
+            library_or_ballpark(definition.proj4).map_err(|e| {
                 TerrainError::UnsupportedCrs(format!("EPSG:{code} ({title}): {e} ({SUPPORTED})"))
             })?
         };
         Ok(Crs(Arc::new(Definition {
             epsg: Some(code),
             title,
-            proj_string: definition.proj4.to_string(),
+            proj_string,
             method,
+            accuracy_note,
         })))
     }
 
     /// A user-defined CRS from its PROJ string (`+proj=tmerc +lon_0=...`).
     pub fn from_proj_string(proj_string: &str, title: &str) -> Result<Crs, TerrainError> {
-        let method = library(proj_string).map_err(|e| {
-            TerrainError::UnsupportedCrs(format!(
-                "the user-defined CRS {proj_string:?}: {e} ({SUPPORTED})"
-            ))
-        })?;
+        let (method, proj_string, accuracy_note) = library_or_ballpark(proj_string.trim())
+            .map_err(|e| {
+                TerrainError::UnsupportedCrs(format!(
+                    "the user-defined CRS {proj_string:?}: {e} ({SUPPORTED})"
+                ))
+            })?;
         Ok(Crs(Arc::new(Definition {
             epsg: None,
             title: title.to_string(),
-            proj_string: proj_string.trim().to_string(),
+            proj_string,
             method,
+            accuracy_note,
         })))
+    }
+
+    /// Set when the CRS is computed by a ballpark transformation (NAD27 without its grid
+    /// shift): what that costs in accuracy.
+    pub fn accuracy_note(&self) -> Option<&'static str> {
+        self.0.accuracy_note
     }
 
     /// A CRS from its WKT (version 1, as in an ESRI `.prj` or a GeoTIFF citation, or 2); one
@@ -241,8 +261,39 @@ impl fmt::Debug for Crs {
 
 /// What an unsupported CRS's error says is supported.
 const SUPPORTED: &str = "supported: the EPSG registry's geographic and projected CRSs, and \
-                         user-defined ones, in every projection proj4rs implements, except \
-                         datums whose shift to WGS84 needs a grid file";
+                         user-defined ones, in every projection proj4rs implements; NAD27 by \
+                         PROJ's ballpark, without its grid shift";
+
+/// The method for `proj_string`, with the PROJ string it is computed with and its accuracy
+/// note: as it is, or, where it needs a grid shift proj4rs does not have (NAD27), by PROJ's
+/// ballpark (the datum replaced by its ellipsoid alone, so no datum shift is applied).
+fn library_or_ballpark(
+    proj_string: &str,
+) -> Result<(Method, String, Option<&'static str>), proj4rs::errors::Error> {
+    match library(proj_string) {
+        Ok(method) => Ok((method, proj_string.to_string(), None)),
+        Err(e) => {
+            let tokens: Vec<&str> = proj_string.split_whitespace().collect();
+            if !tokens.contains(&"+datum=NAD27") {
+                return Err(e);
+            }
+            let ballpark = tokens
+                .iter()
+                .filter(|t| !t.starts_with("+nadgrids=") && !t.starts_with("+towgs84="))
+                .map(|&t| {
+                    if t == "+datum=NAD27" {
+                        "+ellps=clrk66"
+                    } else {
+                        t
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(" ");
+            let method = library(&ballpark)?;
+            Ok((method, ballpark, Some(NAD27_BALLPARK)))
+        }
+    }
+}
 
 fn library(proj_string: &str) -> Result<Method, proj4rs::errors::Error> {
     let proj = Proj::from_proj_string(proj_string)?;
@@ -396,10 +447,40 @@ mod tests {
     }
 
     #[test]
+    fn issue_21_nad27_is_read_by_the_ballpark_transformation_and_says_so() {
+        // NAD27 (whose shift to WGS84 needs a grid file) is read as PROJ reads it without the
+        // grid: its lon/lat taken as WGS84's, projected on Clarke 1866, with a note of the
+        // error that costs; nothing else gets the note.
+        let utm = Crs::from_epsg(26711).unwrap();
+        assert_eq!(utm.name(), "EPSG:26711 (NAD27 / UTM zone 11N)");
+        assert!(utm.accuracy_note().unwrap().contains("100-200 m"));
+        assert!(
+            utm.proj_string().contains("+ellps=clrk66"),
+            "{}",
+            utm.proj_string()
+        );
+        let p = Point2::new(-118.92653, 34.52014);
+        let back = utm.lonlat_from_xy(utm.xy_from_lonlat(p).unwrap()).unwrap();
+        assert!((back - p).norm() < 1e-9, "{back:?}");
+        // No datum shift: the same lon/lat on Clarke 1866 through the same projection.
+        let clarke =
+            Crs::from_proj_string("+proj=utm +zone=11 +ellps=clrk66 +units=m", "").unwrap();
+        let (a, b) = (
+            utm.xy_from_lonlat(p).unwrap(),
+            clarke.xy_from_lonlat(p).unwrap(),
+        );
+        assert!((a - b).norm() < 1e-6, "{a:?} {b:?}");
+        let geographic = Crs::from_epsg(4267).unwrap();
+        assert!(geographic.accuracy_note().is_some());
+        let q = geographic.xy_from_lonlat(p).unwrap();
+        assert!((q - p).norm() < 1e-9, "{q:?}");
+        assert_eq!(Crs::from_epsg(32611).unwrap().accuracy_note(), None);
+        let user = Crs::from_proj_string("+proj=longlat +datum=NAD27 +no_defs", "").unwrap();
+        assert!(user.accuracy_note().is_some());
+    }
+
+    #[test]
     fn unsupported_crss_are_refused_by_name() {
-        let err = Crs::from_epsg(26711).unwrap_err().to_string();
-        assert!(err.contains("EPSG:26711 (NAD27 / UTM zone 11N)"), "{err}");
-        assert!(err.contains("grid"), "{err}");
         let err = Crs::from_epsg(99999).unwrap_err().to_string();
         assert!(err.contains("EPSG:99999 is not"), "{err}");
         let err = Crs::from_proj_string("+proj=nonesuch", "")

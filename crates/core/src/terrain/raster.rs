@@ -50,6 +50,9 @@ pub struct RasterInfo {
     pub epsg: Option<u32>,
     /// The PROJ string it is computed with.
     pub proj_string: String,
+    /// What a ballpark transformation costs, where the CRS is read by one (NAD27).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accuracy_note: Option<&'static str>,
     /// `[min_lon, min_lat, max_lon, max_lat]` of the raster's extent (post cells' outer edges).
     pub bounds_lonlat: [f64; 4],
     /// The extent's corners, lon/lat: upper left, upper right, lower right, lower left (first
@@ -269,6 +272,7 @@ impl Raster {
             crs: self.crs.name(),
             epsg: self.crs.epsg(),
             proj_string: self.crs.proj_string().to_string(),
+            accuracy_note: self.crs.accuracy_note(),
             bounds_lonlat: bounds,
             corners_lonlat,
             resolution_m: [
