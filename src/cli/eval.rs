@@ -136,7 +136,6 @@ pub fn eval(
     let total = terrains.len() as u64 * args.episodes;
     let bar = crate::cli::progress(total, "evaluating");
     let (mut tiles, mut baseline_tiles, mut paired) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut all, mut all_baseline) = (Vec::new(), Vec::new());
     let mut k = 0;
     for terrain in &terrains {
         let mission = if fuji_tiles.is_none() {
@@ -180,7 +179,6 @@ pub fn eval(
             runs.push(run);
         }
         let summary = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
-        all.extend(summary.runs.iter().cloned());
         if let Some(baseline) = baseline {
             let runs: Vec<EvalEpisode> = baseline
                 .map_err(|_| anyhow::anyhow!("the lawnmower's evaluation thread panicked"))?
@@ -188,16 +186,15 @@ pub fn eval(
                 .map(|(r, _)| r)
                 .collect();
             let b = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
-            all_baseline.extend(b.runs.iter().cloned());
             paired.extend(PairedDifference::of(&summary, &b, "lawnmower", end_s));
             baseline_tiles.push(b);
         }
         tiles.push(summary);
     }
     bar.finish_and_clear();
-    let mut overall = EvalSummary::of("all".into(), all, end_s);
+    let mut overall = EvalSummary::over_tiles(&tiles, end_s);
     let lawnmower = with_baseline.then(|| {
-        let mut b = EvalSummary::of("all".into(), all_baseline, end_s);
+        let mut b = EvalSummary::over_tiles(&baseline_tiles, end_s);
         paired.extend(PairedDifference::of(&overall, &b, "lawnmower", end_s));
         b.runs.clear();
         Baseline {

@@ -177,12 +177,6 @@ impl Policy {
         })
     }
 
-    /// The controller the policy flies with: its training's, with the autopilot's safety stop
-    /// where `safety_stop` (the mission's `control.safety_stop`) asks for it.
-    pub fn controller(&self, safety_stop: bool) -> Controller {
-        Controller::flying(self.meta.control, safety_stop)
-    }
-
     /// Deterministic decisions for every UAV of `env`, from the observations and FEN inputs
     /// the policy was trained with (whatever the mission's own observation is). UAV i uses
     /// actor i mod agents: a fleet larger than the training one reuses its actors in turn.
@@ -310,10 +304,12 @@ impl std::fmt::Debug for PolicyPilot {
 
 impl PolicyPilot {
     pub fn new(policy: Arc<Mutex<Policy>>) -> PolicyPilot {
-        let controller = policy
+        // Its training's controller, with the safety stop until `reset` reads the mission's.
+        let section = policy
             .lock()
-            .map(|p| p.controller(true))
-            .unwrap_or_else(|e| e.into_inner().controller(true));
+            .map(|p| p.meta.control)
+            .unwrap_or_else(|e| e.into_inner().meta.control);
+        let controller = Controller::flying(section, true);
         PolicyPilot {
             policy,
             controller,

@@ -105,6 +105,12 @@ impl EvalSummary {
             runs,
         }
     }
+
+    /// Over all of `tiles` ("all"), from their episodes, which it keeps.
+    pub fn over_tiles(tiles: &[EvalSummary], end_s: f64) -> EvalSummary {
+        let runs = tiles.iter().flat_map(|t| t.runs.iter().cloned()).collect();
+        EvalSummary::of("all".into(), runs, end_s)
+    }
 }
 
 /// One pilot against a baseline on the same episodes (the same start seeds over the same task
@@ -211,7 +217,6 @@ pub fn evaluate(
 ) -> Result<(Vec<EvalSummary>, EvalSummary), MissionError> {
     let end_s = scenario.time.end_s;
     let mut tiles = Vec::new();
-    let mut all = Vec::new();
     for terrain in terrains {
         let mission = mission_over(scenario, terrain, Path::new("."))?;
         let runs: Vec<EvalEpisode> =
@@ -219,10 +224,9 @@ pub fn evaluate(
                 .into_iter()
                 .map(|(r, _)| r)
                 .collect();
-        all.extend(runs.iter().cloned());
         tiles.push(EvalSummary::of(mission.terrain.name.clone(), runs, end_s));
     }
-    let mut overall = EvalSummary::of("all".into(), all, end_s);
+    let mut overall = EvalSummary::over_tiles(&tiles, end_s);
     overall.runs.clear();
     Ok((tiles, overall))
 }

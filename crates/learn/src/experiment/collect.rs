@@ -409,8 +409,10 @@ impl<'a> Collector<'a> {
             None => ",,".into(),
         };
         let mut groups = Vec::new();
+        let mut with_stop = Vec::new();
         for (a, rs) in &runs {
             let h = self.held_out_over_seeds(rs, true)?;
+            with_stop.push(h);
             let paper = paper::table3(*a);
             let _ = writeln!(
                 md,
@@ -451,12 +453,7 @@ impl<'a> Collector<'a> {
                 vec![Some(h.completion_s.mean), paper.map(|p| p.0)],
             ));
         }
-        let mower_tiles = self.lawnmower()?;
-        let runs_of_mower = mower_tiles
-            .iter()
-            .flat_map(|t| t.runs.iter().cloned())
-            .collect();
-        let mower = EvalSummary::of("all".into(), runs_of_mower, self.scenario.time.end_s);
+        let mower = EvalSummary::over_tiles(self.lawnmower()?, self.scenario.time.end_s);
         let _ = writeln!(
             md,
             "| lawnmower (classical) | - | {:.0} | - | {:.0} | - | {:.3} | {}/{} | {}, {} | - |",
@@ -496,7 +493,7 @@ impl<'a> Collector<'a> {
              (> 2000 s); it is drawn at 2000 s in the plot. `{}.png` plots both columns.",
             Experiment::Table3
         );
-        md.push_str(&self.safety_table(&runs)?);
+        md.push_str(&self.safety_table(&runs, &with_stop)?);
         self.bars_beside_paper(
             Experiment::Table3,
             "Table 3: mean completion time on the held-out task spaces",
@@ -508,9 +505,14 @@ impl<'a> Collector<'a> {
     }
 
     /// What the policies learned about keeping apart: the same held-out episodes flown with
-    /// the autopilot's safety stop (as an operator flies them) and without it, their near
-    /// events (steps within the safety distance of another UAV) and collisions.
-    fn safety_table(&self, runs: &[(Algorithm, Vec<RunData>)]) -> anyhow::Result<String> {
+    /// the autopilot's safety stop (as an operator flies them; `with_stop`, per algorithm of
+    /// `runs`) and without it, their near events (steps within the safety distance of another
+    /// UAV) and collisions.
+    fn safety_table(
+        &self,
+        runs: &[(Algorithm, Vec<RunData>)],
+        with_stop: &[OverSeeds],
+    ) -> anyhow::Result<String> {
         let mut md = String::from(
             "\n## Safety: with the autopilot's safety stop and without it\n\nThe same \
              episodes; near events are steps a UAV spent within the safety distance of \
@@ -520,8 +522,7 @@ impl<'a> Collector<'a> {
              events, without | collisions, without | completion time without (s) |\n\
              |---|---|---|---|---|---|---|---|\n",
         );
-        for (a, rs) in runs {
-            let with = self.held_out_over_seeds(rs, true)?;
+        for ((a, rs), with) in runs.iter().zip(with_stop) {
             let without = self.held_out_over_seeds(rs, false)?;
             let _ = writeln!(
                 md,

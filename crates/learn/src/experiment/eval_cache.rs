@@ -69,8 +69,7 @@ impl EvalCache {
             .into_iter()
             .map(|t| EvalSummary::of(t.terrain, t.runs, end_s))
             .collect();
-        let all = tiles.iter().flat_map(|t| t.runs.iter().cloned()).collect();
-        let mut overall = EvalSummary::of("all".into(), all, end_s);
+        let mut overall = EvalSummary::over_tiles(&tiles, end_s);
         overall.runs.clear();
         Some(EvalCache {
             tiles,

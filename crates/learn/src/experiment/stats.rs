@@ -76,12 +76,11 @@ pub fn over_seeds(
     lawnmower: &[EvalSummary],
     end_s: f64,
 ) -> Option<OverSeeds> {
-    let all = |tiles: &[EvalSummary]| {
-        let runs = tiles.iter().flat_map(|t| t.runs.iter().cloned()).collect();
-        EvalSummary::of("all".into(), runs, end_s)
-    };
-    let mower = all(lawnmower);
-    let overall: Vec<EvalSummary> = seeds.iter().map(|tiles| all(tiles)).collect();
+    let mower = EvalSummary::over_tiles(lawnmower, end_s);
+    let overall: Vec<EvalSummary> = seeds
+        .iter()
+        .map(|tiles| EvalSummary::over_tiles(tiles, end_s))
+        .collect();
     let paired: Option<Vec<PairedDifference>> = overall
         .iter()
         .map(|o| PairedDifference::of(o, &mower, "lawnmower", end_s))
