@@ -7,8 +7,12 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
     /// table3, fig7, fig8, fig11, table4, table5, table6, table7, table8, fig9, fig10, fig12,
-    /// fig13, or all.
+    /// fig13, or all; or `check DIR`: fail when a product in DIR no longer matches today's
+    /// preset or terrain.
     pub name: String,
+    /// With `check`: the folder of products to check.
+    #[arg(value_name = "DIR")]
+    pub check_dir: Option<PathBuf>,
     /// quick, paper, sweep, or a preset file.
     #[arg(long, default_value = "quick")]
     pub preset: String,

@@ -63,6 +63,25 @@ fn an_experiment_trains_every_algorithm_builds_its_products_and_reuses_complete_
     assert!(md.contains("Budget: every run trains 2 episodes"), "{md}");
     let csv = std::fs::read_to_string(scratch.path("table3.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 5 + 2, "{csv}");
+
+    // The product records what it was made from, and `experiment check` holds it to today's
+    // preset and terrain: a changed fingerprint or a missing record fails, naming it.
+    let checked = ok(&["experiment", "check", out]);
+    assert!(checked.contains("all 1 products match"), "{checked}");
+    let record = scratch.path("table3.made-from.json");
+    let text = std::fs::read_to_string(&record).unwrap();
+    let mut made: serde_json::Value = serde_json::from_str(&text).unwrap();
+    made["terrain"]["fuji:8"] = serde_json::json!("0000000000000000");
+    std::fs::write(&record, made.to_string()).unwrap();
+    let err = terrasweep_fails(&["experiment", "check", out]);
+    assert!(
+        err.contains("fuji:8 changed") && err.contains("1 of the 1"),
+        "{err}"
+    );
+    std::fs::remove_file(&record).unwrap();
+    let err = terrasweep_fails(&["experiment", "check", out]);
+    assert!(err.contains("no table3.made-from.json"), "{err}");
+    std::fs::write(&record, text).unwrap();
     let metrics = scratch.path("runs/mappo/seed-0/metrics.csv");
     let before = std::fs::read_to_string(&metrics).unwrap();
 
@@ -90,6 +109,17 @@ fn an_experiment_trains_every_algorithm_builds_its_products_and_reuses_complete_
         ]);
         assert!(bench["inference_ms"].as_f64().unwrap() > 0.0);
         assert!(bench["updates_per_s"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn the_committed_products_match_todays_presets_and_terrain() {
+    // Every table and figure committed under results/experiments/ was made from the preset and
+    // the task spaces it would be made from today (its NAME.made-from.json): a change to either
+    // makes this fail until the product is made again.
+    for dir in ["results/experiments/quick", "results/experiments/sweep"] {
+        let checked = ok(&["experiment", "check", dir]);
+        assert!(checked.contains("products match"), "{checked}");
     }
 }
 

@@ -51,7 +51,44 @@ impl TrainingProgress for Bar {
     }
 }
 
+/// `experiment check DIR`: every product in DIR still matches today's preset and terrain.
+fn check(dir: Option<&PathBuf>) -> anyhow::Result<()> {
+    let dir = dir.context("experiment check needs the folder of products: check DIR")?;
+    let checked = experiment::made_from::check(dir)?;
+    let stale: Vec<_> = checked.iter().filter(|c| !c.problems.is_empty()).collect();
+    for c in &stale {
+        for p in &c.problems {
+            eprintln!("{}: {p}", c.product.display());
+        }
+    }
+    if !stale.is_empty() {
+        bail!(
+            "{} of the {} products in {} no longer match today's preset or terrain",
+            stale.len(),
+            checked.len(),
+            dir.display()
+        );
+    }
+    println!(
+        "{}: all {} products match today's preset and terrain",
+        dir.display(),
+        checked.len()
+    );
+    Ok(())
+}
+
 pub fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
+    if args.name == "check" {
+        return check(args.check_dir.as_ref());
+    }
+    if let Some(dir) = &args.check_dir {
+        bail!(
+            "experiment {}: unexpected argument {} (a folder goes after `check`, or to --out \
+             and --collect)",
+            args.name,
+            dir.display()
+        );
+    }
     let name: Experiment = args.name.parse().map_err(anyhow::Error::msg)?;
     let preset = Preset::named(&args.preset)?;
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");

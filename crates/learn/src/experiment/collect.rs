@@ -5,11 +5,13 @@
 //! held-out task spaces' fingerprints).
 
 use super::eval_cache::{EvalCache, EvalKey};
+use super::made_from::{self, MadeFrom};
 use super::paper;
 use super::plot::{self, Curve};
 use super::stats::{OverSeeds, WINDOW, convergence_episode, moving_average, over_seeds, spread};
 use super::{
     ABLATION, COMPARISON, Experiment, ExperimentOptions, FLEETS, Provenance, RunSpec, RunState,
+    TABLE5_FLEETS,
 };
 use crate::config::Algorithm;
 use crate::metrics::{MetricsRow, read_metrics};
@@ -38,8 +40,10 @@ pub struct Collector<'a> {
     say: &'a dyn Fn(&str),
     /// [`Collector::held_out_terrain_key`], made on first use: the same for every run.
     held_out_terrain_key: std::cell::OnceCell<String>,
-    /// [`Collector::lawnmower`], flown on first use.
-    lawnmower: std::cell::OnceCell<Vec<EvalSummary>>,
+    /// The preset's task spaces' fingerprints for the made-from records, made on first use.
+    terrain_fingerprints: std::cell::OnceCell<std::collections::BTreeMap<String, String>>,
+    /// [`Collector::lawnmower`] by fleet size, each flown on first use.
+    lawnmower: std::cell::RefCell<std::collections::BTreeMap<usize, Vec<EvalSummary>>>,
 }
 
 impl<'a> Collector<'a> {
@@ -56,7 +60,8 @@ impl<'a> Collector<'a> {
             scenario,
             say,
             held_out_terrain_key: std::cell::OnceCell::new(),
-            lawnmower: std::cell::OnceCell::new(),
+            terrain_fingerprints: std::cell::OnceCell::new(),
+            lawnmower: Default::default(),
         })
     }
 
@@ -93,11 +98,12 @@ impl<'a> Collector<'a> {
         match p {
             Experiment::Table3 => self.table3(),
             Experiment::Fig7 => {
-                self.curves_product(p, &COMPARISON, "reward", "M1, reward per agent")
+                self.curves_product(p, &COMPARISON, "reward", "M1, reward per agent", "")
             }
-            Experiment::Fig8 => self.curves_product(p, &COMPARISON, "coverage", "M2, coverage"),
+            Experiment::Fig8 => self.curves_product(p, &COMPARISON, "coverage", "M2, coverage", ""),
             Experiment::Fig11 => {
-                self.curves_product(p, &ABLATION, "reward", "M1, reward per agent")
+                let section = self.ablation_held_out()?;
+                self.curves_product(p, &ABLATION, "reward", "M1, reward per agent", &section)
             }
             Experiment::Table4 => self.table4(),
             Experiment::Table5 => self.table5(),
@@ -203,8 +209,9 @@ impl<'a> Collector<'a> {
     }
 
     /// The run's policy on the held-out task spaces (cached in its folder), with the
-    /// autopilot's safety stop or without it.
-    fn held_out(&self, run: &RunData, safety_stop: bool) -> anyhow::Result<EvalCache> {
+    /// autopilot's safety stop or without it, flown by a fleet of `uavs` (the policy's actors
+    /// taken in turn when it has fewer than the fleet).
+    fn held_out(&self, run: &RunData, safety_stop: bool, uavs: usize) -> anyhow::Result<EvalCache> {
         let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
         let terrain_key = self.held_out_terrain_key()?;
         let wanted = EvalKey {
@@ -213,6 +220,7 @@ impl<'a> Collector<'a> {
             seed: EVAL_SEED,
             terrain_key: terrain_key.to_string(),
             safety_stop,
+            other_fleet: (uavs != run.spec.uavs).then_some(uavs),
         };
         let end_s = self.scenario.time.end_s;
         if let Some(cache) = EvalCache::read(&run.dir, &wanted, end_s) {
@@ -223,9 +231,14 @@ impl<'a> Collector<'a> {
         } else {
             " without the safety stop"
         };
-        (self.say)(&format!("evaluating {}{without}", run.spec.label()));
+        let fleet = if uavs == run.spec.uavs {
+            String::new()
+        } else {
+            format!(" flown by {uavs} UAVs")
+        };
+        (self.say)(&format!("evaluating {}{fleet}{without}", run.spec.label()));
         let pilot = crate::policy::load_pilot(&run.dir).map_err(anyhow::Error::msg)?;
-        let mut scenario = self.eval_scenario(run.spec.uavs)?;
+        let mut scenario = self.eval_scenario(uavs)?;
         scenario.control.safety_stop = safety_stop;
         let (tiles, overall) = evaluation::evaluate(
             &scenario,
@@ -243,25 +256,42 @@ impl<'a> Collector<'a> {
         runs: &[RunData],
         safety_stop: bool,
     ) -> anyhow::Result<OverSeeds> {
+        self.held_out_over_seeds_flown(runs, safety_stop, self.fleet)
+    }
+
+    /// [`Collector::held_out_over_seeds`] flown by a fleet of `uavs`, paired with the
+    /// lawnmower flying the same fleet.
+    fn held_out_over_seeds_flown(
+        &self,
+        runs: &[RunData],
+        safety_stop: bool,
+        uavs: usize,
+    ) -> anyhow::Result<OverSeeds> {
         let evals: Vec<Vec<EvalSummary>> = runs
             .iter()
-            .map(|r| self.held_out(r, safety_stop).map(|e| e.tiles))
+            .map(|r| self.held_out(r, safety_stop, uavs).map(|e| e.tiles))
             .collect::<anyhow::Result<_>>()?;
-        over_seeds(&evals, self.lawnmower()?, self.scenario.time.end_s)
+        over_seeds(&evals, &self.lawnmower(uavs)?, self.scenario.time.end_s)
             .context("no run has a held-out evaluation")
     }
 
-    /// The lawnmower on the held-out task spaces, same seeds, per task space with its runs:
-    /// flown once per collection (it takes seconds), so it is always on today's terrain; its
-    /// overall figures are written to `OUT/eval-lawnmower.json`.
-    fn lawnmower(&self) -> anyhow::Result<&[EvalSummary]> {
-        if let Some(tiles) = self.lawnmower.get() {
-            return Ok(tiles);
+    /// The lawnmower with `uavs` UAVs on the held-out task spaces, same seeds, per task space
+    /// with its runs: flown once per collection (it takes seconds), so it is always on today's
+    /// terrain; its overall figures are written to `OUT/eval-lawnmower.json` (the preset's
+    /// fleet) or `OUT/eval-lawnmower-N-uavs.json`.
+    fn lawnmower(&self, uavs: usize) -> anyhow::Result<Vec<EvalSummary>> {
+        if let Some(tiles) = self.lawnmower.borrow().get(&uavs) {
+            return Ok(tiles.clone());
         }
-        let path = self.out().join("eval-lawnmower.json");
+        let name = if uavs == self.fleet {
+            "eval-lawnmower.json".to_string()
+        } else {
+            format!("eval-lawnmower-{uavs}-uavs.json")
+        };
+        let path = self.out().join(name);
         let pilot = PilotChoice::Planner(PlannerKind::Lawnmower);
         let (tiles, overall) = evaluation::evaluate(
-            &self.eval_scenario(self.fleet)?,
+            &self.eval_scenario(uavs)?,
             &self.held_out_terrains(),
             &pilot,
             self.eval_episodes(),
@@ -272,7 +302,8 @@ impl<'a> Collector<'a> {
             serde_json::to_string_pretty(&overall)?.as_bytes(),
         )
         .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(self.lawnmower.get_or_init(|| tiles))
+        self.lawnmower.borrow_mut().insert(uavs, tiles.clone());
+        Ok(tiles)
     }
 
     /// SPEC 12's bound: one DP per UAV per detection cycle.
@@ -330,13 +361,37 @@ impl<'a> Collector<'a> {
         md
     }
 
+    /// Writes `p`'s CSV and markdown, and what it was made from (`p.made-from.json`: the
+    /// preset, the task spaces' fingerprints, the commit; `experiment check` reads it).
     fn write(&self, p: Experiment, csv: &str, md: &str) -> anyhow::Result<()> {
-        for (ext, text) in [("csv", csv), ("md", md)] {
+        let terrain = match self.terrain_fingerprints.get() {
+            Some(t) => t.clone(),
+            None => {
+                let t = made_from::terrain_fingerprints(&self.options.preset)?;
+                self.terrain_fingerprints.get_or_init(|| t).clone()
+            }
+        };
+        let made = MadeFrom::now(
+            p.name(),
+            &self.options.preset_arg,
+            &self.options.preset,
+            self.options.episodes,
+            terrain,
+        )?;
+        let md = format!(
+            "{md}\nMade from: preset `{}` (whole, in `{}`), the fingerprints of {}, code at \
+             commit {}; `terrasweep experiment check` compares them with today's.\n",
+            made.preset_arg,
+            made_from::file_name(p.name()),
+            made.terrain.keys().cloned().collect::<Vec<_>>().join(", "),
+            made.git_commit
+        );
+        for (ext, text) in [("csv", csv), ("md", md.as_str())] {
             let path = self.out().join(format!("{p}.{ext}"));
             terrasweep_core::io::write_atomically(&path, text.as_bytes())
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
-        Ok(())
+        made.write(self.out())
     }
 
     /// `p`'s PNG: our value beside the paper's in each group.
@@ -396,18 +451,6 @@ impl<'a> Collector<'a> {
              energy_minus_lawnmower_hi_j,coverage,completed,episodes,near_events,collisions,\
              paper_s\n",
         );
-        let shown = |i: Interval, seeds: usize, scale: f64| {
-            let i = i.scaled(scale);
-            if seeds > 1 {
-                format!("{i:.0}")
-            } else {
-                format!("{:.0}", i.mean)
-            }
-        };
-        let cells = |i: Option<Interval>| match i {
-            Some(i) => format!("{},{},{}", i.mean, i.lo, i.hi),
-            None => ",,".into(),
-        };
         let mut groups = Vec::new();
         let mut with_stop = Vec::new();
         for (a, rs) in &runs {
@@ -416,20 +459,8 @@ impl<'a> Collector<'a> {
             let paper = paper::table3(*a);
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {:.3} | {}/{} | {}, {} | {} |",
-                a.label(),
-                seeds_of(rs),
-                shown(h.completion_s, h.seeds, 1.0),
-                h.paired_completion_s
-                    .map_or("-".into(), |d| shown(d, h.seeds, 1.0)),
-                shown(h.energy_per_uav_j, h.seeds, 1e-3),
-                h.paired_energy_per_uav_j
-                    .map_or("-".into(), |d| shown(d, h.seeds, 1e-3)),
-                h.coverage,
-                h.completed,
-                h.episodes,
-                h.near_events,
-                h.collisions,
+                "{} {} |",
+                held_out_row(*a, rs, &h),
                 paper.map_or("-", |p| p.1)
             );
             let _ = writeln!(
@@ -453,7 +484,7 @@ impl<'a> Collector<'a> {
                 vec![Some(h.completion_s.mean), paper.map(|p| p.0)],
             ));
         }
-        let mower = EvalSummary::over_tiles(self.lawnmower()?, self.scenario.time.end_s);
+        let mower = EvalSummary::over_tiles(&self.lawnmower(self.fleet)?, self.scenario.time.end_s);
         let _ = writeln!(
             md,
             "| lawnmower (classical) | - | {:.0} | - | {:.0} | - | {:.3} | {}/{} | {}, {} | - |",
@@ -546,6 +577,7 @@ impl<'a> Collector<'a> {
         algorithms: &[Algorithm],
         column: &str,
         y_label: &str,
+        after: &str,
     ) -> anyhow::Result<()> {
         let runs = self.runs_of(algorithms)?;
         let value = |r: &MetricsRow| {
@@ -633,8 +665,42 @@ impl<'a> Collector<'a> {
                 spread(&m4).0
             );
         }
+        md.push_str(after);
         plot::curves(&self.png(p), title, "episode", y_label, &curves)?;
         self.write(p, &csv, &md)
+    }
+
+    /// Figure 11's second table: what each ablation's policies fly on the held-out task
+    /// spaces, over seeds and paired with the lawnmower, as Table 3 gives it.
+    fn ablation_held_out(&self) -> anyhow::Result<String> {
+        let runs = self.runs_of(&ABLATION)?;
+        let mut md = format!(
+            "\n## On the held-out task spaces\n\nEach policy flies {} episodes on each of {}; \
+             the mean over seeds with its 95 % bootstrap interval over the seeds, and each \
+             seed's mean over the same episodes minus the lawnmower's, over the seeds (as in \
+             Table 3).\n\n| algorithm | seeds | completion time (s) | minus lawnmower (s) | \
+             energy per UAV (kJ) | minus lawnmower (kJ) | coverage | reached M_th | near \
+             events, collisions |\n|---|---|---|---|---|---|---|---|---|\n",
+            self.eval_episodes(),
+            self.held_out_terrains().join(", ")
+        );
+        for (a, rs) in &runs {
+            let h = self.held_out_over_seeds(rs, true)?;
+            let _ = writeln!(md, "{}", held_out_row(*a, rs, &h));
+        }
+        let mower = EvalSummary::over_tiles(&self.lawnmower(self.fleet)?, self.scenario.time.end_s);
+        let _ = writeln!(
+            md,
+            "| lawnmower (classical) | - | {:.0} | - | {:.0} | - | {:.3} | {}/{} | {}, {} |",
+            mower.completion_time_s,
+            mower.energy_per_uav_j / 1000.0,
+            mower.coverage,
+            mower.completed,
+            mower.episodes,
+            mower.near_events,
+            mower.collisions
+        );
+        Ok(md)
     }
 
     fn table4(&self) -> anyhow::Result<()> {
@@ -676,52 +742,82 @@ impl<'a> Collector<'a> {
         Ok(crate::bench::policy(algorithm, &self.options.preset, scenario, device)?.inference_ms)
     }
 
+    /// Table 5 from one training: the preset fleet's FA-EIMARL policies flown by every fleet
+    /// of [`TABLE5_FLEETS`] (the paper's and issue 18's), each beside the lawnmower with the
+    /// same fleet on the same episodes.
     fn table5(&self) -> anyhow::Result<()> {
-        let mut all = Vec::new();
-        for &n in &FLEETS {
-            let runs = self.runs(Algorithm::FaEimarl, n)?;
-            if !runs.is_empty() {
-                all.push((n, runs));
-            }
+        let runs = self.runs(Algorithm::FaEimarl, self.fleet)?;
+        if runs.is_empty() {
+            bail!(
+                "no complete FA-EIMARL run of {} UAVs in {} yet",
+                self.fleet,
+                self.out().display()
+            );
         }
-        if all.is_empty() {
-            bail!("no complete FA-EIMARL run of any fleet size yet");
-        }
-        let budget: Vec<(Algorithm, Vec<RunData>)> = all
-            .iter()
-            .map(|(_, r)| (Algorithm::FaEimarl, r.clone()))
-            .collect();
+        let budget = [(Algorithm::FaEimarl, runs.clone())];
         let mut md = self.header("Table 5: reward against the number of UAVs", &budget);
         let _ = writeln!(
             md,
-            "FA-EIMARL trained with each fleet size, flown on the held-out task spaces \
-             ({} episodes each). The total task reward is the reward per agent \
-             times the fleet; the paper's absolute rewards depend on unit choices it does not \
-             state (SPEC 11), so compare the trend.\n\n| UAVs | seeds | total reward | reward per agent | completion time (s) | coverage | paper total reward |\n|---|---|---|---|---|---|---|",
+            "One training: FA-EIMARL's policies trained with {} UAVs (seeds {}), each flown by \
+             every fleet below on the held-out task spaces ({} episodes each; a fleet larger \
+             than the trained one takes the actors in turn), and the lawnmower with the same \
+             fleet on the same episodes. Means over seeds with their 95 % bootstrap interval \
+             over the seeds; \"minus lawnmower\" paired per episode, then over seeds. The \
+             total task reward is the reward per agent times the fleet; the paper's absolute \
+             rewards depend on unit choices it does not state (SPEC 11), so compare the \
+             trend.\n\n| UAVs | reached M_th | completion time (s) | lawnmower (s) | minus \
+             lawnmower (s) | energy per UAV (kJ) | lawnmower (kJ) | reward per agent | \
+             lawnmower | total reward | paper total reward |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|",
+            self.fleet,
+            seeds_of(&runs),
             self.eval_episodes()
         );
         let mut csv = String::from(
-            "uavs,seeds,total_reward,reward_per_agent,completion_time_s,coverage,paper_total_reward\n",
+            "uavs,seeds,completed,episodes,completion_time_s,completion_lo_s,completion_hi_s,\
+             lawnmower_completion_time_s,minus_lawnmower_s,minus_lawnmower_lo_s,\
+             minus_lawnmower_hi_s,energy_per_uav_j,energy_lo_j,energy_hi_j,\
+             lawnmower_energy_per_uav_j,reward_per_agent,lawnmower_reward_per_agent,\
+             total_reward,paper_total_reward\n",
         );
         let mut groups = Vec::new();
-        for (n, rs) in &all {
-            let h = self.held_out_over_seeds(rs, true)?;
-            let (per_agent, time, coverage) = (h.reward_per_agent, h.completion_s.mean, h.coverage);
+        for &n in &TABLE5_FLEETS {
+            let h = self.held_out_over_seeds_flown(&runs, true, n)?;
+            let mower = EvalSummary::over_tiles(&self.lawnmower(n)?, self.scenario.time.end_s);
             let paper = FLEETS
                 .iter()
-                .position(|f| f == n)
+                .position(|f| *f == n)
                 .map(|i| paper::TABLE5_REWARD[i]);
-            let total = per_agent * *n as f64;
+            let total = h.reward_per_agent * n as f64;
             let _ = writeln!(
                 md,
-                "| {n} | {} | {total:.1} | {per_agent:.1} | {time:.0} | {coverage:.3} | {} |",
-                seeds_of(rs),
+                "| {n} | {}/{} | {} | {:.0} | {} | {} | {:.0} | {:.1} | {:.1} | {total:.1} | {} |",
+                h.completed,
+                h.episodes,
+                shown(h.completion_s, h.seeds, 1.0),
+                mower.completion_time_s,
+                h.paired_completion_s
+                    .map_or("-".into(), |d| shown(d, h.seeds, 1.0)),
+                shown(h.energy_per_uav_j, h.seeds, 1e-3),
+                mower.energy_per_uav_j / 1000.0,
+                h.reward_per_agent,
+                mower.reward_per_agent,
                 paper.map_or("-".into(), |p| p.to_string())
             );
             let _ = writeln!(
                 csv,
-                "{n},{},{total},{per_agent},{time},{coverage},{}",
-                rs.len(),
+                "{n},{},{},{},{},{},{},{},{},{},{},{},{}",
+                h.seeds,
+                h.completed,
+                h.episodes,
+                cells(Some(h.completion_s)),
+                mower.completion_time_s,
+                cells(h.paired_completion_s),
+                cells(Some(h.energy_per_uav_j)),
+                mower.energy_per_uav_j,
+                h.reward_per_agent,
+                mower.reward_per_agent,
+                total,
                 paper.map_or(String::new(), |p| p.to_string())
             );
             groups.push((format!("{n} UAVs"), vec![Some(total), paper]));
@@ -1156,6 +1252,45 @@ impl<'a> Collector<'a> {
         );
         self.write(Experiment::Fig13, &format!("command\n\"{command}\"\n"), &md)
     }
+}
+
+/// An interval over seeds in a markdown cell, scaled (1e-3: J to kJ); one seed has none.
+fn shown(i: Interval, seeds: usize, scale: f64) -> String {
+    let i = i.scaled(scale);
+    if seeds > 1 {
+        format!("{i:.0}")
+    } else {
+        format!("{:.0}", i.mean)
+    }
+}
+
+/// An interval as three CSV cells (mean, lo, hi), empty without one.
+fn cells(i: Option<Interval>) -> String {
+    match i {
+        Some(i) => format!("{},{},{}", i.mean, i.lo, i.hi),
+        None => ",,".into(),
+    }
+}
+
+/// A markdown row of an algorithm's held-out figures over seeds (Table 3's columns but the
+/// paper's), ending in `|`.
+fn held_out_row(a: Algorithm, runs: &[RunData], h: &OverSeeds) -> String {
+    format!(
+        "| {} | {} | {} | {} | {} | {} | {:.3} | {}/{} | {}, {} |",
+        a.label(),
+        seeds_of(runs),
+        shown(h.completion_s, h.seeds, 1.0),
+        h.paired_completion_s
+            .map_or("-".into(), |d| shown(d, h.seeds, 1.0)),
+        shown(h.energy_per_uav_j, h.seeds, 1e-3),
+        h.paired_energy_per_uav_j
+            .map_or("-".into(), |d| shown(d, h.seeds, 1e-3)),
+        h.coverage,
+        h.completed,
+        h.episodes,
+        h.near_events,
+        h.collisions,
+    )
 }
 
 fn seeds_of(runs: &[RunData]) -> String {

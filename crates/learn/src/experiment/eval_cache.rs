@@ -1,7 +1,9 @@
 //! `eval-held-out.json` in a run's folder: its policy's held-out evaluation, kept for the
 //! episodes it was trained, the episodes flown, their first seed and the held-out task spaces'
 //! fingerprints, and flown again when any of them changes; `eval-held-out-no-safety-stop.json`
-//! the same flown without the autopilot's safety stop. Their writer and reader together.
+//! the same flown without the autopilot's safety stop; `eval-held-out-N-uavs.json` the policy
+//! flown by a fleet of N, not the one it was trained with (Table 5). Their writer and reader
+//! together.
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -21,14 +23,17 @@ pub struct EvalKey {
     /// Flown with the autopilot's safety stop (as an operator flies it) or without (what the
     /// policy learned); each has its own file.
     pub safety_stop: bool,
+    /// The fleet flown, when it is not the one the policy was trained with.
+    pub other_fleet: Option<usize>,
 }
 
 impl EvalKey {
-    fn file_name(&self) -> &'static str {
-        if self.safety_stop {
-            EVAL_CACHE
-        } else {
-            EVAL_CACHE_NO_SAFETY_STOP
+    fn file_name(&self) -> String {
+        match (self.other_fleet, self.safety_stop) {
+            (None, true) => EVAL_CACHE.into(),
+            (None, false) => EVAL_CACHE_NO_SAFETY_STOP.into(),
+            (Some(n), true) => format!("eval-held-out-{n}-uavs.json"),
+            (Some(n), false) => format!("eval-held-out-{n}-uavs-no-safety-stop.json"),
         }
     }
 }
@@ -145,6 +150,7 @@ mod tests {
             seed: 7,
             terrain_key: "fuji:8=00ff".into(),
             safety_stop: true,
+            other_fleet: None,
         }
     }
 
@@ -153,7 +159,8 @@ mod tests {
         // The cache is read back only for the same episodes trained, episodes flown, first seed
         // and held-out terrain fingerprints, with every episode of every task space; a cache
         // without its terrain key is flown again; a figure is always summed up anew from the
-        // episodes, so one missing from an older cache (or a stale one) is recomputed.
+        // episodes, so one missing from an older cache (or a stale one) is recomputed; flown
+        // without the safety stop or by another fleet is another cache.
         let dir =
             std::env::temp_dir().join(format!("terrasweep-eval-cache-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -180,6 +187,10 @@ mod tests {
             },
             EvalKey {
                 safety_stop: false,
+                ..key()
+            },
+            EvalKey {
+                other_fleet: Some(6),
                 ..key()
             },
         ] {

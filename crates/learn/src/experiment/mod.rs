@@ -11,6 +11,7 @@
 
 pub mod collect;
 pub mod eval_cache;
+pub mod made_from;
 pub mod paper;
 pub mod plot;
 pub mod slurm;
@@ -120,14 +121,6 @@ impl Experiment {
                 | Experiment::Fig10
         )
     }
-
-    /// The fleet sizes the product trains (Table 5: each of the paper's).
-    fn fleets(self, preset_fleet: usize) -> Vec<usize> {
-        match self {
-            Experiment::Table5 => FLEETS.to_vec(),
-            _ => vec![preset_fleet],
-        }
-    }
 }
 
 impl fmt::Display for Experiment {
@@ -173,6 +166,9 @@ pub const ABLATION: [Algorithm; 4] = [
 
 /// Tables 4 and 5: the fleet sizes (M6).
 pub const FLEETS: [usize; 5] = [4, 6, 10, 12, 15];
+
+/// Table 5's fleets: the paper's and issue 18's (2, 4, 6, 8, 15), flown by one training.
+pub const TABLE5_FLEETS: [usize; 7] = [2, 4, 6, 8, 10, 12, 15];
 
 /// How an experiment runs.
 #[derive(Debug, Clone)]
@@ -305,15 +301,15 @@ impl Plan {
                 {
                     continue;
                 }
-                for uavs in product.fleets(fleet) {
-                    for seed in 0..options.seeds {
-                        runs.push(RunSpec {
-                            algorithm,
-                            uavs,
-                            seed,
-                            preset_fleet: uavs == fleet,
-                        });
-                    }
+                // Every product trains the preset's fleet alone: Table 5 flies those policies
+                // with every fleet (one training, where the paper trained each).
+                for seed in 0..options.seeds {
+                    runs.push(RunSpec {
+                        algorithm,
+                        uavs: fleet,
+                        seed,
+                        preset_fleet: true,
+                    });
                 }
             }
         }
@@ -657,9 +653,11 @@ mod tests {
         ] {
             assert!(Plan::new(e, &o).unwrap().runs.is_empty(), "{e}");
         }
-        // all: the comparison, the two ablations and four more fleet sizes, each seed once.
+        // all: the comparison and the two ablations, each seed once, all with the preset's
+        // fleet (Table 5 flies those policies with the other fleets).
         let all = Plan::new(Experiment::All, &o).unwrap();
-        assert_eq!(all.runs.len(), (5 + 2 + 4) * 2);
+        assert_eq!(all.runs.len(), (5 + 2) * 2);
+        assert!(all.runs.iter().all(|r| r.uavs == 4 && r.preset_fleet));
         assert_eq!(all.products.len(), 13);
         let dirs: std::collections::BTreeSet<_> = all.runs.iter().map(|r| r.dir(&o.out)).collect();
         assert_eq!(dirs.len(), all.runs.len(), "every run has its own folder");
