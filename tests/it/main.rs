@@ -18,6 +18,7 @@ mod export;
 mod fuji;
 mod fuzzing;
 mod invariants;
+mod kills;
 mod learn;
 mod planner_targets;
 mod startup;

@@ -85,9 +85,74 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// Removes the temporary files that [`write_atomically`] (and the checkpoint writer, which
+/// names them the same way) left in `dir` when their process died before the rename:
+/// `.NAME.tmp-PID` for a PID that no longer runs. Returns how many it removed. Where there is
+/// no `/proc` to tell, it removes none.
+pub fn remove_stale_temporary_files(dir: &Path) -> usize {
+    let proc = Path::new("/proc");
+    if !proc.is_dir() {
+        return 0;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|rest| rest.rsplit_once(".tmp-"))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id()
+            && !proc.join(pid.to_string()).exists()
+            && std::fs::remove_file(entry.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_dead_writers_temporary_files_are_removed_and_a_live_ones_kept() {
+        // Only `.NAME.tmp-PID` files of processes that no longer run are removed.
+        let dir = std::env::temp_dir().join(format!("terrasweep-io-stale-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let dead = u32::MAX - 7;
+        let own = std::process::id();
+        for name in [
+            format!(".checkpoint.safetensors.tmp-{dead}"),
+            format!(".metrics.csv.tmp-{own}"),
+            "policy.safetensors".to_string(),
+            ".notes.tmp-abc".to_string(),
+        ] {
+            std::fs::write(dir.join(name), b"x").unwrap();
+        }
+        assert_eq!(remove_stale_temporary_files(&dir), 1);
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                format!(".metrics.csv.tmp-{own}"),
+                ".notes.tmp-abc".to_string(),
+                "policy.safetensors".to_string()
+            ]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn writes_and_replaces_leaving_no_temporary_file() {

@@ -104,6 +104,11 @@ impl Trainer {
             );
         }
         std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        // A run killed while it wrote a checkpoint left its half under a temporary name (never
+        // under the final one): it is of no use, and a checkpoint's can be hundreds of MB.
+        for sub in [out.to_path_buf(), out.join("fen"), out.join("dqpn")] {
+            terrasweep_core::io::remove_stale_temporary_files(&sub);
+        }
         let preset = &options.preset;
         let mut scenario = preset.apply(&options.scenario)?;
 
