@@ -16,6 +16,7 @@ mod determinism;
 mod experiments;
 mod export;
 mod fuji;
+mod full_disk;
 mod fuzzing;
 mod invariants;
 mod kills;

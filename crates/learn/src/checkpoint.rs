@@ -45,7 +45,7 @@ pub fn save(
         std::process::id()
     ));
     let result = Tensor::write_safetensors(&all, &tmp)
-        .map_err(|e| e.to_string())
+        .map_err(|e| io_reason(&e.to_string()))
         .and_then(|()| {
             std::fs::File::open(&tmp)
                 .and_then(|f| f.sync_all())
@@ -56,6 +56,23 @@ pub fn save(
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(fail)
+}
+
+/// The operating system's words in a tch error that wraps an I/O error (`... IoError(Os {
+/// code: 28, kind: StorageFull, message: "No space left on device" })`), or the error whole.
+fn io_reason(error: &str) -> String {
+    let words = error
+        .split_once("message: \"")
+        .and_then(|(_, rest)| rest.split_once('"'))
+        .map(|(message, _)| message);
+    let code = error
+        .split_once("code: ")
+        .and_then(|(_, rest)| rest.split(|c: char| !c.is_ascii_digit()).next());
+    match (words, code) {
+        (Some(w), Some(c)) if !c.is_empty() => format!("{w} (os error {c})"),
+        (Some(w), _) => w.to_string(),
+        _ => error.to_string(),
+    }
 }
 
 /// Reads a file written by [`save`]: its tensors by name and its JSON document.
@@ -106,6 +123,14 @@ pub fn int(from: &HashMap<String, Tensor>, name: &str) -> Result<i64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_io_error_inside_a_tch_error_is_said_in_the_systems_words() {
+        let e = "safetensors error /x/.c.tmp-1: IoError(Os { code: 28, kind: StorageFull, \
+                 message: \"No space left on device\" })";
+        assert_eq!(io_reason(e), "No space left on device (os error 28)");
+        assert_eq!(io_reason("something else"), "something else");
+    }
 
     #[test]
     fn a_file_round_trips_exactly_and_bad_files_are_errors() {

@@ -1,0 +1,255 @@
+//! A full disk and a read-only folder: training, simulating with a trajectory and exporting
+//! into them end in one clear error, with the previous checkpoint, trajectory and plan intact
+//! and no partial file under a final name. The file systems are tmpfs mounts made by the test,
+//! which needs root (CI runs as root); elsewhere it says so and checks nothing.
+
+use crate::common::{Scratch, terrasweep, terrasweep_fails};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const TINY: &str = "tests/data/tiny-preset.toml";
+
+/// A tmpfs mounted at `path` (read-only after `fill` if asked), unmounted when dropped.
+struct Mount(PathBuf);
+
+impl Mount {
+    fn tmpfs(path: &Path, size: &str) -> Option<Mount> {
+        std::fs::create_dir_all(path).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(path)
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then(|| Mount(path.to_path_buf()))
+    }
+
+    fn read_only(&self) {
+        let ok = Command::new("mount")
+            .args(["-o", "remount,ro"])
+            .arg(&self.0)
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "remount {} read-only", self.0.display());
+    }
+
+    /// Fills the file system to the last block, then frees `free_kb`.
+    fn fill_leaving(&self, free_kb: u64) {
+        let filler = self.0.join("filler");
+        let mut f = std::fs::File::create(&filler).unwrap();
+        let chunk = vec![0u8; 64 * 1024];
+        while std::io::Write::write_all(&mut f, &chunk).is_ok() {}
+        drop(f);
+        let len = std::fs::metadata(&filler).unwrap().len();
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&filler)
+            .unwrap();
+        f.set_len(len.saturating_sub(free_kb * 1024)).unwrap();
+    }
+}
+
+impl Drop for Mount {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+}
+
+/// Files under `dir` whose names say they are a writer's temporary file.
+fn temporary_files(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.contains(".tmp-"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The failure ends in one `error:` line (progress lines may come before it) that says why.
+fn one_error_line(err: &str, why: &[&str]) {
+    let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(errors.len(), 1, "{err}");
+    assert!(
+        why.iter().any(|w| err.contains(w)),
+        "expected one of {why:?} in {err}"
+    );
+}
+
+#[test]
+fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
+    // Writing into a full file system or a read-only one fails with one error line that says
+    // why, exits non-zero, and leaves the previous checkpoint, policy, trajectory and plan as
+    // they were, with no temporary file left behind.
+    if !is_root() {
+        eprintln!("skipping: mounting the test's tmpfs needs root (CI runs as root)");
+        return;
+    }
+    let scratch = Scratch::new("full-disk");
+    let (Some(full), Some(ro)) = (
+        Mount::tmpfs(&scratch.path("full"), "2m"),
+        Mount::tmpfs(&scratch.path("ro"), "2m"),
+    ) else {
+        eprintln!("skipping: mount -t tmpfs is refused here");
+        return;
+    };
+    let full_disk = ["No space left", "no space", "os error 28"];
+    let read_only = ["Read-only file system", "os error 30"];
+
+    // What is there before: a trained run (3 episodes), a flight and its plan, in each.
+    let setup = scratch.path("setup");
+    let setup_s = setup.to_str().unwrap();
+    let out = terrasweep(&[
+        "train",
+        "--preset",
+        TINY,
+        "--episodes",
+        "3",
+        "--out",
+        setup_s,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let flight = scratch.path("flight.csv");
+    let out = terrasweep(&[
+        "simulate",
+        "--terrain",
+        "fuji:3",
+        "--uavs",
+        "2",
+        "--trajectory",
+        flight.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for mount in [&full, &ro] {
+        let run = mount.0.join("run");
+        let copied = Command::new("cp")
+            .arg("-r")
+            .arg(&setup)
+            .arg(&run)
+            .status()
+            .unwrap();
+        assert!(copied.success());
+        std::fs::copy(&flight, mount.0.join("flight.csv")).unwrap();
+        let plan = mount.0.join("mission.plan");
+        let out = terrasweep(&[
+            "export",
+            "--trajectory",
+            flight.to_str().unwrap(),
+            "--format",
+            "qgc",
+            "--out",
+            plan.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    full.fill_leaving(64);
+    ro.read_only();
+
+    for (mount, why) in [(&full, &full_disk[..]), (&ro, &read_only[..])] {
+        let dir = &mount.0;
+        let run = dir.join("run");
+        let before: Vec<(PathBuf, Vec<u8>)> = [
+            run.join("checkpoint.safetensors"),
+            run.join("policy.safetensors"),
+            run.join("metrics.csv"),
+            dir.join("flight.csv"),
+        ]
+        .into_iter()
+        .chain(
+            std::fs::read_dir(dir)
+                .unwrap()
+                .flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "plan")),
+        )
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect();
+        // Training on: its next checkpoint (about 300 KB) does not fit, or nothing may be
+        // written at all.
+        let err = terrasweep_fails(&[
+            "train",
+            "--preset",
+            TINY,
+            "--episodes",
+            "9",
+            "--resume",
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        one_error_line(&err, why);
+        // A new flight's trajectory over the old one, and its plan over the old plan.
+        let err = terrasweep_fails(&[
+            "simulate",
+            "--terrain",
+            "fuji:5",
+            "--uavs",
+            "2",
+            "--trajectory",
+            dir.join("flight.csv").to_str().unwrap(),
+        ]);
+        one_error_line(&err, why);
+        let err = terrasweep_fails(&[
+            "export",
+            "--trajectory",
+            flight.to_str().unwrap(),
+            "--format",
+            "qgc",
+            "--out",
+            dir.join("mission.plan").to_str().unwrap(),
+        ]);
+        one_error_line(&err, why);
+        // A run that cannot even start.
+        let err = terrasweep_fails(&[
+            "train",
+            "--preset",
+            TINY,
+            "--episodes",
+            "3",
+            "--out",
+            dir.join("new-run").to_str().unwrap(),
+        ]);
+        one_error_line(&err, why);
+        for (path, bytes) in &before {
+            let now = std::fs::read(path).unwrap();
+            // metrics.csv may have gained the episodes trained before the checkpoint failed
+            // (the next --resume drops them); the rows it had stay as they were.
+            let kept = if path.ends_with("metrics.csv") {
+                now.starts_with(bytes)
+            } else {
+                now == *bytes
+            };
+            assert!(kept, "{} changed", path.display());
+        }
+        for d in [dir.to_path_buf(), run.clone()] {
+            assert!(
+                temporary_files(&d).is_empty(),
+                "{}: {:?}",
+                d.display(),
+                temporary_files(&d)
+            );
+        }
+    }
+}
