@@ -109,6 +109,11 @@ pub struct AppBenchArgs {
     pub frames: u32,
     #[arg(long, default_value_t = 100.0)]
     pub speed: f64,
+    /// The camera's view: 3d, or top (the top-down map).
+    #[arg(long, value_enum, default_value = "3d")]
+    pub view: ViewArg,
+    /// Prints, beside the figures, where the scene lay in the last frame (`layout`: the part
+    /// the panels leave free and the task space's box, in pixels).
     #[arg(long)]
     pub json: bool,
     /// With --train, the frames are rendered while a training runs in the background (on the

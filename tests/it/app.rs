@@ -314,3 +314,50 @@ fn no_display_and_bad_options_are_clear_errors() {
     ]);
     assert!(err.contains("--speed"), "{err}");
 }
+
+#[test]
+fn every_view_keeps_the_task_space_clear_of_the_panels() {
+    // In the 3D and the top-down view, at 1280 x 720 and at 1920 x 1080, the task space's box
+    // as drawn (its ground square from the lowest to the highest ground) lies inside the part
+    // of the picture the side panels and the status bar leave free, and fills a good part of
+    // it (a view zoomed out to a speck would pass the first rule alone).
+    for view in ["3d", "top"] {
+        for size in ["1280x720", "1920x1080"] {
+            let v = crate::common::terrasweep_json(&[
+                "bench",
+                "app",
+                "--render",
+                "offscreen",
+                "--view",
+                view,
+                "--size",
+                size,
+                "--frames",
+                "6",
+                "--uavs",
+                "4",
+                "--json",
+            ]);
+            let free = crate::common::floats(&v["layout"]["free_px"]);
+            let box_px = crate::common::floats(&v["layout"]["terrain_px"]);
+            let what = format!("{view} at {size}: free {free:?}, task space {box_px:?}");
+            assert!(
+                free[2] > free[0] + 100.0 && free[3] > free[1] + 100.0,
+                "{what}"
+            );
+            assert!(
+                box_px[0] >= free[0] - 1.0
+                    && box_px[1] >= free[1] - 1.0
+                    && box_px[2] <= free[2] + 1.0
+                    && box_px[3] <= free[3] + 1.0,
+                "the task space runs under a panel: {what}"
+            );
+            let filled = ((box_px[2] - box_px[0]) / (free[2] - free[0]))
+                .max((box_px[3] - box_px[1]) / (free[3] - free[1]));
+            assert!(
+                filled >= 0.6,
+                "the task space fills {filled:.2} of it: {what}"
+            );
+        }
+    }
+}

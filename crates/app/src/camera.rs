@@ -12,16 +12,49 @@ use bevy_egui::input::EguiWantsInput;
 
 pub struct CameraPlugin;
 
-/// Where the part of the picture the panels leave free is centred, as a fraction of the
-/// picture's height from its centre (x right, y down): the camera shifts the scene there.
+/// The part of the picture the panels leave free, as the UI found it this frame: the camera
+/// centres the scene there and, until the operator zooms or pans, sizes it to fit.
+#[derive(Resource, Debug, Clone, Copy, PartialEq)]
+pub struct FreeView {
+    /// Its centre from the picture's, as a fraction of the picture's height (x right, y down).
+    pub centre_shift: Vec2,
+    /// Its width and height as fractions of the picture's height.
+    pub size: Vec2,
+    /// Its corners in physical pixels of the picture, `[x0, y0, x1, y1]`.
+    pub rect_px: [f32; 4],
+}
+
+impl Default for FreeView {
+    fn default() -> Self {
+        FreeView {
+            centre_shift: Vec2::ZERO,
+            size: Vec2::new(16.0 / 9.0, 1.0),
+            rect_px: [0.0; 4],
+        }
+    }
+}
+
+/// Where the scene lies in the picture: the free part and the terrain's box as drawn, in
+/// physical pixels `[x0, y0, x1, y1]` (`bench app --json` reports the last frame's).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ViewLayout {
+    pub free_px: [f32; 4],
+    pub terrain_px: [f32; 4],
+}
+
+/// This frame's [`ViewLayout`], once the camera has been placed.
 #[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct ViewShift(pub Vec2);
+pub struct CurrentLayout(pub Option<ViewLayout>);
 
 impl Plugin for CameraPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<ViewShift>()
+        app.init_resource::<FreeView>()
+            .init_resource::<CurrentLayout>()
             .add_systems(Startup, spawn_camera)
-            .add_systems(Update, (view_keys, orbit_controls, place_camera).chain());
+            .add_systems(
+                Update,
+                (view_keys, orbit_controls, place_camera, measure_layout).chain(),
+            );
     }
 }
 
@@ -43,6 +76,9 @@ pub struct OrbitCamera {
     /// Radians above the horizon.
     pub pitch: f32,
     pub distance: f32,
+    /// The distance is chosen each frame so the whole task space fits the free part of the
+    /// picture (a view as opened); zooming or panning ends it.
+    pub fit: bool,
 }
 
 impl OrbitCamera {
@@ -53,6 +89,7 @@ impl OrbitCamera {
             yaw: 0.6,
             pitch: 0.62,
             distance: frame.size_m * 1.9,
+            fit: true,
         }
     }
 
@@ -63,6 +100,7 @@ impl OrbitCamera {
             yaw: 0.0,
             pitch: std::f32::consts::FRAC_PI_2,
             distance: frame.size_m * 1.2,
+            fit: true,
         }
     }
 }
@@ -143,9 +181,31 @@ fn orbit_controls(
             let right = Vec3::new(c, 0.0, -s);
             let forward = Vec3::new(-s, 0.0, -c);
             orbit.focus += (-d.x * right + d.y * forward) * k;
+            orbit.fit &= d == Vec2::ZERO;
         }
         if wheel != 0.0 {
             orbit.distance = (orbit.distance * 0.9f32.powf(wheel)).clamp(50.0, 20_000.0);
+            orbit.fit = false;
+        }
+    }
+}
+
+/// The camera distance at which the task space (its ground square and its relief, drawn
+/// exaggerated) fits a free part of `free` picture heights: for a perspective view its
+/// bounding sphere (with a margin) inside the free part's smaller side; for the top-down view (the distance
+/// is the picture's height in metres there) the square with a 5 % margin.
+pub fn fitting_distance(mode: ViewMode, frame: &WorldFrame, relief_m: f32, free: Vec2) -> f32 {
+    let side = free.x.min(free.y).max(0.05);
+    match mode {
+        ViewMode::TopDown => 1.1 * frame.size_m / side,
+        ViewMode::Perspective => {
+            let half_fov = PerspectiveProjection::default().fov / 2.0;
+            // 15 % more: seen off-axis (the view shifted into the free part), a sphere
+            // draws a little wider than its angular radius says.
+            let radius = (0.5 * std::f32::consts::SQRT_2 * frame.size_m)
+                .hypot(0.5 * relief_m * frame.exaggeration)
+                * 1.15;
+            (radius / (side * half_fov.tan())).max(radius * 1.05)
         }
     }
 }
@@ -153,8 +213,8 @@ fn orbit_controls(
 fn place_camera(
     frame: Res<WorldFrame>,
     mission: Res<LiveMission>,
-    shift: Res<ViewShift>,
-    mut cameras: Query<(&OrbitCamera, &mut Transform, &mut Projection)>,
+    free: Res<FreeView>,
+    mut cameras: Query<(&mut OrbitCamera, &mut Transform, &mut Projection)>,
     mut relief_of: Local<Option<(u64, f32)>>,
 ) {
     // Look at the middle of the task space's height range (worked out once per mission).
@@ -166,7 +226,13 @@ fn place_camera(
             relief
         }
     };
-    for (orbit, mut transform, mut projection) in &mut cameras {
+    for (mut orbit, mut transform, mut projection) in &mut cameras {
+        if orbit.fit {
+            let d = fitting_distance(orbit.mode, &frame, relief, free.size);
+            if (orbit.distance - d).abs() > 1e-3 * d {
+                orbit.distance = d;
+            }
+        }
         let focus = orbit.focus + Vec3::Y * relief * 0.5 * frame.exaggeration;
         match orbit.mode {
             ViewMode::TopDown => {
@@ -219,6 +285,54 @@ fn place_camera(
             _ => 0.0,
         };
         let (right, up) = (transform.right(), transform.up());
-        transform.translation -= (right * shift.0.x - up * shift.0.y) * view_height;
+        let shift = free.centre_shift;
+        transform.translation -= (right * shift.x - up * shift.y) * view_height;
+    }
+}
+
+/// Projects the task space's box (its ground square from the lowest to the highest ground,
+/// drawn exaggerated) into the picture, beside the free part, for [`CurrentLayout`].
+fn measure_layout(
+    frame: Res<WorldFrame>,
+    mission: Res<LiveMission>,
+    free: Res<FreeView>,
+    cameras: Query<(&Camera, &Transform)>,
+    mut layout: ResMut<CurrentLayout>,
+) {
+    let relief = mission.env.terrain().relief_m() as f32 * frame.exaggeration;
+    let half = frame.size_m / 2.0;
+    let Some((camera, transform)) = cameras.iter().next() else {
+        return;
+    };
+    let global = GlobalTransform::from(*transform);
+    let mut rect = [
+        f32::INFINITY,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::NEG_INFINITY,
+    ];
+    for x in [-half, half] {
+        for z in [-half, half] {
+            for y in [0.0, relief] {
+                let Ok(p) = camera.world_to_viewport(&global, Vec3::new(x, y, z)) else {
+                    return;
+                };
+                rect = [
+                    rect[0].min(p.x),
+                    rect[1].min(p.y),
+                    rect[2].max(p.x),
+                    rect[3].max(p.y),
+                ];
+            }
+        }
+    }
+    // world_to_viewport is in logical pixels; the free rectangle in physical ones.
+    let scale = camera.target_scaling_factor().unwrap_or(1.0);
+    let wanted = Some(ViewLayout {
+        free_px: free.rect_px,
+        terrain_px: rect.map(|v| v * scale),
+    });
+    if layout.0 != wanted {
+        layout.0 = wanted;
     }
 }

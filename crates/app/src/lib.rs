@@ -86,6 +86,9 @@ pub struct RunReport {
     pub sim_speed: f64,
     /// Peak resident memory of the process (Linux), MiB.
     pub peak_rss_mib: Option<f64>,
+    /// Where the scene lay in the last frame: the part the panels leave free and the task
+    /// space's box as drawn.
+    pub layout: Option<camera::ViewLayout>,
 }
 
 /// Builds and runs the app until it exits.
@@ -127,10 +130,13 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
     let exit = app.run();
     let data = record.0.lock().map(|d| d.clone()).unwrap_or_default();
     match exit {
-        AppExit::Success => Ok(data
-            .stats
-            .map(|s| s.report(&adapter))
-            .unwrap_or_else(|| capture::FrameStats::new(started).report(&adapter))),
+        AppExit::Success => Ok(RunReport {
+            layout: data.layout,
+            ..data
+                .stats
+                .map(|s| s.report(&adapter))
+                .unwrap_or_else(|| capture::FrameStats::new(started).report(&adapter))
+        }),
         AppExit::Error(code) => Err(anyhow::anyhow!(
             "{}",
             data.failure.unwrap_or_else(|| match code.get() {

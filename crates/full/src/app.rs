@@ -89,14 +89,18 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         record: args.record,
         speed: args.speed,
         start_at_s,
-        view: match args.view {
-            ViewArg::ThreeD => terrasweep_app::camera::ViewMode::Perspective,
-            ViewArg::Top => terrasweep_app::camera::ViewMode::TopDown,
-        },
+        view: view_mode(args.view),
         training_frame_period_s: args.train.frame_period,
         train,
     })?;
     Ok(())
+}
+
+fn view_mode(view: ViewArg) -> terrasweep_app::camera::ViewMode {
+    match view {
+        ViewArg::ThreeD => terrasweep_app::camera::ViewMode::Perspective,
+        ViewArg::Top => terrasweep_app::camera::ViewMode::TopDown,
+    }
 }
 
 /// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
@@ -119,7 +123,7 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         record: None,
         speed: args.speed,
         start_at_s: 100.0,
-        view: terrasweep_app::camera::ViewMode::Perspective,
+        view: view_mode(args.view),
         training_frame_period_s: args.train.frame_period,
         train,
     })?;

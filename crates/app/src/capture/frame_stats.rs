@@ -16,6 +16,8 @@ pub struct RunData {
     /// Why the app exited with an error, for the command line to print.
     pub failure: Option<String>,
     pub stats: Option<FrameStats>,
+    /// Where the scene lay in the last frame.
+    pub layout: Option<crate::camera::ViewLayout>,
 }
 
 /// Frame times and simulated time, for `terrasweep bench app`.
@@ -67,6 +69,7 @@ impl FrameStats {
                 0.0
             },
             peak_rss_mib: peak_rss_mib(),
+            layout: None,
         }
     }
 }
@@ -85,6 +88,7 @@ pub(super) fn count_frame(
     speed: Res<SimSpeed>,
     mission: Res<LiveMission>,
     record: Res<RunRecord>,
+    layout: Option<Res<crate::camera::CurrentLayout>>,
     mut last_frame: Local<Option<std::time::Instant>>,
 ) {
     let now = std::time::Instant::now();
@@ -93,6 +97,9 @@ pub(super) fn count_frame(
     let Ok(mut data) = record.0.lock() else {
         return;
     };
+    if let Some(layout) = layout.and_then(|l| l.0) {
+        data.layout = Some(layout);
+    }
     let Some(stats) = data.stats.as_mut() else {
         return;
     };

@@ -22,7 +22,7 @@ mod training_panel;
 pub use training_panel::TrainingForm;
 
 use crate::UAV_COLOURS;
-use crate::camera::ViewShift;
+use crate::camera::FreeView;
 use bevy::diagnostic::FrameTimeDiagnosticsPlugin;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
@@ -77,18 +77,24 @@ fn open_root_ui(mut contexts: EguiContexts, mut root: ResMut<RootUi>) -> Result 
     Ok(())
 }
 
-/// The scene centres in what the panels leave free. Closes the root `Ui`: the panels are done.
-fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut shift: ResMut<ViewShift>) {
+/// The scene centres in, and fits, what the panels leave free. Closes the root `Ui`: the
+/// panels are done.
+fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut view: ResMut<FreeView>) {
     let Some(root) = root.0.take() else {
         return;
     };
     let full = root.ctx().viewport_rect();
     let free = root.available_rect_before_wrap();
-    if full.height() > 0.0 && free.width() > 0.0 {
+    if full.height() > 0.0 && free.width() > 0.0 && free.height() > 0.0 {
         let d = (free.center() - full.center()) / full.height();
-        let wanted = Vec2::new(d.x, d.y);
-        if shift.0.distance(wanted) > 1e-4 {
-            shift.0 = wanted;
+        let ppp = root.ctx().pixels_per_point();
+        let wanted = FreeView {
+            centre_shift: Vec2::new(d.x, d.y),
+            size: Vec2::new(free.width(), free.height()) / full.height(),
+            rect_px: [free.min.x, free.min.y, free.max.x, free.max.y].map(|v| v * ppp),
+        };
+        if *view != wanted {
+            *view = wanted;
         }
     }
 }

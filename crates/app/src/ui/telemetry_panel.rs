@@ -98,6 +98,15 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
         });
     ui.heading("Episodes (background)");
     let eps = &worker_status.episodes;
+    if eps.is_empty() {
+        // Empty axes say nothing; this says why they would be empty.
+        ui.label(
+            "No background episode has finished yet: the worker flies whole episodes beside \
+             this mission (or trains, from the Training panel), and each one's coverage and \
+             reward appear here.",
+        );
+        return;
+    }
     let per_episode = |f: &dyn Fn(&EpisodeReport) -> Option<f64>| -> PlotPoints<'static> {
         eps.iter()
             .filter_map(|e| f(e).map(|y| [e.index as f64, y]))
