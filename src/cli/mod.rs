@@ -215,6 +215,21 @@ pub struct AppArgs {
     /// The camera's first view: 3d, or top (the top-down map).
     #[arg(long, value_enum, default_value = "3d")]
     pub view: ViewArg,
+    /// A scripted session: `[[step]]` tables of `at_s` (wall seconds after the start) and
+    /// `do` = reward (name, value), elite (name, value), imitate-now, pause-training,
+    /// resume-training, pause, resume, speed (times), reset or pilot (name); see
+    /// scripts/soak-script.toml.
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+    /// Append a row of the app's health to this CSV every --stats-every seconds: frame
+    /// times, the simulator's speed, training episodes, resident memory, open files, threads.
+    #[arg(long, value_name = "FILE.csv")]
+    pub stats: Option<PathBuf>,
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    pub stats_every: f64,
+    /// Quit after this many wall-clock seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub quit_after: Option<f64>,
     #[command(flatten)]
     pub train: AppTrainArgs,
 }
@@ -332,6 +347,10 @@ impl AppArgs {
             speed: 10.0,
             start_at: None,
             view: ViewArg::ThreeD,
+            script: None,
+            stats: None,
+            stats_every: 10.0,
+            quit_after: None,
             train: AppTrainArgs::default(),
         }
     }

@@ -21,6 +21,7 @@ pub mod dialogs;
 pub mod mission;
 pub mod overlays;
 pub mod scene;
+pub mod script;
 pub mod ui;
 pub mod worker;
 
@@ -64,6 +65,8 @@ pub struct AppOptions {
     pub train: Option<worker::training::TrainingRequest>,
     /// While a training runs, a window draws a frame at most this often (seconds).
     pub training_frame_period_s: f64,
+    /// A scripted session: timed actions, health samples, when to quit.
+    pub session: script::Session,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -116,6 +119,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             ui::UiPlugin,
             dialogs::DialogsPlugin,
             capture::CapturePlugin,
+            script::ScriptPlugin(options.session.clone()),
         ));
     if options.render == RenderMode::Window {
         app.insert_resource(worker::training::FramePacing::new(

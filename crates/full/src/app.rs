@@ -79,6 +79,27 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         terrasweep_app::capture::check_ffmpeg()?;
     }
     let train = training_request(&args.train, &mission.scenario)?;
+    anyhow::ensure!(
+        args.stats_every.is_finite() && args.stats_every > 0.0,
+        "--stats-every {} must be a positive number of seconds",
+        args.stats_every
+    );
+    if let Some(q) = args.quit_after {
+        anyhow::ensure!(
+            q.is_finite() && q > 0.0,
+            "--quit-after {q} must be a positive number of seconds"
+        );
+    }
+    let session = terrasweep_app::script::Session {
+        script: match &args.script {
+            Some(path) => terrasweep_app::script::Script::load(path)?.step,
+            None => Vec::new(),
+        },
+        stats: args.stats.clone(),
+        stats_every_s: args.stats_every,
+        quit_after_s: args.quit_after,
+        pilot_of: Some(|name| crate::pilot_of(&name.parse().map_err(anyhow::Error::msg)?)),
+    };
     terrasweep_app::run(AppOptions {
         mission,
         planner,
@@ -92,6 +113,7 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         view: view_mode(args.view),
         training_frame_period_s: args.train.frame_period,
         train,
+        session,
     })?;
     Ok(())
 }
@@ -126,6 +148,7 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         view: view_mode(args.view),
         training_frame_period_s: args.train.frame_period,
         train,
+        session: Default::default(),
     })?;
     if args.json {
         return print_json(&report);
