@@ -72,7 +72,9 @@ impl Script {
         let table: toml::Table = toml::from_str(&text).map_err(|e| not_a_script(e.to_string()))?;
         let steps = table.get("step").and_then(|s| s.as_array());
         for (i, step) in steps.into_iter().flatten().enumerate() {
-            let Some(step) = step.as_table() else { continue };
+            let Some(step) = step.as_table() else {
+                continue;
+            };
             let action = step.get("do").and_then(|d| d.as_str()).unwrap_or_default();
             let takes: &[&str] = match action {
                 "reward" | "elite" => &["name", "value"],
@@ -367,7 +369,10 @@ mod tests {
                 "before",
             ),
             ("[[step]]\nat_s = 1\ndo = \"dance\"", "not a script"),
-            ("[[step]]\nat_s = 1\ndo = \"reset\"\nvalue = 3", "not a script"),
+            (
+                "[[step]]\nat_s = 1\ndo = \"reset\"\nvalue = 3",
+                "not a script",
+            ),
         ] {
             let err = format!("{:#}", script(bad).unwrap_err());
             assert!(err.contains(why), "{bad}: {err}");
