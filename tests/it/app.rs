@@ -60,11 +60,11 @@ fn an_offscreen_snapshot_shows_terrain_heatmap_and_fleet() {
         "--out",
         png.to_str().unwrap(),
         "--size",
-        "800x450",
+        "1280x720",
     ]);
     assert_ran(&out, "the offscreen snapshot");
     let (w, h, px) = pixels(&png);
-    assert_eq!((w, h), (800, 450));
+    assert_eq!((w, h), (1280, 720));
     let distinct: std::collections::HashSet<[u8; 3]> = px.iter().copied().collect();
     assert!(
         distinct.len() > 500,
@@ -220,7 +220,7 @@ fn an_offscreen_snapshot_flies_a_trained_policy_and_shows_its_uavs() {
         "--out",
         png.to_str().unwrap(),
         "--size",
-        "800x450",
+        "1280x720",
     ]);
     assert_ran(&out, "the snapshot with a policy");
     let (_, _, px) = pixels(&png);
