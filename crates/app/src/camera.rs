@@ -1,7 +1,7 @@
 //! The camera: orbit (left drag), pan (right or middle drag), zoom (wheel); a top-down map view
 //! (the paper's Figure 12, `T`) and a 3D view (Figure 13, `V`).
 
-use crate::capture::{OffscreenTarget, SoftwareRendering};
+use crate::capture::{OffscreenTarget, RunRecord, SoftwareRendering, ViewLayout};
 use crate::mission::LiveMission;
 use crate::{LaunchOptions, WorldFrame};
 use bevy::camera::{RenderTarget, ScalingMode};
@@ -34,22 +34,9 @@ impl Default for FreeView {
     }
 }
 
-/// Where the scene lies in the picture: the free part and the terrain's box as drawn, in
-/// physical pixels `[x0, y0, x1, y1]` (`bench app --json` reports the last frame's).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct ViewLayout {
-    pub free_px: [f32; 4],
-    pub terrain_px: [f32; 4],
-}
-
-/// This frame's [`ViewLayout`], once the camera has been placed.
-#[derive(Resource, Debug, Clone, Copy, Default, PartialEq)]
-pub struct CurrentLayout(pub Option<ViewLayout>);
-
 impl Plugin for CameraPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<FreeView>()
-            .init_resource::<CurrentLayout>()
             .add_systems(Startup, spawn_camera)
             .add_systems(
                 Update,
@@ -291,13 +278,14 @@ fn place_camera(
 }
 
 /// Projects the task space's box (its ground square from the lowest to the highest ground,
-/// drawn exaggerated) into the picture, beside the free part, for [`CurrentLayout`].
+/// drawn exaggerated) into the picture, beside the free part, for the run's caller
+/// ([`RunRecord`]'s layout: `bench app --json` reports the last frame's).
 fn measure_layout(
     frame: Res<WorldFrame>,
     mission: Res<LiveMission>,
     free: Res<FreeView>,
     cameras: Query<(&Camera, &Transform)>,
-    mut layout: ResMut<CurrentLayout>,
+    record: Option<Res<RunRecord>>,
 ) {
     let relief = mission.env.terrain().relief_m() as f32 * frame.exaggeration;
     let half = frame.size_m / 2.0;
@@ -328,11 +316,12 @@ fn measure_layout(
     }
     // world_to_viewport is in logical pixels; the free rectangle in physical ones.
     let scale = camera.target_scaling_factor().unwrap_or(1.0);
-    let wanted = Some(ViewLayout {
-        free_px: free.rect_px,
-        terrain_px: rect.map(|v| v * scale),
-    });
-    if layout.0 != wanted {
-        layout.0 = wanted;
+    if let Some(record) = record
+        && let Ok(mut data) = record.0.lock()
+    {
+        data.layout = Some(ViewLayout {
+            free_px: free.rect_px,
+            terrain_px: rect.map(|v| v * scale),
+        });
     }
 }

@@ -91,7 +91,7 @@ pub struct RunReport {
     pub peak_rss_mib: Option<f64>,
     /// Where the scene lay in the last frame: the part the panels leave free and the task
     /// space's box as drawn.
-    pub layout: Option<camera::ViewLayout>,
+    pub layout: Option<capture::ViewLayout>,
 }
 
 /// Builds and runs the app until it exits.

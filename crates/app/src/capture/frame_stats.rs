@@ -16,8 +16,16 @@ pub struct RunData {
     /// Why the app exited with an error, for the command line to print.
     pub failure: Option<String>,
     pub stats: Option<FrameStats>,
-    /// Where the scene lay in the last frame.
-    pub layout: Option<crate::camera::ViewLayout>,
+    /// Where the scene lay in the last frame (the camera measures it).
+    pub layout: Option<ViewLayout>,
+}
+
+/// Where the scene lies in the picture: the part the panels leave free and the task space's
+/// box as drawn, in physical pixels `[x0, y0, x1, y1]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ViewLayout {
+    pub free_px: [f32; 4],
+    pub terrain_px: [f32; 4],
 }
 
 /// Frame times and simulated time, for `terrasweep bench app`.
@@ -88,7 +96,6 @@ pub(super) fn count_frame(
     speed: Res<SimSpeed>,
     mission: Res<LiveMission>,
     record: Res<RunRecord>,
-    layout: Option<Res<crate::camera::CurrentLayout>>,
     mut last_frame: Local<Option<std::time::Instant>>,
 ) {
     let now = std::time::Instant::now();
@@ -97,9 +104,6 @@ pub(super) fn count_frame(
     let Ok(mut data) = record.0.lock() else {
         return;
     };
-    if let Some(layout) = layout.and_then(|l| l.0) {
-        data.layout = Some(layout);
-    }
     let Some(stats) = data.stats.as_mut() else {
         return;
     };

@@ -20,7 +20,7 @@ mod recording;
 mod render_target;
 mod snapshot;
 
-pub use frame_stats::{FrameStats, RunData, RunRecord};
+pub use frame_stats::{FrameStats, RunData, RunRecord, ViewLayout};
 pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{
     AdapterSummary, OffscreenTarget, SoftwareRendering, add_render_plugins, check_display,
