@@ -33,14 +33,15 @@ pub struct PretrainArgs {
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// fa-eimarl; the ablations eimarl (no FEN) and famarl (no elite imitation); the
-    /// baselines matd3, maddpg, masac and mappo.
-    #[arg(long, default_value = "fa-eimarl")]
-    pub algo: String,
+    /// baselines matd3, maddpg, masac and mappo. Without it: the best design's algorithm
+    /// (maddpg) when the preset is `best`, fa-eimarl for any other preset.
+    #[arg(long)]
+    pub algo: Option<String>,
     /// The mission to learn (its terrain becomes each training task space in turn).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// quick, paper, sweep, or a preset file; without it, `best`: the design with the best
-    /// held-out figures measured so far (results/README.md).
+    /// held-out figures measured so far (results/experiments/sweep/README.md).
     #[arg(long, default_value = "best")]
     pub preset: String,
     /// Train this many episodes in all (the preset's number otherwise).

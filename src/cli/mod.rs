@@ -245,6 +245,7 @@ impl Default for AppTrainArgs {
             train_out: None,
             train_seed: 0,
             resume: false,
+            quit_when_trained: false,
             episodes: None,
             frame_period: DEFAULT_TRAINING_FRAME_PERIOD_S,
         }
@@ -281,6 +282,10 @@ pub struct AppTrainArgs {
     /// Continue the run in --train-out from its checkpoint.
     #[arg(long, requires = "train")]
     pub resume: bool,
+    /// Quit once the training has ended (its checkpoint and policy written); a training that
+    /// failed ends the app with its error.
+    #[arg(long, requires = "train")]
+    pub quit_when_trained: bool,
     /// Episodes in all (the preset's number otherwise).
     #[arg(long, requires = "train")]
     pub episodes: Option<u64>,

@@ -1,6 +1,6 @@
-//! A full disk and a read-only folder: training, simulating with a trajectory and exporting
-//! into them end in one clear error, with the previous checkpoint, trajectory and plan intact
-//! and no partial file under a final name. The file systems are tmpfs mounts made by the test,
+//! A full disk and a read-only folder: training, simulating with a trajectory, exporting and
+//! recording into them end in one clear error, with the previous checkpoint, trajectory, plan
+//! and recording intact and no partial file under a final name. The file systems are tmpfs mounts made by the test,
 //! which needs root (CI runs as root); elsewhere it says so and checks nothing.
 
 use crate::common::{Scratch, terrasweep, terrasweep_fails};
@@ -252,4 +252,126 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
             );
         }
     }
+}
+
+/// The frame files of a recording folder, sorted.
+fn frames_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with("frame_"))
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names
+}
+
+fn record(dir: &Path, frames: u32) -> std::process::Output {
+    terrasweep(&[
+        "app",
+        "--render",
+        "offscreen",
+        "--terrain",
+        "flat",
+        "--size",
+        "320x240",
+        "--frames",
+        &frames.to_string(),
+        "--record",
+        dir.to_str().unwrap(),
+    ])
+}
+
+#[test]
+fn a_recording_into_a_full_disk_or_a_read_only_folder_stops_with_one_error() {
+    // A recording that cannot write its next frame stops there with one error line and exit
+    // 1, keeps the frames it wrote (each whole) and leaves no temporary file and no MP4; a
+    // folder that already holds a recording is refused, so the earlier one stays as it was.
+    if !is_root() {
+        eprintln!("skipping: mounting the test's tmpfs needs root (CI runs as root)");
+        return;
+    }
+    let scratch = Scratch::new("full-disk-recording");
+    let (Some(full), Some(ro)) = (
+        Mount::tmpfs(&scratch.path("full"), "4m"),
+        Mount::tmpfs(&scratch.path("ro"), "4m"),
+    ) else {
+        eprintln!("skipping: mount -t tmpfs is refused here");
+        return;
+    };
+    for mount in [&full, &ro] {
+        let out = record(&mount.0.join("earlier"), 3);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    // Room for a few frames (each about 60-100 KB at 320x240), not for 200.
+    full.fill_leaving(400);
+    ro.read_only();
+
+    for (mount, why) in [
+        (&full, &["No space left", "os error 28"][..]),
+        (&ro, &["Read-only file system", "os error 30"][..]),
+    ] {
+        let earlier = mount.0.join("earlier");
+        let before: Vec<(String, Vec<u8>)> = std::fs::read_dir(&earlier)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                let bytes = std::fs::read(e.path()).unwrap();
+                (e.file_name().to_string_lossy().into_owned(), bytes)
+            })
+            .collect();
+        assert!(before.iter().any(|(n, _)| n == "mission.mp4"), "{before:?}");
+
+        // Over the earlier recording: refused before a frame is drawn.
+        let out = record(&earlier, 3);
+        assert_eq!(out.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&out.stderr);
+        one_error_line(&err, &["already holds a recording"]);
+
+        // Into a new folder: stops at the first frame that does not fit.
+        let new = mount.0.join("new");
+        let out = record(&new, 200);
+        assert_eq!(out.status.code(), Some(1), "{out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        one_error_line(&err, why);
+        if new.exists() {
+            let written = frames_in(&new);
+            assert!(written.len() < 200, "{} frames fitted", written.len());
+            for name in &written {
+                let bytes = std::fs::read(new.join(name)).unwrap();
+                assert!(image_is_whole(&bytes), "{name} is cut short");
+            }
+            assert!(
+                !new.join("mission.mp4").exists(),
+                "an MP4 of a broken recording"
+            );
+            assert!(
+                temporary_files(&new).is_empty(),
+                "{:?}",
+                temporary_files(&new)
+            );
+        }
+        for (name, bytes) in &before {
+            assert_eq!(
+                &std::fs::read(earlier.join(name)).unwrap(),
+                bytes,
+                "{name} changed"
+            );
+        }
+    }
+}
+
+/// A PNG that ends with its IEND chunk.
+fn image_is_whole(bytes: &[u8]) -> bool {
+    bytes.starts_with(b"\x89PNG")
+        && bytes.len() > 12
+        && &bytes[bytes.len() - 8..bytes.len() - 4] == b"IEND"
 }

@@ -1,6 +1,6 @@
-//! Crashes: `terrasweep train` killed with SIGKILL at 30 seeded moments, half of them in the
-//! middle of writing a checkpoint, and resumed after each, ends with what a run straight
-//! through has.
+//! Crashes: `terrasweep train`, and the app training in the background, killed with SIGKILL at
+//! 30 seeded moments each, half of them in the middle of writing a checkpoint, and resumed
+//! after each, end with what a run straight through has.
 
 use crate::common::{Scratch, terrasweep};
 use std::path::Path;
@@ -88,18 +88,76 @@ impl Moments {
     }
 }
 
+/// `terrasweep train` into `run`, from its checkpoint if `resume`.
+fn train_args(run: &str, resume: bool) -> Vec<String> {
+    let mut args = vec!["train", "--preset", PRESET, "--out", run];
+    if resume {
+        args.push("--resume");
+    }
+    args.into_iter().map(String::from).collect()
+}
+
+/// The app, offscreen, training into `run` in the background and quitting when it has ended.
+fn app_args(run: &str, resume: bool) -> Vec<String> {
+    let snapshot = format!("{run}.png");
+    let mut args = vec![
+        "app",
+        "--render",
+        "offscreen",
+        "--terrain",
+        "flat",
+        "--size",
+        "160x120",
+        "--out",
+        &snapshot,
+        "--frames",
+        "1000000000",
+        "--train",
+        "--preset",
+        PRESET,
+        "--train-out",
+        run,
+        "--quit-when-trained",
+    ];
+    if resume {
+        args.push("--resume");
+    }
+    args.into_iter().map(String::from).collect()
+}
+
 #[test]
 fn a_training_killed_thirty_times_and_resumed_ends_as_one_run_straight_through() {
     // A run killed (SIGKILL) at any moment, a checkpoint half-written included, and resumed
     // from its last checkpoint ends with the same metrics rows (but for their wall-clock
-    // columns, bit for bit)
-    // and the same policy file as a run straight through; after every kill metrics.csv holds
-    // episodes 1..k once each, each as the straight run wrote it, and the checkpoint and the
-    // policy under their own names are whole files.
-    let scratch = Scratch::new("kills");
+    // columns, bit for bit) and the same policy file as a run straight through; after every
+    // kill metrics.csv holds episodes 1..k once each, each as the straight run wrote it, and
+    // the checkpoint and the policy under their own names are whole files.
+    killed_and_resumed_ends_as_straight_through("kills", train_args, 18);
+}
+
+#[test]
+fn the_apps_training_killed_thirty_times_and_resumed_ends_as_one_run_straight_through() {
+    // The same rule for the app's background training (the app killed with it): every resume
+    // continues as the run straight through, nothing lost, nothing repeated, no file
+    // half-written under its name.
+    killed_and_resumed_ends_as_straight_through("app-kills", app_args, 21);
+}
+
+/// Runs `command` straight through, then killed at 30 seeded moments and resumed until each
+/// run ends, checking what survives each kill.
+fn killed_and_resumed_ends_as_straight_through(
+    name: &str,
+    command: fn(&str, bool) -> Vec<String>,
+    seed: u64,
+) {
+    let scratch = Scratch::new(name);
     let straight = scratch.path("straight");
-    let straight_s = straight.to_str().unwrap();
-    let out = terrasweep(&["train", "--preset", PRESET, "--out", straight_s]);
+    let out = terrasweep(
+        &command(straight.to_str().unwrap(), false)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -108,7 +166,7 @@ fn a_training_killed_thirty_times_and_resumed_ends_as_one_run_straight_through()
     let reference = rows(&straight);
     assert_eq!(reference.len(), EPISODES);
 
-    let mut moments = Moments(18);
+    let mut moments = Moments(seed);
     let (mut kills, mut mid_write, mut starts, mut rounds) = (0, 0, 0, 0);
     // Rounds: a fresh run killed until it finishes; again until 30 kills have landed.
     while kills < KILLS {
@@ -119,16 +177,15 @@ fn a_training_killed_thirty_times_and_resumed_ends_as_one_run_straight_through()
         loop {
             starts += 1;
             assert!(starts < 200, "no end after {starts} starts");
-            let mut args = vec!["train", "--preset", PRESET, "--out", run_s];
-            if checkpoint.is_file() {
-                args.push("--resume");
-            }
+            let args = command(run_s, checkpoint.is_file());
             let rows_before = rows(&run).len();
+            // Its messages go to a file: a pipe nobody reads fills and stalls the process.
+            let log = scratch.path(&format!("start-{starts}.log"));
             let mut child = Command::new(env!("CARGO_BIN_EXE_terrasweep"))
                 .args(&args)
                 .current_dir(env!("CARGO_MANIFEST_DIR"))
                 .stdout(Stdio::null())
-                .stderr(Stdio::piped())
+                .stderr(std::fs::File::create(&log).unwrap())
                 .spawn()
                 .unwrap();
             let temp = run.join(format!(".checkpoint.safetensors.tmp-{}", child.id()));
@@ -139,9 +196,7 @@ fn a_training_killed_thirty_times_and_resumed_ends_as_one_run_straight_through()
             let mut episode_ended: Option<Instant> = None;
             let killed = loop {
                 if let Some(status) = child.try_wait().unwrap() {
-                    let mut err = String::new();
-                    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err)
-                        .unwrap();
+                    let err = std::fs::read_to_string(&log).unwrap_or_default();
                     assert!(status.success(), "start {starts} ({args:?}) failed: {err}");
                     break false;
                 }

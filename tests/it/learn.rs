@@ -429,3 +429,28 @@ fn a_few_thousand_updates_cover_more_than_hold_and_random() {
     let mean = trained.iter().sum::<f64>() / trained.len() as f64;
     assert!(mean > random, "trained {trained:?}, random {random}");
 }
+
+#[test]
+fn train_without_algo_or_preset_trains_the_best_design_measured() {
+    // `terrasweep train --out DIR` alone trains what results/experiments/sweep measured
+    // fastest: the sweep preset with MADDPG; a preset named without an algorithm trains
+    // FA-EIMARL, as it always has.
+    let scratch = Scratch::new("learn-best");
+    for (args, algorithm, preset) in [
+        (&[][..], "maddpg", "sweep"),
+        (&["--preset", TINY][..], "fa-eimarl", "tiny"),
+    ] {
+        let run = scratch.path(algorithm);
+        let run_s = run.to_str().unwrap();
+        let out = terrasweep(&[&["train", "--episodes", "1", "--out", run_s], args].concat());
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let run_json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run_json["algorithm"], algorithm, "{args:?}");
+        assert_eq!(run_json["preset"]["name"], preset, "{args:?}");
+    }
+}

@@ -231,6 +231,39 @@ impl Files {
         });
     }
 
+    /// Writes the scenario to `path` in the background, atomically: a full disk or a folder
+    /// that cannot be written is an error shown in the UI, and the file there stays as it was.
+    pub fn save_scenario(&mut self, scenario: Scenario, path: PathBuf) {
+        self.spawn(async move {
+            // A scenario TOML cannot hold is reported and the old file stays.
+            let text = match scenario.to_toml() {
+                Ok(text) => text,
+                Err(e) => return Outcome::Failed(e.to_string()),
+            };
+            match terrasweep_core::io::write_atomically(&path, text.as_bytes()) {
+                Ok(()) => Outcome::Done(format!("saved {}", path.display())),
+                Err(e) => Outcome::Failed(format!("cannot write {}: {e}", path.display())),
+            }
+        });
+    }
+
+    /// Exports the flight to `path` in the background (the export writes atomically too).
+    pub fn export(&mut self, format: ExportFormat, trajectory: Trajectory, path: PathBuf) {
+        self.spawn(async move {
+            match export::export(&trajectory, format, &path) {
+                Ok(paths) => Outcome::Done(format!(
+                    "exported {}",
+                    paths
+                        .iter()
+                        .map(|p| p.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )),
+                Err(e) => Outcome::Failed(e.to_string()),
+            }
+        });
+    }
+
     fn load_scenario_file(&mut self, path: PathBuf) {
         self.spawn(async move {
             let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -271,30 +304,8 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                 Purpose::OpenScenario => files.load_scenario_file(path),
                 Purpose::OpenPolicy => files.load_policy(path),
                 Purpose::TrainingFolder => files.training_folder = Some(path),
-                Purpose::SaveScenario(scenario) => files.spawn(async move {
-                    // A scenario TOML cannot hold is reported and the old file stays.
-                    let text = match scenario.to_toml() {
-                        Ok(text) => text,
-                        Err(e) => return Outcome::Failed(e.to_string()),
-                    };
-                    match terrasweep_core::io::write_atomically(&path, text.as_bytes()) {
-                        Ok(()) => Outcome::Done(format!("saved {}", path.display())),
-                        Err(e) => Outcome::Failed(format!("cannot write {}: {e}", path.display())),
-                    }
-                }),
-                Purpose::Export(format, trajectory) => files.spawn(async move {
-                    match export::export(&trajectory, format, &path) {
-                        Ok(paths) => Outcome::Done(format!(
-                            "exported {}",
-                            paths
-                                .iter()
-                                .map(|p| p.display().to_string())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        )),
-                        Err(e) => Outcome::Failed(e.to_string()),
-                    }
-                }),
+                Purpose::SaveScenario(scenario) => files.save_scenario(*scenario, path),
+                Purpose::Export(format, trajectory) => files.export(format, *trajectory, path),
             },
             Outcome::Dem(path, raster) => {
                 let centre = [
@@ -446,6 +457,50 @@ mod tests {
         assert!(error.contains("broken.tif"), "{error}");
         assert_eq!(world.resource::<LiveMission>().generation, generation);
         assert_eq!(world.resource::<LiveMission>().env.terrain().name, "flat");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_scenario_that_cannot_be_written_is_an_error_shown_and_the_app_flies_on() {
+        // Saving where the file system refuses (here a folder that is gone) shows the system's
+        // reason, writes nothing, and the mission keeps flying; saving again where it can
+        // works and says where.
+        let dir = std::env::temp_dir().join(format!("terrasweep-save-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut app = app();
+        let scenario = {
+            let w = app.world();
+            current_scenario(w.resource::<LiveMission>(), w.resource::<RewardSettings>())
+        };
+        let gone = dir.join("unplugged").join("mission.toml");
+        app.world_mut()
+            .resource_mut::<Files>()
+            .save_scenario(scenario.clone(), gone.clone());
+        run_until(&mut app, |w| w.resource::<Files>().error.is_some());
+        let error = app.world().resource::<Files>().error.clone().unwrap();
+        assert!(
+            error.contains("cannot write")
+                && error.contains("mission.toml")
+                && error.contains("os error"),
+            "{error}"
+        );
+        assert!(!dir.join("unplugged").exists());
+        let start_s = app.world().resource::<LiveMission>().env.time_s();
+        app.world_mut()
+            .resource_mut::<Time<Virtual>>()
+            .set_relative_speed(100.0);
+        for _ in 0..20 {
+            app.update();
+        }
+        assert!(app.world().resource::<LiveMission>().env.time_s() > start_s);
+        let here = dir.join("mission.toml");
+        app.world_mut()
+            .resource_mut::<Files>()
+            .save_scenario(scenario, here.clone());
+        run_until(&mut app, |w| w.resource::<Files>().info.is_some());
+        assert!(app.world().resource::<Files>().error.is_none());
+        let saved = Scenario::load(&here).unwrap();
+        assert_eq!(saved.terrain.source, "flat");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -3,10 +3,12 @@
 //! resumed, the mission paused, sped up, reset, another pilot opened — for soak runs and demo
 //! recordings; `--stats FILE` samples the app's health every few seconds into a CSV (frame
 //! times, the simulator's speed, training episodes, resident memory, open files, threads);
-//! `--quit-after SECONDS` ends the session.
+//! `--quit-after SECONDS` ends the session, and `--quit-when-trained` ends it with the training
+//! (with the training's error when it failed).
 
+use crate::capture::RunRecord;
 use crate::mission::{LiveMission, MissionCommand, RewardSettings, SimSpeed};
-use crate::worker::training::{TrainingCommand, TrainingStatus};
+use crate::worker::training::{TrainingCommand, TrainingPhase, TrainingStatus};
 use bevy::prelude::*;
 use serde::Deserialize;
 use std::io::Write;
@@ -137,6 +139,8 @@ pub struct Session {
     pub stats: Option<PathBuf>,
     pub stats_every_s: f64,
     pub quit_after_s: Option<f64>,
+    /// Quit once the background training has ended.
+    pub quit_when_trained: bool,
     /// How a `policy:DIR` pilot is opened (the command line's parser: the app cannot tell a
     /// planner from a folder by itself).
     pub pilot_of: Option<fn(&str) -> anyhow::Result<PilotChoice>>,
@@ -172,6 +176,8 @@ fn run_script(
     mut training: MessageWriter<TrainingCommand>,
     mut mission: MessageWriter<MissionCommand>,
     mut exit: MessageWriter<AppExit>,
+    trained: Option<Res<TrainingStatus>>,
+    record: Option<Res<RunRecord>>,
 ) {
     let started = *state.started.get_or_insert_with(std::time::Instant::now);
     let now_s = started.elapsed().as_secs_f64();
@@ -228,6 +234,23 @@ fn run_script(
     }
     if session.quit_after_s.is_some_and(|q| now_s >= q) {
         exit.write(AppExit::Success);
+    }
+    if let Some(status) =
+        trained.filter(|t| session.quit_when_trained && t.phase == TrainingPhase::Ended)
+    {
+        match status.failure() {
+            Some(why) => {
+                if let Some(record) = record
+                    && let Ok(mut data) = record.0.lock()
+                {
+                    data.failure = Some(format!("the training failed: {why}"));
+                }
+                exit.write(AppExit::error());
+            }
+            None => {
+                exit.write(AppExit::Success);
+            }
+        }
     }
 }
 

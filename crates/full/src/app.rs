@@ -98,6 +98,7 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         stats: args.stats.clone(),
         stats_every_s: args.stats_every,
         quit_after_s: args.quit_after,
+        quit_when_trained: args.train.quit_when_trained,
         pilot_of: Some(|name| crate::pilot_of(&name.parse().map_err(anyhow::Error::msg)?)),
     };
     terrasweep_app::run(AppOptions {

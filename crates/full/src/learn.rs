@@ -129,7 +129,11 @@ fn catch_interrupts() {
 }
 
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
-    let algorithm = algorithm_of(&args.algo)?;
+    let algorithm = match &args.algo {
+        Some(name) => algorithm_of(name)?,
+        None if args.preset == "best" => terrasweep_learn::preset::BEST_ALGORITHM,
+        None => Algorithm::FaEimarl,
+    };
     let preset = Preset::named(&args.preset)?;
     let episodes = args.episodes.unwrap_or(preset.episodes);
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");

@@ -114,6 +114,13 @@ impl Policy {
         Ok(())
     }
 
+    /// The description a policy file in `dir` gives of itself (without keeping its tensors);
+    /// None where there is none or it does not read.
+    pub fn read_meta(dir: &Path) -> Option<PolicyMeta> {
+        let (_, meta) = checkpoint::load(&dir.join(FILE)).ok()?;
+        serde_json::from_value(meta).ok()
+    }
+
     /// A policy from a learner's actors and FEN, as they are now (for benchmarks).
     pub fn from_parts(
         meta: PolicyMeta,

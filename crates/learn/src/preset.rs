@@ -3,7 +3,7 @@
 //! experiment's configuration, above the learners' (as BenchMARL keeps experiment, algorithm
 //! and model configurations apart).
 
-use crate::config::LearnerConfig;
+use crate::config::{Algorithm, LearnerConfig};
 use crate::dqpn::DqpnConfig;
 use crate::elite::EliteConfig;
 use crate::fen::FenConfig;
@@ -62,9 +62,15 @@ pub const PAPER: &str = include_str!("../../../presets/paper.toml");
 pub const SWEEP: &str = include_str!("../../../presets/sweep.toml");
 
 /// What `best` names (`terrasweep train` without `--preset`): the design with the best
-/// measured held-out figures on the validation task spaces (results/README.md says which and
-/// by how much).
+/// measured held-out figures on the validation task spaces (results/experiments/sweep/README.md
+/// says which and by how much).
 pub const BEST: &str = "sweep";
+
+/// The algorithm `best` trains when none is asked for: the fastest on the validation task
+/// spaces under [`BEST`] at the same budget, 5 seeds each (MADDPG 906 s [895, 916] against
+/// FA-EIMARL's 933 s [926, 939]; results/experiments/sweep/table3.md). Any other preset
+/// trains FA-EIMARL unless told otherwise.
+pub const BEST_ALGORITHM: Algorithm = Algorithm::Maddpg;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {

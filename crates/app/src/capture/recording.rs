@@ -1,6 +1,12 @@
 //! Recordings: a screenshot of every frame as a numbered PNG, at a fixed simulated time per
 //! frame, then an MP4 with ffmpeg (`--record` refuses to start without it; the UI's Record
 //! button says so). Started from the command line or the UI.
+//!
+//! What a failure leaves: a folder that already holds a recording is refused, so an earlier
+//! recording is never overwritten; each frame is written atomically, so no half-written PNG
+//! stands under a frame's name; the first frame that cannot be written (a full disk, a folder
+//! made read-only) ends the recording with the frames written so far and no MP4, and that
+//! error is the run's (`--record`: one `error:` line, exit 1) or the UI's (the app goes on).
 
 use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
 use crate::mission::LiveMission;
@@ -23,10 +29,19 @@ pub struct Recording {
     written: Arc<AtomicUsize>,
     pending: Arc<AtomicUsize>,
     errors: Arc<Mutex<Vec<String>>>,
+    /// Started by `--record`: its failure is the run's.
+    from_command_line: bool,
 }
 
 impl Recording {
-    pub fn start(dir: &Path) -> anyhow::Result<Recording> {
+    pub fn start(dir: &Path, from_command_line: bool) -> anyhow::Result<Recording> {
+        if let Some(earlier) = earlier_recording(dir) {
+            anyhow::bail!(
+                "{} already holds a recording ({earlier}): record into another folder, or \
+                 remove that one first",
+                dir.display()
+            );
+        }
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         Ok(Recording {
             dir: dir.to_path_buf(),
@@ -35,6 +50,7 @@ impl Recording {
             written: Arc::new(AtomicUsize::new(0)),
             pending: Arc::new(AtomicUsize::new(0)),
             errors: Arc::new(Mutex::new(Vec::new())),
+            from_command_line,
         })
     }
 
@@ -45,6 +61,21 @@ impl Recording {
     fn busy(&self) -> bool {
         self.pending.load(Ordering::SeqCst) > 0
     }
+
+    /// The first frame that could not be written, and how many could not.
+    fn failure(&self) -> Option<(String, usize)> {
+        let errors = self.errors.lock().unwrap_or_else(|e| e.into_inner());
+        errors.first().map(|first| (first.clone(), errors.len()))
+    }
+}
+
+/// A file of an earlier recording in `dir` (its first frame or its MP4), if there is one.
+fn earlier_recording(dir: &Path) -> Option<String> {
+    std::fs::read_dir(dir).ok()?.flatten().find_map(|entry| {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = name == "mission.mp4" || (name.starts_with("frame_") && name.ends_with(".png"));
+        ours.then_some(name)
+    })
 }
 
 /// Bevy's time advanced by one frame at the recording's frame rate, whatever the frames take:
@@ -65,7 +96,7 @@ pub(super) fn start_scripted_recording(
     let o = &options.0;
     clock.set_relative_speed_f64(o.speed);
     if let Some(dir) = &o.record {
-        match Recording::start(dir) {
+        match Recording::start(dir, true) {
             Ok(r) => capture.recording = Some(r),
             Err(e) => fail(&mut commands, format!("{e:#}")),
         }
@@ -94,7 +125,8 @@ pub(super) fn record_frame(
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_secs())
                     .unwrap_or(0);
-                match Recording::start(Path::new(&format!("terrasweep-recording-{stamp}"))) {
+                let dir = format!("terrasweep-recording-{stamp}");
+                match Recording::start(Path::new(&dir), false) {
                     Ok(r) => {
                         capture.recording = Some(r);
                         *strategy = one_recorded_frame();
@@ -107,9 +139,13 @@ pub(super) fn record_frame(
     let Some(recording) = capture.recording.as_mut() else {
         return;
     };
+    // A frame that could not be written ends the recording: the next would fail the same way.
+    if recording.failure().is_some() {
+        recording.stopping = true;
+    }
     if recording.stopping {
         if !recording.busy() {
-            finish_recording(&mut capture, &mut strategy, options.0.render);
+            finish_recording(&mut commands, &mut capture, &mut strategy, options.0.render);
         }
         return;
     }
@@ -166,38 +202,60 @@ pub(super) fn finish_on_exit(
     options: Res<LaunchOptions>,
     mut capture: ResMut<Capture>,
     mut strategy: ResMut<TimeUpdateStrategy>,
+    mut commands: Commands,
 ) {
     if exits.read().next().is_some() && capture.recording.is_some() {
-        finish_recording(&mut capture, &mut strategy, options.0.render);
+        finish_recording(&mut commands, &mut capture, &mut strategy, options.0.render);
     }
 }
 
-/// Makes the MP4 and leaves a summary for the UI.
-fn finish_recording(capture: &mut Capture, strategy: &mut TimeUpdateStrategy, render: RenderMode) {
+/// Makes the MP4 and leaves a summary for the UI; a recording that lost a frame gets no MP4,
+/// and its error ends a `--record` run.
+fn finish_recording(
+    commands: &mut Commands,
+    capture: &mut Capture,
+    strategy: &mut TimeUpdateStrategy,
+    render: RenderMode,
+) {
     let Some(recording) = capture.recording.take() else {
         return;
     };
-    let mut summary = format!(
+    if render == RenderMode::Window {
+        *strategy = TimeUpdateStrategy::Automatic;
+    }
+    let written = format!(
         "{} frames in {}",
         recording.frames_written(),
         recording.dir.display()
     );
+    if let Some((first, failed)) = recording.failure() {
+        let reason = format!("the recording stopped: {first} ({written} kept, no MP4)");
+        let reason = match failed {
+            1 => reason,
+            n => format!("{reason}; {} more frames in flight failed too", n - 1),
+        };
+        if recording.from_command_line {
+            fail(commands, reason.clone());
+        }
+        capture.last_recording = Some(reason);
+        return;
+    }
+    let mut summary = written;
     match encode_mp4(&recording.dir) {
         Ok(Some(mp4)) => summary.push_str(&format!(", {}", mp4.display())),
         Ok(None) => {
             summary.push_str(" (no MP4: ffmpeg is not on PATH; `bash scripts/setup` installs it)")
         }
+        Err(e) if recording.from_command_line => {
+            fail(
+                commands,
+                format!("the recording's MP4: {e} ({summary} kept)"),
+            );
+            summary.push_str(&format!(" (MP4 failed: {e})"));
+        }
         Err(e) => summary.push_str(&format!(" (MP4 failed: {e})")),
     }
-    if let Ok(errors) = recording.errors.lock()
-        && let Some(first) = errors.first()
-    {
-        summary.push_str(&format!("; {} frames failed: {first}", errors.len()));
-    }
     capture.last_recording = Some(summary);
-    if render == RenderMode::Window {
-        *strategy = TimeUpdateStrategy::Automatic;
-    }
 }
 
 /// Joins the recording's PNGs into `mission.mp4` with ffmpeg, when ffmpeg is on PATH.
@@ -209,11 +267,12 @@ fn encode_mp4(dir: &Path) -> Result<Option<PathBuf>, String> {
     let tmp = dir.join(".mission.tmp.mp4");
     let input = dir.join("frame_%05d.png");
     // H.264 where ffmpeg has it, MPEG-4 Part 2 otherwise; even dimensions either way.
+    let mut why = String::new();
     for codec in [
         &["-c:v", "libx264", "-pix_fmt", "yuv420p"][..],
         &["-c:v", "mpeg4", "-q:v", "3"][..],
     ] {
-        let status = std::process::Command::new(&ffmpeg)
+        let run = std::process::Command::new(&ffmpeg)
             .args(["-y", "-loglevel", "error", "-framerate"])
             .arg(format!("{RECORDING_FPS}"))
             .arg("-i")
@@ -222,16 +281,24 @@ fn encode_mp4(dir: &Path) -> Result<Option<PathBuf>, String> {
             .args(codec)
             .args(["-f", "mp4"])
             .arg(&tmp)
-            .status()
+            .output()
             .map_err(|e| format!("cannot run ffmpeg: {e}"))?;
-        if status.success() {
+        if run.status.success() {
             std::fs::rename(&tmp, &out)
                 .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
             return Ok(Some(out));
         }
+        // ffmpeg's own last words (a missing encoder, a full disk) say why.
+        why = String::from_utf8_lossy(&run.stderr)
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or("no message")
+            .trim()
+            .to_string();
     }
     let _ = std::fs::remove_file(&tmp);
-    Err("ffmpeg could not encode the frames".into())
+    Err(format!("ffmpeg could not encode the frames: {why}"))
 }
 
 /// The first file called `program` in the PATH's folders.

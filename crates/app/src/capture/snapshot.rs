@@ -87,10 +87,14 @@ pub(super) fn finish_scripted_run(
     };
     // Frames keep coming while pipelines compile; give up waiting after a long while.
     const PATIENCE_FRAMES: u32 = 600;
-    // With --train the snapshot waits for the first episode, so its curves have data.
-    let training_shown = o.train.is_none() || !training.rows.is_empty();
-    if o.train.is_some() && training.rows.is_empty() && training.phase == TrainingPhase::Ended {
-        let why = training.message.clone().unwrap_or_default();
+    // With --train the snapshot waits for the first episode, so its curves have data, or for
+    // the training's end (a resumed run that had already finished trains no episode).
+    let training_shown =
+        o.train.is_none() || !training.rows.is_empty() || training.phase == TrainingPhase::Ended;
+    if o.train.is_some()
+        && training.rows.is_empty()
+        && let Some(why) = training.failure()
+    {
         fail(
             &mut commands,
             format!("the training ended before its first episode: {why}"),

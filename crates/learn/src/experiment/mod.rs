@@ -275,8 +275,7 @@ pub fn run_state(dir: &Path, episodes: u64) -> RunState {
 
 /// A run's policy file's description of itself (without loading its tensors).
 pub fn policy_meta(dir: &Path) -> Option<PolicyMeta> {
-    let (_, meta) = crate::checkpoint::load(&dir.join(crate::policy::FILE)).ok()?;
-    serde_json::from_value(meta).ok()
+    crate::policy::Policy::read_meta(dir)
 }
 
 /// What an experiment trains and builds.

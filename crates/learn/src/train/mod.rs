@@ -880,6 +880,30 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn issue_21_a_run_killed_between_its_checkpoint_and_its_policy_ends_with_its_last_policy() {
+        // The checkpoint is written before the policy: a finished run killed between the two
+        // held its previous policy, and resuming it (nothing left to train) kept that one.
+        let (straight, killed) = (dir("policy-straight"), dir("policy-killed"));
+        train(&straight.0, 3, false);
+        train(&killed.0, 2, false);
+        let older = std::fs::read(killed.0.join(crate::policy::FILE)).unwrap();
+        train(&killed.0, 3, true);
+        // Episode 3's checkpoint written, its policy not: put episode 2's back.
+        std::fs::write(killed.0.join(crate::policy::FILE), &older).unwrap();
+        let resumed = Trainer::new(
+            options(&killed.0, Algorithm::FaEimarl, 3, true),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert!(resumed.is_finished());
+        assert_eq!(
+            std::fs::read(killed.0.join(crate::policy::FILE)).unwrap(),
+            std::fs::read(straight.0.join(crate::policy::FILE)).unwrap(),
+            "the policy is the finished run's"
+        );
+    }
+
+    #[test]
     fn a_checkpoint_round_trip_is_exact() {
         let out = dir("roundtrip");
         train(&out.0, 3, false);

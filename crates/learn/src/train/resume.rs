@@ -5,6 +5,7 @@
 
 use super::Trainer;
 use crate::checkpoint;
+use crate::policy::Policy;
 use std::collections::HashMap;
 use std::path::Path;
 use tch::Tensor;
@@ -126,6 +127,13 @@ impl Trainer {
             let reward: RewardSection = serde_json::from_value(get("reward"))
                 .map_err(|e| fail(format!("its reward: {e}")))?;
             self.set_reward_section(reward);
+        }
+        // The checkpoint is written before the policy, so a run killed between the two holds
+        // a policy older than its checkpoint; a finished run would keep it. Written again from
+        // the restored networks, it is the one a run straight through ends with.
+        let policy_episodes = Policy::read_meta(&self.options.out).map(|m| m.episodes_trained);
+        if policy_episodes != Some(self.episode) {
+            self.save_policy()?;
         }
         Ok(())
     }

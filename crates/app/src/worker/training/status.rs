@@ -64,6 +64,14 @@ impl TrainingStatus {
         )
     }
 
+    /// Why the training failed, once it has ended so (the worker reports it as "error: WHY").
+    pub fn failure(&self) -> Option<&str> {
+        match self.phase {
+            TrainingPhase::Ended => self.message.as_deref()?.strip_prefix("error: "),
+            _ => None,
+        }
+    }
+
     /// Set up and training (paused or not): Pause and Stop apply.
     pub fn is_running(&self) -> bool {
         matches!(self.phase, TrainingPhase::Running | TrainingPhase::Paused)
