@@ -244,6 +244,7 @@ impl Default for AppTrainArgs {
             train_tiles: None,
             train_out: None,
             train_seed: 0,
+            train_scenario: None,
             resume: false,
             quit_when_trained: false,
             episodes: None,
@@ -279,6 +280,10 @@ pub struct AppTrainArgs {
     pub train_out: Option<PathBuf>,
     #[arg(long, default_value_t = 0, requires = "train")]
     pub train_seed: u64,
+    /// The mission the training learns, when it is not the one the app flies (watch 15 UAVs
+    /// while the policy learns the preset's usual mission, say).
+    #[arg(long, value_name = "FILE", requires = "train")]
+    pub train_scenario: Option<PathBuf>,
     /// Continue the run in --train-out from its checkpoint.
     #[arg(long, requires = "train")]
     pub resume: bool,

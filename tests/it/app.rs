@@ -228,6 +228,55 @@ fn an_offscreen_snapshot_flies_a_trained_policy_and_shows_its_uavs() {
 }
 
 #[test]
+fn the_apps_training_learns_the_train_scenario_not_the_mission_on_the_screen() {
+    // With --train-scenario the training learns that mission (here 2 UAVs) while the app flies
+    // its own (4 UAVs over flat terrain); --quit-when-trained ends the app with the training.
+    let dir = Scratch::new("train-scenario");
+    let scenario = dir.path("train.toml");
+    std::fs::write(&scenario, "name = \"two\"\n[fleet]\nuavs = 2\n").unwrap();
+    let run = dir.path("run");
+    let out = app(&[
+        "--render",
+        "offscreen",
+        "--terrain",
+        "flat",
+        "--size",
+        "160x120",
+        "--out",
+        dir.path("shot.png").to_str().unwrap(),
+        "--frames",
+        "1000000000",
+        "--train",
+        "--preset",
+        "tests/data/tiny-preset.toml",
+        "--episodes",
+        "2",
+        "--train-scenario",
+        scenario.to_str().unwrap(),
+        "--train-out",
+        run.to_str().unwrap(),
+        "--quit-when-trained",
+    ]);
+    assert_ran(&out, "the app training its own scenario");
+    let description: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(description["scenario"]["fleet"]["uavs"], 2);
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 3, "{metrics}");
+    let err = terrasweep_fails(&[
+        "app",
+        "--render",
+        "offscreen",
+        "--out",
+        "never.png",
+        "--train",
+        "--train-scenario",
+        dir.path("missing.toml").to_str().unwrap(),
+    ]);
+    assert!(err.contains("missing.toml"), "{err}");
+}
+
+#[test]
 fn an_offscreen_run_with_train_shows_the_training_panel_after_its_first_episode() {
     let dir = Scratch::new("train-snapshot");
     let png = dir.path("shot.png");

@@ -30,6 +30,16 @@ fn training_request(
     if !args.train {
         return Ok(None);
     }
+    let scenario = match &args.train_scenario {
+        Some(path) => {
+            let missions = MissionArgs {
+                scenario: Some(path.clone()),
+                terrain: None,
+            };
+            scenario_from(&missions, |_| {})?.0
+        }
+        None => scenario.clone(),
+    };
     Ok(Some(TrainingRequest {
         algorithm: args.algo.parse().map_err(anyhow::Error::msg)?,
         preset: args.preset.clone(),
@@ -41,7 +51,7 @@ fn training_request(
             .unwrap_or_else(|| TRAINING_DIR.into()),
         resume: args.resume,
         episodes: args.episodes,
-        scenario: scenario.clone(),
+        scenario,
     }))
 }
 
