@@ -84,23 +84,40 @@ fn one_error_line(err: &str, why: &[&str]) {
     );
 }
 
+/// A full and a read-only tmpfs of `size` in a scratch folder of `name`; None (said why) where
+/// mounting needs a root this test does not have or is refused. The mounts go before the
+/// scratch folder (fields drop in order).
+struct Disks {
+    full: Mount,
+    ro: Mount,
+    scratch: Scratch,
+}
+
+fn disks(name: &str, size: &str) -> Option<Disks> {
+    if !is_root() {
+        eprintln!("skipping: mounting the test's tmpfs needs root (CI runs as root)");
+        return None;
+    }
+    let scratch = Scratch::new(name);
+    let (Some(full), Some(ro)) = (
+        Mount::tmpfs(&scratch.path("full"), size),
+        Mount::tmpfs(&scratch.path("ro"), size),
+    ) else {
+        eprintln!("skipping: mount -t tmpfs is refused here");
+        return None;
+    };
+    Some(Disks { full, ro, scratch })
+}
+
 #[test]
 fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
     // Writing into a full file system or a read-only one fails with one error line that says
     // why, exits non-zero, and leaves the previous checkpoint, policy, trajectory and plan as
     // they were, with no temporary file left behind.
-    if !is_root() {
-        eprintln!("skipping: mounting the test's tmpfs needs root (CI runs as root)");
-        return;
-    }
-    let scratch = Scratch::new("full-disk");
-    let (Some(full), Some(ro)) = (
-        Mount::tmpfs(&scratch.path("full"), "2m"),
-        Mount::tmpfs(&scratch.path("ro"), "2m"),
-    ) else {
-        eprintln!("skipping: mount -t tmpfs is refused here");
+    let Some(disks) = disks("full-disk", "2m") else {
         return;
     };
+    let (full, ro, scratch) = (&disks.full, &disks.ro, &disks.scratch);
     let full_disk = ["No space left", "no space", "os error 28"];
     let read_only = ["Read-only file system", "os error 30"];
 
@@ -290,18 +307,10 @@ fn a_recording_into_a_full_disk_or_a_read_only_folder_stops_with_one_error() {
     // A recording that cannot write its next frame stops there with one error line and exit
     // 1, keeps the frames it wrote (each whole) and leaves no temporary file and no MP4; a
     // folder that already holds a recording is refused, so the earlier one stays as it was.
-    if !is_root() {
-        eprintln!("skipping: mounting the test's tmpfs needs root (CI runs as root)");
-        return;
-    }
-    let scratch = Scratch::new("full-disk-recording");
-    let (Some(full), Some(ro)) = (
-        Mount::tmpfs(&scratch.path("full"), "4m"),
-        Mount::tmpfs(&scratch.path("ro"), "4m"),
-    ) else {
-        eprintln!("skipping: mount -t tmpfs is refused here");
+    let Some(disks) = disks("full-disk-recording", "4m") else {
         return;
     };
+    let (full, ro) = (&disks.full, &disks.ro);
     for mount in [&full, &ro] {
         let out = record(&mount.0.join("earlier"), 3);
         assert!(

@@ -6,7 +6,7 @@
 //! `--quit-after SECONDS` ends the session, and `--quit-when-trained` ends it with the training
 //! (with the training's error when it failed).
 
-use crate::capture::RunRecord;
+use crate::capture::{fail, process_status_field};
 use crate::mission::{LiveMission, MissionCommand, RewardSettings, SimSpeed};
 use crate::worker::training::{TrainingCommand, TrainingPhase, TrainingStatus};
 use bevy::prelude::*;
@@ -177,7 +177,7 @@ fn run_script(
     mut mission: MessageWriter<MissionCommand>,
     mut exit: MessageWriter<AppExit>,
     trained: Option<Res<TrainingStatus>>,
-    record: Option<Res<RunRecord>>,
+    mut commands: Commands,
 ) {
     let started = *state.started.get_or_insert_with(std::time::Instant::now);
     let now_s = started.elapsed().as_secs_f64();
@@ -239,14 +239,7 @@ fn run_script(
         trained.filter(|t| session.quit_when_trained && t.phase == TrainingPhase::Ended)
     {
         match status.failure() {
-            Some(why) => {
-                if let Some(record) = record
-                    && let Ok(mut data) = record.0.lock()
-                {
-                    data.failure = Some(format!("the training failed: {why}"));
-                }
-                exit.write(AppExit::error());
-            }
+            Some(why) => fail(&mut commands, format!("the training failed: {why}")),
             None => {
                 exit.write(AppExit::Success);
             }
@@ -286,15 +279,7 @@ fn sample_health(
     };
     let max = frames.iter().copied().fold(0.0, f64::max);
     let slow = frames.iter().filter(|f| **f > 0.5).count();
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let field = |name: &str| -> f64 {
-        status
-            .lines()
-            .find(|l| l.starts_with(name))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(f64::NAN)
-    };
+    let field = |name: &str| process_status_field(name).unwrap_or(f64::NAN);
     let open_files = std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count());
     let episodes = training.map_or(0, |t| t.rows.len());
     let row = format!(

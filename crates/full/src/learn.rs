@@ -131,8 +131,7 @@ fn catch_interrupts() {
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let algorithm = match &args.algo {
         Some(name) => algorithm_of(name)?,
-        None if args.preset == "best" => terrasweep_learn::preset::BEST_ALGORITHM,
-        None => Algorithm::FaEimarl,
+        None => terrasweep_learn::preset::default_algorithm(&args.preset),
     };
     let preset = Preset::named(&args.preset)?;
     let episodes = args.episodes.unwrap_or(preset.episodes);

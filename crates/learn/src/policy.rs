@@ -114,8 +114,8 @@ impl Policy {
         Ok(())
     }
 
-    /// The description a policy file in `dir` gives of itself (without keeping its tensors);
-    /// None where there is none or it does not read.
+    /// The description a policy file in `dir` gives of itself (its tensors are read and
+    /// dropped); None where there is none or it does not read.
     pub fn read_meta(dir: &Path) -> Option<PolicyMeta> {
         let (_, meta) = checkpoint::load(&dir.join(FILE)).ok()?;
         serde_json::from_value(meta).ok()

@@ -72,6 +72,16 @@ pub const BEST: &str = "sweep";
 /// trains FA-EIMARL unless told otherwise.
 pub const BEST_ALGORITHM: Algorithm = Algorithm::Maddpg;
 
+/// What a preset named `name` trains when no algorithm is asked for: `best`'s own, FA-EIMARL
+/// for any other.
+pub fn default_algorithm(name: &str) -> Algorithm {
+    if name == "best" {
+        BEST_ALGORITHM
+    } else {
+        Algorithm::FaEimarl
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
     #[error("cannot read the preset {path}: {source}")]

@@ -84,10 +84,14 @@ impl FrameStats {
 
 /// VmHWM from /proc/self/status.
 fn peak_rss_mib() -> Option<f64> {
+    Some(process_status_field("VmHWM:")? / 1024.0)
+}
+
+/// A number field of /proc/self/status (`VmRSS:` and `VmHWM:` in KiB, `Threads:`).
+pub(crate) fn process_status_field(field: &str) -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib / 1024.0)
+    let line = status.lines().find(|l| l.starts_with(field))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Times each frame, and the simulated time it flew.

@@ -20,6 +20,7 @@ mod recording;
 mod render_target;
 mod snapshot;
 
+pub(crate) use frame_stats::process_status_field;
 pub use frame_stats::{FrameStats, RunData, RunRecord, ViewLayout};
 pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{
@@ -77,7 +78,7 @@ pub struct Capture {
 }
 
 /// Ends the run with an error, leaving the reason for the command line to print.
-fn fail(commands: &mut Commands, reason: String) {
+pub(crate) fn fail(commands: &mut Commands, reason: String) {
     commands.queue(move |world: &mut World| {
         if let Some(record) = world.get_resource::<RunRecord>()
             && let Ok(mut data) = record.0.lock()

@@ -15,6 +15,7 @@ use super::{
 };
 use crate::config::Algorithm;
 use crate::metrics::{MetricsRow, read_metrics};
+use crate::policy::Policy;
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -212,7 +213,7 @@ impl<'a> Collector<'a> {
     /// autopilot's safety stop or without it, flown by a fleet of `uavs` (the policy's actors
     /// taken in turn when it has fewer than the fleet).
     fn held_out(&self, run: &RunData, safety_stop: bool, uavs: usize) -> anyhow::Result<EvalCache> {
-        let trained = super::policy_meta(&run.dir).map_or(0, |m| m.episodes_trained);
+        let trained = Policy::read_meta(&run.dir).map_or(0, |m| m.episodes_trained);
         let terrain_key = self.held_out_terrain_key()?;
         let wanted = EvalKey {
             episodes_trained: trained,
@@ -997,7 +998,7 @@ impl<'a> Collector<'a> {
 
     /// Parameters one imitation copies: one actor's, into every other actor.
     fn copied_parameters(&self, dir: &Path) -> anyhow::Result<usize> {
-        let meta = super::policy_meta(dir).context("the run has no readable policy")?;
+        let meta = Policy::read_meta(dir).context("the run has no readable policy")?;
         let feat = meta.fen.as_ref().map_or(0, |f| f.features);
         let mut sizes = vec![meta.obs_len + feat];
         sizes.extend(&meta.actor_hidden);

@@ -18,7 +18,7 @@ pub mod slurm;
 pub mod stats;
 
 use crate::config::Algorithm;
-use crate::policy::PolicyMeta;
+use crate::policy::Policy;
 use crate::preset::Preset;
 use crate::train::{Round, TrainOptions, Trainer};
 use anyhow::{Context, bail};
@@ -265,17 +265,12 @@ pub enum RunState {
 /// How far the run in `dir` got: its policy (written with every checkpoint) says.
 pub fn run_state(dir: &Path, episodes: u64) -> RunState {
     let checkpoint = dir.join(crate::train::CHECKPOINT);
-    match policy_meta(dir) {
+    match Policy::read_meta(dir) {
         Some(meta) if meta.episodes_trained >= episodes => RunState::Complete,
         Some(meta) if checkpoint.is_file() => RunState::Partial(meta.episodes_trained),
         _ if checkpoint.is_file() => RunState::Partial(0),
         _ => RunState::New,
     }
-}
-
-/// A run's policy file's description of itself (without loading its tensors).
-pub fn policy_meta(dir: &Path) -> Option<PolicyMeta> {
-    crate::policy::Policy::read_meta(dir)
 }
 
 /// What an experiment trains and builds.
