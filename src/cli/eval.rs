@@ -111,8 +111,15 @@ pub fn eval(
         }
         s.control.safety_stop = !args.no_safety_stop;
     })?;
-    // None: the scenario's own terrain, as it says (its DEM relative to it, its centre).
+    // None: the scenario's own terrain, as it says (its DEM relative to it, its centre); an
+    // area places the task space itself.
+    let has_area = !scenario.area.file.trim().is_empty();
+    anyhow::ensure!(
+        !(has_area && args.tiles.is_some()),
+        "--tiles: a survey area places the task space itself; give one or the other"
+    );
     let fuji_tiles = match (&args.mission.terrain, &args.tiles, &args.mission.scenario) {
+        _ if has_area => None,
         (Some(_), _, _) | (None, None, Some(_)) => None,
         (None, Some(tiles), _) => Some(tiles.clone()),
         (None, None, None) => Some(vec![8, 9]),
@@ -245,7 +252,7 @@ fn print_report(report: &EvalReport) {
             println!(
                 "  {:<14} coverage {:.3} (min {:.3}), completion {:.0} s (max {:.0} s, {}/{} \
                  reached M_th), {:.1} kJ per UAV, reward {:.1}, {:.1} redundant, {} near \
-                 events, {} collisions, {} fly-outs",
+                 events, {} collisions, {} fly-outs, {:.0} s in no-fly zones",
                 t.terrain,
                 t.coverage,
                 t.min_coverage,
@@ -258,7 +265,8 @@ fn print_report(report: &EvalReport) {
                 t.redundant_detections,
                 t.near_events,
                 t.collisions,
-                t.flyouts
+                t.flyouts,
+                t.nofly_violations_s
             );
         }
     };

@@ -36,6 +36,30 @@ pub fn scenario_from(
         };
         scenario = scenario.over_terrain(&spec.to_string());
     }
+    // Area files resolve against the scenario's folder here, once, so a scenario handed on
+    // (to a training, a worker) finds them from anywhere; those named on the command line
+    // against the working directory.
+    let absolute = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let area = &mut scenario.area;
+    if !area.file.trim().is_empty() {
+        area.file = absolute(&base_dir.join(&area.file)).display().to_string();
+    }
+    for f in &mut area.no_fly {
+        *f = absolute(&base_dir.join(&*f)).display().to_string();
+    }
+    if let Some(file) = &args.area {
+        area.file = absolute(file).display().to_string();
+    }
+    if !args.no_fly.is_empty() {
+        area.no_fly = args
+            .no_fly
+            .iter()
+            .map(|f| absolute(f).display().to_string())
+            .collect();
+    }
+    if !args.fail.is_empty() {
+        scenario.fleet.failures = args.fail.clone();
+    }
     edit(&mut scenario);
     scenario.validate()?;
     Ok((scenario, base_dir))
@@ -171,8 +195,8 @@ fn print_summary(env: &Env, planner: &PilotChoice, m: &EpisodeMetrics) {
         None => "not reached".into(),
     };
     println!(
-        "  coverage          {:.4} ({} DPs sensed)",
-        m.coverage, m.sensed_plots
+        "  coverage          {:.4} ({} of {} DPs sensed)",
+        m.coverage, m.sensed_plots, m.surveyed_plots
     );
     println!("  completion time   {completion} ({} steps)", m.steps);
     println!("  reward per agent  {:.2}", m.reward_per_agent);
@@ -182,6 +206,13 @@ fn print_summary(env: &Env, planner: &PilotChoice, m: &EpisodeMetrics) {
         "  detections        {} ({} redundant), {} fly-outs, {} near events, {} collisions",
         m.detections, m.redundant, m.flyouts, m.near_events, m.collisions
     );
+    if env.mission().area.has_no_fly_zones() {
+        println!(
+            "  no-fly zones      {:.0} s inside (margin {} m)",
+            m.nofly_violations_s,
+            env.mission().area.margin_m
+        );
+    }
     let c = &m.comm;
     println!(
         "  communication     {} broadcasts sent, {} received; records {} delivered, {} relayed, {} lost",

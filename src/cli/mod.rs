@@ -38,6 +38,8 @@ pub struct Cli {
     pub command: Option<Command>,
 }
 
+// Parsed once per process: boxing the larger commands' arguments would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Open the mission planner in a window, or render it offscreen to a PNG.
@@ -132,6 +134,32 @@ pub struct MissionArgs {
     /// procedural:SEED[:RELIEF_M] or dem:FILE (the centre 2 km x 2 km of FILE).
     #[arg(long, value_name = "SPEC")]
     pub terrain: Option<TerrainSpec>,
+    /// The survey area, overriding the scenario's: a KML, GeoJSON or QGroundControl .plan
+    /// polygon in longitude and latitude over the terrain's DEM (fuji:N or dem:FILE). The task
+    /// space becomes the square about it; only the DPs inside it are surveyed.
+    #[arg(long, value_name = "FILE")]
+    pub area: Option<PathBuf>,
+    /// A file of no-fly zones (same formats; a .plan's geofence exclusions), kept out of by
+    /// `[area] no_fly_margin_m`. Repeat it for several files; replaces the scenario's.
+    #[arg(long = "no-fly", value_name = "FILE")]
+    pub no_fly: Vec<PathBuf>,
+    /// UAV number UAV (0 is the first) is lost SECONDS into the mission: it stops where it
+    /// is, and the others fly on. Repeat it for several; replaces the scenario's failures.
+    #[arg(long = "fail", value_name = "UAV@SECONDS")]
+    pub fail: Vec<terrasweep_core::scenario::Failure>,
+}
+
+impl MissionArgs {
+    /// A scenario file (or the paper's) with nothing overridden.
+    pub fn of_scenario(scenario: Option<PathBuf>) -> MissionArgs {
+        MissionArgs {
+            scenario,
+            terrain: None,
+            area: None,
+            no_fly: Vec::new(),
+            fail: Vec::new(),
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -318,6 +346,14 @@ pub struct ExportArgs {
     pub format: terrasweep_core::export::ExportFormat,
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// The survey area (KML, GeoJSON or .plan): each plan's geofence inclusion polygon, and
+    /// drawn in the KML.
+    #[arg(long, value_name = "FILE")]
+    pub area: Option<PathBuf>,
+    /// No-fly zones (same formats): each plan's geofence exclusion polygons, and drawn in
+    /// the KML. Repeat it for several files.
+    #[arg(long = "no-fly", value_name = "FILE")]
+    pub no_fly: Vec<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -344,10 +380,7 @@ impl AppArgs {
     /// `terrasweep` with no command: the mission planner in a window, on the paper's mission.
     pub fn window() -> AppArgs {
         AppArgs {
-            mission: MissionArgs {
-                scenario: None,
-                terrain: None,
-            },
+            mission: MissionArgs::of_scenario(None),
             planner: PilotName::lawnmower(),
             render: RenderArg::Window,
             out: None,
@@ -533,7 +566,9 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
                 args.trajectory.display()
             )
         })?;
-    for path in terrasweep_core::export::export(&trajectory, args.format, &args.out)? {
+    let outline =
+        terrasweep_core::export::MissionOutline::read(args.area.as_deref(), &args.no_fly)?;
+    for path in terrasweep_core::export::export(&trajectory, args.format, &args.out, &outline)? {
         println!("wrote {}", path.display());
     }
     Ok(())

@@ -8,7 +8,7 @@ use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use terrasweep_core::export::{self, ExportFormat};
+use terrasweep_core::export::{self, ExportFormat, MissionOutline};
 use terrasweep_core::geometry::Point2;
 use terrasweep_core::planner::PilotChoice;
 use terrasweep_core::scenario::Scenario;
@@ -48,7 +48,7 @@ enum Purpose {
     OpenDem,
     OpenScenario,
     SaveScenario(Box<Scenario>),
-    Export(ExportFormat, Box<Trajectory>),
+    Export(ExportFormat, Box<(Trajectory, MissionOutline)>),
     /// A folder `terrasweep train` (or the Training panel) wrote.
     OpenPolicy,
     /// The Training panel's output folder.
@@ -153,8 +153,24 @@ impl Files {
         self.pick(Purpose::SaveScenario(Box::new(scenario)));
     }
 
-    pub fn export_dialog(&mut self, format: ExportFormat, trajectory: Trajectory) {
-        self.pick(Purpose::Export(format, Box::new(trajectory)));
+    /// Picks where to export the flight, with the mission's area and zones as its geofence.
+    pub fn export_dialog(
+        &mut self,
+        format: ExportFormat,
+        trajectory: Trajectory,
+        mission: &Mission,
+    ) {
+        let outline = MissionOutline {
+            area: mission.area.area.iter().map(|p| p.lonlat.clone()).collect(),
+            no_fly: mission
+                .area
+                .no_fly
+                .iter()
+                .map(|p| p.lonlat.clone())
+                .collect(),
+            takes_off: false,
+        };
+        self.pick(Purpose::Export(format, Box::new((trajectory, outline))));
     }
 
     pub fn open_policy_dialog(&mut self) {
@@ -248,9 +264,15 @@ impl Files {
     }
 
     /// Exports the flight to `path` in the background (the export writes atomically too).
-    pub fn export(&mut self, format: ExportFormat, trajectory: Trajectory, path: PathBuf) {
+    pub fn export(
+        &mut self,
+        format: ExportFormat,
+        flight: (Trajectory, MissionOutline),
+        path: PathBuf,
+    ) {
         self.spawn(async move {
-            match export::export(&trajectory, format, &path) {
+            let (trajectory, outline) = flight;
+            match export::export(&trajectory, format, &path, &outline) {
                 Ok(paths) => Outcome::Done(format!(
                     "exported {}",
                     paths

@@ -5,24 +5,18 @@
 //! tolerance from the path through them), and written with absolute altitudes: metres above the
 //! DEM's datum, which for the Fuji DEM is the geoid (AMSL).
 
+use crate::formats::kml::{self, KmlTrack};
+use crate::formats::qgc_plan::{
+    self, MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_TAKEOFF, Plan, PlanItem,
+};
+use crate::formats::{self, FormatError, LonLatPolygon, PolygonRole};
 use crate::geometry::{Point3, distance};
 use crate::trajectory::{GeoPoint, TrackPoint, Trajectory};
-use serde_json::json;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 /// Largest distance a flown point may be from the exported path, metres.
 pub const WAYPOINT_TOLERANCE_M: f64 = 1.0;
-/// MAV_CMD_NAV_WAYPOINT.
-const MAV_CMD_NAV_WAYPOINT: u32 = 16;
-/// MAV_FRAME_GLOBAL: altitude above mean sea level.
-const MAV_FRAME_GLOBAL: u32 = 0;
-/// QGroundControl's AltitudeModeAbsolute.
-const QGC_ALTITUDE_ABSOLUTE: u32 = 2;
-/// QGroundControl's firmware and vehicle codes: PX4, multirotor.
-const QGC_FIRMWARE_PX4: u32 = 12;
-const QGC_VEHICLE_QUADROTOR: u32 = 2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ExportFormat {
@@ -51,6 +45,8 @@ pub enum ExportError {
     NotGeoReferenced,
     #[error("the trajectory is empty")]
     Empty,
+    #[error(transparent)]
+    Polygons(#[from] FormatError),
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -65,12 +61,39 @@ pub struct ExportedFile {
     pub contents: String,
 }
 
+/// What a plan carries beside the tracks: the survey area (the geofence's inclusion), the
+/// no-fly zones (its exclusions) and whether the UAVs take off from the ground and come back
+/// (a takeoff item first, a return item last, the takeoff sites as rally points).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MissionOutline {
+    pub area: Vec<LonLatPolygon>,
+    pub no_fly: Vec<LonLatPolygon>,
+    pub takes_off: bool,
+}
+
+impl MissionOutline {
+    /// The outline of an area file and no-fly files (either may be absent).
+    pub fn read(area: Option<&Path>, no_fly: &[PathBuf]) -> Result<MissionOutline, ExportError> {
+        let mut outline = MissionOutline::default();
+        if let Some(a) = area {
+            outline.area = formats::read_polygons(a, PolygonRole::Area)?;
+        }
+        for f in no_fly {
+            outline
+                .no_fly
+                .extend(formats::read_polygons(f, PolygonRole::NoFly)?);
+        }
+        Ok(outline)
+    }
+}
+
 /// The files a format writes for a trajectory, named after `out`: a `.plan` per UAV
 /// (`out` itself for a single UAV, else `out` with `-uavN` before its extension), or one KML.
 pub fn render(
     trajectory: &Trajectory,
     format: ExportFormat,
     out: &Path,
+    outline: &MissionOutline,
 ) -> Result<Vec<ExportedFile>, ExportError> {
     let tracks: Vec<(usize, Vec<(TrackPoint, GeoPoint)>)> = trajectory
         .tracks
@@ -105,14 +128,26 @@ pub fn render(
                     } else {
                         numbered(out, *uav)
                     },
-                    contents: qgc_plan(w),
+                    contents: qgc_plan(w, outline),
                 })
                 .collect()
         }
-        ExportFormat::Kml => vec![ExportedFile {
-            path: out.to_path_buf(),
-            contents: kml(&waypoints),
-        }],
+        ExportFormat::Kml => {
+            let tracks: Vec<KmlTrack> = waypoints
+                .iter()
+                .map(|(uav, w)| KmlTrack {
+                    uav: *uav,
+                    points: w
+                        .iter()
+                        .map(|(_, g)| [g.lon, g.lat, g.alt_amsl_m])
+                        .collect(),
+                })
+                .collect();
+            vec![ExportedFile {
+                path: out.to_path_buf(),
+                contents: kml::write_mission(&outline.area, &outline.no_fly, &tracks),
+            }]
+        }
     })
 }
 
@@ -121,8 +156,9 @@ pub fn export(
     trajectory: &Trajectory,
     format: ExportFormat,
     out: &Path,
+    outline: &MissionOutline,
 ) -> Result<Vec<PathBuf>, ExportError> {
-    let files = render(trajectory, format, out)?;
+    let files = render(trajectory, format, out, outline)?;
     for f in &files {
         crate::io::write_atomically(&f.path, f.contents.as_bytes()).map_err(|source| {
             ExportError::Write {
@@ -185,76 +221,38 @@ fn distance_to_segment(p: &Point3, a: &Point3, b: &Point3) -> f64 {
     distance(p, &(a + ab * t))
 }
 
-/// A QGroundControl Plan file (format version 1, mission version 2) flying the waypoints at
-/// absolute altitude, with the first point's ground as the planned home.
-fn qgc_plan(waypoints: &[(TrackPoint, GeoPoint)]) -> String {
-    let items: Vec<serde_json::Value> = waypoints
+/// A UAV's QGroundControl plan: its waypoints at absolute altitude (a takeoff item first and
+/// a return item last when the UAV takes off from the ground), the area as the geofence's
+/// inclusion, the zones as its exclusions, the first point's ground as the planned home and,
+/// when it takes off, its rally point.
+fn qgc_plan(waypoints: &[(TrackPoint, GeoPoint)], outline: &MissionOutline) -> String {
+    let mut items: Vec<PlanItem> = waypoints
         .iter()
-        .enumerate()
-        .map(|(k, (_, g))| {
-            json!({
-                "AMSLAltAboveTerrain": null,
-                "Altitude": g.alt_amsl_m,
-                "AltitudeMode": QGC_ALTITUDE_ABSOLUTE,
-                "autoContinue": true,
-                "command": MAV_CMD_NAV_WAYPOINT,
-                "doJumpId": k + 1,
-                "frame": MAV_FRAME_GLOBAL,
-                "params": [0, 0, 0, null, g.lat, g.lon, g.alt_amsl_m],
-                "type": "SimpleItem",
-            })
-        })
+        .map(|(_, g)| PlanItem::waypoint(g.lon, g.lat, g.alt_amsl_m))
         .collect();
     let (first, home) = waypoints[0];
-    let plan = json!({
-        "fileType": "Plan",
-        "geoFence": { "circles": [], "polygons": [], "version": 2 },
-        "groundStation": "QGroundControl",
-        "mission": {
-            "cruiseSpeed": 10,
-            "firmwareType": QGC_FIRMWARE_PX4,
-            "globalPlanAltitudeMode": QGC_ALTITUDE_ABSOLUTE,
-            "hoverSpeed": 5,
-            "items": items,
-            "plannedHomePosition": [home.lat, home.lon, home.alt_amsl_m - first.height_agl_m],
-            "vehicleType": QGC_VEHICLE_QUADROTOR,
-            "version": 2,
-        },
-        "rallyPoints": { "points": [], "version": 2 },
-        "version": 1,
-    });
-    // A JSON value always serialises.
-    serde_json::to_string_pretty(&plan).unwrap_or_default()
-}
-
-/// KML with one absolute-altitude LineString per UAV.
-fn kml(tracks: &[(usize, Vec<(TrackPoint, GeoPoint)>)]) -> String {
-    const COLOURS: [&str; 8] = [
-        "ff3c14dc", "ff00a5ff", "ff32cd32", "ffff901e", "ffd355ba", "ff00d7ff", "ffd0e040",
-        "ff8b008b",
-    ];
-    let mut s = String::from(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n  <name>terrasweep mission</name>\n",
-    );
-    for (uav, _) in tracks {
-        let _ = writeln!(
-            s,
-            "  <Style id=\"uav{uav}\"><LineStyle><color>{}</color><width>3</width></LineStyle></Style>",
-            COLOURS[uav % COLOURS.len()]
-        );
-    }
-    for (uav, points) in tracks {
-        let _ = write!(
-            s,
-            "  <Placemark>\n    <name>UAV {uav}</name>\n    <styleUrl>#uav{uav}</styleUrl>\n    <LineString>\n      <altitudeMode>absolute</altitudeMode>\n      <coordinates>\n"
-        );
-        for (_, g) in points {
-            let _ = writeln!(s, "        {:.8},{:.8},{:.2}", g.lon, g.lat, g.alt_amsl_m);
+    let home = [home.lon, home.lat, home.alt_amsl_m - first.height_agl_m];
+    let mut rally = Vec::new();
+    if outline.takes_off {
+        if let Some(climb) = waypoints.get(1).or(waypoints.first()) {
+            items[0] = PlanItem {
+                command: MAV_CMD_NAV_TAKEOFF,
+                ..PlanItem::waypoint(home[0], home[1], climb.1.alt_amsl_m)
+            };
         }
-        s.push_str("      </coordinates>\n    </LineString>\n  </Placemark>\n");
+        items.push(PlanItem {
+            command: MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            ..PlanItem::waypoint(home[0], home[1], home[2])
+        });
+        rally.push(home);
     }
-    s.push_str("</Document>\n</kml>\n");
-    s
+    qgc_plan::write(&Plan {
+        items,
+        home,
+        inclusion: outline.area.clone(),
+        exclusion: outline.no_fly.clone(),
+        rally,
+    })
 }
 
 #[cfg(test)]

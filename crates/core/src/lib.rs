@@ -2,10 +2,12 @@
 //! export. Plain Rust with no rendering stack and no libtorch; the learners
 //! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
 //!
-//! Its modules are layers: geometry, io, stats, terrain, scenario, sim, trajectory, planner,
-//! export, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
+//! Its modules are layers: geometry, io, stats, formats, terrain, area, scenario, sim,
+//! trajectory, planner, export, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
 
+pub mod area;
 pub mod export;
+pub mod formats;
 pub mod geometry;
 pub mod io;
 pub mod planner;

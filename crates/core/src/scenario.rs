@@ -38,6 +38,7 @@ pub struct Scenario {
     pub reward: RewardSection,
     pub observation: ObservationSection,
     pub control: ControlSection,
+    pub area: AreaSection,
 }
 
 /// `section! { "key" (scenario, this) struct Name { field: Type = default, in range; ... } }`:
@@ -105,6 +106,22 @@ section! {
 }
 
 section! {
+    /// The survey area and the no-fly zones (beyond the paper; `area` in ARCHITECTURE.md).
+    "area" (scenario, this) pub struct AreaSection {
+        /// A KML, GeoJSON or QGroundControl `.plan` polygon (relative to the scenario file):
+        /// the task space becomes the square about it, and only the DPs inside it are
+        /// surveyed. Empty: the whole task space, `terrain.size_m` across.
+        #[serde(skip_serializing_if = "String::is_empty")]
+        pub file: String = String::new();
+        /// Files of no-fly zones, the same formats (a `.plan`'s geofence exclusions).
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        pub no_fly: Vec<String> = Vec::new();
+        /// How far every UAV keeps from a no-fly zone.
+        pub no_fly_margin_m: f64 = 20.0, in 0.0..=1000.0;
+    }
+}
+
+section! {
     "fleet" (scenario, this) pub struct FleetSection {
         pub uavs: usize = 4, in 1.0..=MAX_UAVS as f64;
         /// Seeds the random start positions (and anything else random in a run).
@@ -112,6 +129,37 @@ section! {
         /// Start positions `[x_m, y_m]` (at mid-band) or `[x_m, y_m, height_above_ground_m]`,
         /// one per UAV; empty for seeded-random starts inside the task space at mid-band.
         pub starts: Vec<Vec<f64>> = Vec::new();
+        /// UAVs lost during the mission: each stops where it is at `at_s` (beyond the paper).
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        pub failures: Vec<Failure> = Vec::new();
+    }
+}
+
+/// A UAV lost at a moment of the mission: it stops flying, sensing and sending there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Failure {
+    /// Which UAV (0 is the first).
+    pub uav: usize,
+    /// When, seconds from the mission's start.
+    pub at_s: f64,
+}
+
+impl std::str::FromStr for Failure {
+    type Err = String;
+
+    /// `UAV@SECONDS`, the `--fail` syntax.
+    fn from_str(s: &str) -> Result<Failure, String> {
+        let usage = || format!("{s:?}: expected UAV@SECONDS, e.g. 2@300 (UAV 2 lost 300 s in)");
+        let (uav, at) = s.split_once('@').ok_or_else(usage)?;
+        let uav = uav.trim().parse::<usize>().map_err(|_| usage())?;
+        let at_s = at
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|t| t.is_finite())
+            .ok_or_else(usage)?;
+        Ok(Failure { uav, at_s })
     }
 }
 
@@ -472,6 +520,7 @@ impl Default for Scenario {
             reward: RewardSection::default(),
             observation: ObservationSection::default(),
             control: ControlSection::default(),
+            area: AreaSection::default(),
         }
     }
 }
@@ -637,6 +686,19 @@ impl Scenario {
             }
         }
 
+        for (k, failure) in f.failures.iter().enumerate() {
+            check(
+                &format!("fleet.failures[{k}].uav"),
+                failure.uav as f64,
+                0.0..=(f.uavs as f64 - 1.0),
+            )?;
+            check(
+                &format!("fleet.failures[{k}].at_s"),
+                failure.at_s,
+                0.0..=self.time.end_s,
+            )?;
+        }
+
         let t = &self.time;
         t.check_ranges(self)?;
         for (key, value) in [
@@ -689,6 +751,7 @@ impl Scenario {
             }
         }
         self.control.check_ranges(self)?;
+        self.area.check_ranges(self)?;
         Ok(())
     }
 }

@@ -21,15 +21,20 @@ const CORE_TABLE: &[(&str, &[&str])] = &[
     ("geometry", &[]),
     ("io", &[]),
     ("stats", &[]),
+    ("formats", &["geometry", "io"]),
     ("terrain", &["geometry", "io"]),
+    ("area", &["geometry", "io", "formats", "terrain"]),
     ("scenario", &["geometry", "io", "terrain"]),
-    ("sim", &["geometry", "io", "terrain", "scenario"]),
+    (
+        "sim",
+        &["geometry", "io", "formats", "terrain", "area", "scenario"],
+    ),
     ("trajectory", &["geometry", "scenario", "sim"]),
     (
         "planner",
-        &["geometry", "scenario", "sim", "stats", "trajectory"],
+        &["geometry", "area", "scenario", "sim", "stats", "trajectory"],
     ),
-    ("export", &["geometry", "io", "trajectory"]),
+    ("export", &["geometry", "io", "formats", "trajectory"]),
 ];
 
 type Graph = BTreeMap<String, BTreeSet<String>>;

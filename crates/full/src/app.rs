@@ -32,10 +32,7 @@ fn training_request(
     }
     let scenario = match &args.train_scenario {
         Some(path) => {
-            let missions = MissionArgs {
-                scenario: Some(path.clone()),
-                terrain: None,
-            };
+            let missions = MissionArgs::of_scenario(Some(path.clone()));
             scenario_from(&missions, |_| {})?.0
         }
         None => scenario.clone(),
@@ -139,10 +136,7 @@ fn view_mode(view: ViewArg) -> terrasweep_app::camera::ViewMode {
 /// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
 /// out and the heatmap filling) and reports what it measured.
 pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
-    let missions = MissionArgs {
-        scenario: None,
-        terrain: None,
-    };
+    let missions = MissionArgs::of_scenario(None);
     let mission = load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
     let (default_scenario, _) = scenario_from(&missions, |_| {})?;
     let train = training_request(&args.train, &default_scenario)?;

@@ -137,13 +137,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let episodes = args.episodes.unwrap_or(preset.episodes);
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
     let device = device_of(&args.device)?;
-    let (scenario, _) = scenario_from(
-        &MissionArgs {
-            scenario: args.scenario.clone(),
-            terrain: None,
-        },
-        |_| {},
-    )?;
+    let (scenario, _) = scenario_from(&MissionArgs::of_scenario(args.scenario.clone()), |_| {})?;
     let options = TrainOptions {
         algorithm,
         preset,

@@ -476,7 +476,7 @@ fn output_ui(
             });
             if ui.button("Export the flown mission…").clicked() {
                 let t = mission.trajectory.clone();
-                files.export_dialog(state.export_format, t);
+                files.export_dialog(state.export_format, t, mission.env.mission());
             }
             let recording = capture
                 .recording

@@ -48,6 +48,9 @@ pub struct EvalSummary {
     #[serde(default)]
     pub near_events: u64,
     pub collisions: u64,
+    /// Seconds UAVs spent inside no-fly zones, all episodes together.
+    #[serde(default)]
+    pub nofly_violations_s: f64,
     /// Mean per episode: detection records that reached the base station (directly or
     /// relayed), and those lost.
     #[serde(default)]
@@ -96,6 +99,7 @@ impl EvalSummary {
             flyouts: runs.iter().map(|r| r.metrics.flyouts).sum(),
             near_events: runs.iter().map(|r| r.metrics.near_events).sum(),
             collisions: runs.iter().map(|r| r.metrics.collisions).sum(),
+            nofly_violations_s: runs.iter().map(|r| r.metrics.nofly_violations_s).sum(),
             records_delivered: mean(&|m| {
                 (m.comm.records_delivered + m.comm.records_relayed) as f64
             }),

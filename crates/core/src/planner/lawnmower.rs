@@ -20,6 +20,7 @@
 //! limit (a backward pass over the feasible bands), as close to the wanted height as that allows;
 //! where even that cannot work it slows down, so it never leaves R^3.
 
+use crate::area::Airspace;
 use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::planner::Pilot;
 use crate::sim::Env;
@@ -36,6 +37,8 @@ const ARRIVED_M: f64 = 0.5;
 #[derive(Debug, Clone, Default)]
 pub struct Lawnmower {
     routes: Vec<VecDeque<[usize; 2]>>,
+    /// Which UAVs were flying when the routes were planned.
+    flying: Vec<bool>,
     /// Per DP (row-major), the height above its centre's ground that sees it best.
     detection_height_m: Vec<f64>,
 }
@@ -201,68 +204,85 @@ fn perfect_matching(cost: &[Vec<f64>], bound: f64) -> Option<Vec<usize>> {
     Some(assignment)
 }
 
+/// Routes that cover the DPs `wanted` marks (row-major) with the UAVs `fleet` names (every
+/// other UAV gets an empty route): the snake through them, in lanes east-west or north-south,
+/// whichever lets the fleet finish sooner, cut into equal runs, each UAV given the run and
+/// entry that let the slowest finish soonest.
+fn plan_routes(env: &Env, wanted: &[bool], fleet: &[usize]) -> Vec<VecDeque<[usize; 2]>> {
+    let plots = env.plot_grid();
+    let n = plots.per_side();
+    let speed = env.scenario().flight.max_speed_horizontal_mps;
+    let airspace = &env.mission().area.airspace;
+    let whole = wanted.iter().all(|&w| w);
+    // Flight times: each horizontal velocity component is limited on its own; round the
+    // no-fly zones' keep-outs where the straight line crosses one.
+    let flight_s = |a: Point2, b: Point2| path_time_s(airspace, a, b, speed);
+    let transit_s = |from: Point3, plot: [usize; 2]| flight_s(from.xy(), plots.centre_m(plot));
+    let leg_s = |a: [usize; 2], b: [usize; 2]| flight_s(plots.centre_m(a), plots.centre_m(b));
+    let plan = |north_south: bool| {
+        let to_plot = |p: [usize; 2]| if north_south { [p[1], p[0]] } else { p };
+        let order: Vec<[usize; 2]> = snake(n)
+            .into_iter()
+            .filter(|&p| wanted[plots.index(to_plot(p))])
+            .collect();
+        let ways: Vec<Vec<Vec<[usize; 2]>>> = split(&order, fleet.len())
+            .iter()
+            .map(|run| {
+                // Mirrored runs of whole lanes exist only when every DP is wanted.
+                let ways = if whole {
+                    ways_to_fly(run, n)
+                } else {
+                    vec![run.clone(), run.iter().rev().copied().collect()]
+                };
+                ways.into_iter()
+                    .map(|way| way.into_iter().map(to_plot).collect())
+                    .collect()
+            })
+            .collect();
+        let quickest = |from: Point3, r: usize| quickest_entry(&ways[r], from, transit_s, leg_s);
+        let position = |i: usize| env.uavs()[fleet[i]].position_m;
+        let cost: Vec<Vec<f64>> = (0..fleet.len())
+            .map(|i| {
+                (0..ways.len())
+                    .map(|r| quickest(position(i), r).0)
+                    .collect()
+            })
+            .collect();
+        let assignment = bottleneck_assignment(&cost);
+        let times: Vec<f64> = (0..cost.len()).map(|i| cost[i][assignment[i]]).collect();
+        let score = (
+            times.iter().copied().fold(0.0, f64::max),
+            times.iter().sum::<f64>(),
+        );
+        let mut routes = vec![VecDeque::new(); env.uav_count()];
+        for (i, &r) in assignment.iter().enumerate() {
+            let (_, way, start) = quickest(position(i), r);
+            routes[fleet[i]] = way[start..]
+                .iter()
+                .chain(way[..start].iter().rev())
+                .copied()
+                .collect();
+        }
+        (score, routes)
+    };
+    if fleet.is_empty() {
+        return vec![VecDeque::new(); env.uav_count()];
+    }
+    let (east_west, north_south) = (plan(false), plan(true));
+    if north_south.0 < east_west.0 {
+        north_south.1
+    } else {
+        east_west.1
+    }
+}
+
 impl Pilot for Lawnmower {
     fn reset(&mut self, env: &Env) {
-        let plots = env.plot_grid();
-        let (n, plot_m) = (plots.per_side(), plots.plot_size_m());
-        let speed = env.scenario().flight.max_speed_horizontal_mps;
-        // Flight times: each horizontal velocity component is limited on its own.
-        let transit_s =
-            |from: Point3, plot: [usize; 2]| (plots.centre_m(plot) - from.xy()).abs().max() / speed;
-        let leg_s = |a: [usize; 2], b: [usize; 2]| {
-            a[0].abs_diff(b[0]).max(a[1].abs_diff(b[1])) as f64 * plot_m / speed
-        };
-        // Lanes east-west or north-south, whichever lets the fleet finish its runs sooner.
-        let plan = |north_south: bool| {
-            let to_plot = |p: [usize; 2]| if north_south { [p[1], p[0]] } else { p };
-            let ways: Vec<Vec<Vec<[usize; 2]>>> = split(&snake(n), env.uav_count())
-                .iter()
-                .map(|run| {
-                    ways_to_fly(run, n)
-                        .into_iter()
-                        .map(|way| way.into_iter().map(to_plot).collect())
-                        .collect()
-                })
-                .collect();
-            let quickest =
-                |from: Point3, r: usize| quickest_entry(&ways[r], from, transit_s, leg_s);
-            let cost: Vec<Vec<f64>> = env
-                .uavs()
-                .iter()
-                .map(|u| {
-                    (0..ways.len())
-                        .map(|r| quickest(u.position_m, r).0)
-                        .collect()
-                })
-                .collect();
-            let assignment = bottleneck_assignment(&cost);
-            let times: Vec<f64> = (0..cost.len()).map(|i| cost[i][assignment[i]]).collect();
-            let score = (
-                times.iter().copied().fold(0.0, f64::max),
-                times.iter().sum::<f64>(),
-            );
-            let routes: Vec<VecDeque<[usize; 2]>> = env
-                .uavs()
-                .iter()
-                .zip(&assignment)
-                .map(|(u, &r)| {
-                    let (_, way, start) = quickest(u.position_m, r);
-                    way[start..]
-                        .iter()
-                        .chain(way[..start].iter().rev())
-                        .copied()
-                        .collect()
-                })
-                .collect();
-            (score, routes)
-        };
-        let (east_west, north_south) = (plan(false), plan(true));
-        let better = if north_south.0 < east_west.0 {
-            north_south
-        } else {
-            east_west
-        };
-        self.routes = better.1;
+        let fleet: Vec<usize> = (0..env.uav_count())
+            .filter(|&i| env.uavs()[i].active)
+            .collect();
+        self.routes = plan_routes(env, env.mission().surveyed_plots(), &fleet);
+        self.flying = env.uavs().iter().map(|u| u.active).collect();
         self.detection_height_m = env.mission().detection_heights_m().to_vec();
     }
 
@@ -273,6 +293,18 @@ impl Pilot for Lawnmower {
         }
         let s = env.scenario();
         let plots = env.plot_grid();
+        // A UAV lost (or out of battery): the survivors share what every route had left, by
+        // the same assignment.
+        let flying: Vec<bool> = env.uavs().iter().map(|u| u.active).collect();
+        if flying != self.flying {
+            let mut wanted = vec![false; plots.count()];
+            for &plot in self.routes.iter().flatten() {
+                wanted[plots.index(plot)] = true;
+            }
+            let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+            self.routes = plan_routes(env, &wanted, &fleet);
+            self.flying = flying;
+        }
         let q_th = s.detection.quality_threshold as f32;
         let just_detected =
             env.step_index() > 0 && env.step_index().is_multiple_of(env.detection_every());
@@ -304,7 +336,7 @@ impl Pilot for Lawnmower {
                     route.push_back(plot);
                 }
             }
-            let targets: Vec<(Point2, f64)> = route
+            let mut targets: Vec<(Point2, f64)> = route
                 .iter()
                 .take(LOOKAHEAD_WAYPOINTS)
                 .map(|&plot| {
@@ -314,8 +346,39 @@ impl Pilot for Lawnmower {
                     )
                 })
                 .collect();
+            // Round the no-fly zones: the path's corners first, at the first DP's height.
+            let airspace = &env.mission().area.airspace;
+            if let Some(&(first, height)) = targets.first()
+                && !airspace.is_empty()
+                && let Some(path) = airspace.path(p.xy(), first)
+            {
+                let corners = path[..path.len() - 1].iter().map(|&c| (c, height));
+                targets = corners.chain(targets).take(LOOKAHEAD_WAYPOINTS).collect();
+            }
             *action = steer(env, p, &targets);
         }
+    }
+}
+
+/// Seconds to fly from `a` to `b` at `speed_mps` (each horizontal component limited on its
+/// own), round the keep-outs where the straight line crosses one.
+fn path_time_s(airspace: &Airspace, a: Point2, b: Point2, speed_mps: f64) -> f64 {
+    let leg = |p: Point2, q: Point2| (q - p).abs().max() / speed_mps;
+    if airspace.is_empty() || airspace.is_clear(a, b) {
+        return leg(a, b);
+    }
+    match airspace.path(a, b) {
+        Some(path) => {
+            let mut at = a;
+            path.iter()
+                .map(|&q| {
+                    let t = leg(at, q);
+                    at = q;
+                    t
+                })
+                .sum()
+        }
+        None => f64::INFINITY,
     }
 }
 

@@ -196,6 +196,17 @@ impl Pilot for RandomPilot {
             }
         }
         actions.copy_from_slice(&self.current[..actions.len()]);
+        // The fence: no step into a no-fly zone's keep-out.
+        let airspace = &env.mission().area.airspace;
+        if !airspace.is_empty() {
+            let s = env.scenario();
+            let reach_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
+            for (a, u) in actions.iter_mut().zip(env.uavs()) {
+                let step = crate::geometry::Vector2::new(a[0], a[1]) * reach_m;
+                let fenced = airspace.fence(u.position_m.xy(), step) / reach_m;
+                (a[0], a[1]) = (fenced.x, fenced.y);
+            }
+        }
     }
 }
 
@@ -295,11 +306,13 @@ mod tests {
                     ("energy_j.3", 60703.10120734325),
                     ("flyouts", 0.0),
                     ("near_events", 0.0),
+                    ("nofly_violations_s", 0.0),
                     ("record_latency_mean_s", 0.0),
                     ("redundant", 7.0),
                     ("reward_per_agent", 1450.0766642058693),
                     ("sensed_plots", 341.0),
                     ("steps", 880.0),
+                    ("surveyed_plots", 400.0),
                 ],
             ),
             (
@@ -320,11 +333,13 @@ mod tests {
                     ("energy_j.3", 102806.0898114228),
                     ("flyouts", 3376.0),
                     ("near_events", 72.0),
+                    ("nofly_violations_s", 0.0),
                     ("record_latency_mean_s", 0.0),
                     ("redundant", 487.0),
                     ("reward_per_agent", -42847.251942914605),
                     ("sensed_plots", 138.0),
                     ("steps", 2000.0),
+                    ("surveyed_plots", 400.0),
                 ],
             ),
             (
@@ -345,11 +360,13 @@ mod tests {
                     ("energy_j.3", 52125.09629864869),
                     ("flyouts", 0.0),
                     ("near_events", 0.0),
+                    ("nofly_violations_s", 0.0),
                     ("record_latency_mean_s", 0.0),
                     ("redundant", 398.0),
                     ("reward_per_agent", -533.6215612840006),
                     ("sensed_plots", 2.0),
                     ("steps", 2000.0),
+                    ("surveyed_plots", 400.0),
                 ],
             ),
         ];

@@ -157,6 +157,10 @@ pub struct Network {
     belief_maps: Vec<f32>,
     /// Sum of each belief map, kept up to date as the maps change.
     belief_sums: Vec<f64>,
+    /// What every UAV knows before the episode (1 over the DPs not surveyed), its sum, and
+    /// how many DPs are surveyed: a belief's coverage is of those.
+    prior_sum: f64,
+    surveyed: usize,
     snapshot: Vec<f32>,
     /// `[i * uavs + j]`: where UAV i last heard UAV j was, and in which step.
     known_positions: Vec<Point3>,
@@ -206,6 +210,8 @@ impl Network {
             retries: comm.retries,
             belief_maps: vec![0.0; uavs * plots],
             belief_sums: vec![0.0; uavs],
+            prior_sum: 0.0,
+            surveyed: plots,
             snapshot: vec![0.0; uavs * plots],
             known_positions: vec![Point3::origin(); uavs * uavs],
             heard_at_step: vec![0; uavs * uavs],
@@ -218,10 +224,16 @@ impl Network {
         }
     }
 
-    /// Back to the start of an episode: empty beliefs, everyone's start position known.
-    pub fn reset(&mut self, nodes: &[Node]) {
-        self.belief_maps.fill(0.0);
-        self.belief_sums.fill(0.0);
+    /// Back to the start of an episode: every belief the prior (0 over a surveyed DP, 1 over
+    /// one outside the area or in a no-fly zone's keep-out, so it looks done), everyone's
+    /// start position known.
+    pub fn reset(&mut self, nodes: &[Node], prior: &[f32]) {
+        for map in self.belief_maps.chunks_exact_mut(self.plots) {
+            map.copy_from_slice(prior);
+        }
+        self.prior_sum = prior.iter().map(|&b| b as f64).sum();
+        self.surveyed = prior.iter().filter(|&&b| b < 1.0).count().max(1);
+        self.belief_sums.fill(self.prior_sum);
         for i in 0..self.uavs {
             for (j, node) in nodes.iter().enumerate() {
                 self.known_positions[i * self.uavs + j] = node.position_m;
@@ -263,9 +275,10 @@ impl Network {
         self.heard_at_step[uav * self.uavs + other]
     }
 
-    /// The mean of a UAV's belief map: the coverage it believes the fleet has reached.
+    /// The mean of a UAV's belief map over the surveyed DPs: the coverage it believes the
+    /// fleet has reached.
     pub fn belief_coverage(&self, uav: usize) -> f64 {
-        self.belief_sums[uav] / self.plots as f64
+        (self.belief_sums[uav] - self.prior_sum) / self.surveyed as f64
     }
 
     /// A UAV's own detection enters its own belief at once.
@@ -532,7 +545,7 @@ mod tests {
         };
         // 1400 m lies on a post line of the collider's grid, where a ray once missed the ridge.
         let nodes = [node(1400.0, 75.0), node(1000.0, 375.0)];
-        net.reset(&nodes);
+        net.reset(&nodes, &vec![0.0; net.plots]);
         let hidden = net.base_link(&ridge, &nodes, 0);
         assert!(!hidden.up, "the hidden UAV: {hidden:?}");
         assert!(

@@ -106,10 +106,13 @@ impl Controller {
             let wanted = inside(centre + Vector2::new(snap(d[0]), snap(d[1])) * plot_m);
             let taken = |q: Point2| {
                 let near = |o: Point2| distance(&o, &q) < separation_m;
-                self.waypoints
-                    .iter()
-                    .enumerate()
-                    .any(|(j, &w)| uavs[j].active && near(w))
+                // A waypoint in a no-fly zone's keep-out is never free.
+                env.mission().area.airspace.in_keep_out(q)
+                    || self
+                        .waypoints
+                        .iter()
+                        .enumerate()
+                        .any(|(j, &w)| uavs[j].active && near(w))
                     || uavs
                         .iter()
                         .enumerate()
@@ -171,7 +174,8 @@ impl Controller {
                 continue;
             };
             let p = uavs[i].position_m.xy();
-            let mut wanted = self.wanted(env, i, d);
+            // The fence: no step into a no-fly zone's keep-out, whatever the decision.
+            let mut wanted = env.mission().area.airspace.fence(p, self.wanted(env, i, d));
             if self.assisted() && self.collision_stops {
                 let end = p + wanted;
                 let near = |q: Point2| distance(&q, &end) < separation_m;
@@ -223,7 +227,15 @@ impl Controller {
         let wanted = match self.section.horizontal {
             HorizontalControl::Velocity => Vector2::new(d[0], d[1]) * reach_m,
             HorizontalControl::Waypoint => {
-                (self.waypoints[uav] - p).map(|c| c.clamp(-reach_m, reach_m))
+                let airspace = &env.mission().area.airspace;
+                if airspace.is_empty() {
+                    (self.waypoints[uav] - p).map(|c| c.clamp(-reach_m, reach_m))
+                } else {
+                    // Round the keep-outs, straight at each corner (a move clamped component
+                    // by component would bend and could cut a corner).
+                    let d = airspace.next_point(p, self.waypoints[uav]) - p;
+                    d * (reach_m / d.abs().max()).min(1.0)
+                }
             }
         };
         if self.assisted() {

@@ -20,8 +20,14 @@ pub struct EpisodeMetrics {
     pub flyouts: u64,
     pub near_events: u64,
     pub collisions: u64,
-    /// DPs with M(DP) >= Q_th.
+    /// Surveyed DPs with M(DP) >= Q_th.
     pub sensed_plots: usize,
+    /// DPs surveyed: inside the area and outside the no-fly zones' margins (all without them).
+    #[serde(default)]
+    pub surveyed_plots: usize,
+    /// Seconds UAVs spent inside no-fly zones, summed over the UAVs.
+    #[serde(default)]
+    pub nofly_violations_s: f64,
     pub comm: CommMetrics,
     /// Mean latency of the records that reached the base station.
     pub record_latency_mean_s: Option<f64>,
@@ -56,6 +62,8 @@ pub(super) struct Counters {
     pub(super) flyouts: u64,
     pub(super) near_events: u64,
     pub(super) collisions: u64,
+    /// UAV-steps ended inside a no-fly zone.
+    pub(super) nofly_steps: u64,
 }
 
 impl Env {
@@ -75,7 +83,14 @@ impl Env {
             flyouts: self.counters.flyouts,
             near_events: self.counters.near_events,
             collisions: self.counters.collisions,
-            sensed_plots: self.visitation.iter().filter(|&&m| m >= q_th).count(),
+            sensed_plots: self
+                .visitation
+                .iter()
+                .zip(self.mission.surveyed_plots())
+                .filter(|&(&m, &surveyed)| surveyed && m >= q_th)
+                .count(),
+            surveyed_plots: self.mission.surveyed_count(),
+            nofly_violations_s: self.counters.nofly_steps as f64 * self.k.step_s,
             comm: CommMetrics {
                 broadcasts_sent: c.broadcasts_sent,
                 broadcasts_received: c.broadcasts_received,

@@ -2,13 +2,14 @@
 //! the scenario flies one. What simulators are built from; built once and shared by every
 //! environment that flies it.
 
+use crate::area::{self, AreaError, SourcedPolygon, SurveyArea};
 use crate::geometry::Point3;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::detection::Detector;
 use crate::sim::dqpn::{DqpnDetector, DqpnError, DqpnModel};
 use crate::sim::plots::PlotGrid;
 use crate::terrain::{TaskTerrain, TerrainError};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 /// Distance from the band's edges kept by a height chosen for detection, metres.
@@ -25,6 +26,8 @@ pub enum MissionError {
     Terrain(#[from] TerrainError),
     #[error(transparent)]
     Dqpn(#[from] DqpnError),
+    #[error(transparent)]
+    Area(#[from] AreaError),
     #[error("the terrain is {terrain_m} m across but terrain.size_m is {scenario_m}")]
     TerrainSize { terrain_m: f64, scenario_m: f64 },
 }
@@ -38,25 +41,76 @@ pub struct Mission {
     pub detector: Detector,
     /// The DQPN and this terrain's DP summaries, when `detection.use_dqpn` is on.
     pub dqpn: Option<Arc<DqpnDetector>>,
+    /// The survey area and the no-fly zones (the whole task space and none without them).
+    pub area: Arc<SurveyArea>,
+    /// Per DP (row-major), whether it is surveyed: inside the area, outside the keep-outs.
+    surveyed: Vec<bool>,
+    surveyed_count: usize,
     /// [`Mission::detection_heights_m`], computed on first use.
     detection_heights_m: OnceLock<Vec<f64>>,
 }
 
+/// The area's and the zones' files a scenario names, resolved against its folder.
+fn area_files(scenario: &Scenario, base_dir: &Path) -> (Option<PathBuf>, Vec<PathBuf>) {
+    let a = &scenario.area;
+    let area = (!a.file.trim().is_empty()).then(|| base_dir.join(&a.file));
+    (area, a.no_fly.iter().map(|f| base_dir.join(f)).collect())
+}
+
 impl Mission {
-    /// Loads the scenario's terrain (and DQPN model); relative paths resolve against
-    /// `base_dir`.
-    pub fn new(scenario: Scenario, base_dir: &Path) -> Result<Mission, MissionError> {
+    /// Loads the scenario's terrain (and DQPN model, area and zones); relative paths resolve
+    /// against `base_dir`. With an area, the task space is the square about it
+    /// (`area::locate`): `terrain.size_m` becomes its side, wherever the terrain's DEM has it.
+    pub fn new(mut scenario: Scenario, base_dir: &Path) -> Result<Mission, MissionError> {
         scenario.validate()?;
         let spec = scenario.terrain_spec()?;
-        let terrain = TaskTerrain::load(&spec, scenario.terrain.size_m, base_dir)?;
-        Self::with_terrain(scenario, Arc::new(terrain), base_dir)
+        let (area_file, zone_files) = area_files(&scenario, base_dir);
+        let (area, zones) = area::read(area_file.as_deref(), &zone_files)?;
+        let terrain = match area.first() {
+            None => TaskTerrain::load(&spec, scenario.terrain.size_m, base_dir)?,
+            Some(first) => {
+                let (centre, side) = area::locate(
+                    &area,
+                    scenario.detection.plot_size_m,
+                    scenario.area.no_fly_margin_m,
+                )?;
+                scenario.terrain.size_m = side;
+                scenario.validate()?;
+                TaskTerrain::load_centred(&spec, centre, side, base_dir).map_err(|e| {
+                    AreaError::Invalid {
+                        path: first.file.clone(),
+                        message: format!(
+                            "the area's {:.1} km task space (lon {:.5}, lat {:.5}) cannot be cut \
+                             from the terrain: {e}",
+                            side / 1000.0,
+                            centre.x,
+                            centre.y
+                        ),
+                    }
+                })?
+            }
+        };
+        Self::build(scenario, Arc::new(terrain), base_dir, area, zones)
     }
 
-    /// The same mission over another, already loaded terrain.
+    /// The same mission over another, already loaded terrain (its area and zones placed on
+    /// it).
     pub fn with_terrain(
         scenario: Scenario,
         terrain: Arc<TaskTerrain>,
         base_dir: &Path,
+    ) -> Result<Mission, MissionError> {
+        let (area_file, zone_files) = area_files(&scenario, base_dir);
+        let (area, zones) = area::read(area_file.as_deref(), &zone_files)?;
+        Self::build(scenario, terrain, base_dir, area, zones)
+    }
+
+    fn build(
+        scenario: Scenario,
+        terrain: Arc<TaskTerrain>,
+        base_dir: &Path,
+        area: Vec<SourcedPolygon>,
+        zones: Vec<SourcedPolygon>,
     ) -> Result<Mission, MissionError> {
         scenario.validate()?;
         if (terrain.size_m - scenario.terrain.size_m).abs() > 1e-9 {
@@ -64,6 +118,50 @@ impl Mission {
                 terrain_m: terrain.size_m,
                 scenario_m: scenario.terrain.size_m,
             });
+        }
+        let (size_m, plot_m) = (scenario.terrain.size_m, scenario.detection.plot_size_m);
+        let survey_area = match (&terrain.georef, area.first().or(zones.first())) {
+            (_, None) => SurveyArea::whole(),
+            (Some(georef), Some(_)) => SurveyArea::new(
+                area,
+                zones,
+                georef,
+                size_m,
+                plot_m,
+                scenario.area.no_fly_margin_m,
+            )?,
+            (None, Some(p)) => {
+                return Err(AreaError::Invalid {
+                    path: p.file.clone(),
+                    message: format!(
+                        "{} is generated terrain, which lies nowhere: polygons in longitude and \
+                         latitude need fuji:N or dem:FILE",
+                        terrain.name
+                    ),
+                }
+                .into());
+            }
+        };
+        let plots = PlotGrid::new(size_m, plot_m);
+        let surveyed: Vec<bool> = plots
+            .plots()
+            .map(|p| survey_area.surveys(plots.centre_m(p)))
+            .collect();
+        let surveyed_count = surveyed.iter().filter(|&&s| s).count();
+        if surveyed_count == 0 {
+            let file = survey_area
+                .area
+                .first()
+                .or(survey_area.no_fly.first())
+                .map(|p| p.file.display().to_string())
+                .unwrap_or_default();
+            return Err(MissionError::Area(AreaError::Invalid {
+                path: file.into(),
+                message:
+                    "no DP centre lies inside the area and outside the no-fly zones' margins: \
+                          there is nothing to survey"
+                        .into(),
+            }));
         }
         let detector = Detector::new(&scenario.detection);
         let dqpn = if scenario.detection.use_dqpn {
@@ -81,8 +179,22 @@ impl Mission {
             terrain,
             detector,
             dqpn,
+            area: Arc::new(survey_area),
+            surveyed,
+            surveyed_count,
             detection_heights_m: OnceLock::new(),
         })
+    }
+
+    /// Per DP (row-major), whether it is surveyed: inside the area and outside every no-fly
+    /// zone's keep-out. Only these count for coverage.
+    pub fn surveyed_plots(&self) -> &[bool] {
+        &self.surveyed
+    }
+
+    /// How many DPs are surveyed.
+    pub fn surveyed_count(&self) -> usize {
+        self.surveyed_count
     }
 
     /// For every DP (row-major), the height above the ground at its centre, among evenly spaced

@@ -59,6 +59,8 @@ pub struct UavState {
     pub last_quality: f64,
     /// SNR of its link to the base station when it last sent a record.
     pub last_base_snr_db: Option<f64>,
+    /// When it was lost (`[fleet] failures`), seconds from the start.
+    pub failed_at_s: Option<f64>,
 }
 
 impl From<&UavState> for Node {
@@ -152,8 +154,12 @@ pub struct Env {
     uavs: Vec<UavState>,
     active: Vec<bool>,
     nodes: Vec<Node>,
+    /// M(DP); 1 from the start over the DPs not surveyed.
     visitation: Vec<f32>,
+    /// The sum of M over the surveyed DPs.
     visitation_sum: f64,
+    /// The visitation map at the start of an episode.
+    prior: Vec<f32>,
     network: Network,
     nearest_m: Vec<f64>,
     previous_nearest_m: Vec<f64>,
@@ -215,6 +221,7 @@ impl Env {
             nodes: Vec::with_capacity(n),
             visitation: vec![0.0; plots],
             visitation_sum: 0.0,
+            prior: Vec::new(),
             network,
             nearest_m: vec![f64::INFINITY; n],
             previous_nearest_m: vec![f64::INFINITY; n],
@@ -275,15 +282,24 @@ impl Env {
         let terrain = &self.mission.terrain;
         let size = s.terrain.size_m;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let airspace = &self.mission.area.airspace;
         self.uavs.clear();
         for i in 0..s.fleet.uavs {
             let (x, y, h) = match s.fleet.starts.get(i) {
                 Some(p) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.band.mid_m())),
-                None => (
-                    rng.random_range(0.0..=size),
-                    rng.random_range(0.0..=size),
-                    self.k.band.mid_m(),
-                ),
+                None => {
+                    // A random start outside the no-fly zones' keep-outs (a bounded number of
+                    // draws: a task space all keep-out keeps the last).
+                    let mut draw = || (rng.random_range(0.0..=size), rng.random_range(0.0..=size));
+                    let mut xy = draw();
+                    for _ in 0..1000 {
+                        if !airspace.in_keep_out(crate::geometry::Point2::new(xy.0, xy.1)) {
+                            break;
+                        }
+                        xy = draw();
+                    }
+                    (xy.0, xy.1, self.k.band.mid_m())
+                }
             };
             let ground = terrain.elevation_m(x, y);
             self.uavs.push(UavState {
@@ -296,6 +312,7 @@ impl Env {
                 detections: 0,
                 last_quality: 0.0,
                 last_base_snr_db: None,
+                failed_at_s: None,
             });
             // Before its first detection a UAV knows the ground right below it.
             self.sensed[i].reset([x as f32, y as f32, ground as f32]);
@@ -306,14 +323,21 @@ impl Env {
         self.active.fill(true);
         self.step = 0;
         self.outcome = StepOutcome::default();
-        self.visitation.fill(0.0);
+        self.prior.clear();
+        self.prior.extend(
+            self.mission
+                .surveyed_plots()
+                .iter()
+                .map(|&surveyed| if surveyed { 0.0 } else { 1.0 }),
+        );
+        self.visitation.copy_from_slice(&self.prior);
         self.visitation_sum = 0.0;
         self.completion_step = None;
         self.ledger.reset();
         self.detections.clear();
         self.counters = Counters::default();
         self.sync_nodes();
-        self.network.reset(&self.nodes);
+        self.network.reset(&self.nodes, &self.prior);
         self.update_nearest();
         for i in 0..self.uavs.len() {
             self.height_dev_m[i] = self.uavs[i].height_agl_m - self.k.band.mid_m();
@@ -339,6 +363,18 @@ impl Env {
         self.step += 1;
         self.network.begin_step(self.step);
         self.ledger.begin_step();
+        let has_zones = mission.area.has_no_fly_zones();
+        // UAVs lost this step stop where they are, before anything else happens.
+        let now_s = self.step as f64 * self.k.step_s;
+        for f in &s.fleet.failures {
+            let u = &mut self.uavs[f.uav];
+            if u.failed_at_s.is_none() && f.at_s <= now_s + 1e-9 {
+                u.failed_at_s = Some(now_s);
+                u.active = false;
+                u.velocity_mps = Vector3::zeros();
+                self.active[f.uav] = false;
+            }
+        }
 
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
@@ -376,6 +412,9 @@ impl Env {
                 .term_m(deviation, self.height_dev_m[i]);
             self.height_dev_m[i] = deviation;
             self.counters.flyouts += moved.clamped as u64;
+            if has_zones && mission.area.in_no_fly_zone(p.xy()) {
+                self.counters.nofly_steps += 1;
+            }
         }
         self.sync_nodes();
 
@@ -440,6 +479,10 @@ impl Env {
             }
             let p = uav.position_m;
             let plot = self.k.plots.plot_at(p.x, p.y);
+            // Nothing is surveyed outside the area or in a no-fly zone's keep-out.
+            if !mission.surveyed_plots()[self.k.plots.index(plot)] {
+                continue;
+            }
             let quality = match &mission.dqpn {
                 Some(dqpn) => dqpn.quality(&self.k.detector, plot, p),
                 None => self.k.detector.quality(terrain, plot, p),
@@ -600,9 +643,9 @@ impl Env {
         &self.visitation
     }
 
-    /// M_V: the mean of the visitation map.
+    /// M_V: the mean of the visitation map over the surveyed DPs.
     pub fn coverage(&self) -> f64 {
-        (self.visitation_sum / self.visitation.len() as f64).min(1.0)
+        (self.visitation_sum / self.mission.surveyed_count().max(1) as f64).min(1.0)
     }
 
     /// Rewards of the last step, one per UAV.

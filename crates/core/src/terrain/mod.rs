@@ -263,6 +263,35 @@ impl TaskTerrain {
         }
     }
 
+    /// The task space of side `size_m` centred on a longitude and latitude, over the DEM a
+    /// spec names (`fuji:N`: the bundled Fuji DEM, wherever on it; `dem:FILE`). Generated
+    /// terrain lies nowhere, so it has no such task space.
+    pub fn load_centred(
+        spec: &TerrainSpec,
+        centre_lonlat: Point2,
+        size_m: f64,
+        base_dir: &Path,
+    ) -> Result<TaskTerrain, TerrainError> {
+        match spec {
+            TerrainSpec::Fuji { .. } => {
+                let raster = fuji::dem()?;
+                let centre = raster.crs.xy_from_lonlat(centre_lonlat)?;
+                Self::from_raster("fuji".into(), raster, centre, size_m)
+            }
+            TerrainSpec::Dem { path, .. } => {
+                let path = base_dir.join(path);
+                let raster = read_dem(&path)?;
+                let centre = raster.crs.xy_from_lonlat(centre_lonlat)?;
+                Self::from_raster(spec.to_string(), &raster, centre, size_m)
+                    .map_err(|e| e.in_file(&path))
+            }
+            other => Err(TerrainError::Invalid(format!(
+                "{other} is generated terrain, which lies nowhere: a place given in longitude \
+                 and latitude needs fuji:N (the bundled Fuji DEM) or dem:FILE"
+            ))),
+        }
+    }
+
     /// A task space of side `size_m` centred on `centre_crs` (the raster's CRS), in the
     /// east-north plane tangent at its centre (see [`georef`]). Voids are filled.
     pub fn from_raster(

@@ -158,6 +158,8 @@ mod tests {
                     near_events: 1,
                     collisions: 0,
                     sensed_plots: 0,
+                    surveyed_plots: 400,
+                    nofly_violations_s: 0.0,
                     comm: CommMetrics {
                         broadcasts_sent: 0,
                         broadcasts_received: 0,

@@ -1,0 +1,138 @@
+//! KML: polygons read (every `Polygon` of a document, in folders and multi-geometries too,
+//! holes included) with the `kml` crate; a mission written for Google Earth and GIS tools: the
+//! survey area, the no-fly zones and each UAV's track at absolute altitude.
+
+use crate::formats::{LonLatPolygon, polygons_of};
+use std::fmt::Write as _;
+
+/// Every polygon in a KML text.
+pub fn read_polygons(text: &str) -> Result<Vec<LonLatPolygon>, String> {
+    let document: ::kml::Kml<f64> = text.parse().map_err(|e| format!("not KML: {e}"))?;
+    let collection = geo::GeometryCollection::<f64>::try_from(document)
+        .map_err(|e| format!("unreadable KML geometry: {e}"))?;
+    Ok(polygons_of(collection))
+}
+
+/// One UAV's track: longitude, latitude and altitude above the DEM's datum, metres.
+pub struct KmlTrack {
+    pub uav: usize,
+    pub points: Vec<[f64; 3]>,
+}
+
+/// The mission as KML: the area (green outline), the no-fly zones (red, filled) and one
+/// absolute-altitude line per UAV.
+pub fn write_mission(
+    area: &[LonLatPolygon],
+    no_fly: &[LonLatPolygon],
+    tracks: &[KmlTrack],
+) -> String {
+    const COLOURS: [&str; 8] = [
+        "ff3c14dc", "ff00a5ff", "ff32cd32", "ffff901e", "ffd355ba", "ff00d7ff", "ffd0e040",
+        "ff8b008b",
+    ];
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\">\n<Document>\n  <name>terrasweep mission</name>\n",
+    );
+    s.push_str("  <Style id=\"area\"><LineStyle><color>ff00ff00</color><width>2</width></LineStyle><PolyStyle><fill>0</fill></PolyStyle></Style>\n");
+    s.push_str("  <Style id=\"nofly\"><LineStyle><color>ff0000ff</color><width>2</width></LineStyle><PolyStyle><color>600000ff</color></PolyStyle></Style>\n");
+    for t in tracks {
+        let _ = writeln!(
+            s,
+            "  <Style id=\"uav{}\"><LineStyle><color>{}</color><width>3</width></LineStyle></Style>",
+            t.uav,
+            COLOURS[t.uav % COLOURS.len()]
+        );
+    }
+    for (k, p) in area.iter().enumerate() {
+        polygon_placemark(&mut s, &format!("Survey area {k}"), "area", p);
+    }
+    for (k, p) in no_fly.iter().enumerate() {
+        polygon_placemark(&mut s, &format!("No-fly zone {k}"), "nofly", p);
+    }
+    for t in tracks {
+        let _ = write!(
+            s,
+            "  <Placemark>\n    <name>UAV {uav}</name>\n    <styleUrl>#uav{uav}</styleUrl>\n    <LineString>\n      <altitudeMode>absolute</altitudeMode>\n      <coordinates>\n",
+            uav = t.uav
+        );
+        for [lon, lat, alt] in &t.points {
+            let _ = writeln!(s, "        {lon:.8},{lat:.8},{alt:.2}");
+        }
+        s.push_str("      </coordinates>\n    </LineString>\n  </Placemark>\n");
+    }
+    s.push_str("</Document>\n</kml>\n");
+    s
+}
+
+fn polygon_placemark(s: &mut String, name: &str, style: &str, p: &LonLatPolygon) {
+    let ring = |s: &mut String, tag: &str, ring: &geo::LineString<f64>| {
+        let _ = write!(s, "      <{tag}><LinearRing><coordinates>");
+        for c in ring.coords() {
+            let _ = write!(s, "{:.8},{:.8} ", c.x, c.y);
+        }
+        let _ = writeln!(s, "</coordinates></LinearRing></{tag}>");
+    };
+    let _ = writeln!(
+        s,
+        "  <Placemark>\n    <name>{name}</name>\n    <styleUrl>#{style}</styleUrl>\n    <Polygon>\n      <tessellate>1</tessellate>"
+    );
+    ring(s, "outerBoundaryIs", p.exterior());
+    for hole in p.interiors() {
+        ring(s, "innerBoundaryIs", hole);
+    }
+    s.push_str("    </Polygon>\n  </Placemark>\n");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use geo::polygon;
+
+    #[test]
+    fn polygons_in_folders_and_multigeometries_are_read_with_their_holes() {
+        let text = r#"<?xml version="1.0" encoding="UTF-8"?>
+<kml xmlns="http://www.opengis.net/kml/2.2"><Document><Folder>
+  <Placemark><name>field</name><Polygon><outerBoundaryIs><LinearRing><coordinates>
+    138.70,35.30,0 138.72,35.30,0 138.72,35.32,0 138.70,35.30,0
+  </coordinates></LinearRing></outerBoundaryIs><innerBoundaryIs><LinearRing><coordinates>
+    138.71,35.305 138.715,35.305 138.715,35.31 138.71,35.305
+  </coordinates></LinearRing></innerBoundaryIs></Polygon></Placemark>
+  <Placemark><MultiGeometry><Point><coordinates>1,1</coordinates></Point>
+    <Polygon><outerBoundaryIs><LinearRing><coordinates>1,1 2,1 2,2 1,1</coordinates></LinearRing></outerBoundaryIs></Polygon>
+  </MultiGeometry></Placemark>
+</Folder></Document></kml>"#;
+        let polygons = read_polygons(text).unwrap();
+        assert_eq!(polygons.len(), 2);
+        assert_eq!(polygons[0].interiors().len(), 1);
+        assert_eq!(polygons[0].exterior().0[2].y, 35.32);
+        assert_eq!(polygons[1].exterior().0[1].x, 2.0);
+        assert!(read_polygons("<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>a,b c,d</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>").is_err());
+    }
+
+    #[test]
+    fn a_written_mission_reads_back_its_area_and_zones() {
+        let area: LonLatPolygon =
+            polygon![(x: 138.7, y: 35.3), (x: 138.71, y: 35.3), (x: 138.71, y: 35.31)];
+        let zone: LonLatPolygon =
+            polygon![(x: 138.702, y: 35.301), (x: 138.703, y: 35.301), (x: 138.703, y: 35.302)];
+        let text = write_mission(
+            std::slice::from_ref(&area),
+            std::slice::from_ref(&zone),
+            &[KmlTrack {
+                uav: 1,
+                points: vec![[138.7, 35.3, 900.0], [138.705, 35.305, 910.0]],
+            }],
+        );
+        let back = read_polygons(&text).unwrap();
+        assert_eq!(back.len(), 2);
+        let close = |a: &LonLatPolygon, b: &LonLatPolygon| {
+            a.exterior()
+                .0
+                .iter()
+                .zip(&b.exterior().0)
+                .all(|(p, q)| (p.x - q.x).abs() < 1e-7 && (p.y - q.y).abs() < 1e-7)
+        };
+        assert!(close(&back[0], &area) && close(&back[1], &zone));
+        assert!(text.contains("138.70500000,35.30500000,910.00"));
+    }
+}

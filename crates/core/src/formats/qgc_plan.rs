@@ -1,0 +1,336 @@
+//! QGroundControl Plan files (`.plan`: format version 1, mission version 2, geofence and rally
+//! points version 2): the mission a UAV flies, its geofence (the survey area as an inclusion
+//! polygon, its holes and the no-fly zones as exclusion polygons) and its rally points (the
+//! takeoff sites); and the polygons an operator drew in QGroundControl read back (a survey
+//! item's polygon, geofence polygons and circles).
+
+use crate::formats::{LonLatPolygon, PolygonRole};
+use serde_json::{Value, json};
+
+/// MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_DELAY.
+pub const MAV_CMD_NAV_WAYPOINT: u32 = 16;
+pub const MAV_CMD_NAV_TAKEOFF: u32 = 22;
+pub const MAV_CMD_NAV_RETURN_TO_LAUNCH: u32 = 20;
+/// MAV_FRAME_GLOBAL: altitude above mean sea level.
+const MAV_FRAME_GLOBAL: u32 = 0;
+/// MAV_FRAME_MISSION, for commands without a position.
+const MAV_FRAME_MISSION: u32 = 2;
+/// QGroundControl's AltitudeModeAbsolute.
+const QGC_ALTITUDE_ABSOLUTE: u32 = 2;
+/// QGroundControl's firmware and vehicle codes: PX4, multirotor.
+const QGC_FIRMWARE_PX4: u32 = 12;
+const QGC_VEHICLE_QUADROTOR: u32 = 2;
+/// Vertices a geofence circle becomes when read as a polygon.
+const CIRCLE_VERTICES: usize = 36;
+
+/// One mission item: a command at a place (latitude, longitude in degrees, altitude above the
+/// datum in metres), or a command without one (return to launch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanItem {
+    pub command: u32,
+    pub lat: f64,
+    pub lon: f64,
+    pub alt_amsl_m: f64,
+}
+
+impl PlanItem {
+    pub fn waypoint(lon: f64, lat: f64, alt_amsl_m: f64) -> PlanItem {
+        PlanItem {
+            command: MAV_CMD_NAV_WAYPOINT,
+            lat,
+            lon,
+            alt_amsl_m,
+        }
+    }
+}
+
+/// Everything one `.plan` file carries.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Plan {
+    pub items: Vec<PlanItem>,
+    /// Planned home: longitude, latitude, altitude above the datum of the ground.
+    pub home: [f64; 3],
+    pub inclusion: Vec<LonLatPolygon>,
+    pub exclusion: Vec<LonLatPolygon>,
+    /// Rally points: longitude, latitude, altitude above the datum.
+    pub rally: Vec<[f64; 3]>,
+}
+
+/// A ring as QGroundControl lists it: `[lat, lon]` pairs, not closed.
+fn ring_json(ring: &geo::LineString<f64>) -> Vec<[f64; 2]> {
+    let mut points: Vec<[f64; 2]> = ring.coords().map(|c| [c.y, c.x]).collect();
+    if points.len() > 1 && points.first() == points.last() {
+        points.pop();
+    }
+    points
+}
+
+/// The plan as QGroundControl writes it.
+pub fn write(plan: &Plan) -> String {
+    let items: Vec<Value> = plan
+        .items
+        .iter()
+        .enumerate()
+        .map(|(k, item)| {
+            let placed = item.command != MAV_CMD_NAV_RETURN_TO_LAUNCH;
+            json!({
+                "AMSLAltAboveTerrain": null,
+                "Altitude": if placed { item.alt_amsl_m } else { 0.0 },
+                "AltitudeMode": QGC_ALTITUDE_ABSOLUTE,
+                "autoContinue": true,
+                "command": item.command,
+                "doJumpId": k + 1,
+                "frame": if placed { MAV_FRAME_GLOBAL } else { MAV_FRAME_MISSION },
+                "params": if placed {
+                    json!([0, 0, 0, null, item.lat, item.lon, item.alt_amsl_m])
+                } else {
+                    json!([0, 0, 0, 0, 0, 0, 0])
+                },
+                "type": "SimpleItem",
+            })
+        })
+        .collect();
+    let mut fences: Vec<Value> = Vec::new();
+    for p in &plan.inclusion {
+        fences.push(json!({ "inclusion": true, "polygon": ring_json(p.exterior()), "version": 1 }));
+        // A QGroundControl fence polygon has no holes: each hole is an exclusion of its own.
+        for hole in p.interiors() {
+            fences.push(json!({ "inclusion": false, "polygon": ring_json(hole), "version": 1 }));
+        }
+    }
+    for p in &plan.exclusion {
+        fences
+            .push(json!({ "inclusion": false, "polygon": ring_json(p.exterior()), "version": 1 }));
+    }
+    let rally: Vec<[f64; 3]> = plan
+        .rally
+        .iter()
+        .map(|&[lon, lat, alt]| [lat, lon, alt])
+        .collect();
+    let [home_lon, home_lat, home_alt] = plan.home;
+    let document = json!({
+        "fileType": "Plan",
+        "geoFence": { "circles": [], "polygons": fences, "version": 2 },
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": 10,
+            "firmwareType": QGC_FIRMWARE_PX4,
+            "globalPlanAltitudeMode": QGC_ALTITUDE_ABSOLUTE,
+            "hoverSpeed": 5,
+            "items": items,
+            "plannedHomePosition": [home_lat, home_lon, home_alt],
+            "vehicleType": QGC_VEHICLE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": { "points": rally, "version": 2 },
+        "version": 1,
+    });
+    // A JSON value always serialises.
+    serde_json::to_string_pretty(&document).unwrap_or_default()
+}
+
+/// A `[[lat, lon], ...]` list as a closed polygon.
+fn polygon_from_json(value: &Value, what: &str) -> Result<LonLatPolygon, String> {
+    let points = value
+        .as_array()
+        .ok_or_else(|| format!("{what} is not a list of [lat, lon] points"))?;
+    let mut coords = Vec::with_capacity(points.len() + 1);
+    for (k, p) in points.iter().enumerate() {
+        let pair = p.as_array().filter(|a| a.len() >= 2);
+        let (lat, lon) = match pair.map(|a| (a[0].as_f64(), a[1].as_f64())) {
+            Some((Some(lat), Some(lon))) => (lat, lon),
+            _ => {
+                return Err(format!(
+                    "{what}, point {k}: not a [lat, lon] pair of numbers"
+                ));
+            }
+        };
+        coords.push(geo::coord! { x: lon, y: lat });
+    }
+    Ok(geo::Polygon::new(geo::LineString::new(coords), vec![]))
+}
+
+/// A geofence circle (centre `[lat, lon]`, radius in metres) as a polygon of
+/// [`CIRCLE_VERTICES`] vertices on the sphere's local tangent (metres per degree at its
+/// latitude), circumscribing the circle.
+fn circle_polygon(centre: &Value, radius: &Value, what: &str) -> Result<LonLatPolygon, String> {
+    let c = centre.as_array().filter(|a| a.len() >= 2);
+    let (Some((Some(lat), Some(lon))), Some(r)) =
+        (c.map(|a| (a[0].as_f64(), a[1].as_f64())), radius.as_f64())
+    else {
+        return Err(format!("{what}: not a centre [lat, lon] and a radius"));
+    };
+    if !(r.is_finite() && r > 0.0 && r < 1e6 && lat.abs() < 89.0) {
+        return Err(format!(
+            "{what}: radius {r} m at latitude {lat} is not a circle terrasweep can fly around"
+        ));
+    }
+    const EARTH_M: f64 = 6_371_008.8;
+    let circumscribed = r / (std::f64::consts::PI / CIRCLE_VERTICES as f64).cos();
+    let deg_per_m_lat = (1.0 / EARTH_M).to_degrees();
+    let deg_per_m_lon = deg_per_m_lat / lat.to_radians().cos();
+    let coords: Vec<geo::Coord<f64>> = (0..CIRCLE_VERTICES)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / CIRCLE_VERTICES as f64;
+            geo::coord! {
+                x: lon + circumscribed * a.cos() * deg_per_m_lon,
+                y: lat + circumscribed * a.sin() * deg_per_m_lat,
+            }
+        })
+        .collect();
+    Ok(geo::Polygon::new(geo::LineString::new(coords), vec![]))
+}
+
+/// The polygons of `role` in a `.plan` text.
+pub fn read_polygons(text: &str, role: PolygonRole) -> Result<Vec<LonLatPolygon>, String> {
+    let plan: Value =
+        serde_json::from_str(text).map_err(|e| format!("not a QGroundControl plan: {e}"))?;
+    if plan.get("fileType").and_then(Value::as_str) != Some("Plan") {
+        return Err("not a QGroundControl plan: its fileType is not \"Plan\"".into());
+    }
+    let fence = plan.get("geoFence");
+    let list = |key: &str| -> Vec<Value> {
+        fence
+            .and_then(|f| f.get(key))
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default()
+    };
+    let inclusion = |v: &Value| v.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
+    let mut out = Vec::new();
+    match role {
+        PolygonRole::Area => {
+            let items = plan
+                .pointer("/mission/items")
+                .and_then(Value::as_array)
+                .cloned()
+                .unwrap_or_default();
+            for (k, item) in items.iter().enumerate() {
+                let survey = item.get("complexItemType").and_then(Value::as_str) == Some("survey");
+                if let (true, Some(polygon)) = (survey, item.get("polygon")) {
+                    out.push(polygon_from_json(
+                        polygon,
+                        &format!("mission item {k}'s survey polygon"),
+                    )?);
+                }
+            }
+            if out.is_empty() {
+                for (k, f) in list("polygons")
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, f)| inclusion(f))
+                {
+                    let polygon = f.get("polygon").unwrap_or(&Value::Null);
+                    out.push(polygon_from_json(
+                        polygon,
+                        &format!("geofence polygon {k}"),
+                    )?);
+                }
+            }
+        }
+        PolygonRole::NoFly => {
+            for (k, f) in list("polygons")
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| !inclusion(f))
+            {
+                let polygon = f.get("polygon").unwrap_or(&Value::Null);
+                out.push(polygon_from_json(
+                    polygon,
+                    &format!("geofence polygon {k}"),
+                )?);
+            }
+            for (k, f) in list("circles")
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| !inclusion(f))
+            {
+                let circle = f.get("circle").unwrap_or(&Value::Null);
+                let what = format!("geofence circle {k}");
+                out.push(circle_polygon(
+                    circle.get("center").unwrap_or(&Value::Null),
+                    circle.get("radius").unwrap_or(&Value::Null),
+                    &what,
+                )?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use geo::polygon;
+
+    fn square(lon: f64, lat: f64, d: f64) -> LonLatPolygon {
+        polygon![(x: lon, y: lat), (x: lon + d, y: lat), (x: lon + d, y: lat + d), (x: lon, y: lat + d)]
+    }
+
+    #[test]
+    fn a_written_plan_has_its_geofence_rally_points_takeoff_and_return() {
+        let mut area = square(138.70, 35.30, 0.02);
+        area.interiors_push(square(138.705, 35.305, 0.002).exterior().clone());
+        let plan = Plan {
+            items: vec![
+                PlanItem {
+                    command: MAV_CMD_NAV_TAKEOFF,
+                    ..PlanItem::waypoint(138.70, 35.30, 1000.0)
+                },
+                PlanItem::waypoint(138.71, 35.31, 1050.0),
+                PlanItem {
+                    command: MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                    ..PlanItem::waypoint(0.0, 0.0, 0.0)
+                },
+            ],
+            home: [138.70, 35.30, 950.0],
+            inclusion: vec![area.clone()],
+            exclusion: vec![square(138.715, 35.315, 0.001)],
+            rally: vec![[138.70, 35.30, 950.0]],
+        };
+        let text = write(&plan);
+        let v: Value = serde_json::from_str(&text).unwrap();
+        let items = v.pointer("/mission/items").unwrap().as_array().unwrap();
+        assert_eq!(items[0]["command"], MAV_CMD_NAV_TAKEOFF);
+        assert_eq!(items[2]["command"], MAV_CMD_NAV_RETURN_TO_LAUNCH);
+        let fences = v.pointer("/geoFence/polygons").unwrap().as_array().unwrap();
+        assert_eq!(fences.len(), 3, "the area, its hole, the zone");
+        assert_eq!(fences[0]["inclusion"], true);
+        assert_eq!(fences[0]["polygon"][1], json!([35.30, 138.72]));
+        assert_eq!(
+            v.pointer("/rallyPoints/points/0").unwrap(),
+            &json!([35.30, 138.70, 950.0])
+        );
+        // Read back: the area is the inclusion polygon, the hole and the zone are exclusions.
+        let back = read_polygons(&text, PolygonRole::Area).unwrap();
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].exterior().0.len(), 5);
+        assert_eq!(read_polygons(&text, PolygonRole::NoFly).unwrap().len(), 2);
+    }
+
+    #[test]
+    fn a_survey_item_is_the_area_and_circles_are_zones() {
+        let text = r#"{"fileType": "Plan", "version": 1,
+          "mission": {"items": [{"type": "ComplexItem", "complexItemType": "survey",
+             "polygon": [[35.30, 138.70], [35.30, 138.72], [35.32, 138.72]]}]},
+          "geoFence": {"polygons": [{"inclusion": true, "polygon": [[0, 0], [0, 1], [1, 1]]}],
+             "circles": [{"inclusion": false, "circle": {"center": [35.31, 138.71], "radius": 100}}]}}"#;
+        let area = read_polygons(text, PolygonRole::Area).unwrap();
+        assert_eq!(area.len(), 1, "the survey, not the fence");
+        assert_eq!(area[0].exterior().0[1].x, 138.72);
+        let zones = read_polygons(text, PolygonRole::NoFly).unwrap();
+        assert_eq!(zones.len(), 1);
+        assert_eq!(zones[0].exterior().0.len(), CIRCLE_VERTICES + 1);
+        let bad = r#"{"fileType": "Plan", "geoFence": {"polygons": [{"inclusion": false, "polygon": [[1, "x"]]}]}}"#;
+        assert!(
+            read_polygons(bad, PolygonRole::NoFly)
+                .unwrap_err()
+                .contains("point 0")
+        );
+        assert!(
+            read_polygons("{}", PolygonRole::Area)
+                .unwrap_err()
+                .contains("fileType")
+        );
+    }
+}
