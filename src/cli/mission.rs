@@ -206,6 +206,10 @@ fn print_summary(env: &Env, planner: &PilotChoice, m: &EpisodeMetrics) {
         "  detections        {} ({} redundant), {} fly-outs, {} near events, {} collisions",
         m.detections, m.redundant, m.flyouts, m.near_events, m.collisions
     );
+    if !env.mission().pads_m.is_empty() {
+        let sorties: Vec<String> = m.sorties.iter().map(|n| n.to_string()).collect();
+        println!("  sorties per UAV   {}", sorties.join(", "));
+    }
     if env.mission().area.has_no_fly_zones() {
         println!(
             "  no-fly zones      {:.0} s inside (margin {} m)",

@@ -168,7 +168,6 @@ impl Files {
                 .iter()
                 .map(|p| p.lonlat.clone())
                 .collect(),
-            takes_off: false,
         };
         self.pick(Purpose::Export(format, Box::new((trajectory, outline))));
     }

@@ -61,14 +61,12 @@ pub struct ExportedFile {
     pub contents: String,
 }
 
-/// What a plan carries beside the tracks: the survey area (the geofence's inclusion), the
-/// no-fly zones (its exclusions) and whether the UAVs take off from the ground and come back
-/// (a takeoff item first, a return item last, the takeoff sites as rally points).
+/// What a plan carries beside the tracks: the survey area (the geofence's inclusion) and the
+/// no-fly zones (its exclusions).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MissionOutline {
     pub area: Vec<LonLatPolygon>,
     pub no_fly: Vec<LonLatPolygon>,
-    pub takes_off: bool,
 }
 
 impl MissionOutline {
@@ -119,18 +117,28 @@ pub fn render(
         .collect();
     Ok(match format {
         ExportFormat::Qgc => {
-            let single = waypoints.len() == 1;
-            waypoints
+            // One plan per sortie: a UAV that takes off from the ground flies each battery
+            // from its pad back to it.
+            let sorties: Vec<(usize, Vec<Flown>)> = waypoints
                 .iter()
-                .map(|(uav, w)| ExportedFile {
-                    path: if single {
-                        out.to_path_buf()
-                    } else {
-                        numbered(out, *uav)
-                    },
-                    contents: qgc_plan(w, outline),
-                })
-                .collect()
+                .map(|(uav, w)| (*uav, sorties_of(w)))
+                .collect();
+            let single = sorties.len() == 1 && sorties[0].1.len() == 1;
+            let mut files = Vec::new();
+            for (uav, flights) in &sorties {
+                for (k, flight) in flights.iter().enumerate() {
+                    let path = match (single, flights.len()) {
+                        (true, _) => out.to_path_buf(),
+                        (false, 1) => numbered(out, *uav),
+                        (false, _) => numbered_sortie(out, *uav, k + 1),
+                    };
+                    files.push(ExportedFile {
+                        path,
+                        contents: qgc_plan(flight, outline),
+                    });
+                }
+            }
+            files
         }
         ExportFormat::Kml => {
             let tracks: Vec<KmlTrack> = waypoints
@@ -168,6 +176,51 @@ pub fn export(
         })?;
     }
     Ok(files.into_iter().map(|f| f.path).collect())
+}
+
+/// Flown points with their places on Earth.
+type Flown = Vec<(TrackPoint, GeoPoint)>;
+
+/// A point on its pad rather than in flight, metres above the ground.
+const ON_THE_GROUND_M: f64 = 0.5;
+
+/// The sorties of a UAV's waypoints: each from a point on the ground through the flight to
+/// the next point on the ground. A track that never touches the ground is one sortie.
+fn sorties_of(w: &[(TrackPoint, GeoPoint)]) -> Vec<Flown> {
+    let grounded = |k: usize| w[k].0.height_agl_m < ON_THE_GROUND_M;
+    let mut flights = Vec::new();
+    let mut start: Option<usize> = None;
+    for k in 0..w.len() {
+        match (start, grounded(k)) {
+            (None, true) if k + 1 < w.len() && !grounded(k + 1) => start = Some(k),
+            (Some(s0), true) => {
+                flights.push(w[s0..=k].to_vec());
+                start = (k + 1 < w.len() && !grounded(k + 1)).then_some(k);
+            }
+            _ => {}
+        }
+    }
+    if let Some(s0) = start {
+        flights.push(w[s0..].to_vec());
+    }
+    if flights.is_empty() {
+        flights.push(w.to_vec());
+    }
+    flights
+}
+
+/// `mission.plan` -> `mission-uav3-sortie2.plan`.
+fn numbered_sortie(out: &Path, uav: usize, sortie: usize) -> PathBuf {
+    let uav_path = numbered(out, uav);
+    let stem = uav_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = match out.extension() {
+        Some(ext) => format!("{stem}-sortie{sortie}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-sortie{sortie}"),
+    };
+    out.with_file_name(name)
 }
 
 /// `mission.plan` -> `mission-uav3.plan`.
@@ -221,30 +274,39 @@ fn distance_to_segment(p: &Point3, a: &Point3, b: &Point3) -> f64 {
     distance(p, &(a + ab * t))
 }
 
-/// A UAV's QGroundControl plan: its waypoints at absolute altitude (a takeoff item first and
-/// a return item last when the UAV takes off from the ground), the area as the geofence's
-/// inclusion, the zones as its exclusions, the first point's ground as the planned home and,
-/// when it takes off, its rally point.
+/// A UAV's QGroundControl plan for one flight: its waypoints at absolute altitude, the area as
+/// the geofence's inclusion, the zones as its exclusions, the first point's ground as the
+/// planned home. A flight that starts on the ground (a takeoff site) begins with a takeoff
+/// item to its first height in the air and ends with a return to launch, and its pad is the
+/// plan's rally point.
 fn qgc_plan(waypoints: &[(TrackPoint, GeoPoint)], outline: &MissionOutline) -> String {
-    let mut items: Vec<PlanItem> = waypoints
-        .iter()
-        .map(|(_, g)| PlanItem::waypoint(g.lon, g.lat, g.alt_amsl_m))
-        .collect();
     let (first, home) = waypoints[0];
     let home = [home.lon, home.lat, home.alt_amsl_m - first.height_agl_m];
+    let takes_off = first.height_agl_m < ON_THE_GROUND_M;
+    let mut items: Vec<PlanItem> = Vec::new();
     let mut rally = Vec::new();
-    if outline.takes_off {
-        if let Some(climb) = waypoints.get(1).or(waypoints.first()) {
-            items[0] = PlanItem {
-                command: MAV_CMD_NAV_TAKEOFF,
-                ..PlanItem::waypoint(home[0], home[1], climb.1.alt_amsl_m)
-            };
-        }
+    if takes_off {
+        let airborne = waypoints
+            .iter()
+            .find(|(p, _)| p.height_agl_m >= ON_THE_GROUND_M)
+            .map_or(home[2], |(_, g)| g.alt_amsl_m);
+        items.push(PlanItem {
+            command: MAV_CMD_NAV_TAKEOFF,
+            ..PlanItem::waypoint(home[0], home[1], airborne)
+        });
+        rally.push(home);
+    }
+    items.extend(
+        waypoints
+            .iter()
+            .filter(|(p, _)| !takes_off || p.height_agl_m >= ON_THE_GROUND_M)
+            .map(|(_, g)| PlanItem::waypoint(g.lon, g.lat, g.alt_amsl_m)),
+    );
+    if takes_off {
         items.push(PlanItem {
             command: MAV_CMD_NAV_RETURN_TO_LAUNCH,
             ..PlanItem::waypoint(home[0], home[1], home[2])
         });
-        rally.push(home);
     }
     qgc_plan::write(&Plan {
         items,

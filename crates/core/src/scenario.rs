@@ -132,6 +132,15 @@ section! {
         /// UAVs lost during the mission: each stops where it is at `at_s` (beyond the paper).
         #[serde(skip_serializing_if = "Vec::is_empty")]
         pub failures: Vec<Failure> = Vec::new();
+        /// Takeoff sites `[lon, lat]`: one for every UAV (their pads in a row eastwards from
+        /// it), or one per UAV. Empty: UAVs start in the air and never land (the paper).
+        #[serde(skip_serializing_if = "Vec::is_empty")]
+        pub takeoff: Vec<[f64; 2]> = Vec::new();
+        /// With takeoff sites: seconds a landed UAV waits for its battery to be swapped.
+        pub swap_s: f64 = 120.0, in 0.0..=86_400.0;
+        /// With takeoff sites: the share of the battery a UAV still holds when it lands after
+        /// its return.
+        pub battery_reserve: f64 = 0.1, in 0.0..=0.9;
     }
 }
 
@@ -686,6 +695,24 @@ impl Scenario {
             }
         }
 
+        if f.takeoff.len() > 1 && f.takeoff.len() != f.uavs {
+            return Err(ScenarioError::Invalid(format!(
+                "fleet.takeoff has {} sites for {} UAVs: give one for all, or one per UAV",
+                f.takeoff.len(),
+                f.uavs
+            )));
+        }
+        if !f.takeoff.is_empty() && !f.starts.is_empty() {
+            return Err(ScenarioError::Invalid(
+                "fleet.takeoff and fleet.starts: UAVs start from their takeoff sites; give one \
+                 or the other"
+                    .into(),
+            ));
+        }
+        for (k, [lon, lat]) in f.takeoff.iter().enumerate() {
+            check(&format!("fleet.takeoff[{k}][0]"), *lon, -180.0..=180.0)?;
+            check(&format!("fleet.takeoff[{k}][1]"), *lat, -85.0..=85.0)?;
+        }
         for (k, failure) in f.failures.iter().enumerate() {
             check(
                 &format!("fleet.failures[{k}].uav"),

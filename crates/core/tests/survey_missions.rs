@@ -190,7 +190,6 @@ fn an_exported_plan_carries_the_area_and_zones_as_its_geofence() {
     let outline = MissionOutline {
         area: m.area.area.iter().map(|p| p.lonlat.clone()).collect(),
         no_fly: m.area.no_fly.iter().map(|p| p.lonlat.clone()).collect(),
-        takes_off: false,
     };
     let plans = render(
         &trajectory,
@@ -261,5 +260,107 @@ fn a_lost_uav_stops_and_the_survivors_finish_what_it_had_left() {
     assert!(
         t_lossy > t_whole && t_lossy < 300.0 + (t_whole - 300.0) * 4.0 / 3.0 * 1.15,
         "{t_whole} -> {t_lossy}"
+    );
+}
+
+#[test]
+fn uavs_take_off_from_their_pads_swap_batteries_and_land_there_to_finish() {
+    // Rule: with a takeoff site every UAV starts on its pad, never runs its battery flat,
+    // returns to swap it (more than one sortie when one battery cannot do its share), and the
+    // mission completes only once every UAV has landed on its pad after coverage reached M_th.
+    let m = mission("sorties", |s| {
+        s.fleet.takeoff = vec![[138.641, 35.331]];
+        s.fleet.swap_s = 120.0;
+        s.energy.battery_j = 60_000.0;
+        s.time.end_s = 6000.0;
+    });
+    assert_eq!(m.pads_m.len(), 4);
+    let mut env = Env::with_seed(m.clone(), 2);
+    for (u, pad) in env.uavs().iter().zip(&m.pads_m) {
+        assert_eq!(u.position_m.xy(), *pad);
+        assert_eq!(u.height_agl_m, 0.0);
+    }
+    let reserve_j = m.scenario.fleet.battery_reserve * m.scenario.energy.battery_j;
+    let mut lowest_j = f64::INFINITY;
+    let mut landed_before_done = 0;
+    let mut trajectory = Trajectory::starting_at(&env);
+    fly(&mut env, PlannerKind::Lawnmower.pilot(2).as_mut(), |env| {
+        trajectory.record(env);
+        for u in env.uavs() {
+            lowest_j = lowest_j.min(u.battery_j);
+        }
+        if env.coverage() < m.scenario.detection.coverage_threshold {
+            landed_before_done += env
+                .uavs()
+                .iter()
+                .filter(|u| u.phase == terrasweep_core::sim::Phase::Landed)
+                .count();
+        }
+    });
+    let metrics = env.metrics();
+    let done_s = metrics.completion_time_s.expect("the mission completes");
+    assert!(
+        metrics.sorties.iter().all(|&n| n >= 2),
+        "{:?}",
+        metrics.sorties
+    );
+    assert!(
+        lowest_j >= 0.5 * reserve_j,
+        "a battery fell to {lowest_j} J"
+    );
+    assert_eq!(landed_before_done, 0);
+    for (u, pad) in env.uavs().iter().zip(&m.pads_m) {
+        assert!(u.active);
+        assert_eq!(u.phase, terrasweep_core::sim::Phase::Landed);
+        assert!((u.position_m.xy() - pad).norm() < 1e-6 && u.height_agl_m.abs() < 1e-6);
+    }
+    assert_eq!(metrics.collisions, 0);
+    assert_eq!(metrics.nofly_violations_s, 0.0);
+    assert!(done_s > 1000.0, "{done_s}");
+    // Exported, each sortie is a plan of its own: a takeoff first, a return to launch last,
+    // the pad as its rally point, the area and the zone as its geofence.
+    let outline = MissionOutline {
+        area: m.area.area.iter().map(|p| p.lonlat.clone()).collect(),
+        no_fly: m.area.no_fly.iter().map(|p| p.lonlat.clone()).collect(),
+    };
+    let plans = render(
+        &trajectory,
+        ExportFormat::Qgc,
+        std::path::Path::new("m.plan"),
+        &outline,
+    )
+    .unwrap();
+    assert_eq!(plans.len() as u32, metrics.sorties.iter().sum::<u32>());
+    for plan in &plans {
+        let v: serde_json::Value = serde_json::from_str(&plan.contents).unwrap();
+        let items = v.pointer("/mission/items").unwrap().as_array().unwrap();
+        let name = plan.path.display();
+        assert_eq!(items[0]["command"], 22, "{name}: MAV_CMD_NAV_TAKEOFF first");
+        assert_eq!(
+            items[items.len() - 1]["command"],
+            20,
+            "{name}: MAV_CMD_NAV_RETURN_TO_LAUNCH last"
+        );
+        assert_eq!(
+            v.pointer("/rallyPoints/points")
+                .unwrap()
+                .as_array()
+                .unwrap()
+                .len(),
+            1
+        );
+        assert_eq!(
+            v.pointer("/geoFence/polygons")
+                .unwrap()
+                .as_array()
+                .unwrap()
+                .len(),
+            2
+        );
+    }
+    assert!(
+        plans
+            .iter()
+            .any(|p| p.path.ends_with("m-uav1-sortie2.plan"))
     );
 }

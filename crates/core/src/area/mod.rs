@@ -67,9 +67,10 @@ pub fn read(
 }
 
 /// Where the task space of an area lies: its centre (longitude, latitude) and its side,
-/// metres (see the module's documentation).
+/// metres (see the module's documentation); `also_lonlat` (the takeoff sites) lie in it too.
 pub fn locate(
     area: &[SourcedPolygon],
+    also_lonlat: &[Point2],
     plot_size_m: f64,
     margin_m: f64,
 ) -> Result<(Point2, f64), AreaError> {
@@ -92,12 +93,18 @@ pub fn locate(
         let frame = Georef::new(Crs::wgs84(), centre, 0.0);
         let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
         let mut hi = -lo;
-        for p in area {
-            for c in p.lonlat.exterior_coords_iter() {
-                let q = frame.local_from_lonlat(Point2::new(c.x, c.y));
-                lo = lo.inf(&q);
-                hi = hi.sup(&q);
-            }
+        let points = area
+            .iter()
+            .flat_map(|p| {
+                p.lonlat
+                    .exterior_coords_iter()
+                    .map(|c| Point2::new(c.x, c.y))
+            })
+            .chain(also_lonlat.iter().copied());
+        for ll in points {
+            let q = frame.local_from_lonlat(ll);
+            lo = lo.inf(&q);
+            hi = hi.sup(&q);
         }
         centre = frame.lonlat_from_local(nalgebra::center(&lo, &hi));
         side_m = (hi - lo).max();
@@ -313,13 +320,13 @@ mod tests {
             &[(0.0, 0.0), (1500.0, 0.0), (1500.0, 700.0), (0.0, 700.0)],
             "l.kml",
         );
-        let (centre, side) = locate(std::slice::from_ref(&l), 100.0, 30.0).unwrap();
+        let (centre, side) = locate(std::slice::from_ref(&l), &[], 100.0, 30.0).unwrap();
         assert_eq!(side, 1600.0);
         let frame = Georef::new(Crs::wgs84(), Point2::new(138.7, 35.35), 0.0);
         let c = frame.local_from_lonlat(centre);
         assert!((c - Point2::new(750.0, 350.0)).norm() < 0.5, "{c}");
         let huge = lonlat_polygon(&[(0.0, 0.0), (25_000.0, 0.0), (0.0, 100.0)], "huge.kml");
-        let err = locate(&[huge], 100.0, 0.0).unwrap_err().to_string();
+        let err = locate(&[huge], &[], 100.0, 0.0).unwrap_err().to_string();
         assert!(
             err.contains("huge.kml") && err.contains("at most 20 km"),
             "{err}"
@@ -341,7 +348,7 @@ mod tests {
             ],
             "zone.kml",
         );
-        let (centre, side) = locate(std::slice::from_ref(&area), 100.0, 20.0).unwrap();
+        let (centre, side) = locate(std::slice::from_ref(&area), &[], 100.0, 20.0).unwrap();
         let georef = Georef::new(Crs::wgs84(), centre, side);
         let s = SurveyArea::new(vec![area], vec![zone], &georef, side, 100.0, 20.0).unwrap();
         let at = |e: f64, n: f64| {

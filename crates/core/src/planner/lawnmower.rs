@@ -21,7 +21,7 @@
 //! where even that cannot work it slows down, so it never leaves R^3.
 
 use crate::area::Airspace;
-use crate::geometry::{Point2, Point3, Vector2, distance};
+use crate::geometry::{Point2, Point3, Vector2, Vector3, distance};
 use crate::planner::Pilot;
 use crate::sim::Env;
 use crate::sim::mission::BAND_MARGIN_M;
@@ -244,7 +244,10 @@ fn plan_routes(env: &Env, wanted: &[bool], fleet: &[usize]) -> Vec<VecDeque<[usi
         let cost: Vec<Vec<f64>> = (0..fleet.len())
             .map(|i| {
                 (0..ways.len())
-                    .map(|r| quickest(position(i), r).0)
+                    .map(|r| {
+                        let (t, way, start) = quickest(position(i), r);
+                        t + sortie_overhead_s(env, fleet[i], t, way.get(start).copied())
+                    })
                     .collect()
             })
             .collect();
@@ -358,6 +361,34 @@ impl Pilot for Lawnmower {
             *action = steer(env, p, &targets);
         }
     }
+}
+
+/// With takeoff sites: the time the battery swaps add to a run of `run_s` seconds of flight
+/// for UAV `uav` (the routes are split by energy, not only by length): each swap beyond its
+/// first battery costs the way from the run to its pad and back, the landing and the climb,
+/// and the swap itself. 0 without takeoff sites.
+fn sortie_overhead_s(env: &Env, uav: usize, run_s: f64, run_start: Option<[usize; 2]>) -> f64 {
+    let m = env.mission();
+    let (Some(pad), Some(start)) = (m.pads_m.get(uav), run_start) else {
+        return 0.0;
+    };
+    let s = env.scenario();
+    let f = &s.flight;
+    let cruise_w = env.energy_model().step_energy_j(
+        Vector3::new(f.max_speed_horizontal_mps, 0.0, 0.0),
+        Vector3::zeros(),
+        1.0,
+    );
+    let usable_j = s.energy.battery_j * (1.0 - s.fleet.battery_reserve);
+    let swaps = ((run_s * cruise_w) / usable_j).floor();
+    let away_s = path_time_s(
+        &m.area.airspace,
+        *pad,
+        env.plot_grid().centre_m(start),
+        f.max_speed_horizontal_mps,
+    );
+    let up_down_s = 2.0 * f.band().mid_m() / f.max_speed_vertical_mps;
+    swaps * (2.0 * away_s + up_down_s + s.fleet.swap_s)
 }
 
 /// Seconds to fly from `a` to `b` at `speed_mps` (each horizontal component limited on its

@@ -28,6 +28,9 @@ pub struct EpisodeMetrics {
     /// Seconds UAVs spent inside no-fly zones, summed over the UAVs.
     #[serde(default)]
     pub nofly_violations_s: f64,
+    /// Flights each UAV started (1 plus its battery swaps).
+    #[serde(default)]
+    pub sorties: Vec<u32>,
     pub comm: CommMetrics,
     /// Mean latency of the records that reached the base station.
     pub record_latency_mean_s: Option<f64>,
@@ -91,6 +94,7 @@ impl Env {
                 .count(),
             surveyed_plots: self.mission.surveyed_count(),
             nofly_violations_s: self.counters.nofly_steps as f64 * self.k.step_s,
+            sorties: self.uavs.iter().map(|u| u.sorties).collect(),
             comm: CommMetrics {
                 broadcasts_sent: c.broadcasts_sent,
                 broadcasts_received: c.broadcasts_received,

@@ -46,8 +46,55 @@ pub struct Mission {
     /// Per DP (row-major), whether it is surveyed: inside the area, outside the keep-outs.
     surveyed: Vec<bool>,
     surveyed_count: usize,
+    /// Each UAV's takeoff pad in local metres (none: the UAVs start in the air).
+    pub pads_m: Vec<crate::geometry::Point2>,
     /// [`Mission::detection_heights_m`], computed on first use.
     detection_heights_m: OnceLock<Vec<f64>>,
+}
+
+/// The UAVs' pads from the scenario's takeoff sites (`sim::sortie::pads`), each inside the
+/// task space and outside the no-fly zones' keep-outs.
+fn takeoff_pads(
+    scenario: &Scenario,
+    terrain: &TaskTerrain,
+    area: &SurveyArea,
+) -> Result<Vec<crate::geometry::Point2>, MissionError> {
+    let f = &scenario.fleet;
+    if f.takeoff.is_empty() {
+        return Ok(Vec::new());
+    }
+    let invalid = |m: String| MissionError::Scenario(ScenarioError::Invalid(m));
+    let georef = terrain.georef.as_ref().ok_or_else(|| {
+        invalid(format!(
+            "fleet.takeoff: {} is generated terrain, which lies nowhere: takeoff sites in \
+             longitude and latitude need fuji:N or dem:FILE",
+            terrain.name
+        ))
+    })?;
+    let sites: Vec<crate::geometry::Point2> = f
+        .takeoff
+        .iter()
+        .map(|&ll| georef.local_from_lonlat(ll.into()))
+        .collect();
+    let spacing_m = scenario.reward.safety_distance_m.max(1.0);
+    let pads = crate::sim::sortie::pads(&sites, f.uavs, spacing_m);
+    let size = scenario.terrain.size_m;
+    for (i, pad) in pads.iter().enumerate() {
+        let inside = (0.0..=size).contains(&pad.x) && (0.0..=size).contains(&pad.y);
+        if !inside {
+            return Err(invalid(format!(
+                "fleet.takeoff: UAV {i}'s pad ({:.0}, {:.0}) m lies outside the {size} m task \
+                 space (give the mission an [area] that holds it, or move it)",
+                pad.x, pad.y
+            )));
+        }
+        if area.airspace.in_keep_out(*pad) {
+            return Err(invalid(format!(
+                "fleet.takeoff: UAV {i}'s pad lies in a no-fly zone or within its margin"
+            )));
+        }
+    }
+    Ok(pads)
 }
 
 /// The area's and the zones' files a scenario names, resolved against its folder.
@@ -69,8 +116,15 @@ impl Mission {
         let terrain = match area.first() {
             None => TaskTerrain::load(&spec, scenario.terrain.size_m, base_dir)?,
             Some(first) => {
+                let sites: Vec<crate::geometry::Point2> = scenario
+                    .fleet
+                    .takeoff
+                    .iter()
+                    .map(|&ll| crate::geometry::Point2::from(ll))
+                    .collect();
                 let (centre, side) = area::locate(
                     &area,
+                    &sites,
                     scenario.detection.plot_size_m,
                     scenario.area.no_fly_margin_m,
                 )?;
@@ -163,6 +217,7 @@ impl Mission {
                         .into(),
             }));
         }
+        let pads_m = takeoff_pads(&scenario, &terrain, &survey_area)?;
         let detector = Detector::new(&scenario.detection);
         let dqpn = if scenario.detection.use_dqpn {
             let model = DqpnModel::load(&base_dir.join(&scenario.detection.dqpn_model))?;
@@ -182,6 +237,7 @@ impl Mission {
             area: Arc::new(survey_area),
             surveyed,
             surveyed_count,
+            pads_m,
             detection_heights_m: OnceLock::new(),
         })
     }

@@ -23,6 +23,7 @@ pub mod observation;
 pub mod plots;
 pub mod reward;
 pub mod sensing;
+pub mod sortie;
 mod state;
 
 use crate::geometry::{Point3, Vector3, distance};
@@ -42,6 +43,7 @@ use rand_chacha::ChaCha8Rng;
 use sensing::SensedPoints;
 pub use sensing::{FEN_HORIZONTAL_SCALE_M, FEN_VERTICAL_SCALE_M, fen_input_len};
 use serde::Serialize;
+pub use sortie::Phase;
 use std::sync::Arc;
 
 /// One UAV's state.
@@ -61,6 +63,10 @@ pub struct UavState {
     pub last_base_snr_db: Option<f64>,
     /// When it was lost (`[fleet] failures`), seconds from the start.
     pub failed_at_s: Option<f64>,
+    /// What it is doing (`sortie`): always surveying without takeoff sites.
+    pub phase: Phase,
+    /// Flights it has started: 1, and one more after each battery swap.
+    pub sorties: u32,
 }
 
 impl From<&UavState> for Node {
@@ -165,6 +171,9 @@ pub struct Env {
     previous_nearest_m: Vec<f64>,
     height_dev_m: Vec<f64>,
     completion_step: Option<u64>,
+    /// Coverage has reached M_th (with takeoff sites the mission completes on the last
+    /// landing after it).
+    coverage_reached: bool,
     /// This step's reward terms and rewards, and their sums over the episode.
     ledger: RewardLedger,
     detections: Vec<Detection>,
@@ -227,6 +236,7 @@ impl Env {
             previous_nearest_m: vec![f64::INFINITY; n],
             height_dev_m: vec![0.0; n],
             completion_step: None,
+            coverage_reached: false,
             ledger: RewardLedger::new(n),
             detections: Vec::with_capacity(n),
             counters: Counters::default(),
@@ -285,9 +295,11 @@ impl Env {
         let airspace = &self.mission.area.airspace;
         self.uavs.clear();
         for i in 0..s.fleet.uavs {
-            let (x, y, h) = match s.fleet.starts.get(i) {
-                Some(p) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.band.mid_m())),
-                None => {
+            let pad = self.mission.pads_m.get(i);
+            let (x, y, h) = match (pad, s.fleet.starts.get(i)) {
+                (Some(pad), _) => (pad.x, pad.y, 0.0),
+                (None, Some(p)) => (p[0], p[1], p.get(2).copied().unwrap_or(self.k.band.mid_m())),
+                (None, None) => {
                     // A random start outside the no-fly zones' keep-outs (a bounded number of
                     // draws: a task space all keep-out keeps the last).
                     let mut draw = || (rng.random_range(0.0..=size), rng.random_range(0.0..=size));
@@ -313,6 +325,12 @@ impl Env {
                 last_quality: 0.0,
                 last_base_snr_db: None,
                 failed_at_s: None,
+                phase: if pad.is_some() {
+                    Phase::Climbing
+                } else {
+                    Phase::Surveying
+                },
+                sorties: 1,
             });
             // Before its first detection a UAV knows the ground right below it.
             self.sensed[i].reset([x as f32, y as f32, ground as f32]);
@@ -333,6 +351,7 @@ impl Env {
         self.visitation.copy_from_slice(&self.prior);
         self.visitation_sum = 0.0;
         self.completion_step = None;
+        self.coverage_reached = false;
         self.ledger.reset();
         self.detections.clear();
         self.counters = Counters::default();
@@ -376,13 +395,60 @@ impl Env {
             }
         }
 
+        let limits = sortie::Limits {
+            band: self.k.band,
+            horizontal_mps: s.flight.max_speed_horizontal_mps,
+            vertical_mps: s.flight.max_speed_vertical_mps,
+            step_s: self.k.step_s,
+        };
+        let done_surveying = self.completion_step.is_some() || self.coverage_reached;
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
                 uav.velocity_mps = Vector3::zeros();
                 continue;
             }
-            let moved =
-                kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s);
+            let pad = mission.pads_m.get(i).copied();
+            // On the pad: no flight, no energy; a swap ends with a full battery and a climb.
+            if let Phase::Swapping { until_step } = uav.phase
+                && self.step >= until_step
+            {
+                uav.battery_j = s.energy.battery_j;
+                uav.sorties += 1;
+                uav.phase = if done_surveying {
+                    Phase::Landed
+                } else {
+                    Phase::Climbing
+                };
+            }
+            if uav.phase.grounded() {
+                uav.velocity_mps = Vector3::zeros();
+                self.ledger.terms[i] = RewardTerms::default();
+                continue;
+            }
+            let (moved, next_phase) = match pad.and_then(|pad| {
+                sortie::autopilot_step(
+                    uav.phase,
+                    uav.position_m,
+                    pad,
+                    sortie::return_height_m(self.k.band, self.reward.collision_distance_m, i),
+                    limits,
+                    &mission.area.airspace,
+                    |q| terrain.elevation_m(q.x, q.y),
+                )
+            }) {
+                Some((to, phase)) => (
+                    kinematics::Move {
+                        position_m: to,
+                        velocity_mps: (to - uav.position_m) / self.k.step_s,
+                        clamped: false,
+                    },
+                    phase,
+                ),
+                None => (
+                    kinematics::advance(terrain, &s.flight, uav.position_m, action, self.k.step_s),
+                    uav.phase,
+                ),
+            };
             let accel_mps2 = (moved.velocity_mps - uav.velocity_mps) / self.k.step_s;
             // The battery cannot give more than it holds; empty, the UAV stops at once (no
             // detection in this step).
@@ -391,12 +457,53 @@ impl Env {
                 .energy
                 .step_energy_j(moved.velocity_mps, accel_mps2, self.k.step_s)
                 .min(uav.battery_j);
+            let surveyed = uav.phase.surveys();
             uav.position_m = moved.position_m;
             uav.velocity_mps = moved.velocity_mps;
             let p = moved.position_m;
             uav.height_agl_m = p.z - terrain.elevation_m(p.x, p.y);
             uav.energy_used_j += energy_j;
             uav.battery_j -= energy_j;
+            uav.phase = match next_phase {
+                Phase::Landed if !done_surveying => Phase::Swapping {
+                    until_step: self.step + (s.fleet.swap_s / self.k.step_s).round() as u64,
+                },
+                other => other,
+            };
+            // Home while there is enough left to get there and land, one more step at full
+            // speed and the reserve.
+            if let (Some(pad), Phase::Surveying) = (pad, uav.phase) {
+                let step_max_j = self.k.energy.step_energy_j(
+                    Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps),
+                    Vector3::zeros(),
+                    self.k.step_s,
+                );
+                let reserve_j = s.fleet.battery_reserve * s.energy.battery_j;
+                let spare_j = uav.battery_j - step_max_j - reserve_j;
+                // The straight way home bounds the way round the zones from below: skip the
+                // paths while even three times it is far from the battery's level.
+                let straight_j = sortie::energy_home_j(
+                    &self.k.energy,
+                    &crate::area::Airspace::default(),
+                    limits,
+                    p,
+                    uav.height_agl_m,
+                    pad,
+                );
+                if spare_j <= 3.0 * straight_j
+                    && spare_j
+                        <= sortie::energy_home_j(
+                            &self.k.energy,
+                            &mission.area.airspace,
+                            limits,
+                            p,
+                            uav.height_agl_m,
+                            pad,
+                        )
+                {
+                    uav.phase = Phase::Returning;
+                }
+            }
             if uav.battery_j <= 0.0 {
                 uav.battery_j = 0.0;
                 uav.active = false;
@@ -406,10 +513,14 @@ impl Env {
             t.energy_j = energy_j;
             t.flyout = moved.clamped as u8 as f64;
             let deviation = uav.height_agl_m - self.k.band.mid_m();
-            t.height_m = self
-                .reward
-                .height_penalty
-                .term_m(deviation, self.height_dev_m[i]);
+            // The height penalty is the pilot's: not charged while the autopilot flies.
+            t.height_m = if surveyed {
+                self.reward
+                    .height_penalty
+                    .term_m(deviation, self.height_dev_m[i])
+            } else {
+                0.0
+            };
             self.height_dev_m[i] = deviation;
             self.counters.flyouts += moved.clamped as u64;
             if has_zones && mission.area.in_no_fly_zone(p.xy()) {
@@ -451,7 +562,27 @@ impl Env {
             uavs[i].active || terms.energy_j > 0.0
         });
         let coverage = self.coverage();
-        if self.completion_step.is_none() && coverage >= s.detection.coverage_threshold {
+        if coverage >= s.detection.coverage_threshold {
+            self.coverage_reached = true;
+        }
+        if self.coverage_reached && !mission.pads_m.is_empty() {
+            // Surveyed: every UAV flies home and lands; the mission ends with the last.
+            for u in &mut self.uavs {
+                u.phase = match u.phase {
+                    Phase::Surveying | Phase::Climbing => Phase::Returning,
+                    Phase::Swapping { .. } => Phase::Landed,
+                    other => other,
+                };
+            }
+        }
+        let all_home = self
+            .uavs
+            .iter()
+            .all(|u| !u.active || u.phase == Phase::Landed);
+        if self.completion_step.is_none()
+            && self.coverage_reached
+            && (mission.pads_m.is_empty() || all_home)
+        {
             self.completion_step = Some(self.step);
         }
         let terminated = self.completion_step.is_some() || !self.active.contains(&true);
@@ -474,7 +605,7 @@ impl Env {
         let plot_m = self.k.plots.plot_size_m();
         self.detections.clear();
         for (i, uav) in self.uavs.iter().enumerate() {
-            if !uav.active {
+            if !uav.active || !uav.phase.surveys() {
                 continue;
             }
             let p = uav.position_m;
@@ -538,15 +669,22 @@ impl Env {
         self.nodes.extend(self.uavs.iter().map(Node::from));
     }
 
-    /// d_UAV: distance to the nearest other active UAV (infinite when alone).
+    /// d_UAV: distance to the nearest other active UAV (infinite when alone). UAVs on,
+    /// leaving or coming down onto their pads are not counted: the pads are apart.
     fn update_nearest(&mut self) {
+        let aloft =
+            |u: &UavState| u.active && matches!(u.phase, Phase::Surveying | Phase::Returning);
         for i in 0..self.uavs.len() {
             let p = self.uavs[i].position_m;
+            if !aloft(&self.uavs[i]) {
+                self.nearest_m[i] = f64::INFINITY;
+                continue;
+            }
             self.nearest_m[i] = self
                 .uavs
                 .iter()
                 .enumerate()
-                .filter(|&(j, u)| j != i && u.active)
+                .filter(|&(j, u)| j != i && aloft(u))
                 .map(|(_, u)| distance(&p, &u.position_m))
                 .fold(f64::INFINITY, f64::min);
         }

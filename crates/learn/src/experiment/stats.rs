@@ -160,6 +160,7 @@ mod tests {
                     sensed_plots: 0,
                     surveyed_plots: 400,
                     nofly_violations_s: 0.0,
+                    sorties: vec![1],
                     comm: CommMetrics {
                         broadcasts_sent: 0,
                         broadcasts_received: 0,
