@@ -6,6 +6,7 @@
 
 use crate::common::{Compression, Georeference, Layout, SampleType, Scratch, TestTiff, terrasweep};
 use std::path::{Path, PathBuf};
+use terrasweep_core::formats::{PolygonRole, polygons_from_text};
 use terrasweep_core::scenario::Scenario;
 use terrasweep_core::terrain::ascii_grid::read_ascii_grid;
 use terrasweep_core::terrain::crs::Crs;
@@ -69,6 +70,24 @@ fn every_fuzz_seed_is_accepted_by_its_reader() {
         let t = Trajectory::from_csv(std::str::from_utf8(&text).unwrap())
             .unwrap_or_else(|e| panic!("seed {name}: {e}"));
         assert!(!t.is_empty(), "seed {name}");
+    }
+    for (target, path, role) in [
+        ("kml", "seed.kml", PolygonRole::Area),
+        ("geojson", "seed", PolygonRole::Area),
+    ] {
+        let seeds = seed_files(target);
+        assert!(seeds.len() >= 3, "{} {target} seeds", seeds.len());
+        for (name, text) in seeds {
+            let text = std::str::from_utf8(&text).unwrap();
+            // A .plan seed holds zones only.
+            let role = if text.contains("\"fileType\"") {
+                PolygonRole::NoFly
+            } else {
+                role
+            };
+            polygons_from_text(Path::new(path), text, role)
+                .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+        }
     }
 }
 

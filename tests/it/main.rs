@@ -7,6 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod app;
+mod areas;
 mod bad_input;
 mod cli;
 mod common;

@@ -7,10 +7,41 @@ use std::fmt::Write as _;
 
 /// Every polygon in a KML text.
 pub fn read_polygons(text: &str) -> Result<Vec<LonLatPolygon>, String> {
+    check_well_formed(text)?;
     let document: ::kml::Kml<f64> = text.parse().map_err(|e| format!("not KML: {e}"))?;
     let collection = geo::GeometryCollection::<f64>::try_from(document)
         .map_err(|e| format!("unreadable KML geometry: {e}"))?;
     Ok(polygons_of(collection))
+}
+
+/// Refuses XML that is not well formed (a parse error, an element left open, a closing tag
+/// without its opening one) before the `kml` crate sees it: on a document cut short its
+/// parser never returns (found by the test that feeds it `<kml><Document><Placemark>`).
+fn check_well_formed(text: &str) -> Result<(), String> {
+    use quick_xml::events::Event;
+    const MAX_DEPTH: usize = 256;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut depth = 0usize;
+    loop {
+        let position = reader.buffer_position();
+        match reader.read_event() {
+            Ok(Event::Start(_)) => {
+                depth += 1;
+                if depth > MAX_DEPTH {
+                    return Err(format!("not KML: elements nested deeper than {MAX_DEPTH}"));
+                }
+            }
+            Ok(Event::End(_)) => depth = depth.saturating_sub(1),
+            Ok(Event::Eof) if depth == 0 => return Ok(()),
+            Ok(Event::Eof) => {
+                return Err(format!(
+                    "not KML: the document ends with {depth} element(s) left open"
+                ));
+            }
+            Ok(_) => {}
+            Err(e) => return Err(format!("not KML: {e} (at byte {position})")),
+        }
+    }
 }
 
 /// One UAV's track: longitude, latitude and altitude above the DEM's datum, metres.
@@ -106,6 +137,12 @@ mod tests {
         assert_eq!(polygons[0].interiors().len(), 1);
         assert_eq!(polygons[0].exterior().0[2].y, 35.32);
         assert_eq!(polygons[1].exterior().0[1].x, 2.0);
+        assert!(
+            read_polygons("<kml><Document><Placemark><Polygon>")
+                .unwrap_err()
+                .contains("left open")
+        );
+        assert!(read_polygons("<kml></Document>").is_err());
         assert!(read_polygons("<kml><Placemark><Polygon><outerBoundaryIs><LinearRing><coordinates>a,b c,d</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>").is_err());
     }
 

@@ -77,21 +77,28 @@ pub fn read_polygons(path: &Path, role: PolygonRole) -> Result<Vec<LonLatPolygon
         path: path.to_path_buf(),
         source,
     })?;
-    let invalid = |message: String| FormatError::Invalid {
+    polygons_from_text(path, &text, role).map_err(|message| FormatError::Invalid {
         path: path.to_path_buf(),
         message,
-    };
-    let polygons = match format_of(path, &text) {
-        Format::Kml => kml::read_polygons(&text),
-        Format::GeoJson => geojson::read_polygons(&text),
-        Format::QgcPlan => qgc_plan::read_polygons(&text, role),
-    }
-    .map_err(invalid)?;
+    })
+}
+
+/// [`read_polygons`] on a file's text (`path` only names its format): what the fuzzers feed.
+pub fn polygons_from_text(
+    path: &Path,
+    text: &str,
+    role: PolygonRole,
+) -> Result<Vec<LonLatPolygon>, String> {
+    let polygons = match format_of(path, text) {
+        Format::Kml => kml::read_polygons(text),
+        Format::GeoJson => geojson::read_polygons(text),
+        Format::QgcPlan => qgc_plan::read_polygons(text, role),
+    }?;
     if polygons.is_empty() {
-        return Err(invalid(format!("holds no polygon for a {}", role.noun())));
+        return Err(format!("holds no polygon for a {}", role.noun()));
     }
     for (k, polygon) in polygons.iter().enumerate() {
-        check_lonlat(polygon).map_err(|m| invalid(format!("polygon {k}: {m}")))?;
+        check_lonlat(polygon).map_err(|m| format!("polygon {k}: {m}"))?;
     }
     Ok(polygons)
 }

@@ -26,6 +26,7 @@ use crate::planner::Pilot;
 use crate::sim::Env;
 use crate::sim::mission::BAND_MARGIN_M;
 use crate::sim::plots::PlotGrid;
+use crate::sim::sortie::return_height_m;
 use std::collections::VecDeque;
 
 /// Steps of look-ahead for the height profile, and the waypoints it may reach across.
@@ -306,7 +307,7 @@ impl Pilot for Lawnmower {
             }
             let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
             self.routes = plan_routes(env, &wanted, &fleet);
-            self.flying = flying;
+            self.flying = flying.clone();
         }
         let q_th = s.detection.quality_threshold as f32;
         let just_detected =
@@ -326,19 +327,32 @@ impl Pilot for Lawnmower {
                 }
             }
             if route.is_empty() {
-                // Help with what is left: the nearest DP this UAV believes unsensed.
+                // Help with what is left: the nearest DP this UAV believes unsensed that no
+                // other UAV is heading for, one in nobody's route first (two helpers going for
+                // the same DP would fly on top of each other).
+                let others = |plot: [usize; 2]| {
+                    self.routes
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != i && flying[j])
+                        .map(|(_, r)| (r.front() == Some(&plot), r.contains(&plot)))
+                        .fold((false, false), |a, b| (a.0 || b.0, a.1 || b.1))
+                };
                 let nearest = plots
                     .plots()
                     .filter(|&plot| !sensed(plot))
-                    .min_by(|&a, &b| {
-                        let da = (plots.centre_m(a) - p.xy()).abs().max();
-                        let db = (plots.centre_m(b) - p.xy()).abs().max();
-                        da.total_cmp(&db)
-                    });
+                    .filter_map(|plot| {
+                        let (headed_for, planned) = others(plot);
+                        let d = (plots.centre_m(plot) - p.xy()).abs().max();
+                        (!headed_for).then_some((planned, d, plot))
+                    })
+                    .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)))
+                    .map(|(_, _, plot)| plot);
                 if let Some(plot) = nearest {
-                    route.push_back(plot);
+                    self.routes[i].push_back(plot);
                 }
             }
+            let route = &self.routes[i];
             let mut targets: Vec<(Point2, f64)> = route
                 .iter()
                 .take(LOOKAHEAD_WAYPOINTS)
@@ -349,6 +363,20 @@ impl Pilot for Lawnmower {
                     )
                 })
                 .collect();
+            // Coming from a pad, UAVs share the way out: a transit longer than a DP flies at
+            // the UAV's own height (as the returns do) so they pass above each other. Only
+            // with takeoff sites, so the paper's missions fly as they always have.
+            let transit = targets.first().is_some_and(|&(first, _)| {
+                (first - p.xy()).abs().max() > 1.5 * plots.plot_size_m()
+            });
+            if transit && !env.mission().pads_m.is_empty() {
+                let own_m = return_height_m(
+                    s.flight.band(),
+                    env.reward_section().collision_distance_m,
+                    i,
+                );
+                targets[0].1 = own_m;
+            }
             // Round the no-fly zones: the path's corners first, at the first DP's height.
             let airspace = &env.mission().area.airspace;
             if let Some(&(first, height)) = targets.first()
