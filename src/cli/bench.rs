@@ -5,17 +5,19 @@ use clap::Args;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 use terrasweep_core::geometry::Point3;
-use terrasweep_core::scenario::Scenario;
 use terrasweep_core::sim::Env;
 use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::EnvBatch;
 
 #[derive(Debug, Args)]
 pub struct SimBenchArgs {
+    /// The mission (the paper's on Fuji task space 0 without one; `--area` for a survey area,
+    /// e.g. scenarios/areas/fuji-10km.geojson, 10,000 DPs).
+    #[command(flatten)]
+    pub mission: crate::cli::MissionArgs,
     /// UAVs per environment.
     #[arg(long, default_value_t = 4)]
     pub uavs: usize,
@@ -39,14 +41,15 @@ struct SimBench {
     pub envs: usize,
     pub steps: u64,
     pub terrain: String,
+    /// DPs in the task space, and those surveyed (inside the area, outside the zones).
+    pub plots: usize,
+    pub surveyed_plots: usize,
 }
 
 pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.envs >= 1, "--envs must be at least 1");
     anyhow::ensure!(args.steps >= 10, "--steps must be at least 10");
-    let mut scenario = Scenario::default();
-    scenario.fleet.uavs = args.uavs;
-    let mission = Arc::new(Mission::new(scenario, Path::new("."))?);
+    let mission = crate::cli::mission::load_mission(&args.mission, |s| s.fleet.uavs = args.uavs)?;
     let threads = rayon::current_num_threads();
 
     let bar = super::progress(args.steps + args.steps / 4, "benchmarking");
@@ -71,13 +74,15 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
         envs: args.envs,
         steps: args.steps,
         terrain: mission.terrain.name.clone(),
+        plots: mission.surveyed_plots().len(),
+        surveyed_plots: mission.surveyed_count(),
     };
     if args.json {
         return print_json(&report);
     }
     println!(
-        "{} envs x {} UAVs on {}, random actions, all models on",
-        args.envs, args.uavs, report.terrain
+        "{} envs x {} UAVs on {} ({} DPs, {} surveyed), random actions, all models on",
+        args.envs, args.uavs, report.terrain, report.plots, report.surveyed_plots
     );
     println!(
         "  {threads} threads  {:>12.0} UAV-steps/s",

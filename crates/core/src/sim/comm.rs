@@ -161,7 +161,16 @@ pub struct Network {
     /// how many DPs are surveyed: a belief's coverage is of those.
     prior_sum: f64,
     surveyed: usize,
-    snapshot: Vec<f32>,
+    /// Row i: every change to UAV i's belief this episode, `(plot, new value)` in order. A
+    /// belief is the prior raised by its own log, so a receiver that has merged a sender's log
+    /// up to some entry holds everything the sender's map held then: a broadcast merges only
+    /// what is new, not the whole map (10,000 DPs and 15 UAVs made the whole maps 98 % of a
+    /// step).
+    change_logs: Vec<Vec<(u32, f32)>>,
+    /// `[receiver * uavs + sender]`: how much of the sender's log the receiver has merged.
+    merged_upto: Vec<usize>,
+    /// Scratch for one merge: the new entries, by plot.
+    incoming: Vec<(u32, f32)>,
     /// `[i * uavs + j]`: where UAV i last heard UAV j was, and in which step.
     known_positions: Vec<Point3>,
     heard_at_step: Vec<u64>,
@@ -212,7 +221,9 @@ impl Network {
             belief_sums: vec![0.0; uavs],
             prior_sum: 0.0,
             surveyed: plots,
-            snapshot: vec![0.0; uavs * plots],
+            change_logs: vec![Vec::new(); uavs],
+            merged_upto: vec![0; uavs * uavs],
+            incoming: Vec::new(),
             known_positions: vec![Point3::origin(); uavs * uavs],
             heard_at_step: vec![0; uavs * uavs],
             pending: Vec::new(),
@@ -234,6 +245,10 @@ impl Network {
         self.prior_sum = prior.iter().map(|&b| b as f64).sum();
         self.surveyed = prior.iter().filter(|&&b| b < 1.0).count().max(1);
         self.belief_sums.fill(self.prior_sum);
+        for log in &mut self.change_logs {
+            log.clear();
+        }
+        self.merged_upto.fill(0);
         for i in 0..self.uavs {
             for (j, node) in nodes.iter().enumerate() {
                 self.known_positions[i * self.uavs + j] = node.position_m;
@@ -287,6 +302,7 @@ impl Network {
         if quality > *b {
             self.belief_sums[uav] += (quality - *b) as f64;
             *b = quality;
+            self.change_logs[uav].push((plot as u32, quality));
         }
     }
 
@@ -316,7 +332,8 @@ impl Network {
     /// merges the map (per plot maximum) and records the position. Receivers merge the maps as
     /// they were before this round, so the result does not depend on the order of the UAVs.
     pub fn broadcast(&mut self, terrain: &TaskTerrain, nodes: &[Node]) {
-        self.snapshot.copy_from_slice(&self.belief_maps);
+        // The maps as they were before this round: each sender's log up to here.
+        let sent: Vec<usize> = self.change_logs.iter().map(Vec::len).collect();
         let n = self.uavs;
         for sender in 0..n {
             if !nodes[sender].active {
@@ -333,17 +350,39 @@ impl Network {
                 self.counters.broadcasts_received += 1;
                 self.known_positions[receiver * n + sender] = nodes[sender].position_m;
                 self.heard_at_step[receiver * n + sender] = self.step;
-                let from = &self.snapshot[sender * self.plots..(sender + 1) * self.plots];
-                let into =
-                    &mut self.belief_maps[receiver * self.plots..(receiver + 1) * self.plots];
-                let mut gain = 0.0f32;
-                for (b, &s) in into.iter_mut().zip(from) {
-                    gain += (s - *b).max(0.0);
-                    *b = b.max(s);
-                }
-                self.belief_sums[receiver] += gain as f64;
+                self.merge(receiver, sender, sent[sender]);
             }
         }
+    }
+
+    /// Merges into `receiver`'s belief the entries of `sender`'s log it has not merged, up to
+    /// `upto`: per plot the largest, in plot order, so the belief and its sum come out as a
+    /// merge of the whole map would make them, to the bit (a plot not in the entries holds no
+    /// more in the sender's map than the receiver already has).
+    fn merge(&mut self, receiver: usize, sender: usize, upto: usize) {
+        let key = receiver * self.uavs + sender;
+        let from = self.merged_upto[key];
+        if from >= upto {
+            return;
+        }
+        self.incoming.clear();
+        self.incoming
+            .extend_from_slice(&self.change_logs[sender][from..upto]);
+        self.merged_upto[key] = upto;
+        self.incoming
+            .sort_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+        self.incoming.dedup_by_key(|e| e.0);
+        let into = &mut self.belief_maps[receiver * self.plots..(receiver + 1) * self.plots];
+        let mut gain = 0.0f32;
+        for &(plot, s) in &self.incoming {
+            let b = &mut into[plot as usize];
+            gain += (s - *b).max(0.0);
+            if s > *b {
+                *b = s;
+                self.change_logs[receiver].push((plot, s));
+            }
+        }
+        self.belief_sums[receiver] += gain as f64;
     }
 
     /// A UAV sends the record of a detection it just made.
@@ -610,5 +649,76 @@ mod tests {
             branches.iter().all(|&n| n > 50),
             "branches reached: {branches:?}"
         );
+    }
+
+    #[test]
+    fn merging_the_new_log_entries_is_merging_the_whole_maps_to_the_bit() {
+        // Rule: a broadcast leaves every belief and every belief's sum exactly as merging the
+        // senders' whole maps (as they were before the round) would.
+        use rand::{RngExt, SeedableRng};
+        let flat = TaskTerrain::load(&TerrainSpec::Flat, 2000.0, Path::new(".")).unwrap();
+        let comm = CommSection::default();
+        let model = LinkModel::new(&comm, &EnergyModel::new(&EnergySection::default(), &comm));
+        let (uavs, plots) = (6, 400);
+        let mut net = Network::new(model, &comm, 1.0, uavs, plots, Point3::new(0.0, 0.0, 10.0));
+        // Far apart in pairs: some links up, some down, and they change.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut prior = vec![0.0f32; plots];
+        prior[7] = 1.0;
+        let mut nodes: Vec<Node> = (0..uavs)
+            .map(|i| Node {
+                position_m: Point3::new(300.0 * i as f64, 0.0, 75.0),
+                height_agl_m: 75.0,
+                active: true,
+            })
+            .collect();
+        net.reset(&nodes, &prior);
+        let mut maps: Vec<Vec<f32>> = vec![prior.clone(); uavs];
+        let mut sums: Vec<f64> = vec![prior.iter().map(|&b| b as f64).sum(); uavs];
+        for step in 1..300 {
+            net.begin_step(step);
+            for (i, n) in nodes.iter_mut().enumerate() {
+                n.position_m.x =
+                    (n.position_m.x + rng.random_range(-400.0..400.0)).clamp(0.0, 2000.0);
+                n.active = i != 3 || step < 150;
+            }
+            for i in 0..uavs {
+                let plot = rng.random_range(0..plots);
+                let q: f32 = rng.random_range(0.0..1.0);
+                net.note_detection(i, plot, q);
+                if q > maps[i][plot] {
+                    sums[i] += (q - maps[i][plot]) as f64;
+                    maps[i][plot] = q;
+                }
+            }
+            // The reference: whole maps, as before the round.
+            let snapshot = maps.clone();
+            for s in 0..uavs {
+                for r in 0..uavs {
+                    if r == s
+                        || !nodes[s].active
+                        || !nodes[r].active
+                        || !net.pair_up(&flat, &nodes, s, r)
+                    {
+                        continue;
+                    }
+                    let mut gain = 0.0f32;
+                    for (b, &v) in maps[r].iter_mut().zip(&snapshot[s]) {
+                        gain += (v - *b).max(0.0);
+                        *b = b.max(v);
+                    }
+                    sums[r] += gain as f64;
+                }
+            }
+            net.broadcast(&flat, &nodes);
+            for i in 0..uavs {
+                assert_eq!(net.belief_map(i), &maps[i][..], "UAV {i}, step {step}");
+                assert_eq!(
+                    net.belief_sums[i].to_bits(),
+                    sums[i].to_bits(),
+                    "UAV {i}, step {step}"
+                );
+            }
+        }
     }
 }
