@@ -53,6 +53,11 @@ enum Purpose {
     OpenPolicy,
     /// The Training panel's output folder.
     TrainingFolder,
+    /// A survey area for the scenario flown (with the folder its relative paths resolve
+    /// against).
+    OpenArea(Box<(Scenario, PathBuf)>),
+    /// No-fly zones to add to the scenario flown.
+    OpenNoFly(Box<(Scenario, PathBuf)>),
 }
 
 /// A DEM waiting for the user to pick a task space on it.
@@ -124,10 +129,19 @@ impl Files {
                 .set_title("Export as KML")
                 .add_filter("KML", &["kml"])
                 .set_file_name("mission.kml"),
+            Purpose::OpenArea(_) => dialog
+                .set_title("Open a survey area")
+                .add_filter("Polygons", &["kml", "geojson", "json", "plan"]),
+            Purpose::OpenNoFly(_) => dialog
+                .set_title("Add no-fly zones")
+                .add_filter("Polygons", &["kml", "geojson", "json", "plan"]),
             Purpose::OpenPolicy => dialog.set_title("Open a trained policy (its folder)"),
             Purpose::TrainingFolder => dialog.set_title("The training's folder"),
         };
-        let opening = matches!(purpose, Purpose::OpenDem | Purpose::OpenScenario);
+        let opening = matches!(
+            purpose,
+            Purpose::OpenDem | Purpose::OpenScenario | Purpose::OpenArea(_) | Purpose::OpenNoFly(_)
+        );
         let folder = matches!(purpose, Purpose::OpenPolicy | Purpose::TrainingFolder);
         self.spawn(async move {
             let file = if folder {
@@ -170,6 +184,34 @@ impl Files {
                 .collect(),
         };
         self.pick(Purpose::Export(format, Box::new((trajectory, outline))));
+    }
+
+    /// Picks a survey area (KML, GeoJSON or .plan) for the mission flown; it is then flown
+    /// over the task space about that area.
+    pub fn open_area_dialog(&mut self, scenario: Scenario, mission: &Mission) {
+        self.pick(Purpose::OpenArea(Box::new((
+            scenario,
+            mission.base_dir.clone(),
+        ))));
+    }
+
+    /// Picks a file of no-fly zones to add to the mission flown.
+    pub fn open_no_fly_dialog(&mut self, scenario: Scenario, mission: &Mission) {
+        self.pick(Purpose::OpenNoFly(Box::new((
+            scenario,
+            mission.base_dir.clone(),
+        ))));
+    }
+
+    /// Flies the mission again with its area and zones as `edit` leaves them.
+    pub fn reload_area(
+        &mut self,
+        mut scenario: Scenario,
+        mission: &Mission,
+        edit: impl FnOnce(&mut terrasweep_core::scenario::AreaSection),
+    ) {
+        edit(&mut scenario.area);
+        self.load_scenario(scenario, mission.base_dir.clone());
     }
 
     pub fn open_policy_dialog(&mut self) {
@@ -327,6 +369,16 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                 Purpose::TrainingFolder => files.training_folder = Some(path),
                 Purpose::SaveScenario(scenario) => files.save_scenario(*scenario, path),
                 Purpose::Export(format, trajectory) => files.export(format, *trajectory, path),
+                Purpose::OpenArea(picked) => {
+                    let (mut scenario, base_dir) = *picked;
+                    scenario.area.file = path.display().to_string();
+                    files.load_scenario(scenario, base_dir);
+                }
+                Purpose::OpenNoFly(picked) => {
+                    let (mut scenario, base_dir) = *picked;
+                    scenario.area.no_fly.push(path.display().to_string());
+                    files.load_scenario(scenario, base_dir);
+                }
             },
             Outcome::Dem(path, raster) => {
                 let centre = [

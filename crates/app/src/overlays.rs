@@ -1,10 +1,11 @@
 //! Lines drawn over the scene each frame: UAV trails, each UAV's detection footprint (the DP it
-//! evaluates), a drop line to the ground, and the communication links coloured by SNR.
+//! evaluates), a drop line to the ground, the communication links coloured by SNR, and the
+//! mission's survey area (green), no-fly zones (red, their keep-outs darker) and takeoff pads.
 
 use crate::mission::{LiveMission, MissionSet};
 use crate::{WorldFrame, uav_colour};
 use bevy::prelude::*;
-use terrasweep_core::geometry::Point3;
+use terrasweep_core::geometry::{Point2, Point3};
 use terrasweep_core::sim::comm::{Link, Node};
 
 pub struct OverlaysPlugin;
@@ -15,7 +16,13 @@ impl Plugin for OverlaysPlugin {
             .init_resource::<LinkSnapshot>()
             .add_systems(
                 Update,
-                (update_links, draw_trails, draw_footprints, draw_links)
+                (
+                    update_links,
+                    draw_trails,
+                    draw_footprints,
+                    draw_links,
+                    draw_area,
+                )
                     .chain()
                     .after(MissionSet::Sync),
             );
@@ -208,5 +215,60 @@ fn draw_links(
         if let Some(c) = colour(link) {
             gizmos.line(frame.world_from_local(a.position_m), base, c);
         }
+    }
+}
+
+/// Metres between the points a ring is draped on the ground with.
+const DRAPE_STEP_M: f64 = 20.0;
+
+/// A closed ring of local points draped on the terrain a little above the ground.
+fn draped(
+    ring: &[Point2],
+    terrain: &terrasweep_core::terrain::TaskTerrain,
+    frame: &WorldFrame,
+) -> Vec<Vec3> {
+    let mut points = Vec::new();
+    for (k, &a) in ring.iter().enumerate() {
+        let b = ring[(k + 1) % ring.len()];
+        let steps = ((b - a).norm() / DRAPE_STEP_M).ceil().max(1.0) as usize;
+        for j in 0..steps {
+            let q = a + (b - a) * (j as f64 / steps as f64);
+            points.push(frame.world_from_local(Point3::new(
+                q.x,
+                q.y,
+                terrain.elevation_m(q.x, q.y) + 3.0,
+            )));
+        }
+    }
+    if let Some(&first) = points.first() {
+        points.push(first);
+    }
+    points
+}
+
+fn draw_area(mut gizmos: Gizmos, mission: Res<LiveMission>, frame: Res<WorldFrame>) {
+    let m = mission.env.mission();
+    let terrain = &*m.terrain;
+    for ring in m.area.area_rings_m() {
+        gizmos.linestrip(draped(&ring, terrain, &frame), Color::srgb(0.1, 0.9, 0.2));
+    }
+    for ring in m.area.zone_rings_m() {
+        gizmos.linestrip(draped(&ring, terrain, &frame), Color::srgb(0.95, 0.1, 0.1));
+    }
+    for keep_out in m.area.airspace.keep_outs() {
+        gizmos.linestrip(
+            draped(keep_out.vertices(), terrain, &frame),
+            Color::srgba(0.6, 0.0, 0.0, 0.7),
+        );
+    }
+    for pad in &m.pads_m {
+        let ground = terrain.elevation_m(pad.x, pad.y);
+        let at = |dx: f64, dy: f64, dz: f64| {
+            frame.world_from_local(Point3::new(pad.x + dx, pad.y + dy, ground + dz))
+        };
+        let colour = Color::srgb(1.0, 1.0, 1.0);
+        gizmos.line(at(-15.0, 0.0, 2.0), at(15.0, 0.0, 2.0), colour);
+        gizmos.line(at(0.0, -15.0, 2.0), at(0.0, 15.0, 2.0), colour);
+        gizmos.line(at(0.0, 0.0, 0.0), at(0.0, 0.0, 40.0), colour);
     }
 }

@@ -24,6 +24,8 @@ const SURROUNDINGS_COARSENING: usize = 4;
 const HEATMAP_PIXELS_PER_PLOT: usize = 8;
 /// Colour of a DP nobody has looked at.
 pub const UNSEEN_RGB: [u8; 3] = [206, 196, 170];
+/// A DP that is not surveyed (outside the area, or in a no-fly zone's margin): darker ground.
+pub const OUTSIDE_RGB: [u8; 3] = [120, 116, 108];
 
 pub struct ScenePlugin;
 
@@ -415,13 +417,22 @@ fn paint_heatmap(
         return;
     }
     let map = env.visitation_map();
+    let surveyed = env.mission().surveyed_plots();
     for row in 0..side {
         // Image rows run from the north; DP rows from the south.
         let (plot_row, within_y) = (n - 1 - row / px, row % px);
         for col in 0..side {
             let (plot_col, within_x) = (col / px, col % px);
-            let m = map[plots.index([plot_col, plot_row])];
-            let mut rgb = if m > 0.0 { quality_rgb(m) } else { UNSEEN_RGB };
+            let k = plots.index([plot_col, plot_row]);
+            let m = map[k];
+            // Outside the area or in a no-fly zone's margin: not surveyed, so no heatmap.
+            let mut rgb = if !surveyed[k] {
+                OUTSIDE_RGB
+            } else if m > 0.0 {
+                quality_rgb(m)
+            } else {
+                UNSEEN_RGB
+            };
             if within_x == px - 1 || within_y == px - 1 {
                 rgb = rgb.map(|c| (c as f32 * 0.7) as u8);
             }

@@ -242,10 +242,71 @@ fn mission_ui(
                     files.load_dem(path);
                 }
             });
+            area_ui(ui, mission, rewards, files);
             if files.busy() {
                 ui.label("working…");
             }
         });
+}
+
+/// The survey area and the no-fly zones of the mission flown: open, add, clear.
+fn area_ui(
+    ui: &mut egui::Ui,
+    mission: &LiveMission,
+    rewards: &RewardSettings,
+    files: &mut ResMut<Files>,
+) {
+    let m = mission.env.mission();
+    let name = |p: &str| {
+        std::path::Path::new(p)
+            .file_name()
+            .map_or(p.to_string(), |f| f.to_string_lossy().into_owned())
+    };
+    let s = &m.scenario;
+    ui.separator();
+    ui.label(if s.area.file.is_empty() {
+        "Survey area: the whole task space".to_string()
+    } else {
+        format!(
+            "Survey area: {} ({} of {} DPs)",
+            name(&s.area.file),
+            m.surveyed_count(),
+            m.surveyed_plots().len()
+        )
+    });
+    if !s.area.no_fly.is_empty() {
+        let zones: Vec<String> = s.area.no_fly.iter().map(|z| name(z)).collect();
+        ui.label(format!(
+            "No-fly zones: {} (margin {} m)",
+            zones.join(", "),
+            s.area.no_fly_margin_m
+        ));
+    }
+    ui.horizontal(|ui| {
+        let busy = files.busy();
+        if ui
+            .add_enabled(!busy, egui::Button::new("Open area…"))
+            .clicked()
+        {
+            files.open_area_dialog(current_scenario(mission, rewards), m);
+        }
+        if ui
+            .add_enabled(!busy, egui::Button::new("Add no-fly zones…"))
+            .clicked()
+        {
+            files.open_no_fly_dialog(current_scenario(mission, rewards), m);
+        }
+        let any = !s.area.file.is_empty() || !s.area.no_fly.is_empty();
+        if ui
+            .add_enabled(!busy && any, egui::Button::new("Clear"))
+            .clicked()
+        {
+            files.reload_area(current_scenario(mission, rewards), m, |a| {
+                a.file.clear();
+                a.no_fly.clear();
+            });
+        }
+    });
 }
 
 /// Rebuilds the mission with the edited terrain, fleet and starts.

@@ -34,7 +34,7 @@ fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
     let battery = env.scenario().energy.battery_j;
     egui::Grid::new("telemetry")
         .striped(true)
-        .num_columns(7)
+        .num_columns(8)
         .show(ui, |ui| {
             for h in [
                 "UAV",
@@ -43,6 +43,7 @@ fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
                 "SNR",
                 "detections",
                 "energy",
+                "sortie",
                 "",
             ] {
                 ui.strong(h);
@@ -58,7 +59,14 @@ fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
                 );
                 ui.label(format!("{} (q {:.2})", u.detections, u.last_quality));
                 ui.label(format!("{:.1} kJ", u.energy_used_j / 1000.0));
-                ui.label(if u.active { "" } else { "landed" });
+                ui.label(format!("{}", u.sorties));
+                let state = match (u.failed_at_s, u.active) {
+                    (Some(t), _) => format!("lost at {t:.0} s"),
+                    (None, false) => "battery empty".into(),
+                    (None, true) if env.mission().pads_m.is_empty() => String::new(),
+                    (None, true) => u.phase.label().into(),
+                };
+                ui.label(state);
                 ui.end_row();
             }
         });

@@ -48,6 +48,9 @@ pub struct Mission {
     surveyed_count: usize,
     /// Each UAV's takeoff pad in local metres (none: the UAVs start in the air).
     pub pads_m: Vec<crate::geometry::Point2>,
+    /// The folder the scenario's relative paths resolve against (its DEM, area, zones): a
+    /// mission remade from this one's scenario (the app's area dialogs) finds them again.
+    pub base_dir: PathBuf,
     /// [`Mission::detection_heights_m`], computed on first use.
     detection_heights_m: OnceLock<Vec<f64>>,
 }
@@ -238,6 +241,7 @@ impl Mission {
             surveyed,
             surveyed_count,
             pads_m,
+            base_dir: base_dir.to_path_buf(),
             detection_heights_m: OnceLock::new(),
         })
     }
