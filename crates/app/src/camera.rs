@@ -143,6 +143,7 @@ fn orbit_controls(
     motion: Option<Res<AccumulatedMouseMotion>>,
     scroll: Option<Res<AccumulatedMouseScroll>>,
     wants: Option<Res<EguiWantsInput>>,
+    editor: Option<Res<crate::area_editor::AreaEditor>>,
     mut cameras: Query<&mut OrbitCamera>,
 ) {
     let (Some(mouse), Some(motion), Some(scroll)) = (mouse, motion, scroll) else {
@@ -157,7 +158,9 @@ fn orbit_controls(
     };
     for mut orbit in &mut cameras {
         let d = motion.delta;
-        if mouse.pressed(MouseButton::Left) && orbit.mode == ViewMode::Perspective {
+        // While a polygon is drawn the left button places and drags its vertices.
+        let drawing = editor.as_ref().is_some_and(|e| e.is_drawing());
+        if mouse.pressed(MouseButton::Left) && orbit.mode == ViewMode::Perspective && !drawing {
             orbit.yaw -= d.x * 0.005;
             orbit.pitch = (orbit.pitch + d.y * 0.005).clamp(0.05, 1.55);
         }

@@ -9,6 +9,7 @@ use bevy::tasks::{AsyncComputeTaskPool, Task, block_on, poll_once};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use terrasweep_core::export::{self, ExportFormat, MissionOutline};
+use terrasweep_core::formats::LonLatPolygon;
 use terrasweep_core::geometry::Point2;
 use terrasweep_core::planner::PilotChoice;
 use terrasweep_core::scenario::Scenario;
@@ -58,6 +59,9 @@ enum Purpose {
     OpenArea(Box<(Scenario, PathBuf)>),
     /// No-fly zones to add to the scenario flown.
     OpenNoFly(Box<(Scenario, PathBuf)>),
+    /// Where to save a drawn polygon (GeoJSON), the mission then flown with it as its area
+    /// (true) or as one more no-fly zone.
+    SaveDrawing(Box<(Scenario, PathBuf, LonLatPolygon, bool)>),
 }
 
 /// A DEM waiting for the user to pick a task space on it.
@@ -135,6 +139,18 @@ impl Files {
             Purpose::OpenNoFly(_) => dialog
                 .set_title("Add no-fly zones")
                 .add_filter("Polygons", &["kml", "geojson", "json", "plan"]),
+            Purpose::SaveDrawing(d) => dialog
+                .set_title(if d.3 {
+                    "Save the survey area"
+                } else {
+                    "Save the no-fly zone"
+                })
+                .add_filter("GeoJSON", &["geojson"])
+                .set_file_name(if d.3 {
+                    "area.geojson"
+                } else {
+                    "no-fly.geojson"
+                }),
             Purpose::OpenPolicy => dialog.set_title("Open a trained policy (its folder)"),
             Purpose::TrainingFolder => dialog.set_title("The training's folder"),
         };
@@ -201,6 +217,62 @@ impl Files {
             scenario,
             mission.base_dir.clone(),
         ))));
+    }
+
+    /// Saves a polygon drawn on the terrain (local metres) as GeoJSON where the operator picks,
+    /// and flies the mission with it: as its area, or as one more no-fly zone.
+    pub fn save_drawing_dialog(
+        &mut self,
+        scenario: Scenario,
+        mission: &Mission,
+        vertices_m: &[Point2],
+        as_area: bool,
+    ) {
+        let Some(georef) = &mission.terrain.georef else {
+            self.error = Some(format!(
+                "{} is generated terrain, which lies nowhere: draw areas over fuji:N or a DEM",
+                mission.terrain.name
+            ));
+            return;
+        };
+        let polygon = lonlat_polygon(georef, vertices_m);
+        self.pick(Purpose::SaveDrawing(Box::new((
+            scenario,
+            mission.base_dir.clone(),
+            polygon,
+            as_area,
+        ))));
+    }
+
+    /// Writes a drawn polygon as GeoJSON at `path` (atomically) and flies the scenario with it
+    /// as its area or one more no-fly zone; a file that cannot be written is an error shown,
+    /// and the mission flies on as it was.
+    pub fn save_drawing(
+        &mut self,
+        mut scenario: Scenario,
+        base_dir: PathBuf,
+        polygon: LonLatPolygon,
+        as_area: bool,
+        path: PathBuf,
+    ) {
+        let name = if as_area {
+            "survey area"
+        } else {
+            "no-fly zone"
+        };
+        let text = terrasweep_core::formats::geojson::write_polygons(&[polygon], name);
+        match terrasweep_core::io::write_atomically(&path, text.as_bytes()) {
+            Ok(()) => {
+                let file = path.display().to_string();
+                if as_area {
+                    scenario.area.file = file;
+                } else {
+                    scenario.area.no_fly.push(file);
+                }
+                self.load_scenario(scenario, base_dir);
+            }
+            Err(e) => self.error = Some(format!("cannot write {}: {e}", path.display())),
+        }
     }
 
     /// Flies the mission again with its area and zones as `edit` leaves them.
@@ -341,6 +413,24 @@ impl Files {
     }
 }
 
+/// A polygon of local points as longitude and latitude, closed.
+pub fn lonlat_polygon(
+    georef: &terrasweep_core::terrain::Georef,
+    vertices_m: &[Point2],
+) -> LonLatPolygon {
+    let mut ring: Vec<geo::Coord<f64>> = vertices_m
+        .iter()
+        .map(|&v| {
+            let ll = georef.lonlat_from_local(v);
+            geo::coord! { x: ll.x, y: ll.y }
+        })
+        .collect();
+    if let Some(&first) = ring.first() {
+        ring.push(first);
+    }
+    geo::Polygon::new(geo::LineString::new(ring), vec![])
+}
+
 /// The scenario being flown, with the reward as the sliders set it: what "save" writes.
 pub fn current_scenario(mission: &LiveMission, rewards: &RewardSettings) -> Scenario {
     let mut s = mission.env.scenario().clone();
@@ -373,6 +463,10 @@ fn poll_tasks(mut files: ResMut<Files>, mut commands: MessageWriter<MissionComma
                     let (mut scenario, base_dir) = *picked;
                     scenario.area.file = path.display().to_string();
                     files.load_scenario(scenario, base_dir);
+                }
+                Purpose::SaveDrawing(drawn) => {
+                    let (scenario, base_dir, polygon, as_area) = *drawn;
+                    files.save_drawing(scenario, base_dir, polygon, as_area, path);
                 }
                 Purpose::OpenNoFly(picked) => {
                     let (mut scenario, base_dir) = *picked;
@@ -574,6 +668,78 @@ mod tests {
         assert!(app.world().resource::<Files>().error.is_none());
         let saved = Scenario::load(&here).unwrap();
         assert_eq!(saved.terrain.source, "flat");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_drawn_area_is_saved_as_geojson_and_flown_and_an_unwritable_one_is_an_error() {
+        // Rule: a polygon drawn on the terrain becomes a GeoJSON file and the mission's area
+        // (only its DPs surveyed); where the file cannot be written the app says so and flies
+        // on as it was.
+        let dir = std::env::temp_dir().join(format!("terrasweep-drawn-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:0".into();
+        let mut app = app();
+        let fuji = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        app.world_mut()
+            .write_message(MissionCommand::Replace(fuji.clone()));
+        app.update();
+        let georef = fuji.terrain.georef.clone().unwrap();
+        let triangle = [
+            Point2::new(400.0, 400.0),
+            Point2::new(1600.0, 500.0),
+            Point2::new(900.0, 1500.0),
+        ];
+        let polygon = lonlat_polygon(&georef, &triangle);
+        let scenario = fuji.scenario.clone();
+        let generation = app.world().resource::<LiveMission>().generation;
+        let gone = dir.join("unplugged").join("area.geojson");
+        app.world_mut().resource_mut::<Files>().save_drawing(
+            scenario.clone(),
+            PathBuf::from("."),
+            polygon.clone(),
+            true,
+            gone,
+        );
+        let error = app.world().resource::<Files>().error.clone().unwrap();
+        assert!(
+            error.contains("cannot write") && error.contains("area.geojson"),
+            "{error}"
+        );
+        app.update();
+        assert_eq!(app.world().resource::<LiveMission>().generation, generation);
+        let path = dir.join("area.geojson");
+        app.world_mut().resource_mut::<Files>().error = None;
+        app.world_mut().resource_mut::<Files>().save_drawing(
+            scenario,
+            PathBuf::from("."),
+            polygon,
+            true,
+            path.clone(),
+        );
+        run_until(&mut app, |w| {
+            !w.resource::<LiveMission>()
+                .env
+                .scenario()
+                .area
+                .file
+                .is_empty()
+        });
+        let m = app.world().resource::<LiveMission>().env.mission().clone();
+        assert_eq!(m.scenario.area.file, path.display().to_string());
+        let total = m.surveyed_plots().len();
+        assert!(
+            m.surveyed_count() > 50 && m.surveyed_count() < total / 2,
+            "{} of {total}",
+            m.surveyed_count()
+        );
+        let back = terrasweep_core::formats::read_polygons(
+            &path,
+            terrasweep_core::formats::PolygonRole::Area,
+        )
+        .unwrap();
+        assert_eq!(back[0].exterior().0.len(), 4);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

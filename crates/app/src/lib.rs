@@ -15,6 +15,7 @@
 //! - [`capture::CapturePlugin`]: the render target, frame statistics, recordings, and the
 //!   snapshots and exits of scripted runs.
 
+pub mod area_editor;
 pub mod camera;
 pub mod capture;
 pub mod dialogs;
@@ -114,6 +115,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             mission::MissionPlugin::new(options.mission.clone(), options.planner.clone()),
             scene::ScenePlugin,
             overlays::OverlaysPlugin,
+            area_editor::AreaEditorPlugin,
             camera::CameraPlugin,
             worker::WorkerPlugin,
             ui::UiPlugin,

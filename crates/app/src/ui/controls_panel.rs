@@ -3,6 +3,7 @@
 //! recording, and the background worker. One panel with a section each.
 
 use crate::WorldFrame;
+use crate::area_editor::{AreaEditor, DrawingKind};
 use crate::camera::OrbitCamera;
 use crate::capture::Capture;
 use crate::dialogs::{Files, current_scenario};
@@ -91,7 +92,7 @@ pub fn controls_panel_ui(
     mut frame: ResMut<WorldFrame>,
     mut overlays: ResMut<OverlaySettings>,
     mut scene: ResMut<SceneSettings>,
-    mut files: ResMut<Files>,
+    (mut files, mut editor): (ResMut<Files>, ResMut<AreaEditor>),
     mut capture: ResMut<Capture>,
     worker: Res<WorkerLink>,
     mut worker_status: ResMut<WorkerStatus>,
@@ -119,6 +120,7 @@ pub fn controls_panel_ui(
                     &mission,
                     &rewards,
                     &mut files,
+                    &mut editor,
                     &mut commands,
                 );
                 fly_ui(
@@ -144,6 +146,7 @@ fn mission_ui(
     mission: &LiveMission,
     rewards: &RewardSettings,
     files: &mut ResMut<Files>,
+    editor: &mut AreaEditor,
     commands: &mut MessageWriter<MissionCommand>,
 ) {
     egui::CollapsingHeader::new("Mission")
@@ -242,19 +245,20 @@ fn mission_ui(
                     files.load_dem(path);
                 }
             });
-            area_ui(ui, mission, rewards, files);
+            area_ui(ui, mission, rewards, files, editor);
             if files.busy() {
                 ui.label("working…");
             }
         });
 }
 
-/// The survey area and the no-fly zones of the mission flown: open, add, clear.
+/// The survey area and the no-fly zones of the mission flown: open, add, draw, clear.
 fn area_ui(
     ui: &mut egui::Ui,
     mission: &LiveMission,
     rewards: &RewardSettings,
     files: &mut ResMut<Files>,
+    editor: &mut AreaEditor,
 ) {
     let m = mission.env.mission();
     let name = |p: &str| {
@@ -307,6 +311,48 @@ fn area_ui(
             });
         }
     });
+    match &editor.drawing {
+        None => {
+            ui.horizontal(|ui| {
+                if ui.button("Draw area").clicked() {
+                    // The area flown, to edit, when there is one.
+                    let mut ring = m.area.area_rings_m().into_iter().next().unwrap_or_default();
+                    if ring.len() > 1 && ring.first() == ring.last() {
+                        ring.pop();
+                    }
+                    editor.start(DrawingKind::Area, ring);
+                }
+                if ui.button("Draw no-fly zone").clicked() {
+                    editor.start(DrawingKind::NoFly, Vec::new());
+                }
+            });
+        }
+        Some(drawing) => {
+            let (kind, as_area) = match drawing.kind {
+                DrawingKind::Area => ("the survey area", true),
+                DrawingKind::NoFly => ("a no-fly zone", false),
+            };
+            ui.label(format!(
+                "Drawing {kind}: click to place a vertex, drag one to move it, right-click to \
+                 delete it ({} so far)",
+                drawing.vertices_m.len()
+            ));
+            let vertices = drawing.vertices_m.clone();
+            ui.horizontal(|ui| {
+                if ui
+                    .add_enabled(vertices.len() >= 3, egui::Button::new("Save…"))
+                    .clicked()
+                {
+                    let scenario = current_scenario(mission, rewards);
+                    files.save_drawing_dialog(scenario, m, &vertices, as_area);
+                    editor.drawing = None;
+                }
+                if ui.button("Cancel").clicked() {
+                    editor.drawing = None;
+                }
+            });
+        }
+    }
 }
 
 /// Rebuilds the mission with the edited terrain, fleet and starts.
