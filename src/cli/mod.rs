@@ -101,6 +101,10 @@ pub enum BenchCommand {
 
 #[derive(Debug, Args)]
 pub struct AppBenchArgs {
+    /// The mission drawn (the paper's without one; `--area scenarios/areas/fuji-10km.geojson`
+    /// for a 10,000-DP survey).
+    #[command(flatten)]
+    pub mission: MissionArgs,
     #[arg(long, value_enum, default_value = "window")]
     pub render: RenderArg,
     #[arg(long, default_value_t = 15)]

@@ -13,6 +13,7 @@ use bevy::prelude::*;
 use std::sync::Arc;
 use terrasweep_core::planner::{Pilot, PilotChoice};
 use terrasweep_core::scenario::RewardSection;
+use terrasweep_core::sim::Phase;
 use terrasweep_core::sim::{Env, Mission};
 use terrasweep_core::trajectory::Trajectory;
 
@@ -95,6 +96,35 @@ pub struct History {
     pub coverage: Vec<f64>,
     /// Reward so far, summed over steps and averaged over the UAVs.
     pub reward_per_agent: Vec<f64>,
+    /// When each UAV turned for home, landed for a battery swap or was lost: the timeline.
+    pub events: Vec<FleetEvent>,
+    /// Each UAV's phase and whether it was lost, when last recorded.
+    last: Vec<(Phase, bool)>,
+}
+
+/// Something that happened to one UAV during the episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FleetEvent {
+    pub time_s: f64,
+    pub uav: usize,
+    pub kind: FleetEventKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FleetEventKind {
+    Returns,
+    BatterySwap,
+    Lost,
+}
+
+impl FleetEventKind {
+    pub fn label(self) -> &'static str {
+        match self {
+            FleetEventKind::Returns => "returns home",
+            FleetEventKind::BatterySwap => "battery swap",
+            FleetEventKind::Lost => "UAV lost",
+        }
+    }
 }
 
 /// The mission being flown.
@@ -180,6 +210,33 @@ impl LiveMission {
         h.coverage.push(self.env.coverage());
         h.reward_per_agent
             .push(self.env.episode_rewards().iter().sum::<f64>() / n);
+        let now: Vec<(Phase, bool)> = self
+            .env
+            .uavs()
+            .iter()
+            .map(|u| (u.phase, u.failed_at_s.is_some()))
+            .collect();
+        if h.last.len() == now.len() {
+            for (uav, (&(before, was_lost), &(phase, lost))) in h.last.iter().zip(&now).enumerate()
+            {
+                let kind = match (before, phase) {
+                    _ if lost && !was_lost => Some(FleetEventKind::Lost),
+                    (Phase::Surveying, Phase::Returning) => Some(FleetEventKind::Returns),
+                    (p, Phase::Swapping { .. }) if !matches!(p, Phase::Swapping { .. }) => {
+                        Some(FleetEventKind::BatterySwap)
+                    }
+                    _ => None,
+                };
+                if let Some(kind) = kind {
+                    h.events.push(FleetEvent {
+                        time_s: self.env.time_s(),
+                        uav,
+                        kind,
+                    });
+                }
+            }
+        }
+        h.last = now;
     }
 }
 

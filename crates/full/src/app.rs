@@ -136,9 +136,8 @@ fn view_mode(view: ViewArg) -> terrasweep_app::camera::ViewMode {
 /// Runs the app for a number of frames (the mission started 100 s in, so the fleet is spread
 /// out and the heatmap filling) and reports what it measured.
 pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
-    let missions = MissionArgs::of_scenario(None);
-    let mission = load_mission(&missions, |s| s.fleet.uavs = args.uavs)?;
-    let (default_scenario, _) = scenario_from(&missions, |_| {})?;
+    let mission = load_mission(&args.mission, |s| s.fleet.uavs = args.uavs)?;
+    let (default_scenario, _) = scenario_from(&MissionArgs::of_scenario(None), |_| {})?;
     let train = training_request(&args.train, &default_scenario)?;
     let report = terrasweep_app::run(AppOptions {
         mission,

@@ -92,6 +92,21 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
             );
             let th = mission.env.scenario().detection.coverage_threshold;
             plot.hline(egui_plot::HLine::new("threshold", th).color(egui::Color32::GRAY));
+            // The timeline: returns, battery swaps and losses, in the UAV's colour.
+            for e in &h.events {
+                let style = match e.kind {
+                    crate::mission::FleetEventKind::Lost => egui_plot::LineStyle::Solid,
+                    crate::mission::FleetEventKind::Returns => egui_plot::LineStyle::dashed_dense(),
+                    crate::mission::FleetEventKind::BatterySwap => {
+                        egui_plot::LineStyle::dotted_dense()
+                    }
+                };
+                plot.vline(
+                    egui_plot::VLine::new(e.kind.label(), e.time_s)
+                        .color(egui_colour(e.uav))
+                        .style(style),
+                );
+            }
         });
     Plot::new("reward over time")
         .height(110.0)
