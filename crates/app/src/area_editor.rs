@@ -29,6 +29,8 @@ impl Plugin for AreaEditorPlugin {
 pub enum DrawingKind {
     Area,
     NoFly,
+    /// One point: where every UAV takes off (their pads in a row from it).
+    Takeoff,
 }
 
 /// A polygon being drawn, in the task space's local metres.
@@ -74,8 +76,13 @@ impl Drawing {
             .map(|(k, _)| k)
     }
 
-    /// A new vertex goes into the edge it lies nearest to (at the end for fewer than three).
+    /// A new vertex goes into the edge it lies nearest to (at the end for fewer than three); a
+    /// takeoff site is one point, moved by each click.
     fn insert(&mut self, q: Point2) {
+        if self.kind == DrawingKind::Takeoff {
+            self.vertices_m = vec![q];
+            return;
+        }
         let n = self.vertices_m.len();
         if n < 3 {
             self.vertices_m.push(q);
@@ -210,9 +217,10 @@ fn draw_drawing(
     let colour = match drawing.kind {
         DrawingKind::Area => Color::srgb(1.0, 0.9, 0.1),
         DrawingKind::NoFly => Color::srgb(1.0, 0.4, 0.1),
+        DrawingKind::Takeoff => Color::srgb(1.0, 1.0, 1.0),
     };
     let mut ring: Vec<Vec3> = drawing.vertices_m.iter().map(|&v| at(v)).collect();
-    if ring.len() >= 3 {
+    if ring.len() >= 3 && drawing.kind != DrawingKind::Takeoff {
         ring.push(ring[0]);
     }
     gizmos.linestrip(ring, colour);

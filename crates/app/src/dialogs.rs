@@ -275,6 +275,21 @@ impl Files {
         }
     }
 
+    /// Flies the mission again with every UAV taking off from `site_m` (local metres).
+    pub fn set_takeoff_site(&mut self, mut scenario: Scenario, mission: &Mission, site_m: Point2) {
+        let Some(georef) = &mission.terrain.georef else {
+            self.error = Some(format!(
+                "{} is generated terrain, which lies nowhere: takeoff sites need fuji:N or a DEM",
+                mission.terrain.name
+            ));
+            return;
+        };
+        let ll = georef.lonlat_from_local(site_m);
+        scenario.fleet.takeoff = vec![[ll.x, ll.y]];
+        scenario.fleet.starts.clear();
+        self.load_scenario(scenario, mission.base_dir.clone());
+    }
+
     /// Flies the mission again with its area and zones as `edit` leaves them.
     pub fn reload_area(
         &mut self,
@@ -741,5 +756,33 @@ mod tests {
         .unwrap();
         assert_eq!(back[0].exterior().0.len(), 4);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_takeoff_site_placed_on_the_terrain_makes_every_uav_start_from_it() {
+        // Rule: the site placed becomes the scenario's takeoff site and the UAVs start on their
+        // pads there, the first on the site itself.
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:0".into();
+        let mut app = app();
+        let fuji = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        app.world_mut()
+            .write_message(MissionCommand::Replace(fuji.clone()));
+        app.update();
+        let site = Point2::new(1000.0, 700.0);
+        app.world_mut().resource_mut::<Files>().set_takeoff_site(
+            fuji.scenario.clone(),
+            &fuji,
+            site,
+        );
+        run_until(&mut app, |w| {
+            !w.resource::<LiveMission>().env.mission().pads_m.is_empty()
+        });
+        let env = &app.world().resource::<LiveMission>().env;
+        let pads = &env.mission().pads_m;
+        assert_eq!(pads.len(), 4);
+        assert!((pads[0] - site).norm() < 0.01, "{}", pads[0]);
+        assert!(env.scenario().fleet.starts.is_empty());
+        assert_eq!(env.uavs()[0].height_agl_m, 0.0);
     }
 }

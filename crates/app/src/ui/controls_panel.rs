@@ -325,13 +325,35 @@ fn area_ui(
                 if ui.button("Draw no-fly zone").clicked() {
                     editor.start(DrawingKind::NoFly, Vec::new());
                 }
+                if ui.button("Place takeoff").clicked() {
+                    editor.start(DrawingKind::Takeoff, Vec::new());
+                }
             });
         }
         Some(drawing) => {
             let (kind, as_area) = match drawing.kind {
                 DrawingKind::Area => ("the survey area", true),
                 DrawingKind::NoFly => ("a no-fly zone", false),
+                DrawingKind::Takeoff => ("the takeoff site", false),
             };
+            if drawing.kind == DrawingKind::Takeoff {
+                ui.label("Placing the takeoff site: click where every UAV takes off");
+                let site = drawing.vertices_m.first().copied();
+                ui.horizontal(|ui| {
+                    if ui
+                        .add_enabled(site.is_some(), egui::Button::new("Apply"))
+                        .clicked()
+                        && let Some(site) = site
+                    {
+                        files.set_takeoff_site(current_scenario(mission, rewards), m, site);
+                        editor.drawing = None;
+                    }
+                    if ui.button("Cancel").clicked() {
+                        editor.drawing = None;
+                    }
+                });
+                return;
+            }
             ui.label(format!(
                 "Drawing {kind}: click to place a vertex, drag one to move it, right-click to \
                  delete it ({} so far)",
