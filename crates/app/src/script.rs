@@ -249,7 +249,8 @@ fn run_script(
 
 /// The CSV's columns.
 pub const STATS_COLUMNS: &str = "wall_s,frames,mean_frame_s,max_frame_s,frames_over_0_5_s,\
-                                 sim_speed,sim_time_s,training_episodes,rss_mib,open_files,threads";
+                                 sim_speed,sim_time_s,training_episodes,rss_mib,open_files,threads,\
+                                 track_points";
 
 /// One row per `stats_every_s`: this process's figures since the row before.
 fn sample_health(
@@ -282,8 +283,12 @@ fn sample_health(
     let field = |name: &str| process_status_field(name).unwrap_or(f64::NAN);
     let open_files = std::fs::read_dir("/proc/self/fd").map_or(0, |d| d.count());
     let episodes = training.map_or(0, |t| t.rows.len());
+    // The live flight's recorded points: it keeps every step until a reset (issue 21's leak
+    // hunt measures it beside the resident memory).
+    let track_points: usize = mission.trajectory.tracks.iter().map(Vec::len).sum();
     let row = format!(
-        "{wall_s:.1},{n},{mean:.4},{max:.4},{slow},{:.2},{:.1},{episodes},{:.1},{open_files},{}\n",
+        "{wall_s:.1},{n},{mean:.4},{max:.4},{slow},{:.2},{:.1},{episodes},{:.1},{open_files},{},\
+         {track_points}\n",
         speed.achieved,
         mission.env.time_s(),
         field("VmRSS:") / 1024.0,
