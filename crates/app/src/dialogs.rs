@@ -191,13 +191,8 @@ impl Files {
         mission: &Mission,
     ) {
         let outline = MissionOutline {
-            area: mission.area.area.iter().map(|p| p.lonlat.clone()).collect(),
-            no_fly: mission
-                .area
-                .no_fly
-                .iter()
-                .map(|p| p.lonlat.clone())
-                .collect(),
+            area: mission.area.area_lonlat(),
+            no_fly: mission.area.no_fly_lonlat(),
         };
         self.pick(Purpose::Export(format, Box::new((trajectory, outline))));
     }
@@ -228,12 +223,9 @@ impl Files {
         vertices_m: &[Point2],
         as_area: bool,
     ) {
-        let Some(georef) = &mission.terrain.georef else {
-            self.error = Some(format!(
-                "{} is generated terrain, which lies nowhere: draw areas over fuji:N or a DEM",
-                mission.terrain.name
-            ));
-            return;
+        let georef = match mission.terrain.georef_for("drawn areas and zones") {
+            Ok(g) => g,
+            Err(e) => return self.error = Some(e.to_string()),
         };
         let polygon = lonlat_polygon(georef, vertices_m);
         self.pick(Purpose::SaveDrawing(Box::new((
@@ -277,12 +269,9 @@ impl Files {
 
     /// Flies the mission again with every UAV taking off from `site_m` (local metres).
     pub fn set_takeoff_site(&mut self, mut scenario: Scenario, mission: &Mission, site_m: Point2) {
-        let Some(georef) = &mission.terrain.georef else {
-            self.error = Some(format!(
-                "{} is generated terrain, which lies nowhere: takeoff sites need fuji:N or a DEM",
-                mission.terrain.name
-            ));
-            return;
+        let georef = match mission.terrain.georef_for("takeoff sites") {
+            Ok(g) => g,
+            Err(e) => return self.error = Some(e.to_string()),
         };
         let ll = georef.lonlat_from_local(site_m);
         scenario.fleet.takeoff = vec![[ll.x, ll.y]];
@@ -549,6 +538,18 @@ mod tests {
         app
     }
 
+    /// The app flying the paper's mission over Fuji task space 0 (which lies on Earth).
+    fn app_over_fuji() -> (App, Arc<Mission>) {
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:0".into();
+        let mut app = app();
+        let fuji = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        app.world_mut()
+            .write_message(MissionCommand::Replace(fuji.clone()));
+        app.update();
+        (app, fuji)
+    }
+
     /// Updates until `done` holds (background tasks finish on their own threads).
     fn run_until(app: &mut App, done: impl Fn(&World) -> bool) {
         for _ in 0..3000 {
@@ -693,13 +694,7 @@ mod tests {
         // on as it was.
         let dir = std::env::temp_dir().join(format!("terrasweep-drawn-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut s = Scenario::default();
-        s.terrain.source = "fuji:0".into();
-        let mut app = app();
-        let fuji = Arc::new(Mission::new(s, Path::new(".")).unwrap());
-        app.world_mut()
-            .write_message(MissionCommand::Replace(fuji.clone()));
-        app.update();
+        let (mut app, fuji) = app_over_fuji();
         let georef = fuji.terrain.georef.clone().unwrap();
         let triangle = [
             Point2::new(400.0, 400.0),
@@ -762,13 +757,7 @@ mod tests {
     fn a_takeoff_site_placed_on_the_terrain_makes_every_uav_start_from_it() {
         // Rule: the site placed becomes the scenario's takeoff site and the UAVs start on their
         // pads there, the first on the site itself.
-        let mut s = Scenario::default();
-        s.terrain.source = "fuji:0".into();
-        let mut app = app();
-        let fuji = Arc::new(Mission::new(s, Path::new(".")).unwrap());
-        app.world_mut()
-            .write_message(MissionCommand::Replace(fuji.clone()));
-        app.update();
+        let (mut app, fuji) = app_over_fuji();
         let site = Point2::new(1000.0, 700.0);
         app.world_mut().resource_mut::<Files>().set_takeoff_site(
             fuji.scenario.clone(),

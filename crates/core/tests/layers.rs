@@ -21,14 +21,11 @@ const CORE_TABLE: &[(&str, &[&str])] = &[
     ("geometry", &[]),
     ("io", &[]),
     ("stats", &[]),
-    ("formats", &["geometry", "io"]),
+    ("formats", &["io"]),
     ("terrain", &["geometry", "io"]),
-    ("area", &["geometry", "io", "formats", "terrain"]),
+    ("area", &["geometry", "formats", "terrain"]),
     ("scenario", &["geometry", "io", "terrain"]),
-    (
-        "sim",
-        &["geometry", "io", "formats", "terrain", "area", "scenario"],
-    ),
+    ("sim", &["geometry", "io", "terrain", "area", "scenario"]),
     ("trajectory", &["geometry", "scenario", "sim"]),
     (
         "planner",

@@ -188,8 +188,8 @@ fn an_exported_plan_carries_the_area_and_zones_as_its_geofence() {
         trajectory.record(env)
     });
     let outline = MissionOutline {
-        area: m.area.area.iter().map(|p| p.lonlat.clone()).collect(),
-        no_fly: m.area.no_fly.iter().map(|p| p.lonlat.clone()).collect(),
+        area: m.area.area_lonlat(),
+        no_fly: m.area.no_fly_lonlat(),
     };
     let plans = render(
         &trajectory,
@@ -320,8 +320,8 @@ fn uavs_take_off_from_their_pads_swap_batteries_and_land_there_to_finish() {
     // Exported, each sortie is a plan of its own: a takeoff first, a return to launch last,
     // the pad as its rally point, the area and the zone as its geofence.
     let outline = MissionOutline {
-        area: m.area.area.iter().map(|p| p.lonlat.clone()).collect(),
-        no_fly: m.area.no_fly.iter().map(|p| p.lonlat.clone()).collect(),
+        area: m.area.area_lonlat(),
+        no_fly: m.area.no_fly_lonlat(),
     };
     let plans = render(
         &trajectory,

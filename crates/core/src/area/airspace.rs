@@ -296,6 +296,22 @@ impl Airspace {
         Some(way)
     }
 
+    /// The sum of `leg` over the legs of the way from `from` to `to` (the straight leg when it
+    /// is clear); infinite when no way exists.
+    pub fn along_path(&self, from: Point2, to: Point2, leg: impl Fn(Point2, Point2) -> f64) -> f64 {
+        if self.is_empty() || self.is_clear(from, to) {
+            return leg(from, to);
+        }
+        let Some(path) = self.path(from, to) else {
+            return f64::INFINITY;
+        };
+        std::iter::once(from)
+            .chain(path.iter().copied())
+            .zip(path.iter().copied())
+            .map(|(a, b)| leg(a, b))
+            .sum()
+    }
+
     /// Where to head from `from` for `to`: the first point of the path (or `to` when there is
     /// none: a walled-in goal is flown at straight, and the fence stops the step).
     pub fn next_point(&self, from: Point2, to: Point2) -> Point2 {

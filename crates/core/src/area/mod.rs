@@ -231,6 +231,17 @@ impl SurveyArea {
         })
     }
 
+    /// The area's polygons in longitude and latitude (none: the whole task space), as a
+    /// plan's geofence or a KML carries them.
+    pub fn area_lonlat(&self) -> Vec<LonLatPolygon> {
+        self.area.iter().map(|p| p.lonlat.clone()).collect()
+    }
+
+    /// The no-fly zones' polygons in longitude and latitude.
+    pub fn no_fly_lonlat(&self) -> Vec<LonLatPolygon> {
+        self.no_fly.iter().map(|p| p.lonlat.clone()).collect()
+    }
+
     /// Whether the area covers the whole task space (no area polygon given).
     pub fn is_whole(&self) -> bool {
         self.area.is_empty()

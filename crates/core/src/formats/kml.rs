@@ -2,7 +2,7 @@
 //! holes included) with the `kml` crate; a mission written for Google Earth and GIS tools: the
 //! survey area, the no-fly zones and each UAV's track at absolute altitude.
 
-use crate::formats::{LonLatPolygon, polygons_of};
+use crate::formats::LonLatPolygon;
 use std::fmt::Write as _;
 
 /// Every polygon in a KML text.
@@ -42,6 +42,23 @@ fn check_well_formed(text: &str) -> Result<(), String> {
             Err(e) => return Err(format!("not KML: {e} (at byte {position})")),
         }
     }
+}
+
+/// The polygons of the geometry collection a KML document converts to (polygons and multipolygons, nested collections
+/// too); other geometries (points, lines) are not areas and are passed over.
+fn polygons_of(collection: geo::GeometryCollection<f64>) -> Vec<LonLatPolygon> {
+    fn walk(g: geo::Geometry<f64>, out: &mut Vec<LonLatPolygon>) {
+        match g {
+            geo::Geometry::Polygon(p) => out.push(p),
+            geo::Geometry::MultiPolygon(mp) => out.extend(mp.0),
+            geo::Geometry::GeometryCollection(gc) => gc.0.into_iter().for_each(|g| walk(g, out)),
+            geo::Geometry::Rect(r) => out.push(r.to_polygon()),
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    collection.0.into_iter().for_each(|g| walk(g, &mut out));
+    out
 }
 
 /// One UAV's track: longitude, latitude and altitude above the DEM's datum, metres.

@@ -117,23 +117,6 @@ fn check_lonlat(polygon: &LonLatPolygon) -> Result<(), String> {
     Ok(())
 }
 
-/// The polygons of a geometry collection (polygons and multipolygons, nested collections
-/// too); other geometries (points, lines) are not areas and are passed over.
-fn polygons_of(collection: geo::GeometryCollection<f64>) -> Vec<LonLatPolygon> {
-    fn walk(g: geo::Geometry<f64>, out: &mut Vec<LonLatPolygon>) {
-        match g {
-            geo::Geometry::Polygon(p) => out.push(p),
-            geo::Geometry::MultiPolygon(mp) => out.extend(mp.0),
-            geo::Geometry::GeometryCollection(gc) => gc.0.into_iter().for_each(|g| walk(g, out)),
-            geo::Geometry::Rect(r) => out.push(r.to_polygon()),
-            _ => {}
-        }
-    }
-    let mut out = Vec::new();
-    collection.0.into_iter().for_each(|g| walk(g, &mut out));
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

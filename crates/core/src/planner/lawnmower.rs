@@ -422,23 +422,7 @@ fn sortie_overhead_s(env: &Env, uav: usize, run_s: f64, run_start: Option<[usize
 /// Seconds to fly from `a` to `b` at `speed_mps` (each horizontal component limited on its
 /// own), round the keep-outs where the straight line crosses one.
 fn path_time_s(airspace: &Airspace, a: Point2, b: Point2, speed_mps: f64) -> f64 {
-    let leg = |p: Point2, q: Point2| (q - p).abs().max() / speed_mps;
-    if airspace.is_empty() || airspace.is_clear(a, b) {
-        return leg(a, b);
-    }
-    match airspace.path(a, b) {
-        Some(path) => {
-            let mut at = a;
-            path.iter()
-                .map(|&q| {
-                    let t = leg(at, q);
-                    at = q;
-                    t
-                })
-                .sum()
-        }
-        None => f64::INFINITY,
-    }
+    airspace.along_path(a, b, |p, q| (q - p).abs().max() / speed_mps)
 }
 
 /// The action that flies from `p` along `targets` (DP centres, each with the height above the

@@ -46,6 +46,9 @@ pub struct Mission {
     /// Per DP (row-major), whether it is surveyed: inside the area, outside the keep-outs.
     surveyed: Vec<bool>,
     surveyed_count: usize,
+    /// The visitation map every episode starts from: 0 over the surveyed DPs, 1 (looked at)
+    /// over the others.
+    initial_visitation: Vec<f32>,
     /// Each UAV's takeoff pad in local metres (none: the UAVs start in the air).
     pub pads_m: Vec<crate::geometry::Point2>,
     /// The folder the scenario's relative paths resolve against (its DEM, area, zones): a
@@ -67,13 +70,9 @@ fn takeoff_pads(
         return Ok(Vec::new());
     }
     let invalid = |m: String| MissionError::Scenario(ScenarioError::Invalid(m));
-    let georef = terrain.georef.as_ref().ok_or_else(|| {
-        invalid(format!(
-            "fleet.takeoff: {} is generated terrain, which lies nowhere: takeoff sites in \
-             longitude and latitude need fuji:N or dem:FILE",
-            terrain.name
-        ))
-    })?;
+    let georef = terrain
+        .georef_for("takeoff sites")
+        .map_err(|e| invalid(format!("fleet.takeoff: {e}")))?;
     let sites: Vec<crate::geometry::Point2> = f
         .takeoff
         .iter()
@@ -177,26 +176,23 @@ impl Mission {
             });
         }
         let (size_m, plot_m) = (scenario.terrain.size_m, scenario.detection.plot_size_m);
-        let survey_area = match (&terrain.georef, area.first().or(zones.first())) {
-            (_, None) => SurveyArea::whole(),
-            (Some(georef), Some(_)) => SurveyArea::new(
-                area,
-                zones,
-                georef,
-                size_m,
-                plot_m,
-                scenario.area.no_fly_margin_m,
-            )?,
-            (None, Some(p)) => {
-                return Err(AreaError::Invalid {
-                    path: p.file.clone(),
-                    message: format!(
-                        "{} is generated terrain, which lies nowhere: polygons in longitude and \
-                         latitude need fuji:N or dem:FILE",
-                        terrain.name
-                    ),
-                }
-                .into());
+        let survey_area = match area.first().or(zones.first()) {
+            None => SurveyArea::whole(),
+            Some(p) => {
+                let georef = terrain
+                    .georef_for("polygons in longitude and latitude")
+                    .map_err(|e| AreaError::Invalid {
+                        path: p.file.clone(),
+                        message: e.to_string(),
+                    })?;
+                SurveyArea::new(
+                    area,
+                    zones,
+                    georef,
+                    size_m,
+                    plot_m,
+                    scenario.area.no_fly_margin_m,
+                )?
             }
         };
         let plots = PlotGrid::new(size_m, plot_m);
@@ -205,6 +201,10 @@ impl Mission {
             .map(|p| survey_area.surveys(plots.centre_m(p)))
             .collect();
         let surveyed_count = surveyed.iter().filter(|&&s| s).count();
+        let initial_visitation = surveyed
+            .iter()
+            .map(|&s| if s { 0.0 } else { 1.0 })
+            .collect();
         if surveyed_count == 0 {
             let file = survey_area
                 .area
@@ -240,6 +240,7 @@ impl Mission {
             area: Arc::new(survey_area),
             surveyed,
             surveyed_count,
+            initial_visitation,
             pads_m,
             base_dir: base_dir.to_path_buf(),
             detection_heights_m: OnceLock::new(),
@@ -255,6 +256,12 @@ impl Mission {
     /// How many DPs are surveyed.
     pub fn surveyed_count(&self) -> usize {
         self.surveyed_count
+    }
+
+    /// The visitation map (and every belief) at the start of an episode: the DPs not
+    /// surveyed look already looked at.
+    pub fn initial_visitation(&self) -> &[f32] {
+        &self.initial_visitation
     }
 
     /// For every DP (row-major), the height above the ground at its centre, among evenly spaced

@@ -124,6 +124,8 @@ struct Constants {
     detector: Detector,
     terrain_points: usize,
     points_per_detection: usize,
+    /// The autopilot's limits for climbs, returns and landings.
+    limits: sortie::Limits,
 }
 
 impl Constants {
@@ -143,6 +145,12 @@ impl Constants {
             detector,
             terrain_points: s.observation.terrain_points,
             points_per_detection: s.observation.terrain_points_per_detection,
+            limits: sortie::Limits {
+                band: s.flight.band(),
+                horizontal_mps: s.flight.max_speed_horizontal_mps,
+                vertical_mps: s.flight.max_speed_vertical_mps,
+                step_s: s.time.step_s,
+            },
         }
     }
 }
@@ -164,8 +172,6 @@ pub struct Env {
     visitation: Vec<f32>,
     /// The sum of M over the surveyed DPs.
     visitation_sum: f64,
-    /// The visitation map at the start of an episode.
-    prior: Vec<f32>,
     network: Network,
     nearest_m: Vec<f64>,
     previous_nearest_m: Vec<f64>,
@@ -230,7 +236,6 @@ impl Env {
             nodes: Vec::with_capacity(n),
             visitation: vec![0.0; plots],
             visitation_sum: 0.0,
-            prior: Vec::new(),
             network,
             nearest_m: vec![f64::INFINITY; n],
             previous_nearest_m: vec![f64::INFINITY; n],
@@ -341,14 +346,8 @@ impl Env {
         self.active.fill(true);
         self.step = 0;
         self.outcome = StepOutcome::default();
-        self.prior.clear();
-        self.prior.extend(
-            self.mission
-                .surveyed_plots()
-                .iter()
-                .map(|&surveyed| if surveyed { 0.0 } else { 1.0 }),
-        );
-        self.visitation.copy_from_slice(&self.prior);
+        self.visitation
+            .copy_from_slice(self.mission.initial_visitation());
         self.visitation_sum = 0.0;
         self.completion_step = None;
         self.coverage_reached = false;
@@ -356,7 +355,8 @@ impl Env {
         self.detections.clear();
         self.counters = Counters::default();
         self.sync_nodes();
-        self.network.reset(&self.nodes, &self.prior);
+        self.network
+            .reset(&self.nodes, self.mission.initial_visitation());
         self.update_nearest();
         for i in 0..self.uavs.len() {
             self.height_dev_m[i] = self.uavs[i].height_agl_m - self.k.band.mid_m();
@@ -395,13 +395,8 @@ impl Env {
             }
         }
 
-        let limits = sortie::Limits {
-            band: self.k.band,
-            horizontal_mps: s.flight.max_speed_horizontal_mps,
-            vertical_mps: s.flight.max_speed_vertical_mps,
-            step_s: self.k.step_s,
-        };
-        let done_surveying = self.completion_step.is_some() || self.coverage_reached;
+        let limits = self.k.limits;
+        let done_surveying = self.coverage_reached;
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
                 uav.velocity_mps = Vector3::zeros();
@@ -470,37 +465,19 @@ impl Env {
                 },
                 other => other,
             };
-            // Home while there is enough left to get there and land, one more step at full
-            // speed and the reserve.
             if let (Some(pad), Phase::Surveying) = (pad, uav.phase) {
-                let step_max_j = self.k.energy.step_energy_j(
-                    Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps),
-                    Vector3::zeros(),
-                    self.k.step_s,
-                );
                 let reserve_j = s.fleet.battery_reserve * s.energy.battery_j;
-                let spare_j = uav.battery_j - step_max_j - reserve_j;
-                // The straight way home bounds the way round the zones from below: skip the
-                // paths while even three times it is far from the battery's level.
-                let straight_j = sortie::energy_home_j(
+                let home = sortie::Home {
+                    pad,
+                    airspace: &mission.area.airspace,
+                };
+                if home.is_due(
                     &self.k.energy,
-                    &crate::area::Airspace::default(),
                     limits,
                     p,
                     uav.height_agl_m,
-                    pad,
-                );
-                if spare_j <= 3.0 * straight_j
-                    && spare_j
-                        <= sortie::energy_home_j(
-                            &self.k.energy,
-                            &mission.area.airspace,
-                            limits,
-                            p,
-                            uav.height_agl_m,
-                            pad,
-                        )
-                {
+                    uav.battery_j - reserve_j,
+                ) {
                     uav.phase = Phase::Returning;
                 }
             }

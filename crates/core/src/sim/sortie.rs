@@ -80,45 +80,63 @@ pub struct Limits {
     pub step_s: f64,
 }
 
-/// Energy to fly from `p` (`height_agl_m` above the ground) home to `pad` round the keep-outs
-/// at full horizontal speed and land at full vertical speed, joules.
-pub fn energy_home_j(
-    energy: &EnergyModel,
-    airspace: &Airspace,
-    limits: Limits,
-    p: Point3,
-    height_agl_m: f64,
-    pad: Point2,
-) -> f64 {
-    // Each leg at full speed on its larger component, the other in proportion (as the
-    // autopilot flies it); then the descent. A tenth more for the climbs the terrain asks of
-    // the way (the reserve is for the rest).
-    let leg_j = |a: Point2, b: Point2| {
-        let d = b - a;
-        let time_s = d.abs().max() / limits.horizontal_mps;
-        if time_s <= 0.0 {
-            return 0.0;
-        }
-        let v = Vector3::new(d.x / time_s, d.y / time_s, 0.0);
-        energy.step_energy_j(v, Vector3::zeros(), 1.0) * time_s
-    };
-    let mut way_j = leg_j(p.xy(), pad);
-    if !airspace.is_empty() && !airspace.is_clear(p.xy(), pad) {
-        let mut at = p.xy();
-        way_j = airspace.path(p.xy(), pad).map_or(f64::INFINITY, |path| {
-            path.iter()
-                .map(|&q| {
-                    let j = leg_j(at, q);
-                    at = q;
-                    j
-                })
-                .sum()
+/// A UAV's way home: its pad, round the no-fly zones' keep-outs.
+#[derive(Debug, Clone, Copy)]
+pub struct Home<'a> {
+    pub pad: Point2,
+    pub airspace: &'a Airspace,
+}
+
+impl Home<'_> {
+    /// Energy to fly from `p` (`height_agl_m` above the ground) home round the keep-outs at
+    /// full horizontal speed and land at full vertical speed, joules: each leg at full speed on
+    /// its larger component, the other in proportion (as the autopilot flies it), then the
+    /// descent, and a tenth more for the climbs the terrain asks of the way (the reserve is for
+    /// the rest).
+    pub fn energy_j(
+        &self,
+        energy: &EnergyModel,
+        limits: Limits,
+        p: Point3,
+        height_agl_m: f64,
+    ) -> f64 {
+        let way_j = self.airspace.along_path(p.xy(), self.pad, |a, b| {
+            let d = b - a;
+            let time_s = d.abs().max() / limits.horizontal_mps;
+            if time_s <= 0.0 {
+                return 0.0;
+            }
+            let v = Vector3::new(d.x / time_s, d.y / time_s, 0.0);
+            energy.step_energy_j(v, Vector3::zeros(), 1.0) * time_s
         });
+        let descent = Vector3::new(0.0, 0.0, -limits.vertical_mps);
+        let descent_j = energy.step_energy_j(descent, Vector3::zeros(), 1.0)
+            * height_agl_m.max(0.0)
+            / limits.vertical_mps;
+        1.1 * (way_j + descent_j)
     }
-    let descent = Vector3::new(0.0, 0.0, -limits.vertical_mps);
-    let descent_j = energy.step_energy_j(descent, Vector3::zeros(), 1.0) * height_agl_m.max(0.0)
-        / limits.vertical_mps;
-    1.1 * (way_j + descent_j)
+
+    /// Whether a UAV at `p` with `spare_j` above its reserve must head home now: what it has
+    /// left, less one more step at full speed, is what it needs to get there and land. The
+    /// straight way bounds the way round the zones from below, so the paths are only searched
+    /// once even three times the straight way's energy is within reach of the battery.
+    pub fn is_due(
+        &self,
+        energy: &EnergyModel,
+        limits: Limits,
+        p: Point3,
+        height_agl_m: f64,
+        spare_j: f64,
+    ) -> bool {
+        let full_speed = Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps);
+        let spare_j = spare_j - energy.step_energy_j(full_speed, Vector3::zeros(), limits.step_s);
+        let straight = Home {
+            pad: self.pad,
+            airspace: &Airspace::default(),
+        };
+        spare_j <= 3.0 * straight.energy_j(energy, limits, p, height_agl_m)
+            && spare_j <= self.energy_j(energy, limits, p, height_agl_m)
+    }
 }
 
 /// The height above ground UAV `uav` flies home at: the band cut into layers two collision
@@ -242,15 +260,12 @@ mod tests {
         let e = EnergyModel::new(&Default::default(), &Default::default());
         let open = Airspace::default();
         let p = Point3::new(1000.0, 0.0, 75.0);
-        let near = energy_home_j(
-            &e,
-            &open,
-            LIMITS,
-            Point3::new(100.0, 0.0, 75.0),
-            75.0,
-            Point2::origin(),
-        );
-        let far = energy_home_j(&e, &open, LIMITS, p, 75.0, Point2::origin());
+        let home = Home {
+            pad: Point2::origin(),
+            airspace: &open,
+        };
+        let near = home.energy_j(&e, LIMITS, Point3::new(100.0, 0.0, 75.0), 75.0);
+        let far = home.energy_j(&e, LIMITS, p, 75.0);
         // The same descent, nine more legs of 100 m.
         assert!(far > 5.0 * near && far < 10.0 * near, "{near} {far}");
         let zone = vec![
@@ -260,7 +275,11 @@ mod tests {
             Point2::new(400.0, 200.0),
         ];
         let walled = Airspace::new(&[zone], 20.0, 2000.0);
-        assert!(energy_home_j(&e, &walled, LIMITS, p, 75.0, Point2::new(0.0, 0.0)) > far * 1.05);
+        let round = Home {
+            pad: Point2::origin(),
+            airspace: &walled,
+        };
+        assert!(round.energy_j(&e, LIMITS, p, 75.0) > far * 1.05);
         assert_eq!(
             pads(&[Point2::new(5.0, 5.0)], 3, 15.0)[2],
             Point2::new(35.0, 5.0)

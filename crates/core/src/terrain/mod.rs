@@ -197,6 +197,14 @@ impl fmt::Display for TerrainSpec {
     }
 }
 
+/// The error for `what` asked of generated terrain `name`, which lies nowhere.
+fn lies_nowhere(name: &str, what: &str) -> TerrainError {
+    TerrainError::Invalid(format!(
+        "{name} is generated terrain, which lies nowhere: {what} need fuji:N (the bundled Fuji \
+         DEM) or dem:FILE"
+    ))
+}
+
 /// Terrain shown and sampled beyond the task space's edges, where the source has it.
 pub const SURROUNDINGS_M: f64 = 2000.0;
 /// Post spacing of the generated terrains.
@@ -285,11 +293,19 @@ impl TaskTerrain {
                 Self::from_raster(spec.to_string(), &raster, centre, size_m)
                     .map_err(|e| e.in_file(&path))
             }
-            other => Err(TerrainError::Invalid(format!(
-                "{other} is generated terrain, which lies nowhere: a place given in longitude \
-                 and latitude needs fuji:N (the bundled Fuji DEM) or dem:FILE"
-            ))),
+            other => Err(lies_nowhere(
+                &other.to_string(),
+                "places in longitude and latitude",
+            )),
         }
+    }
+
+    /// Where the task space lies on Earth, or the error saying that `what` (plural: "takeoff
+    /// sites") need terrain that lies somewhere.
+    pub fn georef_for(&self, what: &str) -> Result<&Georef, TerrainError> {
+        self.georef
+            .as_ref()
+            .ok_or_else(|| lies_nowhere(&self.name, what))
     }
 
     /// A task space of side `size_m` centred on `centre_crs` (the raster's CRS), in the
