@@ -6,7 +6,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use terrasweep_core::geometry::Point3;
-use terrasweep_core::planner::{PilotChoice, fly};
+use terrasweep_core::planner::{PilotChoice, fly_watched};
 use terrasweep_core::scenario::Scenario;
 use terrasweep_core::sim::{Env, EpisodeMetrics, Mission};
 use terrasweep_core::terrain::TerrainSpec;
@@ -157,10 +157,24 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
         .trajectory
         .as_ref()
         .map(|_| Trajectory::starting_at(&env));
+    let mut fleet = super::link::start_fleet(&args.link, &env)?;
+    let pace = args.realtime.or(fleet.as_ref().map(|_| 1.0));
+    let pacer = pace
+        .map(|factor| super::link::Pacer::new(factor, env.time_s()))
+        .transpose()?;
+    if let Some(f) = fleet.as_mut() {
+        f.link.publish(f.tracker.frame(&env, pilot.as_ref()));
+    }
     let bar = super::progress(env.end_step(), "simulating");
-    fly(&mut env, pilot.as_mut(), |env| {
+    fly_watched(&mut env, pilot.as_mut(), |env, pilot| {
         if let Some(t) = trajectory.as_mut() {
             t.record(env);
+        }
+        if let Some(p) = &pacer {
+            p.wait_for(env.time_s());
+        }
+        if let Some(f) = fleet.as_mut() {
+            f.link.publish(f.tracker.frame(env, pilot));
         }
         bar.set_position(env.step_index());
     });

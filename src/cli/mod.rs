@@ -11,6 +11,7 @@ pub mod bench;
 pub mod eval;
 pub mod experiment;
 pub mod learn;
+pub mod link;
 pub mod mission;
 pub mod pilot;
 pub mod terrain;
@@ -55,6 +56,9 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Export a flown trajectory (from `simulate --trajectory`) for a ground station.
     Export(ExportArgs),
+    /// Upload plans to vehicles over MAVLink's mission protocol (mission, geofence, rally
+    /// points), then read them back and compare.
+    Upload(UploadArgs),
     /// Pretrain the DQPN or the FEN on their own.
     Pretrain {
         #[command(subcommand)]
@@ -166,6 +170,29 @@ impl MissionArgs {
     }
 }
 
+/// The simulated fleet as MAVLink vehicles (`simulate`, `app`).
+#[derive(Debug, Clone, Args)]
+pub struct FleetLinkArgs {
+    /// Sends every simulated UAV to a ground station as its own MAVLink vehicle (system ids
+    /// from --mavlink-sysid-base, component 1): udpout:HOST:PORT (QGroundControl and Mission
+    /// Planner listen on udpout:127.0.0.1:14550), udpin:HOST:PORT, tcpout:HOST:PORT or
+    /// tcpin:HOST:PORT.
+    #[arg(long, value_name = "URL")]
+    pub mavlink: Option<terrasweep_mavlink::LinkAddress>,
+    /// The first UAV's MAVLink system id; the others follow it (1-255).
+    #[arg(long, value_name = "ID", default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    pub mavlink_sysid_base: u8,
+}
+
+impl FleetLinkArgs {
+    pub fn none() -> FleetLinkArgs {
+        FleetLinkArgs {
+            mavlink: None,
+            mavlink_sysid_base: 1,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct DetectArgs {
     #[command(flatten)]
@@ -262,6 +289,13 @@ pub struct AppArgs {
     /// Quit after this many wall-clock seconds.
     #[arg(long, value_name = "SECONDS")]
     pub quit_after: Option<f64>,
+    #[command(flatten)]
+    pub link: FleetLinkArgs,
+    /// Draws every vehicle heard on this MAVLink link (its HEARTBEAT and
+    /// GLOBAL_POSITION_INT) over the terrain with its trail, and lists it in the telemetry
+    /// panel: udpin:0.0.0.0:14551 to listen, say, as a vehicle or a MAVLink router sends.
+    #[arg(long, value_name = "URL")]
+    pub mavlink_in: Option<terrasweep_mavlink::LinkAddress>,
     #[command(flatten)]
     pub train: AppTrainArgs,
 }
@@ -378,6 +412,36 @@ pub struct SimulateArgs {
     /// Writes every UAV's position at every step to this CSV file.
     #[arg(long, value_name = "OUT.csv")]
     pub trajectory: Option<PathBuf>,
+    #[command(flatten)]
+    pub link: FleetLinkArgs,
+    /// Paces the simulator at FACTOR simulated seconds per wall-clock second (1 without a
+    /// value; 0.1-1000). With --mavlink and without it, the pace is 1.
+    #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
+    pub realtime: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+pub struct UploadArgs {
+    /// QGroundControl plans, one per vehicle (what `terrasweep export --format qgc-plan`
+    /// writes: each UAV's mission, geofence and rally points).
+    #[arg(required = true, value_name = "PLAN.plan")]
+    pub plans: Vec<PathBuf>,
+    /// The link to the vehicles: udpout:HOST:PORT, udpin:HOST:PORT, tcpout:HOST:PORT or
+    /// tcpin:HOST:PORT.
+    #[arg(long, value_name = "URL")]
+    pub to: terrasweep_mavlink::LinkAddress,
+    /// Each plan's vehicle (system id, component 1), in the plans' order; 1, 2, ... without.
+    #[arg(long = "sysid", value_name = "ID", value_parser = clap::value_parser!(u8).range(1..))]
+    pub sysids: Vec<u8>,
+    /// Seconds each step waits for the vehicle's answer before asking again.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    pub timeout: f64,
+    /// Times each step is tried before the upload fails.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub tries: u32,
+    /// Skips reading each list back and comparing it with the plan.
+    #[arg(long)]
+    pub no_read_back: bool,
 }
 
 impl AppArgs {
@@ -398,6 +462,8 @@ impl AppArgs {
             stats: None,
             stats_every: 10.0,
             quit_after: None,
+            link: FleetLinkArgs::none(),
+            mavlink_in: None,
             train: AppTrainArgs::default(),
         }
     }
@@ -461,6 +527,7 @@ pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
             | Command::Simulate(_)
             | Command::Eval(_)
             | Command::Export(_)
+            | Command::Upload(_)
             | Command::Bench {
                 command: BenchCommand::Sim(_),
             },
@@ -549,6 +616,7 @@ pub fn run_core(
         }
         Command::Eval(args) => eval::eval(args, pilot_of),
         Command::Export(args) => export(args),
+        Command::Upload(args) => link::upload(args),
         Command::Bench {
             command: BenchCommand::Sim(args),
         } => bench::sim(args),

@@ -22,6 +22,7 @@ mod fuzzing;
 mod invariants;
 mod kills;
 mod learn;
+mod mavlink;
 mod planner_targets;
 mod startup;
 mod test_dems;

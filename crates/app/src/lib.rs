@@ -19,6 +19,7 @@ pub mod area_editor;
 pub mod camera;
 pub mod capture;
 pub mod dialogs;
+pub mod link;
 pub mod mission;
 pub mod overlays;
 pub mod scene;
@@ -68,6 +69,11 @@ pub struct AppOptions {
     pub training_frame_period_s: f64,
     /// A scripted session: timed actions, health samples, when to quit.
     pub session: script::Session,
+    /// Sends the simulated fleet to a ground station on this MAVLink link, the first UAV as
+    /// this system id.
+    pub mavlink: Option<(terrasweep_mavlink::LinkAddress, u8)>,
+    /// Draws and lists the vehicles heard on this MAVLink link.
+    pub mavlink_in: Option<terrasweep_mavlink::LinkAddress>,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -102,6 +108,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
     if options.render == RenderMode::Window {
         capture::check_display()?;
     }
+    let links = open_links(&options)?;
     let mut app = App::new();
     capture::add_render_plugins(&mut app, &options, &adapter);
     let record = capture::RunRecord::default();
@@ -122,7 +129,10 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             dialogs::DialogsPlugin,
             capture::CapturePlugin,
             script::ScriptPlugin(options.session.clone()),
+            link::LinkPlugin,
         ));
+    app.insert_resource(link::FleetLinkState::new(links.fleet))
+        .insert_resource(link::HeardVehicles::new(links.watch));
     if options.render == RenderMode::Window {
         app.insert_resource(worker::training::FramePacing::new(
             options.training_frame_period_s,
@@ -152,6 +162,32 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             })
         )),
     }
+}
+
+/// The MAVLink links the options ask for, opened (or the error that says why not).
+fn open_links(options: &AppOptions) -> anyhow::Result<link::Links> {
+    let fleet = match &options.mavlink {
+        Some((address, sysid_base)) => {
+            options.mission.terrain.georef_for("MAVLink vehicles")?;
+            let uavs = options.mission.scenario.fleet.uavs;
+            let link = terrasweep_mavlink::fleet::FleetLink::start(address, *sysid_base, uavs)?;
+            eprintln!(
+                "MAVLink: {uavs} UAVs as systems {sysid_base}-{} (component 1) on {address}",
+                usize::from(*sysid_base) + uavs - 1
+            );
+            Some(link)
+        }
+        None => None,
+    };
+    let watch = match &options.mavlink_in {
+        Some(address) => {
+            let watch = terrasweep_mavlink::watch::VehicleWatch::start(address)?;
+            eprintln!("MAVLink: listening for vehicles on {address}");
+            Some(watch)
+        }
+        None => None,
+    };
+    Ok(link::Links { fleet, watch })
 }
 
 /// The options the app was started with.

@@ -184,6 +184,11 @@ impl LiveMission {
         self.pilot.reset(&self.env);
     }
 
+    /// Who flies: what it plans is what a ground station shows as each vehicle's mission.
+    pub fn pilot(&self) -> &dyn Pilot {
+        self.pilot.as_ref()
+    }
+
     /// One simulator step with the pilot's actions.
     pub fn step(&mut self) {
         if self.env.is_done() {

@@ -122,6 +122,12 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         training_frame_period_s: args.train.frame_period,
         train,
         session,
+        mavlink: args
+            .link
+            .mavlink
+            .clone()
+            .map(|a| (a, args.link.mavlink_sysid_base)),
+        mavlink_in: args.mavlink_in.clone(),
     })?;
     Ok(())
 }
@@ -153,6 +159,8 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         training_frame_period_s: args.train.frame_period,
         train,
         session: Default::default(),
+        mavlink: None,
+        mavlink_in: None,
     })?;
     if args.json {
         return print_json(&report);

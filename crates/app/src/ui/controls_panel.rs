@@ -7,6 +7,7 @@ use crate::area_editor::{AreaEditor, DrawingKind};
 use crate::camera::OrbitCamera;
 use crate::capture::Capture;
 use crate::dialogs::{Files, current_scenario};
+use crate::link::{UploadState, start_upload};
 use crate::mission::{LiveMission, MissionCommand, RewardSettings, SingleSteps};
 use crate::overlays::OverlaySettings;
 use crate::scene::SceneSettings;
@@ -15,7 +16,7 @@ use crate::ui::{RootUi, egui_colour};
 use crate::worker::{WorkerCommand, WorkerLink, WorkerMode, WorkerStatus};
 use bevy::prelude::*;
 use bevy_egui::egui;
-use terrasweep_core::export::ExportFormat;
+use terrasweep_core::export::{ExportFormat, MissionOutline};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::{RewardSection, RewardWeight};
 use terrasweep_core::terrain::fuji;
@@ -93,7 +94,7 @@ pub fn controls_panel_ui(
     mut overlays: ResMut<OverlaySettings>,
     mut scene: ResMut<SceneSettings>,
     (mut files, mut editor): (ResMut<Files>, ResMut<AreaEditor>),
-    mut capture: ResMut<Capture>,
+    (mut capture, mut upload): (ResMut<Capture>, ResMut<UploadState>),
     worker: Res<WorkerLink>,
     mut worker_status: ResMut<WorkerStatus>,
     mut training: ResMut<TrainingForm>,
@@ -134,7 +135,14 @@ pub fn controls_panel_ui(
                 );
                 reward_ui(ui, &mut rewards, &mission);
                 view_ui(ui, &mut frame, &mut overlays, &mut scene, &mut cameras);
-                output_ui(ui, &mut state, &mission, &mut files, &mut capture);
+                output_ui(
+                    ui,
+                    &mut state,
+                    &mission,
+                    &mut files,
+                    &mut capture,
+                    &mut upload,
+                );
                 worker_ui(ui, &mut worker_status, &worker, &mut training);
             });
         });
@@ -585,12 +593,46 @@ fn view_ui(
         });
 }
 
+/// Each UAV's plan of the flown mission (its first sortie) to its vehicle over MAVLink.
+fn upload_ui(ui: &mut egui::Ui, mission: &LiveMission, upload: &mut UploadState) {
+    ui.horizontal(|ui| {
+        ui.label("vehicles on");
+        ui.add(egui::TextEdit::singleline(&mut upload.url).desired_width(170.0));
+    });
+    ui.horizontal(|ui| {
+        ui.label("UAV 0 is system");
+        ui.add(egui::DragValue::new(&mut upload.sysid_base).range(1..=255));
+    });
+    let running = upload.running.is_some();
+    if ui
+        .add_enabled(!running, egui::Button::new("Upload to vehicles"))
+        .clicked()
+    {
+        let m = mission.env.mission();
+        let outline = MissionOutline {
+            area: m.area.area_lonlat(),
+            no_fly: m.area.no_fly_lonlat(),
+        };
+        start_upload(upload, &mission.trajectory, &outline);
+    }
+    if running {
+        ui.label("uploading…");
+    }
+    for line in &upload.lines {
+        ui.label(line);
+    }
+    if let Some(e) = &upload.error {
+        ui.colored_label(egui::Color32::LIGHT_RED, e);
+    }
+}
+
 fn output_ui(
     ui: &mut egui::Ui,
     state: &mut ResMut<ControlsState>,
     mission: &LiveMission,
     files: &mut ResMut<Files>,
     capture: &mut ResMut<Capture>,
+    upload: &mut UploadState,
 ) {
     egui::CollapsingHeader::new("Export and record")
         .default_open(false)
@@ -607,6 +649,7 @@ fn output_ui(
                 let t = mission.trajectory.clone();
                 files.export_dialog(state.export_format, t, mission.env.mission());
             }
+            upload_ui(ui, mission, upload);
             let recording = capture
                 .recording
                 .as_ref()

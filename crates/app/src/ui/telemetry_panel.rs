@@ -1,6 +1,7 @@
 //! The right panel: per-UAV telemetry, and live plots of this episode and of the episodes the
 //! worker flies in the background.
 
+use crate::link::{FleetLinkState, HeardVehicles, local_of};
 use crate::mission::LiveMission;
 use crate::ui::{RootUi, egui_colour};
 use crate::worker::{EpisodeReport, WorkerStatus};
@@ -13,7 +14,9 @@ pub fn telemetry_panel_ui(
     mut root: ResMut<RootUi>,
     mission: Res<LiveMission>,
     worker_status: Res<WorkerStatus>,
+    links: (Res<FleetLinkState>, Res<HeardVehicles>),
 ) {
+    let (fleet_link, heard) = links;
     let Some(root) = root.get() else {
         return;
     };
@@ -23,6 +26,7 @@ pub fn telemetry_panel_ui(
         .show(root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 telemetry_ui(ui, &mission);
+                mavlink_ui(ui, &mission, &fleet_link, &heard);
                 plots_ui(ui, &mission, &worker_status);
             });
         });
@@ -67,6 +71,72 @@ fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
                     (None, true) => u.phase.label().into(),
                 };
                 ui.label(state);
+                ui.end_row();
+            }
+        });
+}
+
+/// The fleet's MAVLink link, and every vehicle heard on `--mavlink-in`.
+fn mavlink_ui(
+    ui: &mut egui::Ui,
+    mission: &LiveMission,
+    fleet_link: &FleetLinkState,
+    heard: &HeardVehicles,
+) {
+    if let Some(link) = &fleet_link.link {
+        use std::sync::atomic::Ordering::Relaxed;
+        let n = mission.env.uav_count();
+        ui.label(format!(
+            "MAVLink out: UAVs as systems {}-{} on {} ({} messages sent, {} heard, {} \
+             missions downloaded)",
+            link.sysid_base,
+            usize::from(link.sysid_base) + n.max(1) - 1,
+            link.address,
+            link.counters.messages_sent.load(Relaxed),
+            link.counters.messages_heard.load(Relaxed),
+            link.counters.missions_served.load(Relaxed),
+        ));
+    }
+    let Some(watch) = &heard.watch else { return };
+    ui.separator();
+    ui.heading(format!("Vehicles on {}", watch.address));
+    if heard.vehicles.is_empty() {
+        ui.label("none heard yet");
+        return;
+    }
+    let now = std::time::Instant::now();
+    egui::Grid::new("heard-vehicles")
+        .striped(true)
+        .num_columns(6)
+        .show(ui, |ui| {
+            for h in ["system", "position", "above DEM", "battery", "mode", ""] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for v in &heard.vehicles {
+                ui.colored_label(egui::Color32::from_rgb(255, 0, 255), format!("{}", v.sysid));
+                match v.position {
+                    Some([lon, lat, alt]) => {
+                        ui.label(format!("{lat:.5}, {lon:.5}, {alt:.0} m"));
+                        let above = local_of(mission, [lon, lat, alt]).and_then(|(_, a)| a);
+                        ui.label(above.map_or("off the map".into(), |a| format!("{a:.0} m")));
+                    }
+                    None => {
+                        ui.label("no position yet");
+                        ui.label("-");
+                    }
+                }
+                ui.label(
+                    v.battery_percent
+                        .map_or("-".into(), |b| format!("{b:.0} %")),
+                );
+                let armed = if v.armed { ", armed" } else { "" };
+                ui.label(format!("{}{armed}", v.mode));
+                if v.is_lost(now) {
+                    ui.colored_label(egui::Color32::LIGHT_RED, "lost");
+                } else {
+                    ui.label(v.vehicle_type.clone());
+                }
                 ui.end_row();
             }
         });

@@ -258,6 +258,168 @@ pub fn read_polygons(text: &str, role: PolygonRole) -> Result<Vec<LonLatPolygon>
     Ok(out)
 }
 
+/// MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION and _EXCLUSION (param 1: the polygon's vertex
+/// count), MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION and _EXCLUSION (param 1: the radius),
+/// MAV_CMD_NAV_RALLY_POINT: how the mission protocol carries a geofence and rally points.
+pub const MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: u32 = 5001;
+pub const MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: u32 = 5002;
+pub const MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: u32 = 5003;
+pub const MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: u32 = 5004;
+pub const MAV_CMD_NAV_RALLY_POINT: u32 = 5100;
+
+/// One item as the MAVLink mission protocol carries it: a command, its frame and its seven
+/// parameters (5, 6 and 7 are latitude, longitude and altitude for a placed command; NaN
+/// where the plan leaves one unset).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProtocolItem {
+    pub command: u32,
+    pub frame: u32,
+    pub params: [f64; 7],
+    pub autocontinue: bool,
+}
+
+/// A plan as the three lists the mission protocol uploads: the mission (type 0), the geofence
+/// (type 1) and the rally points (type 2).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ProtocolPlan {
+    pub mission: Vec<ProtocolItem>,
+    pub fence: Vec<ProtocolItem>,
+    pub rally: Vec<ProtocolItem>,
+}
+
+fn number_or_nan(v: &Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+/// A fence or rally item at `[lat, lon]` (altitude 0 for a fence vertex).
+fn placed_item(command: u32, param1: f64, lat: f64, lon: f64, alt_m: f64) -> ProtocolItem {
+    ProtocolItem {
+        command,
+        frame: MAV_FRAME_GLOBAL,
+        params: [param1, 0.0, 0.0, 0.0, lat, lon, alt_m],
+        autocontinue: true,
+    }
+}
+
+/// A `.plan` text as the items the mission protocol uploads: its simple mission items as
+/// they are; each geofence polygon as its vertices (QGroundControl's encoding), each circle
+/// as one item; each rally point. A survey pattern (a complex item) is refused: it is
+/// QGroundControl's to turn into waypoints.
+pub fn read_protocol_plan(text: &str) -> Result<ProtocolPlan, String> {
+    let plan: Value =
+        serde_json::from_str(text).map_err(|e| format!("not a QGroundControl plan: {e}"))?;
+    if plan.get("fileType").and_then(Value::as_str) != Some("Plan") {
+        return Err("not a QGroundControl plan: its fileType is not \"Plan\"".into());
+    }
+    let list = |pointer: &str| -> Vec<Value> {
+        plan.pointer(pointer)
+            .and_then(Value::as_array)
+            .cloned()
+            .unwrap_or_default()
+    };
+    let mut out = ProtocolPlan::default();
+    for (k, item) in list("/mission/items").iter().enumerate() {
+        if item.get("type").and_then(Value::as_str) != Some("SimpleItem") {
+            return Err(format!(
+                "mission item {k} is not a simple item (a survey or other pattern): open the \
+                 plan in QGroundControl to turn it into waypoints, or export it from terrasweep"
+            ));
+        }
+        let command = item.get("command").and_then(Value::as_u64);
+        let frame = item.get("frame").and_then(Value::as_u64);
+        let params = item.get("params").and_then(Value::as_array);
+        let (Some(command), Some(frame), Some(params)) = (command, frame, params) else {
+            return Err(format!(
+                "mission item {k}: no command, frame and params list"
+            ));
+        };
+        if params.len() != 7 || command > u32::from(u16::MAX) as u64 || frame > 255 {
+            return Err(format!(
+                "mission item {k}: command {command}, frame {frame} and {} params are not a \
+                 MAVLink mission item (seven params)",
+                params.len()
+            ));
+        }
+        let mut p = [f64::NAN; 7];
+        for (slot, v) in p.iter_mut().zip(params) {
+            *slot = number_or_nan(v);
+        }
+        out.mission.push(ProtocolItem {
+            command: command as u32,
+            frame: frame as u32,
+            params: p,
+            autocontinue: item
+                .get("autoContinue")
+                .and_then(Value::as_bool)
+                .unwrap_or(true),
+        });
+    }
+    for (k, f) in list("/geoFence/polygons").iter().enumerate() {
+        let polygon = polygon_from_json(
+            f.get("polygon").unwrap_or(&Value::Null),
+            &format!("geofence polygon {k}"),
+        )?;
+        let ring = ring_json(polygon.exterior());
+        if ring.len() < 3 {
+            return Err(format!("geofence polygon {k} has fewer than 3 vertices"));
+        }
+        let inclusion = f.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
+        let command = if inclusion {
+            MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        } else {
+            MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        };
+        for [lat, lon] in &ring {
+            out.fence
+                .push(placed_item(command, ring.len() as f64, *lat, *lon, 0.0));
+        }
+    }
+    for (k, f) in list("/geoFence/circles").iter().enumerate() {
+        let circle = f.get("circle").unwrap_or(&Value::Null);
+        let centre = circle.get("center").and_then(Value::as_array);
+        let radius = circle.get("radius").and_then(Value::as_f64);
+        let (Some(centre), Some(radius)) = (centre, radius) else {
+            return Err(format!("geofence circle {k}: not a centre and a radius"));
+        };
+        let (Some(lat), Some(lon)) = (
+            centre.first().and_then(Value::as_f64),
+            centre.get(1).and_then(Value::as_f64),
+        ) else {
+            return Err(format!("geofence circle {k}: its centre is not [lat, lon]"));
+        };
+        let inclusion = f.get("inclusion").and_then(Value::as_bool).unwrap_or(true);
+        let command = if inclusion {
+            MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+        } else {
+            MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+        };
+        out.fence.push(placed_item(command, radius, lat, lon, 0.0));
+    }
+    for (k, point) in list("/rallyPoints/points").iter().enumerate() {
+        let p = point.as_array().filter(|a| a.len() == 3);
+        let Some([Some(lat), Some(lon), Some(alt)]) =
+            p.map(|a| [a[0].as_f64(), a[1].as_f64(), a[2].as_f64()])
+        else {
+            return Err(format!("rally point {k} is not [lat, lon, altitude]"));
+        };
+        out.rally
+            .push(placed_item(MAV_CMD_NAV_RALLY_POINT, 0.0, lat, lon, alt));
+    }
+    let placed = out.mission.iter().chain(&out.fence).chain(&out.rally);
+    for item in placed.filter(|i| i.frame != MAV_FRAME_MISSION) {
+        let [lat, lon] = [item.params[4], item.params[5]];
+        let on_earth = lat.abs() <= 90.0 && lon.abs() <= 180.0;
+        let unplaced = lat.is_nan() && lon.is_nan();
+        if !(on_earth || unplaced) {
+            return Err(format!(
+                "an item of command {} lies at latitude {lat}, longitude {lon}: not on Earth",
+                item.command
+            ));
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -331,6 +493,57 @@ mod tests {
             read_polygons("{}", PolygonRole::Area)
                 .unwrap_err()
                 .contains("fileType")
+        );
+    }
+
+    #[test]
+    fn a_plan_becomes_the_protocols_mission_fence_and_rally_lists() {
+        let mut area = square(138.70, 35.30, 0.02);
+        area.interiors_push(square(138.705, 35.305, 0.002).exterior().clone());
+        let plan = Plan {
+            items: vec![
+                PlanItem::waypoint(138.71, 35.31, 1050.0),
+                PlanItem {
+                    command: MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                    ..PlanItem::waypoint(0.0, 0.0, 0.0)
+                },
+            ],
+            home: [138.70, 35.30, 950.0],
+            inclusion: vec![area],
+            exclusion: vec![],
+            rally: vec![[138.70, 35.30, 950.0]],
+        };
+        let p = read_protocol_plan(&write(&plan)).unwrap();
+        assert_eq!(p.mission.len(), 2);
+        assert_eq!(p.mission[0].command, MAV_CMD_NAV_WAYPOINT);
+        assert_eq!(p.mission[0].params[4..], [35.31, 138.71, 1050.0]);
+        assert!(p.mission[0].params[3].is_nan(), "the unset yaw stays unset");
+        assert_eq!(p.mission[1].frame, MAV_FRAME_MISSION);
+        // The area's 4 vertices, then its hole's 4 as an exclusion.
+        assert_eq!(p.fence.len(), 8);
+        assert_eq!(
+            p.fence[0].command,
+            MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        );
+        assert_eq!(p.fence[0].params[0], 4.0);
+        assert_eq!(
+            p.fence[4].command,
+            MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        );
+        assert_eq!(p.rally.len(), 1);
+        assert_eq!(p.rally[0].params[4..], [35.30, 138.70, 950.0]);
+        let survey = r#"{"fileType": "Plan", "mission": {"items": [{"type": "ComplexItem"}]}}"#;
+        assert!(
+            read_protocol_plan(survey)
+                .unwrap_err()
+                .contains("simple item")
+        );
+        let short = r#"{"fileType": "Plan", "mission": {"items": [{"type": "SimpleItem",
+            "command": 16, "frame": 0, "params": [0, 0, 0]}]}}"#;
+        assert!(
+            read_protocol_plan(short)
+                .unwrap_err()
+                .contains("seven params")
         );
     }
 }

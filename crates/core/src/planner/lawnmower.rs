@@ -281,6 +281,20 @@ fn plan_routes(env: &Env, wanted: &[bool], fleet: &[usize]) -> Vec<VecDeque<[usi
 }
 
 impl Pilot for Lawnmower {
+    fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<Point3> {
+        let plots = env.plot_grid();
+        let terrain = env.terrain();
+        self.route(uav)
+            .map(|plot| {
+                let c = plots.centre_m(plot);
+                let height_m = self
+                    .detection_height_m(plot, &plots)
+                    .unwrap_or_else(|| env.scenario().flight.band().mid_m());
+                Point3::new(c.x, c.y, terrain.elevation_m(c.x, c.y) + height_m)
+            })
+            .collect()
+    }
+
     fn reset(&mut self, env: &Env) {
         let fleet: Vec<usize> = (0..env.uav_count())
             .filter(|&i| env.uavs()[i].active)

@@ -18,6 +18,12 @@ pub trait Pilot: Send + Sync {
     fn reset(&mut self, env: &Env);
     /// Writes one action in [-1, 1]^3 per UAV for the next step.
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]);
+    /// The points UAV `uav` means to fly through from here, in order, where the pilot plans
+    /// ahead (the lawnmower's route); none for a pilot that decides step by step. What a
+    /// ground station shows as the rest of the vehicle's mission.
+    fn planned_route_m(&self, _env: &Env, _uav: usize) -> Vec<crate::geometry::Point3> {
+        Vec::new()
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -213,6 +219,15 @@ impl Pilot for RandomPilot {
 /// Runs one episode from the env's current state to its end, calling `each_step` after every
 /// step. Returns the number of steps taken.
 pub fn fly(env: &mut Env, pilot: &mut dyn Pilot, mut each_step: impl FnMut(&Env)) -> u64 {
+    fly_watched(env, pilot, |env, _| each_step(env))
+}
+
+/// [`fly`], with the pilot shown to `each_step` too (what it plans, for a ground station).
+pub fn fly_watched(
+    env: &mut Env,
+    pilot: &mut dyn Pilot,
+    mut each_step: impl FnMut(&Env, &dyn Pilot),
+) -> u64 {
     let mut actions = vec![[0.0; 3]; env.uav_count()];
     pilot.reset(env);
     let start = env.step_index();
@@ -222,7 +237,7 @@ pub fn fly(env: &mut Env, pilot: &mut dyn Pilot, mut each_step: impl FnMut(&Env)
         if env.step(&actions).is_err() {
             unreachable!("fly passes one action per UAV");
         }
-        each_step(env);
+        each_step(env, &*pilot);
     }
     env.step_index() - start
 }

@@ -1,0 +1,390 @@
+//! MAVLink in the app: the simulated fleet sent to a ground station as vehicles (`--mavlink`),
+//! the real vehicles heard on `--mavlink-in` drawn over the terrain (a magenta marker, a line
+//! down to the ground and the trail flown) and listed, and "Upload to vehicles" (each UAV's
+//! plan of the flown mission to its vehicle, in a thread of its own).
+
+use crate::WorldFrame;
+use crate::mission::{LiveMission, MissionSet};
+use crate::scene::SceneSettings;
+use bevy::prelude::*;
+use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::time::{Duration, Instant};
+use terrasweep_core::export::{ExportFormat, MissionOutline};
+use terrasweep_core::geometry::{Point2, Point3};
+use terrasweep_core::trajectory::Trajectory;
+use terrasweep_mavlink::LinkAddress;
+use terrasweep_mavlink::fleet::{FleetLink, FleetTracker};
+use terrasweep_mavlink::upload::{
+    UploadSettings, VehiclePlan, plan_lists, report_line, upload_all,
+};
+use terrasweep_mavlink::watch::{HeardVehicle, VehicleWatch};
+
+/// The colour real vehicles are drawn in: no UAV's, and not the heatmap's.
+pub const HEARD_COLOUR: Color = Color::srgb(1.0, 0.0, 1.0);
+/// A vehicle lost for five seconds is drawn grey.
+pub const LOST_COLOUR: Color = Color::srgb(0.55, 0.55, 0.55);
+
+/// The links the command line asked for, opened before the app starts (so a link that cannot
+/// be opened is the command's error).
+pub struct Links {
+    pub fleet: Option<FleetLink>,
+    pub watch: Option<VehicleWatch>,
+}
+
+pub struct LinkPlugin;
+
+impl Plugin for LinkPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<FleetLinkState>()
+            .init_resource::<HeardVehicles>()
+            .init_resource::<UploadState>()
+            .add_systems(
+                Update,
+                (
+                    publish_fleet.after(MissionSet::Advance),
+                    (refresh_heard, sync_heard_markers, draw_heard_trails).chain(),
+                    collect_upload_results,
+                ),
+            );
+    }
+}
+
+/// The simulated fleet's link, and what it has sent.
+#[derive(Resource, Default)]
+pub struct FleetLinkState {
+    pub link: Option<FleetLink>,
+    tracker: Option<(u64, FleetTracker)>,
+}
+
+impl FleetLinkState {
+    pub fn new(link: Option<FleetLink>) -> FleetLinkState {
+        FleetLinkState {
+            link,
+            tracker: None,
+        }
+    }
+}
+
+impl HeardVehicles {
+    pub fn new(watch: Option<VehicleWatch>) -> HeardVehicles {
+        HeardVehicles {
+            watch,
+            ..Default::default()
+        }
+    }
+}
+
+/// The vehicles heard on `--mavlink-in`, refreshed five times a second.
+#[derive(Resource, Default)]
+pub struct HeardVehicles {
+    pub watch: Option<VehicleWatch>,
+    pub vehicles: Vec<HeardVehicle>,
+    refreshed: Option<Instant>,
+}
+
+/// "Upload to vehicles": the link to upload over, the system id of UAV 0, and what the last
+/// upload said.
+#[derive(Resource)]
+pub struct UploadState {
+    pub url: String,
+    pub sysid_base: u8,
+    /// The upload thread's news while it runs (a Mutex: a resource is shared across threads).
+    pub running: Option<std::sync::Mutex<Receiver<UploadNews>>>,
+    pub lines: Vec<String>,
+    pub error: Option<String>,
+}
+
+impl Default for UploadState {
+    fn default() -> Self {
+        UploadState {
+            url: "udpout:127.0.0.1:14540".into(),
+            sysid_base: 1,
+            running: None,
+            lines: Vec::new(),
+            error: None,
+        }
+    }
+}
+
+/// What the upload thread says.
+pub enum UploadNews {
+    Line(String),
+    Done,
+    Failed(String),
+}
+
+/// The fleet as it is now, to the link's thread (which sends it on its own clock).
+fn publish_fleet(mut state: ResMut<FleetLinkState>, mission: Res<LiveMission>) {
+    let state = &mut *state;
+    let Some(link) = &state.link else { return };
+    let fresh = match &state.tracker {
+        Some((generation, _)) => *generation != mission.generation,
+        None => true,
+    };
+    if fresh {
+        // The start checked the terrain lies on Earth; a mission replaced by generated terrain
+        // sends nothing until it does again.
+        state.tracker = mission
+            .env
+            .terrain()
+            .georef
+            .as_ref()
+            .map(|g| (mission.generation, FleetTracker::new(&mission.env, g)));
+    }
+    if let Some((_, tracker)) = state.tracker.as_mut() {
+        link.publish(tracker.frame(&mission.env, mission.pilot()));
+    }
+}
+
+fn refresh_heard(mut heard: ResMut<HeardVehicles>) {
+    let due = heard
+        .refreshed
+        .is_none_or(|t| t.elapsed() >= Duration::from_millis(200));
+    if !due {
+        return;
+    }
+    let Some(watch) = &heard.watch else { return };
+    let vehicles = watch.vehicles();
+    let before = heard.vehicles.len();
+    for v in vehicles.iter().skip(before) {
+        // Said once, on stderr, for whoever watches the log (and the tests).
+        eprintln!(
+            "MAVLink: heard vehicle {} ({}) on {}",
+            v.sysid, v.vehicle_type, watch.address
+        );
+    }
+    heard.vehicles = vehicles;
+    heard.refreshed = Some(Instant::now());
+}
+
+/// A heard vehicle's place in the local frame, and its height above the DEM there (where the
+/// task space has ground under it).
+pub fn local_of(mission: &LiveMission, lonlat_alt: [f64; 3]) -> Option<(Point3, Option<f64>)> {
+    let terrain = mission.env.terrain();
+    let georef = terrain.georef.as_ref()?;
+    let p = georef.local_from_lonlat(Point2::new(lonlat_alt[0], lonlat_alt[1]));
+    let z = lonlat_alt[2] - terrain.base_elevation_m;
+    let size = terrain.size_m;
+    let inside = (0.0..=size).contains(&p.x) && (0.0..=size).contains(&p.y);
+    let above_dem = inside.then(|| z - terrain.elevation_m(p.x, p.y));
+    Some((Point3::new(p.x, p.y, z), above_dem))
+}
+
+/// One marker per heard vehicle.
+#[derive(Component)]
+pub struct HeardMarker {
+    pub sysid: u8,
+}
+
+#[derive(Resource)]
+struct MarkerLook {
+    mesh: Handle<Mesh>,
+    live: Handle<StandardMaterial>,
+    lost: Handle<StandardMaterial>,
+}
+
+// A Bevy system: its parameters are what it reads and writes.
+#[allow(clippy::too_many_arguments)]
+fn sync_heard_markers(
+    mut commands: Commands,
+    heard: Res<HeardVehicles>,
+    mission: Res<LiveMission>,
+    frame: Res<WorldFrame>,
+    size: Option<Res<SceneSettings>>,
+    look: Option<Res<MarkerLook>>,
+    mut meshes: Option<ResMut<Assets<Mesh>>>,
+    mut materials: Option<ResMut<Assets<StandardMaterial>>>,
+    mut markers: Query<(Entity, &HeardMarker, &mut Transform)>,
+) {
+    if heard.vehicles.is_empty() {
+        return;
+    }
+    // Meshes exist only with the render plugins (not in headless app tests).
+    let (Some(meshes), Some(materials)) = (meshes.as_mut(), materials.as_mut()) else {
+        return;
+    };
+    let Some(look) = look else {
+        let unlit = |c: Color| StandardMaterial {
+            base_color: c,
+            unlit: true,
+            ..default()
+        };
+        commands.insert_resource(MarkerLook {
+            mesh: meshes.add(Sphere::new(0.5)),
+            live: materials.add(unlit(HEARD_COLOUR)),
+            lost: materials.add(unlit(LOST_COLOUR)),
+        });
+        return;
+    };
+    let scale = size.map_or(80.0, |s| s.uav_size_m);
+    let now = Instant::now();
+    for v in &heard.vehicles {
+        let Some((local, _)) = v.position.and_then(|p| local_of(&mission, p)) else {
+            continue;
+        };
+        let at = frame.world_from_local(local);
+        let material = if v.is_lost(now) {
+            &look.lost
+        } else {
+            &look.live
+        };
+        match markers.iter_mut().find(|(_, m, _)| m.sysid == v.sysid) {
+            Some((entity, _, mut t)) => {
+                t.translation = at;
+                t.scale = Vec3::splat(scale * 0.6);
+                commands
+                    .entity(entity)
+                    .insert(MeshMaterial3d(material.clone()));
+            }
+            None => {
+                commands.spawn((
+                    HeardMarker { sysid: v.sysid },
+                    Mesh3d(look.mesh.clone()),
+                    MeshMaterial3d(material.clone()),
+                    Transform::from_translation(at).with_scale(Vec3::splat(scale * 0.6)),
+                ));
+            }
+        }
+    }
+}
+
+fn draw_heard_trails(
+    mut gizmos: Gizmos,
+    heard: Res<HeardVehicles>,
+    mission: Res<LiveMission>,
+    frame: Res<WorldFrame>,
+) {
+    let now = Instant::now();
+    for v in &heard.vehicles {
+        let colour = if v.is_lost(now) {
+            LOST_COLOUR
+        } else {
+            HEARD_COLOUR
+        };
+        gizmos.linestrip(
+            v.trail
+                .iter()
+                .filter_map(|&p| local_of(&mission, p))
+                .map(|(local, _)| frame.world_from_local(local)),
+            colour,
+        );
+        if let Some((local, Some(above_m))) = v.position.and_then(|p| local_of(&mission, p)) {
+            let ground = Point3::new(local.x, local.y, local.z - above_m);
+            gizmos.line(
+                frame.world_from_local(local),
+                frame.world_from_local(ground),
+                colour,
+            );
+        }
+    }
+}
+
+/// The flown mission's plans, one per UAV (its first sortie's), numbered from `sysid_base`.
+pub fn plans_to_upload(
+    trajectory: &Trajectory,
+    outline: &MissionOutline,
+    sysid_base: u8,
+) -> Result<Vec<VehiclePlan>, String> {
+    let files = terrasweep_core::export::render(
+        trajectory,
+        ExportFormat::Qgc,
+        std::path::Path::new("upload.plan"),
+        outline,
+    )
+    .map_err(|e| e.to_string())?;
+    let uavs = trajectory.tracks.len();
+    let mut plans = Vec::new();
+    for uav in 0..uavs {
+        let names = [
+            format!("upload-uav{uav}.plan"),
+            format!("upload-uav{uav}-sortie1.plan"),
+            "upload.plan".to_string(),
+        ];
+        let Some(file) = files.iter().find(|f| {
+            f.path
+                .file_name()
+                .is_some_and(|n| names.iter().any(|w| n.to_string_lossy() == *w))
+        }) else {
+            continue;
+        };
+        let sysid = u8::try_from(usize::from(sysid_base) + uav).map_err(|_| {
+            format!(
+                "UAV {uav} would be system id {}",
+                usize::from(sysid_base) + uav
+            )
+        })?;
+        plans.push(VehiclePlan {
+            name: format!("UAV {uav}'s plan"),
+            sysid,
+            lists: plan_lists(&file.contents)?,
+        });
+    }
+    if plans.is_empty() {
+        return Err("nothing flown yet: fly the mission first, then upload its plans".into());
+    }
+    Ok(plans)
+}
+
+/// Starts uploading in a thread of its own; its news comes back through `state.running`.
+pub fn start_upload(state: &mut UploadState, trajectory: &Trajectory, outline: &MissionOutline) {
+    state.lines.clear();
+    state.error = None;
+    let address: LinkAddress = match state.url.parse() {
+        Ok(a) => a,
+        Err(e) => return state.error = Some(e.to_string()),
+    };
+    let plans = match plans_to_upload(trajectory, outline, state.sysid_base) {
+        Ok(p) => p,
+        Err(e) => return state.error = Some(e),
+    };
+    let (send, receive) = channel();
+    state.running = Some(std::sync::Mutex::new(receive));
+    std::thread::spawn(move || {
+        let link = match address.open() {
+            Ok(l) => l,
+            Err(e) => {
+                let _ = send.send(UploadNews::Failed(e.to_string()));
+                return;
+            }
+        };
+        let result = upload_all(&link, &plans, UploadSettings::default(), &mut |plan, r| {
+            let _ = send.send(UploadNews::Line(report_line(plan, r)));
+        });
+        let _ = send.send(match result {
+            Ok(_) => UploadNews::Done,
+            Err(e) => UploadNews::Failed(e),
+        });
+    });
+}
+
+fn collect_upload_results(mut state: ResMut<UploadState>) {
+    let Some(receive) = state.running.as_ref().and_then(|r| r.lock().ok()) else {
+        return;
+    };
+    let mut news = Vec::new();
+    let mut finished = false;
+    loop {
+        match receive.try_recv() {
+            Ok(n) => news.push(n),
+            Err(TryRecvError::Empty) => break,
+            Err(TryRecvError::Disconnected) => {
+                finished = true;
+                break;
+            }
+        }
+    }
+    drop(receive);
+    for n in news {
+        match n {
+            UploadNews::Line(line) => state.lines.push(line),
+            UploadNews::Done => finished = true,
+            UploadNews::Failed(e) => {
+                state.error = Some(e);
+                finished = true;
+            }
+        }
+    }
+    if finished {
+        state.running = None;
+    }
+}

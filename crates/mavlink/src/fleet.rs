@@ -1,0 +1,715 @@
+//! The simulated fleet as MAVLink vehicles: each UAV is system `sysid_base + i`, component 1,
+//! and sends what a ground station needs to show it (HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
+//! EXTENDED_SYS_STATE and MISSION_CURRENT at 1 Hz; GLOBAL_POSITION_INT and ATTITUDE at 5 Hz,
+//! wall time, whatever the simulator's pace), and answers the mission protocol's download, so
+//! the ground station shows the plan it flies.
+//!
+//! The simulator hands a [`FleetFrame`] to [`FleetLink::publish`] whenever it likes; one thread
+//! owns the link, sends the latest frame on its own clock and answers requests, so a ground
+//! station that is slow, absent or comes back costs the simulator nothing.
+
+use crate::address::{Link, LinkAddress, LinkError, is_bad_frame, is_timeout};
+use crate::items::{ListKind, WireItem};
+use crate::{AUTOPILOT_COMPONENT_ID, MavMessage};
+use mavlink::MavConnection;
+use mavlink::dialects::common::*;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use terrasweep_core::geometry::{Point2, Point3, distance};
+use terrasweep_core::planner::Pilot;
+use terrasweep_core::sim::Env;
+use terrasweep_core::sim::sortie::Phase;
+use terrasweep_core::terrain::Georef;
+
+/// GLOBAL_POSITION_INT and ATTITUDE: 5 Hz, above the 4 Hz a ground station wants.
+pub const POSITION_PERIOD: Duration = Duration::from_millis(200);
+/// HEARTBEAT and the status messages: 1 Hz, as MAVLink asks.
+pub const STATUS_PERIOD: Duration = Duration::from_secs(1);
+/// A TCP link that dropped is opened again this often.
+const REOPEN_PERIOD: Duration = Duration::from_secs(1);
+
+/// Where a vehicle is in its flight, as EXTENDED_SYS_STATE and the armed flag say it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flight {
+    OnGround,
+    TakingOff,
+    InAir,
+    Landing,
+    /// Lost (a failure): it sends nothing more, as a vehicle that went down would.
+    Lost,
+}
+
+/// One simulated vehicle's state, in the units MAVLink's messages want them converted from.
+#[derive(Debug, Clone)]
+pub struct VehicleState {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// Above the DEM's datum.
+    pub alt_amsl_m: f64,
+    /// Above the ground it took off from (where it started, without takeoff sites).
+    pub height_above_home_m: f64,
+    pub velocity_enu_mps: [f64; 3],
+    /// Remaining energy over the battery's capacity.
+    pub battery_fraction: f64,
+    pub energy_used_j: f64,
+    pub flight: Flight,
+    /// The plan it flies: the points flown so far, then (for a pilot that plans) the rest.
+    pub mission: Arc<Vec<WireItem>>,
+    /// The item it flies to now.
+    pub mission_current: u16,
+    pub mission_done: bool,
+}
+
+/// The fleet at one moment.
+#[derive(Debug, Clone, Default)]
+pub struct FleetFrame {
+    pub vehicles: Vec<VehicleState>,
+}
+
+/// Keeps each UAV's mission as a ground station sees it: the points it has flown through (one
+/// per DP side flown, so a learned pilot's list is the waypoints it has chosen so far), then
+/// the route still planned, where its pilot plans one.
+pub struct FleetTracker {
+    georef: Georef,
+    spacing_m: f64,
+    base_elevation_m: f64,
+    home_ground_m: Vec<f64>,
+    flown: Vec<Vec<Point3>>,
+    /// Per UAV: (points flown, points planned) the cached mission was made from.
+    made_from: Vec<(usize, usize)>,
+    missions: Vec<Arc<Vec<WireItem>>>,
+}
+
+impl FleetTracker {
+    /// For the episode `env` has just been reset to; `georef` places the task space on Earth.
+    pub fn new(env: &Env, georef: &Georef) -> FleetTracker {
+        let n = env.uav_count();
+        let terrain = env.terrain();
+        let home_ground_m = (0..n)
+            .map(|i| {
+                let p = env.uavs()[i].position_m;
+                let pad = env.mission().pads_m.get(i).copied();
+                let at = pad.unwrap_or(Point2::new(p.x, p.y));
+                terrain.elevation_m(at.x, at.y)
+            })
+            .collect();
+        FleetTracker {
+            georef: georef.clone(),
+            spacing_m: env.scenario().detection.plot_size_m,
+            base_elevation_m: terrain.base_elevation_m,
+            home_ground_m,
+            flown: vec![Vec::new(); n],
+            made_from: vec![(usize::MAX, usize::MAX); n],
+            missions: (0..n).map(|_| Arc::new(Vec::new())).collect(),
+        }
+    }
+
+    fn wire_point(&self, p: Point3) -> WireItem {
+        let ll = self.georef.lonlat_from_local(Point2::new(p.x, p.y));
+        WireItem::waypoint(ll.y, ll.x, p.z + self.base_elevation_m)
+    }
+
+    /// The fleet as it is in `env`, flown by `pilot`.
+    pub fn frame(&mut self, env: &Env, pilot: &dyn Pilot) -> FleetFrame {
+        let capacity_j = env.scenario().energy.battery_j;
+        let mut vehicles = Vec::with_capacity(env.uav_count());
+        for (i, u) in env.uavs().iter().enumerate() {
+            let p = u.position_m;
+            let flown = &mut self.flown[i];
+            if flown
+                .last()
+                .is_none_or(|&last| distance(&last, &p) >= self.spacing_m)
+            {
+                flown.push(p);
+            }
+            let planned = pilot.planned_route_m(env, i);
+            let key = (self.flown[i].len(), planned.len());
+            if self.made_from[i] != key {
+                let items: Vec<WireItem> = self.flown[i]
+                    .iter()
+                    .chain(&planned)
+                    .map(|&q| self.wire_point(q))
+                    .take(usize::from(u16::MAX))
+                    .collect();
+                self.missions[i] = Arc::new(items);
+                self.made_from[i] = key;
+            }
+            let ll = self.georef.lonlat_from_local(Point2::new(p.x, p.y));
+            let flight = if !u.active {
+                Flight::Lost
+            } else {
+                match u.phase {
+                    Phase::Swapping { .. } | Phase::Landed => Flight::OnGround,
+                    Phase::Climbing => Flight::TakingOff,
+                    Phase::Landing => Flight::Landing,
+                    Phase::Surveying | Phase::Returning => Flight::InAir,
+                }
+            };
+            let count = self.missions[i].len();
+            let current = self.flown[i].len().min(count.saturating_sub(1));
+            vehicles.push(VehicleState {
+                lat_deg: ll.y,
+                lon_deg: ll.x,
+                alt_amsl_m: p.z + self.base_elevation_m,
+                height_above_home_m: p.z - self.home_ground_m[i],
+                velocity_enu_mps: [u.velocity_mps.x, u.velocity_mps.y, u.velocity_mps.z],
+                battery_fraction: (u.battery_j / capacity_j).clamp(0.0, 1.0),
+                energy_used_j: u.energy_used_j,
+                flight,
+                mission: self.missions[i].clone(),
+                mission_current: current as u16,
+                mission_done: env.is_done(),
+            });
+        }
+        FleetFrame { vehicles }
+    }
+}
+
+/// What the link has done, for the app's panel and the tests.
+#[derive(Debug, Default)]
+pub struct LinkCounters {
+    pub messages_sent: AtomicU64,
+    pub messages_heard: AtomicU64,
+    pub missions_served: AtomicU64,
+    pub reopened: AtomicU64,
+}
+
+/// The fleet's link: its thread sends the latest frame and answers requests until dropped.
+pub struct FleetLink {
+    latest: Arc<Mutex<Option<Arc<FleetFrame>>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    pub counters: Arc<LinkCounters>,
+    pub address: LinkAddress,
+    pub sysid_base: u8,
+}
+
+impl FleetLink {
+    /// Opens the link (an error if it cannot be opened now) and starts its thread. The fleet
+    /// is `uavs` vehicles, system ids `sysid_base..sysid_base + uavs`.
+    pub fn start(
+        address: &LinkAddress,
+        sysid_base: u8,
+        uavs: usize,
+    ) -> Result<FleetLink, LinkError> {
+        if sysid_base == 0 || usize::from(sysid_base) + uavs > 256 {
+            return Err(LinkError::Url(format!(
+                "{address} with system ids {sysid_base}..{} (MAVLink's are 1-255)",
+                usize::from(sysid_base) + uavs
+            )));
+        }
+        let link = address.open()?;
+        let latest = Arc::new(Mutex::new(None));
+        let stop = Arc::new(AtomicBool::new(false));
+        let counters = Arc::new(LinkCounters::default());
+        let mut server = Server {
+            address: address.clone(),
+            link: Some(link),
+            sysid_base,
+            latest: latest.clone(),
+            counters: counters.clone(),
+            downloads: HashMap::new(),
+            sequence: vec![0; uavs],
+            boot: Instant::now(),
+        };
+        let stop_flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("mavlink-fleet".into())
+            .spawn(move || server.run(&stop_flag))
+            .map_err(|source| LinkError::Open {
+                url: address.to_string(),
+                source,
+            })?;
+        Ok(FleetLink {
+            latest,
+            stop,
+            thread: Some(thread),
+            counters,
+            address: address.clone(),
+            sysid_base,
+        })
+    }
+
+    /// The fleet as it is now; the thread sends it on its next tick.
+    pub fn publish(&self, frame: FleetFrame) {
+        if let Ok(mut latest) = self.latest.lock() {
+            *latest = Some(Arc::new(frame));
+        }
+    }
+}
+
+impl Drop for FleetLink {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The link's thread.
+struct Server {
+    address: LinkAddress,
+    link: Option<Link>,
+    sysid_base: u8,
+    latest: Arc<Mutex<Option<Arc<FleetFrame>>>>,
+    counters: Arc<LinkCounters>,
+    /// Downloads in progress: (vehicle, requester system, requester component, list) to the
+    /// list as it was when the requester asked, so a plan that grows meanwhile stays whole.
+    downloads: HashMap<(usize, u8, u8, ListKind), Arc<Vec<WireItem>>>,
+    sequence: Vec<u8>,
+    boot: Instant,
+}
+
+impl Server {
+    fn run(&mut self, stop: &AtomicBool) {
+        let mut next_position = Instant::now();
+        let mut next_status = Instant::now();
+        let mut next_reopen = Instant::now();
+        while !stop.load(Ordering::Relaxed) {
+            let Some(link) = self.link.as_ref() else {
+                if Instant::now() >= next_reopen {
+                    next_reopen = Instant::now() + REOPEN_PERIOD;
+                    if let Ok(link) = self.address.open() {
+                        self.link = Some(link);
+                        self.counters.reopened.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                std::thread::sleep(crate::address::READ_TIMEOUT);
+                continue;
+            };
+            match link.recv() {
+                Ok((header, message)) => {
+                    self.counters.messages_heard.fetch_add(1, Ordering::Relaxed);
+                    self.answer(&header, &message);
+                }
+                Err(e) if is_timeout(&e) || is_bad_frame(&e) => {}
+                Err(_) => {
+                    // A TCP peer that went away: open the link again; UDP errors (a peer not
+                    // listening yet) are nobody's business.
+                    if self.address.reopens() {
+                        self.link = None;
+                        continue;
+                    }
+                }
+            }
+            let now = Instant::now();
+            let frame = self.latest.lock().ok().and_then(|l| l.clone());
+            let Some(frame) = frame else { continue };
+            if now >= next_position {
+                next_position = catch_up(next_position + POSITION_PERIOD, now);
+                for (i, v) in frame.vehicles.iter().enumerate() {
+                    if v.flight != Flight::Lost {
+                        self.send(i, &position_message(v, self.time_boot_ms()));
+                        self.send(i, &attitude_message(v, self.time_boot_ms()));
+                    }
+                }
+            }
+            if now >= next_status {
+                next_status = catch_up(next_status + STATUS_PERIOD, now);
+                for (i, v) in frame.vehicles.iter().enumerate() {
+                    if v.flight == Flight::Lost {
+                        continue;
+                    }
+                    for m in status_messages(v) {
+                        self.send(i, &m);
+                    }
+                }
+            }
+        }
+    }
+
+    fn time_boot_ms(&self) -> u32 {
+        self.boot.elapsed().as_millis() as u32
+    }
+
+    fn send(&mut self, vehicle: usize, message: &MavMessage) {
+        let Some(link) = self.link.as_ref() else {
+            return;
+        };
+        // A fleet grown since the start (the app's fleet size) gets ids while they last.
+        if usize::from(self.sysid_base) + vehicle > 255 {
+            return;
+        }
+        if vehicle >= self.sequence.len() {
+            self.sequence.resize(vehicle + 1, 0);
+        }
+        let seq = &mut self.sequence[vehicle];
+        let header = mavlink::MavHeader {
+            system_id: u32::from(self.sysid_base) + vehicle as u32,
+            component_id: AUTOPILOT_COMPONENT_ID,
+            sequence: *seq,
+        };
+        *seq = seq.wrapping_add(1);
+        match link.send(&header, message) {
+            Ok(_) => {
+                self.counters.messages_sent.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(_) if self.address.reopens() => self.link = None,
+            Err(_) => {}
+        }
+    }
+
+    /// The vehicle a message is addressed to, if it is one of ours.
+    fn vehicle(&self, target_system: u8, target_component: u8) -> Option<usize> {
+        let vehicles = self
+            .latest
+            .lock()
+            .ok()
+            .and_then(|l| l.as_ref().map(|f| f.vehicles.len()))?;
+        let i = usize::from(target_system.checked_sub(self.sysid_base)?);
+        let for_us = target_component == 0 || target_component == AUTOPILOT_COMPONENT_ID;
+        (i < vehicles && for_us).then_some(i)
+    }
+
+    fn mission_of(&self, vehicle: usize) -> Arc<Vec<WireItem>> {
+        self.latest
+            .lock()
+            .ok()
+            .and_then(|l| {
+                l.as_ref()
+                    .and_then(|f| f.vehicles.get(vehicle))
+                    .map(|v| v.mission.clone())
+            })
+            .unwrap_or_default()
+    }
+
+    // Older ground stations still ask with MISSION_REQUEST (answered with MISSION_ITEM_INT, as
+    // MAVLink says) and for AUTOPILOT_CAPABILITIES.
+    #[allow(deprecated)]
+    fn answer(&mut self, header: &mavlink::MavHeader, message: &MavMessage) {
+        let from = (header.system_id as u8, header.component_id);
+        match message {
+            MavMessage::MISSION_REQUEST_LIST(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                let Some(kind) = ListKind::of(m.mission_type) else {
+                    return;
+                };
+                // The vehicle's geofence and rally lists are empty: its plan is the mission.
+                let list = match kind {
+                    ListKind::Mission => self.mission_of(i),
+                    _ => Arc::new(Vec::new()),
+                };
+                let count = list.len() as u16;
+                self.downloads.insert((i, from.0, from.1, kind), list);
+                self.send(
+                    i,
+                    &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                        count,
+                        target_system: from.0,
+                        target_component: from.1,
+                        mission_type: kind.mav(),
+                        opaque_id: 0,
+                    }),
+                );
+            }
+            MavMessage::MISSION_REQUEST_INT(m) => self.serve_item(
+                from,
+                m.target_system,
+                m.target_component,
+                m.seq,
+                m.mission_type,
+            ),
+            MavMessage::MISSION_REQUEST(m) => self.serve_item(
+                from,
+                m.target_system,
+                m.target_component,
+                m.seq,
+                m.mission_type,
+            ),
+            MavMessage::MISSION_ACK(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                if let Some(kind) = ListKind::of(m.mission_type)
+                    && self.downloads.remove(&(i, from.0, from.1, kind)).is_some()
+                {
+                    self.counters
+                        .missions_served
+                        .fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            MavMessage::MISSION_COUNT(m) => {
+                // An upload to a simulated vehicle: refused, it flies terrasweep's pilot.
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                self.send(
+                    i,
+                    &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                        target_system: from.0,
+                        target_component: from.1,
+                        mavtype: MavMissionResult::MAV_MISSION_DENIED,
+                        mission_type: m.mission_type,
+                        opaque_id: 0,
+                    }),
+                );
+            }
+            MavMessage::COMMAND_LONG(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                let wants_version = m.command == MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+                    || (m.command == MavCmd::MAV_CMD_REQUEST_MESSAGE && m.param1 == 148.0);
+                let result = if wants_version {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_UNSUPPORTED
+                };
+                self.send(
+                    i,
+                    &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                        command: m.command,
+                        result,
+                        progress: 0,
+                        result_param2: 0,
+                        target_system: from.0,
+                        target_component: from.1,
+                    }),
+                );
+                if wants_version {
+                    self.send(i, &autopilot_version(u32::from(self.sysid_base) + i as u32));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn serve_item(
+        &mut self,
+        from: (u8, u8),
+        system: u8,
+        component: u8,
+        seq: u16,
+        mav: MavMissionType,
+    ) {
+        let Some(i) = self.vehicle(system, component) else {
+            return;
+        };
+        let Some(kind) = ListKind::of(mav) else {
+            return;
+        };
+        let list = match self.downloads.get(&(i, from.0, from.1, kind)) {
+            Some(list) => list.clone(),
+            None if kind == ListKind::Mission => self.mission_of(i),
+            None => Arc::new(Vec::new()),
+        };
+        let message = match list.get(usize::from(seq)) {
+            Some(item) => MavMessage::MISSION_ITEM_INT(item.to_message(seq, kind, from, false)),
+            None => MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: from.0,
+                target_component: from.1,
+                mavtype: MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
+                mission_type: mav,
+                opaque_id: 0,
+            }),
+        };
+        self.send(i, &message);
+    }
+}
+
+/// The next tick after `next`, skipping the ticks a stall made us miss.
+fn catch_up(next: Instant, now: Instant) -> Instant {
+    if next + POSITION_PERIOD < now {
+        now
+    } else {
+        next
+    }
+}
+
+fn centi(v: f64) -> i16 {
+    (v * 100.0).round().clamp(i16::MIN as f64, i16::MAX as f64) as i16
+}
+
+/// Heading in degrees clockwise from north, of a horizontal velocity (none when hovering).
+fn heading_deg(v: &VehicleState) -> Option<f64> {
+    let [east, north, _] = v.velocity_enu_mps;
+    (east.hypot(north) > 0.1).then(|| east.atan2(north).to_degrees().rem_euclid(360.0))
+}
+
+fn position_message(v: &VehicleState, time_boot_ms: u32) -> MavMessage {
+    let [east, north, up] = v.velocity_enu_mps;
+    MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms,
+        lat: (v.lat_deg * 1e7).round() as i32,
+        lon: (v.lon_deg * 1e7).round() as i32,
+        alt: (v.alt_amsl_m * 1000.0).round() as i32,
+        relative_alt: (v.height_above_home_m * 1000.0).round() as i32,
+        vx: centi(north),
+        vy: centi(east),
+        vz: centi(-up),
+        hdg: heading_deg(v).map_or(u16::MAX, |h| ((h * 100.0).round() as u16) % 36000),
+    })
+}
+
+/// Level flight (the simulator has no attitude), facing where it flies.
+fn attitude_message(v: &VehicleState, time_boot_ms: u32) -> MavMessage {
+    let yaw = heading_deg(v).map_or(0.0, |h| {
+        let r = h.to_radians();
+        if r > std::f64::consts::PI {
+            r - std::f64::consts::TAU
+        } else {
+            r
+        }
+    });
+    MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms,
+        yaw: yaw as f32,
+        ..Default::default()
+    })
+}
+
+fn status_messages(v: &VehicleState) -> [MavMessage; 5] {
+    let flying = !matches!(v.flight, Flight::OnGround);
+    let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+        | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;
+    if flying {
+        base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    let percent = (v.battery_fraction * 100.0).round() as i8;
+    let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+    let landed_state = match v.flight {
+        Flight::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+        Flight::TakingOff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+        Flight::InAir => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+        Flight::Landing => MavLandedState::MAV_LANDED_STATE_LANDING,
+        Flight::Lost => MavLandedState::MAV_LANDED_STATE_UNDEFINED,
+    };
+    let mut voltages = [u16::MAX; 10];
+    // One 4S pack's voltage for its charge (3.5-4.2 V a cell): a ground station wants one.
+    voltages[0] = (4.0 * (3500.0 + 700.0 * v.battery_fraction)).round() as u16;
+    [
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            base_mode,
+            system_status: if flying {
+                MavState::MAV_STATE_ACTIVE
+            } else {
+                MavState::MAV_STATE_STANDBY
+            },
+            mavlink_version: 3,
+        }),
+        MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+            onboard_control_sensors_present: sensors,
+            onboard_control_sensors_enabled: sensors,
+            onboard_control_sensors_health: sensors,
+            voltage_battery: voltages[0],
+            current_battery: -1,
+            battery_remaining: percent,
+            ..Default::default()
+        }),
+        MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+            current_consumed: -1,
+            energy_consumed: (v.energy_used_j / 100.0).round() as i32,
+            temperature: i16::MAX,
+            voltages,
+            current_battery: -1,
+            id: 0,
+            battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+            mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+            battery_remaining: percent,
+            ..Default::default()
+        }),
+        MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state,
+        }),
+        MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq: v.mission_current,
+            total: v.mission.len() as u16,
+            mission_state: if v.mission_done {
+                MissionState::MISSION_STATE_COMPLETE
+            } else {
+                MissionState::MISSION_STATE_ACTIVE
+            },
+            ..Default::default()
+        }),
+    ]
+}
+
+fn autopilot_version(system_id: u32) -> MavMessage {
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+        uid: u64::from(system_id),
+        ..Default::default()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(flight: Flight) -> VehicleState {
+        VehicleState {
+            lat_deg: 35.36,
+            lon_deg: 138.73,
+            alt_amsl_m: 2500.0,
+            height_above_home_m: 60.0,
+            velocity_enu_mps: [10.0, 0.0, -1.0],
+            battery_fraction: 0.8,
+            energy_used_j: 5000.0,
+            flight,
+            mission: Arc::new(vec![WireItem::waypoint(35.36, 138.73, 2500.0)]),
+            mission_current: 0,
+            mission_done: false,
+        }
+    }
+
+    #[test]
+    fn a_flying_vehicle_is_armed_in_air_and_faces_where_it_flies() {
+        let [hb, sys, bat, ext, _] = status_messages(&state(Flight::InAir));
+        let MavMessage::HEARTBEAT(hb) = hb else {
+            panic!()
+        };
+        assert!(
+            hb.base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+        );
+        assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+        assert_ne!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
+        let MavMessage::SYS_STATUS(sys) = sys else {
+            panic!()
+        };
+        assert_eq!(sys.battery_remaining, 80);
+        let MavMessage::BATTERY_STATUS(bat) = bat else {
+            panic!()
+        };
+        assert_eq!(bat.energy_consumed, 50, "hJ");
+        let MavMessage::EXTENDED_SYS_STATE(ext) = ext else {
+            panic!()
+        };
+        assert_eq!(ext.landed_state, MavLandedState::MAV_LANDED_STATE_IN_AIR);
+        let MavMessage::GLOBAL_POSITION_INT(p) = position_message(&state(Flight::InAir), 7) else {
+            panic!()
+        };
+        assert_eq!(
+            (p.lat, p.lon, p.alt, p.relative_alt),
+            (353_600_000, 1_387_300_000, 2_500_000, 60_000)
+        );
+        assert_eq!(
+            (p.vx, p.vy, p.vz, p.hdg),
+            (0, 1000, 100, 9000),
+            "NED cm/s; east is 90 degrees"
+        );
+        let [hb, ..] = status_messages(&state(Flight::OnGround));
+        let MavMessage::HEARTBEAT(hb) = hb else {
+            panic!()
+        };
+        assert!(
+            !hb.base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+        );
+        assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
+    }
+}
