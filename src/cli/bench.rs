@@ -154,3 +154,155 @@ fn dp_eval_us(mission: &Arc<Mission>) -> f64 {
     std::hint::black_box(passed);
     elapsed.as_secs_f64() * 1e6 / EVALUATIONS as f64
 }
+
+#[derive(Debug, Args)]
+pub struct MavlinkBenchArgs {
+    /// The mission flown (the paper's without one).
+    #[command(flatten)]
+    pub mission: crate::cli::MissionArgs,
+    #[arg(long, default_value_t = 15)]
+    pub uavs: usize,
+    /// Simulated seconds per wall-clock second (the soak's 100).
+    #[arg(long, default_value_t = 100.0)]
+    pub speed: f64,
+    /// Frames per wall-clock second: the app hands the link one frame per frame drawn.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Wall-clock seconds measured.
+    #[arg(long, default_value_t = 20.0)]
+    pub seconds: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct MavlinkBench {
+    uavs: usize,
+    wall_s: f64,
+    speed: f64,
+    fps: f64,
+    /// The link thread's CPU seconds per wall-clock second (1 = a whole core).
+    link_thread_core_share: f64,
+    /// Making and handing over the frames, on the simulator's thread, per wall second.
+    frames_core_share: f64,
+    /// Both: what the telemetry costs the app.
+    telemetry_core_share: f64,
+    messages_per_s: f64,
+    /// GLOBAL_POSITION_INT per vehicle per wall-clock second, as the listener counted them.
+    position_hz_per_vehicle: f64,
+    heartbeat_hz_per_vehicle: f64,
+}
+
+/// Flies the mission paced at `--speed`, hands the fleet to a MAVLink link once a frame, and
+/// measures the CPU that costs against a listener on loopback that counts what arrives.
+pub fn mavlink(args: MavlinkBenchArgs) -> anyhow::Result<()> {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    use terrasweep_mavlink::fleet::{FleetLink, FleetTracker, thread_cpu_ns};
+    let mission = crate::cli::mission::load_mission(&args.mission, |s| s.fleet.uavs = args.uavs)?;
+    let sink = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    sink.set_read_timeout(Some(std::time::Duration::from_millis(100)))?;
+    let address: terrasweep_mavlink::LinkAddress =
+        format!("udpout:{}", sink.local_addr()?).parse()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (positions, heartbeats, total) = (
+        Arc::new(AtomicU64::new(0)),
+        Arc::new(AtomicU64::new(0)),
+        Arc::new(AtomicU64::new(0)),
+    );
+    let listener = {
+        let (stop, positions, heartbeats, total) = (
+            stop.clone(),
+            positions.clone(),
+            heartbeats.clone(),
+            total.clone(),
+        );
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 512];
+            while !stop.load(Ordering::Relaxed) {
+                // One MAVLink 2 frame per datagram; its message id is bytes 7-9.
+                if let Ok(n) = sink.recv(&mut buf)
+                    && n >= 10
+                    && buf[0] == 0xFD
+                {
+                    total.fetch_add(1, Ordering::Relaxed);
+                    match u32::from_le_bytes([buf[7], buf[8], buf[9], 0]) {
+                        0 => heartbeats.fetch_add(1, Ordering::Relaxed),
+                        33 => positions.fetch_add(1, Ordering::Relaxed),
+                        _ => 0,
+                    };
+                }
+            }
+        })
+    };
+    let mut env = Env::new(mission.clone());
+    let georef = env.terrain().georef_for("MAVLink vehicles")?.clone();
+    let mut pilot = terrasweep_core::planner::PlannerKind::Lawnmower.pilot(0);
+    pilot.reset(&env);
+    let mut tracker = FleetTracker::new(&env, &georef);
+    let link = FleetLink::start(&address, 1, env.uav_count())?;
+    let counters = link.counters.clone();
+    let mut actions = vec![[0.0; 3]; env.uav_count()];
+    let mut flown_s = 0.0;
+    let started = Instant::now();
+    let mut frames_cpu_ns = 0u64;
+    let mut next_frame_s = 0.0;
+    while started.elapsed().as_secs_f64() < args.seconds {
+        let wall_s = started.elapsed().as_secs_f64();
+        // The simulator catches up with the pace, as the app's fixed clock does; a finished
+        // episode starts again.
+        while flown_s + env.time_s() < wall_s * args.speed {
+            if env.is_done() {
+                flown_s += env.time_s();
+                env.reset(env.seed() + 1);
+                pilot.reset(&env);
+                tracker = FleetTracker::new(&env, &georef);
+            }
+            pilot.act(&env, &mut actions);
+            env.step(&actions)?;
+        }
+        let t0 = thread_cpu_ns();
+        link.publish(tracker.frame(&env, pilot.as_ref()));
+        frames_cpu_ns += thread_cpu_ns().saturating_sub(t0);
+        next_frame_s += 1.0 / args.fps;
+        let ahead = next_frame_s - started.elapsed().as_secs_f64();
+        if ahead > 0.0 {
+            std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+        }
+    }
+    drop(link);
+    let wall_s = started.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    let _ = listener.join();
+    let link_s = counters.thread_cpu_ns.load(Ordering::Relaxed) as f64 * 1e-9;
+    let frames_s = frames_cpu_ns as f64 * 1e-9;
+    let n = env.uav_count() as f64;
+    let report = MavlinkBench {
+        uavs: env.uav_count(),
+        wall_s,
+        speed: args.speed,
+        fps: args.fps,
+        link_thread_core_share: link_s / wall_s,
+        frames_core_share: frames_s / wall_s,
+        telemetry_core_share: (link_s + frames_s) / wall_s,
+        messages_per_s: total.load(Ordering::Relaxed) as f64 / wall_s,
+        position_hz_per_vehicle: positions.load(Ordering::Relaxed) as f64 / wall_s / n,
+        heartbeat_hz_per_vehicle: heartbeats.load(Ordering::Relaxed) as f64 / wall_s / n,
+    };
+    if args.json {
+        return print_json(&report);
+    }
+    println!(
+        "{} UAVs at {}x, {:.0} s: telemetry {:.2} % of a core (link thread {:.2} %, frames \
+         {:.2} %); {:.0} messages/s, {:.1} Hz positions and {:.1} Hz heartbeats per vehicle",
+        report.uavs,
+        report.speed,
+        report.wall_s,
+        100.0 * report.telemetry_core_share,
+        100.0 * report.link_thread_core_share,
+        100.0 * report.frames_core_share,
+        report.messages_per_s,
+        report.position_hz_per_vehicle,
+        report.heartbeat_hz_per_vehicle
+    );
+    Ok(())
+}

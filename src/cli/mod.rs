@@ -101,6 +101,9 @@ pub enum BenchCommand {
     App(AppBenchArgs),
     /// A learner's inference time per decision step and its updates per second.
     Policy(learn::PolicyBenchArgs),
+    /// What sending the simulated fleet over MAVLink costs: the link thread's and the frames'
+    /// CPU time per wall-clock second, and the rates that reached a listener.
+    Mavlink(bench::MavlinkBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -529,7 +532,7 @@ pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
             | Command::Export(_)
             | Command::Upload(_)
             | Command::Bench {
-                command: BenchCommand::Sim(_),
+                command: BenchCommand::Sim(_) | BenchCommand::Mavlink(_),
             },
         ) => None,
     }
@@ -620,6 +623,9 @@ pub fn run_core(
         Command::Bench {
             command: BenchCommand::Sim(args),
         } => bench::sim(args),
+        Command::Bench {
+            command: BenchCommand::Mavlink(args),
+        } => bench::mavlink(args),
         other => anyhow::bail!(
             "this command needs {}: run it with terrasweep-full",
             needs_full(Some(&other)).unwrap_or("terrasweep-full")

@@ -89,6 +89,13 @@ fn every_fuzz_seed_is_accepted_by_its_reader() {
                 .unwrap_or_else(|e| panic!("seed {name}: {e}"));
         }
     }
+    let plans = seed_files("plan_upload");
+    assert!(plans.len() >= 3, "{} plan_upload seeds", plans.len());
+    for (name, text) in plans {
+        let lists = terrasweep_mavlink::upload::plan_lists(std::str::from_utf8(&text).unwrap())
+            .unwrap_or_else(|e| panic!("seed {name}: {e}"));
+        assert!(lists.iter().any(|l| !l.is_empty()), "seed {name}");
+    }
 }
 
 #[test]

@@ -42,7 +42,14 @@ impl Plugin for LinkPlugin {
                 Update,
                 (
                     publish_fleet.after(MissionSet::Advance),
-                    (refresh_heard, sync_heard_markers, draw_heard_trails).chain(),
+                    (
+                        refresh_heard,
+                        sync_heard_markers,
+                        // Gizmos exist with the render plugins only (not in app tests).
+                        draw_heard_trails
+                            .run_if(resource_exists::<bevy::gizmos::config::GizmoConfigStore>),
+                    )
+                        .chain(),
                     collect_upload_results,
                 ),
             );
@@ -97,7 +104,7 @@ pub struct UploadState {
 impl Default for UploadState {
     fn default() -> Self {
         UploadState {
-            url: "udpout:127.0.0.1:14540".into(),
+            url: "udpin:127.0.0.1:14540".into(),
             sysid_base: 1,
             running: None,
             lines: Vec::new(),
@@ -386,5 +393,98 @@ fn collect_upload_results(mut state: ResMut<UploadState>) {
     }
     if finished {
         state.running = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::MissionPlugin;
+    use bevy::time::TimeUpdateStrategy;
+    use std::path::Path;
+    use std::sync::Arc;
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::scenario::Scenario;
+    use terrasweep_core::sim::Mission;
+    use terrasweep_mavlink::items::ListKind;
+    use terrasweep_mavlink::upload::download_list;
+
+    fn free_port() -> u16 {
+        std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .map(|a| a.port())
+            .unwrap()
+    }
+
+    #[test]
+    fn the_app_serves_its_fleets_missions_and_shows_an_uploads_refusal() {
+        let port = free_port();
+        let fleet_url: LinkAddress = format!("udpin:127.0.0.1:{port}").parse().unwrap();
+        let spec = Arc::new(Mission::new(Scenario::default(), Path::new(".")).unwrap());
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_plugins((
+                MissionPlugin::new(spec, PlannerKind::Lawnmower.into()),
+                LinkPlugin,
+            ))
+            .insert_resource(FleetLinkState::new(Some(
+                FleetLink::start(&fleet_url, 5, 4).unwrap(),
+            )))
+            .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+                500,
+            )));
+        app.world_mut()
+            .resource_mut::<Time<Virtual>>()
+            .set_relative_speed_f64(20.0);
+        for _ in 0..10 {
+            app.update();
+        }
+        // A ground station downloads UAV 1's mission: the lawnmower's route, from system 6.
+        let gcs = format!("udpout:127.0.0.1:{port}")
+            .parse::<LinkAddress>()
+            .unwrap()
+            .open()
+            .unwrap();
+        let settings = UploadSettings {
+            answer_timeout: Duration::from_millis(500),
+            ..UploadSettings::default()
+        };
+        let mission = download_list(&gcs, 6, ListKind::Mission, settings).unwrap();
+        let live = app.world().resource::<LiveMission>();
+        let route = live.pilot().planned_route_m(&live.env, 1).len();
+        assert!(route > 10, "{route} DPs planned");
+        assert!(
+            mission.len() >= route,
+            "{} items for {route} DPs",
+            mission.len()
+        );
+        drop(gcs);
+        // "Upload to vehicles" to the simulated fleet itself: each plan is one per UAV from
+        // system 5, and the refusal (a simulated vehicle flies its own pilot) is shown.
+        let trajectory = live.trajectory.clone();
+        let plans = plans_to_upload(&trajectory, &MissionOutline::default(), 5).unwrap();
+        let ids: Vec<u8> = plans.iter().map(|p| p.sysid).collect();
+        assert_eq!(ids, [5, 6, 7, 8]);
+        assert!(plans.iter().all(|p| !p.lists[0].is_empty()));
+        {
+            let mut state = app.world_mut().resource_mut::<UploadState>();
+            state.url = format!("udpout:127.0.0.1:{port}");
+            state.sysid_base = 5;
+            start_upload(&mut state, &trajectory, &MissionOutline::default());
+        }
+        for _ in 0..200 {
+            app.update();
+            if app.world().resource::<UploadState>().running.is_none() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let state = app.world().resource::<UploadState>();
+        let error = state.error.clone().unwrap_or_default();
+        assert!(
+            error.contains("vehicle 5 refused its mission: MAV_MISSION_DENIED"),
+            "{error}"
+        );
+        assert!(state.lines.is_empty(), "nothing reported as uploaded");
     }
 }

@@ -169,8 +169,9 @@ fn cycle(graph: &Graph) -> Option<Vec<String>> {
     None
 }
 
-const CRATES: [&str; 5] = [
+const CRATES: [&str; 6] = [
     "crates/core/src",
+    "crates/mavlink/src",
     "crates/learn/src",
     "crates/app/src",
     "crates/full/src",

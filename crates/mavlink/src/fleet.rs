@@ -175,6 +175,24 @@ pub struct LinkCounters {
     pub messages_heard: AtomicU64,
     pub missions_served: AtomicU64,
     pub reopened: AtomicU64,
+    /// CPU time the link's thread has used, nanoseconds (updated once a second): what the
+    /// telemetry costs, for `bench mavlink`.
+    pub thread_cpu_ns: AtomicU64,
+}
+
+/// CPU time of the calling thread, nanoseconds (0 where the clock is missing).
+pub fn thread_cpu_ns() -> u64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec, which lives across the call.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) } == 0;
+    if ok {
+        t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+    } else {
+        0
+    }
 }
 
 /// The fleet's link: its thread sends the latest frame and answers requests until dropped.
@@ -266,6 +284,13 @@ struct Server {
 
 impl Server {
     fn run(&mut self, stop: &AtomicBool) {
+        self.serve(stop);
+        self.counters
+            .thread_cpu_ns
+            .store(thread_cpu_ns(), Ordering::Relaxed);
+    }
+
+    fn serve(&mut self, stop: &AtomicBool) {
         let mut next_position = Instant::now();
         let mut next_status = Instant::now();
         let mut next_reopen = Instant::now();
@@ -310,6 +335,9 @@ impl Server {
             }
             if now >= next_status {
                 next_status = catch_up(next_status + STATUS_PERIOD, now);
+                self.counters
+                    .thread_cpu_ns
+                    .store(thread_cpu_ns(), Ordering::Relaxed);
                 for (i, v) in frame.vehicles.iter().enumerate() {
                     if v.flight == Flight::Lost {
                         continue;
@@ -711,5 +739,48 @@ mod tests {
                 .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
         );
         assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
+    }
+
+    #[test]
+    fn a_ground_station_downloads_exactly_the_mission_published_and_cannot_upload_one() {
+        use crate::upload::{UploadSettings, download_list};
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .map(|a| a.port())
+            .unwrap();
+        let gcs: LinkAddress = format!("udpin:127.0.0.1:{port}").parse().unwrap();
+        let gcs_link = gcs.open().unwrap();
+        let to_gcs: LinkAddress = format!("udpout:{}", gcs.host_port).parse().unwrap();
+        let fleet = FleetLink::start(&to_gcs, 7, 2).unwrap();
+        let mission: Vec<WireItem> = (0..40)
+            .map(|k| WireItem::waypoint(35.3 + 1e-4 * f64::from(k), 138.7, 900.0 + f64::from(k)))
+            .collect();
+        let mut vehicles = vec![state(Flight::InAir), state(Flight::InAir)];
+        vehicles[1].mission = Arc::new(mission.clone());
+        fleet.publish(FleetFrame { vehicles });
+        let settings = UploadSettings {
+            answer_timeout: Duration::from_millis(500),
+            ..UploadSettings::default()
+        };
+        let got = download_list(&gcs_link, 8, ListKind::Mission, settings).unwrap();
+        assert_eq!(
+            got, mission,
+            "system 8 is the second vehicle: its mission, item for item"
+        );
+        let fence = download_list(&gcs_link, 8, ListKind::Fence, settings).unwrap();
+        assert!(fence.is_empty());
+        // An upload to a simulated vehicle is refused: it flies terrasweep's pilot.
+        let refused = crate::upload::upload_plan(
+            &gcs_link,
+            7,
+            &[mission.clone(), Vec::new(), Vec::new()],
+            settings,
+        )
+        .unwrap_err();
+        assert!(
+            refused.to_string().contains("MAV_MISSION_DENIED"),
+            "{refused}"
+        );
+        assert!(fleet.counters.missions_served.load(Ordering::Relaxed) >= 2);
     }
 }
