@@ -415,7 +415,7 @@ fn plans_uploaded_to_pymavlink_vehicles_that_drop_or_duplicate_messages_arrive_i
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let _vehicles = spawn_python(&args);
         std::thread::sleep(Duration::from_millis(800));
-        let out = upload(&[&one, &two], port, &["--timeout", "0.15"]);
+        let out = upload(&[&one, &two], port, &["--timeout", "0.3"]);
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success(),
@@ -456,7 +456,7 @@ fn a_vehicle_that_refuses_or_never_answers_ends_the_upload_in_one_clear_error() 
             &["--silent"],
             "vehicle 1 did not answer the mission upload (0 of 11 items sent)",
         ),
-        (&[], "vehicle 1 did not answer with a HEARTBEAT"),
+        (&[], "vehicle 1 was not heard (no HEARTBEAT in 3 s)"),
     ];
     for (fault, message) in cases {
         let port = free_port();
@@ -644,4 +644,68 @@ fn vehicles_played_into_the_apps_mavlink_in_are_drawn_over_the_terrain_and_its_f
         magenta > 50,
         "{magenta} magenta pixels: the heard vehicles are not drawn"
     );
+}
+
+#[test]
+fn bad_mavlink_options_and_plans_are_one_clear_error_each() {
+    use crate::common::terrasweep_fails;
+    let plan = "fuzz/seeds/plan_upload/mission.plan";
+    let cases: [(&[&str], &str); 8] = [
+        (
+            &["simulate", "--mavlink", "bogus"],
+            "\"bogus\" is not a MAVLink link",
+        ),
+        (
+            &["simulate", "--realtime", "0"],
+            "--realtime 0 is not 0.1-1000",
+        ),
+        (
+            &[
+                "simulate",
+                "--mavlink",
+                "udpout:127.0.0.1:9",
+                "--terrain",
+                "procedural:1",
+            ],
+            "generated terrain, which lies nowhere: MAVLink vehicles need",
+        ),
+        (
+            &[
+                "simulate",
+                "--mavlink",
+                "udpout:127.0.0.1:9",
+                "--mavlink-sysid-base",
+                "254",
+            ],
+            "4 UAVs from system id 254 need ids up to 257",
+        ),
+        (
+            &["upload", "/nonexistent.plan", "--to", "udpout:127.0.0.1:9"],
+            "cannot read /nonexistent.plan",
+        ),
+        (
+            &["upload", "README.md", "--to", "udpout:127.0.0.1:9"],
+            "README.md: not a QGroundControl plan",
+        ),
+        (
+            &[
+                "upload",
+                plan,
+                plan,
+                "--to",
+                "udpout:127.0.0.1:9",
+                "--sysid",
+                "3",
+            ],
+            "2 plans and 1 --sysid",
+        ),
+        (
+            &["upload", plan, "--to", "tcpout:127.0.0.1:9"],
+            "cannot open the MAVLink link tcpout:127.0.0.1:9",
+        ),
+    ];
+    for (args, message) in cases {
+        let stderr = terrasweep_fails(args);
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+    }
 }

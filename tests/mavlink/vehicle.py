@@ -73,7 +73,8 @@ def main():
     conn = mavutil.mavlink_connection(args.url, source_system=sysids[0], source_component=1)
     radio = Radio(conn, args.drop_every, args.duplicate)
     held = {s: {0: [], 1: [], 2: []} for s in sysids}
-    incoming = {}  # (sysid, mission_type) -> [count, items]
+    # (sysid, mission_type) -> [count, items, requester (system, component), last request time]
+    incoming = {}
     finished = {}  # (sysid, mission_type) -> count of the last upload taken
     fly = [float(x) for x in args.fly.split(",")] if args.fly else None
 
@@ -112,6 +113,14 @@ def main():
                 radio.send(s, lambda mav, la=lat, lo=lon: mav.global_position_int_send(
                     int(now * 1000), int(la * 1e7), int(lo * 1e7), int(fly[2] * 1000),
                     50000, 0, 0, 0, 0))
+        # As an autopilot does, ask again for the first missing item when the ground station
+        # has been quiet a while (its item, or our request, was lost).
+        for (s, mt), entry in incoming.items():
+            if now - entry[3] > 0.25:
+                entry[3] = now
+                first = next(k for k, it in enumerate(entry[1]) if it is None)
+                radio.send(s, lambda mav, q=first, e=entry, mt=mt: mav.mission_request_int_send(
+                    e[2][0], e[2][1], q, mt))
         msg = conn.recv_match(blocking=True, timeout=0.05)
         if msg is None or msg.get_type() == "BAD_DATA" or args.silent:
             continue
@@ -125,7 +134,8 @@ def main():
                 radio.send(target, lambda mav: mav.mission_ack_send(
                     msg.get_srcSystem(), msg.get_srcComponent(), m.MAV_MISSION_ERROR, mtype))
                 continue
-            incoming[(target, mtype)] = [msg.count, [None] * msg.count]
+            incoming[(target, mtype)] = [msg.count, [None] * msg.count,
+                                         (msg.get_srcSystem(), msg.get_srcComponent()), now]
             finished.pop((target, mtype), None)
             if msg.count == 0:
                 held[target][mtype] = []
@@ -139,10 +149,13 @@ def main():
             radio.send(target, lambda mav: mav.mission_ack_send(
                 msg.get_srcSystem(), msg.get_srcComponent(), m.MAV_MISSION_ACCEPTED, mtype))
         elif t == "MISSION_ITEM_INT" and (target, mtype) in incoming:
-            count, items = incoming[(target, mtype)]
-            if msg.seq < count:
-                items[msg.seq] = [msg.frame, msg.command, msg.param1, msg.param2, msg.param3,
-                                  msg.param4, msg.x, msg.y, msg.z, msg.autocontinue]
+            entry = incoming[(target, mtype)]
+            count, items = entry[0], entry[1]
+            if msg.seq >= count or items[msg.seq] is not None:
+                continue  # a duplicate or stray item: ignored, as an autopilot does
+            items[msg.seq] = [msg.frame, msg.command, msg.param1, msg.param2, msg.param3,
+                              msg.param4, msg.x, msg.y, msg.z, msg.autocontinue]
+            entry[3] = now
             missing = [k for k, it in enumerate(items) if it is None]
             if missing:
                 radio.send(target, lambda mav, q=missing[0]: mav.mission_request_int_send(

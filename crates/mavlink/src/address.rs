@@ -24,6 +24,11 @@ pub enum LinkError {
         host_port: String,
         reason: String,
     },
+    #[error(
+        "{uavs} UAVs from system id {base} need ids up to {last}: MAVLink's are 1-255 (a lower \
+         --mavlink-sysid-base, or fewer UAVs)"
+    )]
+    SystemIds { base: u8, uavs: usize, last: usize },
     #[error("cannot open the MAVLink link {url}: {source}")]
     Open {
         url: String,

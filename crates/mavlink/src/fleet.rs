@@ -214,10 +214,11 @@ impl FleetLink {
         uavs: usize,
     ) -> Result<FleetLink, LinkError> {
         if sysid_base == 0 || usize::from(sysid_base) + uavs > 256 {
-            return Err(LinkError::Url(format!(
-                "{address} with system ids {sysid_base}..{} (MAVLink's are 1-255)",
-                usize::from(sysid_base) + uavs
-            )));
+            return Err(LinkError::SystemIds {
+                base: sysid_base,
+                uavs,
+                last: usize::from(sysid_base) + uavs - 1,
+            });
         }
         let link = address.open()?;
         let latest = Arc::new(Mutex::new(None));

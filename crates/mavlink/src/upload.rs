@@ -18,6 +18,9 @@ use mavlink::MavConnection;
 use mavlink::dialects::common::*;
 use std::time::{Duration, Instant};
 
+/// How long an upload waits for a vehicle's first heartbeat (MAVLink's come at 1 Hz).
+pub const HEARTBEAT_WAIT: Duration = Duration::from_secs(3);
+
 #[derive(Debug, Clone, Copy)]
 pub struct UploadSettings {
     /// How long each step waits for the vehicle's answer before asking again.
@@ -52,6 +55,11 @@ pub enum UploadError {
         tries: u32,
         timeout_s: f64,
     },
+    #[error(
+        "vehicle {sysid} was not heard (no HEARTBEAT in {waited_s} s): is it on this link with \
+         system id {sysid}?"
+    )]
+    NoHeartbeat { sysid: u8, waited_s: f64 },
     #[error("vehicle {sysid} refused its {list}: {result}")]
     Refused {
         sysid: u8,
@@ -232,16 +240,24 @@ impl<'a> Conversation<'a> {
         }))
     }
 
-    /// Waits for the vehicle's heartbeat: it is there, and knows we are.
+    /// Waits for the vehicle's heartbeat: it is there, and knows we are. Heartbeats come at
+    /// 1 Hz, so this waits [`HEARTBEAT_WAIT`] at least, whatever the answer timeout.
     fn meet(&mut self) -> Result<(), UploadError> {
-        for _ in 0..self.settings.tries {
+        let until =
+            Instant::now() + HEARTBEAT_WAIT.max(self.settings.answer_timeout * self.settings.tries);
+        while Instant::now() < until {
             let heard =
                 self.wait(|m| matches!(m, MavMessage::HEARTBEAT(_)).then_some(Heard::Wanted(())))?;
             if heard.is_some() {
                 return Ok(());
             }
         }
-        Err(self.no_answer("with a HEARTBEAT"))
+        Err(UploadError::NoHeartbeat {
+            sysid: self.sysid,
+            waited_s: HEARTBEAT_WAIT
+                .max(self.settings.answer_timeout * self.settings.tries)
+                .as_secs_f64(),
+        })
     }
 
     /// Sends one list; the vehicle's MISSION_ACK (accepted) ends it.
