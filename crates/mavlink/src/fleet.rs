@@ -479,6 +479,27 @@ impl Server {
                     }),
                 );
             }
+            // Ground stations load a vehicle's parameters first: each simulated vehicle has one,
+            // read-only, its system id, so the list is whole at once and nothing hangs on it.
+            MavMessage::PARAM_REQUEST_LIST(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
+            }
+            MavMessage::PARAM_REQUEST_READ(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
+            }
+            MavMessage::PARAM_SET(m) => {
+                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
+                    return;
+                };
+                // Refused: the value stays, and saying it is how a vehicle refuses.
+                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
+            }
             MavMessage::COMMAND_LONG(m) => {
                 let Some(i) = self.vehicle(m.target_system, m.target_component) else {
                     return;
@@ -664,6 +685,17 @@ fn status_messages(v: &VehicleState) -> [MavMessage; 5] {
             ..Default::default()
         }),
     ]
+}
+
+/// The one parameter a simulated vehicle has.
+fn sysid_parameter(system_id: u32) -> MavMessage {
+    MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+        param_value: system_id as f32,
+        param_count: 1,
+        param_index: 0,
+        param_id: "SYSID_THISMAV".into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
 }
 
 fn autopilot_version(system_id: u32) -> MavMessage {
