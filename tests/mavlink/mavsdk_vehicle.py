@@ -6,7 +6,6 @@ python mavsdk_vehicle.py --url udpin://127.0.0.1:PORT --out received.json --seco
 """
 import argparse
 import json
-import math
 import os
 import tempfile
 import threading
@@ -15,16 +14,8 @@ import time
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.mission_raw_server import MissionRawServer
 
+from jsonsafe import plain
 
-def plain(value):
-    """JSON has no NaN: an unset parameter (NaN) is written as null."""
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    return value
 
 
 def main():

@@ -22,18 +22,10 @@ import time
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
+from jsonsafe import plain  # noqa: E402
+
 m = mavutil.mavlink
 
-
-def plain(value):
-    """JSON has no NaN: an unset parameter (NaN) is written as null."""
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    return value
 
 
 class Radio:
