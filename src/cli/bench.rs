@@ -165,7 +165,8 @@ pub struct MavlinkBenchArgs {
     /// Simulated seconds per wall-clock second (the soak's 100).
     #[arg(long, default_value_t = 100.0)]
     pub speed: f64,
-    /// Frames per wall-clock second: the app hands the link one frame per frame drawn.
+    /// Frames per wall-clock second: the app offers the link a frame per frame drawn (it takes
+    /// one every 100 ms at most).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
     /// Wall-clock seconds measured.
@@ -183,7 +184,8 @@ struct MavlinkBench {
     fps: f64,
     /// The link thread's CPU seconds per wall-clock second (1 = a whole core).
     link_thread_core_share: f64,
-    /// Making and handing over the frames, on the simulator's thread, per wall second.
+    /// Recording each step and making and handing over the frames, on the simulator's thread,
+    /// per wall second.
     frames_core_share: f64,
     /// Both: what the telemetry costs the app.
     telemetry_core_share: f64,
@@ -259,9 +261,15 @@ pub fn mavlink(args: MavlinkBenchArgs) -> anyhow::Result<()> {
             }
             pilot.act(&env, &mut actions);
             env.step(&actions)?;
+            // As the app does: where the UAVs went after every step, a frame when one is due.
+            let t0 = thread_cpu_ns();
+            tracker.observe(&env);
+            frames_cpu_ns += thread_cpu_ns().saturating_sub(t0);
         }
         let t0 = thread_cpu_ns();
-        link.publish(tracker.frame(&env, pilot.as_ref()));
+        if link.publish_due() {
+            link.publish(tracker.frame(&env, pilot.as_ref()));
+        }
         frames_cpu_ns += thread_cpu_ns().saturating_sub(t0);
         next_frame_s += 1.0 / args.fps;
         let ahead = next_frame_s - started.elapsed().as_secs_f64();

@@ -3,6 +3,7 @@
 use crate::cli::{FleetLinkArgs, UploadArgs};
 use anyhow::Context;
 use std::time::{Duration, Instant};
+use terrasweep_core::planner::Pilot;
 use terrasweep_core::sim::Env;
 use terrasweep_mavlink::fleet::{FleetLink, FleetTracker};
 use terrasweep_mavlink::upload::{
@@ -68,6 +69,18 @@ pub struct SimulatedFleet {
     pub tracker: FleetTracker,
 }
 
+impl SimulatedFleet {
+    /// After a step: where the UAVs went, and the fleet to the link when it wants a frame
+    /// (or when `force`d: the first and the last).
+    pub fn after_step(&mut self, env: &Env, pilot: &dyn Pilot, force: bool) {
+        if force || self.link.publish_due() {
+            self.link.publish(self.tracker.frame(env, pilot));
+        } else {
+            self.tracker.observe(env);
+        }
+    }
+}
+
 /// Opens `--mavlink` for the fleet `env` flies, if it was given.
 pub fn start_fleet(args: &FleetLinkArgs, env: &Env) -> anyhow::Result<Option<SimulatedFleet>> {
     let Some(address) = &args.mavlink else {
@@ -75,12 +88,7 @@ pub fn start_fleet(args: &FleetLinkArgs, env: &Env) -> anyhow::Result<Option<Sim
     };
     let georef = env.terrain().georef_for("MAVLink vehicles")?;
     let link = FleetLink::start(address, args.mavlink_sysid_base, env.uav_count())?;
-    let last = usize::from(args.mavlink_sysid_base) + env.uav_count() - 1;
-    eprintln!(
-        "MAVLink: {} UAVs as systems {}-{last} (component 1) on {address}",
-        env.uav_count(),
-        args.mavlink_sysid_base
-    );
+    eprintln!("MAVLink: {link}");
     Ok(Some(SimulatedFleet {
         tracker: FleetTracker::new(env, georef),
         link,

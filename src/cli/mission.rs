@@ -163,7 +163,7 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
         .map(|factor| super::link::Pacer::new(factor, env.time_s()))
         .transpose()?;
     if let Some(f) = fleet.as_mut() {
-        f.link.publish(f.tracker.frame(&env, pilot.as_ref()));
+        f.after_step(&env, pilot.as_ref(), true);
     }
     let bar = super::progress(env.end_step(), "simulating");
     fly_watched(&mut env, pilot.as_mut(), |env, pilot| {
@@ -174,7 +174,7 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
             p.wait_for(env.time_s());
         }
         if let Some(f) = fleet.as_mut() {
-            f.link.publish(f.tracker.frame(env, pilot));
+            f.after_step(env, pilot, env.is_done());
         }
         bar.set_position(env.step_index());
     });

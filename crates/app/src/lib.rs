@@ -171,10 +171,7 @@ fn open_links(options: &AppOptions) -> anyhow::Result<link::Links> {
             options.mission.terrain.georef_for("MAVLink vehicles")?;
             let uavs = options.mission.scenario.fleet.uavs;
             let link = terrasweep_mavlink::fleet::FleetLink::start(address, *sysid_base, uavs)?;
-            eprintln!(
-                "MAVLink: {uavs} UAVs as systems {sysid_base}-{} (component 1) on {address}",
-                usize::from(*sysid_base) + uavs - 1
-            );
+            eprintln!("MAVLink: {link}");
             Some(link)
         }
         None => None,

@@ -38,6 +38,7 @@ impl Plugin for LinkPlugin {
         app.init_resource::<FleetLinkState>()
             .init_resource::<HeardVehicles>()
             .init_resource::<UploadState>()
+            .add_systems(FixedUpdate, track_fleet.after(crate::mission::step_mission))
             .add_systems(
                 Update,
                 (
@@ -81,12 +82,24 @@ impl HeardVehicles {
     }
 }
 
-/// The vehicles heard on `--mavlink-in`, refreshed five times a second.
+/// The vehicles heard on `--mavlink-in`, refreshed and placed on the map five times a
+/// second (the frames draw what was placed).
 #[derive(Resource, Default)]
 pub struct HeardVehicles {
     pub watch: Option<VehicleWatch>,
-    pub vehicles: Vec<HeardVehicle>,
+    pub vehicles: Vec<ShownVehicle>,
     refreshed: Option<Instant>,
+}
+
+/// A heard vehicle as the last refresh placed it in the local frame.
+pub struct ShownVehicle {
+    pub heard: HeardVehicle,
+    pub lost: bool,
+    /// Where it is (none before its first position, or over generated terrain).
+    pub at_m: Option<Point3>,
+    /// Its height above the DEM, where the task space has ground under it.
+    pub above_dem_m: Option<f64>,
+    pub trail_m: Vec<Point3>,
 }
 
 /// "Upload to vehicles": the link to upload over, the system id of UAV 0, and what the last
@@ -120,30 +133,50 @@ pub enum UploadNews {
     Failed(String),
 }
 
-/// The fleet as it is now, to the link's thread (which sends it on its own clock).
-fn publish_fleet(mut state: ResMut<FleetLinkState>, mission: Res<LiveMission>) {
-    let state = &mut *state;
-    let Some(link) = &state.link else { return };
-    let fresh = match &state.tracker {
-        Some((generation, _)) => *generation != mission.generation,
-        None => true,
-    };
-    if fresh {
-        // The start checked the terrain lies on Earth; a mission replaced by generated terrain
-        // sends nothing until it does again.
-        state.tracker = mission
-            .env
-            .terrain()
-            .georef
-            .as_ref()
-            .map(|g| (mission.generation, FleetTracker::new(&mission.env, g)));
-    }
-    if let Some((_, tracker)) = state.tracker.as_mut() {
-        link.publish(tracker.frame(&mission.env, mission.pilot()));
+impl FleetLinkState {
+    /// The tracker of the mission flown now: a new one for a new or restarted mission; none
+    /// without a link, or over generated terrain (the start checked the terrain lies on
+    /// Earth; a mission replaced by generated terrain sends nothing until it does again).
+    fn tracker(&mut self, mission: &LiveMission) -> Option<&mut FleetTracker> {
+        self.link.as_ref()?;
+        if self.tracker.as_ref().map(|(g, _)| *g) != Some(mission.generation) {
+            self.tracker = mission
+                .env
+                .terrain()
+                .georef
+                .as_ref()
+                .map(|g| (mission.generation, FleetTracker::new(&mission.env, g)));
+        }
+        self.tracker.as_mut().map(|(_, t)| t)
     }
 }
 
-fn refresh_heard(mut heard: ResMut<HeardVehicles>) {
+/// After every fixed step: where the UAVs went (the plan a ground station sees does not
+/// depend on the frame rate).
+fn track_fleet(mut state: ResMut<FleetLinkState>, mission: Res<LiveMission>) {
+    if let Some(tracker) = state.tracker(&mission) {
+        tracker.observe(&mission.env);
+    }
+}
+
+/// The fleet as it is now, to the link's thread (which sends it on its own clock), when it
+/// wants a frame.
+fn publish_fleet(mut state: ResMut<FleetLinkState>, mission: Res<LiveMission>) {
+    if !state.link.as_ref().is_some_and(FleetLink::publish_due) {
+        return;
+    }
+    let Some(frame) = state
+        .tracker(&mission)
+        .map(|t| t.frame(&mission.env, mission.pilot()))
+    else {
+        return;
+    };
+    if let Some(link) = &state.link {
+        link.publish(frame);
+    }
+}
+
+fn refresh_heard(mut heard: ResMut<HeardVehicles>, mission: Res<LiveMission>) {
     let due = heard
         .refreshed
         .is_none_or(|t| t.elapsed() >= Duration::from_millis(200));
@@ -151,22 +184,40 @@ fn refresh_heard(mut heard: ResMut<HeardVehicles>) {
         return;
     }
     let Some(watch) = &heard.watch else { return };
-    let vehicles = watch.vehicles();
-    let before = heard.vehicles.len();
-    for v in vehicles.iter().skip(before) {
+    let now = Instant::now();
+    let vehicles: Vec<ShownVehicle> = watch
+        .vehicles()
+        .into_iter()
+        .map(|v| {
+            let placed = v.position.and_then(|p| local_of(&mission, p));
+            ShownVehicle {
+                lost: v.is_lost(now),
+                at_m: placed.map(|(at, _)| at),
+                above_dem_m: placed.and_then(|(_, above)| above),
+                trail_m: v
+                    .trail
+                    .iter()
+                    .filter_map(|&p| local_of(&mission, p))
+                    .map(|(at, _)| at)
+                    .collect(),
+                heard: v,
+            }
+        })
+        .collect();
+    for v in vehicles.iter().skip(heard.vehicles.len()) {
         // Said once, on stderr, for whoever watches the log (and the tests).
         eprintln!(
             "MAVLink: heard vehicle {} ({}) on {}",
-            v.sysid, v.vehicle_type, watch.address
+            v.heard.sysid, v.heard.vehicle_type, watch.address
         );
     }
     heard.vehicles = vehicles;
-    heard.refreshed = Some(Instant::now());
+    heard.refreshed = Some(now);
 }
 
-/// A heard vehicle's place in the local frame, and its height above the DEM there (where the
-/// task space has ground under it).
-pub fn local_of(mission: &LiveMission, lonlat_alt: [f64; 3]) -> Option<(Point3, Option<f64>)> {
+/// A place heard (longitude, latitude, altitude above the datum) in the local frame, and its
+/// height above the DEM there (where the task space has ground under it).
+fn local_of(mission: &LiveMission, lonlat_alt: [f64; 3]) -> Option<(Point3, Option<f64>)> {
     let terrain = mission.env.terrain();
     let georef = terrain.georef.as_ref()?;
     let p = georef.local_from_lonlat(Point2::new(lonlat_alt[0], lonlat_alt[1]));
@@ -195,13 +246,17 @@ struct MarkerLook {
 fn sync_heard_markers(
     mut commands: Commands,
     heard: Res<HeardVehicles>,
-    mission: Res<LiveMission>,
     frame: Res<WorldFrame>,
     size: Option<Res<SceneSettings>>,
     look: Option<Res<MarkerLook>>,
     mut meshes: Option<ResMut<Assets<Mesh>>>,
     mut materials: Option<ResMut<Assets<StandardMaterial>>>,
-    mut markers: Query<(Entity, &HeardMarker, &mut Transform)>,
+    mut markers: Query<(
+        Entity,
+        &HeardMarker,
+        &mut Transform,
+        &MeshMaterial3d<StandardMaterial>,
+    )>,
 ) {
     if heard.vehicles.is_empty() {
         return;
@@ -223,62 +278,49 @@ fn sync_heard_markers(
         });
         return;
     };
-    let scale = size.map_or(80.0, |s| s.uav_size_m);
-    let now = Instant::now();
+    let MarkerLook { mesh, live, lost } = &*look;
+    let scale = Vec3::splat(0.6 * size.map_or(80.0, |s| s.uav_size_m));
     for v in &heard.vehicles {
-        let Some((local, _)) = v.position.and_then(|p| local_of(&mission, p)) else {
+        let Some(local) = v.at_m else {
             continue;
         };
         let at = frame.world_from_local(local);
-        let material = if v.is_lost(now) {
-            &look.lost
-        } else {
-            &look.live
-        };
-        match markers.iter_mut().find(|(_, m, _)| m.sysid == v.sysid) {
-            Some((entity, _, mut t)) => {
+        let wanted = if v.lost { lost } else { live };
+        match markers
+            .iter_mut()
+            .find(|(_, m, _, _)| m.sysid == v.heard.sysid)
+        {
+            Some((entity, _, mut t, material)) => {
                 t.translation = at;
-                t.scale = Vec3::splat(scale * 0.6);
-                commands
-                    .entity(entity)
-                    .insert(MeshMaterial3d(material.clone()));
+                t.scale = scale;
+                if material.0 != *wanted {
+                    commands
+                        .entity(entity)
+                        .insert(MeshMaterial3d(wanted.clone()));
+                }
             }
             None => {
                 commands.spawn((
-                    HeardMarker { sysid: v.sysid },
-                    Mesh3d(look.mesh.clone()),
-                    MeshMaterial3d(material.clone()),
-                    Transform::from_translation(at).with_scale(Vec3::splat(scale * 0.6)),
+                    HeardMarker {
+                        sysid: v.heard.sysid,
+                    },
+                    Mesh3d(mesh.clone()),
+                    MeshMaterial3d(wanted.clone()),
+                    Transform::from_translation(at).with_scale(scale),
                 ));
             }
         }
     }
 }
 
-fn draw_heard_trails(
-    mut gizmos: Gizmos,
-    heard: Res<HeardVehicles>,
-    mission: Res<LiveMission>,
-    frame: Res<WorldFrame>,
-) {
-    let now = Instant::now();
+fn draw_heard_trails(mut gizmos: Gizmos, heard: Res<HeardVehicles>, frame: Res<WorldFrame>) {
     for v in &heard.vehicles {
-        let colour = if v.is_lost(now) {
-            LOST_COLOUR
-        } else {
-            HEARD_COLOUR
-        };
-        gizmos.linestrip(
-            v.trail
-                .iter()
-                .filter_map(|&p| local_of(&mission, p))
-                .map(|(local, _)| frame.world_from_local(local)),
-            colour,
-        );
-        if let Some((local, Some(above_m))) = v.position.and_then(|p| local_of(&mission, p)) {
-            let ground = Point3::new(local.x, local.y, local.z - above_m);
+        let colour = if v.lost { LOST_COLOUR } else { HEARD_COLOUR };
+        gizmos.linestrip(v.trail_m.iter().map(|&p| frame.world_from_local(p)), colour);
+        if let (Some(at), Some(above_m)) = (v.at_m, v.above_dem_m) {
+            let ground = Point3::new(at.x, at.y, at.z - above_m);
             gizmos.line(
-                frame.world_from_local(local),
+                frame.world_from_local(at),
                 frame.world_from_local(ground),
                 colour,
             );
@@ -299,19 +341,9 @@ pub fn plans_to_upload(
         outline,
     )
     .map_err(|e| e.to_string())?;
-    let uavs = trajectory.tracks.len();
     let mut plans = Vec::new();
-    for uav in 0..uavs {
-        let names = [
-            format!("upload-uav{uav}.plan"),
-            format!("upload-uav{uav}-sortie1.plan"),
-            "upload.plan".to_string(),
-        ];
-        let Some(file) = files.iter().find(|f| {
-            f.path
-                .file_name()
-                .is_some_and(|n| names.iter().any(|w| n.to_string_lossy() == *w))
-        }) else {
+    for file in files {
+        let Some((uav, 1)) = file.flight else {
             continue;
         };
         let sysid = u8::try_from(usize::from(sysid_base) + uav).map_err(|_| {

@@ -59,6 +59,8 @@ pub enum ExportError {
 pub struct ExportedFile {
     pub path: PathBuf,
     pub contents: String,
+    /// A plan's UAV and sortie (from 1); none for a file of the whole fleet (KML).
+    pub flight: Option<(usize, usize)>,
 }
 
 /// What a plan carries beside the tracks: the survey area (the geofence's inclusion) and the
@@ -135,6 +137,7 @@ pub fn render(
                     files.push(ExportedFile {
                         path,
                         contents: qgc_plan(flight, outline),
+                        flight: Some((*uav, k + 1)),
                     });
                 }
             }
@@ -154,6 +157,7 @@ pub fn render(
             vec![ExportedFile {
                 path: out.to_path_buf(),
                 contents: kml::write_mission(&outline.area, &outline.no_fly, &tracks),
+                flight: None,
             }]
         }
     })

@@ -5,7 +5,7 @@ use mavlink::{Connectable, ConnectionAddress};
 use std::fmt;
 use std::net::ToSocketAddrs;
 use std::str::FromStr;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How long a receive waits before the loops here get to send, check a deadline or stop.
 pub const READ_TIMEOUT: Duration = Duration::from_millis(50);
@@ -122,11 +122,66 @@ impl LinkAddress {
         mavlink::MavConnection::set_allow_recv_any_version(&mut link, true);
         Ok(link)
     }
+}
 
-    /// Whether a send error means the link is gone and should be opened again (a TCP peer
-    /// that went away); a UDP peer that is not there yet costs nothing.
-    pub fn reopens(&self) -> bool {
-        matches!(self.transport, Transport::TcpOut | Transport::TcpIn)
+/// How often a link that went away is opened again.
+pub const REOPEN_PERIOD: Duration = Duration::from_secs(1);
+
+/// A link that stays up for a thread that serves it (the fleet's, the watch's): a TCP peer
+/// that went away is opened again every [`REOPEN_PERIOD`]; UDP never goes away (a peer that is
+/// not there yet costs nothing).
+pub struct LiveLink {
+    address: LinkAddress,
+    link: Option<Link>,
+    next_open: Instant,
+}
+
+impl LiveLink {
+    pub fn new(address: &LinkAddress, link: Link) -> LiveLink {
+        LiveLink {
+            address: address.clone(),
+            link: Some(link),
+            next_open: Instant::now(),
+        }
+    }
+
+    /// The next message, if one came within the read timeout. While the link is down this
+    /// tries to open it again when due, and waits a read timeout.
+    pub fn recv(&mut self) -> Option<(mavlink::MavHeader, MavMessage)> {
+        let Some(link) = self.link.as_ref() else {
+            if Instant::now() >= self.next_open {
+                self.next_open = Instant::now() + REOPEN_PERIOD;
+                self.link = self.address.open().ok();
+            }
+            std::thread::sleep(READ_TIMEOUT);
+            return None;
+        };
+        match mavlink::MavConnection::recv(link) {
+            Ok(heard) => Some(heard),
+            Err(e) if is_timeout(&e) || is_bad_frame(&e) => None,
+            Err(_) => {
+                self.drop_if_gone();
+                None
+            }
+        }
+    }
+
+    /// Sends `message`; whether it went.
+    pub fn send(&mut self, header: &mavlink::MavHeader, message: &MavMessage) -> bool {
+        let Some(link) = self.link.as_ref() else {
+            return false;
+        };
+        let sent = mavlink::MavConnection::send(link, header, message).is_ok();
+        if !sent {
+            self.drop_if_gone();
+        }
+        sent
+    }
+
+    fn drop_if_gone(&mut self) {
+        if matches!(self.address.transport, Transport::TcpOut | Transport::TcpIn) {
+            self.link = None;
+        }
     }
 }
 

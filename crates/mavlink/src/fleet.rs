@@ -8,10 +8,9 @@
 //! owns the link, sends the latest frame on its own clock and answers requests, so a ground
 //! station that is slow, absent or comes back costs the simulator nothing.
 
-use crate::address::{Link, LinkAddress, LinkError, is_bad_frame, is_timeout};
-use crate::items::{ListKind, WireItem};
+use crate::address::{LinkAddress, LinkError, LiveLink};
+use crate::items::{ListKind, WireItem, mission_ack, mission_count};
 use crate::{AUTOPILOT_COMPONENT_ID, MavMessage};
-use mavlink::MavConnection;
 use mavlink::dialects::common::*;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -28,8 +27,9 @@ use terrasweep_core::terrain::Georef;
 pub const POSITION_PERIOD: Duration = Duration::from_millis(200);
 /// HEARTBEAT and the status messages: 1 Hz, as MAVLink asks.
 pub const STATUS_PERIOD: Duration = Duration::from_secs(1);
-/// A TCP link that dropped is opened again this often.
-const REOPEN_PERIOD: Duration = Duration::from_secs(1);
+/// A frame handed over more often than this is one the thread never sends: half the position
+/// period keeps what it sends at most 100 ms old.
+pub const PUBLISH_PERIOD: Duration = Duration::from_millis(100);
 
 /// Where a vehicle is in its flight, as EXTENDED_SYS_STATE and the armed flag say it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,19 +112,27 @@ impl FleetTracker {
         WireItem::waypoint(ll.y, ll.x, p.z + self.base_elevation_m)
     }
 
-    /// The fleet as it is in `env`, flown by `pilot`.
-    pub fn frame(&mut self, env: &Env, pilot: &dyn Pilot) -> FleetFrame {
-        let capacity_j = env.scenario().energy.battery_j;
-        let mut vehicles = Vec::with_capacity(env.uav_count());
-        for (i, u) in env.uavs().iter().enumerate() {
+    /// Records where each UAV is, where it has come a DP side from the last point recorded:
+    /// call it after every step, so the plan shown does not depend on how often it is shown.
+    pub fn observe(&mut self, env: &Env) {
+        for (flown, u) in self.flown.iter_mut().zip(env.uavs()) {
             let p = u.position_m;
-            let flown = &mut self.flown[i];
             if flown
                 .last()
                 .is_none_or(|&last| distance(&last, &p) >= self.spacing_m)
             {
                 flown.push(p);
             }
+        }
+    }
+
+    /// The fleet as it is in `env`, flown by `pilot` (observed first).
+    pub fn frame(&mut self, env: &Env, pilot: &dyn Pilot) -> FleetFrame {
+        self.observe(env);
+        let capacity_j = env.scenario().energy.battery_j;
+        let mut vehicles = Vec::with_capacity(env.uav_count());
+        for (i, u) in env.uavs().iter().enumerate() {
+            let p = u.position_m;
             let planned = pilot.planned_route_m(env, i);
             let key = (self.flown[i].len(), planned.len());
             if self.made_from[i] != key {
@@ -174,7 +182,6 @@ pub struct LinkCounters {
     pub messages_sent: AtomicU64,
     pub messages_heard: AtomicU64,
     pub missions_served: AtomicU64,
-    pub reopened: AtomicU64,
     /// CPU time the link's thread has used, nanoseconds (updated once a second): what the
     /// telemetry costs, for `bench mavlink`.
     pub thread_cpu_ns: AtomicU64,
@@ -198,11 +205,13 @@ pub fn thread_cpu_ns() -> u64 {
 /// The fleet's link: its thread sends the latest frame and answers requests until dropped.
 pub struct FleetLink {
     latest: Arc<Mutex<Option<Arc<FleetFrame>>>>,
+    last_publish: Mutex<Option<Instant>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     pub counters: Arc<LinkCounters>,
     pub address: LinkAddress,
     pub sysid_base: u8,
+    pub uavs: usize,
 }
 
 impl FleetLink {
@@ -225,8 +234,7 @@ impl FleetLink {
         let stop = Arc::new(AtomicBool::new(false));
         let counters = Arc::new(LinkCounters::default());
         let mut server = Server {
-            address: address.clone(),
-            link: Some(link),
+            link: LiveLink::new(address, link),
             sysid_base,
             latest: latest.clone(),
             counters: counters.clone(),
@@ -244,12 +252,21 @@ impl FleetLink {
             })?;
         Ok(FleetLink {
             latest,
+            last_publish: Mutex::new(None),
             stop,
             thread: Some(thread),
             counters,
             address: address.clone(),
             sysid_base,
+            uavs,
         })
+    }
+
+    /// Whether a new frame would be sent: [`PUBLISH_PERIOD`] has passed since the last.
+    pub fn publish_due(&self) -> bool {
+        self.last_publish
+            .lock()
+            .map_or(true, |t| t.is_none_or(|t| t.elapsed() >= PUBLISH_PERIOD))
     }
 
     /// The fleet as it is now; the thread sends it on its next tick.
@@ -257,6 +274,21 @@ impl FleetLink {
         if let Ok(mut latest) = self.latest.lock() {
             *latest = Some(Arc::new(frame));
         }
+        if let Ok(mut t) = self.last_publish.lock() {
+            *t = Some(Instant::now());
+        }
+    }
+}
+
+impl std::fmt::Display for FleetLink {
+    /// "4 UAVs as systems 1-4 (component 1) on udpout:127.0.0.1:14550".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let last = usize::from(self.sysid_base) + self.uavs.max(1) - 1;
+        write!(
+            f,
+            "{} UAVs as systems {}-{last} (component {AUTOPILOT_COMPONENT_ID}) on {}",
+            self.uavs, self.sysid_base, self.address
+        )
     }
 }
 
@@ -271,8 +303,7 @@ impl Drop for FleetLink {
 
 /// The link's thread.
 struct Server {
-    address: LinkAddress,
-    link: Option<Link>,
+    link: LiveLink,
     sysid_base: u8,
     latest: Arc<Mutex<Option<Arc<FleetFrame>>>>,
     counters: Arc<LinkCounters>,
@@ -294,39 +325,16 @@ impl Server {
     fn serve(&mut self, stop: &AtomicBool) {
         let mut next_position = Instant::now();
         let mut next_status = Instant::now();
-        let mut next_reopen = Instant::now();
         while !stop.load(Ordering::Relaxed) {
-            let Some(link) = self.link.as_ref() else {
-                if Instant::now() >= next_reopen {
-                    next_reopen = Instant::now() + REOPEN_PERIOD;
-                    if let Ok(link) = self.address.open() {
-                        self.link = Some(link);
-                        self.counters.reopened.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
-                std::thread::sleep(crate::address::READ_TIMEOUT);
-                continue;
-            };
-            match link.recv() {
-                Ok((header, message)) => {
-                    self.counters.messages_heard.fetch_add(1, Ordering::Relaxed);
-                    self.answer(&header, &message);
-                }
-                Err(e) if is_timeout(&e) || is_bad_frame(&e) => {}
-                Err(_) => {
-                    // A TCP peer that went away: open the link again; UDP errors (a peer not
-                    // listening yet) are nobody's business.
-                    if self.address.reopens() {
-                        self.link = None;
-                        continue;
-                    }
-                }
+            if let Some((header, message)) = self.link.recv() {
+                self.counters.messages_heard.fetch_add(1, Ordering::Relaxed);
+                self.answer(&header, &message);
             }
             let now = Instant::now();
             let frame = self.latest.lock().ok().and_then(|l| l.clone());
             let Some(frame) = frame else { continue };
             if now >= next_position {
-                next_position = catch_up(next_position + POSITION_PERIOD, now);
+                next_position = catch_up(next_position, POSITION_PERIOD, now);
                 for (i, v) in frame.vehicles.iter().enumerate() {
                     if v.flight != Flight::Lost {
                         self.send(i, &position_message(v, self.time_boot_ms()));
@@ -335,7 +343,7 @@ impl Server {
                 }
             }
             if now >= next_status {
-                next_status = catch_up(next_status + STATUS_PERIOD, now);
+                next_status = catch_up(next_status, STATUS_PERIOD, now);
                 self.counters
                     .thread_cpu_ns
                     .store(thread_cpu_ns(), Ordering::Relaxed);
@@ -356,9 +364,6 @@ impl Server {
     }
 
     fn send(&mut self, vehicle: usize, message: &MavMessage) {
-        let Some(link) = self.link.as_ref() else {
-            return;
-        };
         // A fleet grown since the start (the app's fleet size) gets ids while they last.
         if usize::from(self.sysid_base) + vehicle > 255 {
             return;
@@ -373,17 +378,16 @@ impl Server {
             sequence: *seq,
         };
         *seq = seq.wrapping_add(1);
-        match link.send(&header, message) {
-            Ok(_) => {
-                self.counters.messages_sent.fetch_add(1, Ordering::Relaxed);
-            }
-            Err(_) if self.address.reopens() => self.link = None,
-            Err(_) => {}
+        if self.link.send(&header, message) {
+            self.counters.messages_sent.fetch_add(1, Ordering::Relaxed);
         }
     }
 
     /// The vehicle a message is addressed to, if it is one of ours.
-    fn vehicle(&self, target_system: u8, target_component: u8) -> Option<usize> {
+    fn vehicle(&self, message: &MavMessage) -> Option<usize> {
+        use mavlink::Message;
+        let target_system = message.target_system_id()?;
+        let target_component = message.target_component_id().unwrap_or(0);
         let vehicles = self
             .latest
             .lock()
@@ -394,7 +398,12 @@ impl Server {
         (i < vehicles && for_us).then_some(i)
     }
 
-    fn mission_of(&self, vehicle: usize) -> Arc<Vec<WireItem>> {
+    /// A vehicle's list as it is now: the mission it flies; its geofence and rally points are
+    /// empty.
+    fn list_of(&self, vehicle: usize, kind: ListKind) -> Arc<Vec<WireItem>> {
+        if kind != ListKind::Mission {
+            return Arc::default();
+        }
         self.latest
             .lock()
             .ok()
@@ -411,50 +420,23 @@ impl Server {
     #[allow(deprecated)]
     fn answer(&mut self, header: &mavlink::MavHeader, message: &MavMessage) {
         let from = (header.system_id as u8, header.component_id);
+        let Some(i) = self.vehicle(message) else {
+            return;
+        };
+        let sysid = u32::from(self.sysid_base) + i as u32;
         match message {
             MavMessage::MISSION_REQUEST_LIST(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
                 let Some(kind) = ListKind::of(m.mission_type) else {
                     return;
                 };
-                // The vehicle's geofence and rally lists are empty: its plan is the mission.
-                let list = match kind {
-                    ListKind::Mission => self.mission_of(i),
-                    _ => Arc::new(Vec::new()),
-                };
+                let list = self.list_of(i, kind);
                 let count = list.len() as u16;
                 self.downloads.insert((i, from.0, from.1, kind), list);
-                self.send(
-                    i,
-                    &MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count,
-                        target_system: from.0,
-                        target_component: from.1,
-                        mission_type: kind.mav(),
-                        opaque_id: 0,
-                    }),
-                );
+                self.send(i, &mission_count(count, kind.mav(), from));
             }
-            MavMessage::MISSION_REQUEST_INT(m) => self.serve_item(
-                from,
-                m.target_system,
-                m.target_component,
-                m.seq,
-                m.mission_type,
-            ),
-            MavMessage::MISSION_REQUEST(m) => self.serve_item(
-                from,
-                m.target_system,
-                m.target_component,
-                m.seq,
-                m.mission_type,
-            ),
+            MavMessage::MISSION_REQUEST_INT(m) => self.serve_item(i, from, m.seq, m.mission_type),
+            MavMessage::MISSION_REQUEST(m) => self.serve_item(i, from, m.seq, m.mission_type),
             MavMessage::MISSION_ACK(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
                 if let Some(kind) = ListKind::of(m.mission_type)
                     && self.downloads.remove(&(i, from.0, from.1, kind)).is_some()
                 {
@@ -463,47 +445,18 @@ impl Server {
                         .fetch_add(1, Ordering::Relaxed);
                 }
             }
-            MavMessage::MISSION_COUNT(m) => {
-                // An upload to a simulated vehicle: refused, it flies terrasweep's pilot.
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
-                self.send(
-                    i,
-                    &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                        target_system: from.0,
-                        target_component: from.1,
-                        mavtype: MavMissionResult::MAV_MISSION_DENIED,
-                        mission_type: m.mission_type,
-                        opaque_id: 0,
-                    }),
-                );
-            }
+            // An upload to a simulated vehicle: refused, it flies terrasweep's pilot.
+            MavMessage::MISSION_COUNT(m) => self.send(
+                i,
+                &mission_ack(MavMissionResult::MAV_MISSION_DENIED, m.mission_type, from),
+            ),
             // Ground stations load a vehicle's parameters first: each simulated vehicle has one,
-            // read-only, its system id, so the list is whole at once and nothing hangs on it.
-            MavMessage::PARAM_REQUEST_LIST(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
-                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
-            }
-            MavMessage::PARAM_REQUEST_READ(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
-                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
-            }
-            MavMessage::PARAM_SET(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
-                // Refused: the value stays, and saying it is how a vehicle refuses.
-                self.send(i, &sysid_parameter(u32::from(self.sysid_base) + i as u32));
-            }
+            // read-only, its system id, so the list is whole at once and nothing hangs on it. A
+            // PARAM_SET is refused by saying the value that stays.
+            MavMessage::PARAM_REQUEST_LIST(_)
+            | MavMessage::PARAM_REQUEST_READ(_)
+            | MavMessage::PARAM_SET(_) => self.send(i, &sysid_parameter(sysid)),
             MavMessage::COMMAND_LONG(m) => {
-                let Some(i) = self.vehicle(m.target_system, m.target_component) else {
-                    return;
-                };
                 let wants_version = m.command == MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
                     || (m.command == MavCmd::MAV_CMD_REQUEST_MESSAGE && m.param1 == 148.0);
                 let result = if wants_version {
@@ -523,53 +476,33 @@ impl Server {
                     }),
                 );
                 if wants_version {
-                    self.send(i, &autopilot_version(u32::from(self.sysid_base) + i as u32));
+                    self.send(i, &autopilot_version(sysid));
                 }
             }
             _ => {}
         }
     }
 
-    fn serve_item(
-        &mut self,
-        from: (u8, u8),
-        system: u8,
-        component: u8,
-        seq: u16,
-        mav: MavMissionType,
-    ) {
-        let Some(i) = self.vehicle(system, component) else {
-            return;
-        };
+    fn serve_item(&mut self, i: usize, from: (u8, u8), seq: u16, mav: MavMissionType) {
         let Some(kind) = ListKind::of(mav) else {
             return;
         };
         let list = match self.downloads.get(&(i, from.0, from.1, kind)) {
             Some(list) => list.clone(),
-            None if kind == ListKind::Mission => self.mission_of(i),
-            None => Arc::new(Vec::new()),
+            None => self.list_of(i, kind),
         };
         let message = match list.get(usize::from(seq)) {
             Some(item) => MavMessage::MISSION_ITEM_INT(item.to_message(seq, kind, from, false)),
-            None => MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: from.0,
-                target_component: from.1,
-                mavtype: MavMissionResult::MAV_MISSION_INVALID_SEQUENCE,
-                mission_type: mav,
-                opaque_id: 0,
-            }),
+            None => mission_ack(MavMissionResult::MAV_MISSION_INVALID_SEQUENCE, mav, from),
         };
         self.send(i, &message);
     }
 }
 
-/// The next tick after `next`, skipping the ticks a stall made us miss.
-fn catch_up(next: Instant, now: Instant) -> Instant {
-    if next + POSITION_PERIOD < now {
-        now
-    } else {
-        next
-    }
+/// The tick after `last` (every `period`), skipping the ticks a stall made us miss.
+fn catch_up(last: Instant, period: Duration, now: Instant) -> Instant {
+    let next = last + period;
+    if next + period < now { now } else { next }
 }
 
 fn centi(v: f64) -> i16 {

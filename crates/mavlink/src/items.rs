@@ -1,7 +1,11 @@
 //! Mission items between the plan file's form and MISSION_ITEM_INT, and the three mission
 //! types the protocol moves (mission, geofence, rally points).
 
-use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavCmd, MavFrame, MavMissionType};
+use crate::MavMessage;
+use mavlink::dialects::common::{
+    MISSION_ACK_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame,
+    MavMissionResult, MavMissionType,
+};
 use num_traits::FromPrimitive;
 use terrasweep_core::formats::qgc_plan::{ProtocolItem, ProtocolPlan};
 
@@ -43,6 +47,32 @@ impl ListKind {
             ListKind::Rally => &plan.rally,
         }
     }
+}
+
+/// MISSION_COUNT of a list of `count` items, to `target` (system, component).
+pub fn mission_count(count: u16, mission_type: MavMissionType, target: (u8, u8)) -> MavMessage {
+    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count,
+        target_system: target.0,
+        target_component: target.1,
+        mission_type,
+        opaque_id: 0,
+    })
+}
+
+/// MISSION_ACK with `result`, to `target` (system, component).
+pub fn mission_ack(
+    result: MavMissionResult,
+    mission_type: MavMissionType,
+    target: (u8, u8),
+) -> MavMessage {
+    MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: target.0,
+        target_component: target.1,
+        mavtype: result,
+        mission_type,
+        opaque_id: 0,
+    })
 }
 
 /// An item as it goes on the wire: latitude and longitude in 1e-7 degrees, the rest f32.

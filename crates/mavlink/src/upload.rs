@@ -12,7 +12,7 @@
 //! (MISSION_ACK with MAV_MISSION_OPERATION_CANCELLED) and never reported as done.
 
 use crate::address::{Link, is_bad_frame, is_timeout};
-use crate::items::{ListKind, WireItem};
+use crate::items::{ListKind, WireItem, mission_ack, mission_count};
 use crate::{AUTOPILOT_COMPONENT_ID, GCS_COMPONENT_ID, GCS_SYSTEM_ID, MavMessage};
 use mavlink::MavConnection;
 use mavlink::dialects::common::*;
@@ -230,21 +230,14 @@ impl<'a> Conversation<'a> {
     }
 
     fn ack(&mut self, list: ListKind, result: MavMissionResult) -> Result<(), UploadError> {
-        let (target_system, target_component) = self.target();
-        self.send(&MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-            target_system,
-            target_component,
-            mavtype: result,
-            mission_type: list.mav(),
-            opaque_id: 0,
-        }))
+        self.send(&mission_ack(result, list.mav(), self.target()))
     }
 
     /// Waits for the vehicle's heartbeat: it is there, and knows we are. Heartbeats come at
     /// 1 Hz, so this waits [`HEARTBEAT_WAIT`] at least, whatever the answer timeout.
     fn meet(&mut self) -> Result<(), UploadError> {
-        let until =
-            Instant::now() + HEARTBEAT_WAIT.max(self.settings.answer_timeout * self.settings.tries);
+        let waited = HEARTBEAT_WAIT.max(self.settings.answer_timeout * self.settings.tries);
+        let until = Instant::now() + waited;
         while Instant::now() < until {
             let heard =
                 self.wait(|m| matches!(m, MavMessage::HEARTBEAT(_)).then_some(Heard::Wanted(())))?;
@@ -254,23 +247,13 @@ impl<'a> Conversation<'a> {
         }
         Err(UploadError::NoHeartbeat {
             sysid: self.sysid,
-            waited_s: HEARTBEAT_WAIT
-                .max(self.settings.answer_timeout * self.settings.tries)
-                .as_secs_f64(),
+            waited_s: waited.as_secs_f64(),
         })
     }
 
     /// Sends one list; the vehicle's MISSION_ACK (accepted) ends it.
     fn upload(&mut self, list: ListKind, items: &[WireItem]) -> Result<(), UploadError> {
-        let (target_system, target_component) = self.target();
-        let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system,
-            target_component,
-            mission_type: list.mav(),
-            opaque_id: 0,
-        });
-        let mut last_sent = count;
+        let mut last_sent = mission_count(items.len() as u16, list.mav(), self.target());
         let mut sent = vec![false; items.len()];
         let mut silent_tries = 0;
         self.send(&last_sent)?;
@@ -384,11 +367,7 @@ fn request_or_ack(m: &MavMessage, list: ListKind) -> Option<Heard<Answer>> {
             Some(Heard::Wanted(Answer::Request(r.seq)))
         }
         MavMessage::MISSION_ACK(a) if a.mission_type == list.mav() => {
-            if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED {
-                Some(Heard::Wanted(Answer::Accepted))
-            } else {
-                Some(Heard::Refused(a.mavtype))
-            }
+            Some(refusal(a, list).unwrap_or(Heard::Wanted(Answer::Accepted)))
         }
         _ => None,
     }

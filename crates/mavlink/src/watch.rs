@@ -3,8 +3,7 @@
 //! BATTERY_STATUS, and the trail it has flown. A vehicle not heard for [`LOST_AFTER`] is lost.
 
 use crate::GCS_SYSTEM_ID;
-use crate::address::{LinkAddress, LinkError, is_bad_frame, is_timeout};
-use mavlink::MavConnection;
+use crate::address::{LinkAddress, LinkError, LiveLink};
 use mavlink::dialects::common::*;
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -55,25 +54,16 @@ impl VehicleWatch {
         let thread = std::thread::Builder::new()
             .name("mavlink-watch".into())
             .spawn(move || {
-                let mut link = Some(link);
+                let mut link = LiveLink::new(&addr, link);
                 while !stop_flag.load(Ordering::Relaxed) {
-                    let Some(l) = link.as_ref() else {
-                        std::thread::sleep(Duration::from_secs(1));
-                        link = addr.open().ok();
+                    let Some((header, message)) = link.recv() else {
                         continue;
                     };
-                    match l.recv() {
-                        Ok((header, message)) => {
-                            let sysid = header.system_id as u8;
-                            if sysid != GCS_SYSTEM_ID
-                                && let Ok(mut map) = map.lock()
-                            {
-                                hear(&mut map, sysid, &message, Instant::now());
-                            }
-                        }
-                        Err(e) if is_timeout(&e) || is_bad_frame(&e) => {}
-                        Err(_) if addr.reopens() => link = None,
-                        Err(_) => {}
+                    let sysid = header.system_id as u8;
+                    if sysid != GCS_SYSTEM_ID
+                        && let Ok(mut map) = map.lock()
+                    {
+                        hear(&mut map, sysid, &message, Instant::now());
                     }
                 }
             })

@@ -1,7 +1,7 @@
 //! The right panel: per-UAV telemetry, and live plots of this episode and of the episodes the
 //! worker flies in the background.
 
-use crate::link::{FleetLinkState, HeardVehicles, local_of};
+use crate::link::{FleetLinkState, HeardVehicles};
 use crate::mission::LiveMission;
 use crate::ui::{RootUi, egui_colour};
 use crate::worker::{EpisodeReport, WorkerStatus};
@@ -104,7 +104,6 @@ fn mavlink_ui(
         ui.label("none heard yet");
         return;
     }
-    let now = std::time::Instant::now();
     egui::Grid::new("heard-vehicles")
         .striped(true)
         .num_columns(6)
@@ -113,13 +112,17 @@ fn mavlink_ui(
                 ui.strong(h);
             }
             ui.end_row();
-            for v in &heard.vehicles {
+            for shown in &heard.vehicles {
+                let v = &shown.heard;
                 ui.colored_label(egui::Color32::from_rgb(255, 0, 255), format!("{}", v.sysid));
                 match v.position {
                     Some([lon, lat, alt]) => {
                         ui.label(format!("{lat:.5}, {lon:.5}, {alt:.0} m"));
-                        let above = local_of(mission, [lon, lat, alt]).and_then(|(_, a)| a);
-                        ui.label(above.map_or("off the map".into(), |a| format!("{a:.0} m")));
+                        ui.label(
+                            shown
+                                .above_dem_m
+                                .map_or("off the map".into(), |a| format!("{a:.0} m")),
+                        );
                     }
                     None => {
                         ui.label("no position yet");
@@ -132,7 +135,7 @@ fn mavlink_ui(
                 );
                 let armed = if v.armed { ", armed" } else { "" };
                 ui.label(format!("{}{armed}", v.mode));
-                if v.is_lost(now) {
+                if shown.lost {
                     ui.colored_label(egui::Color32::LIGHT_RED, "lost");
                 } else {
                     ui.label(v.vehicle_type.clone());
