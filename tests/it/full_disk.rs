@@ -271,6 +271,99 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
     }
 }
 
+#[test]
+fn the_apps_training_on_a_full_disk_or_a_read_only_folder_ends_in_one_error_and_keeps_its_checkpoint()
+ {
+    // The app's background training into a full file system or a read-only one ends with one
+    // error line (the Training panel shows it, the log keeps it; `--quit-when-trained` turns
+    // it into the exit status), the checkpoint, policy and rows it had intact, and no
+    // temporary file left.
+    let Some(disks) = disks("full-disk-app-training", "2m") else {
+        return;
+    };
+    let (full, ro, scratch) = (&disks.full, &disks.ro, &disks.scratch);
+    for mount in [&full, &ro] {
+        let run = mount.0.join("run");
+        let out = terrasweep(&[
+            "train",
+            "--preset",
+            TINY,
+            "--episodes",
+            "3",
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    full.fill_leaving(64);
+    ro.read_only();
+    for (mount, why) in [
+        (&full, &["No space left", "os error 28"][..]),
+        (&ro, &["Read-only file system", "os error 30"][..]),
+    ] {
+        let run = mount.0.join("run");
+        let kept = [
+            "checkpoint.safetensors",
+            "policy.safetensors",
+            "metrics.csv",
+        ];
+        let before: Vec<Vec<u8>> = kept
+            .iter()
+            .map(|f| std::fs::read(run.join(f)).unwrap())
+            .collect();
+        let shot = scratch.path("shot.png");
+        let err = terrasweep_fails(&[
+            "app",
+            "--render",
+            "offscreen",
+            "--terrain",
+            "flat",
+            "--size",
+            "320x240",
+            "--frames",
+            "100000000",
+            "--out",
+            shot.to_str().unwrap(),
+            "--train",
+            "--preset",
+            TINY,
+            "--train-out",
+            run.to_str().unwrap(),
+            "--resume",
+            "--episodes",
+            "9",
+            "--quit-when-trained",
+        ]);
+        one_error_line(&err, why);
+        assert!(err.contains("the training failed"), "{err}");
+        assert!(
+            err.lines()
+                .any(|l| l.contains("ERROR") && l.contains("the training stopped")),
+            "the log keeps the training's error: {err}"
+        );
+        for (name, bytes) in kept.iter().zip(&before) {
+            let now = std::fs::read(run.join(name)).unwrap();
+            // metrics.csv may have gained the episodes trained before the checkpoint failed
+            // (the next --resume drops them); the rows it had stay as they were.
+            let same = if *name == "metrics.csv" {
+                now.starts_with(bytes)
+            } else {
+                now == *bytes
+            };
+            assert!(same, "{name} changed");
+        }
+        assert!(
+            temporary_files(&run).is_empty(),
+            "{:?}",
+            temporary_files(&run)
+        );
+    }
+}
+
 /// The frame files of a recording folder, sorted.
 fn frames_in(dir: &Path) -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(dir)

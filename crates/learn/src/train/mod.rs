@@ -73,6 +73,9 @@ pub struct Trainer {
     /// Changes made and changes refused (with why) since the steering last heard of them.
     unreported: (Vec<ChangeEvent>, Vec<String>),
     obs_len: usize,
+    /// The episode the last checkpoint holds: the one resumed from, then each `train_round`
+    /// wrote (the app's Training panel shows it).
+    last_checkpoint: Option<u64>,
 }
 
 /// How a round of training ended.
@@ -188,9 +191,11 @@ impl Trainer {
             unreported: (Vec::new(), Vec::new()),
             obs_len,
             options,
+            last_checkpoint: None,
         };
         if trainer.options.resume {
             trainer.restore(&checkpoint_path)?;
+            trainer.last_checkpoint = Some(trainer.episode);
             progress(&format!(
                 "resuming {} after episode {}",
                 trainer.options.out.display(),
@@ -208,6 +213,12 @@ impl Trainer {
 
     pub fn episode(&self) -> u64 {
         self.episode
+    }
+
+    /// The episode the last checkpoint holds (resumed from, or written by `train_round`);
+    /// None before the first.
+    pub fn last_checkpoint(&self) -> Option<u64> {
+        self.last_checkpoint
     }
 
     /// Episodes between checkpoints (the preset's).
@@ -439,6 +450,7 @@ impl Trainer {
         let every = self.checkpoint_every().max(1);
         if self.episode / every > before / every || self.is_finished() {
             self.checkpoint()?;
+            self.last_checkpoint = Some(self.episode);
         }
         Ok(round)
     }

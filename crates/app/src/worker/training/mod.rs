@@ -92,12 +92,22 @@ impl Worker {
         self.hand_over(&trainer);
         let mut since_hand_over = 0;
         let mut failure = None;
+        let mut reported_checkpoint = trainer.last_checkpoint();
+        if let Some(episode) = reported_checkpoint {
+            send(&self.events, TrainingEvent::Checkpoint { episode });
+        }
         while !trainer.is_finished() && control.stop.is_none() {
             match trainer.train_round(&mut |p| self.steer(p, &mut control)) {
                 Ok(Round::Finished(rows)) => {
                     since_hand_over += rows.len() as u64;
                     for row in rows {
                         send(&self.events, TrainingEvent::Episode(row));
+                    }
+                    if trainer.last_checkpoint() != reported_checkpoint {
+                        reported_checkpoint = trainer.last_checkpoint();
+                        if let Some(episode) = reported_checkpoint {
+                            send(&self.events, TrainingEvent::Checkpoint { episode });
+                        }
                     }
                     if since_hand_over >= control.hand_over_every {
                         self.hand_over(&trainer);
@@ -131,9 +141,15 @@ impl Worker {
             send(&self.events, TrainingEvent::Checkpoint { episode });
         }
         self.hand_over(&trainer);
+        // What a failure leaves: the checkpoint just written, or the last one before it.
+        let kept = match (&saved, trainer.last_checkpoint()) {
+            (Ok(()), _) => format!("checkpoint after episode {episode}"),
+            (Err(_), Some(last)) => format!("the checkpoint of episode {last} kept"),
+            (Err(_), None) => "no checkpoint written".to_string(),
+        };
         let (why, failed) = match (failure, saved) {
-            (Some(e), _) => (format!("{e} (checkpoint after episode {episode})"), true),
-            (None, Err(e)) => (format!("the checkpoint failed: {e:#}"), true),
+            (Some(e), _) => (format!("{e} ({kept})"), true),
+            (None, Err(e)) => (format!("the checkpoint failed: {e:#} ({kept})"), true),
             (None, Ok(())) => match control.stop {
                 Some(Stop::Asked) => (format!("stopped after episode {episode}"), false),
                 Some(Stop::Closing) => (format!("closed after episode {episode}"), false),
@@ -253,12 +269,14 @@ mod tests {
     impl Drop for Dir {
         fn drop(&mut self) {
             let _ = std::fs::remove_dir_all(&self.0);
+            let _ = std::fs::remove_file(&self.0);
         }
     }
 
     fn dir(name: &str) -> Dir {
         let d = std::env::temp_dir().join(format!("terrasweep-app-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::remove_file(&d);
         Dir(d)
     }
 
@@ -434,6 +452,52 @@ mod tests {
             resumed.elite_schedule().map(|e| e.initial_delta()),
             Some(300.0)
         );
+    }
+
+    #[test]
+    fn a_training_that_can_no_longer_write_shows_one_error_and_the_mission_flies_on() {
+        // A run folder that stops taking writes mid-training (here it is moved away and a
+        // file put in its place, which any user can do; a full disk takes the same path
+        // through the trainer's writes) ends the training with the error in the Training
+        // panel, while the app and its mission go on; the last checkpoint is kept whole.
+        let out = dir("unwritable");
+        let moved = dir("unwritable-moved");
+        let mut app = app();
+        start(&mut app, &out.0, 100_000);
+        update_until(&mut app, "the first checkpoint", |a| {
+            status(a).last_checkpoint.is_some()
+        });
+        std::fs::rename(&out.0, &moved.0).unwrap();
+        std::fs::write(&out.0, b"not a folder").unwrap();
+        update_until(&mut app, "the training's end", |a| {
+            status(a).phase == TrainingPhase::Ended
+        });
+        let s = status(&app);
+        let message = s.message.clone().unwrap_or_default();
+        assert!(message.starts_with("error: "), "{message}");
+        assert!(
+            message.contains(&out.0.display().to_string()),
+            "the error names the path: {message}"
+        );
+        assert_eq!(s.failure(), message.strip_prefix("error: "));
+        // The app flies on (from the start: the mission may have ended meanwhile).
+        app.world_mut().write_message(MissionCommand::Restart);
+        app.update();
+        let before = app.world().resource::<LiveMission>().env.step_index();
+        for _ in 0..4 {
+            app.update();
+        }
+        let after = app.world().resource::<LiveMission>().env.step_index();
+        assert!(
+            after > before,
+            "the mission stood still: {before} -> {after}"
+        );
+        // What was saved before is whole and resumes at its episode.
+        let checkpointed = s.last_checkpoint.unwrap();
+        let resumed = resume(&moved.0);
+        assert!(resumed.episode() >= checkpointed);
+        let rows = std::fs::read_to_string(moved.0.join("metrics.csv")).unwrap();
+        assert_eq!(rows.lines().count() as u64 - 1, resumed.episode());
     }
 
     #[test]

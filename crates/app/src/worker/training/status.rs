@@ -94,6 +94,8 @@ impl TrainingStatus {
                 self.events.clear();
                 self.progress = None;
                 self.message = None;
+                self.last_actor = None;
+                self.last_checkpoint = None;
             }
             TrainingEvent::Progress(p) => {
                 if self.progress.is_none() {
@@ -131,6 +133,10 @@ impl TrainingStatus {
             TrainingEvent::Refused(m) => self.message = Some(m),
             TrainingEvent::Ended { why, failed } => {
                 self.phase = TrainingPhase::Ended;
+                if failed {
+                    // The panel shows it; the log keeps it for a run nobody watches.
+                    error!("the training stopped: {why}");
+                }
                 self.message = Some(if failed { format!("error: {why}") } else { why });
             }
         }
