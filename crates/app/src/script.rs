@@ -6,7 +6,7 @@
 //! `--quit-after SECONDS` ends the session, and `--quit-when-trained` ends it with the training
 //! (with the training's error when it failed).
 
-use crate::capture::{fail, process_status_field};
+use crate::capture::{fail, heap_in_use_mib, process_status_field};
 use crate::mission::{LiveMission, MissionCommand, RewardSettings, SimSpeed};
 use crate::worker::training::{TrainingCommand, TrainingPhase, TrainingStatus};
 use bevy::prelude::*;
@@ -250,7 +250,7 @@ fn run_script(
 /// The CSV's columns.
 pub const STATS_COLUMNS: &str = "wall_s,frames,mean_frame_s,max_frame_s,frames_over_0_5_s,\
                                  sim_speed,sim_time_s,training_episodes,rss_mib,open_files,threads,\
-                                 track_points";
+                                 track_points,heap_mib";
 
 /// One row per `stats_every_s`: this process's figures since the row before.
 fn sample_health(
@@ -288,11 +288,12 @@ fn sample_health(
     let track_points: usize = mission.trajectory.tracks.iter().map(Vec::len).sum();
     let row = format!(
         "{wall_s:.1},{n},{mean:.4},{max:.4},{slow},{:.2},{:.1},{episodes},{:.1},{open_files},{},\
-         {track_points}\n",
+         {track_points},{:.1}\n",
         speed.achieved,
         mission.env.time_s(),
         field("VmRSS:") / 1024.0,
-        field("Threads:")
+        field("Threads:"),
+        heap_in_use_mib().unwrap_or(f64::NAN)
     );
     let written = std::fs::OpenOptions::new()
         .create(true)

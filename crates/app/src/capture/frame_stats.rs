@@ -94,6 +94,22 @@ pub(crate) fn process_status_field(field: &str) -> Option<f64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// What the C allocator (glibc's malloc, which Rust, libtorch and Mesa all allocate through)
+/// holds for the program, MiB: beside the resident memory it tells a leak (both grow) from
+/// memory the allocator keeps but does not use, or mappings it never saw (only RSS grows).
+pub(crate) fn heap_in_use_mib() -> Option<f64> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallinfo2 only reads the allocator's statistics.
+        let info = unsafe { libc::mallinfo2() };
+        Some((info.uordblks + info.hblkhd) as f64 / (1024.0 * 1024.0))
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        None
+    }
+}
+
 /// Times each frame, and the simulated time it flew.
 // Wall-clock, whatever Bevy's time is told: offscreen runs advance it by a fixed amount per frame.
 pub(super) fn count_frame(

@@ -20,8 +20,8 @@ mod recording;
 mod render_target;
 mod snapshot;
 
-pub(crate) use frame_stats::process_status_field;
 pub use frame_stats::{FrameStats, RunData, RunRecord, ViewLayout};
+pub(crate) use frame_stats::{heap_in_use_mib, process_status_field};
 pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{
     AdapterSummary, OffscreenTarget, SoftwareRendering, add_render_plugins, check_display,
