@@ -89,6 +89,11 @@ struct TerrainRoot;
 #[derive(Component)]
 struct BaseStationMast;
 
+/// Where the sun stands, as a direction from the ground (Bevy's world: Y up, north -Z).
+const TOWARDS_SUN: Vec3 = Vec3::new(-1.0, 1.2, 0.8);
+/// The baked shade of ground facing away from the sun (software rendering's hillshade).
+const SHADE_AMBIENT: f32 = 0.35;
+
 fn spawn_lights(mut commands: Commands, software: Option<Res<SoftwareRendering>>) {
     commands.spawn((
         DirectionalLight {
@@ -96,7 +101,7 @@ fn spawn_lights(mut commands: Commands, software: Option<Res<SoftwareRendering>>
             shadow_maps_enabled: software.is_none(),
             ..default()
         },
-        Transform::from_xyz(-1.0, 1.2, 0.8).looking_at(Vec3::ZERO, Vec3::Y),
+        Transform::from_translation(TOWARDS_SUN).looking_at(Vec3::ZERO, Vec3::Y),
     ));
     commands.insert_resource(GlobalAmbientLight {
         color: Color::WHITE,
@@ -192,6 +197,21 @@ fn local_to_root(size: f64, x: f64, y: f64, z: f64) -> [f32; 3] {
     [(x - c) as f32, z as f32, (c - y) as f32]
 }
 
+/// How the terrain is lit: by the renderer (a GPU), or with the sun's shading baked into its
+/// vertex colours and drawn unlit (a CPU rasteriser such as lavapipe, where the lit material's
+/// per-pixel shading is most of a frame; `bench app` measures it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Shading {
+    Lit,
+    Baked,
+}
+
+/// The sun's light on ground with this (world) normal, as a factor of its colour.
+fn hillshade(normal: [f32; 3]) -> f32 {
+    let lambert = Vec3::from(normal).dot(TOWARDS_SUN.normalize()).max(0.0);
+    SHADE_AMBIENT + (1.0 - SHADE_AMBIENT) * lambert
+}
+
 /// A grid mesh over `[x0, x1] x [y0, y1]` with `nx` x `ny` cells sampling the terrain; cells
 /// `keep` rejects are left out. UVs span the task space.
 fn terrain_grid(
@@ -200,6 +220,7 @@ fn terrain_grid(
     (y0, y1, ny): (f64, f64, usize),
     colour: impl Fn(f64) -> [f32; 4],
     keep: impl Fn(f64, f64) -> bool,
+    shading: Shading,
 ) -> Mesh {
     let size = t.size_m;
     let mut positions = Vec::with_capacity((nx + 1) * (ny + 1));
@@ -213,9 +234,15 @@ fn terrain_grid(
             let z = t.elevation_m(x, y);
             positions.push(local_to_root(size, x, y, z));
             let n = t.heightfield.normal(x, y);
-            normals.push([n.x as f32, n.z as f32, -n.y as f32]);
+            let normal = [n.x as f32, n.z as f32, -n.y as f32];
+            normals.push(normal);
             uvs.push([(x / size) as f32, (1.0 - y / size) as f32]);
-            colours.push(colour(z));
+            let [r, g, b, a] = colour(z);
+            let k = match shading {
+                Shading::Lit => 1.0,
+                Shading::Baked => hillshade(normal),
+            };
+            colours.push([r * k, g * k, b * k, a]);
         }
     }
     let mut indices = Vec::with_capacity(nx * ny * 6);
@@ -274,6 +301,7 @@ fn rebuild_terrain(
     mut images: ResMut<Assets<Image>>,
     frame: Res<WorldFrame>,
     masts: Query<Entity, With<BaseStationMast>>,
+    software: Option<Res<SoftwareRendering>>,
 ) {
     let terrain = mission.env.mission().terrain.clone();
     if let Some(view) = &view
@@ -287,6 +315,11 @@ fn rebuild_terrain(
     for mast in &masts {
         commands.entity(mast).despawn();
     }
+    let shading = if software.is_some() {
+        Shading::Baked
+    } else {
+        Shading::Lit
+    };
     let size = terrain.size_m;
     let tile = terrain_grid(
         &terrain,
@@ -294,6 +327,7 @@ fn rebuild_terrain(
         (0.0, size, TILE_CELLS),
         |_| [1.0; 4],
         |_, _| true,
+        shading,
     );
     let (min, max) = terrain.heightfield.extent_m();
     let step = size / TILE_CELLS as f64 * SURROUNDINGS_COARSENING as f64;
@@ -309,6 +343,7 @@ fn rebuild_terrain(
         (y0, y1, cells(y0, y1)),
         surroundings_colour,
         |x, y| !(0.0..=size).contains(&x) || !(0.0..=size).contains(&y),
+        shading,
     );
     let n = mission.env.plot_grid().per_side() * HEATMAP_PIXELS_PER_PLOT;
     let mut heatmap = Image::new_fill(
@@ -327,10 +362,12 @@ fn rebuild_terrain(
     let tile_material = materials.add(StandardMaterial {
         base_color_texture: Some(heatmap.clone()),
         perceptual_roughness: 0.95,
+        unlit: shading == Shading::Baked,
         ..default()
     });
     let surroundings_material = materials.add(StandardMaterial {
         perceptual_roughness: 1.0,
+        unlit: shading == Shading::Baked,
         ..default()
     });
     let root = commands
