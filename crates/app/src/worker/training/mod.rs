@@ -474,12 +474,17 @@ mod tests {
         });
         let s = status(&app);
         let message = s.message.clone().unwrap_or_default();
+        let checkpointed = s.last_checkpoint.unwrap();
         assert!(message.starts_with("error: "), "{message}");
         assert!(
             message.contains(&out.0.display().to_string()),
             "the error names the path: {message}"
         );
         assert_eq!(s.failure(), message.strip_prefix("error: "));
+        assert!(
+            message.ends_with(&format!("(the checkpoint of episode {checkpointed} kept)")),
+            "the error says what is kept: {message}"
+        );
         // The app flies on (from the start: the mission may have ended meanwhile).
         app.world_mut().write_message(MissionCommand::Restart);
         app.update();
@@ -493,7 +498,6 @@ mod tests {
             "the mission stood still: {before} -> {after}"
         );
         // What was saved before is whole and resumes at its episode.
-        let checkpointed = s.last_checkpoint.unwrap();
         let resumed = resume(&moved.0);
         assert!(resumed.episode() >= checkpointed);
         let rows = std::fs::read_to_string(moved.0.join("metrics.csv")).unwrap();
