@@ -110,9 +110,8 @@ pub fn controls_panel_ui(
     let Some(root) = root.get() else {
         return;
     };
-    let width = root.max_rect().width();
     egui::Panel::left("controls")
-        .default_size(super::first_panel_size(width, 0.25, 180.0, 290.0))
+        .default_size(290.0)
         .resizable(true)
         .show(root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {

@@ -99,13 +99,6 @@ fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut view: ResMut<FreeVie
     }
 }
 
-/// A panel's first size along `side_pt` (the window's width for a side panel, its height for
-/// the bottom one): `share` of it, at most `most` (what it takes on a large screen), at least
-/// `least`, so a small window still leaves the scene room. The operator's drag wins after.
-fn first_panel_size(side_pt: f32, share: f32, least: f32, most: f32) -> f32 {
-    (side_pt * share).clamp(least, most)
-}
-
 /// A UAV's colour, as egui wants it.
 fn egui_colour(i: usize) -> egui::Color32 {
     let [r, g, b] = UAV_COLOURS[i % UAV_COLOURS.len()];

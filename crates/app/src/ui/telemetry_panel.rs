@@ -20,9 +20,8 @@ pub fn telemetry_panel_ui(
     let Some(root) = root.get() else {
         return;
     };
-    let width = root.max_rect().width();
     egui::Panel::right("telemetry")
-        .default_size(super::first_panel_size(width, 0.3, 200.0, 380.0))
+        .default_size(380.0)
         .resizable(true)
         .show(root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {

@@ -135,9 +135,8 @@ pub fn training_panel_ui(
     let Some(root) = root.get() else {
         return;
     };
-    let height = root.max_rect().height();
     egui::Panel::bottom("training")
-        .default_size(super::first_panel_size(height, 0.42, 150.0, 300.0))
+        .default_size(300.0)
         .resizable(true)
         .show(root, |ui| {
             ui.horizontal_top(|ui| {
