@@ -8,6 +8,30 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const TINY: &str = "tests/data/tiny-preset.toml";
+/// How the OS says a write failed on each file system.
+const FULL_DISK: [&str; 3] = ["No space left", "no space", "os error 28"];
+const READ_ONLY: [&str; 2] = ["Read-only file system", "os error 30"];
+
+/// Runs terrasweep and expects it to succeed (the set-up of a test).
+fn succeeds(args: &[&str]) {
+    let out = terrasweep(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A file is as it was; metrics.csv may have gained the episodes trained before a checkpoint
+/// failed (the next --resume drops them), but the rows it had stay as they were.
+fn kept_as_before(path: &Path, before: &[u8]) -> bool {
+    let now = std::fs::read(path).unwrap();
+    if path.ends_with("metrics.csv") {
+        now.starts_with(before)
+    } else {
+        now == before
+    }
+}
 
 /// A tmpfs mounted at `path` (read-only after `fill` if asked), unmounted when dropped.
 struct Mount(PathBuf);
@@ -118,13 +142,11 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
         return;
     };
     let (full, ro, scratch) = (&disks.full, &disks.ro, &disks.scratch);
-    let full_disk = ["No space left", "no space", "os error 28"];
-    let read_only = ["Read-only file system", "os error 30"];
 
     // What is there before: a trained run (3 episodes), a flight and its plan, in each.
     let setup = scratch.path("setup");
     let setup_s = setup.to_str().unwrap();
-    let out = terrasweep(&[
+    succeeds(&[
         "train",
         "--preset",
         TINY,
@@ -133,13 +155,8 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
         "--out",
         setup_s,
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let flight = scratch.path("flight.csv");
-    let out = terrasweep(&[
+    succeeds(&[
         "simulate",
         "--terrain",
         "fuji:3",
@@ -148,11 +165,6 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
         "--trajectory",
         flight.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     for mount in [&full, &ro] {
         let run = mount.0.join("run");
         let copied = Command::new("cp")
@@ -164,7 +176,7 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
         assert!(copied.success());
         std::fs::copy(&flight, mount.0.join("flight.csv")).unwrap();
         let plan = mount.0.join("mission.plan");
-        let out = terrasweep(&[
+        succeeds(&[
             "export",
             "--trajectory",
             flight.to_str().unwrap(),
@@ -173,16 +185,11 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
             "--out",
             plan.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
     }
     full.fill_leaving(64);
     ro.read_only();
 
-    for (mount, why) in [(&full, &full_disk[..]), (&ro, &read_only[..])] {
+    for (mount, why) in [(&full, &FULL_DISK[..]), (&ro, &READ_ONLY[..])] {
         let dir = &mount.0;
         let run = dir.join("run");
         let before: Vec<(PathBuf, Vec<u8>)> = [
@@ -250,15 +257,7 @@ fn a_full_disk_or_a_read_only_folder_is_one_clear_error_and_loses_nothing() {
         ]);
         one_error_line(&err, why);
         for (path, bytes) in &before {
-            let now = std::fs::read(path).unwrap();
-            // metrics.csv may have gained the episodes trained before the checkpoint failed
-            // (the next --resume drops them); the rows it had stay as they were.
-            let kept = if path.ends_with("metrics.csv") {
-                now.starts_with(bytes)
-            } else {
-                now == *bytes
-            };
-            assert!(kept, "{} changed", path.display());
+            assert!(kept_as_before(path, bytes), "{} changed", path.display());
         }
         for d in [dir.to_path_buf(), run.clone()] {
             assert!(
@@ -284,7 +283,7 @@ fn the_apps_training_on_a_full_disk_or_a_read_only_folder_ends_in_one_error_and_
     let (full, ro, scratch) = (&disks.full, &disks.ro, &disks.scratch);
     for mount in [&full, &ro] {
         let run = mount.0.join("run");
-        let out = terrasweep(&[
+        succeeds(&[
             "train",
             "--preset",
             TINY,
@@ -293,18 +292,10 @@ fn the_apps_training_on_a_full_disk_or_a_read_only_folder_ends_in_one_error_and_
             "--out",
             run.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
     }
     full.fill_leaving(64);
     ro.read_only();
-    for (mount, why) in [
-        (&full, &["No space left", "os error 28"][..]),
-        (&ro, &["Read-only file system", "os error 30"][..]),
-    ] {
+    for (mount, why) in [(&full, &FULL_DISK[..]), (&ro, &READ_ONLY[..])] {
         let run = mount.0.join("run");
         let kept = [
             "checkpoint.safetensors",
@@ -346,15 +337,7 @@ fn the_apps_training_on_a_full_disk_or_a_read_only_folder_ends_in_one_error_and_
             "the log keeps the training's error: {err}"
         );
         for (name, bytes) in kept.iter().zip(&before) {
-            let now = std::fs::read(run.join(name)).unwrap();
-            // metrics.csv may have gained the episodes trained before the checkpoint failed
-            // (the next --resume drops them); the rows it had stay as they were.
-            let same = if *name == "metrics.csv" {
-                now.starts_with(bytes)
-            } else {
-                now == *bytes
-            };
-            assert!(same, "{name} changed");
+            assert!(kept_as_before(&run.join(name), bytes), "{name} changed");
         }
         assert!(
             temporary_files(&run).is_empty(),
@@ -416,10 +399,7 @@ fn a_recording_into_a_full_disk_or_a_read_only_folder_stops_with_one_error() {
     full.fill_leaving(400);
     ro.read_only();
 
-    for (mount, why) in [
-        (&full, &["No space left", "os error 28"][..]),
-        (&ro, &["Read-only file system", "os error 30"][..]),
-    ] {
+    for (mount, why) in [(&full, &FULL_DISK[..]), (&ro, &READ_ONLY[..])] {
         let earlier = mount.0.join("earlier");
         let before: Vec<(String, Vec<u8>)> = std::fs::read_dir(&earlier)
             .unwrap()
