@@ -330,7 +330,13 @@ fn the_apps_training_on_a_full_disk_or_a_read_only_folder_ends_in_one_error_and_
             "--quit-when-trained",
         ]);
         one_error_line(&err, why);
-        assert!(err.contains("the training failed"), "{err}");
+        // Mid-run (the full disk: the next checkpoint does not fit) or at once (read-only:
+        // the resume cannot rewrite metrics.csv).
+        assert!(
+            err.contains("the training failed")
+                || err.contains("the training ended before its first episode"),
+            "{err}"
+        );
         assert!(
             err.lines()
                 .any(|l| l.contains("ERROR") && l.contains("the training stopped")),
