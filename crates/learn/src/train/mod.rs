@@ -73,8 +73,8 @@ pub struct Trainer {
     /// Changes made and changes refused (with why) since the steering last heard of them.
     unreported: (Vec<ChangeEvent>, Vec<String>),
     obs_len: usize,
-    /// The episode the last checkpoint holds: the one resumed from, then each `train_round`
-    /// wrote (the app's Training panel shows it).
+    /// The episode the last checkpoint holds: the one resumed from, then each one written
+    /// (the app's Training panel shows it).
     last_checkpoint: Option<u64>,
 }
 
@@ -215,8 +215,8 @@ impl Trainer {
         self.episode
     }
 
-    /// The episode the last checkpoint holds (resumed from, or written by `train_round`);
-    /// None before the first.
+    /// The episode the last checkpoint holds (resumed from, or written); None before the
+    /// first.
     pub fn last_checkpoint(&self) -> Option<u64> {
         self.last_checkpoint
     }
@@ -450,7 +450,6 @@ impl Trainer {
         let every = self.checkpoint_every().max(1);
         if self.episode / every > before / every || self.is_finished() {
             self.checkpoint()?;
-            self.last_checkpoint = Some(self.episode);
         }
         Ok(round)
     }
@@ -921,7 +920,8 @@ pub(crate) mod tests {
         train(&out.0, 3, false);
         let first = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();
         // Resuming loads every tensor; saving again at once writes the same ones.
-        let t = Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
+        let mut t =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
         assert_eq!(t.episode(), 3);
         t.checkpoint().unwrap();
         let again = Trainer::load_checkpoint(&out.0.join(CHECKPOINT)).unwrap();

@@ -35,8 +35,9 @@ impl Trainer {
         })
     }
 
-    /// Writes the checkpoint and the policy, each atomically.
-    pub fn checkpoint(&self) -> anyhow::Result<()> {
+    /// Writes the checkpoint and the policy, each atomically, and remembers the episode
+    /// ([`Trainer::last_checkpoint`]).
+    pub fn checkpoint(&mut self) -> anyhow::Result<()> {
         let mut tensors = self.learner.named();
         if let Some(replay) = &self.replay {
             tensors.extend(replay.named());
@@ -58,6 +59,7 @@ impl Trainer {
             &self.checkpoint_meta(),
         )?;
         self.save_policy()?;
+        self.last_checkpoint = Some(self.episode);
         Ok(())
     }
 

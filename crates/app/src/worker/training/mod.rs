@@ -92,10 +92,8 @@ impl Worker {
         self.hand_over(&trainer);
         let mut since_hand_over = 0;
         let mut failure = None;
-        let mut reported_checkpoint = trainer.last_checkpoint();
-        if let Some(episode) = reported_checkpoint {
-            send(&self.events, TrainingEvent::Checkpoint { episode });
-        }
+        let mut reported_checkpoint = None;
+        self.report_checkpoint(&trainer, &mut reported_checkpoint);
         while !trainer.is_finished() && control.stop.is_none() {
             match trainer.train_round(&mut |p| self.steer(p, &mut control)) {
                 Ok(Round::Finished(rows)) => {
@@ -103,12 +101,7 @@ impl Worker {
                     for row in rows {
                         send(&self.events, TrainingEvent::Episode(row));
                     }
-                    if trainer.last_checkpoint() != reported_checkpoint {
-                        reported_checkpoint = trainer.last_checkpoint();
-                        if let Some(episode) = reported_checkpoint {
-                            send(&self.events, TrainingEvent::Checkpoint { episode });
-                        }
-                    }
+                    self.report_checkpoint(&trainer, &mut reported_checkpoint);
                     if since_hand_over >= control.hand_over_every {
                         self.hand_over(&trainer);
                         since_hand_over = 0;
@@ -137,9 +130,7 @@ impl Worker {
         };
         self.phase.store(super::PHASE_IDLE, Ordering::SeqCst);
         let episode = trainer.episode();
-        if saved.is_ok() {
-            send(&self.events, TrainingEvent::Checkpoint { episode });
-        }
+        self.report_checkpoint(&trainer, &mut reported_checkpoint);
         self.hand_over(&trainer);
         // What a failure leaves: the checkpoint just written, or the last one before it.
         let kept = match (&saved, trainer.last_checkpoint()) {
@@ -158,6 +149,18 @@ impl Worker {
         };
         send(&self.events, TrainingEvent::Ended { why, failed });
         control.stop != Some(Stop::Closing)
+    }
+
+    /// Tells the Training panel of a checkpoint written since the one it last heard of.
+    fn report_checkpoint(&self, trainer: &Trainer, reported: &mut Option<u64>) {
+        if trainer.last_checkpoint() != *reported {
+            *reported = trainer.last_checkpoint();
+            if let Some(episode) = *reported {
+                let _ = self
+                    .events
+                    .send(WorkerEvent::Training(TrainingEvent::Checkpoint { episode }));
+            }
+        }
     }
 
     /// Sends the mission the trainer's actor as it stands.
