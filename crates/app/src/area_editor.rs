@@ -151,7 +151,7 @@ fn edit_with_pointer(
     mouse: Option<Res<ButtonInput<MouseButton>>>,
     wants: Option<Res<EguiWantsInput>>,
     windows: Query<&Window>,
-    cameras: Query<(&Camera, &GlobalTransform)>,
+    cameras: Query<(&Camera, &GlobalTransform), With<crate::camera::OrbitCamera>>,
     mission: Res<LiveMission>,
     frame: Res<WorldFrame>,
 ) {

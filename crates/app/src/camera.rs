@@ -4,10 +4,12 @@
 use crate::capture::{OffscreenTarget, RunRecord, SoftwareRendering, ViewLayout};
 use crate::mission::LiveMission;
 use crate::{LaunchOptions, WorldFrame};
+use bevy::camera::Viewport;
 use bevy::camera::{RenderTarget, ScalingMode};
 use bevy::core_pipeline::tonemapping::Tonemapping;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
+use bevy_egui::PrimaryEguiContext;
 use bevy_egui::input::EguiWantsInput;
 
 pub struct CameraPlugin;
@@ -103,18 +105,39 @@ fn spawn_camera(
         Some(ViewMode::TopDown) => OrbitCamera::top_down(&frame),
         _ => OrbitCamera::three_d(&frame),
     };
-    let mut camera = commands.spawn((
+    let msaa = if software.is_some() {
+        Msaa::Off
+    } else {
+        Msaa::default()
+    };
+    let mut scene = commands.spawn((
         Camera3d::default(),
         orbit,
         // Colours on screen are the scene's own (the snapshot test looks for them).
         Tonemapping::None,
         Transform::default(),
+        msaa,
     ));
-    if software.is_some() {
-        camera.insert(Msaa::Off);
+    if let Some(target) = &target {
+        scene.insert(RenderTarget::Image(target.0.clone().into()));
     }
+    // The panels have a camera of their own over the whole picture, drawn after the scene's:
+    // the scene's camera draws only what the panels leave free (its viewport, set by
+    // `place_camera`), so no pixel is shaded under a panel (on a CPU rasteriser such as
+    // lavapipe, most of a frame's time), and egui draws within its camera's viewport.
+    let mut panels = commands.spawn((
+        Camera2d,
+        Camera {
+            order: 1,
+            clear_color: ClearColorConfig::None,
+            ..default()
+        },
+        Tonemapping::None,
+        msaa,
+        PrimaryEguiContext,
+    ));
     if let Some(target) = target {
-        camera.insert(RenderTarget::Image(target.0.clone().into()));
+        panels.insert(RenderTarget::Image(target.0.clone().into()));
     }
 }
 
@@ -204,7 +227,12 @@ fn place_camera(
     frame: Res<WorldFrame>,
     mission: Res<LiveMission>,
     free: Res<FreeView>,
-    mut cameras: Query<(&mut OrbitCamera, &mut Transform, &mut Projection)>,
+    mut cameras: Query<(
+        &mut OrbitCamera,
+        &mut Transform,
+        &mut Projection,
+        Option<&mut Camera>,
+    )>,
     mut relief_of: Local<Option<(u64, f32)>>,
 ) {
     // Look at the middle of the task space's height range (worked out once per mission).
@@ -216,9 +244,26 @@ fn place_camera(
             relief
         }
     };
-    for (mut orbit, mut transform, mut projection) in &mut cameras {
+    for (mut orbit, mut transform, mut projection, camera) in &mut cameras {
+        // The scene is drawn into the free part alone where the picture's size is known
+        // (with the render plugins); the picture is then that part, centred there already.
+        let viewport = camera
+            .as_ref()
+            .and_then(|c| free_viewport(&free, c.physical_target_size()?));
+        let (fit_size, shift) = match &viewport {
+            Some(v) => (
+                Vec2::new(v.physical_size.x as f32 / v.physical_size.y as f32, 1.0),
+                Vec2::ZERO,
+            ),
+            None => (free.size, free.centre_shift),
+        };
+        if let Some(mut camera) = camera
+            && !same_viewport(camera.viewport.as_ref(), viewport.as_ref())
+        {
+            camera.viewport = viewport;
+        }
         if orbit.fit {
-            let d = fitting_distance(orbit.mode, &frame, relief, free.size);
+            let d = fitting_distance(orbit.mode, &frame, relief, fit_size);
             if (orbit.distance - d).abs() > 1e-3 * d {
                 orbit.distance = d;
             }
@@ -275,8 +320,36 @@ fn place_camera(
             _ => 0.0,
         };
         let (right, up) = (transform.right(), transform.up());
-        let shift = free.centre_shift;
         transform.translation -= (right * shift.x - up * shift.y) * view_height;
+    }
+}
+
+/// The free part of the picture as whole pixels inside a target of `target_px`; none when
+/// the panels leave less than a pixel or the UI has not measured it yet.
+fn free_viewport(free: &FreeView, target_px: UVec2) -> Option<Viewport> {
+    let [x0, y0, x1, y1] = free.rect_px;
+    let clamp = |v: f32, max: u32| (v.max(0.0) as u32).min(max);
+    let (x0, y0) = (
+        clamp(x0.floor(), target_px.x),
+        clamp(y0.floor(), target_px.y),
+    );
+    let (x1, y1) = (clamp(x1.ceil(), target_px.x), clamp(y1.ceil(), target_px.y));
+    (x1 > x0 && y1 > y0).then(|| Viewport {
+        physical_position: UVec2::new(x0, y0),
+        physical_size: UVec2::new(x1 - x0, y1 - y0),
+        ..default()
+    })
+}
+
+/// Viewport has no `PartialEq`; assigning it anew each frame would mark the camera changed.
+fn same_viewport(a: Option<&Viewport>, b: Option<&Viewport>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => {
+            a.physical_position == b.physical_position
+                && a.physical_size == b.physical_size
+                && a.depth == b.depth
+        }
+        (a, b) => a.is_none() && b.is_none(),
     }
 }
 
@@ -287,7 +360,7 @@ fn measure_layout(
     frame: Res<WorldFrame>,
     mission: Res<LiveMission>,
     free: Res<FreeView>,
-    cameras: Query<(&Camera, &Transform)>,
+    cameras: Query<(&Camera, &Transform), With<OrbitCamera>>,
     record: Option<Res<RunRecord>>,
 ) {
     let relief = mission.env.terrain().relief_m() as f32 * frame.exaggeration;
@@ -326,5 +399,34 @@ fn measure_layout(
             free_px: free.rect_px,
             terrain_px: rect.map(|v| v * scale),
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn free(rect_px: [f32; 4]) -> FreeView {
+        FreeView {
+            rect_px,
+            ..FreeView::default()
+        }
+    }
+
+    #[test]
+    fn the_scenes_viewport_covers_the_free_part_in_whole_pixels_inside_the_picture() {
+        // The viewport holds every pixel the free part touches and never a pixel outside
+        // the picture (wgpu refuses a viewport past its target), and there is none for a
+        // free part under a pixel or one not yet measured.
+        let target = UVec2::new(1280, 720);
+        let v = free_viewport(&free([307.44, 0.0, 857.97, 697.0]), target).unwrap();
+        assert_eq!(v.physical_position, UVec2::new(307, 0));
+        assert_eq!(v.physical_size, UVec2::new(551, 697));
+        let v = free_viewport(&free([-5.0, -1.0, 1400.0, 800.0]), target).unwrap();
+        assert_eq!(v.physical_position, UVec2::ZERO);
+        assert_eq!(v.physical_size, target);
+        assert!(free_viewport(&free([0.0; 4]), target).is_none());
+        assert!(free_viewport(&free([600.0, 10.0, 600.0, 400.0]), target).is_none());
+        assert!(free_viewport(&free([1290.0, 0.0, 1300.0, 720.0]), target).is_none());
     }
 }

@@ -103,6 +103,20 @@ fn load_cuda() -> Result<(), String> {
     Ok(())
 }
 
+/// Sets libtorch to one intra-op thread on the calling thread, once per thread. The setting
+/// is partly each thread's own (OpenMP's thread count and MKL's local one): a thread that has
+/// not made it runs each matrix product on a team of one OpenMP thread per core, with MKL
+/// buffers of its own. The app flies a policy from Bevy's task threads, beside the renderer and
+/// the trainer; a heap profile of the soak found a team and its growing MKL buffers there.
+pub fn one_intra_op_thread_here() {
+    thread_local!(static SET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
+    SET.with(|set| {
+        if !set.replace(true) {
+            tch::set_num_threads(1);
+        }
+    });
+}
+
 /// The device a learner runs on, with libtorch set to one intra-op thread.
 pub fn device(choice: DeviceChoice) -> Result<Device, String> {
     tch::set_num_threads(1);

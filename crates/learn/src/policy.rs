@@ -188,6 +188,7 @@ impl Policy {
     /// the policy was trained with (whatever the mission's own observation is). UAV i uses
     /// actor i mod agents: a fleet larger than the training one reuses its actors in turn.
     pub fn decide(&self, env: &Env, out: &mut [[f64; 3]]) {
+        crate::one_intra_op_thread_here();
         let n = env.uav_count();
         let (agents, obs_len) = (self.meta.agents, self.meta.obs_len);
         let mut obs = vec![0.0; n * obs_len];

@@ -25,30 +25,36 @@ use crate::UAV_COLOURS;
 use crate::camera::FreeView;
 use bevy::diagnostic::FrameTimeDiagnosticsPlugin;
 use bevy::prelude::*;
-use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
+use bevy_egui::{EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, egui};
 
 pub struct UiPlugin;
 
 impl Plugin for UiPlugin {
     fn build(&self, app: &mut App) {
-        app.add_plugins((EguiPlugin::default(), FrameTimeDiagnosticsPlugin::default()))
-            .init_resource::<controls_panel::ControlsState>()
-            .init_resource::<RootUi>()
-            .init_resource::<training_panel::TrainingForm>()
-            .add_systems(
-                EguiPrimaryContextPass,
-                (
-                    open_root_ui,
-                    status_bar::status_bar_ui,
-                    training_panel::training_panel_ui,
-                    controls_panel::controls_panel_ui,
-                    telemetry_panel::telemetry_panel_ui,
-                    shift_view_into_free_space,
-                    tile_picker::tile_picker_ui,
-                    messages::messages_ui,
-                )
-                    .chain(),
-            );
+        // The panels' camera (spawned with the scene's, camera.rs) holds the egui context:
+        // the first camera, the scene's, draws only the part the panels leave free.
+        app.insert_resource(EguiGlobalSettings {
+            auto_create_primary_context: false,
+            ..default()
+        })
+        .add_plugins((EguiPlugin::default(), FrameTimeDiagnosticsPlugin::default()))
+        .init_resource::<controls_panel::ControlsState>()
+        .init_resource::<RootUi>()
+        .init_resource::<training_panel::TrainingForm>()
+        .add_systems(
+            EguiPrimaryContextPass,
+            (
+                open_root_ui,
+                status_bar::status_bar_ui,
+                training_panel::training_panel_ui,
+                controls_panel::controls_panel_ui,
+                telemetry_panel::telemetry_panel_ui,
+                shift_view_into_free_space,
+                tile_picker::tile_picker_ui,
+                messages::messages_ui,
+            )
+                .chain(),
+        );
     }
 }
 
