@@ -7,7 +7,8 @@
 //! - [`scene::ScenePlugin`]: the terrain mesh with the coverage heatmap, UAV models, the base
 //!   station and lights.
 //! - [`overlays::OverlaysPlugin`]: trails, detection footprints and communication links.
-//! - [`camera::CameraPlugin`]: orbit, pan and zoom; top-down and 3D views.
+//! - [`camera::CameraPlugin`]: orbit, pan and zoom; top-down and 3D views; the scene's camera
+//!   draws only the part the panels leave free, the panels' camera (egui's) the whole picture.
 //! - [`worker::WorkerPlugin`]: a background thread behind channels: episodes of its own, or a
 //!   training ([`worker::training`]) that hands the mission its latest actor.
 //! - [`ui::UiPlugin`]: the egui panels, a system each: the status bar, the controls, telemetry
