@@ -102,6 +102,17 @@ pub struct History {
     last: Vec<(Phase, bool)>,
 }
 
+impl History {
+    /// Empty again, as `History::default()`, keeping the memory the series hold.
+    fn clear(&mut self) {
+        self.time_s.clear();
+        self.coverage.clear();
+        self.reward_per_agent.clear();
+        self.events.clear();
+        self.last.clear();
+    }
+}
+
 /// Something that happened to one UAV during the episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FleetEvent {
@@ -168,8 +179,9 @@ impl LiveMission {
         self.env.reset(seed);
         self.pilot = self.planner.pilot(seed);
         self.pilot.reset(&self.env);
-        self.trajectory = Trajectory::starting_at(&self.env);
-        self.history = History::default();
+        // In place, keeping their memory: see Trajectory::restart_at.
+        self.trajectory.restart_at(&self.env);
+        self.history.clear();
         self.record_history();
         self.generation += 1;
     }

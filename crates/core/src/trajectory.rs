@@ -56,6 +56,19 @@ impl Trajectory {
         t
     }
 
+    /// Empties every track, keeping the memory each holds, and records the simulator's current
+    /// state as the first point: the same as [`Trajectory::starting_at`], but a mission reset
+    /// again and again (the app's Reset) writes into what its first run grew instead of
+    /// growing every UAV's track anew, which left malloc's arenas fragmented (an hour's soak
+    /// gained resident memory at each reset while the heap in use stayed flat).
+    pub fn restart_at(&mut self, env: &Env) {
+        self.tracks.truncate(env.uav_count());
+        for track in &mut self.tracks {
+            track.clear();
+        }
+        self.record(env);
+    }
+
     /// Appends every UAV's current state.
     pub fn record(&mut self, env: &Env) {
         let terrain = env.terrain();
@@ -202,6 +215,25 @@ mod tests {
     use crate::sim::Mission;
     use std::path::Path;
     use std::sync::Arc;
+
+    #[test]
+    fn a_restarted_trajectory_is_a_fresh_start_in_the_memory_it_already_had() {
+        let mut s = Scenario::default();
+        s.fleet.uavs = 2;
+        s.time.end_s = 30.0;
+        let mut env = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
+        let mut t = Trajectory::starting_at(&env);
+        fly(&mut env, PlannerKind::Lawnmower.pilot(0).as_mut(), |e| {
+            t.record(e)
+        });
+        let grown: Vec<usize> = t.tracks.iter().map(Vec::capacity).collect();
+        env.reset(env.seed());
+        t.restart_at(&env);
+        assert_eq!(t, Trajectory::starting_at(&env));
+        for (track, capacity) in t.tracks.iter().zip(grown) {
+            assert_eq!(track.capacity(), capacity);
+        }
+    }
 
     #[test]
     fn csv_round_trips() {

@@ -110,3 +110,44 @@ fn egui_colour(i: usize) -> egui::Color32 {
     let [r, g, b] = UAV_COLOURS[i % UAV_COLOURS.len()];
     egui::Color32::from_rgb(r, g, b)
 }
+
+/// At most this many points a curve: a plot a few hundred pixels wide shows no more, and a
+/// point for every step of the episode (15,000 after 150 s at 100x) or every episode of the
+/// training (about 5,000 in an hour) had egui build and tessellate curves that long every
+/// frame, a little longer each time (the hour's soak drew slower frames and gained resident
+/// memory as they grew).
+const MOST_POINTS_A_CURVE: usize = 500;
+
+/// Which of `len` points a curve draws: every k-th, so that there are at most `most` (at least
+/// two), always the first and the last (the curve ends where its series does).
+fn thinned_indices(len: usize, most: usize) -> impl Iterator<Item = usize> {
+    let stride = if len <= most {
+        1
+    } else {
+        len.div_ceil(most.max(2) - 1)
+    };
+    let last = len.checked_sub(1).filter(|last| last % stride != 0);
+    (0..len).step_by(stride).chain(last)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_curve_of_any_length_keeps_at_most_the_most_points_its_first_and_its_last() {
+        for len in [0, 1, 2, 499, 500, 501, 998, 999, 15_000, 123_457] {
+            let kept: Vec<usize> = thinned_indices(len, 500).collect();
+            assert!(kept.len() <= 500, "{len} points became {}", kept.len());
+            if len <= 500 {
+                assert_eq!(kept, (0..len).collect::<Vec<_>>());
+            } else {
+                assert!(kept.len() >= 250, "{len} points became only {}", kept.len());
+            }
+            if len > 0 {
+                assert_eq!((kept[0], kept[kept.len() - 1]), (0, len - 1));
+            }
+            assert!(kept.windows(2).all(|w| w[0] < w[1]));
+        }
+    }
+}

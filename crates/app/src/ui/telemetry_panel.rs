@@ -3,7 +3,7 @@
 
 use crate::link::{FleetLinkState, HeardVehicles};
 use crate::mission::LiveMission;
-use crate::ui::{RootUi, egui_colour};
+use crate::ui::{MOST_POINTS_A_CURVE, RootUi, egui_colour, thinned_indices};
 use crate::worker::{EpisodeReport, WorkerStatus};
 use bevy::prelude::*;
 use bevy_egui::egui;
@@ -148,7 +148,9 @@ fn mavlink_ui(
 fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStatus) {
     let h = &mission.history;
     let series = |ys: &[f64]| -> PlotPoints<'static> {
-        h.time_s.iter().zip(ys).map(|(&t, &y)| [t, y]).collect()
+        thinned_indices(h.time_s.len().min(ys.len()), MOST_POINTS_A_CURVE)
+            .map(|i| [h.time_s[i], ys[i]])
+            .collect()
     };
     ui.heading("This episode");
     Plot::new("coverage over time")
@@ -204,8 +206,8 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
         return;
     }
     let per_episode = |f: &dyn Fn(&EpisodeReport) -> Option<f64>| -> PlotPoints<'static> {
-        eps.iter()
-            .filter_map(|e| f(e).map(|y| [e.index as f64, y]))
+        thinned_indices(eps.len(), MOST_POINTS_A_CURVE)
+            .filter_map(|i| f(&eps[i]).map(|y| [eps[i].index as f64, y]))
             .collect()
     };
     Plot::new("coverage per episode")

@@ -6,7 +6,7 @@
 
 use crate::dialogs::{Files, current_scenario};
 use crate::mission::{LiveMission, RewardSettings};
-use crate::ui::RootUi;
+use crate::ui::{MOST_POINTS_A_CURVE, RootUi, thinned_indices};
 use crate::worker::training::{
     FramePacing, TrainingCommand, TrainingPhase, TrainingRequest, TrainingStatus,
 };
@@ -357,8 +357,8 @@ fn label(p: EliteParameter) -> &'static str {
 fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
     let rows = &status.rows;
     let series = |f: &dyn Fn(&EpisodeRow) -> Option<f64>| -> PlotPoints<'static> {
-        rows.iter()
-            .filter_map(|r| f(r).map(|y| [r.episode as f64, y]))
+        thinned_indices(rows.len(), MOST_POINTS_A_CURVE)
+            .filter_map(|i| f(&rows[i]).map(|y| [rows[i].episode as f64, y]))
             .collect()
     };
     let plot_width = ((ui.available_width() - 24.0) / 4.0).max(120.0);
