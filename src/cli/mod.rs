@@ -488,6 +488,27 @@ pub fn main() -> ExitCode {
 pub fn prepare_process() {
     quiet_broken_pipe();
     private_runtime_dir();
+    large_blocks_from_the_kernel();
+}
+
+/// Blocks of 16 MiB and more get pages of their own from the kernel, given back when freed, and
+/// malloc keeps up to 64 MiB free at the top of an arena instead of 128 KiB. glibc starts with
+/// 128 KiB for both and raises them after a large block is freed (to its size, up to 32 MiB);
+/// after that a large block comes from an arena and, freed, can stay resident: the app's hour
+/// with a training behind it gained about 21 MiB of resident memory in one step, in two runs,
+/// while the heap in use did not change. Fixed values turn that adaptation off. A 4 MiB bar
+/// (tried) held the memory flat but made the app's training 23 % slower (`train` alone lost
+/// 4 %: blocks of a few MiB mapped, faulted in and unmapped by two threads at once, we take
+/// it); below 16 MiB they stay in the arenas, and the high trim bar keeps an arena from giving
+/// back pages the next update would fault in again. results/soak/diagnostics/window-runs/.
+fn large_blocks_from_the_kernel() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets parameters of glibc's allocator, which takes its own lock;
+    // nothing has started a thread yet.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 16 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 64 << 20);
+    }
 }
 
 /// The exit of a command: success, or its error on one `error:` line and a failure status.
