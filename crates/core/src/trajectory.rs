@@ -216,8 +216,8 @@ mod tests {
     use std::path::Path;
     use std::sync::Arc;
 
-    #[test]
-    fn a_restarted_trajectory_is_a_fresh_start_in_the_memory_it_already_had() {
+    /// Two UAVs flown by the lawnmower to the end of a 30-s mission, every step recorded.
+    fn two_uavs_flown_for_30_s() -> (Env, Trajectory) {
         let mut s = Scenario::default();
         s.fleet.uavs = 2;
         s.time.end_s = 30.0;
@@ -226,6 +226,12 @@ mod tests {
         fly(&mut env, PlannerKind::Lawnmower.pilot(0).as_mut(), |e| {
             t.record(e)
         });
+        (env, t)
+    }
+
+    #[test]
+    fn a_restarted_trajectory_is_a_fresh_start_in_the_memory_it_already_had() {
+        let (mut env, mut t) = two_uavs_flown_for_30_s();
         let grown: Vec<usize> = t.tracks.iter().map(Vec::capacity).collect();
         env.reset(env.seed());
         t.restart_at(&env);
@@ -237,14 +243,7 @@ mod tests {
 
     #[test]
     fn csv_round_trips() {
-        let mut s = Scenario::default();
-        s.fleet.uavs = 2;
-        s.time.end_s = 30.0;
-        let mut env = Env::new(Arc::new(Mission::new(s, Path::new(".")).unwrap()));
-        let mut t = Trajectory::starting_at(&env);
-        fly(&mut env, PlannerKind::Lawnmower.pilot(0).as_mut(), |e| {
-            t.record(e)
-        });
+        let (_, t) = two_uavs_flown_for_30_s();
         assert_eq!(t.tracks.len(), 2);
         assert_eq!(t.tracks[0].len(), 31);
         let back = Trajectory::from_csv(&t.to_csv()).unwrap();
