@@ -151,7 +151,8 @@ fn edit_with_pointer(
     mouse: Option<Res<ButtonInput<MouseButton>>>,
     wants: Option<Res<EguiWantsInput>>,
     windows: Query<&Window>,
-    cameras: Query<(&Camera, &GlobalTransform), With<crate::camera::OrbitCamera>>,
+    // The scene's camera (egui draws through a Camera2d of its own).
+    cameras: Query<(&Camera, &GlobalTransform), With<Camera3d>>,
     mission: Res<LiveMission>,
     frame: Res<WorldFrame>,
 ) {
