@@ -49,10 +49,8 @@ pub const CSV_HEADER: &str =
 impl Trajectory {
     /// A trajectory holding the simulator's current state as its first point.
     pub fn starting_at(env: &Env) -> Trajectory {
-        let mut t = Trajectory {
-            tracks: vec![Vec::new(); env.uav_count()],
-        };
-        t.record(env);
+        let mut t = Trajectory::default();
+        t.restart_at(env);
         t
     }
 
@@ -62,10 +60,10 @@ impl Trajectory {
     /// growing every UAV's track anew, which left malloc's arenas fragmented (an hour's soak
     /// gained resident memory at each reset while the heap in use stayed flat).
     pub fn restart_at(&mut self, env: &Env) {
-        self.tracks.truncate(env.uav_count());
         for track in &mut self.tracks {
             track.clear();
         }
+        // `record` fits the tracks to the fleet.
         self.record(env);
     }
 
