@@ -111,7 +111,7 @@ impl Dqn {
                 / active.sum_dim_intlist(1, true, Kind::Float).clamp_min(1.0);
             rewards = mean.expand([b, n], false);
         }
-        let rewards = rewards.reshape([rows]) * self.config.reward_scale;
+        let rewards = rewards.reshape([rows]) * self.config.reward_scale - self.map.cycle_penalty;
         let active = batch.active.reshape([rows]);
         let alive: Tensor = 1.0 - &batch.terminal;
         let bootstrap = (&batch.discount * alive)

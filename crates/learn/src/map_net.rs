@@ -12,7 +12,7 @@ use tch::{Device, Kind, Tensor};
 use terrasweep_core::sim::choice::{CHOICES, FIXED_ORDER};
 use terrasweep_core::sim::egocentric::{CHANNELS, MAPS_OFFSET, SCALES};
 
-/// The shape of a map network (a preset's `[map]` table).
+/// The map learners' network and how they read the reward (a preset's `[map]` table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapNetConfig {
@@ -23,6 +23,17 @@ pub struct MapNetConfig {
     /// Train every UAV on the fleet's mean reward (true) or on its own (false).
     #[serde(default)]
     pub team_reward: bool,
+    /// Taken from every UAV's reward at every decision, in the learner's units (after
+    /// `reward_scale`: a new DP is about 1): what a cycle costs, so that the return counts the
+    /// cycles to the mission's end and a cycle flown to no new DP is a loss, not a zero.
+    #[serde(default)]
+    pub cycle_penalty: f64,
+    /// Potential-based shaping (Ng et al. 1999), in the learner's units: each UAV's potential
+    /// is minus this times the holes in its fine map (unseen DPs with no unseen neighbour,
+    /// each a cycle of its own to reach later), so a decision that leaves one costs at once
+    /// what it costs at the end. 0: none.
+    #[serde(default)]
+    pub hole_penalty: f64,
 }
 
 impl Default for MapNetConfig {
@@ -31,6 +42,8 @@ impl Default for MapNetConfig {
             channels: vec![32, 32],
             hidden: vec![128],
             team_reward: false,
+            cycle_penalty: 0.0,
+            hole_penalty: 0.0,
         }
     }
 }
@@ -188,32 +201,67 @@ impl MapNet {
 
 /// A map network's weights copied out of libtorch, for flying: the same layers evaluated in
 /// plain Rust, one UAV's observation at a time, with no call into libtorch (whose per-call
-/// overhead dwarfs a network this small). Its sums run in another order than libtorch's, so
-/// its values agree to float rounding (a test holds them within 1e-4), and a choice between
-/// two values closer than that may go the other way.
+/// overhead dwarfs a network this small). Outputs are computed eight at a time (the weights
+/// are stored in blocks of eight outputs, zero-padded), so each step of a sum is one vector
+/// instruction. Its sums run in another order than libtorch's, so its values agree to float
+/// rounding (a test holds them within 1e-4), and a choice between two values closer than that
+/// may go the other way.
 #[derive(Debug, Clone)]
 pub struct FrozenMapNet {
     side: usize,
-    convs: Vec<FrozenConv>,
-    dense: Vec<FrozenDense>,
+    convs: Vec<FrozenLayer>,
+    dense: Vec<FrozenLayer>,
 }
 
+/// Outputs a block holds.
+const LANES: usize = 8;
+
+/// One layer's weights, `[block][tap][input][LANES]`: a convolution has nine taps (3 x 3,
+/// row by row), a dense layer one.
 #[derive(Debug, Clone)]
-struct FrozenConv {
+struct FrozenLayer {
     inputs: usize,
     outputs: usize,
     stride: usize,
-    /// `[ky][kx][in][out]`.
     weight: Vec<f32>,
+    /// `[block][LANES]`.
     bias: Vec<f32>,
 }
 
-#[derive(Debug, Clone)]
-struct FrozenDense {
-    outputs: usize,
-    /// `[in][out]`.
-    weight: Vec<f32>,
-    bias: Vec<f32>,
+impl FrozenLayer {
+    fn blocks(&self) -> usize {
+        self.outputs.div_ceil(LANES)
+    }
+
+    /// `weight_of(tap, input, output)`, as libtorch holds it, into blocks.
+    fn new(
+        inputs: usize,
+        outputs: usize,
+        taps: usize,
+        stride: usize,
+        weight_of: impl Fn(usize, usize, usize) -> f32,
+        bias: &[f32],
+    ) -> FrozenLayer {
+        let blocks = outputs.div_ceil(LANES);
+        let mut weight = vec![0.0; blocks * taps * inputs * LANES];
+        let mut padded_bias = vec![0.0; blocks * LANES];
+        for o in 0..outputs {
+            let (block, lane) = (o / LANES, o % LANES);
+            padded_bias[o] = bias[o];
+            for t in 0..taps {
+                for i in 0..inputs {
+                    weight[((block * taps + t) * inputs + i) * LANES + lane] = weight_of(t, i, o);
+                }
+            }
+        }
+        FrozenLayer {
+            inputs,
+            outputs,
+            stride,
+            weight,
+            bias: padded_bias,
+        }
+    }
 }
 
 impl FrozenMapNet {
@@ -226,24 +274,34 @@ impl FrozenMapNet {
             .map(|(l, (w, b))| {
                 let size = w.size();
                 let (outputs, inputs) = (size[0] as usize, size[1] as usize);
-                // [out, in, ky, kx] -> [ky, kx, in, out].
-                let weight = nn::values(&w.permute([2, 3, 1, 0]).contiguous());
-                FrozenConv {
+                // libtorch: [out, in, ky, kx].
+                let v = nn::values(w);
+                FrozenLayer::new(
                     inputs,
                     outputs,
-                    stride: if l == last { 2 } else { 1 },
-                    weight,
-                    bias: nn::values(b),
-                }
+                    9,
+                    if l == last { 2 } else { 1 },
+                    |t, i, o| v[(o * inputs + i) * 9 + t],
+                    &nn::values(b),
+                )
             })
             .collect();
         let dense = net
             .dense
             .iter()
-            .map(|(w, b)| FrozenDense {
-                outputs: w.size()[1] as usize,
-                weight: nn::values(w),
-                bias: nn::values(b),
+            .map(|(w, b)| {
+                let size = w.size();
+                let (inputs, outputs) = (size[0] as usize, size[1] as usize);
+                // libtorch: [in, out].
+                let v = nn::values(w);
+                FrozenLayer::new(
+                    inputs,
+                    outputs,
+                    1,
+                    1,
+                    |_, i, o| v[i * outputs + o],
+                    &nn::values(b),
+                )
             })
             .collect();
         FrozenMapNet {
@@ -293,26 +351,26 @@ impl FrozenMapNet {
         for conv in &self.convs {
             let out_side = (side - 1) / conv.stride + 1;
             let mut out = vec![0.0f32; (out_side + 2) * (out_side + 2) * conv.outputs];
+            let per_block = 9 * conv.inputs * LANES;
             for oy in 0..out_side {
                 for ox in 0..out_side {
                     let at = ((oy + 1) * (out_side + 2) + ox + 1) * conv.outputs;
-                    let acc = &mut out[at..at + conv.outputs];
-                    acc.copy_from_slice(&conv.bias);
-                    for ky in 0..3 {
-                        for kx in 0..3 {
-                            let (iy, ix) = (oy * conv.stride + ky, ox * conv.stride + kx);
-                            let input = &grid[(iy * (side + 2) + ix) * width..][..width];
-                            let w = &conv.weight[(ky * 3 + kx) * conv.inputs * conv.outputs..];
-                            for (c, &v) in input.iter().enumerate() {
-                                if v != 0.0 {
-                                    let row = &w[c * conv.outputs..(c + 1) * conv.outputs];
-                                    axpy::<FMA>(acc, v, row);
-                                }
-                            }
+                    for block in 0..conv.blocks() {
+                        let mut acc = [0.0f32; LANES];
+                        acc.copy_from_slice(&conv.bias[block * LANES..(block + 1) * LANES]);
+                        let w = &conv.weight[block * per_block..(block + 1) * per_block];
+                        // The three taps of a kernel row lie side by side in the grid and in
+                        // the weights: one sum each.
+                        for ky in 0..3 {
+                            let (iy, ix) = (oy * conv.stride + ky, ox * conv.stride);
+                            let input = &grid[(iy * (side + 2) + ix) * width..][..3 * width];
+                            let wt = &w[ky * 3 * width * LANES..(ky + 1) * 3 * width * LANES];
+                            accumulate::<FMA>(&mut acc, input, wt);
                         }
-                    }
-                    for a in acc.iter_mut() {
-                        *a = a.max(0.0);
+                        let lanes = LANES.min(conv.outputs - block * LANES);
+                        for (o, a) in out[at + block * LANES..][..lanes].iter_mut().zip(acc) {
+                            *o = a.max(0.0);
+                        }
                     }
                 }
             }
@@ -322,30 +380,30 @@ impl FrozenMapNet {
         }
         // Flattened as libtorch flattens [channel, y, x], then the mask and the scalars.
         let mut x = Vec::with_capacity(width * side * side + MAPS_OFFSET);
-        for c in 0..width {
-            for y in 0..side {
-                for xx in 0..side {
-                    x.push(grid[((y + 1) * (side + 2) + xx + 1) * width + c]);
+        if self.convs.is_empty() {
+            x.extend_from_slice(&obs[MAPS_OFFSET..]);
+        } else {
+            for c in 0..width {
+                for y in 0..side {
+                    for xx in 0..side {
+                        x.push(grid[((y + 1) * (side + 2) + xx + 1) * width + c]);
+                    }
                 }
             }
-        }
-        if self.convs.is_empty() {
-            x.clear();
-            x.extend_from_slice(&obs[MAPS_OFFSET..]);
         }
         x.extend_from_slice(&obs[..MAPS_OFFSET]);
         let last = self.dense.len() - 1;
         for (l, layer) in self.dense.iter().enumerate() {
-            let mut y = layer.bias.clone();
-            for (i, &v) in x.iter().enumerate() {
-                if v != 0.0 {
-                    let row = &layer.weight[i * layer.outputs..(i + 1) * layer.outputs];
-                    axpy::<FMA>(&mut y, v, row);
-                }
-            }
-            if l < last {
-                for a in y.iter_mut() {
-                    *a = a.max(0.0);
+            let mut y = vec![0.0f32; layer.outputs];
+            let per_block = layer.inputs * LANES;
+            for block in 0..layer.blocks() {
+                let mut acc = [0.0f32; LANES];
+                acc.copy_from_slice(&layer.bias[block * LANES..(block + 1) * LANES]);
+                let w = &layer.weight[block * per_block..(block + 1) * per_block];
+                accumulate::<FMA>(&mut acc, &x[..layer.inputs], w);
+                let lanes = LANES.min(layer.outputs - block * LANES);
+                for (o, a) in y[block * LANES..][..lanes].iter_mut().zip(acc) {
+                    *o = if l < last { a.max(0.0) } else { a };
                 }
             }
             x = y;
@@ -354,11 +412,54 @@ impl FrozenMapNet {
     }
 }
 
-/// `acc += v * w`, fused where `FMA` says the CPU can.
+/// Holes in an observation's fine map (`side` cells a side): unseen cells away from its edge
+/// none of whose eight neighbours is unseen.
+pub fn holes(obs: &[f32], side: usize) -> usize {
+    let unseen = |r: usize, c: usize| obs[MAPS_OFFSET + r * side + c] > 0.5;
+    let mut count = 0;
+    for r in 1..side.saturating_sub(1) {
+        for c in 1..side - 1 {
+            let alone = unseen(r, c)
+                && !(r - 1..=r + 1)
+                    .flat_map(|rr| (c - 1..=c + 1).map(move |cc| (rr, cc)))
+                    .any(|(rr, cc)| (rr, cc) != (r, c) && unseen(rr, cc));
+            count += alone as usize;
+        }
+    }
+    count
+}
+
+/// `acc[lane] += sum over i of input[i] * w[i][lane]`, fused where `FMA` says the CPU can:
+/// eight lanes a step in one vector register, in four partial sums so that consecutive steps
+/// do not wait for each other.
 #[inline(always)]
-fn axpy<const FMA: bool>(acc: &mut [f32], v: f32, w: &[f32]) {
-    for (a, &x) in acc.iter_mut().zip(w) {
-        *a = if FMA { v.mul_add(x, *a) } else { *a + v * x };
+fn accumulate<const FMA: bool>(acc: &mut [f32; LANES], input: &[f32], w: &[f32]) {
+    let step = |sum: &mut [f32; LANES], v: f32, wi: &[f32]| {
+        for lane in 0..LANES {
+            sum[lane] = if FMA {
+                v.mul_add(wi[lane], sum[lane])
+            } else {
+                sum[lane] + v * wi[lane]
+            };
+        }
+    };
+    let mut partial = [[0.0f32; LANES]; 4];
+    let mut inputs = input.chunks_exact(4);
+    let mut weights = w.chunks_exact(4 * LANES);
+    for (v4, w4) in (&mut inputs).zip(&mut weights) {
+        for (k, sum) in partial.iter_mut().enumerate() {
+            step(sum, v4[k], &w4[k * LANES..(k + 1) * LANES]);
+        }
+    }
+    for (&v, wi) in inputs
+        .remainder()
+        .iter()
+        .zip(weights.remainder().chunks_exact(LANES))
+    {
+        step(&mut partial[0], v, wi);
+    }
+    for lane in 0..LANES {
+        acc[lane] += (partial[0][lane] + partial[1][lane]) + (partial[2][lane] + partial[3][lane]);
     }
 }
 
@@ -452,6 +553,8 @@ mod tests {
                     channels: vec![8, 16, 4],
                     hidden: vec![16, 8],
                     team_reward: false,
+                    cycle_penalty: 0.0,
+                    hole_penalty: 0.0,
                 },
                 7,
             ),

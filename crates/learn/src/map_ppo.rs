@@ -199,6 +199,22 @@ impl MapPpo {
                 })
                 .collect();
             let mut reward = r.rewards[u.clone()].to_vec();
+            // Potential-based shaping, in the environment's units (scaled with the reward).
+            if self.map.hole_penalty != 0.0 {
+                let side = self.actor.side();
+                let scale = self.config.reward_scale.max(f64::MIN_POSITIVE);
+                let next = &r.next_obs[u.start * ol..u.end * ol];
+                for (i, rew) in reward.iter_mut().enumerate() {
+                    let before = map_net::holes(&obs[i * ol..(i + 1) * ol], side) as f64;
+                    let after = if r.outcomes[e].terminated {
+                        0.0
+                    } else {
+                        map_net::holes(&next[i * ol..(i + 1) * ol], side) as f64
+                    };
+                    let potential = |h: f64| -self.map.hole_penalty * h / scale;
+                    *rew += (r.discounts[e] as f64 * potential(after) - potential(before)) as f32;
+                }
+            }
             if self.map.team_reward {
                 let active = &r.active[u.clone()];
                 let count = active.iter().sum::<f32>().max(1.0);
@@ -257,7 +273,8 @@ impl MapPpo {
                 }
                 let v = step.value[i] as f64;
                 let discount = step.discount as f64;
-                let delta = step.reward[i] as f64 * scale + discount * next_value - v;
+                let reward = step.reward[i] as f64 * scale - self.map.cycle_penalty;
+                let delta = reward + discount * next_value - v;
                 let a = delta + discount * lambda * next_advantage;
                 advantages[t * n + i] = a;
                 returns[t * n + i] = a + v;

@@ -16,7 +16,7 @@
 //!   `observation::STALE_CYCLES`); at a decision every UAV is over the DP it claimed at the last
 //!   one, so this is also where the others' claims were;
 //! - relief: the mean ground height of its DPs' centres above the ground under the UAV, over
-//!   `RELIEF_SCALE_M`, clipped to [-1, 1];
+//!   `RELIEF_SCALE_M`, clipped to [-1, 1] (0 outside the task space);
 //! - quality: the mean best quality a detection can give over its unseen DPs
 //!   (`Mission::best_qualities`);
 //! - distance: the mean number of DP moves from its DPs to the nearest unseen DP, over
@@ -46,29 +46,86 @@ pub fn observation_len(side: usize) -> usize {
     MAPS_OFFSET + SCALES * CHANNELS * side * side
 }
 
-/// What the maps of UAVs with the same belief share: which DPs they believe unseen and how
-/// far each DP is from one. Writing a fleet's observations through one searches once per
-/// belief (with every link up, once per decision), not once per UAV.
+/// A summed-area table over the DPs: any block's sum in four look-ups.
+#[derive(Debug, Clone, Default)]
+struct Sums {
+    /// `(n + 1)^2` values: entry `(r, c)` sums the DPs of rows below `r` and columns left of
+    /// `c`.
+    table: Vec<f64>,
+    n: usize,
+}
+
+impl Sums {
+    fn of(n: usize, value: impl Fn(usize) -> f64) -> Sums {
+        let w = n + 1;
+        let mut table = vec![0.0; w * w];
+        for r in 0..n {
+            let mut row = 0.0;
+            for c in 0..n {
+                row += value(r * n + c);
+                table[(r + 1) * w + c + 1] = table[r * w + c + 1] + row;
+            }
+        }
+        Sums { table, n }
+    }
+
+    /// The sum over the DPs of columns `c0..c0 + b` and rows `r0..r0 + b` inside the grid.
+    fn block(&self, c0: i64, r0: i64, b: i64) -> f64 {
+        let clip = |v: i64| v.clamp(0, self.n as i64) as usize;
+        let (c1, r1, c0, r0) = (clip(c0 + b), clip(r0 + b), clip(c0), clip(r0));
+        if c1 <= c0 || r1 <= r0 {
+            return 0.0;
+        }
+        let w = self.n + 1;
+        let t = &self.table;
+        t[r1 * w + c1] - t[r0 * w + c1] - t[r1 * w + c0] + t[r0 * w + c0]
+    }
+}
+
+/// What the maps of a fleet's UAVs share: per mission, where the DPs are blocked and how high
+/// their ground lies; per belief, which DPs are unseen, the quality left in them and how far
+/// each DP is from one. Writing a fleet's observations through one makes the searches and the
+/// tables once per belief (with every link up, once per decision), not once per UAV.
 #[derive(Debug, Clone, Default)]
 pub struct SharedMaps {
+    /// DPs inside the task space (one each), blocked, ground height.
+    fixed: Option<[Sums; 3]>,
     belief: Vec<f32>,
-    unseen: Vec<bool>,
-    distance: Vec<Option<u32>>,
+    /// Unseen, best quality of the unseen ones, distance to the nearest unseen.
+    of_belief: Option<[Sums; 3]>,
 }
 
 impl SharedMaps {
     fn update(&mut self, env: &Env, belief: &[f32]) {
-        if !self.unseen.is_empty() && self.belief == belief {
+        let plots = env.plot_grid();
+        let n = plots.per_side();
+        let mission = env.mission();
+        let passable = mission.passable_plots();
+        if self.fixed.is_none() {
+            let ground = mission.plot_ground_m();
+            self.fixed = Some([
+                Sums::of(n, |_| 1.0),
+                Sums::of(n, |k| !passable[k] as u8 as f64),
+                Sums::of(n, |k| ground[k]),
+            ]);
+        }
+        if self.of_belief.is_some() && self.belief == belief {
             return;
         }
-        let plots = env.plot_grid();
-        let passable = env.mission().passable_plots();
         self.belief.clear();
         self.belief.extend_from_slice(belief);
-        self.unseen.clear();
-        self.unseen
-            .extend((0..plots.count()).map(|k| belief[k] <= 0.0 && passable[k]));
-        self.distance = moves_to_unseen(&plots, passable, &self.unseen);
+        let unseen: Vec<bool> = (0..plots.count())
+            .map(|k| belief[k] <= 0.0 && passable[k])
+            .collect();
+        let distance = moves_to_unseen(&plots, passable, &unseen);
+        let quality = mission.best_qualities();
+        self.of_belief = Some([
+            Sums::of(n, |k| unseen[k] as u8 as f64),
+            Sums::of(n, |k| if unseen[k] { quality[k] } else { 0.0 }),
+            Sums::of(n, |k| {
+                distance[k].map_or(1.0, |d| (d as f64 / DISTANCE_SCALE).min(1.0))
+            }),
+        ]);
     }
 }
 
@@ -114,67 +171,24 @@ pub fn write_shared(
         *o = v as f32;
     }
 
-    // Per DP, the values each channel sums: the count of DPs, unseen, blocked, others,
-    // relief, the quality of the unseen ones, the distance to the nearest unseen.
-    let n = plots.per_side();
-    let belief = net.belief_map(i);
-    let mission = env.mission();
-    let passable = mission.passable_plots();
-    shared.update(env, belief);
-    let (unseen, distance) = (&shared.unseen, &shared.distance);
-    let mut others = vec![false; plots.count()];
+    shared.update(env, net.belief_map(i));
+    let (Some([inside, blocked, ground]), Some([unseen, quality, distance])) =
+        (&shared.fixed, &shared.of_belief)
+    else {
+        return;
+    };
+    // The DPs where this UAV last heard the others (each once).
     let (now, stale_after) = (env.step_index(), STALE_CYCLES * env.detection_every());
-    for j in (0..env.uav_count()).filter(|&j| j != i) {
-        if now.saturating_sub(net.heard_at_step(i, j)) <= stale_after {
+    let mut others: Vec<[usize; 2]> = (0..env.uav_count())
+        .filter(|&j| j != i && now.saturating_sub(net.heard_at_step(i, j)) <= stale_after)
+        .map(|j| {
             let q = net.known_position(i, j);
-            others[plots.index(plots.plot_at(q.x, q.y))] = true;
-        }
-    }
+            plots.plot_at(q.x, q.y)
+        })
+        .collect();
+    others.sort_unstable();
+    others.dedup();
     let ground_here = env.terrain().elevation_m(p.x, p.y);
-    let ground = mission.plot_ground_m();
-    let quality = mission.best_qualities();
-    let per_dp = |k: usize| -> [f64; SUMS] {
-        [
-            1.0,
-            unseen[k] as u8 as f64,
-            !passable[k] as u8 as f64,
-            others[k] as u8 as f64,
-            ((ground[k] - ground_here) / RELIEF_SCALE_M).clamp(-1.0, 1.0),
-            if unseen[k] { quality[k] } else { 0.0 },
-            distance[k].map_or(1.0, |d| (d as f64 / DISTANCE_SCALE).min(1.0)),
-        ]
-    };
-    // Summed-area tables: `table[(r + 1) * (n + 1) + c + 1]` sums the DPs below and left of
-    // (c, r) inclusive, so a block's sums cost four look-ups.
-    let w = n + 1;
-    let mut table = vec![[0.0f64; SUMS]; w * w];
-    for r in 0..n {
-        for c in 0..n {
-            let v = per_dp(plots.index([c, r]));
-            let (below, left, corner) = (
-                table[r * w + c + 1],
-                table[(r + 1) * w + c],
-                table[r * w + c],
-            );
-            let cell = &mut table[(r + 1) * w + c + 1];
-            for s in 0..SUMS {
-                cell[s] = v[s] + below[s] + left[s] - corner[s];
-            }
-        }
-    }
-    let block_sums = |c0: i64, r0: i64, b: i64| -> [f64; SUMS] {
-        let clip = |v: i64| v.clamp(0, n as i64) as usize;
-        let (c1, r1) = (clip(c0 + b), clip(r0 + b));
-        let (c0, r0) = (clip(c0), clip(r0));
-        let mut out = [0.0; SUMS];
-        if c1 > c0 && r1 > r0 {
-            for (s, o) in out.iter_mut().enumerate() {
-                *o = table[r1 * w + c1][s] - table[r0 * w + c1][s] - table[r1 * w + c0][s]
-                    + table[r0 * w + c0][s];
-            }
-        }
-        out
-    };
 
     let half = (side / 2) as i64;
     for (scale, block) in [1, coarse_block_plots.max(1)].into_iter().enumerate() {
@@ -183,25 +197,27 @@ pub fn write_shared(
             for c in 0..side as i64 {
                 let c0 = here[0] as i64 + (c - half) * b - b / 2;
                 let r0 = here[1] as i64 + (r - half) * b - b / 2;
-                let [
-                    inside,
-                    unseen_n,
-                    blocked,
-                    others_n,
-                    relief,
-                    quality_sum,
-                    distance_sum,
-                ] = block_sums(c0, r0, b);
+                let count = inside.block(c0, r0, b);
+                let unseen_n = unseen.block(c0, r0, b);
+                let others_n = others
+                    .iter()
+                    .filter(|o| {
+                        let (oc, or) = (o[0] as i64, o[1] as i64);
+                        oc >= c0 && oc < c0 + b && or >= r0 && or < r0 + b
+                    })
+                    .count() as f64;
+                let mean = |v: f64, n: f64| if n > 0.0 { v / n } else { 0.0 };
                 let places = (b * b) as f64;
-                let mean = |v: f64, count: f64| if count > 0.0 { v / count } else { 0.0 };
                 let values = [
-                    mean(unseen_n, inside),
-                    (places - inside + blocked) / places,
-                    mean(others_n, inside),
-                    mean(relief, inside),
-                    mean(quality_sum, unseen_n),
-                    if inside > 0.0 {
-                        distance_sum / inside
+                    mean(unseen_n, count),
+                    (places - count + blocked.block(c0, r0, b)) / places,
+                    mean(others_n, count),
+                    ((mean(ground.block(c0, r0, b), count) - ground_here) / RELIEF_SCALE_M)
+                        .clamp(-1.0, 1.0)
+                        * (count > 0.0) as u8 as f64,
+                    mean(quality.block(c0, r0, b), unseen_n),
+                    if count > 0.0 {
+                        distance.block(c0, r0, b) / count
                     } else {
                         1.0
                     },
@@ -216,10 +232,6 @@ pub fn write_shared(
         }
     }
 }
-
-/// Sums per DP behind the channels: the DPs, unseen, blocked, others, relief, quality,
-/// distance.
-const SUMS: usize = 7;
 
 /// Per DP, the fewest eight-connected moves over passable DPs to an unseen one (0 on one);
 /// None where none is reachable.
