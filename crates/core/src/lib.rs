@@ -2,7 +2,7 @@
 //! export. Plain Rust with no rendering stack and no libtorch; the learners
 //! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
 //!
-//! Its modules are layers: geometry, io, stats, formats, terrain, area, scenario, sim,
+//! Its modules are layers: geometry, io, lock, stats, formats, terrain, area, scenario, sim,
 //! trajectory, planner, export, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
 
 pub mod area;
@@ -10,6 +10,7 @@ pub mod export;
 pub mod formats;
 pub mod geometry;
 pub mod io;
+pub mod lock;
 pub mod planner;
 pub mod scenario;
 pub mod sim;

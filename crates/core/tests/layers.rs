@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 const CORE_TABLE: &[(&str, &[&str])] = &[
     ("geometry", &[]),
     ("io", &[]),
+    ("lock", &[]),
     ("stats", &[]),
     ("formats", &["io"]),
     ("terrain", &["geometry", "io"]),

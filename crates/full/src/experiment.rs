@@ -149,6 +149,14 @@ pub fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         },
         device_arg: args.device.clone(),
     };
+    // One writer per folder: the plan's folder is held from before its runs are read until
+    // the products are written (each run's folder is held by its trainer too). A dry run
+    // writes nothing and may look at a plan that another process trains.
+    let _lock = if args.dry_run && emit.is_none() && args.collect.is_none() {
+        None
+    } else {
+        Some(terrasweep_core::lock::FolderLock::acquire(&options.out)?)
+    };
     let plan = Plan::new(name, &options)?;
     let command = std::iter::once("terrasweep".to_string())
         .chain(std::env::args().skip(1))

@@ -45,6 +45,8 @@ pub fn pretrain(command: PretrainCommand) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("pretrain-{kind}")));
+    // One writer per folder, from before anything in it is read or written.
+    let _lock = terrasweep_core::lock::FolderLock::acquire(&out)?;
     let mut progress = quiet_progress(args.json);
     if kind == "dqpn" {
         let r = terrasweep_learn::pretrain::pretrain_dqpn(

@@ -11,13 +11,13 @@
 use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
 use crate::mission::LiveMission;
 use crate::{LaunchOptions, RECORDING_FPS, RenderMode};
-use anyhow::Context;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::ScreenshotCaptured;
 use bevy::time::TimeUpdateStrategy;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use terrasweep_core::lock::FolderLock;
 
 /// A recording in progress.
 #[derive(Debug)]
@@ -31,10 +31,15 @@ pub struct Recording {
     errors: Arc<Mutex<Vec<String>>>,
     /// Started by `--record`: its failure is the run's.
     from_command_line: bool,
+    /// `dir`, held for this recording alone.
+    _lock: FolderLock,
 }
 
 impl Recording {
     pub fn start(dir: &Path, from_command_line: bool) -> anyhow::Result<Recording> {
+        // One writer per folder: held from before the folder is looked at until the
+        // recording is dropped.
+        let lock = FolderLock::acquire(dir)?;
         if let Some(earlier) = earlier_recording(dir) {
             anyhow::bail!(
                 "{} already holds a recording ({earlier}): record into another folder, or \
@@ -42,7 +47,6 @@ impl Recording {
                 dir.display()
             );
         }
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         Ok(Recording {
             dir: dir.to_path_buf(),
             frames_requested: 0,
@@ -51,6 +55,7 @@ impl Recording {
             pending: Arc::new(AtomicUsize::new(0)),
             errors: Arc::new(Mutex::new(Vec::new())),
             from_command_line,
+            _lock: lock,
         })
     }
 

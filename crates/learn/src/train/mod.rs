@@ -25,6 +25,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::Device;
+use terrasweep_core::lock::FolderLock;
 use terrasweep_core::scenario::{RewardSection, Scenario};
 use terrasweep_core::sim::batch::FinishedEpisode;
 
@@ -76,6 +77,8 @@ pub struct Trainer {
     /// The episode the last checkpoint holds: the one resumed from, then each one written
     /// (the app's Training panel shows it).
     last_checkpoint: Option<u64>,
+    /// `out` held for this trainer alone.
+    _lock: FolderLock,
 }
 
 /// How a round of training ended.
@@ -93,11 +96,21 @@ impl Trainer {
     pub fn new(options: TrainOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Trainer> {
         let out = &options.out;
         let checkpoint_path = out.join(CHECKPOINT);
-        if options.resume && !checkpoint_path.is_file() {
-            bail!(
+        let no_checkpoint = || {
+            anyhow::anyhow!(
                 "--resume: {} holds no checkpoint to resume from",
                 out.display()
-            );
+            )
+        };
+        // A folder that is not there is not made only to be refused.
+        if options.resume && !out.is_dir() {
+            return Err(no_checkpoint());
+        }
+        // One writer per folder: taken before anything in it is read or written, held as long
+        // as the trainer lives.
+        let lock = FolderLock::acquire(out)?;
+        if options.resume && !checkpoint_path.is_file() {
+            return Err(no_checkpoint());
         }
         if !options.resume && checkpoint_path.exists() {
             bail!(
@@ -106,7 +119,6 @@ impl Trainer {
                 out.display()
             );
         }
-        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
         // A run killed while it wrote a checkpoint left its half under a temporary name (never
         // under the final one): it is of no use, and a checkpoint's can be hundreds of MB.
         for sub in [out.to_path_buf(), out.join("fen"), out.join("dqpn")] {
@@ -192,6 +204,7 @@ impl Trainer {
             obs_len,
             options,
             last_checkpoint: None,
+            _lock: lock,
         };
         if trainer.options.resume {
             trainer.restore(&checkpoint_path)?;

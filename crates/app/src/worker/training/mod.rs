@@ -147,6 +147,8 @@ impl Worker {
                 None => (format!("finished its {episode} episodes"), false),
             },
         };
+        // The folder is free (its lock dropped with the trainer) once the end is reported.
+        drop(trainer);
         send(&self.events, TrainingEvent::Ended { why, failed });
         control.stop != Some(Stop::Closing)
     }
@@ -505,6 +507,52 @@ mod tests {
         assert!(resumed.episode() >= checkpointed);
         let rows = std::fs::read_to_string(moved.0.join("metrics.csv")).unwrap();
         assert_eq!(rows.lines().count() as u64 - 1, resumed.episode());
+    }
+
+    #[test]
+    fn a_training_whose_folder_another_writer_holds_is_refused_in_the_panel_and_the_mission_flies_on()
+     {
+        // One writer per folder: a Start into a folder held by another writer (here a lock
+        // taken as another process would) ends at once with that refusal in the panel,
+        // naming the folder and the holder, writes nothing there, and the app flies on.
+        let out = dir("held");
+        let held = terrasweep_core::lock::FolderLock::acquire(&out.0).unwrap();
+        let mut app = app();
+        start(&mut app, &out.0, 4);
+        update_until(&mut app, "the refusal", |a| {
+            status(a).phase == TrainingPhase::Ended
+        });
+        let s = status(&app);
+        let message = s.message.clone().unwrap_or_default();
+        assert!(
+            message.starts_with("error: ")
+                && message.contains(&out.0.display().to_string())
+                && message.contains(&format!("process {}", std::process::id()))
+                && message.contains("is in use"),
+            "{message}"
+        );
+        assert!(s.rows.is_empty());
+        let files: Vec<String> = std::fs::read_dir(&out.0)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(files, [terrasweep_core::lock::LOCK_FILE], "nothing written");
+        let before = app.world().resource::<LiveMission>().env.step_index();
+        for _ in 0..4 {
+            app.update();
+        }
+        let after = app.world().resource::<LiveMission>().env.step_index();
+        assert!(after > before, "the mission stood still");
+        // Once the holder lets go, the same Start trains.
+        drop(held);
+        start(&mut app, &out.0, 1);
+        update_until(&mut app, "the training ends", |a| {
+            status(a).phase == TrainingPhase::Ended && !status(a).rows.is_empty()
+        });
+        assert_eq!(
+            status(&app).message.as_deref(),
+            Some("finished its 1 episodes")
+        );
     }
 
     #[test]
