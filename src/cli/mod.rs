@@ -343,8 +343,9 @@ pub struct AppTrainArgs {
     /// Fuji task spaces to train on instead of the preset's.
     #[arg(long, value_delimiter = ',', requires = "train")]
     pub train_tiles: Option<Vec<usize>>,
-    /// The training's folder (metrics.csv, events.csv, checkpoint, policy); the Training
-    /// panel's folder unless given.
+    /// The training's folder (metrics.csv, events.csv, checkpoint, policy); without it, a new
+    /// folder for each run under runs/training, named after when it starts (UTC), and with
+    /// --resume the latest there.
     #[arg(long, value_name = "DIR", requires = "train")]
     pub train_out: Option<PathBuf>,
     #[arg(long, default_value_t = 0, requires = "train")]
@@ -353,7 +354,8 @@ pub struct AppTrainArgs {
     /// while the policy learns the preset's usual mission, say).
     #[arg(long, value_name = "FILE", requires = "train")]
     pub train_scenario: Option<PathBuf>,
-    /// Continue the run in --train-out from its checkpoint.
+    /// Continue the run in --train-out (without it, the latest under runs/training) from its
+    /// checkpoint.
     #[arg(long, requires = "train")]
     pub resume: bool,
     /// Quit once the training has ended (its checkpoint and policy written); a training that

@@ -325,6 +325,76 @@ fn an_offscreen_run_with_train_shows_the_training_panel_after_its_first_episode(
 }
 
 #[test]
+fn issue_30_the_readmes_training_example_runs_twice_in_a_row_each_in_a_folder_of_its_own() {
+    // README's `app --render offscreen --train --frames 30 --out t.png`, run twice in one
+    // folder, refused the second time (runs/training already held a run). Without
+    // --train-out each run now starts a folder of its own under runs/training, named after
+    // when it starts, and says which; --resume without a folder continues the latest.
+    let dir = Scratch::new("train-default-folder");
+    let run = |extra: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_terrasweep"))
+            .args([
+                "app",
+                "--render",
+                "offscreen",
+                "--train",
+                "--frames",
+                "30",
+                "--out",
+                "t.png",
+                // The README's runs the quick preset; the tiny one trains in seconds.
+                "--preset",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny-preset.toml"),
+                "--terrain",
+                "flat",
+                "--size",
+                "160x120",
+            ])
+            .args(extra)
+            .current_dir(&dir.0)
+            .output()
+            .unwrap();
+        assert_ran(&out, &format!("app --train {extra:?}"));
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("training in "))
+            .unwrap_or_else(|| panic!("no 'training in' line: {stdout}"))
+            .to_string()
+    };
+    let nothing = Command::new(env!("CARGO_BIN_EXE_terrasweep"))
+        .args([
+            "app",
+            "--render",
+            "offscreen",
+            "--out",
+            "t.png",
+            "--train",
+            "--resume",
+        ])
+        .current_dir(&dir.0)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&nothing.stderr);
+    assert_eq!(nothing.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("error: --resume: runs/training holds no training with a checkpoint"),
+        "{err}"
+    );
+    let first = run(&[]);
+    let second = run(&[]);
+    assert_ne!(first, second);
+    for folder in [&first, &second] {
+        assert!(folder.starts_with("runs/training/20"), "{folder}");
+        assert!(
+            dir.0.join(folder).join("checkpoint.safetensors").is_file(),
+            "{folder}: the exit checkpointed it"
+        );
+    }
+    assert_eq!(run(&["--resume"]), second, "the latest is resumed");
+}
+
+#[test]
 fn no_display_and_bad_options_are_clear_errors() {
     let out = Command::new(env!("CARGO_BIN_EXE_terrasweep"))
         .env_remove("DISPLAY")

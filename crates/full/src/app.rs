@@ -8,7 +8,7 @@ use terrasweep_app::worker::training::TrainingRequest;
 use terrasweep_app::{AppOptions, RenderMode};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
-use terrasweep_learn::train::TRAINING_DIR;
+use terrasweep_learn::train::run_folder;
 
 fn render_mode(r: RenderArg) -> RenderMode {
     match r {
@@ -37,15 +37,19 @@ fn training_request(
         }
         None => scenario.clone(),
     };
+    // Without --train-out, a new folder under runs/training for each run (or the latest one
+    // there to resume), said before the app opens.
+    let algorithm = args.algo.parse().map_err(anyhow::Error::msg)?;
+    let out = run_folder(args.train_out.as_deref(), args.resume)?;
+    if args.train_out.is_none() {
+        println!("training in {}", out.display());
+    }
     Ok(Some(TrainingRequest {
-        algorithm: args.algo.parse().map_err(anyhow::Error::msg)?,
+        algorithm,
         preset: args.preset.clone(),
         tiles: args.train_tiles.clone(),
         seed: args.train_seed,
-        out: args
-            .train_out
-            .clone()
-            .unwrap_or_else(|| TRAINING_DIR.into()),
+        out: Some(out),
         resume: args.resume,
         episodes: args.episodes,
         scenario,

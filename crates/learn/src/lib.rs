@@ -2,6 +2,7 @@
 //! the four baselines on libtorch through tch, driving the one simulator.
 //!
 //! - `config` (a leaf): the algorithms, how each learns, the `[learner]` table they share;
+//!   `clock` (a leaf): the civil date and time, UTC;
 //! - `nn`: ensembles of MLPs, Adam with checkpointable state, soft updates and blending;
 //! - `dqpn`, `fen`: the detection quality prediction and feature extraction networks;
 //!   `pretrain`: their pretraining, alone or for a run;
@@ -21,6 +22,7 @@
 pub mod actor;
 pub mod bench;
 pub mod checkpoint;
+pub mod clock;
 pub mod config;
 pub mod critic;
 pub mod dqpn;

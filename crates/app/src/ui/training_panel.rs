@@ -18,6 +18,7 @@ use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
 use terrasweep_learn::metrics::EpisodeRow;
 use terrasweep_learn::steering::Adjustment;
+use terrasweep_learn::train::TRAINING_DIR;
 
 /// What the panel edits before "Start".
 #[derive(Resource, Debug, Clone)]
@@ -28,6 +29,7 @@ pub struct TrainingForm {
     /// Comma-separated Fuji task spaces; empty: the preset's.
     pub tiles: String,
     pub seed: u64,
+    /// Empty: a new folder under runs/training for each run (with resume, the latest there).
     pub out: String,
     pub resume: bool,
     /// Episodes in all; 0: the preset's.
@@ -44,7 +46,7 @@ impl Default for TrainingForm {
             preset: "quick".into(),
             tiles: String::new(),
             seed: 0,
-            out: terrasweep_learn::train::TRAINING_DIR.into(),
+            out: String::new(),
             resume: false,
             episodes: 0,
             elite: None,
@@ -71,7 +73,11 @@ impl TrainingForm {
                 })
                 .unwrap_or_default(),
             seed: r.seed,
-            out: r.out.display().to_string(),
+            out: r
+                .out
+                .as_ref()
+                .map(|o| o.display().to_string())
+                .unwrap_or_default(),
             resume: r.resume,
             episodes: r.episodes.unwrap_or(0),
             elite: None,
@@ -97,15 +103,12 @@ impl TrainingForm {
                     .collect::<Result<Vec<_>, _>>()?,
             )
         };
-        if self.out.trim().is_empty() {
-            return Err("choose a folder for the training".into());
-        }
         Ok(TrainingRequest {
             algorithm: self.algorithm,
             preset: self.preset.trim().to_string(),
             tiles,
             seed: self.seed,
-            out: PathBuf::from(self.out.trim()),
+            out: (!self.out.trim().is_empty()).then(|| PathBuf::from(self.out.trim())),
             resume: self.resume,
             episodes: (self.episodes > 0).then_some(self.episodes),
             scenario,
@@ -208,7 +211,15 @@ fn run_ui(
         });
         ui.horizontal(|ui| {
             ui.label("folder");
-            ui.add(egui::TextEdit::singleline(&mut form.out).desired_width(140.0));
+            ui.add(
+                egui::TextEdit::singleline(&mut form.out)
+                    .hint_text(format!("a new one in {TRAINING_DIR}"))
+                    .desired_width(140.0),
+            )
+            .on_hover_text(format!(
+                "empty: a new folder in {TRAINING_DIR} for each run (with resume, the latest \
+                 there)"
+            ));
             if ui.button("Choose…").clicked() {
                 files.training_folder_dialog();
             }
@@ -255,6 +266,9 @@ fn run_ui(
         commands.write(TrainingCommand::HandOverEvery(every));
     }
     ui.label(phase_line(status));
+    if let Some(out) = &status.out {
+        ui.label(format!("folder {}", out.display()));
+    }
     if let Some(m) = &status.message {
         ui.label(m);
     }
@@ -425,7 +439,7 @@ mod tests {
             .into(),
             tiles: Some(vec![2, 5]),
             seed: 9,
-            out: PathBuf::from("runs/x"),
+            out: Some(PathBuf::from("runs/x")),
             resume: true,
             episodes: Some(40),
             scenario: terrasweep_core::scenario::Scenario::default(),

@@ -29,10 +29,9 @@ use terrasweep_core::lock::FolderLock;
 use terrasweep_core::scenario::{RewardSection, Scenario};
 use terrasweep_core::sim::batch::FinishedEpisode;
 
-/// Where a training started from the app writes its run, unless told otherwise.
-pub const TRAINING_DIR: &str = "runs/training";
-
+mod folder;
 mod resume;
+pub use folder::{TRAINING_DIR, latest_run, new_run, run_folder};
 pub use resume::CHECKPOINT;
 
 /// What a training run is.

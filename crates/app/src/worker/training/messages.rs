@@ -11,7 +11,7 @@ use terrasweep_learn::elite::EliteSchedule;
 use terrasweep_learn::metrics::EpisodeRow;
 use terrasweep_learn::preset::Preset;
 use terrasweep_learn::steering::{Adjustment, ChangeEvent, Progress};
-use terrasweep_learn::train::TrainOptions;
+use terrasweep_learn::train::{TrainOptions, run_folder};
 
 /// What the Training panel starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,7 +22,9 @@ pub struct TrainingRequest {
     /// Training task spaces instead of the preset's.
     pub tiles: Option<Vec<usize>>,
     pub seed: u64,
-    pub out: PathBuf,
+    /// The training's folder; none: a new one under `runs/training` for each run, or with
+    /// `resume` the latest there (`learn::train::run_folder`).
+    pub out: Option<PathBuf>,
     /// Continue the run saved in `out` from its checkpoint.
     pub resume: bool,
     /// Episodes in all (the preset's number otherwise).
@@ -45,7 +47,7 @@ impl TrainingRequest {
             preset,
             scenario: self.scenario.clone(),
             episodes,
-            out: self.out.clone(),
+            out: run_folder(self.out.as_deref(), self.resume)?,
             seed: self.seed,
             resume: self.resume,
             device: tch::Device::Cpu,

@@ -312,7 +312,7 @@ mod tests {
             .into(),
             tiles: None,
             seed: 5,
-            out: out.to_path_buf(),
+            out: Some(out.to_path_buf()),
             resume,
             episodes: Some(episodes),
             scenario: Scenario::default(),

@@ -88,6 +88,7 @@ impl TrainingStatus {
         match event {
             TrainingEvent::Preparing(m) => self.phase = TrainingPhase::Preparing(m),
             TrainingEvent::Started(out) => {
+                info!("training in {}", out.display());
                 self.phase = TrainingPhase::Running;
                 self.out = Some(out);
                 self.rows.clear();
