@@ -141,9 +141,11 @@ fn a_tiff_without_geo_referencing_is_refused() {
 }
 
 #[test]
-fn issue_21_a_nad27_geotiff_is_read_by_the_ballpark_transformation_and_says_so() {
-    // NAD27's shift to WGS84 needs a grid file terrasweep does not carry: it is read as PROJ
-    // reads it without the grid, and `terrain info` says what that costs.
+fn issue_30_a_nad27_geotiff_is_shifted_as_proj_shifts_it_there_and_says_by_what() {
+    // NAD27's grid shift is a file terrasweep does not carry: it is read as PROJ reads it
+    // without the grid (issue 21), now by the EPSG transformation PROJ uses for the data's
+    // area rather than its ballpark (issue 30), and `terrain info` says which and what it
+    // costs.
     let dir = Scratch::new("nad27");
     let nad27 = TestTiff {
         crs: Some((1, 26711)),
@@ -167,9 +169,14 @@ fn issue_21_a_nad27_geotiff_is_read_by_the_ballpark_transformation_and_says_so()
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("EPSG:26711 (NAD27 / UTM zone 11N)"), "{text}");
     assert!(
-        text.contains("accuracy    NAD27 without its NADCON grid shift"),
+        text.contains(
+            "accuracy    NAD27 to WGS 84 by EPSG:1175 (NAD27 to WGS 84 (6)), the \
+             transformation PROJ uses for the data's area without grid files: accurate to \
+             about 7 m"
+        ),
         "{text}"
     );
+    assert!(text.contains("+towgs84=-8,159,175"), "{text}");
 }
 
 #[test]

@@ -124,3 +124,51 @@ fn the_same_task_space_from_every_crs_is_the_same_terrain_and_mission() {
         );
     }
 }
+
+/// The datum fixtures, by name, and what GDAL says of each.
+fn datum_files() -> Vec<(String, serde_json::Value)> {
+    let e = expected();
+    let files = e["datum_files"].as_object().unwrap();
+    assert_eq!(files.len(), 4, "NAD27, ED50, OSGB36, Tokyo");
+    files.iter().map(|(k, v)| (k.clone(), v.clone())).collect()
+}
+
+#[test]
+fn issue_30_dems_on_nad27_ed50_osgb36_and_tokyo_are_placed_within_2_m_of_gdal() {
+    // Rule: a DEM on a datum PROJ shifts by region (each fixture inside its datum's area) is
+    // shifted by the transformation PROJ uses there without grid files, so its corners lie
+    // within 2 m of GDAL's `gdalinfo -json` wgs84Extent (NAD27 was 80 m off, read by PROJ's
+    // ballpark), and `terrain info`'s accuracy line names that transformation.
+    for (name, gdal) in datum_files() {
+        let raster = read_dem(&fixtures().join(&name)).unwrap_or_else(|e| panic!("{e}"));
+        let info = raster.info().unwrap();
+        assert_eq!(info.width as u64, gdal["width"].as_u64().unwrap(), "{name}");
+        let mut worst_m: f64 = 0.0;
+        for (ours, theirs) in info
+            .corners_lonlat
+            .iter()
+            .zip(gdal["corners_lonlat"].as_array().unwrap())
+        {
+            let theirs = [theirs[0].as_f64().unwrap(), theirs[1].as_f64().unwrap()];
+            let m = terrasweep_core::terrain::crs::metres_per_degree(theirs[1]);
+            let off_m = ((ours[0] - theirs[0]) * m[0]).hypot((ours[1] - theirs[1]) * m[1]);
+            worst_m = worst_m.max(off_m);
+        }
+        eprintln!("{name}: corners within {worst_m:.3} m of GDAL's");
+        assert!(worst_m < 2.0, "{name}: a corner {worst_m:.2} m from GDAL's");
+        let transformation = gdal["transformation"].as_str().unwrap();
+        let note = info.accuracy_note.unwrap_or_default();
+        let shift = transformation.rsplit(" + ").next().unwrap();
+        assert!(
+            note.contains(&format!("({shift})")),
+            "{name}: GDAL used {transformation}, terrain info says {note}"
+        );
+        for (ours, key) in [(info.min_m, "min_m"), (info.max_m, "max_m")] {
+            let theirs = gdal[key].as_f64().unwrap();
+            assert!(
+                (ours - theirs).abs() < 0.01,
+                "{name}: {key} {ours}, GDAL {theirs}"
+            );
+        }
+    }
+}

@@ -158,7 +158,8 @@ impl GeoKeys {
             }
             if self.has_user_defined_datum() {
                 let proj = format!("+proj=longlat {}", self.datum()?);
-                return Crs::from_proj_string(&proj, self.title(&[GEOG_CITATION, GT_CITATION]));
+                let crs = Crs::from_proj_string(&proj, self.title(&[GEOG_CITATION, GT_CITATION]))?;
+                return self.on_keyed_datum(crs);
             }
             // A geographic model with no datum at all: GDAL reads it as WGS84 too.
             return Ok(Crs::wgs84());
@@ -387,7 +388,24 @@ impl GeoKeys {
             "{projection} +x_0={x_0} +y_0={y_0} {} {units}",
             self.datum()?
         );
-        Crs::from_proj_string(&proj, self.title(&[PCS_CITATION, GT_CITATION]))
+        let crs = Crs::from_proj_string(&proj, self.title(&[PCS_CITATION, GT_CITATION]))?;
+        self.on_keyed_datum(crs)
+    }
+
+    /// A user-defined CRS on the datum its keys name by code (GeographicTypeGeoKey, else
+    /// GeogGeodeticDatumGeoKey) and with no shift of their own (GeogTOWGS84GeoKey): shifted
+    /// as PROJ shifts that datum for the data's area, as GDAL reads it.
+    fn on_keyed_datum(&self, crs: Crs) -> Result<Crs, TerrainError> {
+        if self.doubles(GEOG_TOWGS84).is_some() {
+            return Ok(crs);
+        }
+        match self
+            .code(GEOGRAPHIC_TYPE)
+            .or_else(|| self.code(GEOG_GEODETIC_DATUM))
+        {
+            Some(code) => crs.on_datum_of(code.into()),
+            None => Ok(crs),
+        }
     }
 }
 

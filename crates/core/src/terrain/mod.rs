@@ -7,6 +7,7 @@
 pub mod ascii_grid;
 pub mod collider;
 pub mod crs;
+pub mod datum;
 pub mod fuji;
 pub mod geokeys;
 pub mod georef;

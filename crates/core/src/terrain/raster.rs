@@ -50,9 +50,10 @@ pub struct RasterInfo {
     pub epsg: Option<u32>,
     /// The PROJ string it is computed with.
     pub proj_string: String,
-    /// What a ballpark transformation costs, where the CRS is read by one (NAD27).
+    /// The datum shift to WGS84 and its accuracy, where the CRS needs one of limited or
+    /// unknown accuracy (NAD27, ED50, Tokyo, ...).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub accuracy_note: Option<&'static str>,
+    pub accuracy_note: Option<String>,
     /// `[min_lon, min_lat, max_lon, max_lat]` of the raster's extent (post cells' outer edges).
     pub bounds_lonlat: [f64; 4],
     /// The extent's corners, lon/lat: upper left, upper right, lower right, lower left (first
@@ -108,11 +109,13 @@ impl Raster {
                 transform.step
             )));
         }
+        // On a datum PROJ shifts by region, the shift it uses for the data's area (its centre).
+        let centre = transform.xy((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
         Ok(Raster {
             width,
             height,
             elevations_m,
-            crs,
+            crs: crs.placed_at(centre),
             transform,
         })
     }
@@ -272,7 +275,7 @@ impl Raster {
             crs: self.crs.name(),
             epsg: self.crs.epsg(),
             proj_string: self.crs.proj_string().to_string(),
-            accuracy_note: self.crs.accuracy_note(),
+            accuracy_note: self.crs.accuracy_note().map(str::to_string),
             bounds_lonlat: bounds,
             corners_lonlat,
             resolution_m: [
