@@ -79,13 +79,21 @@ fn spawn_python(args: &[&str]) -> Running {
 
 /// Runs a client script to its end (killed after `limit`), its JSON report from stdout.
 fn run_python_json(args: &[&str], limit: Duration) -> serde_json::Value {
-    let mut child = Command::new(python())
+    python_json(spawn_python_piped(args), args, limit)
+}
+
+fn spawn_python_piped(args: &[&str]) -> Child {
+    Command::new(python())
         .args(args)
         .current_dir(repo())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+/// A client script's JSON report, once it has ended (killed after `limit`).
+fn python_json(mut child: Child, args: &[&str], limit: Duration) -> serde_json::Value {
     let started = Instant::now();
     while child.try_wait().unwrap().is_none() {
         if started.elapsed() > limit {
@@ -708,4 +716,304 @@ fn bad_mavlink_options_and_plans_are_one_clear_error_each() {
         let stderr = terrasweep_fails(args);
         assert!(stderr.contains(message), "{args:?}: {stderr}");
     }
+}
+
+/// A survey over the Fuji DEM (scenarios/survey-fuji.toml's area, its hut as the zone, its
+/// road-head takeoff site) for two simulated minutes, its paths absolute.
+fn survey_scenario(dir: &Scratch) -> PathBuf {
+    let root = repo().display().to_string();
+    let path = dir.path("survey.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"survey for the ground station\"\n\
+             [terrain]\nsource = \"dem:{root}/terrain/fuji_utm54n_30m.tif\"\n\
+             [area]\nfile = \"{root}/scenarios/areas/fuji-slope.geojson\"\n\
+             no_fly = [\"{root}/scenarios/areas/fuji-hut.kml\"]\nno_fly_margin_m = 30.0\n\
+             [fleet]\nuavs = 4\ntakeoff = [[138.6405, 35.3305]]\n\
+             [time]\nend_s = 120.0\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// A plan's geofence or rally list as the protocol carries it: command, latitude and
+/// longitude in 1e-7 degrees, altitude, param 1 (a polygon's vertex count).
+fn protocol_list(items: &[qgc_plan::ProtocolItem]) -> Vec<(u64, i64, i64, f64, f64)> {
+    let e7 = |d: f64| (d * 1e7).round() as i64;
+    items
+        .iter()
+        .map(|i| {
+            (
+                u64::from(i.command),
+                e7(i.params[4]),
+                e7(i.params[5]),
+                i.params[6],
+                i.params[0],
+            )
+        })
+        .collect()
+}
+
+/// A list pymavlink downloaded: [command, frame, x, y, z, param1] per item.
+fn downloaded(list: &serde_json::Value) -> Vec<(u64, i64, i64, f64, f64)> {
+    assert!(list.get("error").is_none(), "{list}");
+    list["items"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| {
+            (
+                i[0].as_u64().unwrap(),
+                i[2].as_i64().unwrap(),
+                i[3].as_i64().unwrap(),
+                f(&i[4]),
+                f(&i[5]),
+            )
+        })
+        .collect()
+}
+
+/// Equal lists: commands exactly, places within `e7` units of 1e-7 degrees, altitudes and
+/// param 1 within a millimetre.
+fn same_lists(
+    got: &[(u64, i64, i64, f64, f64)],
+    want: &[(u64, i64, i64, f64, f64)],
+    e7: i64,
+    what: &str,
+) {
+    assert_eq!(got.len(), want.len(), "{what}: {got:?} against {want:?}");
+    for (g, w) in got.iter().zip(want) {
+        assert_eq!(g.0, w.0, "{what}");
+        assert!(
+            (g.1 - w.1).abs() <= e7 && (g.2 - w.2).abs() <= e7,
+            "{what}: {g:?} against {w:?}"
+        );
+        assert!(
+            (g.3 - w.3).abs() < 1e-3 && (g.4 - w.4).abs() < 1e-3,
+            "{what}: {g:?} against {w:?}"
+        );
+    }
+}
+
+#[test]
+fn issue_30_a_ground_station_downloads_each_vehicles_geofence_and_rally_point_as_export_writes_them()
+ {
+    // A fleet flown with an area and a no-fly zone answered a geofence download and a rally
+    // download with 0 items and set no geofence bit (a ground station saw a breach on every
+    // vehicle). Now pymavlink downloads, item for item, the fence and rally point that
+    // `export` writes into each UAV's plan (the area as inclusion, the zone as exclusion, the
+    // pad), sees the geofence present, enabled and healthy with FENCE_STATUS at 1 Hz and no
+    // breach (the lawnmower keeps out of the zone), and its parameter FTP request is refused
+    // at once with a NAK.
+    let dir = Scratch::new("mavlink-fence");
+    let scenario = survey_scenario(&dir);
+    let scenario = scenario.to_str().unwrap();
+    let flown = dir.path("flown.csv");
+    let out = terrasweep(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--trajectory",
+        flown.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let plan = dir.path("m.plan");
+    let area = repo().join("scenarios/areas/fuji-slope.geojson");
+    let zone = repo().join("scenarios/areas/fuji-hut.kml");
+    let out = terrasweep(&[
+        "export",
+        "--trajectory",
+        flown.to_str().unwrap(),
+        "--format",
+        "qgc",
+        "--out",
+        plan.to_str().unwrap(),
+        "--area",
+        area.to_str().unwrap(),
+        "--no-fly",
+        zone.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let port = free_port();
+    let _sim = spawn_terrasweep(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--mavlink",
+        &format!("udpout:127.0.0.1:{port}"),
+        "--realtime",
+        "4",
+    ]);
+    let heard = run_python_json(
+        &[
+            script("gcs.py").to_str().unwrap(),
+            "--url",
+            &format!("udpin:127.0.0.1:{port}"),
+            "--systems",
+            "4",
+            "--seconds",
+            "3.5",
+            "--lists",
+            "--ftp",
+        ],
+        Duration::from_secs(90),
+    );
+    let vehicles = heard.as_object().unwrap();
+    assert_eq!(vehicles.len(), 4, "{heard}");
+    for (id, v) in vehicles {
+        let uav: usize = id.parse::<usize>().unwrap() - 1;
+        // The UAV's first plan: mission-uavN.plan, or -sortie1 where it flew several.
+        let first = [
+            dir.path(&format!("m-uav{uav}.plan")),
+            dir.path(&format!("m-uav{uav}-sortie1.plan")),
+        ]
+        .into_iter()
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| panic!("no plan of UAV {uav}"));
+        let exported =
+            qgc_plan::read_protocol_plan(&std::fs::read_to_string(&first).unwrap()).unwrap();
+        let fence = protocol_list(&exported.fence);
+        assert!(fence.len() >= 7, "{id}: area and zone: {fence:?}");
+        // The polygons are the files' in both: exactly.
+        same_lists(
+            &downloaded(&v["fence"]),
+            &fence,
+            0,
+            &format!("{id}'s geofence"),
+        );
+        let rally = protocol_list(&exported.rally);
+        assert_eq!(rally.len(), 1, "{id}: its pad");
+        // The plan's pad went through the trajectory CSV (8 decimals): within 1e-7 degrees.
+        same_lists(
+            &downloaded(&v["rally"]),
+            &rally,
+            1,
+            &format!("{id}'s rally point"),
+        );
+        // Present, enabled and healthy: no breach announced outside the zones.
+        assert_eq!(
+            v["geofence"],
+            serde_json::json!([true, true, true]),
+            "{id}: {v}"
+        );
+        assert!(v.get("geofence_unhealthy").is_none(), "{id}: {v}");
+        assert!(f(&v["counts"]["FENCE_STATUS"]) >= 2.0, "{id}: 1 Hz: {v}");
+        assert_eq!(v["most_breaches"], 0, "{id}: {v}");
+        assert_eq!(v["fence_status"]["breach_status"], 0, "{id}: {v}");
+        // FTP: refused by a NAK (129) for the OpenFileRO (4) asked, file not found (10).
+        let ftp = &v["ftp"];
+        assert_eq!(
+            (&ftp["opcode"], &ftp["req_opcode"], &ftp["error"]),
+            (
+                &serde_json::json!(129),
+                &serde_json::json!(4),
+                &serde_json::json!(10)
+            ),
+            "{id}: {ftp}"
+        );
+        assert!(f(&ftp["seconds"]) < 1.0, "{id}: at once: {ftp}");
+    }
+}
+
+#[test]
+fn issue_30_a_breach_is_counted_when_a_pilot_without_the_fence_is_steered_into_a_zone() {
+    // Every pilot's step passes the fence (`Airspace::fence`, in the controller); steps given
+    // to the simulator straight, as here, do not. UAV 0 is steered into the hut's zone: the
+    // ground station hears its FENCE_STATUS count the breach (one entry, boundary, breached
+    // now) and its SYS_STATUS call the geofence unhealthy; UAV 1, outside, stays healthy.
+    use terrasweep_core::planner::PlannerKind;
+    use terrasweep_core::sim::Env;
+    use terrasweep_mavlink::fleet::{FleetLink, FleetTracker};
+    let mut s = Scenario::default();
+    s.terrain.source = "dem:terrain/fuji_utm54n_30m.tif".into();
+    s.area.file = "scenarios/areas/fuji-slope.geojson".into();
+    s.area.no_fly = vec!["scenarios/areas/fuji-hut.kml".into()];
+    s.fleet.uavs = 2;
+    let georef = Mission::new(s.clone(), repo())
+        .unwrap()
+        .terrain
+        .georef
+        .clone()
+        .unwrap();
+    // The hut: 138.652-138.657 E, 35.340-35.344 N.
+    let west_edge = georef.local_from_lonlat(Point2::new(138.652, 35.342));
+    let centre = georef.local_from_lonlat(Point2::new(138.6545, 35.342));
+    s.fleet.starts = vec![
+        vec![west_edge.x - 150.0, west_edge.y],
+        vec![west_edge.x - 400.0, west_edge.y - 400.0],
+    ];
+    let mission = std::sync::Arc::new(Mission::new(s, repo()).unwrap());
+    let mut env = Env::new(mission.clone());
+    let pilot = PlannerKind::Hold.pilot(0);
+    let mut tracker = FleetTracker::new(&env, &georef);
+    let port = free_port();
+    let gcs_args = [
+        script("gcs.py").to_str().unwrap().to_string(),
+        "--url".into(),
+        format!("udpin:127.0.0.1:{port}"),
+        "--systems".into(),
+        "2".into(),
+        "--seconds".into(),
+        "4".into(),
+    ];
+    let gcs_args: Vec<&str> = gcs_args.iter().map(String::as_str).collect();
+    let gcs = spawn_python_piped(&gcs_args);
+    let address = format!("udpout:127.0.0.1:{port}").parse().unwrap();
+    let link = FleetLink::start(&address, 1, 2).unwrap();
+    let (mut entered_at, started) = (None, Instant::now());
+    while started.elapsed() < Duration::from_secs(9) {
+        let p = env.uavs()[0].position_m.xy();
+        let inside = mission.area.in_no_fly_zone(p);
+        if inside && entered_at.is_none() {
+            entered_at = Some(env.step_index());
+        }
+        let to = centre - p;
+        let ahead = if inside {
+            Point2::origin().coords
+        } else {
+            to / to.norm()
+        };
+        let actions = [[ahead.x, ahead.y, 0.0], [0.0; 3]];
+        env.step(&actions).unwrap();
+        link.publish(tracker.frame(&env, pilot.as_ref()));
+        std::thread::sleep(Duration::from_millis(40));
+    }
+    assert!(entered_at.is_some(), "UAV 0 never reached the zone");
+    let heard = python_json(gcs, &gcs_args, Duration::from_secs(60));
+    let (inside, outside) = (&heard["1"], &heard["2"]);
+    assert_eq!(
+        (
+            &inside["fence_status"]["breach_count"],
+            &inside["fence_status"]["breach_status"],
+            &inside["fence_status"]["breach_type"]
+        ),
+        (
+            &serde_json::json!(1),
+            &serde_json::json!(1),
+            &serde_json::json!(3)
+        ),
+        "one breach, breached now, of the boundary: {inside}"
+    );
+    assert_eq!(
+        inside["geofence"],
+        serde_json::json!([true, true, false]),
+        "{inside}"
+    );
+    assert_eq!(outside["most_breaches"], 0, "{outside}");
+    assert_eq!(
+        outside["geofence"],
+        serde_json::json!([true, true, true]),
+        "{outside}"
+    );
 }

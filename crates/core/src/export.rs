@@ -7,7 +7,7 @@
 
 use crate::formats::kml::{self, KmlTrack};
 use crate::formats::qgc_plan::{
-    self, MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_TAKEOFF, Plan, PlanItem,
+    self, MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_TAKEOFF, Plan, PlanItem, ProtocolItem,
 };
 use crate::formats::{self, FormatError, LonLatPolygon, PolygonRole};
 use crate::geometry::{Point3, distance};
@@ -312,13 +312,44 @@ fn qgc_plan(waypoints: &[(TrackPoint, GeoPoint)], outline: &MissionOutline) -> S
             ..PlanItem::waypoint(home[0], home[1], home[2])
         });
     }
-    qgc_plan::write(&Plan {
+    qgc_plan::write(&plan_of(items, home, outline, rally))
+}
+
+/// A plan's contents: its items and home, the outline as its geofence (the area the
+/// inclusion, the zones the exclusions), its rally points.
+fn plan_of(
+    items: Vec<PlanItem>,
+    home: [f64; 3],
+    outline: &MissionOutline,
+    rally: Vec<[f64; 3]>,
+) -> Plan {
+    Plan {
         items,
         home,
         inclusion: outline.area.clone(),
         exclusion: outline.no_fly.clone(),
         rally,
-    })
+    }
+}
+
+/// A UAV's geofence and rally points as the mission protocol carries them, item for item what
+/// `upload` sends of the plan this module writes for it: the outline's area as inclusion
+/// polygons (their holes and the zones as exclusion polygons, a `.plan`'s circles among them
+/// as the polygons they were read as), and its pad (longitude, latitude, the ground's altitude
+/// above the datum), where it takes off from one, as the rally point. What a simulated
+/// vehicle serves (`mavlink::fleet`).
+pub fn protocol_fence_and_rally(
+    outline: &MissionOutline,
+    pad: Option<[f64; 3]>,
+) -> Result<(Vec<ProtocolItem>, Vec<ProtocolItem>), String> {
+    let plan = plan_of(
+        Vec::new(),
+        pad.unwrap_or_default(),
+        outline,
+        pad.into_iter().collect(),
+    );
+    let lists = qgc_plan::read_protocol_plan(&qgc_plan::write(&plan))?;
+    Ok((lists.fence, lists.rally))
 }
 
 #[cfg(test)]
@@ -338,6 +369,41 @@ mod tests {
         assert_eq!(simplify(&bumpy, 1.0), vec![0, 4, 5, 6, 10, 20]);
         assert_eq!(simplify(&bumpy, 3.0), vec![0, 10, 20]);
         assert_eq!(simplify(&pts[..1], 1.0), vec![0]);
+    }
+
+    #[test]
+    fn the_protocols_fence_and_rally_are_the_written_plans() {
+        // Rule: what a vehicle serves as its geofence and rally points is, item for item, what
+        // `upload` reads from the plan export writes with the same outline and pad.
+        use geo::polygon;
+        let mut area = polygon![(x: 138.60, y: 35.30), (x: 138.62, y: 35.30),
+            (x: 138.62, y: 35.32), (x: 138.60, y: 35.32)];
+        area.interiors_push(
+            polygon![(x: 138.605, y: 35.305), (x: 138.606, y: 35.305), (x: 138.606, y: 35.306)]
+                .exterior()
+                .clone(),
+        );
+        let zone = polygon![(x: 138.61, y: 35.31), (x: 138.612, y: 35.31), (x: 138.611, y: 35.312)];
+        let outline = MissionOutline {
+            area: vec![area],
+            no_fly: vec![zone],
+        };
+        let pad = [138.601, 35.301, 912.5];
+        let (fence, rally) = protocol_fence_and_rally(&outline, Some(pad)).unwrap();
+        let written = qgc_plan::write(&plan_of(Vec::new(), pad, &outline, vec![pad]));
+        let read = qgc_plan::read_protocol_plan(&written).unwrap();
+        assert_eq!((&fence, &rally), (&read.fence, &read.rally));
+        // The area's 4 vertices as an inclusion, the hole's 3 and the zone's 3 as exclusions.
+        let commands: Vec<u32> = fence.iter().map(|i| i.command).collect();
+        assert_eq!(commands, [[5001; 4].as_slice(), &[5002; 6]].concat());
+        assert_eq!(
+            fence[4].params[0], 3.0,
+            "each vertex carries its polygon's count"
+        );
+        assert_eq!(rally.len(), 1);
+        assert_eq!(rally[0].params[4..], [35.301, 138.601, 912.5]);
+        let (none, no_rally) = protocol_fence_and_rally(&MissionOutline::default(), None).unwrap();
+        assert!(none.is_empty() && no_rally.is_empty());
     }
 
     #[test]

@@ -1,8 +1,11 @@
 //! The simulated fleet as MAVLink vehicles: each UAV is system `sysid_base + i`, component 1,
 //! and sends what a ground station needs to show it (HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
-//! EXTENDED_SYS_STATE and MISSION_CURRENT at 1 Hz; GLOBAL_POSITION_INT and ATTITUDE at 5 Hz,
-//! wall time, whatever the simulator's pace), and answers the mission protocol's download, so
-//! the ground station shows the plan it flies.
+//! EXTENDED_SYS_STATE and MISSION_CURRENT at 1 Hz, and FENCE_STATUS where the mission has an
+//! area or a zone; GLOBAL_POSITION_INT and ATTITUDE at 5 Hz, wall time, whatever the
+//! simulator's pace), and answers the mission protocol's downloads, so the ground station
+//! shows the plan it flies, the geofence it keeps (the area and the zones, as `export` writes
+//! them) and the pad it returns to (its rally point). A parameter FTP request gets a NAK (it
+//! has no files), so a ground station falls back to the parameter protocol at once.
 //!
 //! The simulator hands a [`FleetFrame`] to [`FleetLink::publish`] whenever it likes; one thread
 //! owns the link, sends the latest frame on its own clock and answers requests, so a ground
@@ -17,6 +20,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use terrasweep_core::export::{MissionOutline, protocol_fence_and_rally};
+use terrasweep_core::formats::qgc_plan::ProtocolItem;
 use terrasweep_core::geometry::{Point2, Point3, distance};
 use terrasweep_core::planner::Pilot;
 use terrasweep_core::sim::Env;
@@ -61,6 +66,22 @@ pub struct VehicleState {
     /// The item it flies to now.
     pub mission_current: u16,
     pub mission_done: bool,
+    /// Its geofence (the area as inclusion polygons, the zones as exclusions) and its rally
+    /// points (its pad), as the mission protocol carries them: what `export` writes.
+    pub fence: Arc<Vec<WireItem>>,
+    pub rally: Arc<Vec<WireItem>>,
+    /// Where the mission has an area or a zone: whether it is inside a zone now, and how
+    /// often it has entered one.
+    pub geofence: Option<FenceState>,
+}
+
+/// A vehicle against the zones it keeps out of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FenceState {
+    /// Inside a no-fly zone now (a breach the ground station is told of).
+    pub inside_zone: bool,
+    /// Entries into a zone so far this flight.
+    pub breaches: u16,
 }
 
 /// The fleet at one moment.
@@ -81,6 +102,10 @@ pub struct FleetTracker {
     /// Per UAV: (points flown, points planned) the cached mission was made from.
     made_from: Vec<(usize, usize)>,
     missions: Vec<Arc<Vec<WireItem>>>,
+    fence: Arc<Vec<WireItem>>,
+    rallies: Vec<Arc<Vec<WireItem>>>,
+    /// Per UAV, where the mission has an area or a zone.
+    fence_states: Option<Vec<FenceState>>,
 }
 
 impl FleetTracker {
@@ -88,7 +113,7 @@ impl FleetTracker {
     pub fn new(env: &Env, georef: &Georef) -> FleetTracker {
         let n = env.uav_count();
         let terrain = env.terrain();
-        let home_ground_m = (0..n)
+        let home_ground_m: Vec<f64> = (0..n)
             .map(|i| {
                 let p = env.uavs()[i].position_m;
                 let pad = env.mission().pads_m.get(i).copied();
@@ -96,14 +121,44 @@ impl FleetTracker {
                 terrain.elevation_m(at.x, at.y)
             })
             .collect();
+        let base_elevation_m = terrain.base_elevation_m;
+        let area = &env.mission().area;
+        let outline = MissionOutline {
+            area: area.area_lonlat(),
+            no_fly: area.no_fly_lonlat(),
+        };
+        let geofenced = !outline.area.is_empty() || !outline.no_fly.is_empty();
+        let wire = |items: Vec<ProtocolItem>| -> Arc<Vec<WireItem>> {
+            Arc::new(
+                items
+                    .iter()
+                    .filter_map(|i| WireItem::of_plan(i).ok())
+                    .collect(),
+            )
+        };
+        let (fence, _) = protocol_fence_and_rally(&outline, None).unwrap_or_default();
+        let rallies = (0..n)
+            .map(|i| {
+                let pad = env.mission().pads_m.get(i).map(|&p| {
+                    let ll = georef.lonlat_from_local(p);
+                    [ll.x, ll.y, home_ground_m[i] + base_elevation_m]
+                });
+                let (_, rally) =
+                    protocol_fence_and_rally(&MissionOutline::default(), pad).unwrap_or_default();
+                wire(rally)
+            })
+            .collect();
         FleetTracker {
             georef: georef.clone(),
             spacing_m: env.scenario().detection.plot_size_m,
-            base_elevation_m: terrain.base_elevation_m,
+            base_elevation_m,
             home_ground_m,
             flown: vec![Vec::new(); n],
             made_from: vec![(usize::MAX, usize::MAX); n],
             missions: (0..n).map(|_| Arc::new(Vec::new())).collect(),
+            fence: wire(fence),
+            rallies,
+            fence_states: geofenced.then(|| vec![FenceState::default(); n]),
         }
     }
 
@@ -115,6 +170,16 @@ impl FleetTracker {
     /// Records where each UAV is, where it has come a DP side from the last point recorded:
     /// call it after every step, so the plan shown does not depend on how often it is shown.
     pub fn observe(&mut self, env: &Env) {
+        if let Some(states) = self.fence_states.as_mut() {
+            let area = &env.mission().area;
+            for (state, u) in states.iter_mut().zip(env.uavs()) {
+                let inside = u.active && area.in_no_fly_zone(u.position_m.xy());
+                if inside && !state.inside_zone {
+                    state.breaches = state.breaches.saturating_add(1);
+                }
+                state.inside_zone = inside;
+            }
+        }
         for (flown, u) in self.flown.iter_mut().zip(env.uavs()) {
             let p = u.position_m;
             if flown
@@ -170,6 +235,9 @@ impl FleetTracker {
                 mission: self.missions[i].clone(),
                 mission_current: current as u16,
                 mission_done: env.is_done(),
+                fence: self.fence.clone(),
+                rally: self.rallies.get(i).cloned().unwrap_or_default(),
+                geofence: self.fence_states.as_ref().and_then(|s| s.get(i).copied()),
             });
         }
         FleetFrame { vehicles }
@@ -240,6 +308,7 @@ impl FleetLink {
             counters: counters.clone(),
             downloads: HashMap::new(),
             sequence: vec![0; uavs],
+            breaches_seen: vec![(0, 0); uavs],
             boot: Instant::now(),
         };
         let stop_flag = stop.clone();
@@ -311,6 +380,8 @@ struct Server {
     /// list as it was when the requester asked, so a plan that grows meanwhile stays whole.
     downloads: HashMap<(usize, u8, u8, ListKind), Arc<Vec<WireItem>>>,
     sequence: Vec<u8>,
+    /// Per vehicle: the breach count last reported and when it rose to it (ms since boot).
+    breaches_seen: Vec<(u16, u32)>,
     boot: Instant,
 }
 
@@ -354,6 +425,10 @@ impl Server {
                     for m in status_messages(v) {
                         self.send(i, &m);
                     }
+                    if let Some(fence) = v.geofence {
+                        let status = self.fence_status(i, fence);
+                        self.send(i, &status);
+                    }
                 }
             }
         }
@@ -361,6 +436,31 @@ impl Server {
 
     fn time_boot_ms(&self) -> u32 {
         self.boot.elapsed().as_millis() as u32
+    }
+
+    /// FENCE_STATUS of vehicle `i`: its breaches, the last one's time (when this link first
+    /// heard of it).
+    fn fence_status(&mut self, i: usize, fence: FenceState) -> MavMessage {
+        if i >= self.breaches_seen.len() {
+            self.breaches_seen.resize(i + 1, (0, 0));
+        }
+        let now = self.time_boot_ms();
+        let seen = &mut self.breaches_seen[i];
+        if fence.breaches != seen.0 {
+            *seen = (fence.breaches, now);
+        }
+        MavMessage::FENCE_STATUS(FENCE_STATUS_DATA {
+            breach_time: seen.1,
+            breach_count: fence.breaches,
+            breach_status: u8::from(fence.inside_zone),
+            breach_type: if fence.breaches > 0 {
+                FenceBreach::FENCE_BREACH_BOUNDARY
+            } else {
+                FenceBreach::FENCE_BREACH_NONE
+            },
+            // Nothing stops a UAV that is inside (the fence stops the step into a zone).
+            breach_mitigation: FenceMitigate::FENCE_MITIGATE_NONE,
+        })
     }
 
     fn send(&mut self, vehicle: usize, message: &MavMessage) {
@@ -398,19 +498,19 @@ impl Server {
         (i < vehicles && for_us).then_some(i)
     }
 
-    /// A vehicle's list as it is now: the mission it flies; its geofence and rally points are
-    /// empty.
+    /// A vehicle's list as it is now: the mission it flies, its geofence, its rally points.
     fn list_of(&self, vehicle: usize, kind: ListKind) -> Arc<Vec<WireItem>> {
-        if kind != ListKind::Mission {
-            return Arc::default();
-        }
         self.latest
             .lock()
             .ok()
             .and_then(|l| {
                 l.as_ref()
                     .and_then(|f| f.vehicles.get(vehicle))
-                    .map(|v| v.mission.clone())
+                    .map(|v| match kind {
+                        ListKind::Mission => v.mission.clone(),
+                        ListKind::Fence => v.fence.clone(),
+                        ListKind::Rally => v.rally.clone(),
+                    })
             })
             .unwrap_or_default()
     }
@@ -445,6 +545,8 @@ impl Server {
                         .fetch_add(1, Ordering::Relaxed);
                 }
             }
+            // A simulated vehicle has no files: a parameter FTP request is refused at once.
+            MavMessage::FILE_TRANSFER_PROTOCOL(m) => self.send(i, &ftp_nak(m, from)),
             // An upload to a simulated vehicle: refused, it flies terrasweep's pilot.
             MavMessage::MISSION_COUNT(m) => self.send(
                 i,
@@ -557,8 +659,16 @@ fn status_messages(v: &VehicleState) -> [MavMessage; 5] {
         base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
     let percent = (v.battery_fraction * 100.0).round() as i8;
-    let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
+    let mut sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_BATTERY;
+    let mut healthy = sensors;
+    // The geofence, where the mission has one: healthy unless the vehicle is inside a zone.
+    if let Some(fence) = v.geofence {
+        sensors |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+        if !fence.inside_zone {
+            healthy |= MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+        }
+    }
     let landed_state = match v.flight {
         Flight::OnGround => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
         Flight::TakingOff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
@@ -585,7 +695,7 @@ fn status_messages(v: &VehicleState) -> [MavMessage; 5] {
         MavMessage::SYS_STATUS(SYS_STATUS_DATA {
             onboard_control_sensors_present: sensors,
             onboard_control_sensors_enabled: sensors,
-            onboard_control_sensors_health: sensors,
+            onboard_control_sensors_health: healthy,
             voltage_battery: voltages[0],
             current_battery: -1,
             battery_remaining: percent,
@@ -618,6 +728,44 @@ fn status_messages(v: &VehicleState) -> [MavMessage; 5] {
             ..Default::default()
         }),
     ]
+}
+
+/// MAVLink FTP's opcodes and payload layout (the FILE_TRANSFER_PROTOCOL message's payload):
+/// sequence number (2 bytes), session, opcode, size, the request's opcode, burst complete,
+/// padding, offset (4 bytes), then data.
+const FTP_NAK: u8 = 129;
+const FTP_SIZE: usize = 4;
+const FTP_REQUEST_OPCODE: usize = 5;
+const FTP_DATA: usize = 12;
+
+/// The NAK a simulated vehicle (which has no files) answers every FTP request with: not found
+/// for what reads or lists a path, protected for what writes one, no such session otherwise.
+fn ftp_nak(request: &FILE_TRANSFER_PROTOCOL_DATA, to: (u8, u8)) -> MavMessage {
+    let asked = request.payload;
+    let seq = u16::from_le_bytes([asked[0], asked[1]]).wrapping_add(1);
+    let opcode = asked[3];
+    let error = match opcode {
+        // ListDirectory, OpenFileRO, RemoveFile, RemoveDirectory, Rename, CalcFileCRC32.
+        3 | 4 | 8 | 10 | 13 | 14 => MavFtpErr::MAV_FTP_ERR_FILENOTFOUND,
+        // CreateFile, WriteFile, CreateDirectory, OpenFileWO, TruncateFile.
+        6 | 7 | 9 | 11 | 12 => MavFtpErr::MAV_FTP_ERR_FILEPROTECTED,
+        // TerminateSession, ResetSessions, ReadFile, BurstReadFile: no session is open.
+        1 | 2 | 5 | 15 => MavFtpErr::MAV_FTP_ERR_INVALIDSESSION,
+        _ => MavFtpErr::MAV_FTP_ERR_UNKNOWNCOMMAND,
+    };
+    let mut payload = [0u8; 251];
+    payload[..2].copy_from_slice(&seq.to_le_bytes());
+    payload[2] = asked[2];
+    payload[3] = FTP_NAK;
+    payload[FTP_SIZE] = 1;
+    payload[FTP_REQUEST_OPCODE] = opcode;
+    payload[FTP_DATA] = error as u8;
+    MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: to.0,
+        target_component: to.1,
+        payload,
+    })
 }
 
 /// The one parameter a simulated vehicle has.
@@ -657,6 +805,9 @@ mod tests {
             mission: Arc::new(vec![WireItem::waypoint(35.36, 138.73, 2500.0)]),
             mission_current: 0,
             mission_done: false,
+            fence: Arc::default(),
+            rally: Arc::default(),
+            geofence: None,
         }
     }
 
@@ -708,6 +859,62 @@ mod tests {
     }
 
     #[test]
+    fn a_geofenced_vehicle_reports_its_fence_healthy_until_it_is_inside_a_zone() {
+        // Rule: SYS_STATUS says the geofence is present and enabled where the mission has an
+        // area or a zone, healthy unless the vehicle is inside a zone; and nothing of it
+        // where the mission has neither.
+        let geofence = MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
+        let sys = |v: &VehicleState| match status_messages(v) {
+            [_, MavMessage::SYS_STATUS(s), ..] => s,
+            _ => panic!("no SYS_STATUS"),
+        };
+        let plain = sys(&state(Flight::InAir));
+        assert!(!plain.onboard_control_sensors_present.contains(geofence));
+        let mut fenced = state(Flight::InAir);
+        fenced.geofence = Some(FenceState::default());
+        let outside = sys(&fenced);
+        for bits in [
+            outside.onboard_control_sensors_present,
+            outside.onboard_control_sensors_enabled,
+            outside.onboard_control_sensors_health,
+        ] {
+            assert!(bits.contains(geofence), "{bits:?}");
+        }
+        fenced.geofence = Some(FenceState {
+            inside_zone: true,
+            breaches: 1,
+        });
+        let inside = sys(&fenced);
+        assert!(inside.onboard_control_sensors_enabled.contains(geofence));
+        assert!(!inside.onboard_control_sensors_health.contains(geofence));
+    }
+
+    #[test]
+    fn an_ftp_request_gets_a_nak_naming_the_request() {
+        let mut request = FILE_TRANSFER_PROTOCOL_DATA {
+            target_network: 0,
+            target_system: 1,
+            target_component: 1,
+            payload: [0; 251],
+        };
+        request.payload[..2].copy_from_slice(&41u16.to_le_bytes());
+        request.payload[2] = 3;
+        request.payload[3] = 4; // OpenFileRO "@PARAM/param.pck", as QGroundControl asks first
+        let MavMessage::FILE_TRANSFER_PROTOCOL(nak) = ftp_nak(&request, (255, 190)) else {
+            panic!()
+        };
+        let p = nak.payload;
+        assert_eq!((nak.target_system, nak.target_component), (255, 190));
+        assert_eq!(
+            u16::from_le_bytes([p[0], p[1]]),
+            42,
+            "the next sequence number"
+        );
+        assert_eq!((p[2], p[3], p[4], p[5]), (3, FTP_NAK, 1, 4));
+        assert_eq!(p[12], MavFtpErr::MAV_FTP_ERR_FILENOTFOUND as u8);
+    }
+
+    #[test]
     fn a_ground_station_downloads_exactly_the_mission_published_and_cannot_upload_one() {
         use crate::upload::{UploadSettings, download_list};
         let port = std::net::UdpSocket::bind("127.0.0.1:0")
@@ -723,6 +930,12 @@ mod tests {
             .collect();
         let mut vehicles = vec![state(Flight::InAir), state(Flight::InAir)];
         vehicles[1].mission = Arc::new(mission.clone());
+        let fence: Vec<WireItem> = (0..4)
+            .map(|k| WireItem::waypoint(35.3 + 1e-3 * f64::from(k % 2), 138.7, 0.0))
+            .collect();
+        let rally = vec![WireItem::waypoint(35.301, 138.701, 850.0)];
+        vehicles[0].fence = Arc::new(fence.clone());
+        vehicles[0].rally = Arc::new(rally.clone());
         fleet.publish(FleetFrame { vehicles });
         let settings = UploadSettings {
             answer_timeout: Duration::from_millis(500),
@@ -733,8 +946,17 @@ mod tests {
             got, mission,
             "system 8 is the second vehicle: its mission, item for item"
         );
-        let fence = download_list(&gcs_link, 8, ListKind::Fence, settings).unwrap();
-        assert!(fence.is_empty());
+        let none = download_list(&gcs_link, 8, ListKind::Fence, settings).unwrap();
+        assert!(none.is_empty(), "the second vehicle keeps no fence");
+        assert_eq!(
+            download_list(&gcs_link, 7, ListKind::Fence, settings).unwrap(),
+            fence,
+            "the first vehicle's geofence"
+        );
+        assert_eq!(
+            download_list(&gcs_link, 7, ListKind::Rally, settings).unwrap(),
+            rally
+        );
         // An upload to a simulated vehicle is refused: it flies terrasweep's pilot.
         let refused = crate::upload::upload_plan(
             &gcs_link,
