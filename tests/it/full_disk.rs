@@ -407,9 +407,11 @@ fn a_recording_into_a_full_disk_or_a_read_only_folder_stops_with_one_error() {
 
     for (mount, why) in [(&full, &FULL_DISK[..]), (&ro, &READ_ONLY[..])] {
         let earlier = mount.0.join("earlier");
+        // The recording's files (the folder's lock file holds whoever holds it last).
         let before: Vec<(String, Vec<u8>)> = std::fs::read_dir(&earlier)
             .unwrap()
             .flatten()
+            .filter(|e| e.file_name() != terrasweep_core::lock::LOCK_FILE)
             .map(|e| {
                 let bytes = std::fs::read(e.path()).unwrap();
                 (e.file_name().to_string_lossy().into_owned(), bytes)

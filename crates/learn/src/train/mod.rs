@@ -878,12 +878,13 @@ pub(crate) mod tests {
         assert_eq!(round, Round::Abandoned);
         assert_eq!(t.episode(), 1);
         t.checkpoint().unwrap();
+        // One writer per folder: the trainer lets go of it before the probe takes it.
+        drop(t);
         let next_seed = {
             let mut probe =
                 Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
             probe.run_episode().unwrap()[0].seed
         };
-        drop(t);
         let resumed =
             Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
         assert_eq!(resumed.reward_section().pr, wanted_pr);
@@ -951,6 +952,18 @@ pub(crate) mod tests {
         train(&out.0, 2, false);
         let e = err(options(&out.0, Algorithm::FaEimarl, 3, false));
         assert!(e.contains("--resume"), "{e}");
+        // One writer per folder: while a trainer holds it, a second is refused, resuming or
+        // not, naming the holder.
+        let holder =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
+        for resume in [true, false] {
+            let e = err(options(&out.0, Algorithm::FaEimarl, 3, resume));
+            assert!(
+                e.contains("is in use") && e.contains(&format!("process {}", std::process::id())),
+                "{e}"
+            );
+        }
+        drop(holder);
         let e = err(options(&out.0, Algorithm::Eimarl, 3, true));
         assert!(e.contains("algorithm"), "{e}");
         std::fs::write(out.0.join(CHECKPOINT), b"garbage").unwrap();
