@@ -25,13 +25,13 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::Device;
+use terrasweep_core::lock::FolderLock;
 use terrasweep_core::scenario::{RewardSection, Scenario};
 use terrasweep_core::sim::batch::FinishedEpisode;
 
-/// Where a training started from the app writes its run, unless told otherwise.
-pub const TRAINING_DIR: &str = "runs/training";
-
+mod folder;
 mod resume;
+pub use folder::{TRAINING_DIR, latest_run, new_run, run_folder};
 pub use resume::CHECKPOINT;
 
 /// What a training run is.
@@ -76,6 +76,8 @@ pub struct Trainer {
     /// The episode the last checkpoint holds: the one resumed from, then each one written
     /// (the app's Training panel shows it).
     last_checkpoint: Option<u64>,
+    /// `out` held for this trainer alone.
+    _lock: FolderLock,
 }
 
 /// A map learner needs the discrete choices and the `map` observation; the others need
@@ -114,11 +116,21 @@ impl Trainer {
     pub fn new(options: TrainOptions, progress: &mut dyn FnMut(&str)) -> anyhow::Result<Trainer> {
         let out = &options.out;
         let checkpoint_path = out.join(CHECKPOINT);
-        if options.resume && !checkpoint_path.is_file() {
-            bail!(
+        let no_checkpoint = || {
+            anyhow::anyhow!(
                 "--resume: {} holds no checkpoint to resume from",
                 out.display()
-            );
+            )
+        };
+        // A folder that is not there is not made only to be refused.
+        if options.resume && !out.is_dir() {
+            return Err(no_checkpoint());
+        }
+        // One writer per folder: taken before anything in it is read or written, held as long
+        // as the trainer lives.
+        let lock = FolderLock::acquire(out)?;
+        if options.resume && !checkpoint_path.is_file() {
+            return Err(no_checkpoint());
         }
         if !options.resume && checkpoint_path.exists() {
             bail!(
@@ -127,7 +139,6 @@ impl Trainer {
                 out.display()
             );
         }
-        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
         // A run killed while it wrote a checkpoint left its half under a temporary name (never
         // under the final one): it is of no use, and a checkpoint's can be hundreds of MB.
         for sub in [out.to_path_buf(), out.join("fen"), out.join("dqpn")] {
@@ -214,6 +225,7 @@ impl Trainer {
             obs_len,
             options,
             last_checkpoint: None,
+            _lock: lock,
         };
         if trainer.options.resume {
             trainer.restore(&checkpoint_path)?;
@@ -953,12 +965,13 @@ pub(crate) mod tests {
         assert_eq!(round, Round::Abandoned);
         assert_eq!(t.episode(), 1);
         t.checkpoint().unwrap();
+        // One writer per folder: the trainer lets go of it before the probe takes it.
+        drop(t);
         let next_seed = {
             let mut probe =
                 Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
             probe.run_episode().unwrap()[0].seed
         };
-        drop(t);
         let resumed =
             Trainer::new(options(&out.0, Algorithm::FaEimarl, 6, true), &mut |_| {}).unwrap();
         assert_eq!(resumed.reward_section().pr, wanted_pr);
@@ -1026,6 +1039,18 @@ pub(crate) mod tests {
         train(&out.0, 2, false);
         let e = err(options(&out.0, Algorithm::FaEimarl, 3, false));
         assert!(e.contains("--resume"), "{e}");
+        // One writer per folder: while a trainer holds it, a second is refused, resuming or
+        // not, naming the holder.
+        let holder =
+            Trainer::new(options(&out.0, Algorithm::FaEimarl, 3, true), &mut |_| {}).unwrap();
+        for resume in [true, false] {
+            let e = err(options(&out.0, Algorithm::FaEimarl, 3, resume));
+            assert!(
+                e.contains("is in use") && e.contains(&format!("process {}", std::process::id())),
+                "{e}"
+            );
+        }
+        drop(holder);
         let e = err(options(&out.0, Algorithm::Eimarl, 3, true));
         assert!(e.contains("algorithm"), "{e}");
         std::fs::write(out.0.join(CHECKPOINT), b"garbage").unwrap();
