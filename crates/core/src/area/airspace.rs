@@ -112,13 +112,20 @@ impl Convex {
 
     /// How far the segment `a`-`b` runs through the interior, metres (Cyrus-Beck clipping).
     pub fn crossing_m(&self, a: Point2, b: Point2) -> f64 {
+        self.clip(a, b)
+            .map_or(0.0, |(t0, t1)| (t1 - t0) * (b - a).norm())
+    }
+
+    /// The part of the segment `a`-`b` inside, as the interval of its parameter (0 at `a`,
+    /// 1 at `b`); None when it does not enter (Cyrus-Beck clipping).
+    pub fn clip(&self, a: Point2, b: Point2) -> Option<(f64, f64)> {
         if self.vertices.len() < 3
             || a.x.max(b.x) <= self.min.x
             || a.y.max(b.y) <= self.min.y
             || a.x.min(b.x) >= self.max.x
             || a.y.min(b.y) >= self.max.y
         {
-            return 0.0;
+            return None;
         }
         let d = b - a;
         let (mut t0, mut t1) = (0.0f64, 1.0f64);
@@ -131,7 +138,7 @@ impl Convex {
             let den = edge.perp(&d);
             if den == 0.0 {
                 if num <= 0.0 {
-                    return 0.0;
+                    return None;
                 }
                 continue;
             }
@@ -142,10 +149,10 @@ impl Convex {
                 t1 = t1.min(t);
             }
             if t0 >= t1 {
-                return 0.0;
+                return None;
             }
         }
-        (t1 - t0) * d.norm()
+        Some((t0, t1))
     }
 }
 

@@ -266,6 +266,11 @@ impl SurveyArea {
             .any(|(z, b)| b.contains(&q) && z.contains(&q))
     }
 
+    /// The area's polygons in local metres, holes included (empty: the whole task space).
+    pub fn area_polygons_m(&self) -> &geo::MultiPolygon<f64> {
+        &self.area_local
+    }
+
     /// The area's polygons in local metres (outer rings, then holes), for drawing.
     pub fn area_rings_m(&self) -> Vec<Vec<Point2>> {
         rings_of(&self.area_local.0)

@@ -1,6 +1,6 @@
 //! Line of sight against the terrain, by ray casts on rapier3d's (parry's) heightfield shape.
 
-use crate::geometry::{Point2, Point3, Vector2};
+use crate::geometry::{Point2, Point3, Vector2, Vector3};
 use crate::terrain::heightfield::Heightfield;
 use rapier3d::parry::math::Vector;
 use rapier3d::parry::query::{Ray, RayCast};
@@ -106,6 +106,24 @@ impl TerrainCollider {
             .cast_local_ray(&Ray::new(origin, dir), 1.0 - END_SLACK, true)
             .is_some()
     }
+
+    /// Where a ray from `origin` along `direction` first meets the terrain, within `max_m` of
+    /// the origin (local metres); None when it meets nothing there (it leaves the collider's
+    /// posts, or points away from the ground). Where a camera's image corners fall.
+    pub fn cast(&self, origin: Point3, direction: Vector3, max_m: f64) -> Option<Point3> {
+        let length = direction.norm();
+        if length == 0.0 || !length.is_finite() || max_m <= 0.0 {
+            return None;
+        }
+        let end = origin + direction * (max_m / length);
+        let from = self.off_post_lines(origin, end);
+        let start = self.parry_from_local(from);
+        let dir = self.parry_from_local(end) - start;
+        let toi = self
+            .shape
+            .cast_local_ray(&Ray::new(start, dir), 1.0, true)?;
+        Some(from + (end - from) * toi as f64)
+    }
 }
 
 #[cfg(test)]
@@ -142,6 +160,37 @@ mod tests {
             Point3::new(100.0, 500.0, 50.0),
             Point3::new(470.0, 500.0, 50.0)
         ));
+    }
+
+    #[test]
+    fn a_cast_ray_meets_a_sloped_plane_where_the_line_meets_it() {
+        // z = 0.5 x; a ray from (100, 200, 300) along (1, 0, -1) meets it where
+        // 300 - t = 0.5 (100 + t): t = 500 / 3. A ray pointing up meets nothing.
+        let hf = Heightfield::from_fn(
+            Point2::origin(),
+            Point2::new(1000.0, 1000.0),
+            20.0,
+            |x, _| 0.5 * x,
+        );
+        let c = TerrainCollider::new(&hf);
+        let origin = Point3::new(100.0, 200.0, 300.0);
+        let hit = c
+            .cast(origin, Vector3::new(1.0, 0.0, -1.0), 1000.0)
+            .unwrap();
+        let t = 500.0 / 3.0;
+        assert!(
+            (hit - Point3::new(100.0 + t, 200.0, 300.0 - t)).norm() < 0.05,
+            "{hit}"
+        );
+        assert!(
+            c.cast(origin, Vector3::new(0.0, 0.0, 1.0), 1000.0)
+                .is_none()
+        );
+        // Too short to reach the ground.
+        assert!(
+            c.cast(origin, Vector3::new(1.0, 0.0, -1.0), 100.0)
+                .is_none()
+        );
     }
 
     #[test]
