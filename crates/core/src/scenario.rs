@@ -39,6 +39,11 @@ pub struct Scenario {
     pub observation: ObservationSection,
     pub control: ControlSection,
     pub area: AreaSection,
+    /// The camera a mapping survey flies (`terrasweep survey`; beyond the paper). None: the
+    /// survey names one on the command line.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraSection>,
+    pub survey: SurveySection,
 }
 
 /// `section! { "key" (scenario, this) struct Name { field: Type = default, in range; ... } }`:
@@ -514,6 +519,100 @@ impl RewardSection {
     }
 }
 
+/// A mapping camera's published figures: a scenario's `[camera]` section and a camera file
+/// (`terrasweep survey --camera FILE`) take the same keys. Every key but `min_interval_s`,
+/// `gimbal_pitch_deg` and `name` is required: a camera without its focal length is not a
+/// camera (`survey::camera::Camera` is what plans with it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// What the camera is called in reports (a file's name without it).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub name: String,
+    pub sensor_width_mm: f64,
+    pub sensor_height_mm: f64,
+    pub focal_length_mm: f64,
+    /// The image's width runs across the flight line, its height along it.
+    pub image_width_px: u32,
+    pub image_height_px: u32,
+    /// The gimbal's pitch: -90 looks straight down (nadir), -60 is 30 degrees forward.
+    #[serde(default = "CameraSection::nadir_deg")]
+    pub gimbal_pitch_deg: f64,
+    /// The shortest time between two photos the camera can keep.
+    #[serde(default)]
+    pub min_interval_s: f64,
+}
+
+impl CameraSection {
+    fn nadir_deg() -> f64 {
+        -90.0
+    }
+
+    /// Every key within its range, and pixels square within 5 % (the across and along pixel
+    /// pitches are the sensor's sides over the image's): a camera whose are not has its
+    /// sensor or image sides swapped or mistyped. Messages name the key as `prefix.key`.
+    pub fn check(&self, prefix: &str) -> Result<(), ScenarioError> {
+        let key = |k: &str| format!("{prefix}.{k}");
+        check(&key("sensor_width_mm"), self.sensor_width_mm, 1.0..=100.0)?;
+        check(&key("sensor_height_mm"), self.sensor_height_mm, 1.0..=100.0)?;
+        check(&key("focal_length_mm"), self.focal_length_mm, 1.0..=1000.0)?;
+        check(
+            &key("image_width_px"),
+            self.image_width_px as f64,
+            100.0..=100_000.0,
+        )?;
+        check(
+            &key("image_height_px"),
+            self.image_height_px as f64,
+            100.0..=100_000.0,
+        )?;
+        check(
+            &key("gimbal_pitch_deg"),
+            self.gimbal_pitch_deg,
+            -90.0..=-30.0,
+        )?;
+        check(&key("min_interval_s"), self.min_interval_s, 0.0..=60.0)?;
+        let across_um = 1000.0 * self.sensor_width_mm / self.image_width_px as f64;
+        let along_um = 1000.0 * self.sensor_height_mm / self.image_height_px as f64;
+        if (across_um / along_um - 1.0).abs() > 0.05 {
+            return Err(ScenarioError::Invalid(format!(
+                "{prefix}: its pixels are {across_um:.2} um across and {along_um:.2} um along \
+                 (sensor_width_mm / image_width_px against sensor_height_mm / image_height_px): \
+                 not square within 5 %, so a sensor or image side is swapped or mistyped"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// How a survey's plans fire the camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraTrigger {
+    /// MAV_CMD_DO_SET_CAM_TRIGG_DIST at a line's first photo and 0 at its end (a DJI
+    /// wayline's `multipleDistance` photo action): few items.
+    Distance,
+    /// A waypoint with MAV_CMD_IMAGE_START_CAPTURE at every photo (`reachPoint` photos).
+    Photo,
+}
+
+section! {
+    /// A mapping survey's rules beside its targets (`terrasweep survey`; beyond the paper).
+    "survey" (scenario, this) pub struct SurveySection {
+        /// How far the height above the ground under the camera may be from the height the
+        /// GSD asks for, as a share of it.
+        pub height_tolerance: f64 = 0.1, in 0.01..=0.5;
+        /// The lines' bearing, degrees clockwise from north (0-180); none: the bearing that
+        /// flies the area soonest, turns and climbs counted.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub line_bearing_deg: Option<f64> = None;
+        /// Side of the cells the plan is verified on (and coverage.tif's pixels).
+        pub cell_size_m: f64 = 5.0, in 0.5..=50.0;
+        /// `distance` or `photo` (see `CameraTrigger`).
+        pub trigger: CameraTrigger = CameraTrigger::Distance;
+    }
+}
+
 impl Default for Scenario {
     fn default() -> Self {
         Scenario {
@@ -530,6 +629,8 @@ impl Default for Scenario {
             observation: ObservationSection::default(),
             control: ControlSection::default(),
             area: AreaSection::default(),
+            camera: None,
+            survey: SurveySection::default(),
         }
     }
 }
@@ -779,6 +880,13 @@ impl Scenario {
         }
         self.control.check_ranges(self)?;
         self.area.check_ranges(self)?;
+        if let Some(camera) = &self.camera {
+            camera.check("camera")?;
+        }
+        self.survey.check_ranges(self)?;
+        if let Some(bearing) = self.survey.line_bearing_deg {
+            check("survey.line_bearing_deg", bearing, 0.0..=180.0)?;
+        }
         Ok(())
     }
 }
@@ -886,6 +994,35 @@ mod tests {
             }
         }
         assert!(checked > 60, "{checked} out-of-range keys checked");
+    }
+
+    #[test]
+    fn a_camera_section_needs_its_figures_and_names_a_key_out_of_range() {
+        // The same keys as a camera file: all but min_interval_s, gimbal_pitch_deg and name
+        // required; each checked, and pixels square.
+        let good = "[camera]\nsensor_width_mm = 17.3\nsensor_height_mm = 13.0\n\
+                    focal_length_mm = 12.29\nimage_width_px = 5280\nimage_height_px = 3956\n";
+        let s = Scenario::parse(good).unwrap();
+        let c = s.camera.clone().unwrap();
+        assert_eq!((c.gimbal_pitch_deg, c.min_interval_s), (-90.0, 0.0));
+        assert_eq!(Scenario::parse(&s.to_toml().unwrap()).unwrap(), s);
+        let err = Scenario::parse(&good.replace("12.29", "0.5"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("camera.focal_length_mm"), "{err}");
+        let err = Scenario::parse(&good.replace("image_height_px = 3956\n", ""))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("image_height_px"), "{err}");
+        let err = Scenario::parse(&format!("{good}gimbal_pitch_deg = 10\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("camera.gimbal_pitch_deg"), "{err}");
+        let err = Scenario::parse("[survey]\nline_bearing_deg = 200")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("survey.line_bearing_deg"), "{err}");
+        assert!(Scenario::default().camera.is_none());
     }
 
     #[test]
