@@ -112,6 +112,48 @@ pub fn write_mission(
     s
 }
 
+/// A photo's footprint on the ground: its UAV and the image's corners (longitude, latitude,
+/// altitude of the ground there).
+pub struct KmlFootprint {
+    pub uav: usize,
+    pub corners: [[f64; 3]; 4],
+}
+
+/// A mapping survey as KML: the area and zones, each UAV's flight lines at absolute altitude
+/// (one line per flight), and every photo's footprint on the ground (a folder per UAV).
+pub fn write_survey(
+    area: &[LonLatPolygon],
+    no_fly: &[LonLatPolygon],
+    tracks: &[KmlTrack],
+    footprints: &[KmlFootprint],
+) -> String {
+    let mission = write_mission(area, no_fly, tracks);
+    let Some(end) = mission.rfind("</Document>") else {
+        return mission;
+    };
+    let mut s = mission[..end].to_string();
+    s.push_str("  <Style id=\"footprint\"><LineStyle><color>a0ffffff</color><width>1</width></LineStyle><PolyStyle><color>2000ffff</color></PolyStyle></Style>\n");
+    let mut uavs: Vec<usize> = footprints.iter().map(|f| f.uav).collect();
+    uavs.sort_unstable();
+    uavs.dedup();
+    for uav in uavs {
+        let _ = writeln!(s, "  <Folder>\n    <name>UAV {uav} footprints</name>");
+        for (k, f) in footprints.iter().filter(|f| f.uav == uav).enumerate() {
+            let _ = write!(
+                s,
+                "    <Placemark><name>photo {k}</name><styleUrl>#footprint</styleUrl><Polygon><altitudeMode>absolute</altitudeMode><outerBoundaryIs><LinearRing><coordinates>"
+            );
+            for c in f.corners.iter().chain(std::iter::once(&f.corners[0])) {
+                let _ = write!(s, "{:.8},{:.8},{:.2} ", c[0], c[1], c[2]);
+            }
+            s.push_str("</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark>\n");
+        }
+        s.push_str("  </Folder>\n");
+    }
+    s.push_str("</Document>\n</kml>\n");
+    s
+}
+
 fn polygon_placemark(s: &mut String, name: &str, style: &str, p: &LonLatPolygon) {
     let ring = |s: &mut String, tag: &str, ring: &geo::LineString<f64>| {
         let _ = write!(s, "      <{tag}><LinearRing><coordinates>");

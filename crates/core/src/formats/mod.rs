@@ -1,5 +1,6 @@
-//! The file formats operators bring polygons in and take plans out in: KML, GeoJSON and
-//! QGroundControl's `.plan`, each a module holding its reader and its writer. Everything here
+//! The file formats operators bring polygons in and take plans out in: KML, GeoJSON,
+//! QGroundControl's `.plan`, DJI's WPML `.kmz` and a survey's photos CSV, each a module
+//! holding its reader and its writer. Everything here
 //! is longitude and latitude (WGS84 degrees, x = longitude, y = latitude); the local frame is
 //! reached through `terrain::Georef` by the layers above.
 //!
@@ -8,7 +9,9 @@
 
 pub mod geojson;
 pub mod kml;
+pub mod photos_csv;
 pub mod qgc_plan;
+pub mod wpml;
 
 use std::path::{Path, PathBuf};
 

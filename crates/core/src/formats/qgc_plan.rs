@@ -11,6 +11,14 @@ use serde_json::{Value, json};
 pub const MAV_CMD_NAV_WAYPOINT: u32 = 16;
 pub const MAV_CMD_NAV_TAKEOFF: u32 = 22;
 pub const MAV_CMD_NAV_RETURN_TO_LAUNCH: u32 = 20;
+/// MAV_CMD_DO_CHANGE_SPEED (param 1: speed type, 1 ground speed; 2: metres a second; 3:
+/// throttle, -1 unchanged).
+pub const MAV_CMD_DO_CHANGE_SPEED: u32 = 178;
+/// MAV_CMD_DO_SET_CAM_TRIGG_DIST (param 1: distance between photos, metres, 0 stops; 2:
+/// shutter integration, 0 the default; 3: 1 takes one photo at once).
+pub const MAV_CMD_DO_SET_CAM_TRIGG_DIST: u32 = 206;
+/// MAV_CMD_IMAGE_START_CAPTURE (param 2: interval, 0; 3: photos, 1; 4: sequence number).
+pub const MAV_CMD_IMAGE_START_CAPTURE: u32 = 2000;
 /// MAV_FRAME_GLOBAL: altitude above mean sea level.
 const MAV_FRAME_GLOBAL: u32 = 0;
 /// MAV_FRAME_MISSION, for commands without a position.
@@ -24,13 +32,15 @@ const QGC_VEHICLE_QUADROTOR: u32 = 2;
 const CIRCLE_VERTICES: usize = 36;
 
 /// One mission item: a command at a place (latitude, longitude in degrees, altitude above the
-/// datum in metres), or a command without one (return to launch).
+/// datum in metres), or a command without one (return to launch, speed, camera).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanItem {
     pub command: u32,
     pub lat: f64,
     pub lon: f64,
     pub alt_amsl_m: f64,
+    /// Parameters 1 to 4 (NaN: unset, as QGroundControl writes a waypoint's yaw).
+    pub params: [f64; 4],
 }
 
 impl PlanItem {
@@ -40,7 +50,30 @@ impl PlanItem {
             lat,
             lon,
             alt_amsl_m,
+            params: [0.0, 0.0, 0.0, f64::NAN],
         }
+    }
+
+    /// A command without a place (frame MAV_FRAME_MISSION), its first four parameters.
+    pub fn command(command: u32, params: [f64; 4]) -> PlanItem {
+        PlanItem {
+            command,
+            lat: 0.0,
+            lon: 0.0,
+            alt_amsl_m: 0.0,
+            params,
+        }
+    }
+
+    /// Whether the command has a place (latitude, longitude, altitude).
+    pub fn is_placed(&self) -> bool {
+        !matches!(
+            self.command,
+            MAV_CMD_NAV_RETURN_TO_LAUNCH
+                | MAV_CMD_DO_CHANGE_SPEED
+                | MAV_CMD_DO_SET_CAM_TRIGG_DIST
+                | MAV_CMD_IMAGE_START_CAPTURE
+        )
     }
 }
 
@@ -72,7 +105,9 @@ pub fn write(plan: &Plan) -> String {
         .iter()
         .enumerate()
         .map(|(k, item)| {
-            let placed = item.command != MAV_CMD_NAV_RETURN_TO_LAUNCH;
+            let placed = item.is_placed();
+            let [p1, p2, p3, p4] = item.params;
+            let unset_is_zero = |v: f64| if v.is_nan() { 0.0 } else { v };
             json!({
                 "AMSLAltAboveTerrain": null,
                 "Altitude": if placed { item.alt_amsl_m } else { 0.0 },
@@ -82,9 +117,17 @@ pub fn write(plan: &Plan) -> String {
                 "doJumpId": k + 1,
                 "frame": if placed { MAV_FRAME_GLOBAL } else { MAV_FRAME_MISSION },
                 "params": if placed {
-                    json!([0, 0, 0, null, item.lat, item.lon, item.alt_amsl_m])
+                    json!([p1, p2, p3, p4, item.lat, item.lon, item.alt_amsl_m])
                 } else {
-                    json!([0, 0, 0, 0, 0, 0, 0])
+                    json!([
+                        unset_is_zero(p1),
+                        unset_is_zero(p2),
+                        unset_is_zero(p3),
+                        unset_is_zero(p4),
+                        0,
+                        0,
+                        0
+                    ])
                 },
                 "type": "SimpleItem",
             })
@@ -468,6 +511,36 @@ mod tests {
         assert_eq!(back.len(), 1);
         assert_eq!(back[0].exterior().0.len(), 5);
         assert_eq!(read_polygons(&text, PolygonRole::NoFly).unwrap().len(), 2);
+    }
+
+    #[test]
+    fn camera_and_speed_commands_are_written_without_a_place_and_read_back_with_their_params() {
+        let plan = Plan {
+            items: vec![
+                PlanItem::waypoint(138.71, 35.31, 1050.0),
+                PlanItem::command(MAV_CMD_DO_SET_CAM_TRIGG_DIST, [19.84, 0.0, 1.0, 0.0]),
+                PlanItem::command(MAV_CMD_DO_CHANGE_SPEED, [1.0, 6.5, -1.0, 0.0]),
+                PlanItem::waypoint(138.72, 35.31, 1060.0),
+                PlanItem::command(MAV_CMD_IMAGE_START_CAPTURE, [0.0, 0.0, 1.0, 0.0]),
+                PlanItem::command(MAV_CMD_DO_SET_CAM_TRIGG_DIST, [0.0, 0.0, 1.0, 0.0]),
+            ],
+            ..Plan::default()
+        };
+        let text = write(&plan);
+        let v: Value = serde_json::from_str(&text).unwrap();
+        let trigger = &v.pointer("/mission/items/1").unwrap();
+        assert_eq!(trigger["frame"], MAV_FRAME_MISSION);
+        assert_eq!(trigger["params"], json!([19.84, 0.0, 1.0, 0.0, 0, 0, 0]));
+        let p = read_protocol_plan(&text).unwrap();
+        let commands: Vec<u32> = p.mission.iter().map(|i| i.command).collect();
+        assert_eq!(commands, vec![16, 206, 178, 16, 2000, 206]);
+        assert_eq!(p.mission[1].params[..3], [19.84, 0.0, 1.0]);
+        assert_eq!(p.mission[2].params[1], 6.5);
+        assert_eq!(p.mission[5].params[0], 0.0);
+        assert!(
+            p.mission[0].params[3].is_nan(),
+            "a waypoint's yaw stays unset"
+        );
     }
 
     #[test]

@@ -53,6 +53,35 @@ const PRIME_MERIDIAN_GREENWICH: u16 = 8901;
 const LOCATION_DOUBLES: u16 = 34736;
 const LOCATION_ASCII: u16 = 34737;
 
+/// The GeoKey directory (tag 34735) of a CRS given by its EPSG code: a projected CRS's
+/// ProjectedCSTypeGeoKey or a geographic one's GeographicTypeGeoKey, pixels as areas.
+pub fn directory_for_epsg(code: u16, geographic: bool) -> Vec<u16> {
+    let (model, key) = if geographic {
+        (MODEL_TYPE_GEOGRAPHIC, GEOGRAPHIC_TYPE)
+    } else {
+        (MODEL_TYPE_PROJECTED, PROJECTED_CS_TYPE)
+    };
+    const RASTER_PIXEL_IS_AREA: u16 = 1;
+    vec![
+        1,
+        1,
+        0,
+        3, // version 1.1.0, three keys
+        MODEL_TYPE,
+        0,
+        1,
+        model,
+        RASTER_TYPE,
+        0,
+        1,
+        RASTER_PIXEL_IS_AREA,
+        key,
+        0,
+        1,
+        code,
+    ]
+}
+
 /// The keys of a GeoKey directory, with their values.
 #[derive(Debug, Default)]
 pub struct GeoKeys {

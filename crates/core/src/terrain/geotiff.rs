@@ -1,4 +1,5 @@
-//! GeoTIFF DEM reader on the `tiff` crate.
+//! GeoTIFF: the DEM reader on the `tiff` crate, and a writer of float32 bands (a survey's
+//! coverage.tif).
 //!
 //! One band of int8/16/32, uint8/16/32 or float32/64 samples, stripped or tiled, in any
 //! compression the crate decodes; geo-referenced by ModelPixelScale + ModelTiepoint or by a
@@ -329,9 +330,229 @@ fn read_geokeys<R: Read + Seek>(decoder: &mut Decoder<R>) -> Result<GeoKeys, Ter
     GeoKeys::parse(&directory, &doubles, &ascii)
 }
 
+/// Float32 bands on a north-up grid, to be written as a GeoTIFF.
+#[derive(Debug, Clone, Copy)]
+pub struct Bands<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// Each band row-major from the top, `width * height` samples.
+    pub bands: &'a [&'a [f32]],
+    /// Each band's name (GDAL's band description).
+    pub names: &'a [&'a str],
+    /// The top-left corner of the top-left pixel, in the CRS.
+    pub top_left: [f64; 2],
+    /// A pixel's size in the CRS's units, x and y (both positive; rows run south).
+    pub pixel: [f64; 2],
+    /// The CRS's EPSG code and whether it is geographic; none: no GeoKeys.
+    pub epsg: Option<(u16, bool)>,
+    pub nodata: f32,
+}
+
+/// One IFD entry: its tag, its TIFF type, and its values as little-endian bytes.
+struct Entry {
+    tag: u16,
+    kind: u16,
+    count: u32,
+    bytes: Vec<u8>,
+}
+
+fn shorts(tag: u16, values: &[u16]) -> Entry {
+    Entry {
+        tag,
+        kind: 3,
+        count: values.len() as u32,
+        bytes: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+    }
+}
+
+fn longs(tag: u16, values: &[u32]) -> Entry {
+    Entry {
+        tag,
+        kind: 4,
+        count: values.len() as u32,
+        bytes: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+    }
+}
+
+fn doubles(tag: u16, values: &[f64]) -> Entry {
+    Entry {
+        tag,
+        kind: 12,
+        count: values.len() as u32,
+        bytes: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+    }
+}
+
+fn ascii(tag: u16, text: &str) -> Entry {
+    let mut bytes = text.as_bytes().to_vec();
+    bytes.push(0);
+    Entry {
+        tag,
+        kind: 2,
+        count: bytes.len() as u32,
+        bytes,
+    }
+}
+
+/// A baseline little-endian TIFF of the bands, uncompressed, pixel-interleaved, one strip a
+/// row, with ModelPixelScale, ModelTiepoint and the GeoKeys of its EPSG code, GDAL's no-data
+/// tag and its band names (GDAL_METADATA): what GDAL, and so QGIS, reads as a georeferenced
+/// raster of as many bands.
+pub fn write_geotiff(b: &Bands) -> Vec<u8> {
+    let n = b.bands.len().max(1);
+    let row_bytes = b.width * n * 4;
+    let mut names = String::from("<GDALMetadata>");
+    for (k, name) in b.names.iter().enumerate() {
+        names.push_str(&format!(
+            "<Item name=\"DESCRIPTION\" sample=\"{k}\" role=\"description\">{name}</Item>"
+        ));
+    }
+    names.push_str("</GDALMetadata>");
+    let mut entries = vec![
+        longs(256, &[b.width as u32]),
+        longs(257, &[b.height as u32]),
+        shorts(258, &vec![32; n]),
+        shorts(259, &[1]),
+        shorts(262, &[1]),
+        longs(273, &vec![0; b.height]),
+        shorts(277, &[n as u16]),
+        longs(278, &[1]),
+        longs(279, &vec![row_bytes as u32; b.height]),
+        shorts(284, &[1]),
+    ];
+    if n > 1 {
+        entries.push(shorts(338, &vec![0; n - 1]));
+    }
+    entries.push(shorts(339, &vec![3; n]));
+    entries.push(doubles(33550, &[b.pixel[0], b.pixel[1], 0.0]));
+    entries.push(doubles(
+        33922,
+        &[0.0, 0.0, 0.0, b.top_left[0], b.top_left[1], 0.0],
+    ));
+    if let Some((code, geographic)) = b.epsg {
+        entries.push(shorts(
+            34735,
+            &geokeys::directory_for_epsg(code, geographic),
+        ));
+    }
+    entries.push(ascii(42112, &names));
+    entries.push(ascii(42113, &format!("{}", b.nodata)));
+    entries.sort_by_key(|e| e.tag);
+    let ifd_len = 2 + 12 * entries.len() + 4;
+    let mut extra_at = 8 + ifd_len;
+    // Where each entry's values go: inline (4 bytes or fewer) or after the IFD.
+    let mut placed = Vec::with_capacity(entries.len());
+    for e in &entries {
+        if e.bytes.len() <= 4 {
+            placed.push(None);
+        } else {
+            placed.push(Some(extra_at));
+            extra_at += e.bytes.len() + (e.bytes.len() % 2);
+        }
+    }
+    let data_at = extra_at;
+    let strip_offsets: Vec<u32> = (0..b.height)
+        .map(|r| (data_at + r * row_bytes) as u32)
+        .collect();
+    if let Some(e) = entries.iter_mut().find(|e| e.tag == 273) {
+        e.bytes = strip_offsets.iter().flat_map(|v| v.to_le_bytes()).collect();
+    }
+    let mut out = Vec::with_capacity(data_at + row_bytes * b.height);
+    out.extend_from_slice(b"II");
+    out.extend_from_slice(&42u16.to_le_bytes());
+    out.extend_from_slice(&8u32.to_le_bytes());
+    out.extend_from_slice(&(entries.len() as u16).to_le_bytes());
+    for (e, at) in entries.iter().zip(&placed) {
+        out.extend_from_slice(&e.tag.to_le_bytes());
+        out.extend_from_slice(&e.kind.to_le_bytes());
+        out.extend_from_slice(&e.count.to_le_bytes());
+        match at {
+            Some(offset) => out.extend_from_slice(&(*offset as u32).to_le_bytes()),
+            None => {
+                let mut v = e.bytes.clone();
+                v.resize(4, 0);
+                out.extend_from_slice(&v);
+            }
+        }
+    }
+    out.extend_from_slice(&0u32.to_le_bytes());
+    for (e, at) in entries.iter().zip(&placed) {
+        if at.is_some() {
+            out.extend_from_slice(&e.bytes);
+            if e.bytes.len() % 2 == 1 {
+                out.push(0);
+            }
+        }
+    }
+    for r in 0..b.height {
+        for c in 0..b.width {
+            for band in b.bands {
+                let v = band.get(r * b.width + c).copied().unwrap_or(b.nodata);
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::elevations;
+
+    #[test]
+    fn written_bands_decode_with_their_values_place_and_crs() {
+        // Two float32 bands, 3 x 2 pixels of 5 m in UTM 54N: the tiff crate reads them back
+        // pixel-interleaved, and the GeoKeys name EPSG:32654.
+        use super::{Bands, write_geotiff};
+        use tiff::decoder::{Decoder, DecodingResult};
+        use tiff::tags::Tag;
+        let count = [1.0f32, 2.0, 3.0, 4.0, 5.0, -9999.0];
+        let gsd = [2.4f32, 2.5, 2.6, 2.7, 2.8, -9999.0];
+        let bytes = write_geotiff(&Bands {
+            width: 3,
+            height: 2,
+            bands: &[&count, &gsd],
+            names: &["overlap_count", "best_gsd_cm"],
+            top_left: [300_000.0, 3_900_000.0],
+            pixel: [5.0, 5.0],
+            epsg: Some((32654, false)),
+            nodata: -9999.0,
+        });
+        let mut d = Decoder::new(std::io::Cursor::new(bytes.clone())).unwrap();
+        assert_eq!(d.dimensions().unwrap(), (3, 2));
+        assert_eq!(
+            d.find_tag_unsigned::<u32>(Tag::SamplesPerPixel).unwrap(),
+            Some(2)
+        );
+        let Ok(DecodingResult::F32(v)) = d.read_image() else {
+            panic!("not float32");
+        };
+        assert_eq!(v[..4], [1.0, 2.4, 2.0, 2.5]);
+        assert_eq!(v[10..], [-9999.0, -9999.0]);
+        let mut d = Decoder::new(std::io::Cursor::new(bytes)).unwrap();
+        let dir = d
+            .find_tag(Tag::GeoKeyDirectoryTag)
+            .unwrap()
+            .unwrap()
+            .into_u16_vec()
+            .unwrap();
+        let keys = crate::terrain::geokeys::GeoKeys::parse(&dir, &[], "").unwrap();
+        assert_eq!(keys.crs().unwrap().epsg(), Some(32654));
+        let tie = d
+            .find_tag(Tag::ModelTiepointTag)
+            .unwrap()
+            .unwrap()
+            .into_f64_vec()
+            .unwrap();
+        assert_eq!(tie[3..5], [300_000.0, 3_900_000.0]);
+        let nodata = d
+            .find_tag(Tag::GdalNodata)
+            .unwrap()
+            .unwrap()
+            .into_string()
+            .unwrap();
+        assert_eq!(nodata.trim_end_matches('\0'), "-9999");
+    }
 
     #[test]
     fn float64_no_data_that_f32_cannot_hold_is_still_a_void() {
