@@ -180,6 +180,8 @@ pub struct Env {
     /// Coverage has reached M_th (with takeoff sites the mission completes on the last
     /// landing after it).
     coverage_reached: bool,
+    /// Per UAV, whether its pilot has sent it home for good (`send_home`): landed, it stays.
+    finished: Vec<bool>,
     /// This step's reward terms and rewards, and their sums over the episode.
     ledger: RewardLedger,
     detections: Vec<Detection>,
@@ -242,6 +244,7 @@ impl Env {
             height_dev_m: vec![0.0; n],
             completion_step: None,
             coverage_reached: false,
+            finished: vec![false; n],
             ledger: RewardLedger::new(n),
             detections: Vec::with_capacity(n),
             counters: Counters::default(),
@@ -351,6 +354,8 @@ impl Env {
         self.visitation_sum = 0.0;
         self.completion_step = None;
         self.coverage_reached = false;
+        self.finished.clear();
+        self.finished.resize(s.fleet.uavs, false);
         self.ledger.reset();
         self.detections.clear();
         self.counters = Counters::default();
@@ -460,7 +465,7 @@ impl Env {
             uav.energy_used_j += energy_j;
             uav.battery_j -= energy_j;
             uav.phase = match next_phase {
-                Phase::Landed if !done_surveying => Phase::Swapping {
+                Phase::Landed if !done_surveying && !self.finished[i] => Phase::Swapping {
                     until_step: self.step + (s.fleet.swap_s / self.k.step_s).round() as u64,
                 },
                 other => other,
@@ -674,6 +679,25 @@ impl Env {
             observation::write(self, i, &mission.scenario.observation, o);
         }
         self.observations = out;
+    }
+
+    /// A pilot whose plan ends a sortie sends its UAV home: a surveying (or climbing) UAV
+    /// with a takeoff site starts its return now, lands, and then has its battery swapped
+    /// and climbs again, or, with `for_good`, stays landed. Without takeoff sites, or for a
+    /// UAV doing anything else, nothing changes.
+    pub fn send_home(&mut self, uav: usize, for_good: bool) {
+        let Some(u) = self.uavs.get_mut(uav) else {
+            return;
+        };
+        if self.mission.pads_m.get(uav).is_none() {
+            return;
+        }
+        if for_good {
+            self.finished[uav] = true;
+        }
+        if matches!(u.phase, Phase::Surveying | Phase::Climbing) {
+            u.phase = Phase::Returning;
+        }
     }
 
     pub fn mission(&self) -> &Arc<Mission> {
