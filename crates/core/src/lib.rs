@@ -3,7 +3,7 @@
 //! (`terrasweep-learn`), the app (`terrasweep-app`) and the command line build on it.
 //!
 //! Its modules are layers: geometry, io, stats, formats, terrain, area, scenario, sim,
-//! trajectory, planner, export, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
+//! trajectory, planner, export, survey, each using only those its row allows (ARCHITECTURE.md's table; `tests/layers.rs` checks it).
 
 pub mod area;
 pub mod export;
@@ -14,5 +14,6 @@ pub mod planner;
 pub mod scenario;
 pub mod sim;
 pub mod stats;
+pub mod survey;
 pub mod terrain;
 pub mod trajectory;

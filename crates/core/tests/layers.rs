@@ -32,6 +32,12 @@ const CORE_TABLE: &[(&str, &[&str])] = &[
         &["geometry", "area", "scenario", "sim", "stats", "trajectory"],
     ),
     ("export", &["geometry", "io", "formats", "trajectory"]),
+    (
+        "survey",
+        &[
+            "geometry", "io", "formats", "terrain", "area", "scenario", "sim", "planner",
+        ],
+    ),
 ];
 
 type Graph = BTreeMap<String, BTreeSet<String>>;

@@ -1,0 +1,511 @@
+//! A plan checked on the ground: every planned photo projected onto the DEM, and for every
+//! cell of the area (a grid in the DEM's CRS, or WGS84 where it has no EPSG code, so the
+//! cells are coverage.tif's pixels) the photos that see it and the best GSD among them.
+//!
+//! A photo sees a cell when the cell's ground point falls inside its image, faces the camera,
+//! and the terrain does not block the line from the camera to a point `clearance` above it
+//! (the detection model's occlusion rule: `TerrainCollider::blocks`). The GSD there is
+//! `Pose::gsd_cm`, the ground one pixel covers on that slope from that camera. A cell meets
+//! the targets when it is seen by at least `Targets::min_photos` photos and its best GSD is
+//! at most 10 % coarser than the target. Where it does not, the report says why, by the
+//! first reason that fits: a no-fly zone's shadow (the cell lies within a footprint's
+//! half-width of a zone's keep-out), terrain hiding it from photos that had it in frame (a
+//! cliff the camera cannot see at that height), ground facing away from the photos, a GSD
+//! too coarse (seen often enough, but only from far or obliquely), or too few photos.
+
+use crate::area::SurveyArea;
+use crate::area::airspace::Convex;
+use crate::geometry::{Point2, Point3, Vector2};
+use crate::survey::SurveyError;
+use crate::survey::camera::Camera;
+use crate::survey::pose::Pose;
+use crate::survey::targets::Targets;
+use crate::terrain::TaskTerrain;
+use crate::terrain::crs::Crs;
+use geo::Contains;
+use rayon::prelude::*;
+
+/// Side of the buckets photos are indexed in, metres.
+const BUCKET_M: f64 = 25.0;
+
+/// The cells a plan is checked on: a raster over the area's bounding box.
+#[derive(Debug, Clone)]
+pub struct CellGrid {
+    pub width: usize,
+    pub height: usize,
+    /// Its CRS (None: the task space's local metres, for terrain that lies nowhere).
+    pub crs: Option<Crs>,
+    /// The top-left corner of the top-left cell, in the CRS.
+    pub top_left: Point2,
+    /// A cell's size in the CRS's units (x, y); rows run south.
+    pub step: Vector2,
+    pub cell_m: f64,
+    /// Each cell's centre in local metres, row-major from the top.
+    centres_m: Vec<Point2>,
+    surveyed: Vec<bool>,
+}
+
+impl CellGrid {
+    /// Cells of about `cell_m` over the area: in the DEM's CRS when it has an EPSG code, else
+    /// in WGS84 longitude and latitude; in local metres over terrain that lies nowhere. A
+    /// cell is surveyed when its centre lies in the area and outside every no-fly zone.
+    pub fn new(
+        terrain: &TaskTerrain,
+        area: &SurveyArea,
+        cell_m: f64,
+    ) -> Result<CellGrid, SurveyError> {
+        let rings = area.area_rings_m();
+        let size = terrain.size_m;
+        let boundary: Vec<Point2> = if rings.is_empty() {
+            vec![Point2::origin(), Point2::new(size, size)]
+        } else {
+            rings.iter().flatten().copied().collect()
+        };
+        let georef = terrain.georef.as_ref();
+        let crs = georef.map(|g| match g.crs.epsg() {
+            Some(_) => g.crs.clone(),
+            None => Crs::wgs84(),
+        });
+        let to_crs = |p: Point2| -> Result<Point2, SurveyError> {
+            match (georef, &crs) {
+                (Some(g), Some(c)) => Ok(c.xy_from_lonlat(g.lonlat_from_local(p))?),
+                _ => Ok(p),
+            }
+        };
+        let from_crs = |q: Point2| -> Result<Point2, SurveyError> {
+            match (georef, &crs) {
+                (Some(g), Some(c)) => Ok(g.local_from_lonlat(c.lonlat_from_xy(q)?)),
+                _ => Ok(q),
+            }
+        };
+        let (mut lo, mut hi) = (
+            Point2::new(f64::INFINITY, f64::INFINITY),
+            Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
+        for &p in &boundary {
+            let q = to_crs(p)?;
+            lo = lo.inf(&q);
+            hi = hi.sup(&q);
+        }
+        let centre = Point2::from((lo.coords + hi.coords) / 2.0);
+        let per_unit = match &crs {
+            Some(c) => c.metres_per_unit(centre)?,
+            None => Vector2::new(1.0, 1.0),
+        };
+        let step = Vector2::new(cell_m / per_unit.x, cell_m / per_unit.y);
+        // One cell of margin each side.
+        let (lo, hi) = (lo - step, hi + step);
+        let width = ((hi.x - lo.x) / step.x).ceil().max(1.0) as usize;
+        let height = ((hi.y - lo.y) / step.y).ceil().max(1.0) as usize;
+        let top_left = Point2::new(lo.x, hi.y);
+        let mut centres_m = Vec::with_capacity(width * height);
+        let mut surveyed = Vec::with_capacity(width * height);
+        for row in 0..height {
+            for col in 0..width {
+                let q = Point2::new(
+                    top_left.x + (col as f64 + 0.5) * step.x,
+                    top_left.y - (row as f64 + 0.5) * step.y,
+                );
+                let p = from_crs(q)?;
+                centres_m.push(p);
+                let inside = (0.0..=size).contains(&p.x) && (0.0..=size).contains(&p.y);
+                surveyed.push(inside && in_area(area, p) && !area.in_no_fly_zone(p));
+            }
+        }
+        Ok(CellGrid {
+            width,
+            height,
+            crs,
+            top_left,
+            step,
+            cell_m,
+            centres_m,
+            surveyed,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.centres_m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.centres_m.is_empty()
+    }
+
+    pub fn centre_m(&self, cell: usize) -> Point2 {
+        self.centres_m[cell]
+    }
+
+    pub fn is_surveyed(&self, cell: usize) -> bool {
+        self.surveyed[cell]
+    }
+
+    pub fn surveyed_count(&self) -> usize {
+        self.surveyed.iter().filter(|&&s| s).count()
+    }
+}
+
+/// Whether `p` lies in the area's polygons (anywhere without one).
+fn in_area(area: &SurveyArea, p: Point2) -> bool {
+    let polygons = area.area_polygons_m();
+    polygons.0.is_empty() || polygons.contains(&geo::Point::new(p.x, p.y))
+}
+
+/// Per cell: the photos that see it, and the best GSD (NaN where none does); and, for the
+/// reasons of a shortfall, the photos that had it in frame but were blocked by the terrain
+/// or looked at ground facing away.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Coverage {
+    pub count: Vec<u32>,
+    pub best_gsd_cm: Vec<f32>,
+    pub occluded: Vec<u32>,
+    pub facing_away: Vec<u32>,
+}
+
+/// Photos by the buckets their footprints' boxes touch.
+struct PhotoIndex {
+    origin: Point2,
+    cols: usize,
+    rows: usize,
+    buckets: Vec<Vec<u32>>,
+}
+
+impl PhotoIndex {
+    fn new(terrain: &TaskTerrain, camera: &Camera, photos: &[Pose]) -> PhotoIndex {
+        let (lo, hi) = terrain.heightfield.extent_m();
+        let cols = ((hi.x - lo.x) / BUCKET_M).ceil().max(1.0) as usize;
+        let rows = ((hi.y - lo.y) / BUCKET_M).ceil().max(1.0) as usize;
+        let mut buckets = vec![Vec::new(); cols * rows];
+        for (k, pose) in photos.iter().enumerate() {
+            let p = pose.position_m;
+            let below = terrain.elevation_m(p.x, p.y);
+            if p.z <= below {
+                continue;
+            }
+            let (min, max) = match pose.footprint(camera, terrain) {
+                Some(corners) => {
+                    let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
+                    let mut max = -min;
+                    for c in corners {
+                        min = min.inf(&c.xy());
+                        max = max.sup(&c.xy());
+                    }
+                    // Ground between the corners may bulge past their box on rough terrain.
+                    let pad = Vector2::repeat(0.1 * (max - min).max());
+                    (min - pad, max + pad)
+                }
+                None => {
+                    let r = Vector2::repeat(5.0 * (p.z - below));
+                    (p.xy() - r, p.xy() + r)
+                }
+            };
+            let cell = |q: Point2| {
+                (
+                    ((q.x - lo.x) / BUCKET_M)
+                        .floor()
+                        .clamp(0.0, cols as f64 - 1.0) as usize,
+                    ((q.y - lo.y) / BUCKET_M)
+                        .floor()
+                        .clamp(0.0, rows as f64 - 1.0) as usize,
+                )
+            };
+            let ((c0, r0), (c1, r1)) = (cell(min), cell(max));
+            for r in r0..=r1 {
+                for c in c0..=c1 {
+                    buckets[r * cols + c].push(k as u32);
+                }
+            }
+        }
+        PhotoIndex {
+            origin: lo,
+            cols,
+            rows,
+            buckets,
+        }
+    }
+
+    fn at(&self, p: Point2) -> &[u32] {
+        let c = ((p.x - self.origin.x) / BUCKET_M).floor();
+        let r = ((p.y - self.origin.y) / BUCKET_M).floor();
+        if c < 0.0 || r < 0.0 || c >= self.cols as f64 || r >= self.rows as f64 {
+            return &[];
+        }
+        &self.buckets[r as usize * self.cols + c as usize]
+    }
+}
+
+/// Every surveyed cell's photos and best GSD, from `photos` taken with `camera`.
+pub fn coverage(
+    grid: &CellGrid,
+    terrain: &TaskTerrain,
+    camera: &Camera,
+    photos: &[Pose],
+    clearance_m: f64,
+) -> Coverage {
+    let index = PhotoIndex::new(terrain, camera, photos);
+    let per_cell: Vec<(u32, f32, u32, u32)> = (0..grid.len())
+        .into_par_iter()
+        .map(|cell| {
+            if !grid.is_surveyed(cell) {
+                return (0, f32::NAN, 0, 0);
+            }
+            let c = grid.centre_m(cell);
+            let ground = Point3::new(c.x, c.y, terrain.elevation_m(c.x, c.y));
+            let normal = terrain.heightfield.normal(c.x, c.y);
+            let lifted = ground + crate::geometry::Vector3::z() * clearance_m;
+            let (mut count, mut best, mut occluded, mut away) = (0u32, f64::INFINITY, 0u32, 0u32);
+            for &k in index.at(c) {
+                let pose = &photos[k as usize];
+                let Some(i) = pose.project(camera, ground) else {
+                    continue;
+                };
+                if !i.in_frame() {
+                    continue;
+                }
+                let Some(gsd) = pose.gsd_cm(camera, ground, normal) else {
+                    away += 1;
+                    continue;
+                };
+                if terrain.collider.blocks(pose.position_m, lifted) {
+                    occluded += 1;
+                    continue;
+                }
+                count += 1;
+                best = best.min(gsd);
+            }
+            let best = if count > 0 { best as f32 } else { f32::NAN };
+            (count, best, occluded, away)
+        })
+        .collect();
+    Coverage {
+        count: per_cell.iter().map(|c| c.0).collect(),
+        best_gsd_cm: per_cell.iter().map(|c| c.1).collect(),
+        occluded: per_cell.iter().map(|c| c.2).collect(),
+        facing_away: per_cell.iter().map(|c| c.3).collect(),
+    }
+}
+
+/// Minimum, 5th percentile, median and maximum (nearest rank).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Summary {
+    pub min: f64,
+    pub p5: f64,
+    pub p50: f64,
+    pub max: f64,
+}
+
+impl Summary {
+    /// The summary of `values` (NaNs left out); None without any.
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Summary> {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| !x.is_nan()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Some(Summary {
+            min: v[0],
+            p5: rank(0.05),
+            p50: rank(0.5),
+            max: v[v.len() - 1],
+        })
+    }
+}
+
+/// Why cells fall short of the targets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Reason {
+    NoFlyZoneShadow,
+    HiddenByTerrain,
+    FacingAway,
+    GsdTooCoarse,
+    TooFewPhotos,
+}
+
+impl Reason {
+    pub fn says(self) -> &'static str {
+        match self {
+            Reason::NoFlyZoneShadow => "in a no-fly zone's shadow (no line can be flown over it)",
+            Reason::HiddenByTerrain => {
+                "hidden by the terrain from photos that had it in frame (a cliff or gully the \
+                 camera cannot see at that height)"
+            }
+            Reason::FacingAway => {
+                "ground facing away from the photos (too steep for a nadir camera)"
+            }
+            Reason::GsdTooCoarse => "seen often enough, but only from too far or too obliquely",
+            Reason::TooFewPhotos => "seen by too few photos",
+        }
+    }
+}
+
+/// Cells that fall short for one reason: how many, their share of the area, and where.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Shortfall {
+    pub reason: Reason,
+    pub says: &'static str,
+    pub cells: usize,
+    pub share: f64,
+    /// The mean of their centres, and their bounding box (lon/lat, or local metres).
+    pub centre: [f64; 2],
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+/// A plan's verification: the cells' figures and what they add up to.
+#[derive(Debug, Clone)]
+pub struct Verification {
+    pub grid: CellGrid,
+    pub coverage: Coverage,
+    pub cells: usize,
+    pub overlap_count: Summary,
+    /// Over the cells seen at all.
+    pub gsd_cm: Summary,
+    pub unseen_cells: usize,
+    pub area_meeting_targets: f64,
+    pub min_photos: u32,
+    pub max_gsd_cm: f64,
+    pub shortfalls: Vec<Shortfall>,
+}
+
+/// How far a point lies from a convex keep-out (0 inside).
+fn distance_to(k: &Convex, p: Point2) -> f64 {
+    if k.contains(p) {
+        return 0.0;
+    }
+    let v = k.vertices();
+    let n = v.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            let ab = b - a;
+            let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            (p - (a + ab * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Checks `photos` against the targets on `grid`.
+#[allow(clippy::too_many_arguments)]
+pub fn verify(
+    grid: CellGrid,
+    terrain: &TaskTerrain,
+    area: &SurveyArea,
+    camera: &Camera,
+    targets: &Targets,
+    photos: &[Pose],
+    clearance_m: f64,
+) -> Verification {
+    let coverage = coverage(&grid, terrain, camera, photos, clearance_m);
+    let min_photos = targets.min_photos();
+    let max_gsd_cm = targets.max_gsd_cm();
+    let cells: Vec<usize> = (0..grid.len()).filter(|&c| grid.is_surveyed(c)).collect();
+    let n = cells.len().max(1);
+    let counts = cells.iter().map(|&c| coverage.count[c] as f64);
+    let zero = Summary {
+        min: 0.0,
+        p5: 0.0,
+        p50: 0.0,
+        max: 0.0,
+    };
+    let overlap_count = Summary::of(counts).unwrap_or(zero);
+    let gsd_cm =
+        Summary::of(cells.iter().map(|&c| coverage.best_gsd_cm[c] as f64)).unwrap_or(Summary {
+            min: f64::NAN,
+            p5: f64::NAN,
+            p50: f64::NAN,
+            max: f64::NAN,
+        });
+    let unseen_cells = cells.iter().filter(|&&c| coverage.count[c] == 0).count();
+    let meets = |c: usize| {
+        coverage.count[c] >= min_photos && (coverage.best_gsd_cm[c] as f64) <= max_gsd_cm
+    };
+    let meeting = cells.iter().filter(|&&c| meets(c)).count();
+    let [across_m, _] = camera.footprint_m(targets.height_agl_m(camera));
+    let shadow_m = across_m / 2.0;
+    let keep_outs = area.airspace.keep_outs();
+    let reason = |c: usize| -> Reason {
+        let p = grid.centre_m(c);
+        let seen = coverage.count[c];
+        if keep_outs.iter().any(|k| distance_to(k, p) < shadow_m) {
+            Reason::NoFlyZoneShadow
+        } else if seen < min_photos && seen + coverage.occluded[c] >= min_photos {
+            Reason::HiddenByTerrain
+        } else if seen < min_photos && seen + coverage.facing_away[c] >= min_photos {
+            Reason::FacingAway
+        } else if seen >= min_photos {
+            Reason::GsdTooCoarse
+        } else {
+            Reason::TooFewPhotos
+        }
+    };
+    let mut by_reason: Vec<(Reason, Vec<Point2>)> = Vec::new();
+    for &c in cells.iter().filter(|&&c| !meets(c)) {
+        let r = reason(c);
+        let p = grid.centre_m(c);
+        match by_reason.iter_mut().find(|(q, _)| *q == r) {
+            Some((_, v)) => v.push(p),
+            None => by_reason.push((r, vec![p])),
+        }
+    }
+    let place = |p: Point2| -> [f64; 2] {
+        match &terrain.georef {
+            Some(g) => {
+                let ll = g.lonlat_from_local(p);
+                [ll.x, ll.y]
+            }
+            None => [p.x, p.y],
+        }
+    };
+    let mut shortfalls: Vec<Shortfall> = by_reason
+        .into_iter()
+        .map(|(reason, points)| {
+            let mean =
+                points.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / points.len() as f64;
+            let placed: Vec<[f64; 2]> = points.iter().map(|&p| place(p)).collect();
+            let min = placed
+                .iter()
+                .fold([f64::INFINITY; 2], |m, q| [m[0].min(q[0]), m[1].min(q[1])]);
+            let max = placed.iter().fold([f64::NEG_INFINITY; 2], |m, q| {
+                [m[0].max(q[0]), m[1].max(q[1])]
+            });
+            Shortfall {
+                reason,
+                says: reason.says(),
+                cells: points.len(),
+                share: points.len() as f64 / n as f64,
+                centre: place(Point2::from(mean)),
+                min,
+                max,
+            }
+        })
+        .collect();
+    shortfalls.sort_by_key(|s| std::cmp::Reverse(s.cells));
+    Verification {
+        cells: cells.len(),
+        overlap_count,
+        gsd_cm,
+        unseen_cells,
+        area_meeting_targets: meeting as f64 / n as f64,
+        min_photos,
+        max_gsd_cm,
+        shortfalls,
+        grid,
+        coverage,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summaries_take_the_nearest_rank() {
+        let s = Summary::of((1..=100).map(f64::from)).unwrap();
+        assert_eq!((s.min, s.p5, s.p50, s.max), (1.0, 5.0, 50.0, 100.0));
+        let s = Summary::of([3.0, f64::NAN, 1.0]).unwrap();
+        assert_eq!((s.min, s.p50, s.max), (1.0, 1.0, 3.0));
+        assert!(Summary::of([f64::NAN]).is_none());
+    }
+}
