@@ -232,22 +232,7 @@ pub fn survey(
     let band = s.flight.band();
     let vz = s.flight.max_speed_vertical_mps;
     let swap_s = s.fleet.swap_s;
-    let [photo_m, _] = targets.flat_spacing_m(&camera);
-    if camera.min_interval_s > 0.0
-        && photo_m / s.flight.max_speed_horizontal_mps < camera.min_interval_s
-    {
-        return Err(SurveyError::Target(format!(
-            "{:.1} m between photos at {} m/s is a photo every {:.2} s, and the {} camera needs \
-             {} s between photos: lower [flight] max_speed_horizontal_mps to {:.1} m/s or less, \
-             or the front overlap",
-            photo_m,
-            s.flight.max_speed_horizontal_mps,
-            photo_m / s.flight.max_speed_horizontal_mps,
-            camera.name,
-            camera.min_interval_s,
-            photo_m / camera.min_interval_s
-        )));
-    }
+    targets.check_interval(&camera, s.flight.max_speed_horizontal_mps)?;
     let clearance_m = s.detection.occlusion_clearance_m;
     let ctx = Context::new(&mission, &camera, targets);
     let window = ctx.window;

@@ -6,7 +6,7 @@
 //! A plan's mission: a takeoff from the pad (where there is one), the cruise speed, every
 //! waypoint of the route at its absolute altitude (MAV_FRAME_GLOBAL: the DEM's datum),
 //! MAV_CMD_DO_CHANGE_SPEED where a leg is flown slower (a climb the vertical limit allows only
-//! slowly) and back, the camera by distance (MAV_CMD_DO_SET_CAM_TRIGG_DIST with the pass's
+//! slowly; in steps of 0.5 m/s, rounded down) and back, the camera by distance (MAV_CMD_DO_SET_CAM_TRIGG_DIST with the pass's
 //! spacing at its first photo, taking one there, and 0 at its last, taking that one) or per photo
 //! (`[survey] trigger = "photo"`: a waypoint and MAV_CMD_IMAGE_START_CAPTURE at each), and a
 //! return to launch. Its geofence keeps the task space (inclusion) and the no-fly zones
@@ -35,8 +35,19 @@ use std::path::{Path, PathBuf};
 /// GSD band).
 pub const NODATA: f32 = -9999.0;
 
-/// A speed change smaller than this is not written, m/s.
-const SPEED_STEP_MPS: f64 = 0.05;
+/// Speeds are written in steps of this, rounded down (a leg flown no faster than planned),
+/// m/s: a plan changes its speed only where a climb needs a step slower or allows one faster.
+const SPEED_STEP_MPS: f64 = 0.5;
+
+/// The speed written for a leg planned at `v`: a whole number of steps, rounded down, at most
+/// the cruise speed.
+fn written_speed(v: f64, cruise_mps: f64) -> f64 {
+    if v >= cruise_mps - 1e-9 {
+        cruise_mps
+    } else {
+        ((v / SPEED_STEP_MPS).floor() * SPEED_STEP_MPS).max(SPEED_STEP_MPS)
+    }
+}
 
 /// One file to write: its name in the folder and its bytes.
 pub struct OutFile {
@@ -227,11 +238,12 @@ fn qgc_sortie(
                         Mark::Waypoint => {}
                     }
                 }
-                if let Some(v) = s.points.get(i + 1).and_then(|q| leg_speed(p, q))
-                    && (v - speed).abs() > SPEED_STEP_MPS
-                {
-                    speed = v;
-                    items.push(speed_item(v));
+                if let Some(v) = s.points.get(i + 1).and_then(|q| leg_speed(p, q)) {
+                    let v = written_speed(v, cruise_mps);
+                    if (v - speed).abs() > 1e-9 {
+                        speed = v;
+                        items.push(speed_item(v));
+                    }
                 }
             }
         }

@@ -87,6 +87,24 @@ impl Targets {
         Ok(t)
     }
 
+    /// Whether the camera can keep the photos' interval at `speed_mps`: level ground's photo
+    /// spacing over the speed, at least its shortest interval.
+    pub fn check_interval(&self, camera: &Camera, speed_mps: f64) -> Result<(), SurveyError> {
+        let [photo_m, _] = self.flat_spacing_m(camera);
+        let every_s = photo_m / speed_mps;
+        if camera.min_interval_s > 0.0 && every_s < camera.min_interval_s {
+            return Err(SurveyError::Target(format!(
+                "{photo_m:.1} m between photos at {speed_mps} m/s is a photo every {every_s:.2} s, \
+                 and the {} camera needs {} s between photos: lower [flight] \
+                 max_speed_horizontal_mps to {:.1} m/s or less, or the front overlap",
+                camera.name,
+                camera.min_interval_s,
+                photo_m / camera.min_interval_s
+            )));
+        }
+        Ok(())
+    }
+
     /// The height above the ground under a nadir camera that gives the GSD on level ground.
     pub fn height_agl_m(&self, camera: &Camera) -> f64 {
         camera.height_for_gsd_m(self.gsd_cm)
@@ -187,5 +205,14 @@ mod tests {
             assert!(err.to_string().contains("overlap"), "{err}");
         }
         assert!(Targets::checked(0.0, 0.8, 0.7, 0.1, &c, band()).is_err());
+        // 95 % front leaves 4.96 m between photos: 0.50 s at 10 m/s, under the 0.7 s the
+        // Mavic 3E needs; 7.0 m/s would do.
+        let dense = Targets::checked(2.5, 0.95, 0.7, 0.1, &c, band()).unwrap();
+        let err = dense.check_interval(&c, 10.0).unwrap_err().to_string();
+        assert!(
+            err.contains("every 0.50 s") && err.contains("7.1 m/s"),
+            "{err}"
+        );
+        assert!(dense.check_interval(&c, 7.0).is_ok());
     }
 }
