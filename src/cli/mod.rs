@@ -14,6 +14,7 @@ pub mod learn;
 pub mod link;
 pub mod mission;
 pub mod pilot;
+pub mod survey;
 pub mod terrain;
 
 use clap::{Args, Parser, Subcommand};
@@ -59,6 +60,9 @@ pub enum Command {
     /// Upload plans to vehicles over MAVLink's mission protocol (mission, geofence, rally
     /// points), then read them back and compare.
     Upload(UploadArgs),
+    /// Plan a mapping survey for a camera, a GSD and overlaps on the terrain (and the flat
+    /// way beside it), verify both on the area's cells, fly it, and write its plans.
+    Survey(survey::SurveyArgs),
     /// Pretrain the DQPN or the FEN on their own.
     Pretrain {
         #[command(subcommand)]
@@ -552,6 +556,7 @@ pub fn needs_full(command: Option<&Command>) -> Option<&'static str> {
             | Command::Eval(_)
             | Command::Export(_)
             | Command::Upload(_)
+            | Command::Survey(_)
             | Command::Bench {
                 command: BenchCommand::Sim(_) | BenchCommand::Mavlink(_),
             },
@@ -641,6 +646,7 @@ pub fn run_core(
         Command::Eval(args) => eval::eval(args, pilot_of),
         Command::Export(args) => export(args),
         Command::Upload(args) => link::upload(args),
+        Command::Survey(args) => survey::survey(args),
         Command::Bench {
             command: BenchCommand::Sim(args),
         } => bench::sim(args),
