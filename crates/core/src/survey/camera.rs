@@ -163,8 +163,13 @@ impl Camera {
             path: path.to_path_buf(),
             message,
         };
-        let section: CameraSection =
-            toml::from_str(&text).map_err(|e| invalid(e.to_string().trim_end().to_string()))?;
+        let section: CameraSection = toml::from_str(&text).map_err(|e| {
+            // One line: toml's own message draws the line it found.
+            let line = e.span().map_or(1, |s| {
+                text[..s.start.min(text.len())].lines().count().max(1)
+            });
+            invalid(format!("line {line}: {}", e.message().trim_end()))
+        })?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

@@ -138,7 +138,15 @@ pub fn mission_for(
     let height_m = camera.height_for_gsd_m(gsd_cm).clamp(1.0, 2000.0);
     let [across, along] = camera.footprint_m(height_m);
     let margin = scenario.area.no_fly_margin_m.max(1.5 * across.max(along));
-    let sites: Vec<Point2> = scenario.fleet.takeoff.iter().map(|&ll| ll.into()).collect();
+    // The takeoff sites, and the last pad of a site every UAV shares (pads in a row eastwards,
+    // `sim::sortie::pads`): the task space holds them all.
+    let mut sites: Vec<Point2> = scenario.fleet.takeoff.iter().map(|&ll| ll.into()).collect();
+    if let [site] = sites[..] {
+        let spacing_m = scenario.reward.safety_distance_m.max(1.0);
+        let east_m = spacing_m * scenario.fleet.uavs.saturating_sub(1) as f64;
+        let frame = crate::terrain::Georef::new(crate::terrain::crs::Crs::wgs84(), site, 0.0);
+        sites.push(frame.lonlat_from_local(Point2::new(east_m, 0.0)));
+    }
     let (centre, side) = area::locate(&polygons, &sites, scenario.detection.plot_size_m, margin)
         .map_err(MissionError::from)?;
     scenario.terrain.size_m = side;
@@ -220,6 +228,34 @@ impl Outcome {
     }
 }
 
+/// A sortie from the pad, not a UAV's last, must take at least this many photos.
+const MIN_SORTIE_PHOTOS: usize = 5;
+
+/// A plan whose batteries reach hardly anything from the pad (a sortie that flies out,
+/// takes a photo or two and flies home) is refused: the area lies too far from the takeoff
+/// for the battery, and flying it would take hundreds of sorties.
+fn check_sorties(mission: &Mission, plan: &SurveyPlan) -> Result<(), SurveyError> {
+    for r in &plan.routes {
+        let n = r.sorties.len();
+        for (k, s) in r.sorties.iter().enumerate().take(n.saturating_sub(1)) {
+            if s.pad_m.is_some() && s.photos.len() < MIN_SORTIE_PHOTOS {
+                return Err(SurveyError::Plan(format!(
+                    "UAV {}'s sortie {} reaches only {} photos of its share before its battery \
+                     needs the way home ([energy] battery_j = {} J, [fleet] battery_reserve = \
+                     {}): its part of the area lies too far from the takeoff for the battery; \
+                     give a takeoff site nearer the area, more UAVs or a larger battery",
+                    r.uav,
+                    k + 1,
+                    s.photos.len(),
+                    mission.scenario.energy.battery_j,
+                    mission.scenario.fleet.battery_reserve
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Plans `mission`'s survey on the terrain (unless `flat_only`) and the flat way, verifies
 /// both on the area's cells, and flies the terrain plan in the simulator.
 pub fn survey(
@@ -244,6 +280,9 @@ pub fn survey(
     let flat_plan = plan(&mission, &camera, targets, bearing, flat_style);
     let terrain_plan =
         (!flat_only).then(|| plan(&mission, &camera, targets, bearing, Style::Terrain));
+    if let Some(p) = &terrain_plan {
+        check_sorties(&mission, p)?;
+    }
     let plan_s = started.elapsed().as_secs_f64();
     let started = std::time::Instant::now();
     let grid = verify::CellGrid::new(&mission.terrain, &mission.area, s.survey.cell_size_m)?;

@@ -143,6 +143,20 @@ impl CellGrid {
     pub fn surveyed_count(&self) -> usize {
         self.surveyed.iter().filter(|&&s| s).count()
     }
+
+    /// The cell a local point lies in (None outside the grid), through the grid's CRS: what
+    /// draws a verification over the task space.
+    pub fn cell_at(&self, georef: Option<&crate::terrain::Georef>, p: Point2) -> Option<usize> {
+        let q = match (georef, &self.crs) {
+            (Some(g), Some(c)) => c.xy_from_lonlat(g.lonlat_from_local(p)).ok()?,
+            _ => p,
+        };
+        let col = ((q.x - self.top_left.x) / self.step.x).floor();
+        let row = ((self.top_left.y - q.y) / self.step.y).floor();
+        let inside =
+            col >= 0.0 && row >= 0.0 && col < self.width as f64 && row < self.height as f64;
+        inside.then(|| row as usize * self.width + col as usize)
+    }
 }
 
 /// Whether `p` lies in the area's polygons (anywhere without one).
@@ -499,6 +513,87 @@ pub fn verify(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::scenario::FlightBand;
+    use crate::terrain::TerrainSpec;
+    use std::path::Path;
+
+    #[test]
+    fn level_ground_at_80_and_70_percent_sees_every_inner_cell_15_times_at_the_gsd() {
+        // Photos of a nadir Mavic 3E 93.77 m over level ground, 19.84 m apart on lines
+        // 39.6 m apart: a point lies in 5 photos of a line (99.19 / 19.84) and on 3 lines
+        // (132 / 39.6 = 3.33), 15 at least; every one of them sees it at H pitch / f = 2.5 cm.
+        let camera = Camera::built_in("mavic3e").unwrap();
+        let band = FlightBand {
+            min_m: 50.0,
+            max_m: 120.0,
+        };
+        let targets = Targets::checked(2.5, 0.8, 0.7, 0.1, &camera, band).unwrap();
+        let terrain = TaskTerrain::load(&TerrainSpec::Flat, 400.0, Path::new(".")).unwrap();
+        let area = SurveyArea::whole();
+        let grid = CellGrid::new(&terrain, &area, 5.0).unwrap();
+        let [photo_m, line_m] = targets.flat_spacing_m(&camera);
+        let h = targets.height_agl_m(&camera);
+        let mut photos = Vec::new();
+        for j in -3..14 {
+            for k in -5..26 {
+                photos.push(Pose {
+                    position_m: Point3::new(j as f64 * line_m, k as f64 * photo_m, h),
+                    yaw_deg: 0.0,
+                    pitch_deg: -90.0,
+                });
+            }
+        }
+        let v = verify(grid, &terrain, &area, &camera, &targets, &photos, 2.0);
+        let inner: Vec<usize> = (0..v.grid.len())
+            .filter(|&c| {
+                let p = v.grid.centre_m(c);
+                v.grid.is_surveyed(c)
+                    && (100.0..300.0).contains(&p.x)
+                    && (100.0..300.0).contains(&p.y)
+            })
+            .collect();
+        assert!(inner.len() > 1000);
+        let least = inner.iter().map(|&c| v.coverage.count[c]).min().unwrap();
+        assert_eq!(least, 15);
+        for &c in &inner {
+            assert!(
+                (v.coverage.best_gsd_cm[c] - 2.5).abs() < 1e-3,
+                "{}",
+                v.coverage.best_gsd_cm[c]
+            );
+        }
+        assert_eq!(v.area_meeting_targets, 1.0);
+        assert!(v.shortfalls.is_empty());
+        // Every other line left out: a cell sees one line or two, and falls short.
+        let sparse: Vec<Pose> = photos
+            .iter()
+            .filter(|p| ((p.position_m.x / line_m).round() as i64).rem_euclid(2) == 0)
+            .copied()
+            .collect();
+        let grid = CellGrid::new(&terrain, &area, 5.0).unwrap();
+        let v = verify(grid, &terrain, &area, &camera, &targets, &sparse, 2.0);
+        assert!(v.area_meeting_targets < 0.3, "{}", v.area_meeting_targets);
+        assert_eq!(v.shortfalls[0].reason, Reason::TooFewPhotos);
+    }
+
+    #[test]
+    fn a_cell_is_found_again_from_its_centre_through_the_dems_crs() {
+        // The Fuji DEM is projected (UTM zone 54N): cells are in its metres, found from
+        // local points through the georef.
+        let terrain =
+            TaskTerrain::load(&TerrainSpec::Fuji { tile: 0 }, 2000.0, Path::new(".")).unwrap();
+        let grid = CellGrid::new(&terrain, &SurveyArea::whole(), 50.0).unwrap();
+        let dem_crs = &terrain.georef.as_ref().unwrap().crs;
+        let crs = grid.crs.as_ref().unwrap();
+        assert!(crs.epsg().is_some() && crs.epsg() == dem_crs.epsg() && !crs.is_geographic());
+        assert!((grid.step.x - 50.0).abs() < 0.5, "{}", grid.step);
+        let g = terrain.georef.as_ref();
+        for c in (0..grid.len()).step_by(97) {
+            assert_eq!(grid.cell_at(g, grid.centre_m(c)), Some(c), "{c}");
+        }
+        assert_eq!(grid.cell_at(g, Point2::new(-5000.0, 0.0)), None);
+    }
 
     #[test]
     fn summaries_take_the_nearest_rank() {
