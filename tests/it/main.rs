@@ -1,6 +1,6 @@
 //! Integration tests, one binary: the command line, the DEM readers on generated files, bad
 //! input, the bundled Fuji DEM and its CRS fixtures, determinism, step invariants, the planner's targets, mission
-//! export, the learners' commands, the experiments, the app rendered offscreen and in a virtual X
+//! export, mapping surveys, the learners' commands, the experiments, the app rendered offscreen and in a virtual X
 //! server, and start-up (the core binary alone, and its hand-over to terrasweep-full).
 
 // Helpers outside #[test] functions may unwrap too: a failed unwrap is a failed test.
@@ -25,4 +25,5 @@ mod learn;
 mod mavlink;
 mod planner_targets;
 mod startup;
+mod survey;
 mod test_dems;

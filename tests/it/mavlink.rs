@@ -20,7 +20,7 @@ fn repo() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn python() -> PathBuf {
+pub(crate) fn python() -> PathBuf {
     let p = repo().join(".mavlink/venv/bin/python");
     assert!(
         p.exists(),
@@ -30,12 +30,12 @@ fn python() -> PathBuf {
     p
 }
 
-fn script(name: &str) -> PathBuf {
+pub(crate) fn script(name: &str) -> PathBuf {
     repo().join("tests/mavlink").join(name)
 }
 
 /// A loopback UDP port nobody holds now.
-fn free_port() -> u16 {
+pub(crate) fn free_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -44,7 +44,7 @@ fn free_port() -> u16 {
 }
 
 /// A child process killed when the test is done with it.
-struct Running(Child);
+pub(crate) struct Running(Child);
 
 impl Drop for Running {
     fn drop(&mut self) {
@@ -65,7 +65,7 @@ fn spawn_terrasweep(args: &[&str]) -> Running {
     )
 }
 
-fn spawn_python(args: &[&str]) -> Running {
+pub(crate) fn spawn_python(args: &[&str]) -> Running {
     Running(
         Command::new(python())
             .args(args)
@@ -78,7 +78,7 @@ fn spawn_python(args: &[&str]) -> Running {
 }
 
 /// Runs a client script to its end (killed after `limit`), its JSON report from stdout.
-fn run_python_json(args: &[&str], limit: Duration) -> serde_json::Value {
+pub(crate) fn run_python_json(args: &[&str], limit: Duration) -> serde_json::Value {
     let mut child = Command::new(python())
         .args(args)
         .current_dir(repo())
@@ -371,7 +371,7 @@ fn assert_vehicle_holds_the_plan(held_json: &Path, sysid: u8, plan: &Path) {
     }
 }
 
-fn upload(plans: &[&Path], port: u16, extra: &[&str]) -> Output {
+pub(crate) fn upload(plans: &[&Path], port: u16, extra: &[&str]) -> Output {
     let url = format!("udpout:127.0.0.1:{port}");
     let mut args: Vec<&str> = vec!["upload"];
     args.extend(plans.iter().map(|p| p.to_str().unwrap()));
@@ -381,7 +381,7 @@ fn upload(plans: &[&Path], port: u16, extra: &[&str]) -> Output {
 }
 
 /// Waits for a vehicle script to write its report (it does at the end of its --seconds).
-fn wait_for_file(path: &Path, limit: Duration) {
+pub(crate) fn wait_for_file(path: &Path, limit: Duration) {
     let started = Instant::now();
     while !path.exists() {
         assert!(started.elapsed() < limit, "{} never came", path.display());
