@@ -305,6 +305,39 @@ pub struct AppArgs {
     pub mavlink_in: Option<terrasweep_mavlink::LinkAddress>,
     #[command(flatten)]
     pub train: AppTrainArgs,
+    #[command(flatten)]
+    pub survey: AppSurveyArgs,
+}
+
+/// A mapping survey flown from the start of the app (planned as `terrasweep survey` plans
+/// it, over the mission's area), and the heatmap shown.
+#[derive(Debug, Clone, Default, Args)]
+pub struct AppSurveyArgs {
+    /// The survey's camera: a built-in model (mavic3e, phantom4rtk, zenmuse-p1-35) or a camera
+    /// file; the scenario's [camera] without it.
+    #[arg(long, value_name = "NAME|FILE", requires = "gsd_cm")]
+    pub camera: Option<String>,
+    /// Flies a mapping survey of the mission's area at this GSD, cm per pixel.
+    #[arg(long, value_name = "CM", requires_all = ["front_overlap", "side_overlap"])]
+    pub gsd_cm: Option<f64>,
+    /// The survey's front overlap, a share (0.8 for 80 %).
+    #[arg(long, value_name = "F", requires = "gsd_cm")]
+    pub front_overlap: Option<f64>,
+    /// The survey's side overlap, a share.
+    #[arg(long, value_name = "S", requires = "gsd_cm")]
+    pub side_overlap: Option<f64>,
+    /// The heatmap on the terrain: coverage (the DPs' detection quality), or a survey's plan:
+    /// photos (per cell) or gsd (its best).
+    #[arg(long, value_enum, default_value = "coverage")]
+    pub heatmap: HeatmapArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum HeatmapArg {
+    #[default]
+    Coverage,
+    Photos,
+    Gsd,
 }
 
 /// What `terrasweep` alone (the app, no arguments) trains: nothing.
@@ -472,6 +505,7 @@ impl AppArgs {
             link: FleetLinkArgs::none(),
             mavlink_in: None,
             train: AppTrainArgs::default(),
+            survey: AppSurveyArgs::default(),
         }
     }
 }

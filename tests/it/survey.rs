@@ -168,13 +168,13 @@ fn a_survey_on_steep_terrain_meets_its_targets_with_every_photo_in_tolerance() {
         .map(|s| s.as_u64().unwrap())
         .collect();
     assert!(sorties.iter().any(|&n| n >= 2), "{sorties:?}");
-    for uav in 0..4 {
+    for (uav, &flown) in sorties.iter().enumerate() {
         let most = rows
             .iter()
             .filter(|p| p.uav == uav)
             .map(|p| p.sortie as u64)
             .max();
-        assert_eq!(most, Some(sorties[uav]), "UAV {uav}");
+        assert_eq!(most, Some(flown), "UAV {uav}");
     }
     // One plan and one wayline per UAV and sortie.
     let total: u64 = sorties.iter().sum();

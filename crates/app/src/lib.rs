@@ -4,9 +4,10 @@
 //! - [`mission::MissionPlugin`]: the simulated mission as ECS state; systems advance the core
 //!   simulator (`sim::Env::step`, never a copy of its models) at the speed the user sets and
 //!   sync UAV entities from it.
-//! - [`scene::ScenePlugin`]: the terrain mesh with the coverage heatmap, UAV models, the base
-//!   station and lights.
-//! - [`overlays::OverlaysPlugin`]: trails, detection footprints and communication links.
+//! - [`scene::ScenePlugin`]: the terrain mesh with the coverage heatmap (or a mapping survey's
+//!   photos per cell or best GSD), UAV models, the base station and lights.
+//! - [`overlays::OverlaysPlugin`]: trails, detection footprints, communication links and a
+//!   survey's camera footprints as the photos are taken.
 //! - [`camera::CameraPlugin`]: orbit, pan and zoom; top-down and 3D views; the scene's camera
 //!   draws only the part the panels leave free, the panels' camera (egui's) the whole picture.
 //! - [`worker::WorkerPlugin`]: a background thread behind channels: episodes of its own, or a
@@ -75,6 +76,10 @@ pub struct AppOptions {
     pub mavlink: Option<(terrasweep_mavlink::LinkAddress, u8)>,
     /// Draws and lists the vehicles heard on this MAVLink link.
     pub mavlink_in: Option<terrasweep_mavlink::LinkAddress>,
+    /// A mapping survey flown from the start (its mission in place of `mission`).
+    pub survey: Option<mission::SurveyStart>,
+    /// The heatmap the terrain shows first.
+    pub heatmap: scene::HeatmapView,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -120,7 +125,8 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
         .insert_resource(record.clone())
         .insert_resource(GraphicsAdapter(adapter.clone()))
         .add_plugins((
-            mission::MissionPlugin::new(options.mission.clone(), options.planner.clone()),
+            mission::MissionPlugin::new(options.mission.clone(), options.planner.clone())
+                .with_survey(options.survey.clone()),
             scene::ScenePlugin,
             overlays::OverlaysPlugin,
             area_editor::AreaEditorPlugin,
@@ -132,6 +138,10 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
             script::ScriptPlugin(options.session.clone()),
             link::LinkPlugin,
         ));
+    app.insert_resource(scene::SceneSettings {
+        heatmap: options.heatmap,
+        ..default()
+    });
     app.insert_resource(link::FleetLinkState::new(links.fleet))
         .insert_resource(link::HeardVehicles::new(links.watch));
     if options.render == RenderMode::Window {

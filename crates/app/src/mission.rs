@@ -15,6 +15,12 @@ use terrasweep_core::planner::{Pilot, PilotChoice};
 use terrasweep_core::scenario::RewardSection;
 use terrasweep_core::sim::Phase;
 use terrasweep_core::sim::{Env, Mission};
+use terrasweep_core::survey::SurveyPlan;
+use terrasweep_core::survey::camera::Camera;
+use terrasweep_core::survey::fly::SurveyPilot;
+use terrasweep_core::survey::report::Report;
+use terrasweep_core::survey::targets::Targets;
+use terrasweep_core::survey::verify::Verification;
 use terrasweep_core::trajectory::Trajectory;
 
 /// The mission's systems, in this order each frame.
@@ -40,17 +46,31 @@ pub const MAX_FRAME_DELTA: std::time::Duration = std::time::Duration::from_secs(
 pub struct MissionPlugin {
     initial: Arc<Mission>,
     planner: PilotChoice,
+    survey: Option<SurveyStart>,
 }
 
 impl MissionPlugin {
     pub fn new(initial: Arc<Mission>, planner: PilotChoice) -> MissionPlugin {
-        MissionPlugin { initial, planner }
+        MissionPlugin {
+            initial,
+            planner,
+            survey: None,
+        }
+    }
+
+    /// The mapping survey flown from the start (its mission replaces `initial`).
+    pub fn with_survey(self, survey: Option<SurveyStart>) -> MissionPlugin {
+        MissionPlugin { survey, ..self }
     }
 }
 
 impl Plugin for MissionPlugin {
     fn build(&self, app: &mut App) {
-        let mission = LiveMission::new(self.initial.clone(), self.planner.clone());
+        let mut mission = LiveMission::new(self.initial.clone(), self.planner.clone());
+        if let Some(survey) = &self.survey {
+            mission = LiveMission::new(survey.mission.clone(), self.planner.clone());
+            mission.fly_survey(survey);
+        }
         // Inserted whether or not TimePlugin came first: it only fills in what is missing.
         let mut virtual_time = Time::<Virtual>::from_max_delta(MAX_FRAME_DELTA);
         virtual_time.set_relative_speed_f64(DEFAULT_SPEED);
@@ -138,11 +158,81 @@ impl FleetEventKind {
     }
 }
 
+/// A mapping survey to fly: its mission (the task space about its area), its plan, the plan's
+/// verification and report, and the camera and targets it was planned for.
+#[derive(Clone)]
+pub struct SurveyStart {
+    pub mission: Arc<Mission>,
+    pub plan: Arc<SurveyPlan>,
+    pub verification: Arc<Verification>,
+    pub report: Arc<Report>,
+    pub camera: Camera,
+    pub targets: Targets,
+}
+
+impl std::fmt::Debug for SurveyStart {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SurveyStart")
+            .field("camera", &self.camera.name)
+            .field("targets", &self.targets)
+            .field("photos", &self.plan.photo_count())
+            .finish_non_exhaustive()
+    }
+}
+
+impl SurveyStart {
+    /// Plans the survey of `scenario`'s area (its paths against `base_dir`) for `camera` and
+    /// the targets, the terrain-following way, with its verification and report (the flat
+    /// plan's figures beside it): what "Plan and fly" and `app --gsd-cm` fly.
+    pub fn plan(
+        scenario: terrasweep_core::scenario::Scenario,
+        base_dir: &std::path::Path,
+        camera: Camera,
+        gsd_cm: f64,
+        front_overlap: f64,
+        side_overlap: f64,
+    ) -> anyhow::Result<SurveyStart> {
+        use terrasweep_core::survey;
+        let targets = Targets::checked(
+            gsd_cm,
+            front_overlap,
+            side_overlap,
+            scenario.survey.height_tolerance,
+            &camera,
+            scenario.flight.band(),
+        )?;
+        targets.check_interval(&camera, scenario.flight.max_speed_horizontal_mps)?;
+        let mission = survey::mission_for(scenario, base_dir, &camera, gsd_cm)?;
+        let mut outcome = survey::survey(Arc::new(mission), camera.clone(), targets, false)?;
+        let (plan, verification) = outcome
+            .terrain
+            .take()
+            .ok_or_else(|| anyhow::anyhow!("the survey planned no terrain-following plan"))?;
+        Ok(SurveyStart {
+            mission: outcome.mission.clone(),
+            plan: Arc::new(plan),
+            verification: Arc::new(verification),
+            report: Arc::new(outcome.report),
+            camera,
+            targets,
+        })
+    }
+}
+
+/// A mapping survey being flown: the pilot flying its plan, and what it was planned from.
+pub struct SurveyFlight {
+    pub pilot: SurveyPilot,
+    pub start: SurveyStart,
+}
+
 /// The mission being flown.
 #[derive(Resource)]
 pub struct LiveMission {
     pub env: Env,
     pub planner: PilotChoice,
+    /// A mapping survey's pilot flies instead of `planner` while there is one (a restart
+    /// flies the survey again; another pilot ends it).
+    survey: Option<SurveyFlight>,
     /// The trained policy the app was given or last flew, offered beside the planners.
     pub policy: Option<PilotChoice>,
     pilot: Box<dyn Pilot>,
@@ -167,6 +257,7 @@ impl LiveMission {
             history: History::default(),
             generation: 0,
             steps_flown: 0,
+            survey: None,
             env,
         };
         m.restart();
@@ -179,6 +270,10 @@ impl LiveMission {
         self.env.reset(seed);
         self.pilot = self.planner.pilot(seed);
         self.pilot.reset(&self.env);
+        if let Some(s) = self.survey.as_mut() {
+            s.pilot = survey_pilot(&s.start);
+            s.pilot.reset(&self.env);
+        }
         // In place, keeping their memory: see Trajectory::restart_at.
         self.trajectory.restart_at(&self.env);
         self.history.clear();
@@ -186,8 +281,36 @@ impl LiveMission {
         self.generation += 1;
     }
 
-    /// Flies with another pilot from where the UAVs are now.
+    /// Flies a mapping survey's plan from the start (its mission must be this one's).
+    pub fn fly_survey(&mut self, start: &SurveyStart) {
+        self.survey = Some(SurveyFlight {
+            pilot: survey_pilot(start),
+            start: start.clone(),
+        });
+        self.restart();
+    }
+
+    /// The mapping survey being flown, if any.
+    pub fn survey(&self) -> Option<&SurveyFlight> {
+        self.survey.as_ref()
+    }
+
+    /// The episode is over: the simulator's end, or a survey's plan all flown.
+    pub fn is_done(&self) -> bool {
+        self.env.is_done()
+            || self
+                .survey
+                .as_ref()
+                .is_some_and(|s| s.pilot.is_finished(&self.env))
+    }
+
+    /// Flies with another pilot from where the UAVs are now (a survey flying goes on when
+    /// the pilot named is the one it replaced: the worker hands its pilot over at its start).
     pub fn set_pilot(&mut self, choice: PilotChoice) {
+        if self.survey.is_some() && choice == self.planner {
+            return;
+        }
+        self.survey = None;
         self.pilot = choice.pilot(self.env.seed());
         if choice.is_learned() {
             self.policy = Some(choice.clone());
@@ -198,18 +321,28 @@ impl LiveMission {
 
     /// Who flies: what it plans is what a ground station shows as each vehicle's mission.
     pub fn pilot(&self) -> &dyn Pilot {
-        self.pilot.as_ref()
+        match &self.survey {
+            Some(s) => &s.pilot,
+            None => self.pilot.as_ref(),
+        }
     }
 
-    /// One simulator step with the pilot's actions.
+    /// One simulator step with the pilot's actions (a survey's pilot then sends home the
+    /// UAVs whose sortie ended).
     pub fn step(&mut self) {
-        if self.env.is_done() {
+        if self.is_done() {
             return;
         }
-        self.pilot.act(&self.env, &mut self.actions);
+        match self.survey.as_mut() {
+            Some(s) => s.pilot.act(&self.env, &mut self.actions),
+            None => self.pilot.act(&self.env, &mut self.actions),
+        }
         if let Err(e) = self.env.step(&self.actions) {
             bevy::log::error!("the mission cannot step: {e}");
             return;
+        }
+        if let Some(s) = self.survey.as_mut() {
+            s.pilot.after_step(&mut self.env);
         }
         self.steps_flown += 1;
         self.trajectory.record(&self.env);
@@ -257,6 +390,16 @@ impl LiveMission {
     }
 }
 
+/// A survey's pilot, fresh, for its plan.
+fn survey_pilot(start: &SurveyStart) -> SurveyPilot {
+    SurveyPilot::new(
+        start.mission.clone(),
+        start.camera.clone(),
+        start.targets,
+        &start.plan,
+    )
+}
+
 /// Single steps asked for while paused (the controls' "Step"), flown in the next frame.
 #[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SingleSteps(pub u32);
@@ -283,6 +426,8 @@ pub enum MissionCommand {
     Replace(Arc<Mission>),
     /// Fly on with another pilot.
     SetPilot(PilotChoice),
+    /// Fly a mapping survey's plan over its mission, from the start.
+    Survey(Box<SurveyStart>),
 }
 
 /// A UAV of the mission; its Transform follows the simulator.
@@ -314,6 +459,19 @@ fn apply_commands(
                 fixed.set_timestep_seconds(spec.scenario.time.step_s);
             }
             MissionCommand::SetPilot(pilot) => mission.set_pilot(pilot.clone()),
+            MissionCommand::Survey(start) => {
+                let generation = mission.generation;
+                let (planner, policy) = (mission.planner.clone(), mission.policy.clone());
+                let steps_flown = mission.steps_flown;
+                *mission = LiveMission::new(start.mission.clone(), planner);
+                mission.policy = policy;
+                mission.steps_flown = steps_flown;
+                mission.fly_survey(start);
+                mission.generation = generation + 2;
+                rewards.0 = mission.env.reward_section();
+                frame.size_m = start.mission.scenario.terrain.size_m as f32;
+                fixed.set_timestep_seconds(start.mission.scenario.time.step_s);
+            }
         }
         // Time owed to the old mission (or pilot) is not flown by the new one.
         let owed = fixed.overstep();
@@ -329,7 +487,7 @@ fn apply_reward_settings(settings: Res<RewardSettings>, mut mission: ResMut<Live
 
 /// One simulator step: what `Time<Fixed>` runs for every `time.step_s` of virtual time.
 pub fn step_mission(mut mission: ResMut<LiveMission>, mut fixed: ResMut<Time<Fixed>>) {
-    if mission.env.is_done() {
+    if mission.is_done() {
         // A finished mission owes nothing: a restart starts from now.
         let owed = fixed.overstep();
         fixed.discard_overstep(owed);
@@ -340,7 +498,7 @@ pub fn step_mission(mut mission: ResMut<LiveMission>, mut fixed: ResMut<Time<Fix
 
 fn take_single_steps(mut steps: ResMut<SingleSteps>, mut mission: ResMut<LiveMission>) {
     for _ in 0..std::mem::take(&mut steps.0) {
-        if mission.env.is_done() {
+        if mission.is_done() {
             break;
         }
         mission.step();
@@ -419,6 +577,7 @@ mod tests {
     use terrasweep_core::geometry::Point3;
     use terrasweep_core::planner::PlannerKind;
     use terrasweep_core::scenario::Scenario;
+    use terrasweep_core::survey::camera::Camera;
 
     fn app(speed: f64, uavs: usize) -> App {
         let mut s = Scenario::default();
@@ -502,6 +661,58 @@ mod tests {
         app.update();
         let env_reward = app.world().resource::<LiveMission>().env.reward_section();
         assert_eq!((env_reward.pr, env_reward.a1), (42.0, 3.5));
+    }
+
+    #[test]
+    fn a_survey_flies_its_plan_and_outlives_the_workers_hand_over_of_the_same_pilot() {
+        // The survey's pilot takes photos where its plan says; the worker's hand-over of the
+        // pilot the mission already had (at its start) keeps it; another pilot ends it.
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let dir = std::env::temp_dir().join(format!("ts-app-survey-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let area = dir.join("area.geojson");
+        std::fs::write(
+            &area,
+            r#"{"type": "Polygon", "coordinates": [[[-118.9287, 34.5187], [-118.9243, 34.5187],
+            [-118.9243, 34.5223], [-118.9287, 34.5223], [-118.9287, 34.5187]]]}"#,
+        )
+        .unwrap();
+        let scenarios = repo.join("scenarios");
+        let mut s = Scenario::load(&scenarios.join("survey-sespe.toml")).unwrap();
+        s.area.file = area.display().to_string();
+        s.area.no_fly.clear();
+        let camera = Camera::built_in("mavic3e").unwrap();
+        let start = SurveyStart::plan(s, &scenarios, camera, 2.5, 0.8, 0.7).unwrap();
+        let planned = start.plan.photo_count();
+        let mut app = App::new();
+        app.add_plugins(MinimalPlugins)
+            .add_plugins(
+                MissionPlugin::new(start.mission.clone(), PlannerKind::Lawnmower.into())
+                    .with_survey(Some(start)),
+            )
+            .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_millis(
+                500,
+            )));
+        app.world_mut()
+            .resource_mut::<Time<Virtual>>()
+            .set_relative_speed_f64(100.0);
+        app.update();
+        app.world_mut()
+            .write_message(MissionCommand::SetPilot(PlannerKind::Lawnmower.into()));
+        for _ in 0..10 {
+            app.update();
+        }
+        let mission = app.world().resource::<LiveMission>();
+        let taken = mission.survey().map(|s| s.pilot.photos().len());
+        assert!(
+            taken.is_some_and(|n| n > 0 && n < planned),
+            "{taken:?} of {planned}"
+        );
+        app.world_mut()
+            .write_message(MissionCommand::SetPilot(PlannerKind::Hold.into()));
+        app.update();
+        assert!(app.world().resource::<LiveMission>().survey().is_none());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

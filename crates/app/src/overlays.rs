@@ -1,6 +1,7 @@
 //! Lines drawn over the scene each frame: UAV trails, each UAV's detection footprint (the DP it
-//! evaluates), a drop line to the ground, the communication links coloured by SNR, and the
-//! mission's survey area (green), no-fly zones (red, their keep-outs darker) and takeoff pads.
+//! evaluates), a drop line to the ground, the communication links coloured by SNR, the
+//! mission's survey area (green), no-fly zones (red, their keep-outs darker) and takeoff pads,
+//! and a mapping survey's camera footprints as the photos are taken.
 
 use crate::mission::{LiveMission, MissionSet};
 use crate::{WorldFrame, uav_colour};
@@ -22,6 +23,7 @@ impl Plugin for OverlaysPlugin {
                     draw_footprints,
                     draw_links,
                     draw_area,
+                    draw_photo_footprints,
                 )
                     .chain()
                     .after(MissionSet::Sync),
@@ -38,6 +40,10 @@ pub struct OverlaySettings {
     pub links: bool,
     /// Also draw links that are down.
     pub down_links: bool,
+    /// A mapping survey's photos: their footprints on the ground, taken in the last
+    /// `photo_s` simulated seconds.
+    pub photos: bool,
+    pub photo_s: f64,
 }
 
 impl Default for OverlaySettings {
@@ -48,6 +54,8 @@ impl Default for OverlaySettings {
             footprints: true,
             links: true,
             down_links: false,
+            photos: true,
+            photo_s: 120.0,
         }
     }
 }
@@ -270,5 +278,65 @@ fn draw_area(mut gizmos: Gizmos, mission: Res<LiveMission>, frame: Res<WorldFram
         gizmos.line(at(-15.0, 0.0, 2.0), at(15.0, 0.0, 2.0), colour);
         gizmos.line(at(0.0, -15.0, 2.0), at(0.0, 15.0, 2.0), colour);
         gizmos.line(at(0.0, 0.0, 0.0), at(0.0, 0.0, 40.0), colour);
+    }
+}
+
+/// The footprints of the photos a survey's pilot has taken, cast onto the terrain once each:
+/// (UAV, when, corners in local metres).
+#[derive(Default)]
+struct Footprints {
+    generation: u64,
+    shots: Vec<(usize, f64, [Point3; 4])>,
+}
+
+/// Points an edge of a footprint is draped on the ground with.
+const FOOTPRINT_EDGE_POINTS: usize = 8;
+
+fn draw_photo_footprints(
+    mut gizmos: Gizmos,
+    mission: Res<LiveMission>,
+    settings: Res<OverlaySettings>,
+    frame: Res<WorldFrame>,
+    mut cache: Local<Footprints>,
+) {
+    let Some(survey) = mission.survey() else {
+        return;
+    };
+    let terrain = mission.env.terrain();
+    let taken = survey.pilot.photos();
+    if cache.generation != mission.generation || cache.shots.len() > taken.len() {
+        *cache = Footprints {
+            generation: mission.generation,
+            shots: Vec::new(),
+        };
+    }
+    for p in &taken[cache.shots.len()..] {
+        let corners = p
+            .pose
+            .footprint(&survey.start.camera, terrain)
+            .unwrap_or([p.pose.position_m; 4]);
+        cache.shots.push((p.uav, p.time_s, corners));
+    }
+    if !settings.photos {
+        return;
+    }
+    let since = mission.env.time_s() - settings.photo_s;
+    for (uav, time_s, corners) in cache.shots.iter().rev() {
+        if *time_s < since {
+            break;
+        }
+        let mut points = Vec::with_capacity(4 * FOOTPRINT_EDGE_POINTS + 1);
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            for j in 0..FOOTPRINT_EDGE_POINTS {
+                let q = a + (b - a) * (j as f64 / FOOTPRINT_EDGE_POINTS as f64);
+                let z = terrain.elevation_m(q.x, q.y) + 2.0;
+                points.push(frame.world_from_local(Point3::new(q.x, q.y, z)));
+            }
+        }
+        if let Some(&first) = points.first() {
+            points.push(first);
+        }
+        gizmos.linestrip(points, uav_colour(*uav).with_alpha(0.8));
     }
 }

@@ -1,5 +1,6 @@
-//! The 3D scene: the task space's terrain as a lit mesh with the coverage heatmap draped on it,
-//! the surrounding terrain, UAV models, the base station and the lights.
+//! The 3D scene: the task space's terrain as a lit mesh with the coverage heatmap draped on it
+//! (the DPs' quality, or a mapping survey's photos per cell or best GSD: a view switch), the
+//! surrounding terrain, UAV models, the base station and the lights.
 //!
 //! Meshes are built once per terrain; vertical exaggeration is the terrain's transform, and the
 //! heatmap is a texture rewritten when the visitation map changes, so no frame rebuilds geometry.
@@ -39,6 +40,7 @@ impl Plugin for ScenePlugin {
                 (
                     rebuild_terrain,
                     paint_heatmap,
+                    show_heatmap,
                     scale_uavs,
                     apply_exaggeration,
                     toggle_surroundings,
@@ -49,12 +51,38 @@ impl Plugin for ScenePlugin {
     }
 }
 
+/// What the heatmap on the terrain shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeatmapView {
+    /// Each DP's detection quality (the simulator's visitation map).
+    #[default]
+    Coverage,
+    /// A mapping survey's plan: the photos that see each cell of the area.
+    Photos,
+    /// A mapping survey's plan: each cell's best GSD.
+    Gsd,
+}
+
+impl HeatmapView {
+    pub const ALL: [HeatmapView; 3] =
+        [HeatmapView::Coverage, HeatmapView::Photos, HeatmapView::Gsd];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            HeatmapView::Coverage => "DP coverage",
+            HeatmapView::Photos => "photos per cell",
+            HeatmapView::Gsd => "best GSD",
+        }
+    }
+}
+
 /// View settings the UI edits.
 #[derive(Resource, Debug, Clone, PartialEq)]
 pub struct SceneSettings {
     /// Drawn size of a UAV, metres across.
     pub uav_size_m: f32,
     pub show_surroundings: bool,
+    pub heatmap: HeatmapView,
 }
 
 impl Default for SceneSettings {
@@ -62,9 +90,15 @@ impl Default for SceneSettings {
         SceneSettings {
             uav_size_m: 80.0,
             show_surroundings: true,
+            heatmap: HeatmapView::Coverage,
         }
     }
 }
+
+/// Texels along a side of a survey heatmap over the task space.
+const SURVEY_TEXELS: usize = 512;
+/// Cells seen by fewer photos than the targets ask for: red.
+pub const SHORT_RGB: [u8; 3] = [215, 48, 39];
 
 /// The terrain's entities, and which terrain they show.
 #[derive(Resource)]
@@ -74,6 +108,10 @@ struct TerrainView {
     surroundings: Entity,
     heatmap: Handle<Image>,
     painted: Option<(u64, u64)>,
+    /// The tile's material, whose texture is the heatmap shown.
+    tile_material: Handle<StandardMaterial>,
+    /// A survey heatmap, and what it shows (its verification, by address, and the view).
+    survey_heatmap: Option<(Handle<Image>, (usize, HeatmapView))>,
 }
 
 /// The UAV model and one material per colour.
@@ -386,7 +424,7 @@ fn rebuild_terrain(
         .id();
     commands.spawn((
         Mesh3d(meshes.add(tile)),
-        MeshMaterial3d(tile_material),
+        MeshMaterial3d(tile_material.clone()),
         ChildOf(root),
     ));
     // The base station: a red mast standing on the ground (not scaled with the terrain).
@@ -408,6 +446,8 @@ fn rebuild_terrain(
         surroundings,
         heatmap,
         painted: None,
+        tile_material,
+        survey_heatmap: None,
     });
 }
 
@@ -425,6 +465,111 @@ pub fn quality_rgb(q: f32) -> [u8; 3] {
     let f = t - k as f32;
     let (a, b) = (STOPS[k], STOPS[k + 1]);
     [0, 1, 2].map(|c| (a[c] + f * (b[c] - a[c])).round() as u8)
+}
+
+/// The colour of a cell seen by `count` photos when the targets ask for `min_photos`: red
+/// short of it, then viridis from it (purple) to three times it (yellow).
+pub fn photos_rgb(count: u32, min_photos: u32) -> [u8; 3] {
+    if count < min_photos {
+        return SHORT_RGB;
+    }
+    let over = (count - min_photos) as f32 / (2 * min_photos.max(1)) as f32;
+    quality_rgb(over)
+}
+
+/// The colour of a cell's best GSD against the target: viridis from half the target (purple)
+/// to the target and 10 % over it (yellow), red beyond.
+pub fn gsd_rgb(gsd_cm: f32, target_cm: f32) -> [u8; 3] {
+    if !gsd_cm.is_finite() {
+        return UNSEEN_RGB;
+    }
+    if gsd_cm > 1.1 * target_cm {
+        return SHORT_RGB;
+    }
+    quality_rgb((gsd_cm - 0.5 * target_cm) / (0.6 * target_cm))
+}
+
+/// Shows the heatmap the view asks for on the tile: the DPs' (painted by [`paint_heatmap`]),
+/// or a survey's, painted once per mission and view from its plan's verification.
+fn show_heatmap(
+    mission: Res<LiveMission>,
+    settings: Res<SceneSettings>,
+    view: Option<ResMut<TerrainView>>,
+    mut images: ResMut<Assets<Image>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+) {
+    let Some(mut view) = view else { return };
+    let survey = mission.survey();
+    let wanted = match (settings.heatmap, survey) {
+        (HeatmapView::Coverage, _) | (_, None) => None,
+        (v, Some(s)) => Some((Arc::as_ptr(&s.start.verification) as usize, v)),
+    };
+    let current = view.survey_heatmap.as_ref().map(|(_, k)| *k);
+    let texture = match (wanted, survey) {
+        (Some(key), Some(s)) if current != Some(key) => {
+            let image = survey_image(&view.terrain, s, key.1);
+            let handle = images.add(image);
+            view.survey_heatmap = Some((handle.clone(), key));
+            Some(handle)
+        }
+        (Some(_), _) => return,
+        (None, _) if current.is_some() => {
+            view.survey_heatmap = None;
+            Some(view.heatmap.clone())
+        }
+        (None, _) => return,
+    };
+    if let (Some(t), Some(mut m)) = (texture, materials.get_mut(&view.tile_material)) {
+        m.base_color_texture = Some(t);
+    }
+}
+
+/// A survey's heatmap over the task space: each texel the colour of the cell of the plan's
+/// verification it lies in.
+fn survey_image(
+    terrain: &TaskTerrain,
+    survey: &crate::mission::SurveyFlight,
+    what: HeatmapView,
+) -> Image {
+    let n = SURVEY_TEXELS;
+    let size = terrain.size_m;
+    let v = &survey.start.verification;
+    let georef = terrain.georef.as_ref();
+    let min_photos = v.min_photos;
+    let target = survey.start.targets.gsd_cm as f32;
+    let mut data = vec![0u8; n * n * 4];
+    for row in 0..n {
+        for col in 0..n {
+            // Image rows run from the north.
+            let p = terrasweep_core::geometry::Point2::new(
+                (col as f64 + 0.5) / n as f64 * size,
+                (1.0 - (row as f64 + 0.5) / n as f64) * size,
+            );
+            let rgb = match v.grid.cell_at(georef, p) {
+                Some(c) if v.grid.is_surveyed(c) => match what {
+                    HeatmapView::Gsd => gsd_rgb(v.coverage.best_gsd_cm[c], target),
+                    _ => photos_rgb(v.coverage.count[c], min_photos),
+                },
+                _ => OUTSIDE_RGB,
+            };
+            let i = (row * n + col) * 4;
+            data[i..i + 3].copy_from_slice(&rgb);
+            data[i + 3] = 255;
+        }
+    }
+    let mut image = Image::new(
+        Extent3d {
+            width: n as u32,
+            height: n as u32,
+            depth_or_array_layers: 1,
+        },
+        TextureDimension::D2,
+        data,
+        TextureFormat::Rgba8UnormSrgb,
+        RenderAssetUsages::default(),
+    );
+    image.sampler = ImageSampler::nearest();
+    image
 }
 
 /// Rewrites the heatmap when the visitation map may have changed (a detection step, a new
@@ -558,6 +703,17 @@ mod tests {
         assert!(count > 300 && count.is_multiple_of(3), "{count}");
         assert!(parse_obj("v 0 0 0\nf 1//1 2//1 3//1\n").is_err());
         assert!(parse_obj("# nothing\n").is_err());
+    }
+
+    #[test]
+    fn survey_colours_mark_what_falls_short_in_red() {
+        assert_eq!(photos_rgb(11, 12), SHORT_RGB);
+        assert_eq!(photos_rgb(12, 12), quality_rgb(0.0));
+        assert_eq!(photos_rgb(36, 12), quality_rgb(1.0));
+        assert_eq!(photos_rgb(24, 12), quality_rgb(0.5));
+        assert_eq!(gsd_rgb(2.8, 2.5), SHORT_RGB);
+        assert_eq!(gsd_rgb(2.75, 2.5), quality_rgb(1.0));
+        assert_eq!(gsd_rgb(f32::NAN, 2.5), UNSEEN_RGB);
     }
 
     #[test]

@@ -2,7 +2,8 @@
 
 use terrasweep::cli::mission::{load_mission, scenario_from};
 use terrasweep::cli::{
-    AppArgs, AppBenchArgs, AppTrainArgs, MissionArgs, RenderArg, ViewArg, print_json,
+    AppArgs, AppBenchArgs, AppSurveyArgs, AppTrainArgs, HeatmapArg, MissionArgs, RenderArg,
+    ViewArg, print_json,
 };
 use terrasweep_app::worker::training::TrainingRequest;
 use terrasweep_app::{AppOptions, RenderMode};
@@ -81,7 +82,12 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         "--start-at {start_at_s} must be zero or more seconds"
     );
     let planner = crate::pilot_of(&args.planner)?;
-    let mission = load_mission(&args.mission, |_| {})?;
+    // A survey flies over its own task space (the area grown by a footprint and a half).
+    let survey = survey_start(&args.mission, &args.survey)?;
+    let mission = match &survey {
+        Some(s) => s.mission.clone(),
+        None => load_mission(&args.mission, |_| {})?,
+    };
     if args.record.is_some() {
         terrasweep_app::capture::check_ffmpeg()?;
     }
@@ -128,8 +134,49 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
             .clone()
             .map(|a| (a, args.link.mavlink_sysid_base)),
         mavlink_in: args.mavlink_in.clone(),
+        survey,
+        heatmap: heatmap(args.survey.heatmap),
     })?;
     Ok(())
+}
+
+/// The survey `--gsd-cm` asks for, planned over the mission's area (as `terrasweep survey`
+/// plans it: the camera from `--camera` or the scenario's [camera]).
+fn survey_start(
+    mission: &MissionArgs,
+    args: &AppSurveyArgs,
+) -> anyhow::Result<Option<terrasweep_app::mission::SurveyStart>> {
+    let Some(gsd_cm) = args.gsd_cm else {
+        return Ok(None);
+    };
+    let (scenario, base_dir) = scenario_from(mission, |_| {})?;
+    let camera = match (&args.camera, &scenario.camera) {
+        (Some(name), _) => terrasweep_core::survey::camera::Camera::named(name)?,
+        (None, Some(section)) => {
+            terrasweep_core::survey::camera::Camera::from_section(section, "camera")?
+        }
+        (None, None) => anyhow::bail!(
+            "a survey needs a camera: give --camera (mavic3e, phantom4rtk, zenmuse-p1-35 or a \
+             camera file), or a [camera] section in the scenario"
+        ),
+    };
+    let start = terrasweep_app::mission::SurveyStart::plan(
+        scenario,
+        &base_dir,
+        camera,
+        gsd_cm,
+        args.front_overlap.unwrap_or(0.8),
+        args.side_overlap.unwrap_or(0.7),
+    )?;
+    Ok(Some(start))
+}
+
+fn heatmap(h: HeatmapArg) -> terrasweep_app::scene::HeatmapView {
+    match h {
+        HeatmapArg::Coverage => terrasweep_app::scene::HeatmapView::Coverage,
+        HeatmapArg::Photos => terrasweep_app::scene::HeatmapView::Photos,
+        HeatmapArg::Gsd => terrasweep_app::scene::HeatmapView::Gsd,
+    }
 }
 
 fn view_mode(view: ViewArg) -> terrasweep_app::camera::ViewMode {
@@ -161,6 +208,8 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         session: Default::default(),
         mavlink: None,
         mavlink_in: None,
+        survey: None,
+        heatmap: terrasweep_app::scene::HeatmapView::Coverage,
     })?;
     if args.json {
         return print_json(&report);

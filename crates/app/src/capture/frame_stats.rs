@@ -132,7 +132,7 @@ pub(super) fn count_frame(
         Some(_) => {
             stats.frame_s.push(frame_s);
             // A finished mission stands still: only flying frames say how fast it flies.
-            if !mission.env.is_done() {
+            if !mission.is_done() {
                 stats.sim_s += speed.advanced_s;
                 stats.flying_wall_s += frame_s;
             }

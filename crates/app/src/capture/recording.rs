@@ -178,7 +178,7 @@ pub(super) fn record_frame(
     // exit waits for its snapshot, and the frames rendered meanwhile are not the recording's.
     let done = match options.0.frames {
         Some(n) => recording.frames_requested >= n.max(1) as usize,
-        None => mission.env.is_done(),
+        None => mission.is_done(),
     };
     if done {
         recording.stopping = true;

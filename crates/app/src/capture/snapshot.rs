@@ -40,7 +40,7 @@ pub(super) enum SnapshotState {
 /// Flies the mission to the requested start time before the first frame.
 pub(super) fn fast_forward(options: Res<LaunchOptions>, mut mission: ResMut<LiveMission>) {
     let target = options.0.start_at_s;
-    while mission.env.time_s() < target && !mission.env.is_done() {
+    while mission.env.time_s() < target && !mission.is_done() {
         mission.step();
     }
 }
@@ -77,7 +77,7 @@ pub(super) fn finish_scripted_run(
         o.render == RenderMode::Offscreen && o.record.is_some() && o.frames.is_none();
     if recording_offscreen {
         // record_frame stops the recording with the mission; exit once it is written.
-        if mission.env.is_done() && capture.recording.is_none() {
+        if mission.is_done() && capture.recording.is_none() {
             commands.write_message(AppExit::Success);
         }
         return;

@@ -10,8 +10,9 @@ use crate::dialogs::{Files, current_scenario};
 use crate::link::{UploadState, start_upload};
 use crate::mission::{LiveMission, MissionCommand, RewardSettings, SingleSteps};
 use crate::overlays::OverlaySettings;
-use crate::scene::SceneSettings;
+use crate::scene::{HeatmapView, SceneSettings};
 use crate::ui::TrainingForm;
+use crate::ui::survey_form::{SurveyForm, survey_ui};
 use crate::ui::{RootUi, egui_colour};
 use crate::worker::{WorkerCommand, WorkerLink, WorkerMode, WorkerStatus};
 use bevy::prelude::*;
@@ -93,7 +94,11 @@ pub fn controls_panel_ui(
     mut frame: ResMut<WorldFrame>,
     mut overlays: ResMut<OverlaySettings>,
     mut scene: ResMut<SceneSettings>,
-    (mut files, mut editor): (ResMut<Files>, ResMut<AreaEditor>),
+    (mut files, mut editor, mut survey_form): (
+        ResMut<Files>,
+        ResMut<AreaEditor>,
+        ResMut<SurveyForm>,
+    ),
     (mut capture, mut upload): (ResMut<Capture>, ResMut<UploadState>),
     worker: Res<WorkerLink>,
     mut worker_status: ResMut<WorkerStatus>,
@@ -124,6 +129,7 @@ pub fn controls_panel_ui(
                     &mut editor,
                     &mut commands,
                 );
+                survey_ui(ui, &mut survey_form, &mission, &rewards);
                 fly_ui(
                     ui,
                     &mission,
@@ -577,10 +583,23 @@ fn view_ui(
                 o.links,
                 egui::Checkbox::new(&mut o.down_links, "links that are down"),
             );
+            ui.checkbox(&mut o.photos, "survey photos' footprints");
+            ui.add_enabled(
+                o.photos,
+                egui::Slider::new(&mut o.photo_s, 10.0..=3600.0)
+                    .suffix(" s")
+                    .text("taken in the last"),
+            );
             if o != **overlays {
                 **overlays = o;
             }
             let mut s = (**scene).clone();
+            ui.horizontal(|ui| {
+                ui.label("heatmap");
+                for v in HeatmapView::ALL {
+                    ui.radio_value(&mut s.heatmap, v, v.label());
+                }
+            });
             ui.checkbox(&mut s.show_surroundings, "surrounding terrain");
             ui.add(
                 egui::Slider::new(&mut s.uav_size_m, 5.0..=80.0)

@@ -8,6 +8,8 @@
 //!   reset, speed), the reward's penalties and weights as live sliders, the view, export and
 //!   recording, and the background worker.
 //! - `telemetry_panel`: the fleet's telemetry and plots of this episode and of the worker's.
+//! - `survey_form`: a mapping survey in the Mission panel: camera, targets, "Plan and fly",
+//!   the plan's figures beside the flat plan's.
 //! - `training_panel`: a training in the background: its settings, Start / Pause / Stop, the
 //!   elite-imitation sliders and live curves (along the bottom, when open).
 //! - `tile_picker`: the window that places a task space on a DEM's hillshade.
@@ -16,6 +18,7 @@
 mod controls_panel;
 mod messages;
 mod status_bar;
+pub mod survey_form;
 mod telemetry_panel;
 mod tile_picker;
 mod training_panel;
@@ -41,6 +44,8 @@ impl Plugin for UiPlugin {
         .init_resource::<controls_panel::ControlsState>()
         .init_resource::<RootUi>()
         .init_resource::<training_panel::TrainingForm>()
+        .init_resource::<survey_form::SurveyForm>()
+        .add_systems(Update, survey_form::poll_survey_planning)
         .add_systems(
             EguiPrimaryContextPass,
             (

@@ -29,7 +29,7 @@ pub fn status_bar_ui(
             .and_then(|d| d.smoothed())
             .unwrap_or(0.0);
         let achieved = speed.achieved;
-        let state = if env.is_done() {
+        let state = if mission.is_done() {
             "done"
         } else if clock.is_paused() {
             "paused"

@@ -124,7 +124,7 @@ impl TrainingStatus {
                 if self.fly_latest {
                     commands.push(MissionCommand::SetPilot(pilot));
                     // A finished mission flies the new actor from the start.
-                    if mission.env.is_done() {
+                    if mission.is_done() {
                         commands.push(MissionCommand::Restart);
                     }
                 }
