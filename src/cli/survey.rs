@@ -6,6 +6,7 @@ use anyhow::Context as _;
 use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
+use terrasweep_core::lock::{FolderLock, LOCK_FILE};
 use terrasweep_core::survey::camera::Camera;
 use terrasweep_core::survey::report::PlanReport;
 use terrasweep_core::survey::targets::Targets;
@@ -76,8 +77,24 @@ pub fn survey(args: SurveyArgs) -> anyhow::Result<()> {
         scenario.flight.band(),
     )?;
     targets.check_interval(&camera, scenario.flight.max_speed_horizontal_mps)?;
-    let mission = survey::mission_for(scenario, &base_dir, &camera, args.gsd_cm)?;
-    let outcome = survey::survey(Arc::new(mission), camera, targets, args.flat)?;
+    // One writer per folder (README "One writer per folder"), from before the planning, so a
+    // second survey into DIR is refused at once; a folder this run made is gone again if the
+    // planning fails.
+    let existed = args.out.exists();
+    let lock = FolderLock::acquire(&args.out)?;
+    let outcome = match survey::mission_for(scenario, &base_dir, &camera, args.gsd_cm)
+        .and_then(|mission| survey::survey(Arc::new(mission), camera, targets, args.flat))
+    {
+        Ok(o) => o,
+        Err(e) => {
+            drop(lock);
+            if !existed {
+                let _ = std::fs::remove_file(args.out.join(LOCK_FILE));
+                let _ = std::fs::remove_dir(&args.out);
+            }
+            return Err(e.into());
+        }
+    };
     let report_json = serde_json::to_string_pretty(&outcome.report)?;
     let (plan, verification, flight) = outcome.chosen();
     let files = output::files(

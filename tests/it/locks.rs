@@ -282,3 +282,34 @@ fn issue_30_two_apps_training_into_one_folder_the_second_is_refused() {
 fn issue_30_two_experiments_into_one_folder_the_second_is_refused() {
     second_writer_refused("lock-experiments", experiment_args, experiment_args);
 }
+
+#[test]
+fn issue_30_a_survey_into_a_folder_another_process_holds_is_refused_and_changes_nothing() {
+    // A survey's folder is one writer's too: refused before any planning, nothing written.
+    let dir = Scratch::new("lock-survey");
+    let out = dir.path("survey");
+    let held = terrasweep_core::lock::FolderLock::acquire(&out).unwrap();
+    let before = contents(&out);
+    let args: Vec<String> = [
+        "survey",
+        "--terrain",
+        "fuji:0",
+        "--area",
+        "scenarios/areas/fuji-slope.geojson",
+        "--camera",
+        "mavic3e",
+        "--gsd-cm",
+        "2.5",
+        "--front-overlap",
+        "0.8",
+        "--side-overlap",
+        "0.7",
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec();
+    refused(&args, &out, std::process::id());
+    same(&contents(&out), &before, "the held survey folder");
+    drop(held);
+}
