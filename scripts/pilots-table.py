@@ -11,7 +11,11 @@ same episodes (per episode pilot minus reference, averaged per seed, then over s
 energy per UAV, the episodes that reached the coverage threshold and the collisions.
 
     python3 scripts/pilots-table.py --frontier FRONTIER.json --design map-dqn DIR \
-        [--design NAME DIR]... [--json OUT.json] > table.md
+        [--design NAME DIR]... [--without-loss FOLDER] [--json OUT.json] > table.md
+
+With --without-loss (the reports of the same episodes flown with no UAV lost, FOLDER/frontier.json
+and FOLDER/NAME/seed-*.json) the table also gives the time each pilot lost to the loss: per
+episode its completion minus its own without the loss, averaged as above.
 """
 
 import argparse
@@ -23,7 +27,7 @@ import sys
 
 
 def episodes(summaries, end_s):
-    """(terrain, seed) -> (completion s, energy per UAV J, reached, collisions)."""
+    """(terrain, seed) -> (completion s, energy per UAV J, reached, collisions, s in zones)."""
     out = {}
     for tile in summaries:
         for run in tile.get("runs", []):
@@ -34,6 +38,7 @@ def episodes(summaries, end_s):
                 sum(energy) / max(len(energy), 1),
                 t is not None,
                 run.get("collisions", 0),
+                run.get("nofly_violations_s", 0.0),
             )
     return out
 
@@ -61,6 +66,7 @@ def main():
     p.add_argument("--frontier", required=True)
     p.add_argument("--design", nargs=2, action="append", metavar=("NAME", "DIR"), default=[])
     p.add_argument("--end-s", type=float, default=2000.0)
+    p.add_argument("--without-loss")
     p.add_argument("--json")
     a = p.parse_args()
 
@@ -69,22 +75,40 @@ def main():
     lawnmower = episodes(frontier_report["lawnmower"]["tiles"], a.end_s)
     keys = sorted(frontier)
 
+    base = None
+    if a.without_loss:
+        base_report = json.load(open(os.path.join(a.without_loss, "frontier.json")))
+        base = {
+            "frontier": episodes(base_report["tiles"], a.end_s),
+            "lawnmower": episodes(base_report["lawnmower"]["tiles"], a.end_s),
+        }
+
+    def lost(mine, without):
+        return mean([mine[k][0] - without[k][0] for k in keys])
+
     rows = []
     summary = {}
     for name, ref in (("lawnmower", lawnmower), ("frontier", frontier)):
         t = [ref[k][0] for k in keys]
         e = [ref[k][1] / 1000 for k in keys]
+        lost_s = f" {lost(ref, base[name]):.0f} |" if base else ""
         rows.append(
             f"| {name} | - | {len(keys)} | {sum(ref[k][2] for k in keys)}/{len(keys)} | "
-            f"{mean(t):.0f} | - | - | {mean(e):.1f} | {sum(ref[k][3] for k in keys)} |"
+            f"{mean(t):.0f} | - | - | {mean(e):.1f} | {sum(ref[k][3] for k in keys)} | "
+            f"{sum(ref[k][4] for k in keys):.0f} |{lost_s}"
         )
         summary[name] = {"completion_s": mean(t), "energy_kj": mean(e)}
+        if base:
+            summary[name]["lost_s"] = lost(ref, base[name])
     for name, folder in a.design:
         files = sorted(glob.glob(os.path.join(folder, "seed-*.json")))
         if not files:
             sys.exit(f"error: {folder} holds no seed-*.json eval reports")
         per_seed = {"t": [], "vs_l": [], "vs_f": [], "e": []}
+        if base:
+            per_seed["lost"] = []
         reached = collisions = count = 0
+        zone_s = 0.0
         for f in files:
             mine = episodes(json.load(open(f))["tiles"], a.end_s)
             missing = [k for k in keys if k not in mine]
@@ -94,13 +118,19 @@ def main():
             per_seed["vs_l"].append(mean([mine[k][0] - lawnmower[k][0] for k in keys]))
             per_seed["vs_f"].append(mean([mine[k][0] - frontier[k][0] for k in keys]))
             per_seed["e"].append(mean([mine[k][1] / 1000 for k in keys]))
+            if base:
+                without_file = os.path.join(a.without_loss, name, os.path.basename(f))
+                without = episodes(json.load(open(without_file))["tiles"], a.end_s)
+                per_seed["lost"].append(lost(mine, without))
+            zone_s += sum(mine[k][4] for k in keys)
             reached += sum(mine[k][2] for k in keys)
             collisions += sum(mine[k][3] for k in keys)
             count += len(keys)
         ivs = {k: interval(v) for k, v in per_seed.items()}
         rows.append(
             f"| {name} | {len(files)} | {len(keys)} | {reached}/{count} | {fmt(ivs['t'])} | "
-            f"{fmt(ivs['vs_l'])} | {fmt(ivs['vs_f'])} | {fmt(ivs['e'], 1)} | {collisions} |"
+            f"{fmt(ivs['vs_l'])} | {fmt(ivs['vs_f'])} | {fmt(ivs['e'], 1)} | {collisions} | "
+            f"{zone_s:.0f} |" + (f" {fmt(ivs['lost'])} |" if base else "")
         )
         summary[name] = {
             "seeds": len(files),
@@ -110,13 +140,15 @@ def main():
             "energy_kj": ivs["e"],
             "reached": [reached, count],
             "collisions": collisions,
+            "nofly_s": zone_s,
             "per_seed": per_seed,
         }
     print(
         "| pilot | seeds | episodes each | reached 0.85 | completion (s) | minus lawnmower, "
-        "paired (s) | minus frontier, paired (s) | energy per UAV (kJ) | collisions |"
+        "paired (s) | minus frontier, paired (s) | energy per UAV (kJ) | collisions | "
+        "s in no-fly zones |" + (" time lost to the loss (s) |" if base else "")
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if base else ""))
     for r in rows:
         print(r)
     if a.json:

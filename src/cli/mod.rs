@@ -345,8 +345,8 @@ impl Default for AppTrainArgs {
     fn default() -> Self {
         AppTrainArgs {
             train: false,
-            algo: "fa-eimarl".into(),
-            preset: "quick".into(),
+            algo: None,
+            preset: "best".into(),
             train_tiles: None,
             train_out: None,
             train_seed: 0,
@@ -370,12 +370,14 @@ pub struct AppTrainArgs {
     /// episode so the Training panel's curves show.
     #[arg(long)]
     pub train: bool,
-    /// fa-eimarl, the ablations eimarl and famarl, or the baselines matd3, maddpg, masac and
-    /// mappo.
-    #[arg(long, default_value = "fa-eimarl", requires = "train")]
-    pub algo: String,
-    /// quick, paper, sweep, or a preset file.
-    #[arg(long, default_value = "quick", requires = "train")]
+    /// fa-eimarl, the ablations eimarl and famarl, the baselines matd3, maddpg, masac and
+    /// mappo, or the map learners map-ppo and map-dqn. Without it, what `train` trains: the
+    /// preset's own algorithm (`best`'s for `best`), fa-eimarl for a preset naming none.
+    #[arg(long, requires = "train")]
+    pub algo: Option<String>,
+    /// quick, paper, sweep, map-ppo, map-dqn, best (the design measured best, as `train`
+    /// trains without --preset), or a preset file.
+    #[arg(long, default_value = "best", requires = "train")]
     pub preset: String,
     /// Fuji task spaces to train on instead of the preset's.
     #[arg(long, value_delimiter = ',', requires = "train")]

@@ -40,7 +40,8 @@ fn training_request(
     };
     // Without --train-out, a new folder under runs/training for each run (or the latest one
     // there to resume), said before the app opens.
-    let algorithm = args.algo.parse().map_err(anyhow::Error::msg)?;
+    // The same defaults as `train`: the preset's own algorithm, `best`'s for `best`.
+    let (algorithm, _) = crate::learn::algorithm_and_preset(args.algo.as_deref(), &args.preset)?;
     let out = run_folder(args.train_out.as_deref(), args.resume)?;
     if args.train_out.is_none() {
         println!("training in {}", out.display());
@@ -229,4 +230,57 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         println!("  peak resident memory    {rss:.0} MiB");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser as _;
+    use terrasweep::cli::{Cli, Command};
+
+    #[test]
+    fn app_train_without_algo_and_preset_trains_what_train_trains() {
+        // The rule: `app --train` alone and `train` alone train one design, `best`'s.
+        let Some(Command::App(app)) = Cli::try_parse_from(["terrasweep", "app", "--train"])
+            .unwrap()
+            .command
+        else {
+            panic!("not the app")
+        };
+        let Some(Command::Train(train)) =
+            Cli::try_parse_from(["terrasweep", "train", "--out", "x"])
+                .unwrap()
+                .command
+        else {
+            panic!("not train")
+        };
+        let from_app =
+            crate::learn::algorithm_and_preset(app.train.algo.as_deref(), &app.train.preset)
+                .unwrap();
+        let from_train =
+            crate::learn::algorithm_and_preset(train.algo.as_deref(), &train.preset).unwrap();
+        assert_eq!(from_app.0, from_train.0);
+        assert_eq!(from_app.1.name, from_train.1.name);
+        assert_eq!(from_app.0, terrasweep_learn::preset::best_algorithm());
+        assert_eq!(from_app.1.name, terrasweep_learn::preset::BEST);
+        // Asked for, the app trains what it is told.
+        let Some(Command::App(app)) = Cli::try_parse_from([
+            "terrasweep",
+            "app",
+            "--train",
+            "--algo",
+            "matd3",
+            "--preset",
+            "quick",
+        ])
+        .unwrap()
+        .command
+        else {
+            panic!("not the app")
+        };
+        let (algorithm, preset) =
+            crate::learn::algorithm_and_preset(app.train.algo.as_deref(), &app.train.preset)
+                .unwrap();
+        assert_eq!(algorithm.name(), "matd3");
+        assert_eq!(preset.name, "quick");
+    }
 }

@@ -24,6 +24,20 @@ fn algorithm_of(text: &str) -> anyhow::Result<Algorithm> {
     text.parse().map_err(anyhow::Error::msg)
 }
 
+/// The preset asked for and the algorithm to train on it: `--algo`, else the preset's own
+/// (`best`'s for `best`). `train` and `app --train` both choose so.
+pub fn algorithm_and_preset(
+    algo: Option<&str>,
+    preset: &str,
+) -> anyhow::Result<(Algorithm, Preset)> {
+    let loaded = Preset::named(preset)?;
+    let algorithm = match algo {
+        Some(name) => algorithm_of(name)?,
+        None => terrasweep_learn::preset::default_algorithm(preset, &loaded),
+    };
+    Ok((algorithm, loaded))
+}
+
 fn say(json: bool) -> impl FnMut(&str) {
     let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
     move |m: &str| {
@@ -131,11 +145,7 @@ fn catch_interrupts() {
 }
 
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
-    let preset = Preset::named(&args.preset)?;
-    let algorithm = match &args.algo {
-        Some(name) => algorithm_of(name)?,
-        None => terrasweep_learn::preset::default_algorithm(&args.preset, &preset),
-    };
+    let (algorithm, preset) = algorithm_and_preset(args.algo.as_deref(), &args.preset)?;
     let episodes = args.episodes.unwrap_or(preset.episodes);
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
     let device = device_of(&args.device)?;

@@ -91,6 +91,14 @@ pub fn default_algorithm(name: &str, preset: &Preset) -> Algorithm {
     }
 }
 
+/// What `best` trains when no algorithm is asked for (`train` and `app --train` alike, and
+/// the Training panel's first choice).
+pub fn best_algorithm() -> Algorithm {
+    Preset::named("best")
+        .map(|p| default_algorithm("best", &p))
+        .unwrap_or(BEST_ALGORITHM)
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
     #[error("cannot read the preset {path}: {source}")]

@@ -42,8 +42,9 @@ impl Default for TrainingForm {
     fn default() -> Self {
         TrainingForm {
             open: false,
-            algorithm: Algorithm::FaEimarl,
-            preset: "quick".into(),
+            // What `train` trains without --algo and --preset.
+            algorithm: terrasweep_learn::preset::best_algorithm(),
+            preset: "best".into(),
             tiles: String::new(),
             seed: 0,
             out: String::new(),
@@ -190,7 +191,7 @@ fn run_ui(
             ui.label("preset");
             ui.add(
                 egui::TextEdit::singleline(&mut form.preset)
-                    .hint_text("quick, paper, sweep or a file")
+                    .hint_text("best, quick, paper, sweep, map-ppo, map-dqn or a file")
                     .desired_width(110.0),
             );
             ui.add(egui::DragValue::new(&mut form.seed).prefix("seed "));

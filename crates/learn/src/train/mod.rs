@@ -892,6 +892,43 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn one_map_policy_loads_and_flies_fleets_of_1_to_15() {
+        // The rule: one trained map policy (no UAV index in its input) flies any fleet from 1
+        // to 15 UAVs with no collision and no fly-out, seeing more of the task space than the
+        // same fleet hovering.
+        use terrasweep_core::planner::{PilotChoice, PlannerKind, fly};
+        let trained = dir("map-fleets");
+        train_with(Algorithm::MapDqn, &trained.0, 20, false);
+        let policy = crate::policy::load_pilot(&trained.0).unwrap();
+        let preset = Preset::parse("tiny-map", TINY_MAP).unwrap();
+        for uavs in [1, 2, 4, 8, 15] {
+            let mut scenario = preset
+                .apply(&Scenario::default())
+                .unwrap()
+                .over_terrain("fuji:8");
+            scenario.fleet.uavs = uavs;
+            let mission = std::sync::Arc::new(
+                terrasweep_core::sim::Mission::new(scenario, Path::new(".")).unwrap(),
+            );
+            let flown = |pilot: &PilotChoice| {
+                let mut env = terrasweep_core::sim::Env::with_seed(mission.clone(), 7);
+                fly(&mut env, pilot.pilot(7).as_mut(), |_| {});
+                env.metrics()
+            };
+            let mine = flown(&policy);
+            let hold = flown(&PilotChoice::Planner(PlannerKind::Hold));
+            assert_eq!(mine.energy_j.len(), uavs);
+            assert_eq!((mine.collisions, mine.flyouts), (0, 0), "{uavs} UAVs");
+            assert!(
+                mine.sensed_plots > hold.sensed_plots,
+                "{uavs} UAVs: {} DPs seen against hovering's {}",
+                mine.sensed_plots,
+                hold.sensed_plots
+            );
+        }
+    }
+
+    #[test]
     fn changes_while_training_reach_the_trainer_are_logged_and_survive_a_resume() {
         use crate::elite::EliteParameter;
         use crate::steering;

@@ -17,7 +17,7 @@ use terrasweep_learn::train::{TrainOptions, run_folder};
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainingRequest {
     pub algorithm: Algorithm,
-    /// quick, paper, sweep, or a preset file.
+    /// best, quick, paper, sweep, map-ppo, map-dqn, or a preset file.
     pub preset: String,
     /// Training task spaces instead of the preset's.
     pub tiles: Option<Vec<usize>>,
