@@ -144,7 +144,7 @@ fn on_policy_update_s(learner: &mut Learner, env: &Env, layout: Layout) -> f64 {
         }
         let before = learner.updates();
         let start = Instant::now();
-        learner.finish_round(&mut rng);
+        learner.finish_round(&mut rng, 0.0);
         let updates = (learner.updates() - before).max(1);
         per_update.push(start.elapsed().as_secs_f64() / updates as f64);
     }

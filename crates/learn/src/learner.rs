@@ -217,11 +217,12 @@ impl Learner {
         }
     }
 
-    /// The end of a round: MAPPO's update over it.
-    pub fn finish_round(&mut self, rng: &mut ChaCha8Rng) -> Vec<UpdateStats> {
+    /// The end of a round: MAPPO's update over it, `progress` (0 to 1) through the preset's
+    /// episodes.
+    pub fn finish_round(&mut self, rng: &mut ChaCha8Rng, progress: f64) -> Vec<UpdateStats> {
         match self {
             Learner::Ppo(l) => l.finish_round(rng),
-            Learner::MapPpo(l) => l.finish_round(rng),
+            Learner::MapPpo(l) => l.finish_round(rng, progress),
             _ => Vec::new(),
         }
     }

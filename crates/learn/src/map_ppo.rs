@@ -287,7 +287,12 @@ impl MapPpo {
     /// The round's update: GAE, normalisation, then `epochs` passes of `minibatches`
     /// minibatches over its UAV decisions; the storage is emptied. `critic_loss` is the value
     /// loss, `actor_loss` the clipped surrogate's.
-    pub fn finish_round(&mut self, rng: &mut ChaCha8Rng) -> Vec<UpdateStats> {
+    pub fn finish_round(&mut self, rng: &mut ChaCha8Rng, progress: f64) -> Vec<UpdateStats> {
+        if self.ppo.lr_decay {
+            let left = (1.0 - progress).clamp(0.0, 1.0);
+            self.actor_opt.lr = self.config.actor_lr * left;
+            self.critic_opt.lr = self.config.critic_lr * left;
+        }
         let storage = std::mem::take(&mut self.storage);
         let steps: Vec<&Step> = storage.iter().flat_map(|e| &e.steps).collect();
         if steps.is_empty() {
@@ -429,5 +434,54 @@ impl MapPpo {
         self.value_norm = RunningNorm { mean, var, count };
         self.updates = crate::checkpoint::int(from, "map_ppo.updates")? as u64;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use terrasweep_core::sim::egocentric::{CHANNELS, MAPS_OFFSET, SCALES};
+
+    fn learner(lr_decay: bool) -> MapPpo {
+        let side = 3;
+        let layout = Layout {
+            agents: 2,
+            obs_len: MAPS_OFFSET + SCALES * CHANNELS * side * side,
+            feat_len: 0,
+        };
+        let ppo = PpoConfig {
+            lr_decay,
+            ..PpoConfig::default()
+        };
+        let map = MapNetConfig {
+            channels: vec![4, 4],
+            hidden: vec![8],
+            ..MapNetConfig::default()
+        };
+        MapPpo::new(
+            crate::td3::tests::config(),
+            ppo,
+            map,
+            layout,
+            0,
+            Device::Cpu,
+        )
+    }
+
+    #[test]
+    fn with_lr_decay_both_rates_fall_linearly_to_zero_over_the_presets_episodes() {
+        // The rule: `[ppo] lr_decay` sets both rates to the `[learner]` ones times the share of
+        // the preset's episodes still to come at each round's update; without it they stay.
+        let mut rng = nn::rng(0, 1);
+        let mut decaying = learner(true);
+        let (actor, critic) = (decaying.config.actor_lr, decaying.config.critic_lr);
+        decaying.finish_round(&mut rng, 0.75);
+        assert!((decaying.actor_opt.lr - 0.25 * actor).abs() < 1e-15);
+        assert!((decaying.critic_opt.lr - 0.25 * critic).abs() < 1e-15);
+        decaying.finish_round(&mut rng, 1.5);
+        assert_eq!((decaying.actor_opt.lr, decaying.critic_opt.lr), (0.0, 0.0));
+        let mut steady = learner(false);
+        steady.finish_round(&mut rng, 0.75);
+        assert_eq!((steady.actor_opt.lr, steady.critic_opt.lr), (actor, critic));
     }
 }

@@ -38,6 +38,10 @@ pub struct PpoConfig {
     /// Weight of the policy's entropy in the actors' loss.
     pub entropy_coef: f64,
     pub initial_log_std: f64,
+    /// map-ppo: both learning rates fall linearly from the `[learner]` ones to zero over the
+    /// preset's episodes (MAPPO's linear decay, Yu et al. 2022), so the last rounds refine
+    /// the policy instead of moving it.
+    pub lr_decay: bool,
 }
 
 impl Default for PpoConfig {
@@ -49,6 +53,7 @@ impl Default for PpoConfig {
             gae_lambda: 0.95,
             entropy_coef: 0.0,
             initial_log_std: -0.5,
+            lr_decay: false,
         }
     }
 }

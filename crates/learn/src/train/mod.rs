@@ -391,7 +391,8 @@ impl Trainer {
                 }
             }
         }
-        stats.extend(self.learner.finish_round(&mut self.sample_rng));
+        let progress = self.episode as f64 / self.options.preset.episodes.max(1) as f64;
+        stats.extend(self.learner.finish_round(&mut self.sample_rng, progress));
         let critic_n = stats.len();
         let critic_sum: f64 = stats.iter().map(|s| s.critic_loss).sum();
         let actor: Vec<f64> = stats.iter().filter_map(|s| s.actor_loss).collect();
