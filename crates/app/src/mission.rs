@@ -699,11 +699,17 @@ mod tests {
         app.update();
         app.world_mut()
             .write_message(MissionCommand::SetPilot(PlannerKind::Lawnmower.into()));
-        for _ in 0..10 {
+        // Flown until its first photos (50 simulated seconds a frame): the survey goes on
+        // under the pilot the worker handed over, and is not done yet.
+        let mut taken = None;
+        for _ in 0..40 {
             app.update();
+            let mission = app.world().resource::<LiveMission>();
+            taken = mission.survey().map(|s| s.pilot.photos().len());
+            if taken.is_some_and(|n| n > 0) {
+                break;
+            }
         }
-        let mission = app.world().resource::<LiveMission>();
-        let taken = mission.survey().map(|s| s.pilot.photos().len());
         assert!(
             taken.is_some_and(|n| n > 0 && n < planned),
             "{taken:?} of {planned}"
