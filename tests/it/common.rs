@@ -62,6 +62,35 @@ pub fn floats(v: &serde_json::Value) -> Vec<f64> {
 
 /// Runs the binary and expects a clean failure: exit code 1 or 2, a message on stderr, no
 /// panic.
+/// The app, offscreen, training `preset` into `run` in the background and quitting when it has
+/// trained (the kill and lock tests' app).
+pub fn app_training_args(run: &str, preset: &str, resume: bool) -> Vec<String> {
+    let snapshot = format!("{run}.png");
+    let mut args = vec![
+        "app",
+        "--render",
+        "offscreen",
+        "--terrain",
+        "flat",
+        "--size",
+        "160x120",
+        "--out",
+        &snapshot,
+        "--frames",
+        "1000000000",
+        "--train",
+        "--preset",
+        preset,
+        "--train-out",
+        run,
+        "--quit-when-trained",
+    ];
+    if resume {
+        args.push("--resume");
+    }
+    args.into_iter().map(String::from).collect()
+}
+
 pub fn terrasweep_fails(args: &[&str]) -> String {
     let out = terrasweep(args);
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();

@@ -99,30 +99,7 @@ fn train_args(run: &str, resume: bool) -> Vec<String> {
 
 /// The app, offscreen, training into `run` in the background and quitting when it has ended.
 fn app_args(run: &str, resume: bool) -> Vec<String> {
-    let snapshot = format!("{run}.png");
-    let mut args = vec![
-        "app",
-        "--render",
-        "offscreen",
-        "--terrain",
-        "flat",
-        "--size",
-        "160x120",
-        "--out",
-        &snapshot,
-        "--frames",
-        "1000000000",
-        "--train",
-        "--preset",
-        PRESET,
-        "--train-out",
-        run,
-        "--quit-when-trained",
-    ];
-    if resume {
-        args.push("--resume");
-    }
-    args.into_iter().map(String::from).collect()
+    crate::common::app_training_args(run, PRESET, resume)
 }
 
 #[test]

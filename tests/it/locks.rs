@@ -23,30 +23,7 @@ fn train_args(run: &Path, resume: bool) -> Vec<String> {
 
 /// The app, offscreen, training into `run` in the background until it has trained.
 fn app_args(run: &Path, resume: bool) -> Vec<String> {
-    let snapshot = format!("{}.png", run.display());
-    let mut args = vec![
-        "app",
-        "--render",
-        "offscreen",
-        "--terrain",
-        "flat",
-        "--size",
-        "160x120",
-        "--out",
-        &snapshot,
-        "--frames",
-        "1000000000",
-        "--train",
-        "--preset",
-        TINY,
-        "--train-out",
-        run.to_str().unwrap(),
-        "--quit-when-trained",
-    ];
-    if resume {
-        args.push("--resume");
-    }
-    args.into_iter().map(String::from).collect()
+    crate::common::app_training_args(run.to_str().unwrap(), TINY, resume)
 }
 
 fn experiment_args(out: &Path) -> Vec<String> {
