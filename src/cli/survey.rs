@@ -59,15 +59,7 @@ pub fn survey(args: SurveyArgs) -> anyhow::Result<()> {
             s.fleet.seed = seed;
         }
     })?;
-    let camera = match (&args.camera, &scenario.camera) {
-        (Some(name), _) => Camera::named(name)?,
-        (None, Some(section)) => Camera::from_section(section, "camera")?,
-        (None, None) => anyhow::bail!(
-            "a survey needs a camera: give --camera with a built-in model ({}) or a camera \
-             file, or a [camera] section in the scenario",
-            Camera::built_in_names().collect::<Vec<_>>().join(", ")
-        ),
-    };
+    let camera = Camera::chosen(args.camera.as_deref(), scenario.camera.as_ref())?;
     let targets = Targets::checked(
         args.gsd_cm,
         args.front_overlap,

@@ -155,16 +155,10 @@ fn survey_start(
         return Ok(None);
     };
     let (scenario, base_dir) = scenario_from(mission, |_| {})?;
-    let camera = match (&args.camera, &scenario.camera) {
-        (Some(name), _) => terrasweep_core::survey::camera::Camera::named(name)?,
-        (None, Some(section)) => {
-            terrasweep_core::survey::camera::Camera::from_section(section, "camera")?
-        }
-        (None, None) => anyhow::bail!(
-            "a survey needs a camera: give --camera (mavic3e, phantom4rtk, zenmuse-p1-35 or a \
-             camera file), or a [camera] section in the scenario"
-        ),
-    };
+    let camera = terrasweep_core::survey::camera::Camera::chosen(
+        args.camera.as_deref(),
+        scenario.camera.as_ref(),
+    )?;
     let start = terrasweep_app::mission::SurveyStart::plan(
         scenario,
         &base_dir,

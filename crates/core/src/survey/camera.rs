@@ -40,6 +40,12 @@ pub enum CameraError {
     Unknown(String),
     #[error("{0}")]
     Section(#[from] ScenarioError),
+    #[error(
+        "a survey needs a camera: give --camera with a built-in model ({list}) or a camera \
+         file, or a [camera] section in the scenario",
+        list = BUILT_IN.iter().map(|(name, _)| *name).collect::<Vec<_>>().join(", ")
+    )]
+    Missing,
 }
 
 /// The built-in models: name, figures (see the module's documentation for the sources).
@@ -177,6 +183,19 @@ impl Camera {
         Camera::from_section(&section, &stem).map_err(|e| invalid(e.to_string()))
     }
 
+    /// The camera a survey flies: `--camera NAME|FILE` where given, else the scenario's
+    /// `[camera]` section.
+    pub fn chosen(
+        name_or_file: Option<&str>,
+        section: Option<&CameraSection>,
+    ) -> Result<Camera, CameraError> {
+        match (name_or_file, section) {
+            (Some(name), _) => Camera::named(name),
+            (None, Some(section)) => Ok(Camera::from_section(section, "camera")?),
+            (None, None) => Err(CameraError::Missing),
+        }
+    }
+
     /// `--camera NAME|FILE`: a built-in model's name, else a file.
     pub fn named(name_or_file: &str) -> Result<Camera, CameraError> {
         if let Some(c) = Camera::built_in(name_or_file) {
@@ -298,5 +317,20 @@ mod tests {
             "{err}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_survey_without_a_camera_is_told_every_way_to_give_one() {
+        // The rule: --camera wins over the scenario's [camera]; with neither, one error names
+        // every built-in model, the file and the section.
+        assert_eq!(
+            Camera::chosen(Some("mavic3e"), None).unwrap(),
+            Camera::built_in("mavic3e").unwrap()
+        );
+        let e = Camera::chosen(None, None).unwrap_err().to_string();
+        for name in Camera::built_in_names() {
+            assert!(e.contains(name), "{e}");
+        }
+        assert!(e.contains("camera file") && e.contains("[camera]"), "{e}");
     }
 }
