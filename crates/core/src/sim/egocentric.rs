@@ -82,10 +82,11 @@ impl Sums {
     }
 }
 
-/// What the maps of a fleet's UAVs share: per mission, where the DPs are blocked and how high
-/// their ground lies; per belief, which DPs are unseen, the quality left in them and how far
-/// each DP is from one. Writing a fleet's observations through one makes the searches and the
-/// tables once per belief (with every link up, once per decision), not once per UAV.
+/// What the maps of a fleet's UAVs share in one decision: the mission's tables (the DPs inside,
+/// blocked, their ground's height), made once, and per belief which DPs are unseen, the
+/// quality left in them and how far each DP is from one. Writing a fleet's observations
+/// through one makes the searches and the tables once per belief (with every link up, once
+/// per decision), not once per UAV.
 #[derive(Debug, Clone, Default)]
 pub struct SharedMaps {
     /// DPs inside the task space (one each), blocked, ground height.
