@@ -20,8 +20,12 @@ use terrasweep_core::trajectory::Trajectory;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// lawnmower, frontier, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
-    #[arg(long, conflicts_with = "policy", required_unless_present = "policy")]
+    #[arg(
+        long,
+        conflicts_with = "policy",
+        required_unless_present = "policy",
+        help = crate::cli::pilot::planner_help()
+    )]
     pub planner: Option<PilotName>,
     /// The same as `--planner policy:DIR`.
     #[arg(long, value_name = "DIR")]
@@ -250,8 +254,12 @@ fn print_report(report: &EvalReport) {
     );
     let print_summaries = |tiles: &[EvalSummary], overall: &EvalSummary| {
         for t in tiles.iter().chain(std::iter::once(overall)) {
+            let bound = match (t.bound_s, t.gap_to_bound) {
+                (Some(b), Some(g)) => format!(" (bound {b:.0} s, {:+.1} %)", 100.0 * g),
+                _ => String::new(),
+            };
             println!(
-                "  {:<14} coverage {:.3} (min {:.3}), completion {:.0} s (max {:.0} s, {}/{} \
+                "  {:<14} coverage {:.3} (min {:.3}), completion {:.0} s{bound} (max {:.0} s, {}/{} \
                  reached M_th), {:.1} kJ per UAV, reward {:.1}, {:.1} redundant, {} near \
                  events, {} collisions, {} fly-outs, {:.0} s in no-fly zones",
                 t.terrain,

@@ -6,8 +6,9 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use terrasweep_core::geometry::Point3;
-use terrasweep_core::planner::{PilotChoice, fly_watched};
+use terrasweep_core::planner::{PilotChoice, PlannerKind, fly_watched};
 use terrasweep_core::scenario::Scenario;
+use terrasweep_core::sim::bound::completion_bound;
 use terrasweep_core::sim::{Env, EpisodeMetrics, Mission};
 use terrasweep_core::terrain::TerrainSpec;
 use terrasweep_core::trajectory::Trajectory;
@@ -139,6 +140,12 @@ struct SimulateReport<'a> {
     planner: String,
     uavs: usize,
     seed: u64,
+    /// The completion time no pilot can beat from this episode's start (`sim::bound`), and
+    /// completion / bound - 1.
+    bound_s: Option<f64>,
+    gap_to_bound: Option<f64>,
+    /// What the planner says of its planning (the route planner's search).
+    planner_notes: Vec<String>,
 }
 
 /// Flies the mission with `planner` (what `args.planner` names, resolved by the binary).
@@ -152,6 +159,10 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
         }
     })?;
     let mut env = Env::new(mission.clone());
+    let bound = completion_bound(&env);
+    if planner == PilotChoice::Planner(PlannerKind::Route) {
+        terrasweep_core::planner::route::check_feasible(&env).map_err(anyhow::Error::msg)?;
+    }
     let mut pilot = planner.pilot(mission.scenario.fleet.seed);
     let mut trajectory = args
         .trajectory
@@ -184,6 +195,7 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
             .with_context(|| format!("cannot write the trajectory to {}", path.display()))?;
     }
     let metrics = env.metrics();
+    let gap = bound.gap(metrics.completion_or_end_s(mission.scenario.time.end_s));
     if args.json {
         return print_json(&SimulateReport {
             metrics: &metrics,
@@ -191,9 +203,24 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
             planner: planner.to_string(),
             uavs: env.uav_count(),
             seed: env.seed(),
+            bound_s: bound.bound_s,
+            gap_to_bound: gap,
+            planner_notes: pilot.notes(),
         });
     }
     print_summary(&env, &planner, &metrics);
+    match (bound.bound_s, gap) {
+        (Some(b), Some(g)) => println!(
+            "  bound             {b:.0} s (completion {:+.1} % above it)",
+            100.0 * g
+        ),
+        _ => {
+            println!("  bound             none: no pilot completes this mission before time.end_s")
+        }
+    }
+    for note in pilot.notes() {
+        println!("  plan              {note}");
+    }
     Ok(())
 }
 

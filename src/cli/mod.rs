@@ -252,8 +252,7 @@ impl std::str::FromStr for Size {
 pub struct AppArgs {
     #[command(flatten)]
     pub mission: MissionArgs,
-    /// lawnmower, frontier, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
-    #[arg(long, default_value = "lawnmower")]
+    #[arg(long, default_value = "lawnmower", help = crate::cli::pilot::planner_help())]
     pub planner: PilotName,
     /// window: an interactive window; offscreen: no window and no display server, the frame
     /// goes to --out.
@@ -445,8 +444,7 @@ pub struct SimulateArgs {
     /// Number of UAVs (1-64), overriding the scenario's.
     #[arg(long)]
     pub uavs: Option<usize>,
-    /// lawnmower, frontier, random, hold, or policy:DIR (a policy `terrasweep train` wrote).
-    #[arg(long, default_value = "lawnmower")]
+    #[arg(long, default_value = "lawnmower", help = crate::cli::pilot::planner_help())]
     pub planner: PilotName,
     /// Seed of the start positions and the random planner, overriding the scenario's.
     #[arg(long)]

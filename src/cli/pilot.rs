@@ -7,6 +7,14 @@ use std::path::Path;
 use std::str::FromStr;
 use terrasweep_core::planner::{POLICY_PREFIX, PilotChoice, PlannerKind};
 
+/// The `--planner` help, from the one list of planners (`PlannerKind::ALL`).
+pub fn planner_help() -> String {
+    format!(
+        "{}, or {POLICY_PREFIX}DIR (a policy `terrasweep train` wrote)",
+        PlannerKind::names()
+    )
+}
+
 /// A `--planner` value, checked for its form: a planner's name, or `policy:DIR`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PilotName(String);

@@ -51,7 +51,7 @@ pub enum ScriptAction {
     },
     /// Fly the mission from its start again.
     Reset,
-    /// `lawnmower`, `random`, `hold` or `policy:DIR`.
+    /// A planner's name (`PlannerKind::ALL`: lawnmower, route, ...) or `policy:DIR`.
     Pilot {
         name: String,
     },
@@ -214,13 +214,11 @@ fn run_script(
                 mission.write(MissionCommand::Restart);
             }
             ScriptAction::Pilot { name } => {
-                let pilot = match name.as_str() {
-                    "lawnmower" => Ok(PilotChoice::Planner(PlannerKind::Lawnmower)),
-                    "random" => Ok(PilotChoice::Planner(PlannerKind::Random)),
-                    "hold" => Ok(PilotChoice::Planner(PlannerKind::Hold)),
-                    other => match session.pilot_of {
-                        Some(open) => open(other),
-                        None => Err(anyhow::anyhow!("cannot open pilot {other} here")),
+                let pilot = match name.parse::<PlannerKind>() {
+                    Ok(kind) => Ok(PilotChoice::Planner(kind)),
+                    Err(_) => match session.pilot_of {
+                        Some(open) => open(name),
+                        None => Err(anyhow::anyhow!("cannot open pilot {name} here")),
                     },
                 };
                 match pilot {

@@ -3,6 +3,7 @@
 
 use crate::planner::{PilotChoice, fly};
 use crate::scenario::Scenario;
+use crate::sim::bound::{CompletionBound, completion_bound};
 use crate::sim::energy::EnergyTerms;
 use crate::sim::{Env, EpisodeMetrics};
 use crate::sim::{Mission, MissionError};
@@ -16,8 +17,27 @@ use std::sync::Arc;
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EvalEpisode {
     pub seed: u64,
+    /// The completion time no pilot can beat from this episode's start (`sim::bound`); None
+    /// where no pilot can complete it before T_end.
+    #[serde(default)]
+    pub bound_s: Option<f64>,
+    /// completion / bound - 1 (T_end where M_th was not reached).
+    #[serde(default)]
+    pub gap_to_bound: Option<f64>,
     #[serde(flatten)]
     pub metrics: EpisodeMetrics,
+}
+
+impl EvalEpisode {
+    /// The episode flown from `seed`, beside the bound of its start.
+    pub fn new(seed: u64, bound: &CompletionBound, metrics: EpisodeMetrics, end_s: f64) -> Self {
+        EvalEpisode {
+            seed,
+            bound_s: bound.bound_s,
+            gap_to_bound: bound.gap(metrics.completion_or_end_s(end_s)),
+            metrics,
+        }
+    }
 }
 
 /// Per task space and overall.
@@ -30,6 +50,13 @@ pub struct EvalSummary {
     pub min_coverage: f64,
     /// Mean M3, with T_end for an episode that did not reach M_th.
     pub completion_time_s: f64,
+    /// The mean of the episodes' bounds (`sim::bound`: no pilot completes sooner); None
+    /// where an episode has none (or older results without it).
+    #[serde(default)]
+    pub bound_s: Option<f64>,
+    /// Mean M3 / mean bound - 1: how far above what the mission allows.
+    #[serde(default)]
+    pub gap_to_bound: Option<f64>,
     pub max_completion_time_s: f64,
     /// M3's mean with its 95 % bootstrap interval over the episodes (None for none).
     #[serde(default)]
@@ -82,15 +109,24 @@ impl EvalSummary {
             .iter()
             .filter_map(|r| r.metrics.record_latency_mean_s)
             .collect();
+        let bounds: Option<Vec<f64>> = runs.iter().map(|r| r.bound_s).collect();
+        let bound_s = bounds
+            .filter(|b| !b.is_empty())
+            .map(|b| b.iter().sum::<f64>() / b.len() as f64);
+        let completion_time_s = times.iter().sum::<f64>() / n;
         EvalSummary {
             terrain,
             episodes: runs.len(),
+            bound_s,
+            gap_to_bound: bound_s
+                .filter(|&b| b > 0.0)
+                .map(|b| completion_time_s / b - 1.0),
             coverage: mean(&|m| m.coverage),
             min_coverage: runs
                 .iter()
                 .map(|r| r.metrics.coverage)
                 .fold(f64::INFINITY, f64::min),
-            completion_time_s: times.iter().sum::<f64>() / n,
+            completion_time_s,
             max_completion_time_s: times.iter().copied().fold(0.0, f64::max),
             completion_time_interval_s: Interval::of(&times),
             completed: runs
@@ -203,6 +239,7 @@ pub fn fly_episodes(
         .map(|e| {
             let seed = seed.wrapping_add(e);
             let mut env = Env::with_seed(mission.clone(), seed);
+            let bound = completion_bound(&env);
             let mut p = pilot.pilot(seed);
             let mut trajectory = record.then(|| Trajectory::starting_at(&env));
             fly(&mut env, p.as_mut(), |env| {
@@ -211,11 +248,9 @@ pub fn fly_episodes(
                 }
             });
             done(e);
+            let end_s = mission.scenario.time.end_s;
             (
-                EvalEpisode {
-                    seed,
-                    metrics: env.metrics(),
-                },
+                EvalEpisode::new(seed, &bound, env.metrics(), end_s),
                 trajectory,
             )
         })

@@ -21,38 +21,28 @@
 //! where even that cannot work it slows down, so it never leaves R^3.
 
 use crate::area::Airspace;
-use crate::geometry::{Point2, Point3, Vector2, Vector3, distance};
+use crate::geometry::{Point2, Point3, Vector3};
 use crate::planner::Pilot;
+use crate::planner::follow::RouteFollower;
 use crate::sim::Env;
-use crate::sim::mission::BAND_MARGIN_M;
-use crate::sim::plots::PlotGrid;
-use crate::sim::sortie::return_height_m;
 use std::collections::VecDeque;
-
-/// Steps of look-ahead for the height profile, and the waypoints it may reach across.
-const HORIZON_STEPS: usize = 30;
-const LOOKAHEAD_WAYPOINTS: usize = 3;
-/// A UAV within this of a waypoint's centre is over it.
-const ARRIVED_M: f64 = 0.5;
 
 #[derive(Debug, Clone, Default)]
 pub struct Lawnmower {
-    routes: Vec<VecDeque<[usize; 2]>>,
+    follower: RouteFollower,
     /// Which UAVs were flying when the routes were planned.
     flying: Vec<bool>,
-    /// Per DP (row-major), the height above its centre's ground that sees it best.
-    detection_height_m: Vec<f64>,
 }
 
 impl Lawnmower {
     /// The height above ground from which the DP centre is seen best.
-    pub fn detection_height_m(&self, plot: [usize; 2], plots: &PlotGrid) -> Option<f64> {
-        self.detection_height_m.get(plots.index(plot)).copied()
+    pub fn detection_height_m(&self, plot: [usize; 2], env: &Env) -> Option<f64> {
+        self.follower.detection_height_m(plot, env)
     }
 
     /// The waypoints (DP columns and rows) UAV `uav` has still to fly.
     pub fn route(&self, uav: usize) -> impl Iterator<Item = [usize; 2]> + '_ {
-        self.routes.get(uav).into_iter().flatten().copied()
+        self.follower.route(uav)
     }
 }
 
@@ -282,126 +272,37 @@ fn plan_routes(env: &Env, wanted: &[bool], fleet: &[usize]) -> Vec<VecDeque<[usi
 
 impl Pilot for Lawnmower {
     fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<Point3> {
-        let plots = env.plot_grid();
-        let terrain = env.terrain();
-        self.route(uav)
-            .map(|plot| {
-                let c = plots.centre_m(plot);
-                let height_m = self
-                    .detection_height_m(plot, &plots)
-                    .unwrap_or_else(|| env.scenario().flight.band().mid_m());
-                Point3::new(c.x, c.y, terrain.elevation_m(c.x, c.y) + height_m)
-            })
-            .collect()
+        self.follower.planned_route_m(env, uav)
     }
 
     fn reset(&mut self, env: &Env) {
         let fleet: Vec<usize> = (0..env.uav_count())
             .filter(|&i| env.uavs()[i].active)
             .collect();
-        self.routes = plan_routes(env, env.mission().surveyed_plots(), &fleet);
+        let routes = plan_routes(env, env.mission().surveyed_plots(), &fleet);
+        self.follower = RouteFollower::new(env, routes);
         self.flying = env.uavs().iter().map(|u| u.active).collect();
-        self.detection_height_m = env.mission().detection_heights_m().to_vec();
     }
 
     fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
         // Never reset, or reset for another fleet: plan for this one first.
-        if self.routes.len() != env.uav_count() {
+        if self.follower.routes.len() != env.uav_count() {
             self.reset(env);
         }
-        let s = env.scenario();
         let plots = env.plot_grid();
         // A UAV lost (or out of battery): the survivors share what every route had left, by
         // the same assignment.
         let flying: Vec<bool> = env.uavs().iter().map(|u| u.active).collect();
         if flying != self.flying {
             let mut wanted = vec![false; plots.count()];
-            for &plot in self.routes.iter().flatten() {
+            for &plot in self.follower.routes.iter().flatten() {
                 wanted[plots.index(plot)] = true;
             }
             let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
-            self.routes = plan_routes(env, &wanted, &fleet);
+            self.follower.routes = plan_routes(env, &wanted, &fleet);
             self.flying = flying.clone();
         }
-        let q_th = s.detection.quality_threshold as f32;
-        let just_detected =
-            env.step_index() > 0 && env.step_index().is_multiple_of(env.detection_every());
-        for (i, action) in actions.iter_mut().enumerate() {
-            let uav = &env.uavs()[i];
-            let p = uav.position_m;
-            let belief = env.network().belief_map(i);
-            let sensed = |plot: [usize; 2]| belief[plots.index(plot)] >= q_th;
-            let route = &mut self.routes[i];
-            while let Some(&next) = route.front() {
-                let over = distance(&plots.centre_m(next), &p.xy()) <= ARRIVED_M;
-                if sensed(next) || (over && just_detected) {
-                    route.pop_front();
-                } else {
-                    break;
-                }
-            }
-            if route.is_empty() {
-                // Help with what is left: the nearest DP this UAV believes unsensed that no
-                // other UAV is heading for, one in nobody's route first (two helpers going for
-                // the same DP would fly on top of each other).
-                let others = |plot: [usize; 2]| {
-                    self.routes
-                        .iter()
-                        .enumerate()
-                        .filter(|&(j, _)| j != i && flying[j])
-                        .map(|(_, r)| (r.front() == Some(&plot), r.contains(&plot)))
-                        .fold((false, false), |a, b| (a.0 || b.0, a.1 || b.1))
-                };
-                let nearest = plots
-                    .plots()
-                    .filter(|&plot| !sensed(plot))
-                    .filter_map(|plot| {
-                        let (headed_for, planned) = others(plot);
-                        let d = (plots.centre_m(plot) - p.xy()).abs().max();
-                        (!headed_for).then_some((planned, d, plot))
-                    })
-                    .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)))
-                    .map(|(_, _, plot)| plot);
-                if let Some(plot) = nearest {
-                    self.routes[i].push_back(plot);
-                }
-            }
-            let route = &self.routes[i];
-            let mut targets: Vec<(Point2, f64)> = route
-                .iter()
-                .take(LOOKAHEAD_WAYPOINTS)
-                .map(|&plot| {
-                    (
-                        plots.centre_m(plot),
-                        self.detection_height_m[plots.index(plot)],
-                    )
-                })
-                .collect();
-            // Coming from a pad, UAVs share the way out: a transit longer than a DP flies at
-            // the UAV's own height (as the returns do) so they pass above each other. Only
-            // with takeoff sites, so the paper's missions fly as they always have.
-            let transit = targets.first().is_some_and(|&(first, _)| {
-                (first - p.xy()).abs().max() > 1.5 * plots.plot_size_m()
-            });
-            if transit && !env.mission().pads_m.is_empty() {
-                let own_m = return_height_m(
-                    s.flight.band(),
-                    env.reward_section().collision_distance_m,
-                    i,
-                );
-                targets[0].1 = own_m;
-            }
-            // Round the no-fly zones: the path's corners first, at the first DP's height.
-            let airspace = &env.mission().area.airspace;
-            if let Some(&(first, height)) = targets.first()
-                && !airspace.is_empty()
-                && let Some(path) = airspace.path(p.xy(), first)
-            {
-                let corners = path[..path.len() - 1].iter().map(|&c| (c, height));
-                targets = corners.chain(targets).take(LOOKAHEAD_WAYPOINTS).collect();
-            }
-            *action = steer(env, p, &targets);
-        }
+        self.follower.act(env, &flying, actions);
     }
 }
 
@@ -437,98 +338,6 @@ fn sortie_overhead_s(env: &Env, uav: usize, run_s: f64, run_start: Option<[usize
 /// own), round the keep-outs where the straight line crosses one.
 fn path_time_s(airspace: &Airspace, a: Point2, b: Point2, speed_mps: f64) -> f64 {
     airspace.along_path(a, b, |p, q| (q - p).abs().max() / speed_mps)
-}
-
-/// The action that flies from `p` along `targets` (DP centres, each with the height above the
-/// ground to fly at; hovering at mid-band without any): straight to the first, arriving in as few
-/// steps as the speed limits allow, at a height that stays inside the band over the next legs.
-fn steer(env: &Env, p: Point3, targets: &[(Point2, f64)]) -> [f64; 3] {
-    let s = env.scenario();
-    let f = &s.flight;
-    let dt = s.time.step_s;
-    let max_step_m = f.max_speed_horizontal_mps * dt;
-    let climb_m = f.max_speed_vertical_mps * dt;
-    let mid = f.band().mid_m();
-    let Some(&(first, height)) = targets.first() else {
-        let ground = env.terrain().elevation_m(p.x, p.y);
-        return [0.0, 0.0, ((ground + mid - p.z) / climb_m).clamp(-1.0, 1.0)];
-    };
-    let to_first = first - p.xy();
-    let mut steps = (to_first.abs().max() / max_step_m).ceil().max(1.0) as usize;
-    // Slow down (halving the speed) only when no height works at the faster one.
-    for _ in 0..6 {
-        let step_xy = to_first / steps as f64;
-        let path = lookahead(p, step_xy, steps, targets, max_step_m);
-        if let Some(z) = feasible_height(env, p.z, &path, height) {
-            return [
-                step_xy.x / max_step_m,
-                step_xy.y / max_step_m,
-                ((z - p.z) / climb_m).clamp(-1.0, 1.0),
-            ];
-        }
-        steps *= 2;
-    }
-    let ground = env.terrain().elevation_m(p.x, p.y);
-    [0.0, 0.0, ((ground + mid - p.z) / climb_m).clamp(-1.0, 1.0)]
-}
-
-/// Horizontal positions at the next steps: `steps` steps of `step_xy` to the first target, then
-/// on to the next targets at full speed, up to the look-ahead horizon.
-fn lookahead(
-    p: Point3,
-    step_xy: Vector2,
-    steps: usize,
-    targets: &[(Point2, f64)],
-    max_step_m: f64,
-) -> Vec<Point2> {
-    let mut path: Vec<Point2> = (1..=steps.min(HORIZON_STEPS))
-        .map(|j| p.xy() + step_xy * j as f64)
-        .collect();
-    for leg in targets.windows(2) {
-        let (from, to) = (leg[0].0, leg[1].0);
-        let d = to - from;
-        let leg_steps = (d.abs().max() / max_step_m).ceil().max(1.0) as usize;
-        for j in 1..=leg_steps {
-            if path.len() >= HORIZON_STEPS {
-                return path;
-            }
-            let t = j as f64 / leg_steps as f64;
-            path.push(from + d * t);
-        }
-    }
-    path
-}
-
-/// The next height, from `z_m`, such that the band can be held at every point of `path` under
-/// the vertical speed limit, as near `height_m` above the ground at the next point as that
-/// allows. None when no height is reachable.
-fn feasible_height(env: &Env, z_m: f64, path: &[Point2], height_m: f64) -> Option<f64> {
-    let s = env.scenario();
-    let f = &s.flight;
-    let climb_m = f.max_speed_vertical_mps * s.time.step_s;
-    let size = s.terrain.size_m;
-    let ground = |q: Point2| {
-        env.terrain()
-            .elevation_m(q.x.clamp(0.0, size), q.y.clamp(0.0, size))
-    };
-    let flyable = f.band().shrunk(BAND_MARGIN_M);
-    let band = |g: f64| flyable.over(g);
-    // Backward pass: the heights at each point from which the rest of the path stays in band.
-    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-    for &q in path.iter().rev() {
-        let (blo, bhi) = band(ground(q));
-        lo = blo.max(lo - climb_m);
-        hi = bhi.min(hi + climb_m);
-        if lo > hi {
-            return None;
-        }
-    }
-    let (lo, hi) = (lo.max(z_m - climb_m), hi.min(z_m + climb_m));
-    if lo > hi {
-        return None;
-    }
-    let next_ground = path.first().map_or(0.0, |&q| ground(q));
-    Some((next_ground + height_m).clamp(lo, hi))
 }
 
 #[cfg(test)]

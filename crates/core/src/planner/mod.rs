@@ -1,11 +1,14 @@
 //! Classical pilots that fly the simulator: a terrain-following boustrophedon (`lawnmower`),
-//! the nearest-unseen rule on the map pilots' discrete choices (`frontier`), seeded random
+//! the fleet's routes optimised for the makespan (`route`), both flown by `follow`, the
+//! nearest-unseen rule on the map pilots' discrete choices (`frontier`), seeded random
 //! flight (`random`) and hovering in place (`hold`). Learned policies implement the same
 //! [`Pilot`] trait.
 
 pub mod evaluation;
+pub mod follow;
 pub mod frontier;
 pub mod lawnmower;
+pub mod route;
 
 use crate::sim::Env;
 use rand::{RngExt, SeedableRng};
@@ -26,28 +29,55 @@ pub trait Pilot: Send + Sync {
     fn planned_route_m(&self, _env: &Env, _uav: usize) -> Vec<crate::geometry::Point3> {
         Vec::new()
     }
+    /// What the pilot says of how it planned, one line each (the route planner's search);
+    /// none for a pilot that does not plan.
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlannerKind {
     Lawnmower,
+    Route,
     Frontier,
     Random,
     Hold,
 }
 
 impl PlannerKind {
-    pub const ALL: [PlannerKind; 4] = [
+    /// Every planner, in the order help texts list them: the one list the command line, the
+    /// app and the help read.
+    pub const ALL: [PlannerKind; 5] = [
         PlannerKind::Lawnmower,
+        PlannerKind::Route,
         PlannerKind::Frontier,
         PlannerKind::Random,
         PlannerKind::Hold,
     ];
 
+    /// Its name on the command line, in scenario scripts and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerKind::Lawnmower => "lawnmower",
+            PlannerKind::Route => "route",
+            PlannerKind::Frontier => "frontier",
+            PlannerKind::Random => "random",
+            PlannerKind::Hold => "hold",
+        }
+    }
+
+    /// Every planner's name, joined for a help text or an error: "lawnmower, route, ...".
+    pub fn names() -> String {
+        let names: Vec<&str> = Self::ALL.iter().map(|k| k.name()).collect();
+        names.join(", ")
+    }
+
     /// A pilot of this kind; `seed` drives the random one.
     pub fn pilot(self, seed: u64) -> Box<dyn Pilot> {
         match self {
             PlannerKind::Lawnmower => Box::new(lawnmower::Lawnmower::default()),
+            PlannerKind::Route => Box::new(route::RoutePlanner::default()),
             PlannerKind::Frontier => Box::new(frontier::Frontier::default()),
             PlannerKind::Random => Box::new(RandomPilot::new(seed)),
             PlannerKind::Hold => Box::new(Hold),
@@ -59,26 +89,16 @@ impl FromStr for PlannerKind {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "lawnmower" => Ok(PlannerKind::Lawnmower),
-            "frontier" => Ok(PlannerKind::Frontier),
-            "random" => Ok(PlannerKind::Random),
-            "hold" => Ok(PlannerKind::Hold),
-            _ => Err(format!(
-                "unknown planner {s:?}: expected lawnmower, frontier, random or hold"
-            )),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown planner {s:?}: expected {}", Self::names()))
     }
 }
 
 impl fmt::Display for PlannerKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            PlannerKind::Lawnmower => "lawnmower",
-            PlannerKind::Frontier => "frontier",
-            PlannerKind::Random => "random",
-            PlannerKind::Hold => "hold",
-        })
+        f.write_str(self.name())
     }
 }
 

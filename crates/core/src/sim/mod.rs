@@ -11,6 +11,7 @@
 //! whether the episode terminated (coverage reached, or no UAV left) or was truncated (K_end).
 
 pub mod batch;
+pub mod bound;
 pub mod choice;
 pub mod comm;
 pub mod control;

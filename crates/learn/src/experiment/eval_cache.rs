@@ -142,7 +142,12 @@ mod tests {
         };
         EvalSummary::of(
             "fuji:8".into(),
-            vec![EvalEpisode { seed: 7, metrics }],
+            vec![EvalEpisode {
+                seed: 7,
+                bound_s: None,
+                gap_to_bound: None,
+                metrics,
+            }],
             2000.0,
         )
     }

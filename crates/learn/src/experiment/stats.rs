@@ -146,6 +146,8 @@ mod tests {
             .enumerate()
             .map(|(k, &t)| EvalEpisode {
                 seed: 1000 + k as u64,
+                bound_s: None,
+                gap_to_bound: None,
                 metrics: EpisodeMetrics {
                     coverage: if t.is_some() { 0.86 } else { 0.7 },
                     completion_time_s: t,

@@ -1,0 +1,525 @@
+//! The route planner (`--planner route`, issue 34): the fleet's routes optimised before take-off
+//! for the makespan (the last UAV done, landed where there are pads), in stages as
+//! Fields2Cover builds coverage plans, each its own module:
+//! - `model`: the simulator's rules as the planner counts them (cycles, flights round the
+//!   zones, climbs, sorties and swaps, returns);
+//! - `split`: which DPs to fly (a gain per DP, the quality the best height sees it with, less
+//!   what is already believed covered) as one snake, cut into a run per UAV with gaps left out,
+//!   runs assigned by the bottleneck rule;
+//! - `search`: local search on the cuts, the slowest UAV judging.
+//!
+//! Candidates (lanes east-west and north-south, one run per UAV or, with pads, two; the
+//! coverage target with a margin of 0 or 2 DPs) are each planned, then flown in the simulator itself from the episode's state, and the
+//! one that completes first is flown: the plan is judged by the models it will meet (the
+//! best-height autopilot and its slow-downs on steep ground, the real qualities, the returns
+//! on energy), not only by the planner's counts. A UAV lost, or any change of who is flying,
+//! plans the survivors' routes again from the state they are in ([`plan_from`]), which also
+//! answers "what would the planner do from here" for a learner's teacher.
+//!
+//! Routes are flown by `planner::follow` (as the lawnmower's): centre to centre on detection
+//! steps, at the best height, skipping what the belief shows sensed, helping at the end.
+
+pub mod model;
+pub mod search;
+pub mod split;
+
+use crate::planner::Pilot;
+use crate::planner::follow::RouteFollower;
+use crate::sim::Env;
+use model::Model;
+use split::Snake;
+use std::collections::VecDeque;
+use std::time::Duration;
+
+/// Evaluations a search may spend (deterministic), and the wall clock that stops it anyway.
+pub const BUDGET_EVALUATIONS: u64 = 100_000;
+pub const CLOCK_CAP: Duration = Duration::from_secs(30);
+/// DPs of coverage the candidates plan beyond the threshold.
+const MARGINS_DP: [f64; 2] = [0.0, 2.0];
+
+/// Every UAV's route, row-major DP columns and rows.
+pub type Routes = Vec<VecDeque<[usize; 2]>>;
+
+/// What the last plan was, for a report.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlanReport {
+    /// The makespan the planner counted, seconds from the mission's start.
+    pub planned_makespan_s: f64,
+    pub lanes: &'static str,
+    pub margin_dp: f64,
+    /// Runs of the snake each UAV flies: 1, or 2 (a far one, then a near one, with pads).
+    pub runs_per_uav: usize,
+    pub evaluations: u64,
+    pub cut_by_clock: bool,
+    /// Candidates flown in the simulator to choose among (0 for a replanning).
+    pub candidates_flown: usize,
+}
+
+/// A plan: the routes and how it was found.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub routes: Routes,
+    pub report: PlanReport,
+}
+
+/// Per DP (row-major): the coverage a detection there can still add, as the fleet believes
+/// (each DP's best quality less the most any flying UAV believes it has); 0 for DPs not
+/// surveyed, in a keep-out, or believed sensed already (the follower skips those).
+fn gains(env: &Env, fleet: &[usize]) -> Vec<f64> {
+    let m = env.mission();
+    let surveyed = m.surveyed_plots();
+    let passable = m.passable_plots();
+    let best = m.best_qualities();
+    let q_th = env.scenario().detection.quality_threshold;
+    (0..best.len())
+        .map(|j| {
+            if !surveyed[j] || !passable[j] {
+                return 0.0;
+            }
+            let believed = fleet
+                .iter()
+                .map(|&i| env.network().belief_map(i)[j] as f64)
+                .fold(0.0, f64::max);
+            if believed >= q_th {
+                return 0.0;
+            }
+            let g = best[j] - believed;
+            if g > 0.02 { g } else { 0.0 }
+        })
+        .collect()
+}
+
+/// The coverage (in DP units) still needed, as the fleet believes.
+fn still_needed(env: &Env, fleet: &[usize]) -> f64 {
+    let m = env.mission();
+    let surveyed = m.surveyed_plots();
+    let believed: f64 = (0..surveyed.len())
+        .filter(|&j| surveyed[j])
+        .map(|j| {
+            fleet
+                .iter()
+                .map(|&i| env.network().belief_map(i)[j] as f64)
+                .fold(0.0, f64::max)
+        })
+        .sum();
+    env.scenario().detection.coverage_threshold * m.surveyed_count() as f64 - believed
+}
+
+/// One candidate: lanes `north_south` or not, `margin_dp` beyond the threshold.
+fn plan_one(
+    env: &Env,
+    fleet: &[usize],
+    north_south: bool,
+    margin_dp: f64,
+    runs_per_uav: usize,
+    survey_w: Option<f64>,
+) -> Option<Plan> {
+    let mut model = Model::new(env, fleet);
+    if let Some(w) = survey_w {
+        model = model.with_survey_power_w(w);
+    }
+    let gains = gains(env, fleet);
+    let snake = Snake::new(&model, &gains, north_south);
+    let available = snake.run_gain(0, snake.len());
+    let target = (still_needed(env, fleet) + margin_dp)
+        .min(available)
+        .max(0.0);
+    let (_, split, report) = search::search(
+        &model,
+        &snake,
+        target,
+        runs_per_uav,
+        BUDGET_EVALUATIONS,
+        CLOCK_CAP,
+    )?;
+    let mut routes: Routes = vec![VecDeque::new(); env.uav_count()];
+    for (v, pieces) in split.pieces.iter().enumerate() {
+        let route = &mut routes[model.vehicles[v].uav];
+        for p in pieces {
+            let slice = &snake.plots[p.a..p.b];
+            if p.reverse {
+                route.extend(slice.iter().rev());
+            } else {
+                route.extend(slice.iter());
+            }
+        }
+    }
+    Some(Plan {
+        routes,
+        report: PlanReport {
+            planned_makespan_s: split.makespan as f64 * env.scenario().time.step_s,
+            lanes: if north_south {
+                "north-south"
+            } else {
+                "east-west"
+            },
+            margin_dp,
+            runs_per_uav,
+            evaluations: report.evaluations,
+            cut_by_clock: report.cut_by_clock,
+            candidates_flown: 0,
+        },
+    })
+}
+
+/// Runs per UAV worth planning: two only where sorties end on a pad.
+fn runs_choices(env: &Env) -> impl Iterator<Item = usize> + use<> {
+    let pads = !env.mission().pads_m.is_empty();
+    [1, 2].into_iter().filter(move |&k| k == 1 || pads)
+}
+
+/// The UAVs flying now (active, not landed for good).
+fn flying_now(env: &Env) -> Vec<bool> {
+    env.uavs().iter().map(|u| u.active).collect()
+}
+
+/// What the planner would fly from the state `env` is in, by its counts alone (no candidate
+/// flown): the survivors' routes after a loss, or a teacher's answer for any mid-mission state.
+pub fn plan_from(env: &Env) -> Option<Plan> {
+    let flying = flying_now(env);
+    let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+    [false, true]
+        .into_iter()
+        .flat_map(|ns| runs_choices(env).map(move |k| (ns, k)))
+        .filter_map(|(ns, k)| plan_one(env, &fleet, ns, MARGINS_DP[0], k, None))
+        .min_by(|a, b| {
+            a.report
+                .planned_makespan_s
+                .total_cmp(&b.report.planned_makespan_s)
+        })
+}
+
+/// A candidate's flight in the simulator, from the episode's state.
+struct Flight {
+    /// Completion time (T_end where the threshold was not reached).
+    completion_s: f64,
+    energy_per_uav_j: f64,
+    /// Mean power drawn by a surveying UAV, W.
+    survey_w: f64,
+}
+
+impl Flight {
+    fn of(env: &Env, routes: &Routes) -> Flight {
+        let mut sim = env.clone();
+        let mut pilot = RoutePlanner::flying_routes(routes.clone());
+        let mut before: Vec<(f64, bool)> = sim
+            .uavs()
+            .iter()
+            .map(|u| (u.energy_used_j, u.phase.surveys()))
+            .collect();
+        let (mut joules, mut steps) = (0.0, 0u64);
+        crate::planner::fly(&mut sim, &mut pilot, |env| {
+            for (b, u) in before.iter_mut().zip(env.uavs()) {
+                if b.1 && u.phase.surveys() && u.active {
+                    joules += u.energy_used_j - b.0;
+                    steps += 1;
+                }
+                *b = (u.energy_used_j, u.phase.surveys());
+            }
+        });
+        let m = sim.metrics();
+        let step_s = env.scenario().time.step_s;
+        Flight {
+            completion_s: m.completion_or_end_s(env.scenario().time.end_s),
+            energy_per_uav_j: m.energy_per_uav_j(),
+            survey_w: if steps > 0 {
+                joules / (steps as f64 * step_s)
+            } else {
+                f64::NAN
+            },
+        }
+    }
+}
+
+/// The route planner as a pilot.
+#[derive(Debug, Clone, Default)]
+pub struct RoutePlanner {
+    follower: RouteFollower,
+    flying: Vec<bool>,
+    /// Routes to fly as they are at the next reset (a candidate being judged).
+    fixed: Option<Routes>,
+    report: Option<PlanReport>,
+}
+
+impl RoutePlanner {
+    /// A pilot that flies `routes` (replanning only when who is flying changes).
+    fn flying_routes(routes: Routes) -> RoutePlanner {
+        RoutePlanner {
+            fixed: Some(routes),
+            ..RoutePlanner::default()
+        }
+    }
+
+    /// How the routes flown now were planned.
+    pub fn report(&self) -> Option<&PlanReport> {
+        self.report.as_ref()
+    }
+
+    /// The best candidate for `env`'s episode, judged by flying each in the simulator: per
+    /// orientation of the lanes, the plain candidate is planned and flown, and the power its
+    /// UAVs drew while surveying (slopes and turns cost more than level flight: the sorties
+    /// end sooner) plans the others, each flown too.
+    fn plan_judged(env: &Env) -> Option<Plan> {
+        let flying = flying_now(env);
+        let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+        let mut flown: Vec<(Flight, Plan)> = Vec::new();
+        for ns in [false, true] {
+            // One flight of the plain candidate measures the power; the rest plan with it.
+            let Some(plain) = plan_one(env, &fleet, ns, MARGINS_DP[0], 1, None) else {
+                continue;
+            };
+            let flight = Flight::of(env, &plain.routes);
+            let measured_w = flight.survey_w;
+            flown.push((flight, plain));
+            for k in runs_choices(env) {
+                for margin in MARGINS_DP {
+                    if let Some(plan) = plan_one(env, &fleet, ns, margin, k, Some(measured_w)) {
+                        flown.push((Flight::of(env, &plan.routes), plan));
+                    }
+                }
+            }
+        }
+        let count = flown.len();
+        flown
+            .into_iter()
+            .min_by(|a, b| {
+                (a.0.completion_s.total_cmp(&b.0.completion_s))
+                    .then(a.0.energy_per_uav_j.total_cmp(&b.0.energy_per_uav_j))
+            })
+            .map(|(_, mut plan)| {
+                plan.report.candidates_flown = count;
+                plan
+            })
+    }
+
+    fn take(&mut self, env: &Env, plan: Option<Plan>) {
+        let (routes, report) = match plan {
+            Some(p) => (p.routes, Some(p.report)),
+            None => (vec![VecDeque::new(); env.uav_count()], None),
+        };
+        self.follower = RouteFollower::new(env, routes);
+        self.report = report;
+        self.flying = flying_now(env);
+    }
+}
+
+impl Pilot for RoutePlanner {
+    fn reset(&mut self, env: &Env) {
+        match self.fixed.take() {
+            Some(routes) => {
+                self.follower = RouteFollower::new(env, routes);
+                self.flying = flying_now(env);
+            }
+            None => {
+                let plan = Self::plan_judged(env);
+                self.take(env, plan);
+            }
+        }
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [[f64; 3]]) {
+        if self.follower.routes.len() != env.uav_count() {
+            self.reset(env);
+        }
+        let flying = flying_now(env);
+        if flying != self.flying {
+            let plan = plan_from(env);
+            self.take(env, plan);
+        }
+        self.follower.act(env, &flying, actions);
+    }
+
+    fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<crate::geometry::Point3> {
+        self.follower.planned_route_m(env, uav)
+    }
+
+    fn notes(&self) -> Vec<String> {
+        let Some(r) = &self.report else {
+            return vec!["no plan: nothing left to fly".into()];
+        };
+        let mut line = format!(
+            "planned makespan {:.0} s ({} lanes, {} run(s) per UAV, {} DP margin), {} \
+             evaluations, best of {} candidates flown",
+            r.planned_makespan_s,
+            r.lanes,
+            r.runs_per_uav,
+            r.margin_dp,
+            r.evaluations,
+            r.candidates_flown
+        );
+        if r.cut_by_clock {
+            line.push_str(&format!(
+                "; the search was cut by its {} s wall-clock cap",
+                CLOCK_CAP.as_secs()
+            ));
+        }
+        vec![line]
+    }
+}
+
+/// An error line when no pilot can complete the mission before `time.end_s` (the bound says
+/// so), naming the shortfall.
+pub fn check_feasible(env: &Env) -> Result<(), String> {
+    let bound = crate::sim::bound::completion_bound(env);
+    match bound.shortfall(env.scenario().time.end_s) {
+        Some(why) => Err(format!("the mission cannot be completed: {why}")),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::fly;
+    use crate::scenario::{Failure, Scenario};
+    use crate::sim::Mission;
+    use std::path::Path;
+    use std::sync::Arc;
+
+    fn mission(s: Scenario) -> Arc<Mission> {
+        Arc::new(Mission::new(s, Path::new(".")).unwrap())
+    }
+
+    /// `scenarios/survey-fuji.toml`: an area with a pond left out, a hut's no-fly zone, one
+    /// takeoff site and two sorties per UAV.
+    fn survey_fuji() -> (Scenario, Arc<Mission>) {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let s = Scenario::load(&dir.join("survey-fuji.toml")).unwrap();
+        (s.clone(), Arc::new(Mission::new(s, &dir).unwrap()))
+    }
+
+    /// Flies `env` with the route planner, checking that no DP is in two UAVs' routes (no
+    /// two UAVs are planned over one DP in one cycle); returns the pilot and the lowest
+    /// battery seen.
+    fn fly_checked(env: &mut Env) -> (RoutePlanner, f64) {
+        let plan = RoutePlanner::plan_judged(env).unwrap();
+        let mut all: Vec<[usize; 2]> = plan.routes.iter().flatten().copied().collect();
+        let n = all.len();
+        all.sort();
+        all.dedup();
+        assert_eq!(all.len(), n, "a DP in two routes");
+        let mut pilot = RoutePlanner::flying_routes(plan.routes);
+        let mut lowest_j = f64::INFINITY;
+        fly(env, &mut pilot, |env| {
+            for u in env.uavs().iter().filter(|u| u.active) {
+                lowest_j = lowest_j.min(u.battery_j);
+            }
+        });
+        assert_eq!(pilot.follower.routes.len(), env.uav_count());
+        (pilot, lowest_j)
+    }
+
+    #[test]
+    fn route_plans_reach_the_target_in_the_simulator_on_the_paper_square() {
+        // The rule: on real terrain the planned routes complete the mission, no UAV leaves
+        // the task space, none collides, and no DP is planned for two UAVs.
+        for (tile, uavs, seed) in [(8, 4, 1_000_000), (9, 4, 1_000_003), (8, 2, 5), (3, 15, 7)] {
+            let mut s = Scenario::default();
+            s.terrain.source = format!("fuji:{tile}");
+            s.fleet.uavs = uavs;
+            let mut env = Env::with_seed(mission(s), seed);
+            fly_checked(&mut env);
+            let m = env.metrics();
+            assert!(m.completion_time_s.is_some(), "fuji:{tile} {uavs}: {m:?}");
+            assert_eq!((m.flyouts, m.collisions), (0, 0), "fuji:{tile} {uavs}");
+        }
+    }
+
+    #[test]
+    fn route_plans_keep_out_of_zones_and_keep_the_battery_reserve() {
+        // The rule: over a survey area with a no-fly zone and two sorties per UAV, the route
+        // planner's flight spends no second inside a zone, never leaves the task space, keeps
+        // every battery above its reserve (the returns come in time) and completes.
+        let (s, m) = survey_fuji();
+        let reserve_j = s.fleet.battery_reserve * s.energy.battery_j;
+        let mut env = Env::with_seed(m, 0);
+        let (_, lowest_j) = fly_checked(&mut env);
+        let m = env.metrics();
+        assert!(m.completion_time_s.is_some(), "{m:?}");
+        assert_eq!(m.nofly_violations_s, 0.0);
+        assert_eq!(m.flyouts, 0);
+        assert!(
+            lowest_j >= 0.9 * reserve_j,
+            "{lowest_j} J left, reserve {reserve_j} J"
+        );
+        assert!(m.sorties.iter().all(|&n| n >= 2), "{:?}", m.sorties);
+    }
+
+    #[test]
+    fn replanning_after_a_loss_covers_what_the_lost_uav_had_left() {
+        // UAV 0 lost at 300 s: the survivors' new routes still reach the threshold, and its
+        // share is not simply dropped (they fly longer than without the loss).
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let whole = {
+            let mut env = Env::with_seed(mission(s.clone()), 1_000_000);
+            fly(&mut env, &mut RoutePlanner::default(), |_| {});
+            env.metrics()
+        };
+        s.fleet.failures = vec![Failure {
+            uav: 0,
+            at_s: 300.0,
+        }];
+        let mut env = Env::with_seed(mission(s), 1_000_000);
+        let mut pilot = RoutePlanner::default();
+        fly(&mut env, &mut pilot, |_| {});
+        let m = env.metrics();
+        let (t, t0) = (
+            m.completion_time_s.unwrap(),
+            whole.completion_time_s.unwrap(),
+        );
+        assert!(t > t0, "{t} after the loss, {t0} without");
+        // The survivors' plan was made after the loss: counted, not flown.
+        assert_eq!(pilot.report().unwrap().candidates_flown, 0);
+        assert!(plan_from(&env).is_none() || env.is_done());
+    }
+
+    #[test]
+    fn a_replanning_takes_the_state_it_is_in() {
+        // Mid-mission, the plan from here covers only what is still unsensed: no route holds
+        // a DP the fleet believes sensed.
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let mut env = Env::with_seed(mission(s), 4);
+        let mut pilot = RoutePlanner::default();
+        pilot.reset(&env);
+        let mut actions = vec![[0.0; 3]; env.uav_count()];
+        for _ in 0..300 {
+            pilot.act(&env, &mut actions);
+            env.step(&actions).unwrap();
+        }
+        let plan = plan_from(&env).unwrap();
+        let q_th = env.scenario().detection.quality_threshold as f32;
+        let plots = env.plot_grid();
+        for p in plan.routes.iter().flatten() {
+            assert!(
+                env.visitation_map()[plots.index(*p)] < q_th,
+                "{p:?} is sensed"
+            );
+        }
+        assert!(plan.routes.iter().map(VecDeque::len).sum::<usize>() > 0);
+    }
+
+    #[test]
+    fn one_seed_one_plan() {
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:9".into();
+        let m = mission(s);
+        let plan = || {
+            let env = Env::with_seed(m.clone(), 12);
+            RoutePlanner::plan_judged(&env).unwrap().routes
+        };
+        assert_eq!(plan(), plan());
+    }
+
+    #[test]
+    fn an_impossible_mission_is_refused_with_its_shortfall() {
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        s.time.end_s = 600.0;
+        let env = Env::with_seed(mission(s), 1);
+        let e = check_feasible(&env).unwrap_err();
+        assert!(e.contains("at least 340 detections"), "{e}");
+        assert!(e.contains("most 240"), "{e}");
+    }
+}

@@ -1,0 +1,294 @@
+//! The fleet's split: the DPs worth flying as one snake (lanes east-west or north-south,
+//! through the DPs only, round the keep-outs), cut into one run per UAV with gaps between the
+//! runs. A gap is DPs left out: 85 % is enough, so the planner chooses which 15 % to leave
+//! where leaving them shortens a run. Each run is flown forwards or backwards by the UAV the
+//! bottleneck assignment gives it, so the slowest UAV finishes as early as it can.
+
+use crate::planner::lawnmower::{bottleneck_assignment, snake};
+use crate::planner::route::model::Model;
+
+/// The DPs in snake order with the cycles and the gains along it.
+#[derive(Debug, Clone)]
+pub struct Snake {
+    pub plots: Vec<[usize; 2]>,
+    /// `cycles[j]`: cycles from `plots[0]` to `plots[j]` along the snake.
+    pub cycles: Vec<u64>,
+    /// `gain[j]`: the coverage the DPs before `j` add, in DP units.
+    pub gain: Vec<f64>,
+    /// Per vehicle and DP: the detection step it can first be over the DP at, and the
+    /// flight steps between the DP and its pad (0 without one).
+    arrive: Vec<Vec<u64>>,
+    pad: Vec<Vec<u64>>,
+}
+
+impl Snake {
+    /// The snake through the DPs `gains` gives a positive gain for (row-major), in lanes
+    /// east-west, or north-south with `north_south`.
+    pub fn new(model: &Model, gains: &[f64], north_south: bool) -> Snake {
+        let plots = model.plots;
+        let to_plot = |p: [usize; 2]| if north_south { [p[1], p[0]] } else { p };
+        let order: Vec<[usize; 2]> = snake(plots.per_side())
+            .into_iter()
+            .map(to_plot)
+            .filter(|&p| gains[plots.index(p)] > 0.0)
+            .collect();
+        let mut cycles = Vec::with_capacity(order.len());
+        let mut gain = Vec::with_capacity(order.len() + 1);
+        let (mut c, mut g) = (0u64, 0.0);
+        gain.push(0.0);
+        for (j, &p) in order.iter().enumerate() {
+            if j > 0 {
+                c += model.cycles_between(order[j - 1], p);
+            }
+            cycles.push(c);
+            g += gains[plots.index(p)];
+            gain.push(g);
+        }
+        let arrive = model
+            .vehicles
+            .iter()
+            .map(|v| order.iter().map(|&p| model.arrival_step(v, p)).collect())
+            .collect();
+        let pad = model
+            .vehicles
+            .iter()
+            .map(|v| {
+                order
+                    .iter()
+                    .map(|&p| model.pad_flight_steps(v, p))
+                    .collect()
+            })
+            .collect();
+        Snake {
+            plots: order,
+            cycles,
+            gain,
+            arrive,
+            pad,
+        }
+    }
+
+    /// The index along the snake of DP `plot` in the run `[a, b)` `c` cycles after its first
+    /// (backwards with `reverse`).
+    fn index_at(&self, a: usize, b: usize, reverse: bool, c: u64) -> usize {
+        let run = &self.cycles[a..b];
+        let j = if reverse {
+            let target = self.cycles[b - 1].saturating_sub(c);
+            match run.binary_search(&target) {
+                Ok(k) => k,
+                Err(k) => k.min(run.len() - 1),
+            }
+        } else {
+            let target = self.cycles[a] + c;
+            match run.binary_search(&target) {
+                Ok(k) => k,
+                Err(k) => k.saturating_sub(1),
+            }
+        };
+        a + j
+    }
+
+    pub fn len(&self) -> usize {
+        self.plots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.plots.is_empty()
+    }
+
+    /// The gain of the run `[a, b)`.
+    pub fn run_gain(&self, a: usize, b: usize) -> f64 {
+        self.gain[b] - self.gain[a]
+    }
+
+    /// Cycles from the run's first DP to its last.
+    pub fn run_cycles(&self, a: usize, b: usize) -> u64 {
+        if b <= a + 1 {
+            0
+        } else {
+            self.cycles[b - 1] - self.cycles[a]
+        }
+    }
+}
+
+/// Runs `[cuts[2k], cuts[2k + 1])` of the snake: one per UAV of the model, or two
+/// ([`Cuts::pairs`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Cuts(pub Vec<usize>);
+
+impl Cuts {
+    pub fn runs(&self) -> usize {
+        self.0.len() / 2
+    }
+
+    /// Run `k` as `[a, b)`.
+    pub fn run(&self, k: usize) -> (usize, usize) {
+        (self.0[2 * k], self.0[2 * k + 1])
+    }
+
+    /// The runs each UAV's share is made of, in the order it flies them: with one run per
+    /// UAV, run k alone; with two, run `2m - 1 - k` (farther along the snake) then run `k`,
+    /// so a UAV that has to go home between sorties can swap where its second run begins.
+    pub fn shares(&self, uavs: usize) -> Vec<Vec<usize>> {
+        if self.runs() == 2 * uavs {
+            (0..uavs).map(|k| vec![2 * uavs - 1 - k, k]).collect()
+        } else {
+            (0..uavs).map(|k| vec![k]).collect()
+        }
+    }
+}
+
+/// A run flown one way: `[a, b)` of the snake, backwards with `reverse`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Piece {
+    pub a: usize,
+    pub b: usize,
+    pub reverse: bool,
+}
+
+impl Piece {
+    fn first(&self) -> usize {
+        if self.reverse { self.b - 1 } else { self.a }
+    }
+
+    fn last(&self) -> usize {
+        if self.reverse { self.a } else { self.b - 1 }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.b <= self.a
+    }
+}
+
+/// How good a split is: the makespan first (the last UAV done, in steps), then the sum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Split {
+    pub makespan: u64,
+    pub total: u64,
+    /// Per vehicle: the pieces it flies, in order.
+    pub pieces: Vec<Vec<Piece>>,
+}
+
+impl Split {
+    pub fn better_than(&self, other: &Split) -> bool {
+        (self.makespan, self.total) < (other.makespan, other.total)
+    }
+}
+
+/// The time vehicle `v` takes over `pieces` (empty ones left out), flown in order.
+fn share_time(model: &Model, snake: &Snake, v: usize, pieces: &[Piece]) -> u64 {
+    let pieces: Vec<Piece> = pieces.iter().copied().filter(|p| !p.is_empty()).collect();
+    let Some(first) = pieces.first() else {
+        return 0;
+    };
+    // Cycles along each piece, and of the jump before each but the first.
+    let mut spans: Vec<(u64, u64)> = Vec::with_capacity(pieces.len());
+    for (k, p) in pieces.iter().enumerate() {
+        let jump = if k == 0 {
+            0
+        } else {
+            let from = snake.plots[pieces[k - 1].last()];
+            model.cycles_between(from, snake.plots[p.first()])
+        };
+        spans.push((jump, snake.run_cycles(p.a, p.b)));
+    }
+    let total: u64 = spans.iter().map(|(j, r)| j + r).sum();
+    let at = |c: u64| {
+        let mut c = c;
+        for (k, (p, &(jump, run))) in pieces.iter().zip(&spans).enumerate() {
+            if c < jump {
+                // On the way from the piece before.
+                return pieces[k.saturating_sub(1)].last();
+            }
+            c -= jump;
+            if c <= run {
+                return snake.index_at(p.a, p.b, p.reverse, c);
+            }
+            c -= run;
+        }
+        pieces[pieces.len() - 1].last()
+    };
+    let last = pieces[pieces.len() - 1].last();
+    model.finish_step(
+        &model.vehicles[v],
+        snake.arrive[v][first.first()],
+        last,
+        total,
+        at,
+        |j| snake.pad[v][j],
+    )
+}
+
+/// The ways a share of runs can be flown: each run forwards or backwards.
+fn ways(cuts: &Cuts, share: &[usize]) -> Vec<Vec<Piece>> {
+    let mut out: Vec<Vec<Piece>> = vec![Vec::new()];
+    for &k in share {
+        let (a, b) = cuts.run(k);
+        out = out
+            .into_iter()
+            .flat_map(|w| {
+                [false, true].map(|reverse| {
+                    let mut w = w.clone();
+                    w.push(Piece { a, b, reverse });
+                    w
+                })
+            })
+            .collect();
+    }
+    out
+}
+
+/// The split `cuts` makes, None where its runs do not hold `target` of gain.
+pub fn evaluate(model: &Model, snake: &Snake, cuts: &Cuts, target: f64) -> Option<Split> {
+    let m = model.vehicles.len();
+    let gain: f64 = (0..cuts.runs())
+        .map(|k| {
+            let (a, b) = cuts.run(k);
+            snake.run_gain(a, b)
+        })
+        .sum();
+    if gain + 1e-9 < target {
+        return None;
+    }
+    let shares = cuts.shares(m);
+    let mut best_way: Vec<Vec<Vec<Piece>>> = vec![vec![Vec::new(); m]; m];
+    let cost: Vec<Vec<f64>> = (0..m)
+        .map(|v| {
+            (0..m)
+                .map(|k| {
+                    let (t, way) = ways(cuts, &shares[k])
+                        .into_iter()
+                        .map(|w| (share_time(model, snake, v, &w), w))
+                        .min_by_key(|(t, _)| *t)
+                        .unwrap_or((0, Vec::new()));
+                    best_way[v][k] = way;
+                    t as f64
+                })
+                .collect()
+        })
+        .collect();
+    let assignment = bottleneck_assignment(&cost);
+    let times: Vec<u64> = (0..m).map(|v| cost[v][assignment[v]] as u64).collect();
+    Some(Split {
+        makespan: times.iter().copied().max().unwrap_or(0),
+        total: times.iter().sum(),
+        pieces: (0..m)
+            .map(|v| std::mem::take(&mut best_way[v][assignment[v]]))
+            .collect(),
+    })
+}
+
+/// The first cuts: the shortest prefix of the snake that holds `target`, cut into runs of equal
+/// length.
+pub fn initial_cuts(snake: &Snake, runs: usize, target: f64) -> Cuts {
+    let n = snake.len();
+    let end = (1..=n)
+        .find(|&b| snake.run_gain(0, b) + 1e-9 >= target)
+        .unwrap_or(n);
+    let mut cuts = Vec::with_capacity(2 * runs);
+    for k in 0..runs {
+        cuts.push(k * end / runs);
+        cuts.push((k + 1) * end / runs);
+    }
+    Cuts(cuts)
+}
