@@ -90,21 +90,28 @@ impl RouteFollower {
                 // Help with what is left: the nearest DP this UAV believes unsensed that no
                 // other UAV is heading for, one in nobody's route first (two helpers going for
                 // the same DP would fly on top of each other).
-                let others = |plot: [usize; 2]| {
-                    self.routes
-                        .iter()
-                        .enumerate()
-                        .filter(|&(j, _)| j != i && flying.get(j).copied().unwrap_or(false))
-                        .map(|(_, r)| (r.front() == Some(&plot), r.contains(&plot)))
-                        .fold((false, false), |a, b| (a.0 || b.0, a.1 || b.1))
-                };
+                // Which DPs the other flying UAVs head for now and have in their routes,
+                // counted once (this UAV's route is empty).
+                let mut headed = vec![false; plots.count()];
+                let mut planned = vec![false; plots.count()];
+                for (j, r) in self.routes.iter().enumerate() {
+                    if j == i || !flying.get(j).copied().unwrap_or(false) {
+                        continue;
+                    }
+                    if let Some(&front) = r.front() {
+                        headed[plots.index(front)] = true;
+                    }
+                    for &plot in r {
+                        planned[plots.index(plot)] = true;
+                    }
+                }
                 let nearest = plots
                     .plots()
                     .filter(|&plot| !sensed(plot))
                     .filter_map(|plot| {
-                        let (headed_for, planned) = others(plot);
+                        let k = plots.index(plot);
                         let d = (plots.centre_m(plot) - p.xy()).abs().max();
-                        (!headed_for).then_some((planned, d, plot))
+                        (!headed[k]).then_some((planned[k], d, plot))
                     })
                     .min_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)))
                     .map(|(_, _, plot)| plot);

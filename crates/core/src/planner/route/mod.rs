@@ -9,7 +9,7 @@
 //! - `search`: local search on the cuts, the slowest UAV judging.
 //!
 //! Candidates (lanes east-west and north-south, one run per UAV or, with pads, two; the
-//! coverage target with a margin of 0 or 2 DPs) are each planned, then flown in the simulator itself from the episode's state, and the
+//! coverage target with no margin, or one of 2, 6 or 12 % of the surveyed DPs) are each planned, then flown in the simulator itself from the episode's state, and the
 //! one that completes first is flown: the plan is judged by the models it will meet (the
 //! best-height autopilot and its slow-downs on steep ground, the real qualities, the returns
 //! on energy), not only by the planner's counts. A UAV lost, or any change of who is flying,
@@ -34,8 +34,9 @@ use std::time::Duration;
 /// Evaluations a search may spend (deterministic), and the wall clock that stops it anyway.
 pub const BUDGET_EVALUATIONS: u64 = 100_000;
 pub const CLOCK_CAP: Duration = Duration::from_secs(30);
-/// DPs of coverage the candidates plan beyond the threshold.
-const MARGINS_DP: [f64; 2] = [0.0, 2.0];
+/// Coverage the candidates plan beyond the threshold, as a share of the surveyed DPs (flown
+/// qualities fall short of the best ones where the autopilot cannot hold the best height).
+const MARGINS: [f64; 3] = [0.02, 0.06, 0.12];
 
 /// Every UAV's route, row-major DP columns and rows.
 pub type Routes = Vec<VecDeque<[usize; 2]>>;
@@ -181,7 +182,7 @@ pub fn plan_from(env: &Env) -> Option<Plan> {
     [false, true]
         .into_iter()
         .flat_map(|ns| runs_choices(env).map(move |k| (ns, k)))
-        .filter_map(|(ns, k)| plan_one(env, &fleet, ns, MARGINS_DP[0], k, None))
+        .filter_map(|(ns, k)| plan_one(env, &fleet, ns, 0.0, k, None))
         .min_by(|a, b| {
             a.report
                 .planned_makespan_s
@@ -265,14 +266,15 @@ impl RoutePlanner {
         let mut flown: Vec<(Flight, Plan)> = Vec::new();
         for ns in [false, true] {
             // One flight of the plain candidate measures the power; the rest plan with it.
-            let Some(plain) = plan_one(env, &fleet, ns, MARGINS_DP[0], 1, None) else {
+            let Some(plain) = plan_one(env, &fleet, ns, 0.0, 1, None) else {
                 continue;
             };
             let flight = Flight::of(env, &plain.routes);
             let measured_w = flight.survey_w;
             flown.push((flight, plain));
+            let surveyed = env.mission().surveyed_count() as f64;
             for k in runs_choices(env) {
-                for margin in MARGINS_DP {
+                for margin in MARGINS.map(|share| share * surveyed) {
                     if let Some(plan) = plan_one(env, &fleet, ns, margin, k, Some(measured_w)) {
                         flown.push((Flight::of(env, &plan.routes), plan));
                     }

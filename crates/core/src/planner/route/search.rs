@@ -9,6 +9,9 @@ use crate::planner::route::model::Model;
 use crate::planner::route::split::{Cuts, Snake, Split, evaluate, initial_cuts};
 use std::time::{Duration, Instant};
 
+/// The most neighbouring ends one change moves together (a chain through three runs).
+const MAX_CHAIN: usize = 6;
+
 /// What a search did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SearchReport {
@@ -55,7 +58,7 @@ pub fn search(
         // Single ends, then neighbouring ends together: a gap's two ends (or two touching
         // runs' shared end), a whole run, and chains of them, so DPs can pass from the slowest
         // UAV through the runs between to one with time to spare.
-        for width in 1..=boundaries {
+        for width in 1..=boundaries.min(MAX_CHAIN) {
             for j in 0..boundaries + 1 - width {
                 for &delta in &deltas {
                     if report.evaluations >= budget {
