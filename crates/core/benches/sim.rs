@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the simulator's hot paths: one exact DP evaluation, one step with 4
 //! and with 15 UAVs, a batch of environments stepped across threads; and of the terrain's: a
-//! UTM projection there and back, and reading the bundled Fuji DEM.
+//! UTM projection there and back, and reading the bundled Fuji DEM; the route planner's plan
+//! and replanning.
 
 // A benchmark on the bundled mission: a failed expect is a broken benchmark, not user data.
 #![allow(clippy::expect_used)]
@@ -138,12 +139,50 @@ fn terrain(c: &mut Criterion) {
     group.finish();
 }
 
+/// The route planner (issue 34's planning targets): a whole plan for the paper's square (400
+/// DPs, 4 UAVs: every candidate searched and flown), and a replanning after a UAV's loss (the
+/// survivors' routes from the state they are in, counted only).
+fn route(c: &mut Criterion) {
+    use terrasweep_core::planner::Pilot;
+    use terrasweep_core::planner::route::{RoutePlanner, plan_from};
+    let mut scenario = Scenario::default();
+    scenario.terrain.source = "fuji:8".into();
+    let square = Arc::new(Mission::new(scenario.clone(), Path::new(".")).expect("fuji:8 loads"));
+    let mut group = c.benchmark_group("route");
+    group.sample_size(10);
+    group.bench_function("plan_400_dps_4_uavs", |b| {
+        let env = Env::with_seed(square.clone(), 1_000_000);
+        b.iter(|| {
+            let mut pilot = RoutePlanner::default();
+            pilot.reset(black_box(&env));
+            pilot
+        })
+    });
+    scenario.fleet.failures = vec![terrasweep_core::scenario::Failure {
+        uav: 0,
+        at_s: 300.0,
+    }];
+    let lossy = Arc::new(Mission::new(scenario, Path::new(".")).expect("fuji:8 loads"));
+    let mut env = Env::with_seed(lossy, 1_000_000);
+    let mut pilot = RoutePlanner::default();
+    pilot.reset(&env);
+    let mut actions = vec![[0.0; 3]; env.uav_count()];
+    while env.step_index() < 300 {
+        pilot.act(&env, &mut actions);
+        env.step(&actions).expect("one action per UAV");
+    }
+    group.bench_function("replan_after_a_loss", |b| {
+        b.iter(|| plan_from(black_box(&env)).expect("a plan for the survivors"))
+    });
+    group.finish();
+}
+
 // No plots: plotters, built with the ab_glyph text backend for the experiments' figures (see
 // Cargo.toml), has no font for criterion's charts, and drawing one aborted the run after the
 // first benchmark. The figures are in the terminal and target/criterion/*/new/estimates.json.
 criterion_group! {
     name = benches;
     config = Criterion::default().without_plots();
-    targets = dp_evaluation, step, batch, terrain
+    targets = dp_evaluation, step, batch, terrain, route
 }
 criterion_main!(benches);
