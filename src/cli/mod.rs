@@ -464,7 +464,7 @@ pub struct SimulateArgs {
 
 #[derive(Debug, Args)]
 pub struct UploadArgs {
-    /// QGroundControl plans, one per vehicle (what `terrasweep export --format qgc-plan`
+    /// QGroundControl plans, one per vehicle (what `terrasweep export --format qgc`
     /// writes: each UAV's mission, geofence and rally points).
     #[arg(required = true, value_name = "PLAN.plan")]
     pub plans: Vec<PathBuf>,

@@ -260,3 +260,70 @@ fn a_dem_file_can_be_flown_over() {
     ]);
     assert!(err.contains("does not fit"), "{err}");
 }
+
+#[test]
+fn simulate_and_eval_report_the_bound_beside_the_completion_time() {
+    // Issue 34: `bound_s` and `gap_to_bound` in simulate's JSON, and in eval's per task space
+    // and per episode; the gap is completion / bound - 1.
+    let sim = terrasweep_json(&[
+        "simulate",
+        "--terrain",
+        "fuji:8",
+        "--planner",
+        "route",
+        "--json",
+    ]);
+    let (t, b) = (
+        sim["completion_time_s"].as_f64().unwrap(),
+        sim["bound_s"].as_f64().unwrap(),
+    );
+    assert!(t >= b && b == 850.0, "{t} {b}");
+    let gap = sim["gap_to_bound"].as_f64().unwrap();
+    assert!((gap - (t / b - 1.0)).abs() < 1e-9, "{gap}");
+    assert!(
+        sim["planner_notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("candidates flown")
+    );
+    let eval = terrasweep_json(&[
+        "eval",
+        "--planner",
+        "route",
+        "--tiles",
+        "8",
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    let tile = &eval["tiles"][0];
+    assert_eq!(tile["bound_s"].as_f64(), Some(850.0), "{tile}");
+    for run in tile["runs"].as_array().unwrap() {
+        let (t, b) = (
+            run["completion_time_s"].as_f64().unwrap(),
+            run["bound_s"].as_f64().unwrap(),
+        );
+        assert!(t >= b);
+        assert!((run["gap_to_bound"].as_f64().unwrap() - (t / b - 1.0)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn an_impossible_mission_for_the_route_planner_is_one_error_line_naming_the_shortfall() {
+    let scratch = crate::common::Scratch::new("impossible-mission");
+    let file = scratch.path("short.toml");
+    std::fs::write(
+        &file,
+        "[terrain]\nsource = \"flat\"\n\n[time]\nend_s = 600.0\n",
+    )
+    .unwrap();
+    let file = file.to_string_lossy().to_string();
+    let stderr =
+        crate::common::terrasweep_fails(&["simulate", "--scenario", &file, "--planner", "route"]);
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.starts_with("error:"), "{stderr}");
+    assert!(
+        stderr.contains("at least 340 detections") && stderr.contains("at most 240"),
+        "{stderr}"
+    );
+}

@@ -46,3 +46,34 @@ fn more_uavs_finish_sooner() {
     // The analytic bound for 10 UAVs is 340 s.
     assert!(times[1] >= 340.0 && times[1] <= 450.0, "{times:?}");
 }
+
+#[test]
+fn the_route_planner_covers_every_fuji_tile_and_is_faster_than_the_lawnmower_overall() {
+    // Issue 34: on each task space the route planner's flight reaches 0.85 without leaving
+    // R^3, never below the bound of its episode, and over the ten it takes less time in all
+    // than the lawnmower on the same starts.
+    let (mut route_s, mut lawnmower_s) = (0.0, 0.0);
+    for tile in 0..10 {
+        let mut s = Scenario::default();
+        s.terrain.source = format!("fuji:{tile}");
+        let mission = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        for (kind, total) in [
+            (PlannerKind::Route, &mut route_s),
+            (PlannerKind::Lawnmower, &mut lawnmower_s),
+        ] {
+            let mut env = Env::with_seed(mission.clone(), 1_000_000 + tile);
+            let bound = terrasweep_core::sim::bound::completion_bound(&env);
+            fly(&mut env, kind.pilot(0).as_mut(), |_| {});
+            let m = env.metrics();
+            let t = m.completion_time_s.unwrap_or(f64::INFINITY);
+            assert!(t >= bound.bound_s.unwrap(), "{kind} tile {tile}: {t} s");
+            assert!(t <= 1000.0, "{kind} tile {tile}: {t} s");
+            assert_eq!(m.flyouts, 0, "{kind} tile {tile}");
+            *total += t;
+        }
+    }
+    assert!(
+        route_s < lawnmower_s,
+        "route {route_s} s, lawnmower {lawnmower_s} s"
+    );
+}

@@ -163,7 +163,11 @@ pub fn completion_bound(env: &Env) -> CompletionBound {
                     Phase::Surveying => (now + to_area, u.battery_j),
                     // Going home: the next sortie starts after its landing and swap.
                     Phase::Returning | Phase::Landing => (
-                        now + to_area + landing_steps + swap_steps + climb_full + pad_to_area,
+                        now + steps_to((u.position_m.xy() - pad).abs().max(), reach_m)
+                            + landing_steps
+                            + swap_steps
+                            + climb_full
+                            + pad_to_area,
                         s.energy.battery_j,
                     ),
                     Phase::Swapping { until_step } => (
@@ -289,24 +293,63 @@ mod tests {
         );
     }
 
+    /// Flies `s` from `seed` with `kind`; panics if its completion time is below the bound.
+    fn check(s: &Scenario, base: &Path, kind: PlannerKind, seed: u64) {
+        let mission = Arc::new(Mission::new(s.clone(), base).unwrap());
+        let mut env = Env::with_seed(mission, seed);
+        let b = completion_bound(&env);
+        fly(&mut env, kind.pilot(seed).as_mut(), |_| {});
+        if let Some(t) = env.completion_time_s() {
+            let b = b.bound_s.unwrap_or(f64::INFINITY);
+            assert!(
+                t >= b,
+                "{kind} on {} ({} UAVs, seed {seed}): {t} < {b}",
+                s.terrain.source,
+                s.fleet.uavs
+            );
+        }
+    }
+
     #[test]
-    fn no_classical_pilot_beats_the_bound_on_the_fuji_tiles() {
-        // The rule: every flown completion time is at or above the bound of its episode.
-        for (tile, uavs, seed) in [(3, 4, 11), (8, 2, 1), (9, 15, 2), (1, 6, 7)] {
+    fn no_pilot_beats_the_bound_on_random_missions() {
+        // The rule: every flown completion time is at or above the bound of its episode, over
+        // random missions: squares of real terrain with fleets of 1 to 15 and losses, and a
+        // survey area with a no-fly zone, takeoff sites and sorties, with fleets and losses.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(34);
+        for case in 0..6 {
             let mut s = Scenario::default();
-            s.terrain.source = format!("fuji:{tile}");
-            s.fleet.uavs = uavs;
+            s.terrain.source = format!("fuji:{}", rng.random_range(0..10));
+            s.fleet.uavs = [1, 3, 4, 7, 15][case % 5];
+            if case % 2 == 1 {
+                s.fleet.failures = vec![crate::scenario::Failure {
+                    uav: rng.random_range(0..s.fleet.uavs),
+                    at_s: rng.random_range(50.0..600.0),
+                }];
+            }
+            if s.fleet.uavs == 1 {
+                s.time.end_s = 5000.0;
+            }
+            let seed = rng.random_range(0..1000);
             for kind in [
                 PlannerKind::Lawnmower,
                 PlannerKind::Frontier,
                 PlannerKind::Route,
             ] {
-                let mut env = env_of(s.clone(), seed);
-                let b = completion_bound(&env);
-                fly(&mut env, kind.pilot(seed).as_mut(), |_| {});
-                if let (Some(t), Some(b)) = (env.completion_time_s(), b.bound_s) {
-                    assert!(t >= b, "{kind} fuji:{tile} {uavs} UAVs: {t} < {b}");
-                }
+                check(&s, Path::new("."), kind, seed);
+            }
+        }
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let survey = Scenario::load(&dir.join("survey-fuji.toml")).unwrap();
+        for (uavs, lost) in [(2, None), (6, Some(400.0))] {
+            let mut s = survey.clone();
+            s.fleet.uavs = uavs;
+            s.time.end_s = 9000.0;
+            if let Some(at_s) = lost {
+                s.fleet.failures = vec![crate::scenario::Failure { uav: 1, at_s }];
+            }
+            for kind in [PlannerKind::Lawnmower, PlannerKind::Frontier] {
+                check(&s, &dir, kind, 3);
             }
         }
     }
