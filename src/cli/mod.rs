@@ -252,7 +252,7 @@ impl std::str::FromStr for Size {
 pub struct AppArgs {
     #[command(flatten)]
     pub mission: MissionArgs,
-    #[arg(long, default_value = "lawnmower", help = crate::cli::pilot::planner_help())]
+    #[arg(long, default_value = "route", help = crate::cli::pilot::planner_help())]
     pub planner: PilotName,
     /// window: an interactive window; offscreen: no window and no display server, the frame
     /// goes to --out.
@@ -491,7 +491,7 @@ impl AppArgs {
     pub fn window() -> AppArgs {
         AppArgs {
             mission: MissionArgs::of_scenario(None),
-            planner: PilotName::lawnmower(),
+            planner: PilotName::route(),
             render: RenderArg::Window,
             out: None,
             size: Size(1280, 720),

@@ -24,6 +24,12 @@ impl PilotName {
         PilotName(PlannerKind::Lawnmower.to_string())
     }
 
+    /// The route planner: the app's pilot when none is named (the fastest on the paper's
+    /// square, results/route).
+    pub fn route() -> PilotName {
+        PilotName(PlannerKind::Route.to_string())
+    }
+
     /// The learned policy in `dir`.
     pub fn policy(dir: &Path) -> PilotName {
         PilotName(format!("{POLICY_PREFIX}{}", dir.display()))

@@ -22,6 +22,10 @@ pub struct RouteFollower {
     pub routes: Vec<VecDeque<[usize; 2]>>,
     /// Per DP (row-major), the height above its centre's ground that sees it best.
     detection_height_m: Vec<f64>,
+    /// Whether a UAV whose next step would come within twice the collision distance of a
+    /// UAV before it in the fleet's order holds where it is for that step (the
+    /// route planner's; the lawnmower flies without it, as it always has).
+    pub keep_apart: bool,
 }
 
 impl RouteFollower {
@@ -29,6 +33,7 @@ impl RouteFollower {
         RouteFollower {
             routes,
             detection_height_m: env.mission().detection_heights_m().to_vec(),
+            keep_apart: false,
         }
     }
 
@@ -155,6 +160,41 @@ impl RouteFollower {
             }
             *action = steer(env, p, &targets);
         }
+        if self.keep_apart {
+            keep_apart(env, actions);
+        }
+    }
+}
+
+/// Holds where it is, for this step, each UAV whose next position would come within twice
+/// the collision distance of the next position of a UAV before it (in the fleet's order, after
+/// that one's own hold): two helpers heading for neighbouring DPs, or lines crossing at a
+/// corner, pass one after the other instead of through each other.
+fn keep_apart(env: &Env, actions: &mut [[f64; 3]]) {
+    let s = env.scenario();
+    let f = &s.flight;
+    let dt = s.time.step_s;
+    let apart_m = 2.0 * env.reward_section().collision_distance_m;
+    let next = |p: Point3, a: [f64; 3]| {
+        p + crate::geometry::Vector3::new(
+            a[0] * f.max_speed_horizontal_mps,
+            a[1] * f.max_speed_horizontal_mps,
+            a[2] * f.max_speed_vertical_mps,
+        ) * dt
+    };
+    let uavs = env.uavs();
+    let mut placed: Vec<Point3> = Vec::with_capacity(uavs.len());
+    for (i, u) in uavs.iter().enumerate() {
+        if !u.active || !u.phase.surveys() {
+            continue;
+        }
+        let mut to = next(u.position_m, actions[i]);
+        if placed.iter().any(|q| distance(q, &to) < apart_m) {
+            // Where it is, it is in the band: holding still keeps it there.
+            actions[i] = [0.0; 3];
+            to = u.position_m;
+        }
+        placed.push(to);
     }
 }
 

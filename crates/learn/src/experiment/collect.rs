@@ -307,13 +307,22 @@ impl<'a> Collector<'a> {
         Ok(tiles)
     }
 
-    /// SPEC 12's bound: one DP per UAV per detection cycle.
-    fn bound_s(&self, uavs: usize) -> f64 {
-        let s = &self.scenario;
-        let plots =
-            terrasweep_core::sim::plots::PlotGrid::new(s.terrain.size_m, s.detection.plot_size_m)
-                .count() as f64;
-        (s.detection.coverage_threshold * plots / uavs as f64).ceil() * s.time.detection_cycle_s
+    /// The completion bound (`sim::bound`) of the held-out episodes with `uavs` UAVs, their mean.
+    fn bound_s(&self, uavs: usize) -> anyhow::Result<f64> {
+        // `sim::bound` of every held-out episode (the starts these tables fly), averaged:
+        // SPEC 12's ceil(M_th * 400 / n) cycles wherever the UAVs start over the task space.
+        let mut s = self.scenario.clone();
+        s.fleet.uavs = uavs;
+        let mut bounds = Vec::new();
+        for terrain in self.held_out_terrains() {
+            let mission = evaluation::mission_over(&s, &terrain, std::path::Path::new("."))?;
+            for e in 0..self.eval_episodes() {
+                let env = terrasweep_core::sim::Env::with_seed(mission.clone(), EVAL_SEED + e);
+                let b = terrasweep_core::sim::bound::completion_bound(&env);
+                bounds.push(b.bound_s.unwrap_or(s.time.end_s));
+            }
+        }
+        Ok(bounds.iter().sum::<f64>() / bounds.len().max(1) as f64)
     }
 
     /// The markdown header every product starts with.
@@ -508,10 +517,10 @@ impl<'a> Collector<'a> {
             mower.near_events,
             mower.collisions
         );
-        let bound = self.bound_s(self.fleet);
+        let bound = self.bound_s(self.fleet)?;
         let _ = writeln!(
             md,
-            "| bound: one DP per UAV per cycle | - | {bound:.0} | - | - | - | - | - | - | - |"
+            "| bound (`sim::bound`: no pilot completes sooner) | - | {bound:.0} | - | - | - | - | - | - | - |"
         );
         let _ = writeln!(csv, "bound,,{bound},,,,,,,,,,,,,,,,,");
         groups.push((
@@ -766,10 +775,11 @@ impl<'a> Collector<'a> {
              over the seeds; \"minus lawnmower\" paired per episode, then over seeds. The \
              total task reward is the reward per agent times the fleet; the paper's absolute \
              rewards depend on unit choices it does not state (SPEC 11), so compare the \
-             trend.\n\n| UAVs | reached M_th | completion time (s) | lawnmower (s) | minus \
-             lawnmower (s) | energy per UAV (kJ) | lawnmower (kJ) | reward per agent | \
-             lawnmower | total reward | paper total reward |\n\
-             |---|---|---|---|---|---|---|---|---|---|---|",
+             trend. \"bound\": the completion time no pilot can beat on these episodes \
+             (`sim::bound`).\n\n| UAVs | reached M_th | completion time (s) | bound (s) | \
+             lawnmower (s) | minus lawnmower (s) | energy per UAV (kJ) | lawnmower (kJ) | \
+             reward per agent | lawnmower | total reward | paper total reward |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|",
             self.fleet,
             seeds_of(&runs),
             self.eval_episodes()
@@ -779,11 +789,12 @@ impl<'a> Collector<'a> {
              lawnmower_completion_time_s,minus_lawnmower_s,minus_lawnmower_lo_s,\
              minus_lawnmower_hi_s,energy_per_uav_j,energy_lo_j,energy_hi_j,\
              lawnmower_energy_per_uav_j,reward_per_agent,lawnmower_reward_per_agent,\
-             total_reward,paper_total_reward\n",
+             total_reward,paper_total_reward,bound_s\n",
         );
         let mut groups = Vec::new();
         for &n in &TABLE5_FLEETS {
             let h = self.held_out_over_seeds_flown(&runs, true, n)?;
+            let bound = self.bound_s(n)?;
             let mower = EvalSummary::over_tiles(&self.lawnmower(n)?, self.scenario.time.end_s);
             let paper = FLEETS
                 .iter()
@@ -792,7 +803,8 @@ impl<'a> Collector<'a> {
             let total = h.reward_per_agent * n as f64;
             let _ = writeln!(
                 md,
-                "| {n} | {}/{} | {} | {:.0} | {} | {} | {:.0} | {:.1} | {:.1} | {total:.1} | {} |",
+                "| {n} | {}/{} | {} | {bound:.0} | {:.0} | {} | {} | {:.0} | {:.1} | {:.1} | \
+                 {total:.1} | {} |",
                 h.completed,
                 h.episodes,
                 shown(h.completion_s, h.seeds, 1.0),
@@ -807,7 +819,7 @@ impl<'a> Collector<'a> {
             );
             let _ = writeln!(
                 csv,
-                "{n},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{n},{},{},{},{},{},{},{},{},{},{},{},{},{bound}",
                 h.seeds,
                 h.completed,
                 h.episodes,

@@ -300,6 +300,7 @@ impl RoutePlanner {
             None => (vec![VecDeque::new(); env.uav_count()], None),
         };
         self.follower = RouteFollower::new(env, routes);
+        self.follower.keep_apart = true;
         self.report = report;
         self.flying = flying_now(env);
     }
@@ -310,6 +311,7 @@ impl Pilot for RoutePlanner {
         match self.fixed.take() {
             Some(routes) => {
                 self.follower = RouteFollower::new(env, routes);
+                self.follower.keep_apart = true;
                 self.flying = flying_now(env);
             }
             None => {
