@@ -5,7 +5,8 @@
 //!   zones, climbs, sorties and swaps, returns);
 //! - `split`: which DPs to fly (a gain per DP, the quality the best height sees it with, less
 //!   what is already believed covered) as one snake, cut into a run per UAV with gaps left out,
-//!   runs assigned by the bottleneck rule;
+//!   runs assigned by the bottleneck rule (two runs per UAV with pads, a far one then a near
+//!   one, were measured as candidates and never chosen, so they are not offered);
 //! - `search`: local search on the cuts, the slowest UAV judging.
 //!
 //! Candidates (lanes east-west and north-south, one run per UAV or, with pads, two; the
@@ -48,8 +49,6 @@ pub struct PlanReport {
     pub planned_makespan_s: f64,
     pub lanes: &'static str,
     pub margin_dp: f64,
-    /// Runs of the snake each UAV flies: 1, or 2 (a far one, then a near one, with pads).
-    pub runs_per_uav: usize,
     pub evaluations: u64,
     pub cut_by_clock: bool,
     /// Candidates flown in the simulator to choose among (0 for a replanning).
@@ -112,7 +111,6 @@ fn plan_one(
     fleet: &[usize],
     north_south: bool,
     margin_dp: f64,
-    runs_per_uav: usize,
     survey_w: Option<f64>,
 ) -> Option<Plan> {
     let mut model = Model::new(env, fleet);
@@ -125,24 +123,15 @@ fn plan_one(
     let target = (still_needed(env, fleet) + margin_dp)
         .min(available)
         .max(0.0);
-    let (_, split, report) = search::search(
-        &model,
-        &snake,
-        target,
-        runs_per_uav,
-        BUDGET_EVALUATIONS,
-        CLOCK_CAP,
-    )?;
+    let (_, split, report) = search::search(&model, &snake, target, BUDGET_EVALUATIONS, CLOCK_CAP)?;
     let mut routes: Routes = vec![VecDeque::new(); env.uav_count()];
-    for (v, pieces) in split.pieces.iter().enumerate() {
+    for (v, p) in split.pieces.iter().enumerate() {
+        let slice = &snake.plots[p.a..p.b];
         let route = &mut routes[model.vehicles[v].uav];
-        for p in pieces {
-            let slice = &snake.plots[p.a..p.b];
-            if p.reverse {
-                route.extend(slice.iter().rev());
-            } else {
-                route.extend(slice.iter());
-            }
+        if p.reverse {
+            route.extend(slice.iter().rev());
+        } else {
+            route.extend(slice.iter());
         }
     }
     Some(Plan {
@@ -155,18 +144,11 @@ fn plan_one(
                 "east-west"
             },
             margin_dp,
-            runs_per_uav,
             evaluations: report.evaluations,
             cut_by_clock: report.cut_by_clock,
             candidates_flown: 0,
         },
     })
-}
-
-/// Runs per UAV worth planning: two only where sorties end on a pad.
-fn runs_choices(env: &Env) -> impl Iterator<Item = usize> + use<> {
-    let pads = !env.mission().pads_m.is_empty();
-    [1, 2].into_iter().filter(move |&k| k == 1 || pads)
 }
 
 /// The UAVs flying now (active, not landed for good).
@@ -181,8 +163,7 @@ pub fn plan_from(env: &Env) -> Option<Plan> {
     let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
     [false, true]
         .into_iter()
-        .flat_map(|ns| runs_choices(env).map(move |k| (ns, k)))
-        .filter_map(|(ns, k)| plan_one(env, &fleet, ns, 0.0, k, None))
+        .filter_map(|ns| plan_one(env, &fleet, ns, 0.0, None))
         .min_by(|a, b| {
             a.report
                 .planned_makespan_s
@@ -266,18 +247,16 @@ impl RoutePlanner {
         let mut flown: Vec<(Flight, Plan)> = Vec::new();
         for ns in [false, true] {
             // One flight of the plain candidate measures the power; the rest plan with it.
-            let Some(plain) = plan_one(env, &fleet, ns, 0.0, 1, None) else {
+            let Some(plain) = plan_one(env, &fleet, ns, 0.0, None) else {
                 continue;
             };
             let flight = Flight::of(env, &plain.routes);
             let measured_w = flight.survey_w;
             flown.push((flight, plain));
             let surveyed = env.mission().surveyed_count() as f64;
-            for k in runs_choices(env) {
-                for margin in MARGINS.map(|share| share * surveyed) {
-                    if let Some(plan) = plan_one(env, &fleet, ns, margin, k, Some(measured_w)) {
-                        flown.push((Flight::of(env, &plan.routes), plan));
-                    }
+            for margin in MARGINS.map(|share| share * surveyed) {
+                if let Some(plan) = plan_one(env, &fleet, ns, margin, Some(measured_w)) {
+                    flown.push((Flight::of(env, &plan.routes), plan));
                 }
             }
         }
@@ -342,14 +321,9 @@ impl Pilot for RoutePlanner {
             return vec!["no plan: nothing left to fly".into()];
         };
         let mut line = format!(
-            "planned makespan {:.0} s ({} lanes, {} run(s) per UAV, {} DP margin), {} \
-             evaluations, best of {} candidates flown",
-            r.planned_makespan_s,
-            r.lanes,
-            r.runs_per_uav,
-            r.margin_dp,
-            r.evaluations,
-            r.candidates_flown
+            "planned makespan {:.0} s ({} lanes, {:.0} DP margin), {} evaluations, best of {} \
+             candidates flown",
+            r.planned_makespan_s, r.lanes, r.margin_dp, r.evaluations, r.candidates_flown
         );
         if r.cut_by_clock {
             line.push_str(&format!(

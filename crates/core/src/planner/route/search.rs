@@ -27,7 +27,6 @@ pub fn search(
     model: &Model,
     snake: &Snake,
     target: f64,
-    runs_per_uav: usize,
     budget: u64,
     clock_cap: Duration,
 ) -> Option<(Cuts, Split, SearchReport)> {
@@ -36,7 +35,7 @@ pub fn search(
         return None;
     }
     let started = Instant::now();
-    let runs = m * runs_per_uav.clamp(1, 2);
+    let runs = m;
     let mut cuts = initial_cuts(snake, runs, target);
     let mut best = evaluate(model, snake, &cuts, target)?;
     let mut report = SearchReport {

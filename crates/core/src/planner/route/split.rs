@@ -111,8 +111,7 @@ impl Snake {
     }
 }
 
-/// Runs `[cuts[2k], cuts[2k + 1])` of the snake: one per UAV of the model, or two
-/// ([`Cuts::pairs`]).
+/// Runs `[cuts[2k], cuts[2k + 1])` of the snake, one per UAV of the model.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Cuts(pub Vec<usize>);
 
@@ -125,21 +124,10 @@ impl Cuts {
     pub fn run(&self, k: usize) -> (usize, usize) {
         (self.0[2 * k], self.0[2 * k + 1])
     }
-
-    /// The runs each UAV's share is made of, in the order it flies them: with one run per
-    /// UAV, run k alone; with two, run `2m - 1 - k` (farther along the snake) then run `k`,
-    /// so a UAV that has to go home between sorties can swap where its second run begins.
-    pub fn shares(&self, uavs: usize) -> Vec<Vec<usize>> {
-        if self.runs() == 2 * uavs {
-            (0..uavs).map(|k| vec![2 * uavs - 1 - k, k]).collect()
-        } else {
-            (0..uavs).map(|k| vec![k]).collect()
-        }
-    }
 }
 
 /// A run flown one way: `[a, b)` of the snake, backwards with `reverse`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Piece {
     pub a: usize,
     pub b: usize,
@@ -165,8 +153,8 @@ impl Piece {
 pub struct Split {
     pub makespan: u64,
     pub total: u64,
-    /// Per vehicle: the pieces it flies, in order.
-    pub pieces: Vec<Vec<Piece>>,
+    /// Per vehicle: its run and the way it flies it.
+    pub pieces: Vec<Piece>,
 }
 
 impl Split {
@@ -175,67 +163,20 @@ impl Split {
     }
 }
 
-/// The time vehicle `v` takes over `pieces` (empty ones left out), flown in order.
-fn share_time(model: &Model, snake: &Snake, v: usize, pieces: &[Piece]) -> u64 {
-    let pieces: Vec<Piece> = pieces.iter().copied().filter(|p| !p.is_empty()).collect();
-    let Some(first) = pieces.first() else {
+/// The time vehicle `v` takes over `piece`, landed where it has a pad.
+fn piece_time(model: &Model, snake: &Snake, v: usize, piece: Piece) -> u64 {
+    if piece.is_empty() {
         return 0;
-    };
-    // Cycles along each piece, and of the jump before each but the first.
-    let mut spans: Vec<(u64, u64)> = Vec::with_capacity(pieces.len());
-    for (k, p) in pieces.iter().enumerate() {
-        let jump = if k == 0 {
-            0
-        } else {
-            let from = snake.plots[pieces[k - 1].last()];
-            model.cycles_between(from, snake.plots[p.first()])
-        };
-        spans.push((jump, snake.run_cycles(p.a, p.b)));
     }
-    let total: u64 = spans.iter().map(|(j, r)| j + r).sum();
-    let at = |c: u64| {
-        let mut c = c;
-        for (k, (p, &(jump, run))) in pieces.iter().zip(&spans).enumerate() {
-            if c < jump {
-                // On the way from the piece before.
-                return pieces[k.saturating_sub(1)].last();
-            }
-            c -= jump;
-            if c <= run {
-                return snake.index_at(p.a, p.b, p.reverse, c);
-            }
-            c -= run;
-        }
-        pieces[pieces.len() - 1].last()
-    };
-    let last = pieces[pieces.len() - 1].last();
+    let Piece { a, b, reverse } = piece;
     model.finish_step(
         &model.vehicles[v],
-        snake.arrive[v][first.first()],
-        last,
-        total,
-        at,
+        snake.arrive[v][piece.first()],
+        piece.last(),
+        snake.run_cycles(a, b),
+        |c| snake.index_at(a, b, reverse, c),
         |j| snake.pad[v][j],
     )
-}
-
-/// The ways a share of runs can be flown: each run forwards or backwards.
-fn ways(cuts: &Cuts, share: &[usize]) -> Vec<Vec<Piece>> {
-    let mut out: Vec<Vec<Piece>> = vec![Vec::new()];
-    for &k in share {
-        let (a, b) = cuts.run(k);
-        out = out
-            .into_iter()
-            .flat_map(|w| {
-                [false, true].map(|reverse| {
-                    let mut w = w.clone();
-                    w.push(Piece { a, b, reverse });
-                    w
-                })
-            })
-            .collect();
-    }
-    out
 }
 
 /// The split `cuts` makes, None where its runs do not hold `target` of gain.
@@ -250,17 +191,18 @@ pub fn evaluate(model: &Model, snake: &Snake, cuts: &Cuts, target: f64) -> Optio
     if gain + 1e-9 < target {
         return None;
     }
-    let shares = cuts.shares(m);
-    let mut best_way: Vec<Vec<Vec<Piece>>> = vec![vec![Vec::new(); m]; m];
+    let mut best_way = vec![vec![Piece::default(); m]; m];
     let cost: Vec<Vec<f64>> = (0..m)
         .map(|v| {
             (0..m)
                 .map(|k| {
-                    let (t, way) = ways(cuts, &shares[k])
+                    let (a, b) = cuts.run(k);
+                    let (t, way) = [false, true]
+                        .map(|reverse| Piece { a, b, reverse })
                         .into_iter()
-                        .map(|w| (share_time(model, snake, v, &w), w))
+                        .map(|p| (piece_time(model, snake, v, p), p))
                         .min_by_key(|(t, _)| *t)
-                        .unwrap_or((0, Vec::new()));
+                        .unwrap_or((0, Piece::default()));
                     best_way[v][k] = way;
                     t as f64
                 })
@@ -272,9 +214,7 @@ pub fn evaluate(model: &Model, snake: &Snake, cuts: &Cuts, target: f64) -> Optio
     Some(Split {
         makespan: times.iter().copied().max().unwrap_or(0),
         total: times.iter().sum(),
-        pieces: (0..m)
-            .map(|v| std::mem::take(&mut best_way[v][assignment[v]]))
-            .collect(),
+        pieces: (0..m).map(|v| best_way[v][assignment[v]]).collect(),
     })
 }
 
