@@ -561,9 +561,16 @@ impl CameraSection {
 
     /// Every key within its range, and pixels square within 5 % (the across and along pixel
     /// pitches are the sensor's sides over the image's): a camera whose are not has its
-    /// sensor or image sides swapped or mistyped. Messages name the key as `prefix.key`.
+    /// sensor or image sides swapped or mistyped. Messages name the key as `prefix.key` (the
+    /// bare key with an empty prefix: a camera file's keys are at its top level).
     pub fn check(&self, prefix: &str) -> Result<(), ScenarioError> {
-        let key = |k: &str| format!("{prefix}.{k}");
+        let key = |k: &str| {
+            if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            }
+        };
         check(&key("sensor_width_mm"), self.sensor_width_mm, 1.0..=100.0)?;
         check(&key("sensor_height_mm"), self.sensor_height_mm, 1.0..=100.0)?;
         check(&key("focal_length_mm"), self.focal_length_mm, 1.0..=1000.0)?;

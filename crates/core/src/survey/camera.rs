@@ -176,6 +176,9 @@ impl Camera {
             });
             invalid(format!("line {line}: {}", e.message().trim_end()))
         })?;
+        // Its keys are at the file's top level: an error names the key alone (the file's
+        // name only names the camera).
+        section.check("").map_err(|e| invalid(e.to_string()))?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -292,7 +295,8 @@ mod tests {
             (
                 "sensor_width_mm = 13.2\nsensor_height_mm = 8.8\nfocal_length_mm = 0\n\
                  image_width_px = 5472\nimage_height_px = 3648\n",
-                "mycam.focal_length_mm = 0 is out of range",
+                // Issue 36: the key, not the file's name taken for a section.
+                ": focal_length_mm = 0 is out of range",
             ),
             (
                 "sensor_width_mm = 8.8\nsensor_height_mm = 13.2\nfocal_length_mm = 8.8\n\
