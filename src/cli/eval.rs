@@ -36,7 +36,9 @@ pub struct EvalArgs {
     /// terrain when --scenario names one, else 8 and 9 (the validation task spaces).
     #[arg(long, value_delimiter = ',')]
     pub tiles: Option<Vec<usize>>,
-    /// Episodes per task space, each from new start positions.
+    /// Episodes per task space, each from new start positions. Where the starts are fixed
+    /// (takeoff sites, or a start for every UAV) a deterministic planner flies one: every
+    /// episode would be the same (it says so).
     #[arg(long, default_value_t = 5)]
     pub episodes: u64,
     /// Seed of the first episode's start positions (then +1 per episode).
@@ -145,7 +147,26 @@ pub fn eval(
     let lawnmower = PilotChoice::Planner(PlannerKind::Lawnmower);
     let with_baseline = pilot != lawnmower;
     let end_s = scenario.time.end_s;
-    let total = terrains.len() as u64 * args.episodes;
+    // Fixed starts: the seeds change nothing a deterministic planner sees.
+    let fixed_starts =
+        !scenario.fleet.takeoff.is_empty() || scenario.fleet.starts.len() >= scenario.fleet.uavs;
+    let deterministic = matches!(&pilot, PilotChoice::Planner(k) if *k != PlannerKind::Random);
+    let episodes = if fixed_starts && deterministic && args.episodes > 1 {
+        eprintln!(
+            "note: the starts are fixed ({}) and {pilot} is deterministic: 1 distinct episode \
+             per terrain, flown once instead of {} (no interval)",
+            if scenario.fleet.takeoff.is_empty() {
+                "[fleet] starts"
+            } else {
+                "takeoff sites"
+            },
+            args.episodes
+        );
+        1
+    } else {
+        args.episodes
+    };
+    let total = terrains.len() as u64 * episodes;
     let bar = crate::cli::progress(total, "evaluating");
     let (mut tiles, mut baseline_tiles, mut paired) = (Vec::new(), Vec::new(), Vec::new());
     let mut k = 0;
@@ -163,24 +184,17 @@ pub fn eval(
                     fly_episodes(
                         &mission,
                         &lawnmower,
-                        args.episodes,
+                        episodes,
                         args.seed,
                         false,
                         &mut |_| {},
                     )
                 })
             });
-            let flown = fly_episodes(
-                &mission,
-                &pilot,
-                args.episodes,
-                args.seed,
-                record,
-                &mut |_| {
-                    k += 1;
-                    bar.set_position(k);
-                },
-            );
+            let flown = fly_episodes(&mission, &pilot, episodes, args.seed, record, &mut |_| {
+                k += 1;
+                bar.set_position(k);
+            });
             (flown, baseline.map(|b| b.join()))
         });
         let mut runs = Vec::new();
@@ -198,7 +212,10 @@ pub fn eval(
                 .map(|(r, _)| r)
                 .collect();
             let b = EvalSummary::of(mission.terrain.name.clone(), runs, end_s);
-            paired.extend(PairedDifference::of(&summary, &b, "lawnmower", end_s));
+            // One episode has no interval: no paired difference to print as one.
+            if episodes > 1 {
+                paired.extend(PairedDifference::of(&summary, &b, "lawnmower", end_s));
+            }
             baseline_tiles.push(b);
         }
         tiles.push(summary);
@@ -207,7 +224,9 @@ pub fn eval(
     let mut overall = EvalSummary::over_tiles(&tiles, end_s);
     let lawnmower = with_baseline.then(|| {
         let mut b = EvalSummary::over_tiles(&baseline_tiles, end_s);
-        paired.extend(PairedDifference::of(&overall, &b, "lawnmower", end_s));
+        if overall.runs.len() > 1 {
+            paired.extend(PairedDifference::of(&overall, &b, "lawnmower", end_s));
+        }
         b.runs.clear();
         Baseline {
             tiles: baseline_tiles,
@@ -221,7 +240,7 @@ pub fn eval(
         training: pilot.training(),
         uavs: scenario.fleet.uavs,
         safety_stop: !args.no_safety_stop,
-        episodes: args.episodes,
+        episodes,
         seed: args.seed,
         tiles,
         overall,
@@ -283,10 +302,12 @@ fn print_report(report: &EvalReport) {
     if let Some(b) = &report.lawnmower {
         println!("lawnmower on the same episodes");
         print_summaries(&b.tiles, &b.overall);
-        println!(
-            "{} minus lawnmower, per episode (mean [95 % bootstrap interval])",
-            report.pilot
-        );
+        if !report.paired_to_lawnmower.is_empty() {
+            println!(
+                "{} minus lawnmower, per episode (mean [95 % bootstrap interval])",
+                report.pilot
+            );
+        }
         for d in &report.paired_to_lawnmower {
             println!(
                 "  {:<14} completion {:.1} s, energy {:.2} kJ per UAV; episodes only the pilot \

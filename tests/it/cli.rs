@@ -327,3 +327,33 @@ fn an_impossible_mission_for_the_route_planner_is_one_error_line_naming_the_shor
         "{stderr}"
     );
 }
+
+#[test]
+fn eval_with_fixed_starts_flies_one_distinct_episode_and_says_so() {
+    // Issue 36: takeoff sites fix the starts, so a deterministic planner's episodes would all
+    // be one: eval flies it once, says so in one line, and gives no interval for it.
+    let out = crate::common::terrasweep(&[
+        "eval",
+        "--scenario",
+        "scenarios/survey-fuji.toml",
+        "--planner",
+        "lawnmower",
+        "--episodes",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("1 distinct episode") && stderr.contains("instead of 3"),
+        "{stderr}"
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["episodes"], 1);
+    assert_eq!(report["tiles"][0]["episodes"], 1);
+    assert!(report["tiles"][0]["completion_time_interval_s"].is_null());
+}

@@ -128,7 +128,8 @@ impl EvalSummary {
                 .fold(f64::INFINITY, f64::min),
             completion_time_s,
             max_completion_time_s: times.iter().copied().fold(0.0, f64::max),
-            completion_time_interval_s: Interval::of(&times),
+            // One episode has no interval (a zero-width one would claim a certainty).
+            completion_time_interval_s: (times.len() > 1).then(|| Interval::of(&times)).flatten(),
             completed: runs
                 .iter()
                 .filter(|r| r.metrics.completion_time_s.is_some())
