@@ -92,6 +92,11 @@ fn code_of(text: &str) -> String {
 
 /// The first path segments after each `crate::` in `code`, `crate::{a, b::c}` giving a and b.
 fn crate_paths(code: &str) -> BTreeSet<String> {
+    paths_after(code, "crate::")
+}
+
+/// The first path segments after each `prefix` in `code` (grouped ones too).
+fn paths_after(code: &str, prefix: &str) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
     let ident = |s: &str| -> String {
         s.trim()
@@ -99,8 +104,12 @@ fn crate_paths(code: &str) -> BTreeSet<String> {
             .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
             .collect()
     };
-    for (i, _) in code.match_indices("crate::") {
-        let rest = &code[i + "crate::".len()..];
+    for (i, _) in code.match_indices(prefix) {
+        // `crate::sim::` is not a `sim::` path of its own.
+        if prefix != "crate::" && code[..i].ends_with("::") {
+            continue;
+        }
+        let rest = &code[i + prefix.len()..];
         if let Some(group) = rest.strip_prefix('{') {
             let end = group.find('}').unwrap_or(group.len());
             out.extend(group[..end].split(',').map(ident));
@@ -128,6 +137,38 @@ fn module_graph(src: &Path) -> Graph {
         let code = code_of(&std::fs::read_to_string(file).unwrap());
         for to in crate_paths(&code) {
             if to != from && modules.contains(&to) {
+                graph.entry(from.clone()).or_default().insert(to);
+            }
+        }
+    }
+    graph
+}
+
+/// Which submodule of the folder module `module` (of the crate in `src`) uses which others:
+/// its files' `crate::module::x` paths, and `super::x` in the files directly in its folder.
+fn submodule_graph(src: &Path, module: &str) -> Graph {
+    let dir = src.join(module);
+    let mut files = Vec::new();
+    rust_files(&dir, &mut files);
+    let sub_of = |file: &Path| -> Option<String> {
+        let first = file.strip_prefix(&dir).ok()?.components().next()?;
+        let name = first.as_os_str().to_string_lossy();
+        let name = name.trim_end_matches(".rs").to_string();
+        (name != "mod").then_some(name)
+    };
+    let subs: BTreeSet<String> = files.iter().filter_map(|f| sub_of(f)).collect();
+    let mut graph: Graph = subs.iter().map(|m| (m.clone(), BTreeSet::new())).collect();
+    for file in &files {
+        let Some(from) = sub_of(file) else {
+            continue;
+        };
+        let code = code_of(&std::fs::read_to_string(file).unwrap());
+        let mut uses = paths_after(&code, &format!("crate::{module}::"));
+        if file.parent() == Some(dir.as_path()) {
+            uses.extend(paths_after(&code, "super::"));
+        }
+        for to in uses {
+            if to != from && subs.contains(&to) {
                 graph.entry(from.clone()).or_default().insert(to);
             }
         }
@@ -231,6 +272,35 @@ fn no_two_modules_of_a_crate_use_each_other() {
 }
 
 #[test]
+fn no_two_submodules_of_a_module_use_each_other() {
+    // Inside every folder module of every crate (the core's sim, planner, terrain, ...), the
+    // submodules' uses form no circle either: sim::egocentric and sim::observation once did.
+    let mut folders = 0;
+    for src in CRATES {
+        let src = repo().join(src);
+        let mut dirs: Vec<PathBuf> = std::fs::read_dir(&src)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_dir())
+            .collect();
+        dirs.sort();
+        for dir in dirs {
+            let module = dir.file_name().unwrap().to_string_lossy().into_owned();
+            let graph = submodule_graph(&src, &module);
+            folders += 1;
+            if let Some(found) = cycle(&graph) {
+                panic!(
+                    "{}: a circle of {module}'s submodules: {}",
+                    src.display(),
+                    found.join(" -> ")
+                );
+            }
+        }
+    }
+    assert!(folders >= 5, "{folders} folder modules");
+}
+
+#[test]
 fn the_learners_configuration_is_a_leaf_and_their_dispatcher_is_on_top() {
     // learn::config uses no other module of the learners; td3, sac and ppo never use learner.
     let graph = module_graph(&repo().join("crates/learn/src"));
@@ -255,4 +325,11 @@ fn the_checker_sees_grouped_paths_and_circles() {
     assert_eq!(cycle(&graph), None);
     graph.entry("c".into()).or_default().insert("a".into());
     assert_eq!(cycle(&graph).map(|c| c.len()), Some(4));
+    // A submodule's paths: `crate::sim::x` and `super::{y, z}`, not `crate::sim::` itself
+    // read as a `sim::` path elsewhere.
+    let code = code_of("use crate::sim::comm::Net;\nuse super::{plots, reward::R};\n");
+    let paths: Vec<String> = paths_after(&code, "crate::sim::").into_iter().collect();
+    assert_eq!(paths, ["comm"]);
+    let paths: Vec<String> = paths_after(&code, "super::").into_iter().collect();
+    assert_eq!(paths, ["plots", "reward"]);
 }

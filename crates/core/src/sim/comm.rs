@@ -8,6 +8,10 @@ use crate::sim::energy::EnergyModel;
 use crate::terrain::TaskTerrain;
 use serde::Serialize;
 
+/// Broadcast cycles without news after which another UAV's position is no longer believed
+/// (the observations' nearest UAV and the map pilots' map both follow it).
+pub const STALE_CYCLES: u64 = 3;
+
 /// Link budget constants derived once from a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkModel {
@@ -288,6 +292,13 @@ impl Network {
     /// known).
     pub fn heard_at_step(&self, uav: usize, other: usize) -> u64 {
         self.heard_at_step[uav * self.uavs + other]
+    }
+
+    /// Whether `uav` still believes where `other` is at step `now`: it heard from it within
+    /// the last [`STALE_CYCLES`] broadcast cycles of `cycle_steps` steps (out of range, or
+    /// landed with an empty battery, it drops out).
+    pub fn still_heard(&self, uav: usize, other: usize, now: u64, cycle_steps: u64) -> bool {
+        now.saturating_sub(self.heard_at_step(uav, other)) <= STALE_CYCLES * cycle_steps
     }
 
     /// The mean of a UAV's belief map over the surveyed DPs: the coverage it believes the

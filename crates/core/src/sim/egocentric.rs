@@ -13,7 +13,7 @@
 //! - unseen: the share of its DPs inside the task space the UAV's belief shows never looked at;
 //! - blocked: the share of its DP places outside the task space or in a no-fly keep-out;
 //! - others: the share of its DPs where the UAV last heard another UAV to be (heard within
-//!   `observation::STALE_CYCLES`); at a decision every UAV is over the DP it claimed at the last
+//!   `comm::STALE_CYCLES`); at a decision every UAV is over the DP it claimed at the last
 //!   one, so this is also where the others' claims were;
 //! - relief: the mean ground height of its DPs' centres above the ground under the UAV, over
 //!   `RELIEF_SCALE_M`, clipped to [-1, 1] (0 outside the task space);
@@ -24,7 +24,6 @@
 
 use crate::sim::Env;
 use crate::sim::choice::{self, CHOICES};
-use crate::sim::observation::STALE_CYCLES;
 use std::collections::VecDeque;
 
 /// Scalars after the mask.
@@ -179,9 +178,9 @@ pub fn write_shared(
         return;
     };
     // The DPs where this UAV last heard the others (each once).
-    let (now, stale_after) = (env.step_index(), STALE_CYCLES * env.detection_every());
+    let (now, cycle) = (env.step_index(), env.detection_every());
     let mut others: Vec<[usize; 2]> = (0..env.uav_count())
-        .filter(|&j| j != i && now.saturating_sub(net.heard_at_step(i, j)) <= stale_after)
+        .filter(|&j| j != i && net.still_heard(i, j, now, cycle))
         .map(|j| {
             let q = net.known_position(i, j);
             plots.plot_at(q.x, q.y)

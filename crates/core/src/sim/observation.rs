@@ -1,7 +1,8 @@
 //! Observations (SPEC 8): what each UAV's policy sees, every value scaled to about [-1, 1].
 //! Knowledge of the others and of the map comes from the UAV's own belief (what it detected
-//! and what broadcasts brought it). A UAV not heard from for [`STALE_CYCLES`] broadcast cycles
-//! (out of range, or landed with an empty battery) drops out of the nearest-UAV values.
+//! and what broadcasts brought it). A UAV not heard from for `comm::STALE_CYCLES` broadcast
+//! cycles (out of range, or landed with an empty battery) drops out of the nearest-UAV values
+//! (`Network::still_heard`).
 //!
 //! The `extended` layout (beyond the paper, for learners) appends what a 5 x 5 window cannot
 //! tell: where in its DP the UAV is (its detection depends on it), the way to the nearest DP it
@@ -16,9 +17,6 @@ use crate::sim::Env;
 
 /// Index of the first value of the belief window.
 pub const WINDOW_OFFSET: usize = 7;
-
-/// Broadcast cycles without news after which another UAV's position is no longer believed.
-pub const STALE_CYCLES: u64 = 3;
 
 /// Values per observation. Layout: own x, y and height offset (3); the nearest UAV's relative
 /// x, y, z and distance (4); the belief window, row by row from the south-west; battery
@@ -78,10 +76,9 @@ pub fn write(env: &Env, i: usize, o: &ObservationSection, out: &mut [f32]) {
 
     // The nearest other UAV, where this one last heard it was.
     let net = env.network();
-    let now = env.step_index();
-    let stale_after = STALE_CYCLES * env.detection_every();
+    let (now, cycle) = (env.step_index(), env.detection_every());
     let nearest = (0..env.uav_count())
-        .filter(|&j| j != i && now.saturating_sub(net.heard_at_step(i, j)) <= stale_after)
+        .filter(|&j| j != i && net.still_heard(i, j, now, cycle))
         .map(|j| net.known_position(i, j))
         .map(|q| (distance(&p, &q), q))
         .min_by(|a, b| a.0.total_cmp(&b.0));
