@@ -432,6 +432,21 @@ fn no_display_and_bad_options_are_clear_errors() {
         "x.png",
     ]);
     assert!(err.contains("--speed"), "{err}");
+    // Issue 36: a survey's heatmap without a survey is refused, not drawn as coverage.
+    let err = terrasweep_fails(&[
+        "app",
+        "--heatmap",
+        "photos",
+        "--render",
+        "offscreen",
+        "--out",
+        "x.png",
+    ]);
+    assert!(
+        err.contains("--heatmap photos") && err.contains("--gsd-cm"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
 
 #[test]

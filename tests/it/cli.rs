@@ -357,3 +357,20 @@ fn eval_with_fixed_starts_flies_one_distinct_episode_and_says_so() {
     assert_eq!(report["tiles"][0]["episodes"], 1);
     assert!(report["tiles"][0]["completion_time_interval_s"].is_null());
 }
+
+#[test]
+fn a_dem_whose_centre_window_is_void_says_so_and_that_it_has_elevations_elsewhere() {
+    // Issue 36: the SRTM fixture's centre 2 km is void, the rest is not: the error names the
+    // window, not "every post".
+    let err = crate::common::terrasweep_fails(&[
+        "simulate",
+        "--terrain",
+        "dem:terrain/fixtures/N35E138.hgt.zip",
+    ]);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("window of the DEM is all voids"), "{err}");
+    assert!(
+        err.contains("504792 of its 12967201 posts have elevations"),
+        "{err}"
+    );
+}

@@ -86,6 +86,15 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         start_at_s.is_finite() && start_at_s >= 0.0,
         "--start-at {start_at_s} must be zero or more seconds"
     );
+    anyhow::ensure!(
+        args.survey.heatmap == HeatmapArg::Coverage || args.survey.gsd_cm.is_some(),
+        "--heatmap {}: that heatmap is a survey's; fly one with --gsd-cm CM --front-overlap F \
+         --side-overlap S (or plan one in the Mission panel)",
+        match args.survey.heatmap {
+            HeatmapArg::Photos => "photos",
+            _ => "gsd",
+        }
+    );
     let planner = crate::pilot_of(&args.planner)?;
     // A survey flies over its own task space (the area grown by a footprint and a half).
     let survey = survey_start(&args.mission, &args.survey)?;

@@ -423,6 +423,17 @@ pub fn local_grid(
             step: raster.transform.step,
         },
     )?;
+    if under.void_count() == under.width * under.height {
+        // The window alone is void; the DEM may well have elevations elsewhere.
+        let valid = raster.width * raster.height - raster.void_count();
+        return Err(TerrainError::Invalid(format!(
+            "the task space's window of the DEM is all voids ({} posts), while {valid} of its \
+             {} posts have elevations: place the task space elsewhere (an --area over them, \
+             or a scenario's terrain.centre_lonlat)",
+            under.width * under.height,
+            raster.width * raster.height
+        )));
+    }
     if under.void_count() > 0 {
         under.fill_voids()?;
     }
