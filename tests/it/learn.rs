@@ -454,3 +454,26 @@ fn train_without_algo_or_preset_trains_the_best_design_measured() {
         assert_eq!(run_json["preset"]["name"], preset, "{args:?}");
     }
 }
+
+#[test]
+fn a_training_that_rounds_its_episodes_up_to_whole_rounds_says_so() {
+    // Issue 36: map-ppo flies eight environments a round, so --episodes 2 trains 8; one line
+    // says so.
+    let scratch = Scratch::new("rounded-episodes");
+    let out = terrasweep(&[
+        "train",
+        "--preset",
+        "map-ppo",
+        "--episodes",
+        "2",
+        "--out",
+        scratch.path("run").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("rounds of 8 episodes") && stderr.contains("round up to 8"),
+        "{stderr}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("8 episodes of map-ppo"));
+}

@@ -148,6 +148,16 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let (algorithm, preset) = algorithm_and_preset(args.algo.as_deref(), &args.preset)?;
     let episodes = args.episodes.unwrap_or(preset.episodes);
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
+    // A round flies one episode in every environment: say so where that trains more.
+    let envs = preset.envs.max(1) as u64;
+    if !episodes.is_multiple_of(envs) {
+        eprintln!(
+            "note: {} trains in rounds of {envs} episodes (one per environment): {episodes} \
+             episodes round up to {}",
+            preset.name,
+            episodes.div_ceil(envs) * envs
+        );
+    }
     let device = device_of(&args.device)?;
     let (scenario, _) = scenario_from(&MissionArgs::of_scenario(args.scenario.clone()), |_| {})?;
     let options = TrainOptions {
