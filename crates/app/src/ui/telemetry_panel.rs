@@ -237,5 +237,7 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
                 "completion (s)",
                 per_episode(&|e| e.completion_time_s),
             ));
+            // What no pilot can beat on the same episodes: the plan's gap to it in sight.
+            plot.line(Line::new("bound (s)", per_episode(&|e| e.bound_s)));
         });
 }

@@ -52,6 +52,8 @@ pub struct EpisodeReport {
     pub seed: u64,
     pub coverage: f64,
     pub completion_time_s: Option<f64>,
+    /// The completion time no pilot can beat from this episode's start (`sim::bound`).
+    pub bound_s: Option<f64>,
     pub reward_per_agent: f64,
 }
 
@@ -380,6 +382,7 @@ impl Worker {
         let seed = spec.scenario.fleet.seed.wrapping_add(index + 1);
         let mut env = Env::with_seed(spec, seed);
         env.set_reward_section(self.reward);
+        let bound = terrasweep_core::sim::bound::completion_bound(&env);
         let mut pilot = self.planner.pilot(seed);
         fly(&mut env, pilot.as_mut(), |_| {});
         let m = env.metrics();
@@ -389,6 +392,7 @@ impl Worker {
             seed,
             coverage: m.coverage,
             completion_time_s: m.completion_time_s,
+            bound_s: bound.bound_s,
             reward_per_agent: m.reward_per_agent,
         })
     }
@@ -464,6 +468,11 @@ mod tests {
                 .iter()
                 .all(|r| r.coverage >= 0.85 && r.terrain == "flat")
         );
+        // Each episode carries its bound, never above what was flown (issue 34).
+        for r in &episodes {
+            let (t, b) = (r.completion_time_s.unwrap(), r.bound_s.unwrap());
+            assert!(b > 0.0 && t >= b, "{r:?}");
+        }
         link.send(WorkerCommand::SetPlanner(PlannerKind::Hold.into()));
         wait_for(&link, |e| {
             *e == WorkerEvent::Pilot(PlannerKind::Hold.into())
