@@ -160,8 +160,11 @@ pub fn simulate(args: SimulateArgs, planner: PilotChoice) -> anyhow::Result<()> 
     })?;
     let mut env = Env::new(mission.clone());
     let bound = completion_bound(&env);
-    if planner == PilotChoice::Planner(PlannerKind::Route) {
-        terrasweep_core::planner::route::check_feasible(&env).map_err(anyhow::Error::msg)?;
+    // The route planner cannot plan a mission no pilot can complete: say why instead.
+    if planner == PilotChoice::Planner(PlannerKind::Route)
+        && let Some(why) = bound.shortfall(mission.scenario.time.end_s)
+    {
+        anyhow::bail!("the mission cannot be completed: {why}");
     }
     let mut pilot = planner.pilot(mission.scenario.fleet.seed);
     let mut trajectory = args

@@ -6,6 +6,7 @@
 
 use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::sim::Env;
+use crate::sim::kinematics::commanded_velocity;
 use crate::sim::mission::BAND_MARGIN_M;
 use crate::sim::sortie::return_height_m;
 use std::collections::VecDeque;
@@ -172,16 +173,8 @@ impl RouteFollower {
 /// corner, pass one after the other instead of through each other.
 fn keep_apart(env: &Env, actions: &mut [[f64; 3]]) {
     let s = env.scenario();
-    let f = &s.flight;
-    let dt = s.time.step_s;
     let apart_m = 2.0 * env.reward_section().collision_distance_m;
-    let next = |p: Point3, a: [f64; 3]| {
-        p + crate::geometry::Vector3::new(
-            a[0] * f.max_speed_horizontal_mps,
-            a[1] * f.max_speed_horizontal_mps,
-            a[2] * f.max_speed_vertical_mps,
-        ) * dt
-    };
+    let next = |p: Point3, a: [f64; 3]| p + commanded_velocity(&s.flight, a) * s.time.step_s;
     let uavs = env.uavs();
     let mut placed: Vec<Point3> = Vec::with_capacity(uavs.len());
     for (i, u) in uavs.iter().enumerate() {

@@ -9,8 +9,9 @@
 //!   one, were measured as candidates and never chosen, so they are not offered);
 //! - `search`: local search on the cuts, the slowest UAV judging.
 //!
-//! Candidates (lanes east-west and north-south, one run per UAV or, with pads, two; the
-//! coverage target with no margin, or one of 2, 6 or 12 % of the surveyed DPs) are each planned, then flown in the simulator itself from the episode's state, and the
+//! Candidates (lanes east-west and north-south; the coverage target with no margin, or one of
+//! 2, 6 or 12 % of the surveyed DPs) are each planned, then flown in the simulator itself
+//! from the episode's state, and the
 //! one that completes first is flown: the plan is judged by the models it will meet (the
 //! best-height autopilot and its slow-downs on steep ground, the real qualities, the returns
 //! on energy), not only by the planner's counts. A UAV lost, or any change of who is flying,
@@ -62,68 +63,62 @@ pub struct Plan {
     pub report: PlanReport,
 }
 
-/// Per DP (row-major): the coverage a detection there can still add, as the fleet believes
-/// (each DP's best quality less the most any flying UAV believes it has); 0 for DPs not
-/// surveyed, in a keep-out, or believed sensed already (the follower skips those).
-fn gains(env: &Env, fleet: &[usize]) -> Vec<f64> {
-    let m = env.mission();
-    let surveyed = m.surveyed_plots();
-    let passable = m.passable_plots();
-    let best = m.best_qualities();
-    let q_th = env.scenario().detection.quality_threshold;
-    (0..best.len())
-        .map(|j| {
-            if !surveyed[j] || !passable[j] {
-                return 0.0;
-            }
-            let believed = fleet
-                .iter()
-                .map(|&i| env.network().belief_map(i)[j] as f64)
-                .fold(0.0, f64::max);
-            if believed >= q_th {
-                return 0.0;
-            }
-            let g = best[j] - believed;
-            if g > 0.02 { g } else { 0.0 }
-        })
-        .collect()
+/// What is still to cover, as the fleet believes (each DP's most any flying UAV believes it
+/// has): per DP (row-major) the coverage a detection there can still add (its best quality
+/// less the belief; 0 for DPs not surveyed, in a keep-out, or believed sensed already: the
+/// follower skips those), and the coverage in DP units the threshold still needs.
+struct Wanted {
+    gains: Vec<f64>,
+    needed: f64,
 }
 
-/// The coverage (in DP units) still needed, as the fleet believes.
-fn still_needed(env: &Env, fleet: &[usize]) -> f64 {
-    let m = env.mission();
-    let surveyed = m.surveyed_plots();
-    let believed: f64 = (0..surveyed.len())
-        .filter(|&j| surveyed[j])
-        .map(|j| {
-            fleet
-                .iter()
-                .map(|&i| env.network().belief_map(i)[j] as f64)
-                .fold(0.0, f64::max)
-        })
-        .sum();
-    env.scenario().detection.coverage_threshold * m.surveyed_count() as f64 - believed
+impl Wanted {
+    fn of(env: &Env, fleet: &[usize]) -> Wanted {
+        let m = env.mission();
+        let surveyed = m.surveyed_plots();
+        let passable = m.passable_plots();
+        let best = m.best_qualities();
+        let q_th = env.scenario().detection.quality_threshold;
+        let believed: Vec<f64> = (0..best.len())
+            .map(|j| {
+                fleet
+                    .iter()
+                    .map(|&i| env.network().belief_map(i)[j] as f64)
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let gains = (0..best.len())
+            .map(|j| {
+                if !surveyed[j] || !passable[j] || believed[j] >= q_th {
+                    return 0.0;
+                }
+                let g = best[j] - believed[j];
+                if g > 0.02 { g } else { 0.0 }
+            })
+            .collect();
+        let covered: f64 = (0..best.len())
+            .filter(|&j| surveyed[j])
+            .map(|j| believed[j])
+            .sum();
+        let needed =
+            env.scenario().detection.coverage_threshold * m.surveyed_count() as f64 - covered;
+        Wanted { gains, needed }
+    }
 }
 
-/// One candidate: lanes `north_south` or not, `margin_dp` beyond the threshold.
+/// One candidate over `snake` (lanes `north_south` or not): `margin_dp` beyond the threshold,
+/// counted by `model`.
 fn plan_one(
     env: &Env,
-    fleet: &[usize],
+    model: &Model,
+    snake: &Snake,
+    needed: f64,
     north_south: bool,
     margin_dp: f64,
-    survey_w: Option<f64>,
 ) -> Option<Plan> {
-    let mut model = Model::new(env, fleet);
-    if let Some(w) = survey_w {
-        model = model.with_survey_power_w(w);
-    }
-    let gains = gains(env, fleet);
-    let snake = Snake::new(&model, &gains, north_south);
     let available = snake.run_gain(0, snake.len());
-    let target = (still_needed(env, fleet) + margin_dp)
-        .min(available)
-        .max(0.0);
-    let (_, split, report) = search::search(&model, &snake, target, BUDGET_EVALUATIONS, CLOCK_CAP)?;
+    let target = (needed + margin_dp).min(available).max(0.0);
+    let (split, report) = search::search(model, snake, target, BUDGET_EVALUATIONS, CLOCK_CAP)?;
     let mut routes: Routes = vec![VecDeque::new(); env.uav_count()];
     for (v, p) in split.pieces.iter().enumerate() {
         let slice = &snake.plots[p.a..p.b];
@@ -156,14 +151,25 @@ fn flying_now(env: &Env) -> Vec<bool> {
     env.uavs().iter().map(|u| u.active).collect()
 }
 
+/// The indices of the UAVs flying now.
+fn fleet_now(env: &Env) -> Vec<usize> {
+    (0..env.uav_count())
+        .filter(|&i| env.uavs()[i].active)
+        .collect()
+}
+
 /// What the planner would fly from the state `env` is in, by its counts alone (no candidate
 /// flown): the survivors' routes after a loss, or a teacher's answer for any mid-mission state.
 pub fn plan_from(env: &Env) -> Option<Plan> {
-    let flying = flying_now(env);
-    let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+    let fleet = fleet_now(env);
+    let model = Model::new(env, &fleet);
+    let wanted = Wanted::of(env, &fleet);
     [false, true]
         .into_iter()
-        .filter_map(|ns| plan_one(env, &fleet, ns, 0.0, None))
+        .filter_map(|ns| {
+            let snake = Snake::new(&model, &wanted.gains, ns);
+            plan_one(env, &model, &snake, wanted.needed, ns, 0.0)
+        })
         .min_by(|a, b| {
             a.report
                 .planned_makespan_s
@@ -242,20 +248,23 @@ impl RoutePlanner {
     /// UAVs drew while surveying (slopes and turns cost more than level flight: the sorties
     /// end sooner) plans the others, each flown too.
     fn plan_judged(env: &Env) -> Option<Plan> {
-        let flying = flying_now(env);
-        let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+        let fleet = fleet_now(env);
+        let model = Model::new(env, &fleet);
+        let wanted = Wanted::of(env, &fleet);
+        let surveyed = env.mission().surveyed_count() as f64;
         let mut flown: Vec<(Flight, Plan)> = Vec::new();
         for ns in [false, true] {
+            // The snake's tables do not depend on the power: one snake serves every candidate.
+            let snake = Snake::new(&model, &wanted.gains, ns);
             // One flight of the plain candidate measures the power; the rest plan with it.
-            let Some(plain) = plan_one(env, &fleet, ns, 0.0, None) else {
+            let Some(plain) = plan_one(env, &model, &snake, wanted.needed, ns, 0.0) else {
                 continue;
             };
             let flight = Flight::of(env, &plain.routes);
-            let measured_w = flight.survey_w;
+            let measured = model.clone().with_survey_power_w(flight.survey_w);
             flown.push((flight, plain));
-            let surveyed = env.mission().surveyed_count() as f64;
             for margin in MARGINS.map(|share| share * surveyed) {
-                if let Some(plan) = plan_one(env, &fleet, ns, margin, Some(measured_w)) {
+                if let Some(plan) = plan_one(env, &measured, &snake, wanted.needed, ns, margin) {
                     flown.push((Flight::of(env, &plan.routes), plan));
                 }
             }
@@ -278,9 +287,14 @@ impl RoutePlanner {
             Some(p) => (p.routes, Some(p.report)),
             None => (vec![VecDeque::new(); env.uav_count()], None),
         };
+        self.fly(env, routes);
+        self.report = report;
+    }
+
+    /// Flies `routes` from now, keeping the UAVs apart, for the fleet flying now.
+    fn fly(&mut self, env: &Env, routes: Routes) {
         self.follower = RouteFollower::new(env, routes);
         self.follower.keep_apart = true;
-        self.report = report;
         self.flying = flying_now(env);
     }
 }
@@ -288,11 +302,7 @@ impl RoutePlanner {
 impl Pilot for RoutePlanner {
     fn reset(&mut self, env: &Env) {
         match self.fixed.take() {
-            Some(routes) => {
-                self.follower = RouteFollower::new(env, routes);
-                self.follower.keep_apart = true;
-                self.flying = flying_now(env);
-            }
+            Some(routes) => self.fly(env, routes),
             None => {
                 let plan = Self::plan_judged(env);
                 self.take(env, plan);
@@ -332,16 +342,6 @@ impl Pilot for RoutePlanner {
             ));
         }
         vec![line]
-    }
-}
-
-/// An error line when no pilot can complete the mission before `time.end_s` (the bound says
-/// so), naming the shortfall.
-pub fn check_feasible(env: &Env) -> Result<(), String> {
-    let bound = crate::sim::bound::completion_bound(env);
-    match bound.shortfall(env.scenario().time.end_s) {
-        Some(why) => Err(format!("the mission cannot be completed: {why}")),
-        None => Ok(()),
     }
 }
 
@@ -496,7 +496,9 @@ mod tests {
         s.terrain.source = "flat".into();
         s.time.end_s = 600.0;
         let env = Env::with_seed(mission(s), 1);
-        let e = check_feasible(&env).unwrap_err();
+        let e = crate::sim::bound::completion_bound(&env)
+            .shortfall(env.scenario().time.end_s)
+            .unwrap();
         assert!(e.contains("at least 340 detections"), "{e}");
         assert!(e.contains("most 240"), "{e}");
     }

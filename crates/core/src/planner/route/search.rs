@@ -16,42 +16,38 @@ const MAX_CHAIN: usize = 6;
 #[derive(Debug, Clone, PartialEq)]
 pub struct SearchReport {
     pub evaluations: u64,
-    /// The budget ran out before no change helped.
-    pub budget_spent: bool,
     /// The wall-clock cap stopped it (so another machine may plan otherwise).
     pub cut_by_clock: bool,
 }
 
-/// The best cuts found from the initial ones, with their split.
+/// The best split found from the initial cuts.
 pub fn search(
     model: &Model,
     snake: &Snake,
     target: f64,
     budget: u64,
     clock_cap: Duration,
-) -> Option<(Cuts, Split, SearchReport)> {
+) -> Option<(Split, SearchReport)> {
     let m = model.vehicles.len();
     if m == 0 || snake.is_empty() {
         return None;
     }
     let started = Instant::now();
-    let runs = m;
-    let mut cuts = initial_cuts(snake, runs, target);
+    let mut cuts = initial_cuts(snake, m, target);
     let mut best = evaluate(model, snake, &cuts, target)?;
     let mut report = SearchReport {
         evaluations: 1,
-        budget_spent: false,
         cut_by_clock: false,
     };
     let n = snake.len();
     let mut deltas: Vec<i64> = Vec::new();
     let mut d = 1i64;
-    while d as usize <= (n / runs).max(1) {
+    while d as usize <= (n / m).max(1) {
         deltas.push(d);
         deltas.push(-d);
         d *= 2;
     }
-    let boundaries = 2 * runs;
+    let boundaries = 2 * m;
     'sweeps: loop {
         let mut improved = false;
         // Single ends, then neighbouring ends together: a gap's two ends (or two touching
@@ -61,7 +57,6 @@ pub fn search(
             for j in 0..boundaries + 1 - width {
                 for &delta in &deltas {
                     if report.evaluations >= budget {
-                        report.budget_spent = true;
                         break 'sweeps;
                     }
                     if report.evaluations.is_multiple_of(256) && started.elapsed() > clock_cap {
@@ -86,7 +81,7 @@ pub fn search(
             break;
         }
     }
-    Some((cuts, best, report))
+    Some((best, report))
 }
 
 /// `cuts` with boundaries `j .. j + width` moved by `delta`, None where that breaks their
