@@ -195,7 +195,7 @@ pub fn completion_bound(env: &Env) -> CompletionBound {
         }
         windows.push(list);
     }
-    // Detection steps in [from, to] at or after `after` that are multiples of `every`.
+    // Detection steps (multiples of `every`, after now) in [from, to] and at most `by`.
     let count = |from: u64, to: u64, by: u64| -> u64 {
         let lo = from.max(now + 1).max(every);
         let hi = to.min(by);
