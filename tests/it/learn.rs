@@ -328,8 +328,11 @@ fn the_committed_quick_policy_still_covers_the_held_out_task_spaces() {
         let mower_then = first(&committed, &format!("/lawnmower/tiles/{k}/runs/0"));
         assert_eq!(time(&mower), time(&mower_then));
     }
-    // Paired with the lawnmower per task space and over both.
-    assert_eq!(v["paired_to_lawnmower"].as_array().unwrap().len(), 3);
+    // One episode per task space has no interval of its own: paired with the lawnmower over
+    // both task spaces only (two episodes).
+    let paired = v["paired_to_lawnmower"].as_array().unwrap();
+    assert_eq!(paired.len(), 1, "{paired:?}");
+    assert_eq!(paired[0]["episodes"], 2, "{paired:?}");
 }
 
 #[test]
