@@ -143,6 +143,12 @@ fn print_summary(o: &survey::Outcome, files: usize, out: &std::path::Path) {
         Some(t) => format!("{t:.0} s ({})", if p.flown { "flown" } else { "planned" }),
         None => "not finished".into(),
     });
+    row("planned: equal-time split / searched", &|p| {
+        format!(
+            "{:.0} / {:.0} s",
+            p.split.equal_time_planned_s, p.split.searched_planned_s
+        )
+    });
     row("sorties per UAV", &|p| {
         p.sorties
             .iter()

@@ -509,3 +509,55 @@ fn bad_cameras_and_impossible_targets_are_one_error_line_each() {
     ]);
     assert!(stderr.contains("needs an area"), "{stderr}");
 }
+
+#[test]
+fn issue_34_a_survey_shares_its_passes_by_the_makespan_and_flies_the_quicker_split() {
+    // The rule: the routes flown are the quicker (as built: climbs, landings and swaps) of the
+    // equal-time split and the split the makespan search found, and the flight keeps to the
+    // plan. On the Sespe survey (4 UAVs from one pad, two sorties each) the equal-time cuts
+    // leave two UAVs a third sortie; the search's shares need no more than two each and
+    // finish over a tenth sooner.
+    let dir = Scratch::new("survey-split");
+    let out = dir.path("out");
+    let r = terrasweep_json(&[
+        "survey",
+        "--scenario",
+        "scenarios/survey-sespe.toml",
+        "--gsd-cm",
+        "2.5",
+        "--front-overlap",
+        "0.8",
+        "--side-overlap",
+        "0.7",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let split = &r["split"];
+    let equal = split["equal_time_planned_s"].as_f64().unwrap();
+    let searched = split["searched_planned_s"].as_f64().unwrap();
+    assert!(searched < 0.9 * equal, "{split}");
+    assert!(split["evaluations"].as_u64().unwrap() > 1, "{split}");
+    let flown = r["completion_time_s"].as_f64().unwrap();
+    assert!(
+        (flown / searched - 1.0).abs() < 0.02,
+        "{flown} s flown, {split}"
+    );
+    let sorties: Vec<u64> = r["sorties"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    assert!(sorties.iter().all(|&n| n <= 2), "{sorties:?}");
+    assert!(r["area_meeting_targets"].as_f64().unwrap() >= 0.99, "{r}");
+    assert_eq!(r["nofly_violations_s"].as_f64().unwrap(), 0.0);
+    // The flat plan beside it chooses the same way.
+    let flat = &r["flat"]["split"];
+    let flat_planned = r["flat"]["completion_time_s"].as_f64().unwrap();
+    let quicker = flat["equal_time_planned_s"]
+        .as_f64()
+        .unwrap()
+        .min(flat["searched_planned_s"].as_f64().unwrap());
+    assert_eq!(flat_planned, quicker, "{flat}");
+}

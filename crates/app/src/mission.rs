@@ -243,6 +243,9 @@ pub struct LiveMission {
     pub generation: u64,
     /// Steps flown since the app started, across restarts: how fast it flies.
     steps_flown: u64,
+    /// The episode's completion bound from its start (`sim::bound`), None where the target
+    /// is out of reach before `time.end_s`: the status bar and the coverage plot show it.
+    pub bound_s: Option<f64>,
 }
 
 impl LiveMission {
@@ -258,6 +261,7 @@ impl LiveMission {
             generation: 0,
             steps_flown: 0,
             survey: None,
+            bound_s: None,
             env,
         };
         m.restart();
@@ -268,6 +272,7 @@ impl LiveMission {
     pub fn restart(&mut self) {
         let seed = self.env.scenario().fleet.seed;
         self.env.reset(seed);
+        self.bound_s = terrasweep_core::sim::bound::completion_bound(&self.env).bound_s;
         self.pilot = self.planner.pilot(seed);
         self.pilot.reset(&self.env);
         if let Some(s) = self.survey.as_mut() {
@@ -743,5 +748,22 @@ mod tests {
         assert_eq!(world.resource::<LiveMission>().env.uav_count(), 5);
         let mut query = world.query::<&Uav>();
         assert_eq!(query.iter(world).count(), 5);
+    }
+
+    #[test]
+    fn the_live_mission_carries_its_bound_from_the_start() {
+        // Issue 34: the status bar and the coverage plot show the bound of the episode
+        // flown: the paper's square with 4 UAVs, 340 DPs for 85 % at one per UAV per 10 s
+        // cycle, 850 s; 2 UAVs, 1700 s (the mission replaced, the bound made again).
+        let mut s = Scenario::default();
+        s.terrain.source = "flat".into();
+        let spec = Arc::new(Mission::new(s.clone(), Path::new(".")).unwrap());
+        let mut mission = LiveMission::new(spec, PlannerKind::Lawnmower.into());
+        assert_eq!(mission.bound_s, Some(850.0));
+        s.fleet.uavs = 2;
+        let spec = Arc::new(Mission::new(s, Path::new(".")).unwrap());
+        mission = LiveMission::new(spec, PlannerKind::Lawnmower.into());
+        mission.restart();
+        assert_eq!(mission.bound_s, Some(1700.0));
     }
 }

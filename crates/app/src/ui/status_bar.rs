@@ -49,9 +49,23 @@ pub fn status_bar_ui(
                 env.time_s(),
                 env.coverage()
             ));
-            if let Some(t) = env.completion_time_s() {
-                ui.separator();
-                ui.label(format!("completed at {t:.0} s"));
+            match (env.completion_time_s(), mission.bound_s) {
+                (Some(t), Some(b)) => {
+                    ui.separator();
+                    ui.label(format!(
+                        "completed at {t:.0} s, {:+.1} % over the bound of {b:.0} s",
+                        100.0 * (t / b - 1.0)
+                    ));
+                }
+                (Some(t), None) => {
+                    ui.separator();
+                    ui.label(format!("completed at {t:.0} s"));
+                }
+                (None, Some(b)) => {
+                    ui.separator();
+                    ui.label(format!("bound {b:.0} s"));
+                }
+                (None, None) => {}
             }
             ui.separator();
             ui.label(format!(

@@ -167,6 +167,14 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
             );
             let th = mission.env.scenario().detection.coverage_threshold;
             plot.hline(egui_plot::HLine::new("threshold", th).color(egui::Color32::GRAY));
+            // No pilot can reach the threshold before the bound: the gap is the plan's.
+            if let Some(b) = mission.bound_s {
+                plot.vline(
+                    egui_plot::VLine::new("bound", b)
+                        .color(egui::Color32::GRAY)
+                        .style(egui_plot::LineStyle::dashed_loose()),
+                );
+            }
             // The timeline: returns, battery swaps and losses, in the UAV's colour.
             for e in &h.events {
                 let style = match e.kind {

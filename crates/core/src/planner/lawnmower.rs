@@ -23,8 +23,10 @@
 use crate::area::Airspace;
 use crate::geometry::{Point2, Point3, Vector3};
 use crate::planner::Pilot;
+use crate::planner::fleet_split::bottleneck_assignment;
 use crate::planner::follow::RouteFollower;
 use crate::sim::Env;
+use crate::sim::sortie::swaps_overhead_s;
 use std::collections::VecDeque;
 
 #[derive(Debug, Clone, Default)]
@@ -119,80 +121,6 @@ pub fn quickest_entry(
         }
     }
     best
-}
-
-/// Assigns each row (UAV) a distinct column (run) so the largest cost is as small as possible;
-/// among such assignments, pairwise swaps lower the total.
-pub fn bottleneck_assignment(cost: &[Vec<f64>]) -> Vec<usize> {
-    let n = cost.len();
-    let mut values: Vec<f64> = cost.iter().flatten().copied().collect();
-    values.sort_by(f64::total_cmp);
-    values.dedup();
-    let (mut lo, mut hi) = (0, values.len() - 1);
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        if perfect_matching(cost, values[mid]).is_some() {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
-    }
-    let bound = values[lo];
-    let mut assignment = perfect_matching(cost, bound).unwrap_or_else(|| (0..n).collect());
-    let mut improved = true;
-    while improved {
-        improved = false;
-        for a in 0..n {
-            for b in a + 1..n {
-                let (ca, cb) = (assignment[a], assignment[b]);
-                let swapped = cost[a][cb] + cost[b][ca];
-                if cost[a][cb] <= bound
-                    && cost[b][ca] <= bound
-                    && swapped < cost[a][ca] + cost[b][cb] - 1e-9
-                {
-                    assignment.swap(a, b);
-                    improved = true;
-                }
-            }
-        }
-    }
-    assignment
-}
-
-/// Kuhn's augmenting paths over the edges costing at most `bound`.
-fn perfect_matching(cost: &[Vec<f64>], bound: f64) -> Option<Vec<usize>> {
-    let n = cost.len();
-    let mut column_owner: Vec<Option<usize>> = vec![None; n];
-    fn augment(
-        row: usize,
-        cost: &[Vec<f64>],
-        bound: f64,
-        seen: &mut [bool],
-        owner: &mut [Option<usize>],
-    ) -> bool {
-        for col in 0..cost.len() {
-            if cost[row][col] > bound || seen[col] {
-                continue;
-            }
-            seen[col] = true;
-            if owner[col].is_none_or(|other| augment(other, cost, bound, seen, owner)) {
-                owner[col] = Some(row);
-                return true;
-            }
-        }
-        false
-    }
-    for row in 0..n {
-        let mut seen = vec![false; n];
-        if !augment(row, cost, bound, &mut seen, &mut column_owner) {
-            return None;
-        }
-    }
-    let mut assignment = vec![0; n];
-    for (col, owner) in column_owner.iter().enumerate() {
-        assignment[(*owner)?] = col;
-    }
-    Some(assignment)
 }
 
 /// Routes that cover the DPs `wanted` marks (row-major) with the UAVs `fleet` names (every
@@ -307,9 +235,8 @@ impl Pilot for Lawnmower {
 }
 
 /// With takeoff sites: the time the battery swaps add to a run of `run_s` seconds of flight
-/// for UAV `uav` (the routes are split by energy, not only by length): each swap beyond its
-/// first battery costs the way from the run to its pad and back, the landing and the climb,
-/// and the swap itself. 0 without takeoff sites.
+/// for UAV `uav` (the routes are split by energy, not only by length), flown from and to the
+/// run's start; 0 without takeoff sites.
 fn sortie_overhead_s(env: &Env, uav: usize, run_s: f64, run_start: Option<[usize; 2]>) -> f64 {
     let m = env.mission();
     let (Some(pad), Some(start)) = (m.pads_m.get(uav), run_start) else {
@@ -322,16 +249,13 @@ fn sortie_overhead_s(env: &Env, uav: usize, run_s: f64, run_start: Option<[usize
         Vector3::zeros(),
         1.0,
     );
-    let usable_j = s.energy.battery_j * (1.0 - s.fleet.battery_reserve);
-    let swaps = ((run_s * cruise_w) / usable_j).floor();
     let away_s = path_time_s(
         &m.area.airspace,
         *pad,
         env.plot_grid().centre_m(start),
         f.max_speed_horizontal_mps,
     );
-    let up_down_s = 2.0 * f.band().mid_m() / f.max_speed_vertical_mps;
-    swaps * (2.0 * away_s + up_down_s + s.fleet.swap_s)
+    swaps_overhead_s(s, run_s * cruise_w, away_s, 0.0)
 }
 
 /// Seconds to fly from `a` to `b` at `speed_mps` (each horizontal component limited on its
@@ -393,61 +317,5 @@ mod tests {
         }
         // A run that ends mid-row can only be flown forwards or backwards.
         assert_eq!(ways_to_fly(&split(&snake(4), 3)[0], 4).len(), 2);
-    }
-
-    #[test]
-    fn bottleneck_assignment_minimises_the_worst_cost() {
-        // Greedy row by row would give row 0 column 0 (cost 1) and row 1 column 1 (cost 10).
-        let cost = vec![vec![1.0, 2.0], vec![3.0, 10.0]];
-        assert_eq!(bottleneck_assignment(&cost), vec![1, 0]);
-        let cost = vec![
-            vec![5.0, 1.0, 9.0],
-            vec![1.0, 5.0, 9.0],
-            vec![9.0, 9.0, 2.0],
-        ];
-        assert_eq!(bottleneck_assignment(&cost), vec![1, 0, 2]);
-    }
-
-    #[test]
-    fn bottleneck_assignment_agrees_with_brute_force() {
-        // The rule: a permutation whose worst cost is the least any permutation achieves.
-        use rand::{RngExt, SeedableRng};
-        fn permutations(n: usize) -> Vec<Vec<usize>> {
-            if n == 0 {
-                return vec![Vec::new()];
-            }
-            let mut out = Vec::new();
-            for p in permutations(n - 1) {
-                for at in 0..n {
-                    let mut q = p.clone();
-                    q.insert(at, n - 1);
-                    out.push(q);
-                }
-            }
-            out
-        }
-        let worst = |cost: &[Vec<f64>], a: &[usize]| {
-            a.iter()
-                .enumerate()
-                .map(|(r, &c)| cost[r][c])
-                .fold(f64::MIN, f64::max)
-        };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        for case in 0..400 {
-            let n = 1 + case % 6;
-            // Few distinct values, so ties are common.
-            let cost: Vec<Vec<f64>> = (0..n)
-                .map(|_| (0..n).map(|_| rng.random_range(0..8) as f64).collect())
-                .collect();
-            let a = bottleneck_assignment(&cost);
-            let mut sorted = a.clone();
-            sorted.sort();
-            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "{cost:?}");
-            let best = permutations(n)
-                .iter()
-                .map(|p| worst(&cost, p))
-                .fold(f64::MAX, f64::min);
-            assert_eq!(worst(&cost, &a), best, "{cost:?}: {a:?}");
-        }
     }
 }

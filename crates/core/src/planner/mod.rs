@@ -1,10 +1,12 @@
 //! Classical pilots that fly the simulator: a terrain-following boustrophedon (`lawnmower`),
-//! the fleet's routes optimised for the makespan (`route`), both flown by `follow`, the
+//! the fleet's routes optimised for the makespan (`route`), both flown by `follow` and split
+//! over the fleet by `fleet_split` (which mapping surveys share), the
 //! nearest-unseen rule on the map pilots' discrete choices (`frontier`), seeded random
 //! flight (`random`) and hovering in place (`hold`). Learned policies implement the same
 //! [`Pilot`] trait.
 
 pub mod evaluation;
+pub mod fleet_split;
 pub mod follow;
 pub mod frontier;
 pub mod lawnmower;

@@ -71,6 +71,27 @@ pub fn pads(sites_m: &[Point2], uavs: usize, spacing_m: f64) -> Vec<Point2> {
     }
 }
 
+/// The time the battery swaps add to a share of `flying_j` joules of flight, as the planners
+/// count it before take-off (the lawnmower's and the mapping survey's fleet splits): each
+/// battery holds its usable energy less the way out and home (`away_j` each way; the
+/// lawnmower, SPEC 12's reference, counts 0), and every swap beyond the first battery costs
+/// the way from the share to the pad and back (`away_s` each way), the landing and the climb
+/// from mid-band, and the swap itself.
+pub fn swaps_overhead_s(
+    scenario: &crate::scenario::Scenario,
+    flying_j: f64,
+    away_s: f64,
+    away_j: f64,
+) -> f64 {
+    let usable_j = scenario.energy.battery_j * (1.0 - scenario.fleet.battery_reserve);
+    // A battery that cannot fly the way there and back: one sortie per tenth of a battery.
+    let per_sortie_j = (usable_j - 2.0 * away_j).max(0.1 * usable_j);
+    let swaps = (flying_j / per_sortie_j).floor();
+    let f = &scenario.flight;
+    let up_down_s = 2.0 * f.band().mid_m() / f.max_speed_vertical_mps;
+    swaps * (2.0 * away_s + up_down_s + scenario.fleet.swap_s)
+}
+
 /// The flight band, the horizontal and vertical speed limits and the step, for the autopilot.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {

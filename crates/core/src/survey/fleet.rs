@@ -1,18 +1,22 @@
-//! The passes split over the fleet, as the lawnmower splits its DPs: one boustrophedon snake
-//! through every pass (line by line across the area, every other line flown back), cut into
-//! as many runs of equal flying time as there are UAVs; each UAV gets the run, flown one way
-//! or the other, that lets the slowest finish soonest (the lawnmower's bottleneck
-//! assignment, its way out and home and its battery swaps counted). After a loss the same
-//! rule shares what the lost UAV had left among the others.
+//! The passes split over the fleet by the rule the route planner splits its DPs by
+//! (`planner::fleet_split`): one boustrophedon snake through every pass (line by line across
+//! the area, every other line flown back), cut into as many runs of equal flying time as there
+//! are UAVs, the cuts then moved by local search for the makespan (each UAV's way out, its
+//! run, its way home and its battery swaps counted, the runs assigned by the bottleneck rule);
+//! the routes of both cuts are built and the quicker flown. After a loss the same rule shares
+//! what the lost UAV had left among the others.
 
 use crate::geometry::{Point2, Point3, Vector3};
-use crate::planner::lawnmower::bottleneck_assignment;
+use crate::planner::fleet_split::{self, Cuts, Piece, SearchReport, Split};
 use crate::sim::energy::EnergyModel;
+use crate::sim::sortie::swaps_overhead_s;
 use crate::sim::{Env, Mission};
 use crate::survey::Context;
 use crate::survey::lines::Pass;
 use crate::survey::route::{Builder, PassPart, UavRoute};
+use std::collections::HashMap;
 use std::sync::Arc;
+use std::time::Duration;
 
 /// Every pass as one snake: line by line, every other line's passes flown back.
 pub fn snake(passes: &[Pass]) -> Vec<PassPart> {
@@ -117,90 +121,119 @@ fn equal_runs(
     runs
 }
 
-/// The time a UAV at `from` (with `busy_s` of its own work first) takes to fly a run and
-/// get home, with the swaps its battery needs; and whether flying it backwards is quicker.
+/// The time a UAV at `from` (with `busy_s` of its own work first) takes to fly `parts` in
+/// order and get home, with the swaps its battery needs.
 fn run_cost(
     mission: &Mission,
     ctx: &Context,
     passes: &[Pass],
     from: Point3,
     pad: Option<Point2>,
-    run: &[PassPart],
+    parts: &[PassPart],
     busy_s: f64,
-) -> (f64, bool) {
-    if run.is_empty() {
-        return (busy_s, false);
-    }
+) -> f64 {
+    let Some(first) = parts.first() else {
+        return busy_s;
+    };
     let s = &mission.scenario;
     let cruise = ctx.cruise_mps;
     let airspace = &mission.area.airspace;
     let way_s = |a: Point2, b: Point2| airspace.along_path(a, b, |p, q| (q - p).norm() / cruise);
-    let energy = EnergyModel::new(&s.energy, &s.comm);
-    let cruise_w = energy.step_energy_j(Vector3::new(cruise, 0.0, 0.0), Vector3::zeros(), 1.0);
-    let usable_j = s.energy.battery_j * (1.0 - s.fleet.battery_reserve);
-    let cost = |parts: &[PassPart]| {
-        let Some(first) = parts.first() else {
-            return busy_s;
-        };
-        let (start, _) = ends(passes, first);
-        let (_, end) = ends(passes, &parts[parts.len() - 1]);
-        let flying = run_s(passes, parts, cruise);
-        let mut t = busy_s + way_s(from.xy(), start) + flying;
-        if let Some(pad) = pad {
-            t += way_s(end, pad);
-            let swaps = (flying * cruise_w / usable_j).floor();
-            let middle = Point2::from((start.coords + end.coords) / 2.0);
-            let away = way_s(pad, middle);
-            let up_down = 2.0 * s.flight.band().mid_m() / s.flight.max_speed_vertical_mps;
-            t += swaps * (2.0 * away + up_down + s.fleet.swap_s);
-        }
-        t
-    };
-    let back = reversed(run);
-    let (f, b) = (cost(run), cost(&back));
-    if b < f { (b, true) } else { (f, false) }
+    let (start, _) = ends(passes, first);
+    let (_, end) = ends(passes, &parts[parts.len() - 1]);
+    let flying = run_s(passes, parts, cruise);
+    let mut t = busy_s + way_s(from.xy(), start) + flying;
+    if let Some(pad) = pad {
+        t += way_s(end, pad);
+        let energy = EnergyModel::new(&s.energy, &s.comm);
+        let cruise_w = energy.step_energy_j(Vector3::new(cruise, 0.0, 0.0), Vector3::zeros(), 1.0);
+        let middle = Point2::from((start.coords + end.coords) / 2.0);
+        let away_s = way_s(pad, middle);
+        t += swaps_overhead_s(s, flying * cruise_w, away_s, away_s * cruise_w);
+    }
+    t
 }
 
-/// Each UAV's parts: the snake cut into equal runs, assigned by the bottleneck rule.
+/// Evaluations the split's search may spend (deterministic), and the wall clock that stops
+/// it anyway.
+const BUDGET_EVALUATIONS: u64 = 20_000;
+const CLOCK_CAP: Duration = Duration::from_secs(10);
+
+/// How the passes were shared: the planned makespan (climbs, landings and swaps included, as
+/// the routes are built) of the equal-time cuts, today's split before the search, and of the
+/// searched cuts; the plan flies the quicker.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SplitReport {
+    pub equal_time_planned_s: f64,
+    pub searched_planned_s: f64,
+    pub evaluations: u64,
+    pub cut_by_clock: bool,
+}
+
+/// Each UAV's parts, in the fleet's order.
+type Shares = Vec<Vec<PassPart>>;
+
+/// Each UAV's parts by the fleet's split (`planner::fleet_split`, the route planner's rule):
+/// the snake cut into runs of equal flying time, those cuts moved by local search for the
+/// makespan (every part flown: no gaps), the runs assigned by the bottleneck rule. Also the
+/// parts of the equal-time cuts alone (today's split before the search), for the caller to
+/// judge both by the routes they build.
 fn split(
     mission: &Mission,
     ctx: &Context,
     passes: &[Pass],
     parts: &[PassPart],
     uavs: &[(usize, Point3, f64)],
-) -> Vec<Vec<PassPart>> {
-    let runs = equal_runs(passes, parts, uavs.len(), ctx.cruise_mps);
-    let pad = |uav: usize| mission.pads_m.get(uav).copied();
-    let cost: Vec<Vec<f64>> = uavs
-        .iter()
-        .map(|&(uav, from, busy)| {
-            runs.iter()
-                .map(|run| run_cost(mission, ctx, passes, from, pad(uav), run, busy).0)
-                .collect()
-        })
-        .collect();
-    if cost.is_empty() {
-        return Vec::new();
+) -> Option<(Shares, Shares, SearchReport)> {
+    let m = uavs.len();
+    if m == 0 {
+        return None;
     }
-    let assignment = bottleneck_assignment(&cost);
-    uavs.iter()
-        .zip(&assignment)
-        .map(|(&(uav, from, busy), &r)| {
-            let run = &runs[r];
-            let (_, back) = run_cost(mission, ctx, passes, from, pad(uav), run, busy);
-            if back { reversed(run) } else { run.clone() }
+    let runs = equal_runs(passes, parts, m, ctx.cruise_mps);
+    let initial = Cuts::contiguous(runs.iter().map(Vec::len));
+    let pad = |uav: usize| mission.pads_m.get(uav).copied();
+    let mut memo: HashMap<(usize, Piece), f64> = HashMap::new();
+    let mut cost = |v: usize, piece: Piece| -> f64 {
+        *memo.entry((v, piece)).or_insert_with(|| {
+            let (uav, from, busy) = uavs[v];
+            run_cost(
+                mission,
+                ctx,
+                passes,
+                from,
+                pad(uav),
+                &flown(parts, piece),
+                busy,
+            )
         })
-        .collect()
+    };
+    let n = parts.len();
+    let equal = Split::of(&initial, m, &mut cost);
+    let (best, report) = fleet_split::search(initial, n, BUDGET_EVALUATIONS, CLOCK_CAP, |cuts| {
+        cuts.covers(n).then(|| Split::of(cuts, m, &mut cost))
+    })?;
+    let shares = |split: &Split| split.pieces.iter().map(|&p| flown(parts, p)).collect();
+    Some((shares(&best), shares(&equal), report))
+}
+
+/// The parts of `piece`, in the order it flies them.
+fn flown(parts: &[PassPart], piece: Piece) -> Vec<PassPart> {
+    let run = &parts[piece.a..piece.b];
+    if piece.reverse {
+        reversed(run)
+    } else {
+        run.to_vec()
+    }
 }
 
 /// Every UAV's route through the passes, from where the mission starts it (the flat way,
-/// with `altitude_m`, its turns and transits at that altitude).
+/// with `altitude_m`, its turns and transits at that altitude), and how the split was found.
 pub fn assign(
     mission: &Arc<Mission>,
     ctx: &Context,
     passes: &[Pass],
     altitude_m: Option<f64>,
-) -> Vec<UavRoute> {
+) -> (Vec<UavRoute>, SplitReport) {
     let env = Env::new(mission.clone());
     let starts: Vec<(usize, Point3, f64)> = (0..env.uav_count())
         .map(|i| {
@@ -208,25 +241,59 @@ pub fn assign(
             (i, b.pad_start().unwrap_or(env.uavs()[i].position_m), 0.0)
         })
         .collect();
-    let shares = split(mission, ctx, passes, &snake(passes), &starts);
-    starts
-        .iter()
-        .zip(shares)
-        .map(|(&(uav, start, _), parts)| {
-            let mut b = Builder::new(mission, ctx, passes, uav);
-            if let Some(a) = altitude_m {
-                b = b.at_altitude(a);
-            }
-            UavRoute {
-                uav,
-                sorties: b.build(start, mission.scenario.energy.battery_j, &parts),
-            }
-        })
-        .collect()
+    let s = &mission.scenario;
+    let build = |shares: Vec<Vec<PassPart>>| -> (Vec<UavRoute>, f64) {
+        let routes: Vec<UavRoute> = starts
+            .iter()
+            .zip(shares)
+            .map(|(&(uav, start, _), parts)| {
+                let mut b = Builder::new(mission, ctx, passes, uav);
+                if let Some(a) = altitude_m {
+                    b = b.at_altitude(a);
+                }
+                UavRoute {
+                    uav,
+                    sorties: b.build(start, s.energy.battery_j, &parts),
+                }
+            })
+            .collect();
+        let band = s.flight.band();
+        let makespan_s = routes
+            .iter()
+            .map(|r| r.planned_s(band, s.flight.max_speed_vertical_mps, s.fleet.swap_s))
+            .fold(0.0, f64::max);
+        (routes, makespan_s)
+    };
+    let Some((searched, equal, search)) = split(mission, ctx, passes, &snake(passes), &starts)
+    else {
+        let (routes, _) = build(Vec::new());
+        let report = SplitReport {
+            equal_time_planned_s: 0.0,
+            searched_planned_s: 0.0,
+            evaluations: 0,
+            cut_by_clock: false,
+        };
+        return (routes, report);
+    };
+    let (searched, searched_s) = build(searched);
+    let (equal, equal_s) = build(equal);
+    let report = SplitReport {
+        equal_time_planned_s: equal_s,
+        searched_planned_s: searched_s,
+        evaluations: search.evaluations,
+        cut_by_clock: search.cut_by_clock,
+    };
+    let routes = if searched_s <= equal_s {
+        searched
+    } else {
+        equal
+    };
+    (routes, report)
 }
 
-/// What a lost UAV had left, shared among the UAVs still flying: each is `(uav, where it is,
-/// seconds of its own work left)`; returns each one's extra parts, in the same order.
+/// What a lost UAV had left, shared among the UAVs still flying by the same split: each is
+/// `(uav, where it is, seconds of its own work left)`; returns each one's extra parts, in
+/// the same order.
 pub fn share(
     mission: &Mission,
     ctx: &Context,
@@ -235,6 +302,8 @@ pub fn share(
     survivors: &[(usize, Point3, f64)],
 ) -> Vec<Vec<PassPart>> {
     split(mission, ctx, passes, left, survivors)
+        .map(|(searched, _, _)| searched)
+        .unwrap_or_default()
 }
 
 #[cfg(test)]

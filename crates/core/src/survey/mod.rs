@@ -102,6 +102,8 @@ pub struct SurveyPlan {
     pub style: Style,
     pub layout: Layout,
     pub routes: Vec<UavRoute>,
+    /// How the fleet's split was found (the equal-time cuts beside the searched ones).
+    pub split: fleet::SplitReport,
 }
 
 impl SurveyPlan {
@@ -197,11 +199,12 @@ pub fn plan(
         Style::Flat { altitude_m } => Some(altitude_m),
         Style::Terrain => None,
     };
-    let routes = fleet::assign(mission, &ctx, &layout.passes, altitude);
+    let (routes, split) = fleet::assign(mission, &ctx, &layout.passes, altitude);
     SurveyPlan {
         style,
         layout,
         routes,
+        split,
     }
 }
 

@@ -53,6 +53,9 @@ pub struct PlanReport {
     /// The fastest climb or descent: of a step flown, or of a leg planned.
     pub max_vertical_speed_mps: f64,
     pub shortfalls: Vec<Shortfall>,
+    /// How the fleet's split was found: the equal-time cuts' planned makespan beside the
+    /// searched cuts' (`planner::fleet_split`); the plan flies the quicker.
+    pub split: crate::survey::fleet::SplitReport,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -182,6 +185,7 @@ pub fn plan_report(
             None => planned_vz,
         },
         shortfalls: verification.shortfalls.clone(),
+        split: plan.split,
     }
 }
 

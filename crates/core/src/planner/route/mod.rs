@@ -7,7 +7,8 @@
 //!   what is already believed covered) as one snake, cut into a run per UAV with gaps left out,
 //!   runs assigned by the bottleneck rule (two runs per UAV with pads, a far one then a near
 //!   one, were measured as candidates and never chosen, so they are not offered);
-//! - `search`: local search on the cuts, the slowest UAV judging.
+//! - `planner::fleet_split` (shared with the lawnmower and mapping surveys): the bottleneck
+//!   assignment and local search on the cuts, the slowest UAV judging.
 //!
 //! Candidates (lanes east-west and north-south; the coverage target with no margin, or one of
 //! 2, 6 or 12 % of the surveyed DPs) are each planned, then flown in the simulator itself
@@ -22,10 +23,10 @@
 //! steps, at the best height, skipping what the belief shows sensed, helping at the end.
 
 pub mod model;
-pub mod search;
 pub mod split;
 
 use crate::planner::Pilot;
+use crate::planner::fleet_split;
 use crate::planner::follow::RouteFollower;
 use crate::sim::Env;
 use model::Model;
@@ -118,7 +119,17 @@ fn plan_one(
 ) -> Option<Plan> {
     let available = snake.run_gain(0, snake.len());
     let target = (needed + margin_dp).min(available).max(0.0);
-    let (split, report) = search::search(model, snake, target, BUDGET_EVALUATIONS, CLOCK_CAP)?;
+    if model.vehicles.is_empty() || snake.is_empty() {
+        return None;
+    }
+    let initial = split::initial_cuts(snake, model.vehicles.len(), target);
+    let (split, report) = fleet_split::search(
+        initial,
+        snake.len(),
+        BUDGET_EVALUATIONS,
+        CLOCK_CAP,
+        |cuts| split::evaluate(model, snake, cuts, target),
+    )?;
     let mut routes: Routes = vec![VecDeque::new(); env.uav_count()];
     for (v, p) in split.pieces.iter().enumerate() {
         let slice = &snake.plots[p.a..p.b];
@@ -132,7 +143,7 @@ fn plan_one(
     Some(Plan {
         routes,
         report: PlanReport {
-            planned_makespan_s: split.makespan as f64 * env.scenario().time.step_s,
+            planned_makespan_s: split.makespan * env.scenario().time.step_s,
             lanes: if north_south {
                 "north-south"
             } else {
@@ -227,7 +238,17 @@ pub struct RoutePlanner {
     /// Routes to fly as they are at the next reset (a candidate being judged).
     fixed: Option<Routes>,
     report: Option<PlanReport>,
+    /// Per UAV while it surveys: the DP it flies to and the nearest it has come to it, to
+    /// tell when it was flown away from its route by another hand (a learner the planner
+    /// teaches, an operator's stick, a live vehicle).
+    legs: Vec<Option<([usize; 2], f64)>>,
+    /// Plans made again this episode because a UAV was flown off its route.
+    off_route_replans: usize,
 }
+
+/// A UAV this much farther from the DP it flies to than it has been is off its route: the
+/// follower only ever closes on it, and one step at full speed moves 10 m a component.
+const OFF_ROUTE_M: f64 = 15.0;
 
 impl RoutePlanner {
     /// A pilot that flies `routes` (replanning only when who is flying changes).
@@ -241,6 +262,36 @@ impl RoutePlanner {
     /// How the routes flown now were planned.
     pub fn report(&self) -> Option<&PlanReport> {
         self.report.as_ref()
+    }
+
+    /// Plans made again this episode because a UAV was flown off its route.
+    pub fn off_route_replans(&self) -> usize {
+        self.off_route_replans
+    }
+
+    /// Whether a surveying UAV has been flown away from the DP its route leads it to since
+    /// the last step (the legs updated either way).
+    fn flown_off_route(&mut self, env: &Env) -> bool {
+        let plots = env.plot_grid();
+        self.legs.resize(env.uav_count(), None);
+        let mut off = false;
+        for (i, leg) in self.legs.iter_mut().enumerate() {
+            let u = &env.uavs()[i];
+            let next = self.follower.route(i).next();
+            let (true, Some(next)) = (u.active && u.phase.surveys(), next) else {
+                *leg = None;
+                continue;
+            };
+            let d = crate::geometry::distance(&plots.centre_m(next), &u.position_m.xy());
+            *leg = match *leg {
+                Some((to, nearest)) if to == next => {
+                    off |= d > nearest + OFF_ROUTE_M;
+                    Some((to, nearest.min(d)))
+                }
+                _ => Some((next, d)),
+            };
+        }
+        off
     }
 
     /// The best candidate for `env`'s episode, judged by flying each in the simulator: per
@@ -301,6 +352,8 @@ impl RoutePlanner {
 
 impl Pilot for RoutePlanner {
     fn reset(&mut self, env: &Env) {
+        self.legs.clear();
+        self.off_route_replans = 0;
         match self.fixed.take() {
             Some(routes) => self.fly(env, routes),
             None => {
@@ -315,9 +368,13 @@ impl Pilot for RoutePlanner {
             self.reset(env);
         }
         let flying = flying_now(env);
-        if flying != self.flying {
+        // Who is flying changed, or a UAV was flown off its route: the routes from here.
+        let off_route = self.flown_off_route(env);
+        if flying != self.flying || off_route {
+            self.off_route_replans += usize::from(off_route);
             let plan = plan_from(env);
             self.take(env, plan);
+            self.legs.clear();
         }
         self.follower.act(env, &flying, actions);
     }
@@ -341,6 +398,12 @@ impl Pilot for RoutePlanner {
                 CLOCK_CAP.as_secs()
             ));
         }
+        if self.off_route_replans > 0 {
+            line.push_str(&format!(
+                "; planned again {} times after a UAV was flown off its route",
+                self.off_route_replans
+            ));
+        }
         vec![line]
     }
 }
@@ -348,6 +411,7 @@ impl Pilot for RoutePlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Point2;
     use crate::planner::fly;
     use crate::scenario::{Failure, Scenario};
     use crate::sim::Mission;
@@ -384,6 +448,11 @@ mod tests {
             }
         });
         assert_eq!(pilot.follower.routes.len(), env.uav_count());
+        assert_eq!(
+            pilot.off_route_replans(),
+            0,
+            "no UAV was flown off its route"
+        );
         (pilot, lowest_j)
     }
 
@@ -450,6 +519,63 @@ mod tests {
         // The survivors' plan was made after the loss: counted, not flown.
         assert_eq!(pilot.report().unwrap().candidates_flown, 0);
         assert!(plan_from(&env).is_none() || env.is_done());
+    }
+
+    #[test]
+    fn a_uav_flown_off_its_route_gets_a_new_plan_from_where_it_is() {
+        // Issue 34: another hand flies UAV 1 away from its route for 20 s (an operator's
+        // stick, a learner the planner teaches); the planner notices at once, plans every
+        // route again from the state it is in, and the mission still completes without a
+        // collision or a fly-out. Flown undisturbed, it never replans.
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let m = mission(s);
+        let mut env = Env::with_seed(m.clone(), 3);
+        let mut pilot = RoutePlanner::default();
+        pilot.reset(&env);
+        let centre = Point2::new(1000.0, 1000.0);
+        let mut actions = vec![[0.0; 3]; env.uav_count()];
+        let mut replans_when_released = None;
+        while !env.is_done() {
+            pilot.act(&env, &mut actions);
+            let t = env.step_index();
+            if (200..220).contains(&t) {
+                // Towards the task space's centre, away from wherever its route goes.
+                let p = env.uavs()[1].position_m.xy();
+                let next = pilot
+                    .follower
+                    .route(1)
+                    .next()
+                    .map(|d| env.plot_grid().centre_m(d));
+                let away = next.map_or(centre - p, |n| p - n);
+                let inwards = centre - p;
+                let dir = if away.dot(&inwards) >= 0.0 {
+                    away
+                } else {
+                    inwards
+                };
+                let dir = dir / dir.norm().max(1e-9);
+                actions[1] = [dir.x, dir.y, 0.0];
+            }
+            if t == 220 {
+                replans_when_released = Some(pilot.off_route_replans());
+            }
+            env.step(&actions).unwrap();
+        }
+        let replans = replans_when_released.unwrap();
+        assert!(replans >= 1, "never noticed");
+        assert!(
+            pilot.notes()[0].contains("flown off its route"),
+            "{:?}",
+            pilot.notes()
+        );
+        let metrics = env.metrics();
+        assert!(metrics.completion_time_s.is_some(), "{metrics:?}");
+        assert_eq!((metrics.flyouts, metrics.collisions), (0, 0));
+        let mut undisturbed = Env::with_seed(m, 3);
+        let mut pilot = RoutePlanner::default();
+        fly(&mut undisturbed, &mut pilot, |_| {});
+        assert_eq!(pilot.off_route_replans(), 0);
     }
 
     #[test]

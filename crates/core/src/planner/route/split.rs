@@ -1,10 +1,12 @@
 //! The fleet's split: the DPs worth flying as one snake (lanes east-west or north-south,
 //! through the DPs only, round the keep-outs), cut into one run per UAV with gaps between the
 //! runs. A gap is DPs left out: 85 % is enough, so the planner chooses which 15 % to leave
-//! where leaving them shortens a run. Each run is flown forwards or backwards by the UAV the
-//! bottleneck assignment gives it, so the slowest UAV finishes as early as it can.
+//! where leaving them shortens a run. What a run costs a UAV is counted here (`Model`); the
+//! cuts, the assignment and the search are the fleet's split all planners share
+//! (`planner::fleet_split`).
 
-use crate::planner::lawnmower::{bottleneck_assignment, snake};
+use crate::planner::fleet_split::{Cuts, Piece, Split};
+use crate::planner::lawnmower::snake;
 use crate::planner::route::model::Model;
 
 /// The DPs in snake order with the cycles and the gains along it.
@@ -111,58 +113,6 @@ impl Snake {
     }
 }
 
-/// Runs `[cuts[2k], cuts[2k + 1])` of the snake, one per UAV of the model.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Cuts(pub Vec<usize>);
-
-impl Cuts {
-    pub fn runs(&self) -> usize {
-        self.0.len() / 2
-    }
-
-    /// Run `k` as `[a, b)`.
-    pub fn run(&self, k: usize) -> (usize, usize) {
-        (self.0[2 * k], self.0[2 * k + 1])
-    }
-}
-
-/// A run flown one way: `[a, b)` of the snake, backwards with `reverse`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Piece {
-    pub a: usize,
-    pub b: usize,
-    pub reverse: bool,
-}
-
-impl Piece {
-    fn first(&self) -> usize {
-        if self.reverse { self.b - 1 } else { self.a }
-    }
-
-    fn last(&self) -> usize {
-        if self.reverse { self.a } else { self.b - 1 }
-    }
-
-    fn is_empty(&self) -> bool {
-        self.b <= self.a
-    }
-}
-
-/// How good a split is: the makespan first (the last UAV done, in steps), then the sum.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Split {
-    pub makespan: u64,
-    pub total: u64,
-    /// Per vehicle: its run and the way it flies it.
-    pub pieces: Vec<Piece>,
-}
-
-impl Split {
-    pub fn better_than(&self, other: &Split) -> bool {
-        (self.makespan, self.total) < (other.makespan, other.total)
-    }
-}
-
 /// The time vehicle `v` takes over `piece`, landed where it has a pad.
 fn piece_time(model: &Model, snake: &Snake, v: usize, piece: Piece) -> u64 {
     if piece.is_empty() {
@@ -191,31 +141,9 @@ pub fn evaluate(model: &Model, snake: &Snake, cuts: &Cuts, target: f64) -> Optio
     if gain + 1e-9 < target {
         return None;
     }
-    let mut best_way = vec![vec![Piece::default(); m]; m];
-    let cost: Vec<Vec<f64>> = (0..m)
-        .map(|v| {
-            (0..m)
-                .map(|k| {
-                    let (a, b) = cuts.run(k);
-                    let (t, way) = [false, true]
-                        .map(|reverse| Piece { a, b, reverse })
-                        .into_iter()
-                        .map(|p| (piece_time(model, snake, v, p), p))
-                        .min_by_key(|(t, _)| *t)
-                        .unwrap_or((0, Piece::default()));
-                    best_way[v][k] = way;
-                    t as f64
-                })
-                .collect()
-        })
-        .collect();
-    let assignment = bottleneck_assignment(&cost);
-    let times: Vec<u64> = (0..m).map(|v| cost[v][assignment[v]] as u64).collect();
-    Some(Split {
-        makespan: times.iter().copied().max().unwrap_or(0),
-        total: times.iter().sum(),
-        pieces: (0..m).map(|v| best_way[v][assignment[v]]).collect(),
-    })
+    Some(Split::of(cuts, m, |v, piece| {
+        piece_time(model, snake, v, piece) as f64
+    }))
 }
 
 /// The first cuts: the shortest prefix of the snake that holds `target`, cut into runs of equal
