@@ -480,3 +480,151 @@ fn a_training_that_rounds_its_episodes_up_to_whole_rounds_says_so() {
     );
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("8 episodes of map-ppo"));
 }
+
+/// `metrics.csv`'s column `name`, row by row (None where empty).
+fn column(dir: &Path, name: &str) -> Vec<Option<f64>> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().ok())
+        .collect()
+}
+
+#[test]
+fn issue_35_a_kickstarted_training_learns_its_teachers_choices_and_flies_as_well() {
+    // The rule: with a [teacher], the imitation term's weight follows the preset's schedule
+    // (20 at the start, falling linearly to 0 at the last episode, the same for the rounds
+    // after a resume), the student comes to fly the teacher's choices on most states, and
+    // its policy flies the tiny mission no worse than the teacher itself on the same starts.
+    // Measured when written: agreement 0.31 in the first round, 0.97 at the end.
+    const PRESET: &str = "tests/data/tiny-teach-preset.toml";
+    const SCENARIO: &str = "tests/data/tiny-teach.toml";
+    let scratch = Scratch::new("kickstart");
+    let train = |run: &Path, episodes: &str, resume: bool| {
+        let mut args = vec![
+            "train",
+            "--preset",
+            PRESET,
+            "--episodes",
+            episodes,
+            "--out",
+            run.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        let out = terrasweep(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let run = scratch.path("straight");
+    train(&run, "64", false);
+    // Two environments a round: the round starting after episode e trains at 20 (1 - e / 64).
+    let weights = column(&run, "teacher_weight");
+    assert_eq!(weights.len(), 64);
+    for (k, w) in weights.iter().enumerate() {
+        let round_start = (k / 2 * 2) as f64;
+        let expected = 20.0 * (1.0 - round_start / 64.0);
+        assert!((w.unwrap() - expected).abs() < 1e-9, "row {k}: {w:?}");
+    }
+    let agreement: Vec<f64> = column(&run, "teacher_agreement")
+        .into_iter()
+        .map(Option::unwrap)
+        .collect();
+    let late = agreement[48..].iter().sum::<f64>() / 16.0;
+    assert!(late >= 0.8, "{agreement:?}");
+    assert!(late > agreement[0] + 0.3, "{agreement:?}");
+    // A resumed run continues the schedule and the learning as one straight run.
+    let resumed = scratch.path("resumed");
+    train(&resumed, "32", false);
+    train(&resumed, "64", true);
+    let same = |r: &Vec<String>| -> Vec<String> {
+        r.iter()
+            .map(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                // All but wall_s.
+                [&c[..19], &c[20..]].concat().join(",")
+            })
+            .collect()
+    };
+    assert_eq!(same(&rows(&run)), same(&rows(&resumed)));
+    // Flown: the student against its teacher, same start seeds.
+    let fly = |pilot: &[&str]| {
+        let mut args = vec!["eval", "--tiles", "8", "--episodes", "10", "--json"];
+        args.extend_from_slice(pilot);
+        terrasweep_json(&args)["overall"].clone()
+    };
+    let student = fly(&["--policy", run.to_str().unwrap(), "--scenario", SCENARIO]);
+    let teacher = fly(&["--planner", "frontier", "--scenario", SCENARIO]);
+    let time = |v: &serde_json::Value| v["completion_time_s"].as_f64().unwrap();
+    assert!(
+        student["completed"].as_u64() >= teacher["completed"].as_u64(),
+        "{student} against {teacher}"
+    );
+    assert!(
+        time(&student) <= time(&teacher) + 10.0,
+        "{student} against {teacher}"
+    );
+    // The route planner teaches the same way (a short run: its answers are in the record).
+    let route = scratch.path("route");
+    let preset = scratch.path("route.toml");
+    let text = std::fs::read_to_string(PRESET)
+        .unwrap()
+        .replace("pilot = \"frontier\"", "pilot = \"route\"");
+    std::fs::write(&preset, text).unwrap();
+    let out = terrasweep(&[
+        "train",
+        "--preset",
+        preset.to_str().unwrap(),
+        "--episodes",
+        "4",
+        "--out",
+        route.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        column(&route, "teacher_agreement")
+            .iter()
+            .all(Option::is_some)
+    );
+    // Without a teacher the columns stay empty; a teacher for another learner is refused.
+    let plain = scratch.path("plain");
+    let out = terrasweep(&[
+        "train",
+        "--preset",
+        "tests/data/tiny-map-preset.toml",
+        "--algo",
+        "map-ppo",
+        "--episodes",
+        "2",
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(column(&plain, "teacher_weight").iter().all(Option::is_none));
+    let err = terrasweep_fails(&[
+        "train",
+        "--preset",
+        PRESET,
+        "--algo",
+        "map-dqn",
+        "--episodes",
+        "2",
+        "--out",
+        scratch.path("dqn").to_str().unwrap(),
+    ]);
+    assert!(err.contains("[teacher] teaches map-ppo only"), "{err}");
+}

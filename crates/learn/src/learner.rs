@@ -227,6 +227,22 @@ impl Learner {
         }
     }
 
+    /// The imitation term's weight for the round now collected (only `map-ppo` learns from a
+    /// teacher; the others ignore it).
+    pub fn set_teacher_weight(&mut self, weight: f64) {
+        if let Learner::MapPpo(l) = self {
+            l.set_teacher_weight(weight);
+        }
+    }
+
+    /// How the round just updated agreed with its teacher.
+    pub fn take_teacher_round(&mut self) -> Option<crate::map_ppo::TeacherRound> {
+        match self {
+            Learner::MapPpo(l) => l.take_teacher_round(),
+            _ => None,
+        }
+    }
+
     pub fn abandon_round(&mut self) {
         match self {
             Learner::Ppo(l) => l.abandon_round(),

@@ -44,6 +44,7 @@ pub mod rollout;
 pub mod sac;
 pub mod steering;
 pub mod td3;
+pub mod teacher;
 pub mod train;
 
 use std::str::FromStr;

@@ -35,6 +35,8 @@ struct Step {
     active: Vec<f32>,
     /// 1 where the UAV had a choice (its actor learns from the step).
     chose: Vec<f32>,
+    /// The teacher's choice from the same state (-1: none, or no teacher asked).
+    teacher: Vec<i64>,
     discount: f32,
     terminal: bool,
 }
@@ -60,6 +62,21 @@ pub struct MapPpo {
     value_norm: RunningNorm,
     updates: u64,
     storage: Vec<EnvSteps>,
+    /// The imitation term's weight for the round being collected (0: no teacher term).
+    teacher_weight: f64,
+    /// This round's decisions the teacher answered, and those of them the student flew as
+    /// the teacher would have.
+    teacher_answered: u64,
+    teacher_agreed: u64,
+}
+
+/// How the student and its teacher agreed over a round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeacherRound {
+    /// The weight the round's update used.
+    pub weight: f64,
+    /// The share of the answered decisions flown as the teacher would have.
+    pub agreement: f64,
 }
 
 /// Log-probabilities `[rows, CHOICES]` of the masked categorical of `logits`.
@@ -96,7 +113,26 @@ impl MapPpo {
             value_norm: RunningNorm::START,
             updates: 0,
             storage: Vec::new(),
+            teacher_weight: 0.0,
+            teacher_answered: 0,
+            teacher_agreed: 0,
         }
+    }
+
+    /// The imitation term's weight for the round now collected (the schedule's, set by the
+    /// trainer before each round).
+    pub fn set_teacher_weight(&mut self, weight: f64) {
+        self.teacher_weight = weight.max(0.0);
+    }
+
+    /// How the round just updated agreed with its teacher; None when none answered.
+    pub fn take_teacher_round(&mut self) -> Option<TeacherRound> {
+        let answered = std::mem::take(&mut self.teacher_answered);
+        let agreed = std::mem::take(&mut self.teacher_agreed);
+        (answered > 0).then(|| TeacherRound {
+            weight: self.teacher_weight,
+            agreement: agreed as f64 / answered as f64,
+        })
     }
 
     pub fn layout(&self) -> Layout {
@@ -221,9 +257,24 @@ impl MapPpo {
                 let mean = reward.iter().zip(active).map(|(r, a)| r * a).sum::<f32>() / count;
                 reward.fill(mean);
             }
+            // An answer the observation's mask refuses (it cannot be: both read the same
+            // claims) would be an infinite loss: dropped.
+            let teacher: Vec<i64> = (0..n)
+                .map(|i| match r.teacher.get(u.start + i) {
+                    Some(&t) if t >= 0 && mask_values[i * CHOICES + t as usize] > 0.5 => t,
+                    _ => -1,
+                })
+                .collect();
+            for i in 0..n {
+                if teacher[i] >= 0 && chose[i] > 0.0 {
+                    self.teacher_answered += 1;
+                    self.teacher_agreed += u64::from(teacher[i] == choices[i]);
+                }
+            }
             let env = &mut self.storage[e];
             env.steps.push(Step {
                 obs: obs.to_vec(),
+                teacher,
                 choice: choices,
                 log_prob,
                 value,
@@ -344,6 +395,21 @@ impl MapPpo {
         let adv = nn::tensor(&normalised(&advantages, a_mean, a_std), &[rows], d);
         let ret = nn::tensor(&normalised(&returns, r_mean, r_std), &[rows], d);
         let active = nn::tensor(&active, &[rows], d);
+        // Where the teacher answered (and the UAV had a choice), the cross-entropy to its
+        // choice joins the actor's loss with the schedule's weight (kickstarting).
+        let teacher: Vec<i64> = steps
+            .iter()
+            .flat_map(|s| s.teacher.iter().copied())
+            .collect();
+        let taught: Vec<f32> = teacher
+            .iter()
+            .zip(&chose)
+            .map(|(&t, &c)| (t >= 0 && c > 0.0) as u8 as f32)
+            .collect();
+        let imitating = self.teacher_weight > 0.0 && taught.iter().any(|&w| w > 0.0);
+        let teacher =
+            Tensor::from_slice(&teacher.iter().map(|&t| t.max(0)).collect::<Vec<_>>()).to_device(d);
+        let taught = nn::tensor(&taught, &[rows], d);
         let chose = nn::tensor(&chose, &[rows], d);
 
         let mut order: Vec<i64> = (0..rows).collect();
@@ -369,8 +435,15 @@ impl MapPpo {
                 let entropy = -(p * log_probs.masked_fill(&mask.logical_not(), 0.0))
                     .sum_dim_intlist(1, false, Kind::Float);
                 let weights = pick(&chose);
-                let actor_loss = -critic::masked_mean(&surrogate, &weights)
+                let mut actor_loss = -critic::masked_mean(&surrogate, &weights)
                     - critic::masked_mean(&entropy, &weights) * self.ppo.entropy_coef;
+                if imitating {
+                    let teacher_log_prob = log_probs
+                        .gather(1, &pick(&teacher).unsqueeze(1), false)
+                        .squeeze_dim(1);
+                    let cross_entropy = -critic::masked_mean(&teacher_log_prob, &pick(&taught));
+                    actor_loss += cross_entropy * self.teacher_weight;
+                }
                 Adam::zero_grad(&self.actor_params);
                 actor_loss.backward();
                 self.actor_opt.step(&self.actor_params);

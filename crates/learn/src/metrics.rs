@@ -33,18 +33,25 @@ pub struct EpisodeRow {
     pub ei_elite: Option<usize>,
     /// Wall time of the imitation (its evaluation episode and the copying), seconds.
     pub ei_overhead_s: Option<f64>,
+    /// With a `[teacher]`: the imitation term's weight in the round's update, and the share
+    /// of the round's decisions flown as the teacher would have (empty once it is 0).
+    pub teacher_weight: Option<f64>,
+    pub teacher_agreement: Option<f64>,
     pub wall_s: f64,
 }
 
 pub const COLUMNS: &str = "episode,tile,seed,reward,coverage,completion_time_s,steps,flyouts,\
                        collisions,redundant,critic_loss,actor_loss,updates,decisions,env_steps,\
-                       ei_vartheta,ei_delta,ei_elite,ei_overhead_s,wall_s";
+                       ei_vartheta,ei_delta,ei_elite,ei_overhead_s,wall_s,teacher_weight,\
+                       teacher_agreement";
+/// Columns before the teacher's were added: a run resumed from then keeps its rows.
+const COLUMNS_BEFORE_THE_TEACHER: usize = 20;
 
 impl EpisodeRow {
     pub fn csv(&self) -> String {
         let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3},{},{}",
             self.episode,
             self.tile,
             self.seed,
@@ -65,6 +72,8 @@ impl EpisodeRow {
             self.ei_elite.map(|e| e.to_string()).unwrap_or_default(),
             opt(self.ei_overhead_s),
             self.wall_s,
+            opt(self.teacher_weight),
+            opt(self.teacher_agreement),
         )
     }
 }
@@ -81,9 +90,13 @@ pub fn open(path: &Path, episode: u64) -> anyhow::Result<std::fs::File> {
             let Some(Ok(n)) = line.split(',').next().map(str::parse::<u64>) else {
                 continue;
             };
-            if n <= episode && line.split(',').count() == COLUMNS.split(',').count() {
+            let cells = line.split(',').count();
+            if n <= episode && cells == COLUMNS.split(',').count() {
                 text.push_str(line);
                 text.push('\n');
+            } else if n <= episode && cells == COLUMNS_BEFORE_THE_TEACHER {
+                text.push_str(line);
+                text.push_str(",,\n");
             }
         }
     }

@@ -589,6 +589,7 @@ mod tests {
                 discounts: vec![0.99],
                 finished: Vec::new(),
                 env_steps: 1,
+                teacher: Vec::new(),
             });
         }
         paid / decisions as f64

@@ -10,6 +10,7 @@ use crate::fen::FenConfig;
 use crate::map_net::MapNetConfig;
 use crate::ppo::PpoConfig;
 use crate::sac::SacConfig;
+use crate::teacher::TeacherConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
@@ -58,6 +59,10 @@ pub struct Preset {
     /// The map learners' shared network (the others ignore it).
     #[serde(default)]
     pub map: MapNetConfig,
+    /// A classical pilot the map learner imitates while it learns (none: reinforcement
+    /// alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher: Option<TeacherConfig>,
 }
 
 fn default_held_out_episodes() -> u64 {
@@ -169,6 +174,9 @@ impl Preset {
     }
 
     fn validate(&self) -> Result<(), String> {
+        if let Some(t) = &self.teacher {
+            t.check()?;
+        }
         let l = &self.learner;
         let tiles = terrasweep_core::terrain::fuji::TILE_COUNT;
         let (sac, ppo) = (&self.sac, &self.ppo);

@@ -5,6 +5,8 @@
 //! every environment is part of the record, read before the next episode starts.
 
 use std::sync::Arc;
+use terrasweep_core::planner::PlannerKind;
+use terrasweep_core::planner::teacher::Teacher;
 use terrasweep_core::scenario::HorizontalControl;
 use terrasweep_core::sim::Mission;
 use terrasweep_core::sim::batch::{EnvBatch, FinishedEpisode};
@@ -32,6 +34,9 @@ pub struct DecisionRecord {
     pub finished: Vec<FinishedEpisode>,
     /// Physics steps the environments took, summed.
     pub env_steps: u64,
+    /// Per UAV, across the batch: the teacher's choice from the state at the decision (-1
+    /// where it has none); empty when no teacher was asked.
+    pub teacher: Vec<i64>,
 }
 
 pub struct Rollout {
@@ -49,6 +54,10 @@ pub struct Rollout {
     active_flags: Vec<bool>,
     held: Vec<[f64; 3]>,
     actions: Vec<[f64; 3]>,
+    /// One per environment, when a teacher is to be asked (`set_teacher`).
+    teachers: Vec<Teacher>,
+    /// Whether the teachers answer this decision (their weight is above 0).
+    pub ask_teacher: bool,
 }
 
 /// Computes FEN features `[uavs * feat_len]` from FEN inputs `[uavs * fen_input_len]`.
@@ -88,8 +97,22 @@ impl Rollout {
             active_flags: vec![true; uavs],
             held: vec![[0.0; 3]; uavs],
             actions: vec![[0.0; 3]; uavs],
+            teachers: Vec::new(),
+            ask_teacher: false,
             batch,
         })
+    }
+
+    /// A teacher of `kind` for every environment (None: no teacher); asked while
+    /// `ask_teacher` holds.
+    pub fn set_teacher(&mut self, kind: Option<PlannerKind>) -> Result<(), String> {
+        self.teachers = match kind {
+            Some(k) => (0..self.batch.len())
+                .map(|_| Teacher::new(k))
+                .collect::<Result<_, _>>()?,
+            None => Vec::new(),
+        };
+        Ok(())
     }
 
     pub fn batch(&self) -> &EnvBatch {
@@ -116,6 +139,9 @@ impl Rollout {
     /// Starts a new episode in every environment, each on a newly sampled task.
     pub fn begin(&mut self, features: &mut Features) {
         self.batch.reset_all();
+        for t in &mut self.teachers {
+            t.reset();
+        }
         self.observe(features);
     }
 
@@ -149,6 +175,23 @@ impl Rollout {
         let per_env = self.batch.uavs_per_env();
         let envs = self.batch.len();
         let decided: Vec<bool> = self.batch.outcomes().iter().map(|o| !o.is_done()).collect();
+        // The teacher's answers from the state the decision is taken in, before anything moves.
+        let mut teacher = Vec::new();
+        if self.ask_teacher && !self.teachers.is_empty() {
+            teacher = vec![-1; self.uavs];
+            let mut answers = vec![None; per_env];
+            for (e, env) in self.batch.envs().iter().enumerate() {
+                if decided[e] {
+                    self.teachers[e].choices(env, &mut answers);
+                    for (slot, a) in teacher[e * per_env..(e + 1) * per_env]
+                        .iter_mut()
+                        .zip(&answers)
+                    {
+                        *slot = a.map_or(-1, |k| k as i64);
+                    }
+                }
+            }
+        }
         choose(&self.obs, &self.feat, &mut self.held);
         // With discrete choices NaN is "no preference", and what is recorded is the choice
         // each UAV flew (the mask and the claims may have overruled the first one asked).
@@ -175,6 +218,7 @@ impl Rollout {
             decisions: self.held.iter().flat_map(|d| d.map(|c| c as f32)).collect(),
             rewards: vec![0.0; self.uavs],
             discounts: vec![1.0; envs],
+            teacher,
             ..DecisionRecord::default()
         };
         let mut discount = vec![1.0f64; envs];

@@ -1,11 +1,12 @@
-//! Steering a training while it runs: changes to its reward and its elite-imitation schedule,
-//! "imitate now", pausing and stopping, asked for between two decisions (the app's sliders and
+//! Steering a training while it runs: changes to its reward, its elite-imitation schedule and
+//! its teacher's, "imitate now", pausing and stopping, asked for between two decisions (the app's sliders and
 //! buttons, through its background worker). Every change is logged in the run's `events.csv`
 //! (the episode it came after, the decision, the parameter, its old and new value), so a run
 //! can be explained afterwards; the checkpoint carries the values in force, so a resumed run
 //! goes on with them.
 
 use crate::elite::{EliteParameter, EliteSchedule};
+use crate::teacher::{TeacherParameter, TeacherStatus};
 use anyhow::Context;
 use std::io::Write;
 use std::path::Path;
@@ -23,6 +24,8 @@ pub enum Adjustment {
     Elite(EliteParameter, f64),
     /// Elite imitation now, whatever the schedule says (the schedule still advances).
     ImitateNow,
+    /// One value of the teacher's schedule (`[teacher]`), from the next decision.
+    Teacher(TeacherParameter, f64),
 }
 
 /// What the training is asked to do between two decisions.
@@ -44,6 +47,8 @@ pub struct Progress<'a> {
     /// The reward in force in the training environments.
     pub reward: RewardSection,
     pub elite: Option<EliteSchedule>,
+    /// The teacher's table and the weight in force (a `[teacher]` preset only).
+    pub teacher: Option<TeacherStatus>,
     /// What the changes asked for since the last report did, and those refused (with why).
     pub changes: &'a [ChangeEvent],
     pub refused: &'a [String],

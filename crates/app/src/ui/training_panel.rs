@@ -18,6 +18,7 @@ use terrasweep_learn::config::Algorithm;
 use terrasweep_learn::elite::{EliteParameter, EliteSchedule};
 use terrasweep_learn::metrics::EpisodeRow;
 use terrasweep_learn::steering::Adjustment;
+use terrasweep_learn::teacher::{TeacherParameter, TeacherStatus};
 use terrasweep_learn::train::TRAINING_DIR;
 
 /// What the panel edits before "Start".
@@ -36,6 +37,10 @@ pub struct TrainingForm {
     pub episodes: u64,
     /// The schedule as the sliders show it, while they are dragged.
     elite: Option<EliteSchedule>,
+    /// The teacher's table as its sliders show it, while they are dragged.
+    teacher: Option<TeacherStatus>,
+    /// The preset last named and the episodes it trains.
+    preset_episodes: Option<(String, Option<u64>)>,
 }
 
 impl Default for TrainingForm {
@@ -51,6 +56,8 @@ impl Default for TrainingForm {
             resume: false,
             episodes: 0,
             elite: None,
+            teacher: None,
+            preset_episodes: None,
         }
     }
 }
@@ -82,7 +89,26 @@ impl TrainingForm {
             resume: r.resume,
             episodes: r.episodes.unwrap_or(0),
             elite: None,
+            teacher: None,
+            preset_episodes: None,
         }
+    }
+
+    /// The episodes the preset named trains when the form leaves them at 0 (None where the
+    /// preset does not read), read once per preset name.
+    fn preset_episodes(&mut self) -> Option<u64> {
+        let name = self.preset.trim().to_string();
+        if self
+            .preset_episodes
+            .as_ref()
+            .is_none_or(|(n, _)| *n != name)
+        {
+            let episodes = terrasweep_learn::preset::Preset::named(&name)
+                .ok()
+                .map(|p| p.episodes);
+            self.preset_episodes = Some((name, episodes));
+        }
+        self.preset_episodes.as_ref().and_then(|(_, e)| *e)
     }
 
     /// The request "Start" sends, or what is wrong with the form.
@@ -157,6 +183,7 @@ pub fn training_panel_ui(
                             &mut commands,
                         );
                         elite_ui(ui, &mut form, &status, &mut commands);
+                        teacher_ui(ui, &mut form, &status, &mut commands);
                         if let Some(mut pacing) = pacing {
                             pacing_ui(ui, &mut pacing);
                         }
@@ -209,6 +236,13 @@ fn run_ui(
                     .prefix("episodes "),
             )
             .on_hover_text("0: the preset's number");
+            if form.episodes == 0 {
+                // Issue 36: what 0 will train, not a bare 0.
+                match form.preset_episodes() {
+                    Some(n) => ui.label(format!("(the preset's {n})")),
+                    None => ui.label("(the preset's)"),
+                };
+            }
         });
         ui.horizontal(|ui| {
             ui.label("folder");
@@ -355,6 +389,50 @@ fn elite_ui(
     }
 }
 
+/// The teacher (a `[teacher]` preset): the weight its imitation term has now, and sliders for
+/// the schedule (the weight at the first episode, the share of the episodes it falls to 0
+/// over), each change reaching the trainer before its next decision.
+fn teacher_ui(
+    ui: &mut egui::Ui,
+    form: &mut TrainingForm,
+    status: &TrainingStatus,
+    commands: &mut MessageWriter<TrainingCommand>,
+) {
+    let Some(trainer) = status.progress.as_ref().and_then(|p| p.teacher) else {
+        return;
+    };
+    ui.separator();
+    ui.strong(format!("Teacher: {}", trainer.pilot));
+    ui.label(format!("imitation weight now {:.3}", trainer.weight_now));
+    let running = status.is_running();
+    // The sliders follow the trainer's table, except while one is being dragged.
+    let mut shown = form.teacher.unwrap_or(trainer);
+    let mut released = false;
+    ui.add_enabled_ui(running, |ui| {
+        for p in TeacherParameter::ALL {
+            let mut v = shown.get(p);
+            let text = match p {
+                TeacherParameter::Weight => "weight initial",
+                TeacherParameter::DecayShare => "falls to 0 over (share of episodes)",
+            };
+            let response = ui.add(egui::Slider::new(&mut v, p.range()).text(text));
+            if response.changed() {
+                shown = shown.showing(p, v);
+                form.teacher = Some(shown);
+            }
+            if response.drag_stopped() || (response.changed() && !response.dragged()) {
+                released = true;
+                if v != trainer.get(p) {
+                    commands.write(TrainingCommand::Adjust(Adjustment::Teacher(p, v)));
+                }
+            }
+        }
+    });
+    if released {
+        form.teacher = None;
+    }
+}
+
 fn label(p: EliteParameter) -> &'static str {
     match p {
         EliteParameter::Vartheta => "vartheta now",
@@ -420,6 +498,11 @@ fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
             p.line(Line::new("critic loss", series(&|r| r.critic_loss)));
             p.line(Line::new("actor loss", series(&|r| r.actor_loss)));
             p.line(Line::new("EI vartheta", series(&|r| r.ei_vartheta)));
+            p.line(Line::new("teacher weight", series(&|r| r.teacher_weight)));
+            p.line(Line::new(
+                "agrees with the teacher",
+                series(&|r| r.teacher_agreement),
+            ));
             changes(p);
         });
     });

@@ -50,6 +50,28 @@ impl RouteFollower {
         self.routes.get(uav).into_iter().flatten().copied()
     }
 
+    /// The DP UAV `uav`'s route leads to at a decision, as a teacher names it: DPs its belief
+    /// shows sensed dropped, and the DP it is over once a detection has just looked at it;
+    /// None with its route done.
+    pub fn next_at_decision(&mut self, env: &Env, uav: usize) -> Option<[usize; 2]> {
+        let plots = env.plot_grid();
+        let q_th = env.scenario().detection.quality_threshold as f32;
+        let just_detected =
+            env.step_index() > 0 && env.step_index().is_multiple_of(env.detection_every());
+        let p = env.uavs()[uav].position_m;
+        let over = plots.plot_at(p.x, p.y);
+        let belief = env.network().belief_map(uav);
+        let route = self.routes.get_mut(uav)?;
+        while let Some(&next) = route.front() {
+            if belief[plots.index(next)] >= q_th || (next == over && just_detected) {
+                route.pop_front();
+            } else {
+                break;
+            }
+        }
+        route.front().copied()
+    }
+
     /// The rest of UAV `uav`'s route as points over the DPs' centres, at their heights.
     pub fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<Point3> {
         let plots = env.plot_grid();

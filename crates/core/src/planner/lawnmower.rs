@@ -198,6 +198,42 @@ fn plan_routes(env: &Env, wanted: &[bool], fleet: &[usize]) -> Vec<VecDeque<[usi
     }
 }
 
+impl Lawnmower {
+    /// What the lawnmower's routes lead each UAV to from the state `env` is in, at a decision
+    /// of a pilot that is not this one (a learner it teaches): the routes planned at the
+    /// episode's start, shared again only when who is flying changes, as it flies them.
+    pub fn targets_at_decision(&mut self, env: &Env) -> Vec<Option<[usize; 2]>> {
+        if self.follower.routes.len() != env.uav_count() {
+            self.reset(env);
+        }
+        self.replan_if_the_fleet_changed(env);
+        (0..env.uav_count())
+            .map(|i| {
+                if !env.uavs()[i].active {
+                    return None;
+                }
+                self.follower.next_at_decision(env, i)
+            })
+            .collect()
+    }
+
+    /// A UAV lost (or out of battery): the survivors share what every route had left, by
+    /// the same assignment.
+    fn replan_if_the_fleet_changed(&mut self, env: &Env) {
+        let plots = env.plot_grid();
+        let flying: Vec<bool> = env.uavs().iter().map(|u| u.active).collect();
+        if flying != self.flying {
+            let mut wanted = vec![false; plots.count()];
+            for &plot in self.follower.routes.iter().flatten() {
+                wanted[plots.index(plot)] = true;
+            }
+            let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
+            self.follower.routes = plan_routes(env, &wanted, &fleet);
+            self.flying = flying;
+        }
+    }
+}
+
 impl Pilot for Lawnmower {
     fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<Point3> {
         self.follower.planned_route_m(env, uav)
@@ -217,20 +253,8 @@ impl Pilot for Lawnmower {
         if self.follower.routes.len() != env.uav_count() {
             self.reset(env);
         }
-        let plots = env.plot_grid();
-        // A UAV lost (or out of battery): the survivors share what every route had left, by
-        // the same assignment.
-        let flying: Vec<bool> = env.uavs().iter().map(|u| u.active).collect();
-        if flying != self.flying {
-            let mut wanted = vec![false; plots.count()];
-            for &plot in self.follower.routes.iter().flatten() {
-                wanted[plots.index(plot)] = true;
-            }
-            let fleet: Vec<usize> = (0..flying.len()).filter(|&i| flying[i]).collect();
-            self.follower.routes = plan_routes(env, &wanted, &fleet);
-            self.flying = flying.clone();
-        }
-        self.follower.act(env, &flying, actions);
+        self.replan_if_the_fleet_changed(env);
+        self.follower.act(env, &self.flying, actions);
     }
 }
 

@@ -11,6 +11,7 @@ pub mod follow;
 pub mod frontier;
 pub mod lawnmower;
 pub mod route;
+pub mod teacher;
 
 use crate::sim::Env;
 use rand::{RngExt, SeedableRng};

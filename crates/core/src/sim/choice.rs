@@ -191,6 +191,30 @@ pub fn allowed(env: &Env, uav: usize, claims: &Claims) -> [Option<[usize; 2]>; C
     out
 }
 
+/// A planner's next DP for UAV `uav` as one of the ten choices: the allowed choice (under the
+/// observation's mask, the claims at the decision's start) whose DP lies nearest `target` (in
+/// DP moves, then in a straight line, then the fixed order), so the step straight towards it
+/// where that is allowed and the nearest allowed one where not (a teacher's answer for a
+/// learner on the choices); with no target, the first allowed in the fixed order (the
+/// frontier rule). The choice and the DP it flies to; None when nothing is allowed.
+pub fn choice_towards(
+    env: &Env,
+    uav: usize,
+    target: Option<[usize; 2]>,
+) -> Option<(usize, [usize; 2])> {
+    let allowed = allowed(env, uav, &Claims::new(env));
+    let mut options = FIXED_ORDER
+        .iter()
+        .filter_map(|&k| allowed[k].map(|to| (k, to)));
+    let Some(target) = target else {
+        return options.next();
+    };
+    options.min_by_key(|(_, to)| {
+        let (dc, dr) = (to[0].abs_diff(target[0]), to[1].abs_diff(target[1]));
+        (dc.max(dr), dc * dc + dr * dr)
+    })
+}
+
 /// The mask as 1 (allowed) and 0, for an observation.
 pub fn mask_values(env: &Env, uav: usize) -> [f32; CHOICES] {
     allowed(env, uav, &Claims::new(env)).map(|a| a.is_some() as u8 as f32)

@@ -18,6 +18,7 @@ use crate::pretrain;
 use crate::replay::{Layout, Replay, Transition};
 use crate::rollout::{DecisionRecord, Rollout};
 use crate::steering::{Adjustment, ChangeEvent, EventLog, Progress, Steer};
+use crate::teacher::{TeacherConfig, TeacherStatus};
 use anyhow::{Context, bail};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -59,6 +60,8 @@ pub struct Trainer {
     /// The off-policy learners' transitions (MAPPO keeps its own rollouts).
     replay: Option<Replay>,
     elite: Option<EliteSchedule>,
+    /// The preset's `[teacher]`, as changed while it runs.
+    teacher: Option<TeacherConfig>,
     explore_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
     episode: u64,
@@ -203,6 +206,22 @@ impl Trainer {
             .algorithm
             .uses_elite_imitation()
             .then(|| EliteSchedule::new(&preset.elite));
+        let mut rollout = rollout;
+        if let Some(t) = &preset.teacher {
+            if options.algorithm != Algorithm::MapPpo {
+                bail!(
+                    "the preset's [teacher] teaches map-ppo only; {} learns without one \
+                     (remove [teacher] or train --algo map-ppo)",
+                    options.algorithm
+                );
+            }
+            let kind = t
+                .kind()
+                .map_err(|e| anyhow::anyhow!("preset {}: {e}", preset.name))?;
+            rollout
+                .set_teacher(Some(kind))
+                .map_err(|e| anyhow::anyhow!("preset {}: {e}", preset.name))?;
+        }
         let metrics_path = out.join(METRICS);
         let mut trainer = Trainer {
             tile_names,
@@ -212,6 +231,7 @@ impl Trainer {
             fen,
             replay,
             elite,
+            teacher: preset.teacher.clone(),
             explore_rng: nn::rng(options.seed, 1),
             sample_rng: nn::rng(options.seed, 2),
             episode: 0,
@@ -276,6 +296,11 @@ impl Trainer {
         self.elite.as_ref()
     }
 
+    /// The teacher's table as it stands (changed while it ran, perhaps).
+    pub fn teacher(&self) -> Option<&TeacherConfig> {
+        self.teacher.as_ref()
+    }
+
     pub fn elite_schedule_mut(&mut self) -> Option<&mut EliteSchedule> {
         self.elite.as_mut()
     }
@@ -323,6 +348,8 @@ impl Trainer {
         let mut stats = Vec::new();
         let updates_before = self.learner.updates();
         let round_start = self.rollout.batch().position();
+        // The teacher's weight for this round, by the schedule (0: it is not asked).
+        self.apply_teacher_weight();
         {
             let fen = &self.fen;
             let mut features = |inputs: &[f32]| Self::features_of(fen, fen_len, device, inputs);
@@ -393,6 +420,7 @@ impl Trainer {
         }
         let progress = self.episode as f64 / self.options.preset.episodes.max(1) as f64;
         stats.extend(self.learner.finish_round(&mut self.sample_rng, progress));
+        let teacher_round = self.learner.take_teacher_round();
         let critic_n = stats.len();
         let critic_sum: f64 = stats.iter().map(|s| s.critic_loss).sum();
         let actor: Vec<f64> = stats.iter().filter_map(|s| s.actor_loss).collect();
@@ -420,6 +448,8 @@ impl Trainer {
                 ei_delta: self.elite.map(|e| e.delta),
                 ei_elite: None,
                 ei_overhead_s: None,
+                teacher_weight: teacher_round.map(|t| t.weight),
+                teacher_agreement: teacher_round.map(|t| t.agreement),
                 wall_s: 0.0,
             });
         }
@@ -462,6 +492,14 @@ impl Trainer {
             decision: self.decisions,
             reward: self.reward_section(),
             elite: self.elite,
+            teacher: self.teacher.as_ref().and_then(|t| {
+                Some(TeacherStatus {
+                    pilot: t.kind().ok()?,
+                    weight: t.weight,
+                    decay_share: t.decay_share,
+                    weight_now: self.teacher_weight_now(),
+                })
+            }),
             changes: &self.unreported.0,
             refused: &self.unreported.1,
         }
@@ -526,6 +564,18 @@ impl Trainer {
                     .map_err(anyhow::Error::msg)?;
                 events.push(event(parameter.name(), old, *value));
             }
+            Adjustment::Teacher(parameter, value) => {
+                let Some(teacher) = self.teacher.as_ref() else {
+                    bail!("this training has no teacher (its preset has no [teacher])");
+                };
+                let old = teacher.get(*parameter);
+                let changed = teacher
+                    .with(*parameter, *value)
+                    .map_err(anyhow::Error::msg)?;
+                self.teacher = Some(changed);
+                self.apply_teacher_weight();
+                events.push(event(parameter.name(), old, *value));
+            }
             Adjustment::ImitateNow => {
                 let Some(before) = self.elite else {
                     bail!("{} has no elite imitation", self.options.algorithm);
@@ -545,6 +595,21 @@ impl Trainer {
         }
         self.unreported.0.extend(events.iter().cloned());
         Ok(events)
+    }
+
+    /// The teacher's weight now, by its schedule (0 without a teacher).
+    fn teacher_weight_now(&self) -> f64 {
+        self.teacher.as_ref().map_or(0.0, |t| {
+            t.weight_at(self.episode, self.options.preset.episodes)
+        })
+    }
+
+    /// The learner and the rollout take the teacher's weight now: from the next decision the
+    /// teacher is asked (while it is above 0) and the round's update weighs its term by it.
+    fn apply_teacher_weight(&mut self) {
+        let w = self.teacher_weight_now();
+        self.learner.set_teacher_weight(w);
+        self.rollout.ask_teacher = w > 0.0;
     }
 
     /// Elite imitation's evaluation episode: every actor without noise, each agent's step

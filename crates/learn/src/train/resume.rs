@@ -31,6 +31,7 @@ impl Trainer {
             "env_steps": self.env_steps,
             "wall_s": self.wall_s(),
             "elite": self.elite,
+            "teacher": self.teacher,
             "reward": self.reward_section(),
         })
     }
@@ -121,6 +122,13 @@ impl Trainer {
             self.elite = Some(
                 serde_json::from_value(get("elite"))
                     .map_err(|e| fail(format!("its elite-imitation schedule: {e}")))?,
+            );
+        }
+        // The teacher's table as it stood (changed while it ran, perhaps).
+        if self.teacher.is_some() && !get("teacher").is_null() {
+            self.teacher = Some(
+                serde_json::from_value(get("teacher"))
+                    .map_err(|e| fail(format!("its teacher: {e}")))?,
             );
         }
         // The weights in force when it was saved (changed while it ran, perhaps); checkpoints

@@ -11,6 +11,7 @@ use terrasweep_learn::elite::EliteSchedule;
 use terrasweep_learn::metrics::EpisodeRow;
 use terrasweep_learn::preset::Preset;
 use terrasweep_learn::steering::{Adjustment, ChangeEvent, Progress};
+use terrasweep_learn::teacher::TeacherStatus;
 use terrasweep_learn::train::{TrainOptions, run_folder};
 
 /// What the Training panel starts.
@@ -76,6 +77,8 @@ pub struct TrainingProgress {
     /// The reward in force in the trainer's environments.
     pub reward: RewardSection,
     pub elite: Option<EliteSchedule>,
+    /// The teacher's table and its weight now (a `[teacher]` preset only).
+    pub teacher: Option<TeacherStatus>,
     pub changes: Vec<ChangeEvent>,
     pub refused: Vec<String>,
     pub paused: bool,
@@ -89,6 +92,7 @@ impl TrainingProgress {
             decision: p.decision,
             reward: p.reward,
             elite: p.elite,
+            teacher: p.teacher,
             changes: p.changes.to_vec(),
             refused: p.refused.to_vec(),
             paused,

@@ -268,6 +268,7 @@ mod tests {
     use terrasweep_learn::config::Algorithm;
     use terrasweep_learn::elite::EliteParameter;
     use terrasweep_learn::steering::{EVENTS, read_events};
+    use terrasweep_learn::teacher::TeacherParameter;
 
     struct Dir(PathBuf);
 
@@ -457,6 +458,66 @@ mod tests {
             resumed.elite_schedule().map(|e| e.initial_delta()),
             Some(300.0)
         );
+    }
+
+    #[test]
+    fn a_teachers_weight_changed_in_the_panel_reaches_the_trainer_before_its_next_decision() {
+        // Issue 35: a map-ppo training with a [teacher] reports the teacher's schedule and
+        // the weight in force; a slider's new initial weight is the trainer's from the next
+        // decision (the progress it reports before that decision shows it), is logged, and a
+        // resumed run goes on with it.
+        let out = dir("teacher");
+        let mut app = app();
+        let request = TrainingRequest {
+            algorithm: Algorithm::MapPpo,
+            preset: concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../tests/data/tiny-teach-preset.toml"
+            )
+            .into(),
+            ..tiny(&out.0, 100_000, false)
+        };
+        app.world_mut()
+            .write_message(TrainingCommand::Start(Box::new(request.clone())));
+        update_until(&mut app, "the teacher's schedule", |a| {
+            status(a)
+                .progress
+                .as_ref()
+                .is_some_and(|p| p.teacher.is_some_and(|t| t.weight == 20.0))
+        });
+        app.world_mut()
+            .write_message(TrainingCommand::Adjust(Adjustment::Teacher(
+                TeacherParameter::Weight,
+                7.0,
+            )));
+        update_until(&mut app, "the trainer's new weight", |a| {
+            status(a).progress.as_ref().is_some_and(|p| {
+                p.teacher
+                    .is_some_and(|t| t.weight == 7.0 && t.weight_now <= 7.0 && t.weight_now > 0.0)
+            })
+        });
+        app.world_mut().write_message(TrainingCommand::Stop);
+        update_until(&mut app, "the stop", |a| {
+            status(a).phase == TrainingPhase::Ended
+        });
+        let logged = read_events(&out.0.join(EVENTS)).unwrap();
+        assert!(
+            logged
+                .iter()
+                .any(|e| e.parameter == "teacher_weight" && e.old == 20.0 && e.new == 7.0),
+            "{logged:?}"
+        );
+        let resumed = Trainer::new(
+            TrainingRequest {
+                resume: true,
+                ..request
+            }
+            .options()
+            .unwrap(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(resumed.teacher().map(|t| t.weight), Some(7.0));
     }
 
     #[test]

@@ -188,13 +188,54 @@ pub fn plan_from(env: &Env) -> Option<Plan> {
         })
 }
 
+/// The best of the candidates for `env`'s episode as `judge` ranks them (completion time, then
+/// energy per UAV; lower first): per orientation of the lanes, the plain candidate is planned
+/// and flown by the route follower, and the power its UAVs drew while surveying (slopes and
+/// turns cost more than level flight: the sorties end sooner) plans the others. `judge` gets
+/// the follower's flight where one was flown (the plain candidate's), so it need not fly it
+/// again; a teacher judges by its pupil's own flight instead.
+pub fn plan_judged_by(
+    env: &Env,
+    mut judge: impl FnMut(&Plan, Option<&Flight>) -> (f64, f64),
+) -> Option<Plan> {
+    let fleet = fleet_now(env);
+    let model = Model::new(env, &fleet);
+    let wanted = Wanted::of(env, &fleet);
+    let surveyed = env.mission().surveyed_count() as f64;
+    let mut judged: Vec<((f64, f64), Plan)> = Vec::new();
+    for ns in [false, true] {
+        // The snake's tables do not depend on the power: one snake serves every candidate.
+        let snake = Snake::new(&model, &wanted.gains, ns);
+        // One flight of the plain candidate measures the power; the rest plan with it.
+        let Some(plain) = plan_one(env, &model, &snake, wanted.needed, ns, 0.0) else {
+            continue;
+        };
+        let flight = Flight::of(env, &plain.routes);
+        let measured = model.clone().with_survey_power_w(flight.survey_w);
+        judged.push((judge(&plain, Some(&flight)), plain));
+        for margin in MARGINS.map(|share| share * surveyed) {
+            if let Some(plan) = plan_one(env, &measured, &snake, wanted.needed, ns, margin) {
+                judged.push((judge(&plan, None), plan));
+            }
+        }
+    }
+    let count = judged.len();
+    judged
+        .into_iter()
+        .min_by(|a, b| (a.0.0.total_cmp(&b.0.0)).then(a.0.1.total_cmp(&b.0.1)))
+        .map(|(_, mut plan)| {
+            plan.report.candidates_flown = count;
+            plan
+        })
+}
+
 /// A candidate's flight in the simulator, from the episode's state.
-struct Flight {
+pub struct Flight {
     /// Completion time (T_end where the threshold was not reached).
-    completion_s: f64,
-    energy_per_uav_j: f64,
+    pub completion_s: f64,
+    pub energy_per_uav_j: f64,
     /// Mean power drawn by a surveying UAV, W.
-    survey_w: f64,
+    pub survey_w: f64,
 }
 
 impl Flight {
@@ -251,8 +292,9 @@ pub struct RoutePlanner {
 const OFF_ROUTE_M: f64 = 15.0;
 
 impl RoutePlanner {
-    /// A pilot that flies `routes` (replanning only when who is flying changes).
-    fn flying_routes(routes: Routes) -> RoutePlanner {
+    /// A pilot that flies `routes` (replanning when who is flying changes or a UAV is flown
+    /// off its route).
+    pub fn flying_routes(routes: Routes) -> RoutePlanner {
         RoutePlanner {
             fixed: Some(routes),
             ..RoutePlanner::default()
@@ -267,6 +309,31 @@ impl RoutePlanner {
     /// Plans made again this episode because a UAV was flown off its route.
     pub fn off_route_replans(&self) -> usize {
         self.off_route_replans
+    }
+
+    /// What the planner's routes lead each UAV to from the state `env` is in, at a decision
+    /// of a pilot that is not this one (a learner it teaches): planned at the episode's start
+    /// (its candidates flown), planned again from here when who is flying changed or, with
+    /// `strayed`, because the pupil did not fly what it was told; None for a UAV not flying
+    /// or with nothing left on its route.
+    pub fn targets_at_decision(&mut self, env: &Env, strayed: bool) -> Vec<Option<[usize; 2]>> {
+        if self.follower.routes.len() != env.uav_count() {
+            self.reset(env);
+        }
+        let flying = flying_now(env);
+        if flying != self.flying || strayed {
+            self.off_route_replans += usize::from(strayed);
+            let plan = plan_from(env);
+            self.take(env, plan);
+        }
+        (0..env.uav_count())
+            .map(|i| {
+                if !flying[i] {
+                    return None;
+                }
+                self.follower.next_at_decision(env, i)
+            })
+            .collect()
     }
 
     /// Whether a surveying UAV has been flown away from the DP its route leads it to since
@@ -299,38 +366,13 @@ impl RoutePlanner {
     /// UAVs drew while surveying (slopes and turns cost more than level flight: the sorties
     /// end sooner) plans the others, each flown too.
     fn plan_judged(env: &Env) -> Option<Plan> {
-        let fleet = fleet_now(env);
-        let model = Model::new(env, &fleet);
-        let wanted = Wanted::of(env, &fleet);
-        let surveyed = env.mission().surveyed_count() as f64;
-        let mut flown: Vec<(Flight, Plan)> = Vec::new();
-        for ns in [false, true] {
-            // The snake's tables do not depend on the power: one snake serves every candidate.
-            let snake = Snake::new(&model, &wanted.gains, ns);
-            // One flight of the plain candidate measures the power; the rest plan with it.
-            let Some(plain) = plan_one(env, &model, &snake, wanted.needed, ns, 0.0) else {
-                continue;
-            };
-            let flight = Flight::of(env, &plain.routes);
-            let measured = model.clone().with_survey_power_w(flight.survey_w);
-            flown.push((flight, plain));
-            for margin in MARGINS.map(|share| share * surveyed) {
-                if let Some(plan) = plan_one(env, &measured, &snake, wanted.needed, ns, margin) {
-                    flown.push((Flight::of(env, &plan.routes), plan));
-                }
+        plan_judged_by(env, |plan, flight| match flight {
+            Some(f) => (f.completion_s, f.energy_per_uav_j),
+            None => {
+                let f = Flight::of(env, &plan.routes);
+                (f.completion_s, f.energy_per_uav_j)
             }
-        }
-        let count = flown.len();
-        flown
-            .into_iter()
-            .min_by(|a, b| {
-                (a.0.completion_s.total_cmp(&b.0.completion_s))
-                    .then(a.0.energy_per_uav_j.total_cmp(&b.0.energy_per_uav_j))
-            })
-            .map(|(_, mut plan)| {
-                plan.report.candidates_flown = count;
-                plan
-            })
+        })
     }
 
     fn take(&mut self, env: &Env, plan: Option<Plan>) {
