@@ -103,15 +103,11 @@ impl Rollout {
         })
     }
 
-    /// A teacher of `kind` for every environment (None: no teacher); asked while
-    /// `ask_teacher` holds.
-    pub fn set_teacher(&mut self, kind: Option<PlannerKind>) -> Result<(), String> {
-        self.teachers = match kind {
-            Some(k) => (0..self.batch.len())
-                .map(|_| Teacher::new(k))
-                .collect::<Result<_, _>>()?,
-            None => Vec::new(),
-        };
+    /// A teacher of `kind` for every environment, asked while `ask_teacher` holds.
+    pub fn set_teacher(&mut self, kind: PlannerKind) -> Result<(), String> {
+        self.teachers = (0..self.batch.len())
+            .map(|_| Teacher::new(kind))
+            .collect::<Result<_, _>>()?;
         Ok(())
     }
 

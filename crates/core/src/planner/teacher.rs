@@ -4,9 +4,9 @@
 //! - `route`: the route planner's routes, planned at the episode's start with its candidates
 //!   each flown by a pupil that takes every answer (the route pilot's own follower is not the
 //!   pupil: on the choices every cycle ends over a DP, and a DP once looked at cannot be flown
-//!   to again), the quickest kept; planned again from where the fleet is whenever a UAV is not over the DP the last
-//!   answer sent it to (the student did not follow, or the claims overruled it) or who is
-//!   flying changed; each UAV's next DP mapped into the choices by
+//!   to again), the quickest kept; planned again from where the fleet is whenever a UAV is not
+//!   over the DP the last answer sent it to (the student did not follow, or the claims
+//!   overruled it) or who is flying changed; each UAV's next DP mapped into the choices by
 //!   [`choice::choice_towards`];
 //! - `lawnmower`: the lawnmower's routes as planned at the start (it replans only when who is
 //!   flying changes), each UAV led back to its next DP the same way;
@@ -58,10 +58,6 @@ impl Teacher {
             last_step: None,
             sent_to: Vec::new(),
         })
-    }
-
-    pub fn kind(&self) -> PlannerKind {
-        self.kind
     }
 
     /// Forgets the plan: the next answer plans for the episode `env` is in.

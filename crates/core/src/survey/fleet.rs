@@ -13,7 +13,7 @@ use crate::sim::sortie::swaps_overhead_s;
 use crate::sim::{Env, Mission};
 use crate::survey::Context;
 use crate::survey::lines::Pass;
-use crate::survey::route::{Builder, PassPart, UavRoute};
+use crate::survey::route::{Builder, PassPart, UavRoute, makespan_s};
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
@@ -122,7 +122,8 @@ fn equal_runs(
 }
 
 /// The time a UAV at `from` (with `busy_s` of its own work first) takes to fly `parts` in
-/// order and get home, with the swaps its battery needs.
+/// order and get home, with the swaps its battery needs (drawing `cruise_w` while it flies).
+#[allow(clippy::too_many_arguments)]
 fn run_cost(
     mission: &Mission,
     ctx: &Context,
@@ -131,6 +132,7 @@ fn run_cost(
     pad: Option<Point2>,
     parts: &[PassPart],
     busy_s: f64,
+    cruise_w: f64,
 ) -> f64 {
     let Some(first) = parts.first() else {
         return busy_s;
@@ -145,8 +147,6 @@ fn run_cost(
     let mut t = busy_s + way_s(from.xy(), start) + flying;
     if let Some(pad) = pad {
         t += way_s(end, pad);
-        let energy = EnergyModel::new(&s.energy, &s.comm);
-        let cruise_w = energy.step_energy_j(Vector3::new(cruise, 0.0, 0.0), Vector3::zeros(), 1.0);
         let middle = Point2::from((start.coords + end.coords) / 2.0);
         let away_s = way_s(pad, middle);
         t += swaps_overhead_s(s, flying * cruise_w, away_s, away_s * cruise_w);
@@ -192,6 +192,12 @@ fn split(
     let runs = equal_runs(passes, parts, m, ctx.cruise_mps);
     let initial = Cuts::contiguous(runs.iter().map(Vec::len));
     let pad = |uav: usize| mission.pads_m.get(uav).copied();
+    let s = &mission.scenario;
+    let cruise_w = EnergyModel::new(&s.energy, &s.comm).step_energy_j(
+        Vector3::new(ctx.cruise_mps, 0.0, 0.0),
+        Vector3::zeros(),
+        1.0,
+    );
     let mut memo: HashMap<(usize, Piece), f64> = HashMap::new();
     let mut cost = |v: usize, piece: Piece| -> f64 {
         *memo.entry((v, piece)).or_insert_with(|| {
@@ -204,6 +210,7 @@ fn split(
                 pad(uav),
                 &flown(parts, piece),
                 busy,
+                cruise_w,
             )
         })
     };
@@ -257,11 +264,7 @@ pub fn assign(
                 }
             })
             .collect();
-        let band = s.flight.band();
-        let makespan_s = routes
-            .iter()
-            .map(|r| r.planned_s(band, s.flight.max_speed_vertical_mps, s.fleet.swap_s))
-            .fold(0.0, f64::max);
+        let makespan_s = makespan_s(&routes, s);
         (routes, makespan_s)
     };
     let Some((searched, equal, search)) = split(mission, ctx, passes, &snake(passes), &starts)

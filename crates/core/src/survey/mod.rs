@@ -268,9 +268,6 @@ pub fn survey(
     flat_only: bool,
 ) -> Result<Outcome, SurveyError> {
     let s = &mission.scenario;
-    let band = s.flight.band();
-    let vz = s.flight.max_speed_vertical_mps;
-    let swap_s = s.fleet.swap_s;
     targets.check_interval(&camera, s.flight.max_speed_horizontal_mps)?;
     let clearance_m = s.detection.occlusion_clearance_m;
     let ctx = Context::new(&mission, &camera, targets);
@@ -318,12 +315,7 @@ pub fn survey(
         .as_ref()
         .map(|(p, _)| fly::fly(&mission, &camera, targets, p));
     let fly_s = started.elapsed().as_secs_f64();
-    let planned_s = |p: &SurveyPlan| {
-        p.routes
-            .iter()
-            .map(|r| r.planned_s(band, vz, swap_s))
-            .fold(0.0, f64::max)
-    };
+    let planned_s = |p: &SurveyPlan| route::makespan_s(&p.routes, s);
     let flat_report = report::plan_report(
         &flat_plan,
         &flat_check,

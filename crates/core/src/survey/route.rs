@@ -159,6 +159,15 @@ pub struct UavRoute {
     pub sorties: Vec<Sortie>,
 }
 
+/// The planned makespan of `routes` (the last UAV's [`UavRoute::planned_s`]), 0 for none.
+pub fn makespan_s(routes: &[UavRoute], scenario: &crate::scenario::Scenario) -> f64 {
+    let f = &scenario.flight;
+    routes
+        .iter()
+        .map(|r| r.planned_s(f.band(), f.max_speed_vertical_mps, scenario.fleet.swap_s))
+        .fold(0.0, f64::max)
+}
+
 impl UavRoute {
     /// Seconds from takeoff to the last landing (or the last photo), climbs, landings and
     /// swaps included, as planned.

@@ -219,7 +219,7 @@ impl Trainer {
                 .kind()
                 .map_err(|e| anyhow::anyhow!("preset {}: {e}", preset.name))?;
             rollout
-                .set_teacher(Some(kind))
+                .set_teacher(kind)
                 .map_err(|e| anyhow::anyhow!("preset {}: {e}", preset.name))?;
         }
         let metrics_path = out.join(METRICS);

@@ -389,12 +389,13 @@ impl RoutePlanner {
         self.follower = RouteFollower::new(env, routes);
         self.follower.keep_apart = true;
         self.flying = flying_now(env);
+        // The legs were those of the old routes.
+        self.legs.clear();
     }
 }
 
 impl Pilot for RoutePlanner {
     fn reset(&mut self, env: &Env) {
-        self.legs.clear();
         self.off_route_replans = 0;
         match self.fixed.take() {
             Some(routes) => self.fly(env, routes),
@@ -416,7 +417,6 @@ impl Pilot for RoutePlanner {
             self.off_route_replans += usize::from(off_route);
             let plan = plan_from(env);
             self.take(env, plan);
-            self.legs.clear();
         }
         self.follower.act(env, &flying, actions);
     }
