@@ -259,8 +259,7 @@ pub fn mavlink(args: MavlinkBenchArgs) -> anyhow::Result<()> {
                 pilot.reset(&env);
                 tracker = FleetTracker::new(&env, &georef);
             }
-            pilot.act(&env, &mut actions);
-            env.step(&actions)?;
+            terrasweep_core::planner::step(&mut env, pilot.as_mut(), &mut actions)?;
             // As the app does: where the UAVs went after every step, a frame when one is due.
             let t0 = thread_cpu_ns();
             tracker.observe(&env);

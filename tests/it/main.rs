@@ -19,6 +19,7 @@ mod export;
 mod fuji;
 mod full_disk;
 mod fuzzing;
+mod help;
 mod invariants;
 mod kills;
 mod learn;

@@ -11,7 +11,7 @@
 use crate::WorldFrame;
 use bevy::prelude::*;
 use std::sync::Arc;
-use terrasweep_core::planner::{Pilot, PilotChoice};
+use terrasweep_core::planner::{self, Pilot, PilotChoice};
 use terrasweep_core::scenario::RewardSection;
 use terrasweep_core::sim::Phase;
 use terrasweep_core::sim::{Env, Mission};
@@ -332,17 +332,20 @@ impl LiveMission {
         }
     }
 
-    /// One simulator step with the pilot's actions (a survey's pilot then sends home the
-    /// UAVs whose sortie ended).
+    /// One simulator step with the pilot's actions (a planned pilot first sends home the
+    /// UAVs whose planned sortie ends now, `planner::step`; a survey's pilot after the step).
     pub fn step(&mut self) {
         if self.is_done() {
             return;
         }
-        match self.survey.as_mut() {
-            Some(s) => s.pilot.act(&self.env, &mut self.actions),
-            None => self.pilot.act(&self.env, &mut self.actions),
-        }
-        if let Err(e) = self.env.step(&self.actions) {
+        let stepped = match self.survey.as_mut() {
+            Some(s) => {
+                s.pilot.act(&self.env, &mut self.actions);
+                self.env.step(&self.actions)
+            }
+            None => planner::step(&mut self.env, self.pilot.as_mut(), &mut self.actions),
+        };
+        if let Err(e) = stepped {
             bevy::log::error!("the mission cannot step: {e}");
             return;
         }

@@ -141,7 +141,8 @@ fn terrain(c: &mut Criterion) {
 
 /// The route planner (issue 34's planning targets): a whole plan for the paper's square (400
 /// DPs, 4 UAVs: every candidate searched and flown), and a replanning after a UAV's loss (the
-/// survivors' routes from the state they are in, counted only).
+/// survivors' routes from the state they are in, counted only, and with the candidates flown
+/// as the flying pilot plans them).
 fn route(c: &mut Criterion) {
     use terrasweep_core::planner::Pilot;
     use terrasweep_core::planner::route::{RoutePlanner, plan_from};
@@ -173,6 +174,10 @@ fn route(c: &mut Criterion) {
     }
     group.bench_function("replan_after_a_loss", |b| {
         b.iter(|| plan_from(black_box(&env)).expect("a plan for the survivors"))
+    });
+    // What the flying pilot does after a loss: the candidates flown from the state it is in.
+    group.bench_function("replan_after_a_loss_candidates_flown", |b| {
+        b.iter(|| RoutePlanner::plan_judged(black_box(&env)).expect("a plan for the survivors"))
     });
     group.finish();
 }

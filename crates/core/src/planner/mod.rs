@@ -37,6 +37,26 @@ pub trait Pilot: Send + Sync {
     fn notes(&self) -> Vec<String> {
         Vec::new()
     }
+    /// The UAVs whose planned sortie ends now (after `act`), for the loop that flies the
+    /// pilot to send home before the step ([`step`]); none for a pilot that leaves the
+    /// returns to the batteries.
+    fn homeward(&mut self, _env: &Env) -> Vec<usize> {
+        Vec::new()
+    }
+}
+
+/// One step of `env` flown by `pilot`: its actions, the UAVs whose planned sortie ends sent
+/// home, the step. Every loop that flies a pilot steps through here.
+pub fn step(
+    env: &mut Env,
+    pilot: &mut dyn Pilot,
+    actions: &mut [[f64; 3]],
+) -> Result<crate::sim::StepOutcome, crate::sim::SimError> {
+    pilot.act(env, actions);
+    for uav in pilot.homeward(env) {
+        env.send_home(uav, false);
+    }
+    env.step(actions)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -262,9 +282,8 @@ pub fn fly_watched(
     pilot.reset(env);
     let start = env.step_index();
     while !env.is_done() {
-        pilot.act(env, &mut actions);
         // One action per UAV, always: the count cannot be wrong.
-        if env.step(&actions).is_err() {
+        if step(env, pilot, &mut actions).is_err() {
             unreachable!("fly passes one action per UAV");
         }
         each_step(env, &*pilot);

@@ -77,7 +77,7 @@ impl Teacher {
             match self.kind {
                 PlannerKind::Route => {
                     if let Some(plan) = plan_for_pupil(env) {
-                        self.route = RoutePlanner::flying_routes(plan.routes);
+                        self.route = RoutePlanner::flying(&plan);
                     }
                     self.route.reset(env);
                 }
@@ -118,7 +118,7 @@ fn plan_for_pupil(env: &Env) -> Option<route::Plan> {
         let mut sim = env.clone();
         let mut teacher = Teacher {
             kind: PlannerKind::Route,
-            route: RoutePlanner::flying_routes(plan.routes.clone()),
+            route: RoutePlanner::flying(plan),
             lawnmower: Lawnmower::default(),
             last_step: Some(sim.step_index()),
             sent_to: Vec::new(),

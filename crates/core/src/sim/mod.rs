@@ -723,6 +723,11 @@ impl Env {
         }
     }
 
+    /// The autopilot's band, speed limits and step (the returns' energy counts them).
+    pub fn sortie_limits(&self) -> sortie::Limits {
+        self.k.limits
+    }
+
     pub fn mission(&self) -> &Arc<Mission> {
         &self.mission
     }

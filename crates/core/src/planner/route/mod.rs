@@ -2,22 +2,26 @@
 //! for the makespan (the last UAV done, landed where there are pads), in stages as
 //! Fields2Cover builds coverage plans, each its own module:
 //! - `model`: the simulator's rules as the planner counts them (cycles, flights round the
-//!   zones, climbs, sorties and swaps, returns);
+//!   zones, climbs, sorties and swaps, returns), and where each sortie ends: at the DP nearest
+//!   the pads the battery allows, the pilot sending the UAV home there ([`SortieEnd`]);
 //! - `split`: which DPs to fly (a gain per DP, the quality the best height sees it with, less
-//!   what is already believed covered) as one snake, cut into a run per UAV with gaps left out,
+//!   what is already believed covered) as one snake (lanes, or with pads petals round them
+//!   through the DPs nearest the pads), cut into a run per UAV with gaps left out,
 //!   runs assigned by the bottleneck rule (two runs per UAV with pads, a far one then a near
 //!   one, were measured as candidates and never chosen, so they are not offered);
 //! - `planner::fleet_split` (shared with the lawnmower and mapping surveys): the bottleneck
 //!   assignment and local search on the cuts, the slowest UAV judging.
 //!
-//! Candidates (lanes east-west and north-south; the coverage target with no margin, or one of
-//! 2, 6 or 12 % of the surveyed DPs) are each planned, then flown in the simulator itself
+//! Candidates (lanes east-west and north-south, with pads petals two and three per UAV; the
+//! coverage target with no margin, or one of 2, 6 or 12 % of the surveyed DPs) are each
+//! planned, then flown in the simulator itself
 //! from the episode's state, and the
 //! one that completes first is flown: the plan is judged by the models it will meet (the
 //! best-height autopilot and its slow-downs on steep ground, the real qualities, the returns
 //! on energy), not only by the planner's counts. A UAV lost, or any change of who is flying,
-//! plans the survivors' routes again from the state they are in ([`plan_from`]), which also
-//! answers "what would the planner do from here" for a learner's teacher.
+//! plans the survivors' routes again from the state they are in, the candidates flown from
+//! there; [`plan_from`] does it by the counts alone (a UAV flown off its route, and "what would
+//! the planner do from here" for a learner's teacher).
 //!
 //! Routes are flown by `planner::follow` (as the lawnmower's): centre to centre on detection
 //! steps, at the best height, skipping what the belief shows sensed, helping at the end.
@@ -30,13 +34,16 @@ use crate::planner::fleet_split;
 use crate::planner::follow::RouteFollower;
 use crate::sim::Env;
 use model::Model;
-use split::Snake;
+use split::{Lanes, Snake};
 use std::collections::VecDeque;
 use std::time::Duration;
 
 /// Evaluations a search may spend (deterministic), and the wall clock that stops it anyway.
 pub const BUDGET_EVALUATIONS: u64 = 100_000;
 pub const CLOCK_CAP: Duration = Duration::from_secs(30);
+/// The kinds of lanes flown: those whose plain candidate counts within this share of the
+/// best plain one's makespan.
+const PLANNED_SHARE: f64 = 1.1;
 /// Coverage the candidates plan beyond the threshold, as a share of the surveyed DPs (flown
 /// qualities fall short of the best ones where the autopilot cannot hold the best height).
 const MARGINS: [f64; 3] = [0.02, 0.06, 0.12];
@@ -44,12 +51,24 @@ const MARGINS: [f64; 3] = [0.02, 0.06, 0.12];
 /// Every UAV's route, row-major DP columns and rows.
 pub type Routes = Vec<VecDeque<[usize; 2]>>;
 
+/// Where a UAV's planned sortie ends: once its route has `dps_left` DPs left while it flies
+/// sortie number `sortie` (`UavState::sorties`), it is sent home for a battery swap. The
+/// planner ends a sortie where the way home is short, not only where the battery runs low.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SortieEnd {
+    pub sortie: u32,
+    pub dps_left: usize,
+}
+
+/// Every UAV's planned sortie ends, in order.
+pub type SortieEnds = Vec<VecDeque<SortieEnd>>;
+
 /// What the last plan was, for a report.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PlanReport {
     /// The makespan the planner counted, seconds from the mission's start.
     pub planned_makespan_s: f64,
-    pub lanes: &'static str,
+    pub lanes: String,
     pub margin_dp: f64,
     pub evaluations: u64,
     pub cut_by_clock: bool,
@@ -61,6 +80,7 @@ pub struct PlanReport {
 #[derive(Debug, Clone)]
 pub struct Plan {
     pub routes: Routes,
+    pub sortie_ends: SortieEnds,
     pub report: PlanReport,
 }
 
@@ -105,16 +125,41 @@ impl Wanted {
             env.scenario().detection.coverage_threshold * m.surveyed_count() as f64 - covered;
         Wanted { gains, needed }
     }
+
+    /// The snake `lanes` lay through what is wanted, for a plan that flies `target` of gain:
+    /// petals through only the DPs nearest the pads that hold it (a DP left out far away
+    /// saves its way there and back; lanes leave theirs in the gaps between runs).
+    fn snake(&self, model: &Model, lanes: Lanes, target: f64) -> Snake {
+        let (Lanes::Petals { .. }, Some(pad)) = (lanes, model.pads_centre_m()) else {
+            return Snake::new(model, &self.gains, lanes);
+        };
+        let plots = model.plots;
+        let mut by_distance: Vec<(f64, usize)> = (0..self.gains.len())
+            .filter(|&j| self.gains[j] > 0.0)
+            .map(|j| (model.path_m(pad, plots.centre_m(plots.plot(j))), j))
+            .collect();
+        by_distance.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut kept = vec![0.0; self.gains.len()];
+        let mut sum = 0.0;
+        for (_, j) in by_distance {
+            if sum >= target {
+                break;
+            }
+            kept[j] = self.gains[j];
+            sum += self.gains[j];
+        }
+        Snake::new(model, &kept, lanes)
+    }
 }
 
-/// One candidate over `snake` (lanes `north_south` or not): `margin_dp` beyond the threshold,
+/// One candidate over `snake` (its `lanes`): `margin_dp` beyond the threshold,
 /// counted by `model`.
 fn plan_one(
     env: &Env,
     model: &Model,
     snake: &Snake,
     needed: f64,
-    north_south: bool,
+    lanes: Lanes,
     margin_dp: f64,
 ) -> Option<Plan> {
     let available = snake.run_gain(0, snake.len());
@@ -123,32 +168,41 @@ fn plan_one(
         return None;
     }
     let initial = split::initial_cuts(snake, model.vehicles.len(), target);
+    let mut memo = split::PieceTimes::new();
     let (split, report) = fleet_split::search(
         initial,
         snake.len(),
         BUDGET_EVALUATIONS,
         CLOCK_CAP,
-        |cuts| split::evaluate(model, snake, cuts, target),
+        |cuts| split::evaluate(model, snake, cuts, target, &mut memo),
     )?;
     let mut routes: Routes = vec![VecDeque::new(); env.uav_count()];
-    for (v, p) in split.pieces.iter().enumerate() {
+    let mut sortie_ends: SortieEnds = vec![VecDeque::new(); env.uav_count()];
+    for (v, &p) in split.pieces.iter().enumerate() {
         let slice = &snake.plots[p.a..p.b];
-        let route = &mut routes[model.vehicles[v].uav];
+        let uav = model.vehicles[v].uav;
+        let route = &mut routes[uav];
         if p.reverse {
             route.extend(slice.iter().rev());
         } else {
             route.extend(slice.iter());
         }
+        let sortie = env.uavs()[uav].sorties;
+        sortie_ends[uav] = split::piece_sortie_ends(model, snake, v, p)
+            .into_iter()
+            .enumerate()
+            .map(|(k, dps_left)| SortieEnd {
+                sortie: sortie + k as u32,
+                dps_left,
+            })
+            .collect();
     }
     Some(Plan {
         routes,
+        sortie_ends,
         report: PlanReport {
             planned_makespan_s: split.makespan * env.scenario().time.step_s,
-            lanes: if north_south {
-                "north-south"
-            } else {
-                "east-west"
-            },
+            lanes: lanes.label(),
             margin_dp,
             evaluations: report.evaluations,
             cut_by_clock: report.cut_by_clock,
@@ -175,11 +229,11 @@ pub fn plan_from(env: &Env) -> Option<Plan> {
     let fleet = fleet_now(env);
     let model = Model::new(env, &fleet);
     let wanted = Wanted::of(env, &fleet);
-    [false, true]
+    Lanes::candidates(&model)
         .into_iter()
-        .filter_map(|ns| {
-            let snake = Snake::new(&model, &wanted.gains, ns);
-            plan_one(env, &model, &snake, wanted.needed, ns, 0.0)
+        .filter_map(|lanes| {
+            let snake = wanted.snake(&model, lanes, wanted.needed);
+            plan_one(env, &model, &snake, wanted.needed, lanes, 0.0)
         })
         .min_by(|a, b| {
             a.report
@@ -203,18 +257,38 @@ pub fn plan_judged_by(
     let wanted = Wanted::of(env, &fleet);
     let surveyed = env.mission().surveyed_count() as f64;
     let mut judged: Vec<((f64, f64), Plan)> = Vec::new();
-    for ns in [false, true] {
-        // The snake's tables do not depend on the power: one snake serves every candidate.
-        let snake = Snake::new(&model, &wanted.gains, ns);
-        // One flight of the plain candidate measures the power; the rest plan with it.
-        let Some(plain) = plan_one(env, &model, &snake, wanted.needed, ns, 0.0) else {
+    // Each kind of lanes' plain candidate, by the counts (the snake's tables do not depend on
+    // the power: lanes serve every candidate with one snake, petals keep what each margin
+    // needs).
+    let plains: Vec<(Lanes, Snake, Plan)> = Lanes::candidates(&model)
+        .into_iter()
+        .filter_map(|lanes| {
+            let snake = wanted.snake(&model, lanes, wanted.needed);
+            let plain = plan_one(env, &model, &snake, wanted.needed, lanes, 0.0)?;
+            Some((lanes, snake, plain))
+        })
+        .collect();
+    let best_planned_s = plains
+        .iter()
+        .map(|p| p.2.report.planned_makespan_s)
+        .fold(f64::INFINITY, f64::min);
+    for (lanes, snake, plain) in plains {
+        // A kind whose count is far behind the best is not flown (survey areas' lanes behind
+        // the petals: 2668-3300 s counted against 1980 on survey-fuji, flown 2603-3043
+        // against 1876).
+        if plain.report.planned_makespan_s > PLANNED_SHARE * best_planned_s {
             continue;
-        };
-        let flight = Flight::of(env, &plain.routes);
+        }
+        // One flight of the plain candidate measures the power; the rest plan with it.
+        let flight = Flight::of(env, &plain);
         let measured = model.clone().with_survey_power_w(flight.survey_w);
         judged.push((judge(&plain, Some(&flight)), plain));
         for margin in MARGINS.map(|share| share * surveyed) {
-            if let Some(plan) = plan_one(env, &measured, &snake, wanted.needed, ns, margin) {
+            let snake = match lanes {
+                Lanes::Petals { .. } => &wanted.snake(&model, lanes, wanted.needed + margin),
+                _ => &snake,
+            };
+            if let Some(plan) = plan_one(env, &measured, snake, wanted.needed, lanes, margin) {
                 judged.push((judge(&plan, None), plan));
             }
         }
@@ -239,9 +313,9 @@ pub struct Flight {
 }
 
 impl Flight {
-    fn of(env: &Env, routes: &Routes) -> Flight {
+    fn of(env: &Env, plan: &Plan) -> Flight {
         let mut sim = env.clone();
-        let mut pilot = RoutePlanner::flying_routes(routes.clone());
+        let mut pilot = RoutePlanner::flying(plan);
         let mut before: Vec<(f64, bool)> = sim
             .uavs()
             .iter()
@@ -276,8 +350,14 @@ impl Flight {
 pub struct RoutePlanner {
     follower: RouteFollower,
     flying: Vec<bool>,
-    /// Routes to fly as they are at the next reset (a candidate being judged).
-    fixed: Option<Routes>,
+    /// Routes to fly as they are at the next reset (a candidate being judged), with their
+    /// sortie ends.
+    fixed: Option<(Routes, SortieEnds)>,
+    /// A candidate's flight being judged: a loss in it is planned for by the counts alone
+    /// (judging those plans by flights of their own would nest flights without end).
+    judging: bool,
+    /// Per UAV, the sortie ends still ahead on the routes flown now.
+    sortie_ends: SortieEnds,
     report: Option<PlanReport>,
     /// Per UAV while it surveys: the DP it flies to and the nearest it has come to it, to
     /// tell when it was flown away from its route by another hand (a learner the planner
@@ -292,11 +372,12 @@ pub struct RoutePlanner {
 const OFF_ROUTE_M: f64 = 15.0;
 
 impl RoutePlanner {
-    /// A pilot that flies `routes` (replanning when who is flying changes or a UAV is flown
-    /// off its route).
-    pub fn flying_routes(routes: Routes) -> RoutePlanner {
+    /// A pilot that flies `plan`'s routes and sortie ends (replanning when who is flying
+    /// changes or a UAV is flown off its route).
+    pub fn flying(plan: &Plan) -> RoutePlanner {
         RoutePlanner {
-            fixed: Some(routes),
+            fixed: Some((plan.routes.clone(), plan.sortie_ends.clone())),
+            judging: true,
             ..RoutePlanner::default()
         }
     }
@@ -340,6 +421,7 @@ impl RoutePlanner {
     /// the last step (the legs updated either way).
     fn flown_off_route(&mut self, env: &Env) -> bool {
         let plots = env.plot_grid();
+        let airspace = &env.mission().area.airspace;
         self.legs.resize(env.uav_count(), None);
         let mut off = false;
         for (i, leg) in self.legs.iter_mut().enumerate() {
@@ -349,7 +431,11 @@ impl RoutePlanner {
                 *leg = None;
                 continue;
             };
-            let d = crate::geometry::distance(&plots.centre_m(next), &u.position_m.xy());
+            // Along the way round the keep-outs the follower flies (the straight line to the
+            // DP can grow while it goes round one).
+            let d = airspace.along_path(u.position_m.xy(), plots.centre_m(next), |a, b| {
+                crate::geometry::distance(&a, &b)
+            });
             *leg = match *leg {
                 Some((to, nearest)) if to == next => {
                     off |= d > nearest + OFF_ROUTE_M;
@@ -365,27 +451,30 @@ impl RoutePlanner {
     /// orientation of the lanes, the plain candidate is planned and flown, and the power its
     /// UAVs drew while surveying (slopes and turns cost more than level flight: the sorties
     /// end sooner) plans the others, each flown too.
-    fn plan_judged(env: &Env) -> Option<Plan> {
+    pub fn plan_judged(env: &Env) -> Option<Plan> {
         plan_judged_by(env, |plan, flight| match flight {
             Some(f) => (f.completion_s, f.energy_per_uav_j),
             None => {
-                let f = Flight::of(env, &plan.routes);
+                let f = Flight::of(env, plan);
                 (f.completion_s, f.energy_per_uav_j)
             }
         })
     }
 
     fn take(&mut self, env: &Env, plan: Option<Plan>) {
-        let (routes, report) = match plan {
-            Some(p) => (p.routes, Some(p.report)),
-            None => (vec![VecDeque::new(); env.uav_count()], None),
+        let (routes, ends, report) = match plan {
+            Some(p) => (p.routes, p.sortie_ends, Some(p.report)),
+            None => (vec![VecDeque::new(); env.uav_count()], Vec::new(), None),
         };
-        self.fly(env, routes);
+        self.fly(env, routes, ends);
         self.report = report;
     }
 
-    /// Flies `routes` from now, keeping the UAVs apart, for the fleet flying now.
-    fn fly(&mut self, env: &Env, routes: Routes) {
+    /// Flies `routes` from now, ending sorties at `ends`, keeping the UAVs apart, for the
+    /// fleet flying now.
+    fn fly(&mut self, env: &Env, routes: Routes, mut ends: SortieEnds) {
+        ends.resize(env.uav_count(), VecDeque::new());
+        self.sortie_ends = ends;
         self.follower = RouteFollower::new(env, routes);
         self.follower.keep_apart = true;
         self.flying = flying_now(env);
@@ -398,7 +487,7 @@ impl Pilot for RoutePlanner {
     fn reset(&mut self, env: &Env) {
         self.off_route_replans = 0;
         match self.fixed.take() {
-            Some(routes) => self.fly(env, routes),
+            Some((routes, ends)) => self.fly(env, routes, ends),
             None => {
                 let plan = Self::plan_judged(env);
                 self.take(env, plan);
@@ -411,14 +500,43 @@ impl Pilot for RoutePlanner {
             self.reset(env);
         }
         let flying = flying_now(env);
-        // Who is flying changed, or a UAV was flown off its route: the routes from here.
+        // Who is flying changed, or a UAV was flown off its route: the routes from here. A
+        // loss is planned for as the start is (candidates flown from the state the fleet is
+        // in); a UAV flown off its route, which another hand may do every few steps, by the
+        // counts alone.
         let off_route = self.flown_off_route(env);
         if flying != self.flying || off_route {
             self.off_route_replans += usize::from(off_route);
-            let plan = plan_from(env);
+            let plan = if off_route || self.judging {
+                plan_from(env)
+            } else {
+                Self::plan_judged(env)
+            };
             self.take(env, plan);
         }
         self.follower.act(env, &flying, actions);
+    }
+
+    fn homeward(&mut self, env: &Env) -> Vec<usize> {
+        let mut home = Vec::new();
+        for (i, ends) in self.sortie_ends.iter_mut().enumerate() {
+            let u = &env.uavs()[i];
+            // A sortie the battery ended before its planned end has no end left to plan.
+            while ends.front().is_some_and(|e| e.sortie < u.sorties) {
+                ends.pop_front();
+            }
+            let left = self.follower.routes.get(i).map_or(0, VecDeque::len);
+            if let Some(e) = ends.front()
+                && e.sortie == u.sorties
+                && u.active
+                && u.phase.surveys()
+                && left <= e.dps_left
+            {
+                ends.pop_front();
+                home.push(i);
+            }
+        }
+        home
     }
 
     fn planned_route_m(&self, env: &Env, uav: usize) -> Vec<crate::geometry::Point3> {
@@ -430,7 +548,7 @@ impl Pilot for RoutePlanner {
             return vec!["no plan: nothing left to fly".into()];
         };
         let mut line = format!(
-            "planned makespan {:.0} s ({} lanes, {:.0} DP margin), {} evaluations, best of {} \
+            "planned makespan {:.0} s ({}, {:.0} DP margin), {} evaluations, best of {} \
              candidates flown",
             r.planned_makespan_s, r.lanes, r.margin_dp, r.evaluations, r.candidates_flown
         );
@@ -482,7 +600,7 @@ mod tests {
         all.sort();
         all.dedup();
         assert_eq!(all.len(), n, "a DP in two routes");
-        let mut pilot = RoutePlanner::flying_routes(plan.routes);
+        let mut pilot = RoutePlanner::flying(&plan);
         let mut lowest_j = f64::INFINITY;
         fly(env, &mut pilot, |env| {
             for u in env.uavs().iter().filter(|u| u.active) {
@@ -535,6 +653,37 @@ mod tests {
     }
 
     #[test]
+    fn issue_34_sorties_end_near_the_pads_on_a_survey_area() {
+        // The rule: with a takeoff site, the planner ends each sortie where the way home is
+        // short and the simulator flies it so. On survey-fuji (the pads at the area's corner,
+        // 3 km across, two sorties each) every planned sortie end is within 1 km of the pads,
+        // every UAV is sent home by its plan (no battery forces a third sortie), and the
+        // mission completes below 2000 s (2289 s with lanes cut where the battery ran low).
+        let (_, m) = survey_fuji();
+        let mut env = Env::with_seed(m, 0);
+        let plan = RoutePlanner::plan_judged(&env).unwrap();
+        assert!(plan.report.lanes.contains("petals"), "{:?}", plan.report);
+        let pads = env.mission().pads_m.clone();
+        let plots = env.plot_grid();
+        for (i, (route, ends)) in plan.routes.iter().zip(&plan.sortie_ends).enumerate() {
+            assert_eq!(ends.len(), 1, "UAV {i}: {ends:?}");
+            for e in ends {
+                let last = route[route.len() - 1 - e.dps_left];
+                let d = (plots.centre_m(last) - pads[i]).abs().max();
+                assert!(d <= 1000.0, "UAV {i} ends a sortie {d:.0} m from its pad");
+            }
+        }
+        let mut pilot = RoutePlanner::flying(&plan);
+        fly(&mut env, &mut pilot, |_| {});
+        let m = env.metrics();
+        assert_eq!(m.sorties, vec![2, 2, 2, 2]);
+        assert!(pilot.sortie_ends.iter().all(VecDeque::is_empty));
+        let t = m.completion_time_s.unwrap();
+        assert!(t < 2000.0, "{t} s");
+        assert_eq!((m.nofly_violations_s, m.flyouts, m.collisions), (0.0, 0, 0));
+    }
+
+    #[test]
     fn replanning_after_a_loss_covers_what_the_lost_uav_had_left() {
         // UAV 0 lost at 300 s: the survivors' new routes still reach the threshold, and its
         // share is not simply dropped (they fly longer than without the loss).
@@ -558,8 +707,14 @@ mod tests {
             whole.completion_time_s.unwrap(),
         );
         assert!(t > t0, "{t} after the loss, {t0} without");
-        // The survivors' plan was made after the loss: counted, not flown.
-        assert_eq!(pilot.report().unwrap().candidates_flown, 0);
+        // The survivors' plan was made after the loss (three UAVs need longer than the four
+        // did), its candidates flown from the state they were in.
+        let report = pilot.report().unwrap();
+        assert!(report.candidates_flown > 0, "{report:?}");
+        assert!(
+            report.planned_makespan_s > t0,
+            "{report:?}, {t0} s without the loss"
+        );
         assert!(plan_from(&env).is_none() || env.is_done());
     }
 

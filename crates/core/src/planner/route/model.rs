@@ -5,10 +5,14 @@
 //! spent, and costs the way to the pad and back, the landing, the swap and the climb; with
 //! takeoff sites the mission ends when the last UAV has landed.
 
-use crate::geometry::{Point2, Vector3};
+use crate::geometry::{Point2, Point3, Vector3};
 use crate::sim::Env;
 use crate::sim::plots::PlotGrid;
-use crate::sim::sortie::Phase;
+use crate::sim::sortie::{Home, Phase};
+
+/// The share of a battery's usable energy the planner plans a sortie with: the surveying
+/// power it counts is a mean, and a return the battery forces comes from wherever the UAV is.
+const ENERGY_SHARE: f64 = 0.95;
 
 /// Where one UAV starts the planned part of its mission from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,22 +161,41 @@ impl<'a> Model<'a> {
         self.detection_step_from(v.ready_step.saturating_add(self.flight_steps(m)))
     }
 
-    /// Steps a sortie's energy lasts while surveying, from `joules`, keeping what flying
-    /// `home_steps` steps home takes (the simulator turns home with a tenth to spare).
-    fn sortie_steps(&self, joules: f64, home_steps: u64) -> u64 {
-        if self.survey_w <= 0.0 {
-            return u64::MAX / 4;
-        }
-        let home_j = 1.1 * self.survey_w * self.step_s * home_steps as f64;
-        ((joules - home_j) / (self.survey_w * self.step_s))
-            .max(0.0)
-            .floor() as u64
+    /// Joules a UAV over `plot`'s centre needs to get to vehicle `v`'s pad and land, as the
+    /// simulator counts it when it decides a return is due (with the one more step at full
+    /// speed it keeps); 0 without a pad.
+    pub fn home_j(&self, v: &Vehicle, plot: [usize; 2]) -> f64 {
+        let Some(pad) = v.pad_m else {
+            return 0.0;
+        };
+        let limits = self.env.sortie_limits();
+        let energy = self.env.energy_model();
+        let home = Home {
+            pad,
+            airspace: &self.env.mission().area.airspace,
+        };
+        let centre = self.plots.centre_m(plot);
+        let mid_m = limits.band.mid_m();
+        let full_speed = Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps);
+        home.energy_j(
+            energy,
+            limits,
+            Point3::new(centre.x, centre.y, mid_m),
+            mid_m,
+        ) + energy.step_energy_j(full_speed, Vector3::zeros(), limits.step_s)
     }
 
     /// When vehicle `v` has flown a route (first arriving over its first DP at `arrive`, then
     /// `route_cycles` cycles to its last) and, with a pad, landed: the step, with the battery
     /// swaps its energy forces on the way. `at(c)` names the route's DP `c` cycles after its
-    /// first (in the caller's terms), `pad_steps` the flight between such a DP and the pad.
+    /// first (in the caller's terms), `pad_steps` the flight between such a DP and the pad,
+    /// `home_j` the energy to get home from it ([`Model::home_j`]); `on_cut(c)` hears where
+    /// each sortie ends (cycles after the first DP, the DP `at(c)` the last of the sortie).
+    /// A sortie's energy is counted at the surveying power from its launch, and it ends at
+    /// the latest where what is left (less a twentieth to spare) still takes the UAV home:
+    /// the simulator's own return rule, which would otherwise turn it home first, from
+    /// wherever it is.
+    #[allow(clippy::too_many_arguments)]
     pub fn finish_step<P: Copy>(
         &self,
         v: &Vehicle,
@@ -181,40 +204,84 @@ impl<'a> Model<'a> {
         route_cycles: u64,
         at: impl Fn(u64) -> P,
         pad_steps: impl Fn(P) -> u64,
+        home_j: impl Fn(P) -> f64,
+        mut on_cut: impl FnMut(u64),
     ) -> u64 {
         let mut finish = arrive.saturating_add(route_cycles * self.every);
         if v.pad_m.is_none() {
             return finish;
         }
-        // Each sortie lasts what its battery gives; then home, a swap, and back.
+        if self.survey_w <= 0.0 {
+            return finish.saturating_add(pad_steps(last) + self.landing_steps);
+        }
+        let step_j = self.survey_w * self.step_s;
         let mut launched = v.ready_step;
         let mut joules = v.first_sortie_j;
-        let mut done_cycles = 0u64;
+        let mut done = 0u64;
         let mut start = arrive;
         for _ in 0..64 {
-            let guess = pad_steps(at(done_cycles)) + self.landing_steps;
-            let ends = launched.saturating_add(self.sortie_steps(joules, guess));
-            if finish <= ends {
+            // Whether this battery flies the route to cycle `c` (its DP `p`) and still gets
+            // home.
+            let spent_j = |c: u64| step_j * (start + (c - done) * self.every - launched) as f64;
+            let fits = |c: u64, p: P| spent_j(c) + home_j(p) <= ENERGY_SHARE * joules;
+            if fits(route_cycles, last) {
                 break;
             }
-            // The cycles flown of the route when it turns home.
-            let flown = (ends.saturating_sub(start) / self.every).min(route_cycles - done_cycles);
-            let c = done_cycles + flown;
-            let plot = at(c);
-            let flight = pad_steps(plot);
-            let leave = start + flown * self.every;
+            let upper = ((ENERGY_SHARE * joules / step_j) as u64)
+                .saturating_sub(start.saturating_sub(launched))
+                / self.every;
+            let mut most = upper.min(route_cycles - done);
+            // Back off by what is missing: a cycle less saves its surveying energy and
+            // changes the way home by about as much.
+            while most > 0 {
+                let over_j = spent_j(done + most) + home_j(at(done + most)) - ENERGY_SHARE * joules;
+                if over_j <= 0.0 {
+                    break;
+                }
+                let back = (over_j / (2.0 * step_j * self.every as f64)).ceil() as u64;
+                most = most.saturating_sub(back.max(1));
+            }
+            if most == 0 {
+                return u64::MAX / 4;
+            }
+            // What a cut at cycle `c` gives: whether this battery gets home from there, whether
+            // a full battery flies the rest (the climb, out, the rest and home), and the
+            // flight home.
+            let cut_at = |c: u64| {
+                let p = at(c);
+                let pad = pad_steps(p);
+                let steps = self.climb_steps + pad + (route_cycles - c) * self.every;
+                let rest = step_j * steps as f64 + home_j(last) <= ENERGY_SHARE * self.usable_j;
+                Cut {
+                    fits: fits(c, p),
+                    rest_fits: rest,
+                    pad_steps: pad,
+                }
+            };
+            let c = sortie_cut(done, most, cut_at);
+            on_cut(c);
+            let flight = pad_steps(at(c));
+            let leave = start + (c - done) * self.every;
             let relaunch = leave + flight + self.landing_steps + self.swap_steps;
             let resume = self.detection_step_from(relaunch + self.climb_steps + flight);
             finish = resume + (route_cycles - c) * self.every;
             launched = relaunch;
             joules = self.usable_j;
-            done_cycles = c;
+            done = c;
             start = resume;
-            if self.sortie_steps(joules, flight + self.landing_steps) == 0 {
-                return u64::MAX / 4;
-            }
         }
         finish.saturating_add(pad_steps(last) + self.landing_steps)
+    }
+
+    /// The mean of the fleet's pads (they stand in a row, or at their sites); None without.
+    pub fn pads_centre_m(&self) -> Option<Point2> {
+        let pads: Vec<Point2> = self.vehicles.iter().filter_map(|v| v.pad_m).collect();
+        if pads.is_empty() {
+            return None;
+        }
+        let n = pads.len() as f64;
+        let (x, y) = pads.iter().fold((0.0, 0.0), |(x, y), p| (x + p.x, y + p.y));
+        Some(Point2::new(x / n, y / n))
     }
 
     /// Flight steps between `plot`'s centre and vehicle `v`'s pad (0 without one).
@@ -224,4 +291,44 @@ impl<'a> Model<'a> {
             None => 0,
         }
     }
+}
+
+/// A sortie's end at one DP of its route, as [`sortie_cut`] weighs it.
+struct Cut {
+    /// The battery gets the UAV home from there.
+    fits: bool,
+    /// One more battery flies the rest of the route.
+    rest_fits: bool,
+    /// The flight home, steps (the way home and back is the sortie's cost).
+    pad_steps: u64,
+}
+
+/// Where a sortie that has flown its route to cycle `done` and can fly on to `done + most`
+/// ends: at the DP nearest the pad among those it fits to and from which one more battery
+/// flies the rest; where none is, among the last quarter of what this battery flies (fewer
+/// DPs would call for more sorties). Ties go to the later DP.
+fn sortie_cut(done: u64, most: u64, cut_at: impl Fn(u64) -> Cut) -> u64 {
+    let last = done + most;
+    let stride = (most / 16).max(1);
+    let scan = |lowest: u64, need_rest: bool| {
+        let mut best: Option<(u64, u64)> = None;
+        let mut c = last;
+        loop {
+            let cut = cut_at(c);
+            if cut.fits && (!need_rest || cut.rest_fits) {
+                let pad = cut.pad_steps;
+                if best.is_none_or(|(_, b)| pad < b) {
+                    best = Some((c, pad));
+                }
+            }
+            if c < lowest + stride {
+                break;
+            }
+            c -= stride;
+        }
+        best.map(|(c, _)| c)
+    };
+    scan(done + 1, true)
+        .or_else(|| scan(last - most / 4, false))
+        .unwrap_or(last)
 }
