@@ -13,7 +13,7 @@ pub struct ExperimentArgs {
     /// With `check`: the folder of products to check.
     #[arg(value_name = "DIR")]
     pub check_dir: Option<PathBuf>,
-    /// quick, paper, sweep, or a preset file.
+    /// quick, paper, sweep, map-ppo, map-dqn, best, or a preset file.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     /// Folder for the runs (`runs/`) and the products (NAME.csv, NAME.png, NAME.md).

@@ -18,7 +18,8 @@ pub struct PretrainArgs {
     /// Folder for the model, its report and its loss curve.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// quick, paper, sweep, or a preset file: the network's size, epochs and data.
+    /// quick, paper, sweep, map-ppo, map-dqn, best, or a preset file: the network's size,
+    /// epochs and data.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     #[arg(long, default_value_t = 0)]
@@ -33,15 +34,17 @@ pub struct PretrainArgs {
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// fa-eimarl; the ablations eimarl (no FEN) and famarl (no elite imitation); the
-    /// baselines matd3, maddpg, masac and mappo. Without it: the best design's algorithm
-    /// (maddpg) when the preset is `best`, fa-eimarl for any other preset.
+    /// baselines matd3, maddpg, masac and mappo; the map learners map-ppo and map-dqn.
+    /// Without it: the preset's own algorithm (the map presets name theirs; `best`'s is
+    /// maddpg), fa-eimarl for a preset naming none.
     #[arg(long)]
     pub algo: Option<String>,
     /// The mission to learn (its terrain becomes each training task space in turn).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
-    /// quick, paper, sweep, or a preset file; without it, `best`: the design with the best
-    /// held-out figures measured so far (results/experiments/sweep/README.md).
+    /// quick, paper, sweep, map-ppo, map-dqn, or a preset file; without it, `best`: the
+    /// design with the best held-out figures measured so far
+    /// (results/experiments/sweep/README.md).
     #[arg(long, default_value = "best")]
     pub preset: String,
     /// Train this many episodes in all (the preset's number otherwise).
@@ -67,7 +70,7 @@ pub struct PolicyBenchArgs {
     pub algo: String,
     #[arg(long, default_value_t = 4)]
     pub uavs: usize,
-    /// quick, paper, sweep, or a preset file: the networks' sizes.
+    /// quick, paper, sweep, map-ppo, map-dqn, best, or a preset file: the networks' sizes.
     #[arg(long, default_value = "quick")]
     pub preset: String,
     #[arg(long)]

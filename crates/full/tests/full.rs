@@ -33,3 +33,65 @@ fn terrasweep_full_runs_a_core_command_as_terrasweep_does() {
     let version = run(full, &["--version"]);
     assert!(String::from_utf8_lossy(&version.stdout).starts_with("terrasweep "));
 }
+
+/// The help of `--arg` on the command at `path` (subcommand names from the top).
+fn arg_help(path: &[&str], arg: &str) -> String {
+    use clap::CommandFactory;
+    let mut cmd = terrasweep::cli::Cli::command();
+    for name in path {
+        cmd = cmd
+            .find_subcommand(name)
+            .unwrap_or_else(|| panic!("no subcommand {name}"))
+            .clone();
+    }
+    let a = cmd
+        .get_arguments()
+        .find(|a| a.get_id() == arg)
+        .unwrap_or_else(|| panic!("{path:?} has no --{arg}"));
+    a.get_long_help()
+        .or_else(|| a.get_help())
+        .map(|h| h.to_string())
+        .unwrap_or_default()
+}
+
+/// Whether `word` stands in `text` as a word of its own (not inside `map-ppo` for `ppo`).
+fn names(text: &str, word: &str) -> bool {
+    text.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+        .any(|w| w == word)
+}
+
+#[test]
+fn every_preset_and_algorithm_the_learners_parse_is_named_in_the_help() {
+    // The rule: a help that lists presets or algorithms lists every one the learners parse
+    // (`preset::BUILT_IN`, `Algorithm::ALL`), so help and parser cannot drift apart.
+    let presets: Vec<&str> = terrasweep_learn::preset::BUILT_IN
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
+    for path in [
+        &["train"][..],
+        &["app"],
+        &["experiment"],
+        &["pretrain", "dqpn"],
+        &["pretrain", "fen"],
+        &["bench", "policy"],
+    ] {
+        let help = arg_help(path, "preset");
+        for p in &presets {
+            assert!(
+                names(&help, p),
+                "{path:?} --preset does not name {p}: {help}"
+            );
+        }
+    }
+    for path in [&["train"][..], &["app"]] {
+        let help = arg_help(path, "algo");
+        for a in terrasweep_learn::config::Algorithm::ALL {
+            assert!(
+                names(&help, a.name()),
+                "{path:?} --algo does not name {}: {help}",
+                a.name()
+            );
+        }
+    }
+}

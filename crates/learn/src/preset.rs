@@ -80,6 +80,16 @@ pub const MAP_PPO: &str = include_str!("../../../presets/map-ppo.toml");
 /// says which and by how much).
 pub const BEST: &str = "sweep";
 
+/// The presets built in, by name: the one list `Preset::named` parses and the help texts are
+/// checked against (`crates/full/tests/full.rs`).
+pub const BUILT_IN: [(&str, &str); 5] = [
+    ("quick", QUICK),
+    ("paper", PAPER),
+    ("sweep", SWEEP),
+    ("map-ppo", MAP_PPO),
+    ("map-dqn", MAP_DQN),
+];
+
 /// The algorithm `best` trains when none is asked for: the fastest on the validation task
 /// spaces under [`BEST`] at the same budget, 5 seeds each (MADDPG 906 s [895, 916] against
 /// FA-EIMARL's 933 s [926, 939]; results/experiments/sweep/table3.md). Any other preset
@@ -124,12 +134,9 @@ impl Preset {
         if name == "best" {
             return Self::named(BEST);
         }
+        let built_in = BUILT_IN.iter().find(|(n, _)| *n == name).map(|(_, t)| t);
         let text = match name {
-            "quick" => QUICK.to_string(),
-            "paper" => PAPER.to_string(),
-            "sweep" => SWEEP.to_string(),
-            "map-dqn" => MAP_DQN.to_string(),
-            "map-ppo" => MAP_PPO.to_string(),
+            _ if built_in.is_some() => built_in.map_or_else(String::new, |t| t.to_string()),
             path if path.ends_with(".toml") || Path::new(path).exists() => {
                 terrasweep_core::io::read_text(Path::new(path)).map_err(|source| {
                     PresetError::Io {
@@ -139,12 +146,13 @@ impl Preset {
                 })?
             }
             other => {
+                let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
                 return Err(PresetError::Invalid {
                     name: other.into(),
-                    message:
-                        "unknown preset: expected quick, paper, sweep, map-dqn, map-ppo, best or \
-                              a preset file"
-                            .into(),
+                    message: format!(
+                        "unknown preset: expected {}, best or a preset file",
+                        names.join(", ")
+                    ),
                 });
             }
         };
