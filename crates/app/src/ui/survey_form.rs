@@ -9,7 +9,8 @@ use bevy::prelude::*;
 use bevy_egui::egui;
 use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, TryRecvError};
-use terrasweep_core::survey::camera::Camera;
+use terrasweep_core::survey::camera::{Camera, CameraError};
+use terrasweep_core::survey::targets;
 
 /// The scenario's own camera, in the camera list.
 const SCENARIO_CAMERA: &str = "the scenario's [camera]";
@@ -31,9 +32,9 @@ impl Default for SurveyForm {
     fn default() -> Self {
         SurveyForm {
             camera: "mavic3e".into(),
-            gsd_cm: 2.5,
-            front_overlap: 0.8,
-            side_overlap: 0.7,
+            gsd_cm: targets::SUGGESTED_GSD_CM,
+            front_overlap: targets::SUGGESTED_FRONT_OVERLAP,
+            side_overlap: targets::SUGGESTED_SIDE_OVERLAP,
             planning: None,
             failed: None,
         }
@@ -178,20 +179,26 @@ pub fn survey_ui(
     ));
 }
 
+/// The camera the form names: the command line's rule (`Camera::chosen`: a named camera,
+/// else the scenario's `[camera]`), in the form's words where the scenario has none.
+fn form_camera(
+    choice: &str,
+    scenario: &terrasweep_core::scenario::Scenario,
+) -> anyhow::Result<Camera> {
+    let named = (choice != SCENARIO_CAMERA).then_some(choice);
+    Camera::chosen(named, scenario.camera.as_ref()).map_err(|e| match e {
+        CameraError::Missing => anyhow::anyhow!("the scenario has no [camera]"),
+        e => anyhow::Error::from(e),
+    })
+}
+
 /// Plans in a thread of its own (seconds to a minute), over the mission's scenario as it is.
 fn start_planning(
     form: &mut SurveyForm,
     scenario: terrasweep_core::scenario::Scenario,
     mission: &LiveMission,
 ) {
-    let camera = if form.camera == SCENARIO_CAMERA {
-        match &scenario.camera {
-            Some(section) => Camera::from_section(section, "camera").map_err(anyhow::Error::from),
-            None => Err(anyhow::anyhow!("the scenario has no [camera]")),
-        }
-    } else {
-        Camera::named(&form.camera).map_err(anyhow::Error::from)
-    };
+    let camera = form_camera(&form.camera, &scenario);
     let camera = match camera {
         Ok(c) => c,
         Err(e) => {
@@ -238,5 +245,25 @@ pub fn poll_survey_planning(
                 Err(e) => form.failed = Some(format!("{e:#}")),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use terrasweep_core::scenario::Scenario;
+
+    #[test]
+    fn the_form_chooses_its_camera_by_the_command_lines_rule() {
+        // A built-in name is that camera; the scenario's [camera] is asked for by its entry
+        // and, where the scenario has none, the form says so in its own words.
+        let plain = Scenario::default();
+        let named = form_camera("mavic3e", &plain).unwrap();
+        assert_eq!(named, Camera::named("mavic3e").unwrap());
+        let err = form_camera(SCENARIO_CAMERA, &plain)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(err, "the scenario has no [camera]");
+        assert!(form_camera("no-such-camera", &plain).is_err());
     }
 }

@@ -22,6 +22,13 @@ pub struct Targets {
     pub height_tolerance: f64,
 }
 
+/// Targets a survey form starts from before the operator sets their own (the command line
+/// asks for every one): 2.5 cm per pixel, 80 % front and 70 % side overlap, usual for
+/// photogrammetry over relief.
+pub const SUGGESTED_GSD_CM: f64 = 2.5;
+pub const SUGGESTED_FRONT_OVERLAP: f64 = 0.8;
+pub const SUGGESTED_SIDE_OVERLAP: f64 = 0.7;
+
 /// The heights above the ground a survey line may fly at: the tolerance about the height the
 /// GSD asks for, inside the flight band.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
