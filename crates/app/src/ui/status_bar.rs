@@ -7,13 +7,15 @@ use crate::ui::RootUi;
 use crate::worker::WorkerStatus;
 use bevy::diagnostic::{DiagnosticsStore, FrameTimeDiagnosticsPlugin};
 use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
 use bevy_egui::egui;
 
 /// Shown first of the panels, so it spans the whole width below the side panels.
 pub fn status_bar_ui(
     mut root: ResMut<RootUi>,
     mission: Res<LiveMission>,
-    clock: Res<Time<Virtual>>,
+    // The clock and how it advances (a fixed step a frame offscreen), as one parameter.
+    (clock, strategy): (Res<Time<Virtual>>, Option<Res<TimeUpdateStrategy>>),
     speed: Res<SimSpeed>,
     worker_status: Res<WorkerStatus>,
     files: Res<Files>,
@@ -39,9 +41,10 @@ pub fn status_bar_ui(
         ui.horizontal(|ui| {
             ui.label(format!("{fps:.1} fps"));
             ui.separator();
-            ui.label(format!(
-                "speed {:.0}x set, {achieved:.0}x actual",
-                clock.relative_speed_f64()
+            ui.label(speed_label(
+                clock.relative_speed_f64(),
+                strategy.as_deref(),
+                achieved,
             ));
             ui.separator();
             ui.label(format!(
@@ -78,4 +81,39 @@ pub fn status_bar_ui(
             }
         });
     });
+}
+
+/// The speed as the status bar says it: set and achieved; where Bevy's time advances a fixed
+/// step a frame (offscreen snapshots and recordings), the simulated time each frame flies
+/// instead, since the wall clock then says nothing of the speed.
+fn speed_label(set: f64, strategy: Option<&TimeUpdateStrategy>, achieved: f64) -> String {
+    match strategy {
+        Some(TimeUpdateStrategy::ManualDuration(step)) => format!(
+            "speed {set:.0}x set: {:.1} s simulated a frame (a fixed step a frame)",
+            set * step.as_secs_f64()
+        ),
+        _ => format!("speed {set:.0}x set, {achieved:.0}x actual"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_fixed_step_a_frame_is_said_as_the_time_a_frame_flies() {
+        // Offscreen runs advance a fixed step a frame: the label says what a frame flies, not
+        // a wall-clock speed ("0x actual" before); a live window says set and achieved.
+        let fixed = TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(1.0 / 30.0));
+        assert_eq!(
+            speed_label(30.0, Some(&fixed), 0.0),
+            "speed 30x set: 1.0 s simulated a frame (a fixed step a frame)"
+        );
+        assert_eq!(
+            speed_label(10.0, Some(&TimeUpdateStrategy::Automatic), 9.6),
+            "speed 10x set, 10x actual"
+        );
+        assert_eq!(speed_label(10.0, None, 0.0), "speed 10x set, 0x actual");
+    }
 }
