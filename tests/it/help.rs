@@ -1,6 +1,6 @@
 //! Help that cannot drift (issue 36): every subcommand's `--help` is snapshotted under
-//! `tests/snapshots/help/`, and every flag a command line of README.md uses is one its
-//! command's help names. `TERRASWEEP_UPDATE_SNAPSHOTS=1 cargo test --test it help::` writes the
+//! `tests/snapshots/help/`, every flag a command line of README.md uses is one its command's
+//! help names, and every such line parses (flags and values) as the command line reads it. `TERRASWEEP_UPDATE_SNAPSHOTS=1 cargo test --test it help::` writes the
 //! snapshots anew after a deliberate change (review the diff).
 
 use crate::common::terrasweep;
@@ -183,5 +183,35 @@ fn every_flag_a_readme_command_uses_is_one_its_command_names() {
     assert!(
         unknown.is_empty(),
         "README uses flags its commands do not name: {unknown:#?}"
+    );
+}
+
+#[test]
+fn every_readme_command_line_parses() {
+    // The rule: every command line README.md shows parses as the command line reads it (its
+    // flags and their values), without being run.
+    use clap::Parser;
+    // The parse is strict: a bad value or an unknown flag is refused.
+    for bad in [
+        &["simulate", "--uavs", "many"][..],
+        &["eval", "--no-such-flag"],
+    ] {
+        let argv = std::iter::once("terrasweep").chain(bad.iter().copied());
+        assert!(
+            terrasweep::cli::Cli::try_parse_from(argv).is_err(),
+            "{bad:?}"
+        );
+    }
+    let mut refused = Vec::new();
+    for words in readme_command_lines() {
+        let argv = std::iter::once("terrasweep".to_string()).chain(words.iter().cloned());
+        if let Err(e) = terrasweep::cli::Cli::try_parse_from(argv) {
+            let first = e.to_string().lines().next().unwrap_or_default().to_string();
+            refused.push(format!("terrasweep {}: {first}", words.join(" ")));
+        }
+    }
+    assert!(
+        refused.is_empty(),
+        "README command lines that do not parse: {refused:#?}"
     );
 }
