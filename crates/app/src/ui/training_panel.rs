@@ -370,7 +370,7 @@ fn elite_ui(
                 let _ = shown.set(p, v);
                 form.elite = Some(shown);
             }
-            if response.drag_stopped() || (response.changed() && !response.dragged()) {
+            if let_go(&response) {
                 released = true;
                 if v != trainer.get(p) {
                     commands.write(TrainingCommand::Adjust(Adjustment::Elite(p, v)));
@@ -420,7 +420,7 @@ fn teacher_ui(
                 shown = shown.showing(p, v);
                 form.teacher = Some(shown);
             }
-            if response.drag_stopped() || (response.changed() && !response.dragged()) {
+            if let_go(&response) {
                 released = true;
                 if v != trainer.get(p) {
                     commands.write(TrainingCommand::Adjust(Adjustment::Teacher(p, v)));
@@ -431,6 +431,12 @@ fn teacher_ui(
     if released {
         form.teacher = None;
     }
+}
+
+/// Whether a slider's value was let go this frame (a drag ended, or a click or a key changed
+/// it): the moment its change is sent to the trainer.
+fn let_go(response: &egui::Response) -> bool {
+    response.drag_stopped() || (response.changed() && !response.dragged())
 }
 
 fn label(p: EliteParameter) -> &'static str {

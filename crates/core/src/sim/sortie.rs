@@ -137,6 +137,12 @@ impl Home<'_> {
         1.1 * (way_j + descent_j)
     }
 
+    /// The one more step at full speed a return keeps in hand, joules.
+    pub fn step_kept_j(energy: &EnergyModel, limits: Limits) -> f64 {
+        let full_speed = Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps);
+        energy.step_energy_j(full_speed, Vector3::zeros(), limits.step_s)
+    }
+
     /// Whether a UAV at `p` with `spare_j` above its reserve must head home now: what it has
     /// left, less one more step at full speed, is what it needs to get there and land. The
     /// straight way bounds the way round the zones from below, so the paths are only searched
@@ -149,8 +155,7 @@ impl Home<'_> {
         height_agl_m: f64,
         spare_j: f64,
     ) -> bool {
-        let full_speed = Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps);
-        let spare_j = spare_j - energy.step_energy_j(full_speed, Vector3::zeros(), limits.step_s);
+        let spare_j = spare_j - Home::step_kept_j(energy, limits);
         let straight = Home {
             pad: self.pad,
             airspace: &Airspace::default(),

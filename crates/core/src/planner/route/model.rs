@@ -176,13 +176,12 @@ impl<'a> Model<'a> {
         };
         let centre = self.plots.centre_m(plot);
         let mid_m = limits.band.mid_m();
-        let full_speed = Vector3::new(limits.horizontal_mps, 0.0, limits.vertical_mps);
         home.energy_j(
             energy,
             limits,
             Point3::new(centre.x, centre.y, mid_m),
             mid_m,
-        ) + energy.step_energy_j(full_speed, Vector3::zeros(), limits.step_s)
+        ) + Home::step_kept_j(energy, limits)
     }
 
     /// When vehicle `v` has flown a route (first arriving over its first DP at `arrive`, then

@@ -123,20 +123,20 @@ fn widest_gap_after(sorted: &[([usize; 2], f64, u64)]) -> Option<usize> {
 /// One half-wedge's DPs ring by ring, outwards or inwards, each ring crossed sideways and
 /// every other one back.
 fn sweep(half: &[([usize; 2], f64, u64)], outwards: bool) -> Vec<[usize; 2]> {
-    let mut rings: Vec<u64> = half.iter().map(|h| h.2).collect();
-    rings.sort_unstable();
-    rings.dedup();
+    let mut by_ring = half.to_vec();
+    by_ring.sort_by(|a, b| a.2.cmp(&b.2).then(a.1.total_cmp(&b.1)).then(a.0.cmp(&b.0)));
+    let mut rings: Vec<&[([usize; 2], f64, u64)]> = by_ring.chunk_by(|a, b| a.2 == b.2).collect();
     if !outwards {
         rings.reverse();
     }
     let mut out = Vec::with_capacity(half.len());
-    for (k, &r) in rings.iter().enumerate() {
-        let mut ring: Vec<&([usize; 2], f64, u64)> = half.iter().filter(|h| h.2 == r).collect();
-        ring.sort_by(|a, b| a.1.total_cmp(&b.1));
+    for (k, ring) in rings.into_iter().enumerate() {
+        let ring = ring.iter().map(|h| h.0);
         if k % 2 == 1 {
-            ring.reverse();
+            out.extend(ring.rev());
+        } else {
+            out.extend(ring);
         }
-        out.extend(ring.into_iter().map(|h| h.0));
     }
     out
 }
@@ -248,8 +248,16 @@ impl Snake {
     }
 }
 
-/// The time vehicle `v` takes over `piece`, landed where it has a pad.
-fn piece_time(model: &Model, snake: &Snake, v: usize, piece: Piece) -> u64 {
+/// Vehicle `v` over `piece` as the model counts it: the step it is done (landed where it has a
+/// pad; 0 for an empty piece), each sortie's end told to `on_end` as the DPs of the piece (in
+/// flying order) that still follow the sortie's last DP.
+fn count_piece(
+    model: &Model,
+    snake: &Snake,
+    v: usize,
+    piece: Piece,
+    mut on_end: impl FnMut(usize),
+) -> u64 {
     if piece.is_empty() {
         return 0;
     }
@@ -262,31 +270,23 @@ fn piece_time(model: &Model, snake: &Snake, v: usize, piece: Piece) -> u64 {
         |c| snake.index_at(a, b, reverse, c),
         |j| snake.pad[v][j],
         |j| snake.home_j[v].get(j).copied().unwrap_or(0.0),
-        |_| {},
+        |c| {
+            let j = snake.index_at(a, b, reverse, c);
+            on_end(if reverse { j - a } else { b - 1 - j });
+        },
     )
+}
+
+/// The time vehicle `v` takes over `piece`, landed where it has a pad.
+fn piece_time(model: &Model, snake: &Snake, v: usize, piece: Piece) -> u64 {
+    count_piece(model, snake, v, piece, |_| {})
 }
 
 /// Where vehicle `v`'s sorties over `piece` end as the model plans them: per sortie but the
 /// last, the DPs of the piece (in flying order) that still follow the sortie's last DP.
 pub fn piece_sortie_ends(model: &Model, snake: &Snake, v: usize, piece: Piece) -> Vec<usize> {
     let mut ends = Vec::new();
-    if piece.is_empty() {
-        return ends;
-    }
-    let Piece { a, b, reverse } = piece;
-    model.finish_step(
-        &model.vehicles[v],
-        snake.arrive[v][piece.first()],
-        piece.last(),
-        snake.run_cycles(a, b),
-        |c| snake.index_at(a, b, reverse, c),
-        |j| snake.pad[v][j],
-        |j| snake.home_j[v].get(j).copied().unwrap_or(0.0),
-        |c| {
-            let j = snake.index_at(a, b, reverse, c);
-            ends.push(if reverse { j - a } else { b - 1 - j });
-        },
-    );
+    count_piece(model, snake, v, piece, |left| ends.push(left));
     ends
 }
 
