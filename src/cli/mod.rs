@@ -130,9 +130,13 @@ pub struct AppBenchArgs {
     #[arg(long, value_enum, default_value = "3d")]
     pub view: ViewArg,
     /// Prints, beside the figures, where the scene lay in the last frame (`layout`: the part
-    /// the panels leave free and the task space's box, in pixels).
+    /// the panels leave free and the task space's box, in pixels; `vehicles`: each UAV's
+    /// marker, its centre in pixels and the state it shows).
     #[arg(long)]
     pub json: bool,
+    /// Writes the last frame here as PNG (the frame `--json` describes).
+    #[arg(long, value_name = "PNG")]
+    pub out: Option<std::path::PathBuf>,
     /// With --train, the frames are rendered while a training runs in the background (on the
     /// scenario `terrasweep train` learns by default, whatever --uavs flies).
     #[command(flatten)]

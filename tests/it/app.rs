@@ -171,6 +171,128 @@ fn a_recording_writes_numbered_frames() {
     );
 }
 
+/// Shares of terrain-coloured and of sky-coloured pixels in the lower half of the part of a
+/// 1280 x 720 frame that the side panels leave to the view.
+fn lower_view_shares(path: &Path) -> (f64, f64) {
+    let (w, h, px) = pixels(path);
+    assert_eq!((w, h), (1280, 720), "{}", path.display());
+    let (mut terrain, mut sky, mut all) = (0, 0, 0);
+    for y in 360..690 {
+        for x in 320..850 {
+            let (hue, s, v) = hsv(px[(y * w + x) as usize]);
+            all += 1;
+            // The lit surroundings, unseen DPs' tan and the heatmap's viridis yellow to green.
+            if (35.0..130.0).contains(&hue) && s > 0.1 && v > 0.2 {
+                terrain += 1;
+            }
+            // The clear colour: a pale blue.
+            if (195.0..230.0).contains(&hue) && (0.2..0.55).contains(&s) && v > 0.6 {
+                sky += 1;
+            }
+        }
+    }
+    (terrain as f64 / all as f64, sky as f64 / all as f64)
+}
+
+#[test]
+fn issue_36_the_first_recorded_frame_is_as_whole_as_the_third() {
+    // Every recorded frame shows the whole scene: the first once came out black and the second
+    // with sky where the terrain is, in both views.
+    for view in ["3d", "top"] {
+        let dir = Scratch::new(&format!("whole-{view}"));
+        let frames = dir.path("frames");
+        let out = app(&[
+            "--render",
+            "offscreen",
+            "--record",
+            frames.to_str().unwrap(),
+            "--frames",
+            "3",
+            "--view",
+            view,
+            "--size",
+            "1280x720",
+        ]);
+        assert_ran(&out, "the recording");
+        let (terrain_1, sky_1) = lower_view_shares(&frames.join("frame_00001.png"));
+        let (terrain_3, sky_3) = lower_view_shares(&frames.join("frame_00003.png"));
+        let what = format!(
+            "{view}: terrain {terrain_1:.3} then {terrain_3:.3}, sky {sky_1:.3} then {sky_3:.3}"
+        );
+        assert!(terrain_3 > 0.5, "the third frame shows no terrain: {what}");
+        assert!((terrain_1 - terrain_3).abs() < 0.03, "{what}");
+        assert!((sky_1 - sky_3).abs() < 0.03, "{what}");
+    }
+}
+
+#[test]
+fn issue_36_each_uav_is_drawn_big_enough_to_find_in_both_views() {
+    // Every UAV in the picture is drawn at a size that can be found, whatever the view: around
+    // the centre of its marker, its colour covers a patch of the picture (the 3D model alone
+    // was a thin cross of some twenty pixels), outlined in its state's colour (white: flying).
+    for view in ["3d", "top"] {
+        let dir = Scratch::new(&format!("vehicles-{view}"));
+        let png = dir.path("shot.png");
+        let v = crate::common::terrasweep_json(&[
+            "bench",
+            "app",
+            "--render",
+            "offscreen",
+            "--view",
+            view,
+            "--uavs",
+            "3",
+            "--frames",
+            "4",
+            "--json",
+            "--out",
+            png.to_str().unwrap(),
+        ]);
+        let (w, h, px) = pixels(&png);
+        let markers = v["vehicles"].as_array().expect("vehicles in the report");
+        assert_eq!(markers.len(), 3, "{view}: {markers:?}");
+        let centres: Vec<(usize, [f64; 2])> = markers
+            .iter()
+            .map(|m| {
+                let c = crate::common::floats(&m["px"]);
+                (m["uav"].as_u64().unwrap() as usize, [c[0], c[1]])
+            })
+            .collect();
+        let mut checked = 0;
+        for &(uav, [cx, cy]) in &centres {
+            assert_eq!(markers[uav]["state"], "flying", "{view}: {markers:?}");
+            // A marker another one covers is not judged.
+            let apart = centres
+                .iter()
+                .filter(|&&(other, _)| other != uav)
+                .all(|&(_, [ox, oy])| (ox - cx).hypot(oy - cy) > 30.0);
+            if !apart {
+                continue;
+            }
+            let colour = terrasweep_app::UAV_COLOURS[uav];
+            let (mut own, mut outline) = (0, 0);
+            for y in (cy - 14.0).max(0.0) as u32..((cy + 14.0) as u32).min(h) {
+                for x in (cx - 14.0).max(0.0) as u32..((cx + 14.0) as u32).min(w) {
+                    let p = px[(y * w + x) as usize];
+                    if close(p, colour, 12) {
+                        own += 1;
+                    }
+                    if p.iter().all(|&c| c > 225) {
+                        outline += 1;
+                    }
+                }
+            }
+            assert!(
+                own >= 110 && outline >= 25,
+                "{view}: UAV {uav} at ({cx:.0}, {cy:.0}): {own} pixels of its colour, \
+                 {outline} of the outline"
+            );
+            checked += 1;
+        }
+        assert!(checked >= 2, "{view}: the markers overlap: {centres:?}");
+    }
+}
+
 #[test]
 fn a_recording_without_ffmpeg_is_refused_before_it_starts() {
     let dir = Scratch::new("no-ffmpeg");

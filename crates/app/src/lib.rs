@@ -105,6 +105,8 @@ pub struct RunReport {
     /// Where the scene lay in the last frame: the part the panels leave free and the task
     /// space's box as drawn.
     pub layout: Option<capture::ViewLayout>,
+    /// The UAVs' markers in the last frame: where each was drawn and the state it showed.
+    pub vehicles: Vec<capture::VehicleMarker>,
 }
 
 /// Builds and runs the app until it exits.
@@ -159,6 +161,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
     match exit {
         AppExit::Success => Ok(RunReport {
             layout: data.layout,
+            vehicles: data.vehicles,
             ..data
                 .stats
                 .map(|s| s.report(&adapter))

@@ -206,7 +206,7 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         render: render_mode(args.render),
         size: bevy::math::UVec2::new(args.size.0, args.size.1),
         frames: Some(args.frames.max(2)),
-        out: None,
+        out: args.out.clone(),
         record: None,
         speed: args.speed,
         start_at_s: 100.0,

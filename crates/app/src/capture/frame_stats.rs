@@ -18,6 +18,16 @@ pub struct RunData {
     pub stats: Option<FrameStats>,
     /// Where the scene lay in the last frame (the camera measures it).
     pub layout: Option<ViewLayout>,
+    /// The vehicles' markers as the last frame drew them.
+    pub vehicles: Vec<VehicleMarker>,
+}
+
+/// A UAV's marker over the scene: its centre in physical pixels and the state it shows.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct VehicleMarker {
+    pub uav: usize,
+    pub px: [f32; 2],
+    pub state: crate::ui::VehicleState,
 }
 
 /// Where the scene lies in the picture: the part the panels leave free and the task space's
@@ -78,6 +88,7 @@ impl FrameStats {
             },
             peak_rss_mib: peak_rss_mib(),
             layout: None,
+            vehicles: Vec::new(),
         }
     }
 }

@@ -20,7 +20,7 @@ mod recording;
 mod render_target;
 mod snapshot;
 
-pub use frame_stats::{FrameStats, RunData, RunRecord, ViewLayout};
+pub use frame_stats::{FrameStats, RunData, RunRecord, VehicleMarker, ViewLayout};
 pub(crate) use frame_stats::{heap_in_use_mib, process_status_field};
 pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{
@@ -47,7 +47,13 @@ impl Plugin for CapturePlugin {
                     render_target::create_offscreen_target,
                     recording::start_scripted_recording,
                     snapshot::fast_forward,
+                    snapshot::hold_clock,
                 ),
+            )
+            // Before the clock's update, so the first frame let go flies and says so.
+            .add_systems(
+                First,
+                snapshot::release_clock_when_whole.before(bevy::time::TimeSystems),
             )
             .add_systems(
                 Last,
@@ -74,7 +80,10 @@ pub struct Capture {
     /// The last finished recording's summary, for the UI.
     pub last_recording: Option<String>,
     snapshot: snapshot::SnapshotState,
+    /// A scripted run's frames counted and recorded: from the first whole one.
     frames: u32,
+    /// A scripted run before its first whole frame.
+    warming_up: Option<snapshot::Warmup>,
 }
 
 /// Ends the run with an error, leaving the reason for the command line to print.

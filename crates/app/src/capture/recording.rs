@@ -141,6 +141,8 @@ pub(super) fn record_frame(
             }
         }
     }
+    // Until the scene is whole on the GPU its frames are not the recording's.
+    let warming_up = capture.warming_up.is_some();
     let Some(recording) = capture.recording.as_mut() else {
         return;
     };
@@ -152,6 +154,9 @@ pub(super) fn record_frame(
         if !recording.busy() {
             finish_recording(&mut commands, &mut capture, &mut strategy, options.0.render);
         }
+        return;
+    }
+    if warming_up {
         return;
     }
     recording.frames_requested += 1;

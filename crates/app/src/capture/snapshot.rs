@@ -1,5 +1,7 @@
-//! Scripted runs: the mission flown to its start time before the first frame, the snapshot
-//! after the wanted frames once every pipeline has compiled, and the exit after it.
+//! Scripted runs: the mission flown to its start time before the first frame, the clock held
+//! and nothing counted or recorded until every pipeline has compiled (so the first frame is as
+//! whole as any later one: it was once black, the second without its terrain), the snapshot
+//! after the wanted frames, and the exit after it.
 
 use crate::capture::recording::stop_recording;
 use crate::capture::{Capture, OffscreenTarget, fail, save_png, screenshot};
@@ -37,6 +39,56 @@ pub(super) enum SnapshotState {
     Failed(String),
 }
 
+/// Frames keep coming while pipelines compile; give up waiting after a long while.
+const PATIENCE_FRAMES: u32 = 600;
+
+/// A run that is scripted: offscreen, recorded from the command line, or quitting after its
+/// frames.
+fn scripted(o: &AppOptions) -> bool {
+    o.render == RenderMode::Offscreen || o.record.is_some() || o.frames.is_some()
+}
+
+/// Where a scripted run is before its first counted frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Warmup {
+    /// The clock held this many frames so far, for the pipelines to compile.
+    Held(u32),
+    /// The clock let go this frame: its frame is not counted, so the first counted frame
+    /// follows one drawn in the same state (the frame the clock was let go in once lacked a
+    /// glyph of the status bar's changed text).
+    LetGo,
+}
+
+/// Holds a scripted run's clock before its first frame: its frames count from the first whole
+/// one.
+pub(super) fn hold_clock(
+    options: Res<LaunchOptions>,
+    mut clock: ResMut<Time<Virtual>>,
+    mut capture: ResMut<Capture>,
+) {
+    if scripted(&options.0) {
+        clock.pause();
+        capture.warming_up = Some(Warmup::Held(0));
+    }
+}
+
+/// Lets the clock go once every pipeline the scene needs has compiled (two frames in a row
+/// with none waiting), or after a long wait; the next frame is the first counted.
+pub(super) fn release_clock_when_whole(
+    ready: Res<PipelinesReady>,
+    mut clock: ResMut<Time<Virtual>>,
+    mut capture: ResMut<Capture>,
+) {
+    capture.warming_up = match capture.warming_up {
+        Some(Warmup::Held(waited)) if ready.0 >= 2 || waited >= PATIENCE_FRAMES => {
+            clock.unpause();
+            Some(Warmup::LetGo)
+        }
+        Some(Warmup::Held(waited)) => Some(Warmup::Held(waited + 1)),
+        Some(Warmup::LetGo) | None => None,
+    };
+}
+
 /// Flies the mission to the requested start time before the first frame.
 pub(super) fn fast_forward(options: Res<LaunchOptions>, mut mission: ResMut<LiveMission>) {
     let target = options.0.start_at_s;
@@ -70,8 +122,12 @@ pub(super) fn finish_scripted_run(
     mission: Res<LiveMission>,
     training: Res<TrainingStatus>,
     shared: Local<SnapshotSlot>,
+    mut clock: ResMut<Time<Virtual>>,
 ) {
     let o = &options.0;
+    if capture.warming_up.is_some() {
+        return;
+    }
     capture.frames += 1;
     let recording_offscreen =
         o.render == RenderMode::Offscreen && o.record.is_some() && o.frames.is_none();
@@ -85,8 +141,6 @@ pub(super) fn finish_scripted_run(
     let Some(wanted) = frames_wanted(o) else {
         return;
     };
-    // Frames keep coming while pipelines compile; give up waiting after a long while.
-    const PATIENCE_FRAMES: u32 = 600;
     // With --train the snapshot waits for the first episode, so its curves have data, or for
     // the training's end (a resumed run that had already finished trains no episode).
     let training_shown =
@@ -122,6 +176,9 @@ pub(super) fn finish_scripted_run(
                 }
                 None => capture.snapshot = SnapshotState::Saved,
             }
+            // Nothing moves between the frame shot and the exit: what the run leaves its
+            // caller (the layout, the vehicles' markers) describes the frame written.
+            clock.pause();
         }
         SnapshotState::Requested => {
             let outcome = shared.lock().ok().and_then(|mut s| s.take());

@@ -14,15 +14,21 @@
 //!   elite-imitation sliders and live curves (along the bottom, when open).
 //! - `tile_picker`: the window that places a task space on a DEM's hillshade.
 //! - `messages`: the error window.
+//! - `vehicle_markers`: each UAV drawn over the scene at a fixed size, with its heading, number
+//!   and state; the one picked highlighted.
+//! - `plot_axes`: plot axes with 1-2-5 ticks, labelled at any range.
 
 mod controls_panel;
 mod messages;
+mod plot_axes;
 mod status_bar;
 pub mod survey_form;
 mod telemetry_panel;
 mod tile_picker;
 mod training_panel;
+mod vehicle_markers;
 pub use training_panel::TrainingForm;
+pub use vehicle_markers::{SelectedUav, VehicleState};
 
 use crate::UAV_COLOURS;
 use crate::camera::FreeView;
@@ -45,6 +51,7 @@ impl Plugin for UiPlugin {
         .init_resource::<RootUi>()
         .init_resource::<training_panel::TrainingForm>()
         .init_resource::<survey_form::SurveyForm>()
+        .init_resource::<vehicle_markers::SelectedUav>()
         .add_systems(Update, survey_form::poll_survey_planning)
         .add_systems(
             EguiPrimaryContextPass,
@@ -55,6 +62,7 @@ impl Plugin for UiPlugin {
                 controls_panel::controls_panel_ui,
                 telemetry_panel::telemetry_panel_ui,
                 shift_view_into_free_space,
+                vehicle_markers::vehicle_markers_ui,
                 tile_picker::tile_picker_ui,
                 messages::messages_ui,
             )
@@ -76,8 +84,16 @@ impl RootUi {
     }
 }
 
-fn open_root_ui(mut contexts: EguiContexts, mut root: ResMut<RootUi>) -> Result {
+fn open_root_ui(
+    mut contexts: EguiContexts,
+    mut root: ResMut<RootUi>,
+    mut passes: Local<u32>,
+) -> Result {
     let ctx = contexts.ctx_mut()?.clone();
+    if *passes < GLYPH_WARMUP_PASSES {
+        *passes += 1;
+        fill_glyph_atlas(&ctx);
+    }
     root.0 = Some(egui::Ui::new(
         ctx.clone(),
         "terrasweep-root".into(),
@@ -86,6 +102,27 @@ fn open_root_ui(mut contexts: EguiContexts, mut root: ResMut<RootUi>) -> Result 
             .max_rect(ctx.viewport_rect()),
     ));
     Ok(())
+}
+
+/// Passes in which every printable ASCII glyph is laid out in every text style (fonts are
+/// rebuilt for new text options the pass after they are set).
+const GLYPH_WARMUP_PASSES: u32 = 3;
+
+/// Puts each glyph the panels write into egui's atlas once, before the first frame a scripted
+/// run counts. bevy_egui uploads a change to the atlas a frame after the text that needed it
+/// is drawn, so a glyph first used in a frame was missing from that frame: a digit gone from
+/// a snapshot's Fleet table ("40. kJ"), the "=" of the status bar. Sub-pixel binning (four
+/// bitmaps of a glyph, one per fractional position) would keep adding glyphs as the numbers
+/// move; without it the atlas is complete after these passes.
+fn fill_glyph_atlas(ctx: &egui::Context) {
+    ctx.all_styles_mut(|style| style.visuals.text_options.subpixel_binning = false);
+    let ascii: String = (' '..='~').collect();
+    let fonts: Vec<egui::FontId> = ctx.global_style().text_styles.values().cloned().collect();
+    ctx.fonts_mut(|f| {
+        for font in fonts {
+            f.layout_no_wrap(ascii.clone(), font, egui::Color32::WHITE);
+        }
+    });
 }
 
 /// The scene centres in, and fits, what the panels leave free. Closes the root `Ui`: the

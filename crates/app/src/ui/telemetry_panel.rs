@@ -3,7 +3,7 @@
 
 use crate::link::{FleetLinkState, HeardVehicles};
 use crate::mission::LiveMission;
-use crate::ui::{MOST_POINTS_A_CURVE, RootUi, egui_colour, thinned_indices};
+use crate::ui::{MOST_POINTS_A_CURVE, RootUi, SelectedUav, egui_colour, thinned_indices};
 use crate::worker::{EpisodeReport, WorkerStatus};
 use bevy::prelude::*;
 use bevy_egui::egui;
@@ -15,6 +15,7 @@ pub fn telemetry_panel_ui(
     mission: Res<LiveMission>,
     worker_status: Res<WorkerStatus>,
     links: (Res<FleetLinkState>, Res<HeardVehicles>),
+    mut selected: ResMut<SelectedUav>,
 ) {
     let (fleet_link, heard) = links;
     let Some(root) = root.get() else {
@@ -25,20 +26,26 @@ pub fn telemetry_panel_ui(
         .resizable(true)
         .show(root, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                telemetry_ui(ui, &mission);
+                telemetry_ui(ui, &mission, &mut selected);
                 mavlink_ui(ui, &mission, &fleet_link, &heard);
                 plots_ui(ui, &mission, &worker_status);
             });
         });
 }
 
-fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
+/// The Fleet table: a row per UAV, the one picked (its number clicked here or its marker over
+/// the scene) highlighted.
+fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission, selected: &mut SelectedUav) {
     ui.heading("Fleet");
     let env = &mission.env;
     let battery = env.scenario().energy.battery_j;
+    let picked_row = selected.0.map(|i| i + 1);
     egui::Grid::new("telemetry")
         .striped(true)
         .num_columns(8)
+        .with_row_color(move |row, style| {
+            (Some(row) == picked_row).then(|| style.visuals.selection.bg_fill.gamma_multiply(0.6))
+        })
         .show(ui, |ui| {
             for h in [
                 "UAV",
@@ -54,7 +61,14 @@ fn telemetry_ui(ui: &mut egui::Ui, mission: &LiveMission) {
             }
             ui.end_row();
             for (i, u) in env.uavs().iter().enumerate() {
-                ui.colored_label(egui_colour(i), format!("{i}"));
+                let number = egui::RichText::new(format!("{i}")).color(egui_colour(i));
+                if ui
+                    .selectable_label(selected.0 == Some(i), number)
+                    .on_hover_text("pick this UAV: its marker over the scene gets a ring")
+                    .clicked()
+                {
+                    selected.toggle(i);
+                }
                 ui.label(format!("{:.1} %", u.battery_j / battery * 100.0));
                 ui.label(format!("{:.0} m", u.height_agl_m));
                 ui.label(
@@ -153,11 +167,12 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
             .collect()
     };
     ui.heading("This episode");
-    Plot::new("coverage over time")
+    super::plot_axes::readable_axes(Plot::new("coverage over time"))
         .height(130.0)
         .include_y(0.0)
         .include_y(1.0)
         .x_axis_label("t (s)")
+        .y_axis_label("coverage")
         .legend(Legend::default())
         .allow_scroll(false)
         .show(ui, |plot| {
@@ -191,9 +206,10 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
                 );
             }
         });
-    Plot::new("reward over time")
+    super::plot_axes::readable_axes(Plot::new("reward over time"))
         .height(110.0)
         .x_axis_label("t (s)")
+        .y_axis_label("reward per UAV")
         .legend(Legend::default())
         .allow_scroll(false)
         .show(ui, |plot| {
@@ -218,7 +234,7 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
             .filter_map(|i| f(&eps[i]).map(|y| [eps[i].index as f64, y]))
             .collect()
     };
-    Plot::new("coverage per episode")
+    super::plot_axes::readable_axes(Plot::new("coverage per episode"))
         .height(100.0)
         .include_y(0.0)
         .include_y(1.0)
@@ -231,7 +247,7 @@ fn plots_ui(ui: &mut egui::Ui, mission: &LiveMission, worker_status: &WorkerStat
                 per_episode(&|e| Some(e.coverage)),
             ));
         });
-    Plot::new("reward per episode")
+    super::plot_axes::readable_axes(Plot::new("reward per episode"))
         .height(100.0)
         .x_axis_label("episode")
         .legend(Legend::default())

@@ -474,7 +474,7 @@ fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
         }
     };
     let plot = |id: &str| {
-        Plot::new(id.to_string())
+        super::plot_axes::readable_axes(Plot::new(id.to_string()))
             .width(plot_width)
             .height(height)
             .x_axis_label("episode")
