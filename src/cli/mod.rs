@@ -329,10 +329,14 @@ pub struct AppSurveyArgs {
     /// The survey's side overlap, a share.
     #[arg(long, value_name = "S", requires = "gsd_cm")]
     pub side_overlap: Option<f64>,
-    /// The heatmap on the terrain: coverage (the DPs' detection quality), or a survey's plan:
-    /// photos (per cell) or gsd (its best).
+    /// The heatmap on the terrain: coverage (the DPs' detection quality), or a survey's:
+    /// photos (per cell) or gsd (its best), of the photos taken so far.
     #[arg(long, value_enum, default_value = "coverage")]
     pub heatmap: HeatmapArg,
+    /// A survey's heatmap shows its plan (every photo planned) instead of the photos taken
+    /// so far.
+    #[arg(long, requires = "gsd_cm")]
+    pub heatmap_planned: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]

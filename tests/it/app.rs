@@ -294,6 +294,114 @@ fn issue_36_each_uav_is_drawn_big_enough_to_find_in_both_views() {
 }
 
 #[test]
+fn issue_36_the_scene_has_a_legend_of_its_colours() {
+    // The picture explains its colours: in the upper left corner of the scene, a colour bar of
+    // the heatmap's detection quality (viridis, purple at 0 to yellow at 1) and one of the
+    // links' SNR (red at the threshold to green above it).
+    let dir = Scratch::new("legend");
+    let png = dir.path("shot.png");
+    let v = crate::common::terrasweep_json(&[
+        "bench",
+        "app",
+        "--render",
+        "offscreen",
+        "--uavs",
+        "4",
+        "--frames",
+        "4",
+        "--json",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    let free = crate::common::floats(&v["layout"]["free_px"]);
+    let (w, _, px) = pixels(&png);
+    let corner: Vec<[u8; 3]> = (free[1] as u32..free[1] as u32 + 260)
+        .flat_map(|y| (free[0] as u32..free[0] as u32 + 260).map(move |x| (x, y)))
+        .map(|(x, y)| px[(y * w + x) as usize])
+        .collect();
+    let count = |rgb: [u8; 3]| corner.iter().filter(|&&p| close(p, rgb, 10)).count();
+    for q in [0.0, 0.25, 0.5, 0.75, 1.0] {
+        let rgb = terrasweep_app::scene::quality_rgb(q);
+        assert!(
+            count(rgb) >= 8,
+            "quality {q} ({rgb:?}): {} pixels",
+            count(rgb)
+        );
+    }
+    assert!(
+        count([255, 0, 0]) >= 20,
+        "no SNR red: {}",
+        count([255, 0, 0])
+    );
+    assert!(
+        count([255, 255, 0]) >= 8,
+        "no SNR yellow: {}",
+        count([255, 255, 0])
+    );
+}
+
+#[test]
+fn issue_36_a_surveys_heatmap_shows_the_photos_taken_so_far_and_the_plan_on_request() {
+    // Midway through a survey the photos-per-cell heatmap shows what is taken: much of the
+    // area still short of the target (red); the plan's (--heatmap-planned) meets it nearly
+    // everywhere. It once showed the plan whatever had been flown.
+    let dir = Scratch::new("survey-progress");
+    let red_share = |extra: &[&str], name: &str| {
+        let png = dir.path(name);
+        let out = app(&[
+            &[
+                "--render",
+                "offscreen",
+                "--scenario",
+                "scenarios/survey-sespe.toml",
+                "--camera",
+                "mavic3e",
+                "--gsd-cm",
+                "2.5",
+                "--front-overlap",
+                "0.8",
+                "--side-overlap",
+                "0.7",
+                "--heatmap",
+                "photos",
+                "--start-at",
+                "1200",
+                "--view",
+                "top",
+                "--size",
+                "1280x720",
+                "--out",
+                png.to_str().unwrap(),
+            ],
+            extra,
+        ]
+        .concat());
+        assert_ran(&out, name);
+        let (w, _, px) = pixels(&png);
+        // The middle of the area, clear of the legend and the panels.
+        let middle: Vec<[u8; 3]> = (250..480)
+            .flat_map(|y| (420..740).map(move |x| (x, y)))
+            .map(|(x, y)| px[(y * w + x) as usize])
+            .collect();
+        // SHORT_RGB under the terrain's shading: a saturated red.
+        let red = middle
+            .iter()
+            .filter(|&&p| {
+                let (hue, s, v) = hsv(p);
+                !(12.0..348.0).contains(&hue) && s > 0.6 && v > 0.3
+            })
+            .count();
+        red as f64 / middle.len() as f64
+    };
+    let taken = red_share(&[], "taken.png");
+    let planned = red_share(&["--heatmap-planned"], "planned.png");
+    assert!(
+        taken > 0.3 && planned < 0.05,
+        "short of the target: {taken:.3} of the middle taken so far, {planned:.3} planned"
+    );
+}
+
+#[test]
 fn a_recording_without_ffmpeg_is_refused_before_it_starts() {
     let dir = Scratch::new("no-ffmpeg");
     let frames = dir.path("frames");

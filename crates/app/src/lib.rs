@@ -80,6 +80,8 @@ pub struct AppOptions {
     pub survey: Option<mission::SurveyStart>,
     /// The heatmap the terrain shows first.
     pub heatmap: scene::HeatmapView,
+    /// A survey's heatmap shows its plan instead of the photos taken so far.
+    pub heatmap_planned: bool,
 }
 
 /// Default offscreen frames: enough for the scene to settle.
@@ -142,6 +144,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
         ));
     app.insert_resource(scene::SceneSettings {
         heatmap: options.heatmap,
+        survey_planned: options.heatmap_planned,
         ..default()
     });
     app.insert_resource(link::FleetLinkState::new(links.fleet))

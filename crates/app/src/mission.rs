@@ -66,11 +66,10 @@ impl MissionPlugin {
 
 impl Plugin for MissionPlugin {
     fn build(&self, app: &mut App) {
-        let mut mission = LiveMission::new(self.initial.clone(), self.planner.clone());
-        if let Some(survey) = &self.survey {
-            mission = LiveMission::new(survey.mission.clone(), self.planner.clone());
-            mission.fly_survey(survey);
-        }
+        let mission = match &self.survey {
+            Some(survey) => LiveMission::surveying(survey, self.planner.clone()),
+            None => LiveMission::new(self.initial.clone(), self.planner.clone()),
+        };
         // Inserted whether or not TimePlugin came first: it only fills in what is missing.
         let mut virtual_time = Time::<Virtual>::from_max_delta(MAX_FRAME_DELTA);
         virtual_time.set_relative_speed_f64(DEFAULT_SPEED);
@@ -250,8 +249,22 @@ pub struct LiveMission {
 
 impl LiveMission {
     pub fn new(spec: Arc<Mission>, planner: PilotChoice) -> LiveMission {
+        let mut m = LiveMission::new_unplanned(spec, planner);
+        m.restart();
+        m
+    }
+
+    /// Flies a mapping survey's plan from the start, `planner` the pilot picked once it ends.
+    pub fn surveying(start: &SurveyStart, planner: PilotChoice) -> LiveMission {
+        let mut m = LiveMission::new_unplanned(start.mission.clone(), planner);
+        m.fly_survey(start);
+        m
+    }
+
+    /// The mission with its pilot made but not yet reset (planned): `restart` does that.
+    fn new_unplanned(spec: Arc<Mission>, planner: PilotChoice) -> LiveMission {
         let env = Env::new(spec);
-        let mut m = LiveMission {
+        LiveMission {
             pilot: planner.pilot(env.seed()),
             policy: planner.is_learned().then(|| planner.clone()),
             planner,
@@ -263,9 +276,7 @@ impl LiveMission {
             survey: None,
             bound_s: None,
             env,
-        };
-        m.restart();
-        m
+        }
     }
 
     /// Back to the start: the scenario's start positions, a fresh pilot and empty records.
@@ -274,10 +285,15 @@ impl LiveMission {
         self.env.reset(seed);
         self.bound_s = terrasweep_core::sim::bound::completion_bound(&self.env).bound_s;
         self.pilot = self.planner.pilot(seed);
-        self.pilot.reset(&self.env);
-        if let Some(s) = self.survey.as_mut() {
-            s.pilot = survey_pilot(&s.start);
-            s.pilot.reset(&self.env);
+        match self.survey.as_mut() {
+            Some(s) => {
+                s.pilot = survey_pilot(&s.start);
+                s.pilot.reset(&self.env);
+            }
+            // Only a pilot that flies plans: the route planner's plan of a survey's area
+            // took minutes of a debug build's start, three times over, for nothing (another
+            // pilot picked ends the survey and is reset then, `set_pilot`).
+            None => self.pilot.reset(&self.env),
         }
         // In place, keeping their memory: see Trajectory::restart_at.
         self.trajectory.restart_at(&self.env);
@@ -471,10 +487,9 @@ fn apply_commands(
                 let generation = mission.generation;
                 let (planner, policy) = (mission.planner.clone(), mission.policy.clone());
                 let steps_flown = mission.steps_flown;
-                *mission = LiveMission::new(start.mission.clone(), planner);
+                *mission = LiveMission::surveying(start, planner);
                 mission.policy = policy;
                 mission.steps_flown = steps_flown;
-                mission.fly_survey(start);
                 mission.generation = generation + 2;
                 rewards.0 = mission.env.reward_section();
                 frame.size_m = start.mission.scenario.terrain.size_m as f32;

@@ -40,6 +40,7 @@ impl Plugin for ScenePlugin {
                 (
                     rebuild_terrain,
                     paint_heatmap,
+                    count_survey_photos,
                     show_heatmap,
                     scale_uavs,
                     apply_exaggeration,
@@ -83,6 +84,10 @@ pub struct SceneSettings {
     pub uav_size_m: f32,
     pub show_surroundings: bool,
     pub heatmap: HeatmapView,
+    /// A survey's heatmaps show every photo its plan has instead of the photos taken so far.
+    pub survey_planned: bool,
+    /// The legend in the scene's lower left corner.
+    pub show_legend: bool,
 }
 
 impl Default for SceneSettings {
@@ -91,6 +96,8 @@ impl Default for SceneSettings {
             uav_size_m: 80.0,
             show_surroundings: true,
             heatmap: HeatmapView::Coverage,
+            survey_planned: false,
+            show_legend: true,
         }
     }
 }
@@ -110,9 +117,35 @@ struct TerrainView {
     painted: Option<(u64, u64)>,
     /// The tile's material, whose texture is the heatmap shown.
     tile_material: Handle<StandardMaterial>,
-    /// A survey heatmap, and what it shows (its verification, by address, and the view).
-    survey_heatmap: Option<(Handle<Image>, (usize, HeatmapView))>,
+    /// A survey heatmap, and what it shows.
+    survey_heatmap: Option<(Handle<Image>, SurveyHeatmapKey)>,
+    /// The photos a survey has taken so far, counted per cell.
+    survey_progress: Option<SurveyProgress>,
 }
+
+/// What a survey heatmap shows: its plan's verification (by address), the view, and the
+/// photos taken it counts (None: every photo the plan has).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SurveyHeatmapKey {
+    verification: usize,
+    view: HeatmapView,
+    taken: Option<usize>,
+    /// Simulated time it was painted at.
+    painted_at_s: f64,
+}
+
+/// A survey's photos counted per cell as they are taken (on its plan's cells).
+struct SurveyProgress {
+    /// The plan's verification (by address) and the mission's generation it counts for.
+    counts_for: (usize, u64),
+    coverage: terrasweep_core::survey::verify::Coverage,
+    counted: usize,
+}
+
+/// A survey heatmap of the photos taken so far is painted again at most this often
+/// (simulated seconds), and once the survey is done: a 512 x 512 texture a frame would cost
+/// more than the rest of the frame.
+const PROGRESS_REPAINT_S: f64 = 5.0;
 
 /// The UAV model and one material per colour.
 #[derive(Resource)]
@@ -448,6 +481,7 @@ fn rebuild_terrain(
         painted: None,
         tile_material,
         survey_heatmap: None,
+        survey_progress: None,
     });
 }
 
@@ -489,8 +523,44 @@ pub fn gsd_rgb(gsd_cm: f32, target_cm: f32) -> [u8; 3] {
     quality_rgb((gsd_cm - 0.5 * target_cm) / (0.6 * target_cm))
 }
 
+/// Counts the photos a survey has taken since the last frame into its progress.
+fn count_survey_photos(mission: Res<LiveMission>, view: Option<ResMut<TerrainView>>) {
+    let (Some(mut view), Some(survey)) = (view, mission.survey()) else {
+        return;
+    };
+    let v = &survey.start.verification;
+    let counts_for = (Arc::as_ptr(v) as usize, mission.generation);
+    let taken = survey.pilot.photos();
+    let stale = view
+        .survey_progress
+        .as_ref()
+        .is_none_or(|p| p.counts_for != counts_for || p.counted > taken.len());
+    if stale {
+        view.survey_progress = Some(SurveyProgress {
+            counts_for,
+            coverage: terrasweep_core::survey::verify::Coverage::none(v.grid.len()),
+            counted: 0,
+        });
+    }
+    let Some(progress) = view.survey_progress.as_mut() else {
+        return;
+    };
+    let terrain = mission.env.terrain();
+    let clearance_m = mission.env.scenario().detection.occlusion_clearance_m;
+    for photo in &taken[progress.counted..] {
+        progress.coverage.add_photo(
+            &v.grid,
+            terrain,
+            &survey.start.camera,
+            &photo.pose,
+            clearance_m,
+        );
+    }
+    progress.counted = taken.len();
+}
+
 /// Shows the heatmap the view asks for on the tile: the DPs' (painted by [`paint_heatmap`]),
-/// or a survey's, painted once per mission and view from its plan's verification.
+/// or a survey's: the photos taken so far (painted again as they are taken), or its plan's.
 fn show_heatmap(
     mission: Res<LiveMission>,
     settings: Res<SceneSettings>,
@@ -500,14 +570,64 @@ fn show_heatmap(
 ) {
     let Some(mut view) = view else { return };
     let survey = mission.survey();
+    let now_s = mission.env.time_s();
+    let current = view.survey_heatmap.as_ref().map(|(_, k)| *k);
     let wanted = match (settings.heatmap, survey) {
         (HeatmapView::Coverage, _) | (_, None) => None,
-        (v, Some(s)) => Some((Arc::as_ptr(&s.start.verification) as usize, v)),
+        (v, Some(s)) => {
+            let verification = Arc::as_ptr(&s.start.verification) as usize;
+            let taken = match (&view.survey_progress, settings.survey_planned) {
+                (_, true) => None,
+                (Some(p), false) => Some(p.counted),
+                (None, false) => Some(0),
+            };
+            let key = SurveyHeatmapKey {
+                verification,
+                view: v,
+                taken,
+                painted_at_s: now_s,
+            };
+            // New photos wait for the next repaint, unless the survey is done.
+            let same_but_photos = current.filter(|c| {
+                c.verification == key.verification
+                    && c.view == key.view
+                    && c.taken.is_some()
+                    && key.taken.is_some()
+            });
+            match same_but_photos {
+                Some(c)
+                    if c.taken == key.taken
+                        || (now_s - c.painted_at_s < PROGRESS_REPAINT_S
+                            && now_s >= c.painted_at_s
+                            && !s.pilot.is_finished(&mission.env)) =>
+                {
+                    Some(c)
+                }
+                _ => Some(key),
+            }
+        }
     };
-    let current = view.survey_heatmap.as_ref().map(|(_, k)| *k);
+    let same = |a: Option<SurveyHeatmapKey>, b: Option<SurveyHeatmapKey>| match (a, b) {
+        (Some(a), Some(b)) => {
+            a.verification == b.verification && a.view == b.view && a.taken == b.taken
+        }
+        (a, b) => a.is_none() && b.is_none(),
+    };
     let texture = match (wanted, survey) {
-        (Some(key), Some(s)) if current != Some(key) => {
-            let image = survey_image(&view.terrain, s, key.1);
+        (Some(key), Some(s)) if !same(current, Some(key)) => {
+            let v = &s.start.verification;
+            let coverage = match (key.taken, &view.survey_progress) {
+                (Some(_), Some(p)) => &p.coverage,
+                _ => &v.coverage,
+            };
+            let image = survey_image(
+                &view.terrain,
+                &v.grid,
+                coverage,
+                v.min_photos,
+                s.start.targets.gsd_cm as f32,
+                key.view,
+            );
             let handle = images.add(image);
             view.survey_heatmap = Some((handle.clone(), key));
             Some(handle)
@@ -524,19 +644,19 @@ fn show_heatmap(
     }
 }
 
-/// A survey's heatmap over the task space: each texel the colour of the cell of the plan's
-/// verification it lies in.
+/// A survey's heatmap over the task space: each texel the colour of the cell it lies in, by
+/// `coverage` (the plan's, or the photos taken so far).
 fn survey_image(
     terrain: &TaskTerrain,
-    survey: &crate::mission::SurveyFlight,
+    grid: &terrasweep_core::survey::verify::CellGrid,
+    coverage: &terrasweep_core::survey::verify::Coverage,
+    min_photos: u32,
+    target_gsd_cm: f32,
     what: HeatmapView,
 ) -> Image {
     let n = SURVEY_TEXELS;
     let size = terrain.size_m;
-    let v = &survey.start.verification;
     let georef = terrain.georef.as_ref();
-    let min_photos = v.min_photos;
-    let target = survey.start.targets.gsd_cm as f32;
     let mut data = vec![0u8; n * n * 4];
     for row in 0..n {
         for col in 0..n {
@@ -545,10 +665,10 @@ fn survey_image(
                 (col as f64 + 0.5) / n as f64 * size,
                 (1.0 - (row as f64 + 0.5) / n as f64) * size,
             );
-            let rgb = match v.grid.cell_at(georef, p) {
-                Some(c) if v.grid.is_surveyed(c) => match what {
-                    HeatmapView::Gsd => gsd_rgb(v.coverage.best_gsd_cm[c], target),
-                    _ => photos_rgb(v.coverage.count[c], min_photos),
+            let rgb = match grid.cell_at(georef, p) {
+                Some(c) if grid.is_surveyed(c) => match what {
+                    HeatmapView::Gsd => gsd_rgb(coverage.best_gsd_cm[c], target_gsd_cm),
+                    _ => photos_rgb(coverage.count[c], min_photos),
                 },
                 _ => OUTSIDE_RGB,
             };

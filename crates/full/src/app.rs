@@ -150,6 +150,7 @@ pub fn app(args: AppArgs) -> anyhow::Result<()> {
         mavlink_in: args.mavlink_in.clone(),
         survey,
         heatmap: heatmap(args.survey.heatmap),
+        heatmap_planned: args.survey.heatmap_planned,
     })?;
     Ok(())
 }
@@ -218,6 +219,7 @@ pub fn bench_app(args: AppBenchArgs) -> anyhow::Result<()> {
         mavlink_in: None,
         survey: None,
         heatmap: terrasweep_app::scene::HeatmapView::Coverage,
+        heatmap_planned: false,
     })?;
     if args.json {
         return print_json(&report);

@@ -600,7 +600,14 @@ fn view_ui(
                     ui.radio_value(&mut s.heatmap, v, v.label());
                 }
             });
+            if s.heatmap != HeatmapView::Coverage {
+                ui.checkbox(
+                    &mut s.survey_planned,
+                    "the plan's photos (instead of those taken so far)",
+                );
+            }
             ui.checkbox(&mut s.show_surroundings, "surrounding terrain");
+            ui.checkbox(&mut s.show_legend, "legend (colours, vehicles)");
             ui.add(
                 egui::Slider::new(&mut s.uav_size_m, 5.0..=80.0)
                     .suffix(" m")

@@ -14,11 +14,14 @@
 //!   elite-imitation sliders and live curves (along the bottom, when open).
 //! - `tile_picker`: the window that places a task space on a DEM's hillshade.
 //! - `messages`: the error window.
+//! - `legend`: the heatmap's and the links' colour bars and the vehicles' states, in the
+//!   scene's upper left corner.
 //! - `vehicle_markers`: each UAV drawn over the scene at a fixed size, with its heading, number
 //!   and state; the one picked highlighted.
 //! - `plot_axes`: plot axes with 1-2-5 ticks, labelled at any range.
 
 mod controls_panel;
+mod legend;
 mod messages;
 mod plot_axes;
 mod status_bar;
@@ -63,6 +66,7 @@ impl Plugin for UiPlugin {
                 telemetry_panel::telemetry_panel_ui,
                 shift_view_into_free_space,
                 vehicle_markers::vehicle_markers_ui,
+                legend::legend_ui,
                 tile_picker::tile_picker_ui,
                 messages::messages_ui,
             )

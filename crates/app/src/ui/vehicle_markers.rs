@@ -83,7 +83,7 @@ impl VehicleState {
 }
 
 /// The arrow's length from tip to tail, points.
-const ARROW_PT: f32 = 26.0;
+pub(super) const ARROW_PT: f32 = 26.0;
 /// How near a click must fall to a marker's centre to pick it, points.
 const PICK_RADIUS_PT: f32 = 14.0;
 /// Below this ground speed the heading is not drawn (a disc instead of an arrow).
@@ -148,7 +148,7 @@ pub fn vehicle_markers_ui(
             heading,
             egui_colour(i),
             state,
-            i,
+            Some(i),
             selected.0 == Some(i),
         );
         let px = [centre.x * ppp, centre.y * ppp];
@@ -175,14 +175,15 @@ pub fn vehicle_markers_ui(
     Ok(())
 }
 
-/// One vehicle: an arrow along `heading` (a disc without one), its number beside it.
-fn draw_marker(
+/// One vehicle: an arrow along `heading` (a disc without one), its number beside it (none for
+/// the legend's key).
+pub(super) fn draw_marker(
     painter: &egui::Painter,
     centre: egui::Pos2,
     heading: Option<egui::Vec2>,
     fill: egui::Color32,
     state: VehicleState,
-    number: usize,
+    number: Option<usize>,
     selected: bool,
 ) {
     let outline = egui::Stroke::new(1.5, state.colour());
@@ -230,6 +231,9 @@ fn draw_marker(
             );
         }
     }
+    let Some(number) = number else {
+        return;
+    };
     let label_at = centre + egui::vec2(ARROW_PT * 0.6, -ARROW_PT * 0.6);
     let galley = painter.layout_no_wrap(
         number.to_string(),

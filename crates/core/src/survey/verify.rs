@@ -157,6 +157,52 @@ impl CellGrid {
             col >= 0.0 && row >= 0.0 && col < self.width as f64 && row < self.height as f64;
         inside.then(|| row as usize * self.width + col as usize)
     }
+
+    /// The cells whose centres lie in the local box from `min` to `max`.
+    pub fn cells_in_box(
+        &self,
+        georef: Option<&crate::terrain::Georef>,
+        min: Point2,
+        max: Point2,
+    ) -> Vec<usize> {
+        // The box's corners in the grid's columns and rows: through a CRS the box is a
+        // quadrilateral, and the span of its corners holds it.
+        let (mut c0, mut c1, mut r0, mut r1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for p in [
+            min,
+            Point2::new(max.x, min.y),
+            max,
+            Point2::new(min.x, max.y),
+        ] {
+            let q = match (georef, &self.crs) {
+                (Some(g), Some(c)) => match c.xy_from_lonlat(g.lonlat_from_local(p)) {
+                    Ok(q) => q,
+                    Err(_) => return Vec::new(),
+                },
+                _ => p,
+            };
+            let col = (q.x - self.top_left.x) / self.step.x;
+            let row = (self.top_left.y - q.y) / self.step.y;
+            (c0, c1, r0, r1) = (c0.min(col), c1.max(col), r0.min(row), r1.max(row));
+        }
+        let span = |lo: f64, hi: f64, n: usize| {
+            let lo = (lo.floor() - 1.0).max(0.0) as usize;
+            let hi = (hi.ceil() + 1.0).min(n as f64).max(0.0) as usize;
+            lo..hi.max(lo)
+        };
+        let (cols, rows) = (span(c0, c1, self.width), span(r0, r1, self.height));
+        rows.flat_map(|row| cols.clone().map(move |col| row * self.width + col))
+            .filter(|&cell| {
+                let p = self.centres_m[cell];
+                (min.x..=max.x).contains(&p.x) && (min.y..=max.y).contains(&p.y)
+            })
+            .collect()
+    }
 }
 
 /// Whether `p` lies in the area's polygons (anywhere without one).
@@ -191,27 +237,8 @@ impl PhotoIndex {
         let rows = ((hi.y - lo.y) / BUCKET_M).ceil().max(1.0) as usize;
         let mut buckets = vec![Vec::new(); cols * rows];
         for (k, pose) in photos.iter().enumerate() {
-            let p = pose.position_m;
-            let below = terrain.elevation_m(p.x, p.y);
-            if p.z <= below {
+            let Some((min, max)) = photo_box_m(terrain, camera, pose) else {
                 continue;
-            }
-            let (min, max) = match pose.footprint(camera, terrain) {
-                Some(corners) => {
-                    let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
-                    let mut max = -min;
-                    for c in corners {
-                        min = min.inf(&c.xy());
-                        max = max.sup(&c.xy());
-                    }
-                    // Ground between the corners may bulge past their box on rough terrain.
-                    let pad = Vector2::repeat(0.1 * (max - min).max());
-                    (min - pad, max + pad)
-                }
-                None => {
-                    let r = Vector2::repeat(5.0 * (p.z - below));
-                    (p.xy() - r, p.xy() + r)
-                }
             };
             let cell = |q: Point2| {
                 (
@@ -248,6 +275,120 @@ impl PhotoIndex {
     }
 }
 
+/// What one photo makes of one cell's ground point.
+enum Seen {
+    OutOfFrame,
+    /// In frame, but the ground faces away from the camera.
+    FacingAway,
+    /// In frame, but the terrain stands between.
+    Occluded,
+    Counted {
+        gsd_cm: f64,
+    },
+}
+
+/// The one rule of whether `pose` sees `ground` (its normal `normal`; `lifted`, the point the
+/// line of sight is checked to, a clearance above it), for the whole plan and photo by photo.
+fn photo_sees(
+    pose: &Pose,
+    camera: &Camera,
+    terrain: &TaskTerrain,
+    ground: Point3,
+    normal: crate::geometry::Vector3,
+    lifted: Point3,
+) -> Seen {
+    let Some(i) = pose.project(camera, ground) else {
+        return Seen::OutOfFrame;
+    };
+    if !i.in_frame() {
+        return Seen::OutOfFrame;
+    }
+    let Some(gsd_cm) = pose.gsd_cm(camera, ground, normal) else {
+        return Seen::FacingAway;
+    };
+    if terrain.collider.blocks(pose.position_m, lifted) {
+        return Seen::Occluded;
+    }
+    Seen::Counted { gsd_cm }
+}
+
+/// The ground a photo may see, local metres: its footprint's box, padded where ground
+/// between the corners may bulge past it (or ten times its height around it where the
+/// footprint does not meet the ground); None for a photo at or below the ground.
+fn photo_box_m(terrain: &TaskTerrain, camera: &Camera, pose: &Pose) -> Option<(Point2, Point2)> {
+    let p = pose.position_m;
+    let below = terrain.elevation_m(p.x, p.y);
+    if p.z <= below {
+        return None;
+    }
+    Some(match pose.footprint(camera, terrain) {
+        Some(corners) => {
+            let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
+            let mut max = -min;
+            for c in corners {
+                min = min.inf(&c.xy());
+                max = max.sup(&c.xy());
+            }
+            let pad = Vector2::repeat(0.1 * (max - min).max());
+            (min - pad, max + pad)
+        }
+        None => {
+            let r = Vector2::repeat(5.0 * (p.z - below));
+            (p.xy() - r, p.xy() + r)
+        }
+    })
+}
+
+impl Coverage {
+    /// No photo yet on `cells` cells.
+    pub fn none(cells: usize) -> Coverage {
+        Coverage {
+            count: vec![0; cells],
+            best_gsd_cm: vec![f32::NAN; cells],
+            occluded: vec![0; cells],
+            facing_away: vec![0; cells],
+        }
+    }
+
+    /// Adds one photo, as it is taken: a survey's progress. The cells checked are those
+    /// whose centres lie in the photo's box padded by one photo bucket, so every cell
+    /// [`coverage`] would check this photo for is checked (a few more may be).
+    pub fn add_photo(
+        &mut self,
+        grid: &CellGrid,
+        terrain: &TaskTerrain,
+        camera: &Camera,
+        pose: &Pose,
+        clearance_m: f64,
+    ) {
+        let Some((min, max)) = photo_box_m(terrain, camera, pose) else {
+            return;
+        };
+        let pad = Vector2::repeat(BUCKET_M);
+        for cell in grid.cells_in_box(terrain.georef.as_ref(), min - pad, max + pad) {
+            if !grid.is_surveyed(cell) {
+                continue;
+            }
+            let c = grid.centre_m(cell);
+            let ground = Point3::new(c.x, c.y, terrain.elevation_m(c.x, c.y));
+            let normal = terrain.heightfield.normal(c.x, c.y);
+            let lifted = ground + crate::geometry::Vector3::z() * clearance_m;
+            match photo_sees(pose, camera, terrain, ground, normal, lifted) {
+                Seen::Counted { gsd_cm } => {
+                    self.count[cell] += 1;
+                    let best = &mut self.best_gsd_cm[cell];
+                    if best.is_nan() || (gsd_cm as f32) < *best {
+                        *best = gsd_cm as f32;
+                    }
+                }
+                Seen::Occluded => self.occluded[cell] += 1,
+                Seen::FacingAway => self.facing_away[cell] += 1,
+                Seen::OutOfFrame => {}
+            }
+        }
+    }
+}
+
 /// Every surveyed cell's photos and best GSD, from `photos` taken with `camera`.
 pub fn coverage(
     grid: &CellGrid,
@@ -269,23 +410,15 @@ pub fn coverage(
             let lifted = ground + crate::geometry::Vector3::z() * clearance_m;
             let (mut count, mut best, mut occluded, mut away) = (0u32, f64::INFINITY, 0u32, 0u32);
             for &k in index.at(c) {
-                let pose = &photos[k as usize];
-                let Some(i) = pose.project(camera, ground) else {
-                    continue;
-                };
-                if !i.in_frame() {
-                    continue;
+                match photo_sees(&photos[k as usize], camera, terrain, ground, normal, lifted) {
+                    Seen::Counted { gsd_cm } => {
+                        count += 1;
+                        best = best.min(gsd_cm);
+                    }
+                    Seen::Occluded => occluded += 1,
+                    Seen::FacingAway => away += 1,
+                    Seen::OutOfFrame => {}
                 }
-                let Some(gsd) = pose.gsd_cm(camera, ground, normal) else {
-                    away += 1;
-                    continue;
-                };
-                if terrain.collider.blocks(pose.position_m, lifted) {
-                    occluded += 1;
-                    continue;
-                }
-                count += 1;
-                best = best.min(gsd);
             }
             let best = if count > 0 { best as f32 } else { f32::NAN };
             (count, best, occluded, away)
@@ -575,6 +708,39 @@ mod tests {
         let v = verify(grid, &terrain, &area, &camera, &targets, &sparse, 2.0);
         assert!(v.area_meeting_targets < 0.3, "{}", v.area_meeting_targets);
         assert_eq!(v.shortfalls[0].reason, Reason::TooFewPhotos);
+    }
+
+    #[test]
+    fn photos_added_one_by_one_count_what_the_whole_plan_counts() {
+        // The rule: a survey's progress, photo by photo, ends where the check of all its
+        // photos at once does (on steep, projected ground: Fuji through its UTM grid).
+        let camera = Camera::built_in("mavic3e").unwrap();
+        let terrain =
+            TaskTerrain::load(&TerrainSpec::Fuji { tile: 8 }, 2000.0, Path::new(".")).unwrap();
+        let grid = CellGrid::new(&terrain, &SurveyArea::whole(), 10.0).unwrap();
+        let mut photos = Vec::new();
+        for j in 0..6 {
+            for k in 0..8 {
+                let (x, y) = (700.0 + j as f64 * 40.0, 700.0 + k as f64 * 30.0);
+                photos.push(Pose {
+                    position_m: Point3::new(x, y, terrain.elevation_m(x, y) + 90.0),
+                    yaw_deg: 15.0 * j as f64,
+                    pitch_deg: -80.0,
+                });
+            }
+        }
+        let whole = coverage(&grid, &terrain, &camera, &photos, 2.0);
+        let mut added = Coverage::none(grid.len());
+        for p in &photos {
+            added.add_photo(&grid, &terrain, &camera, p, 2.0);
+        }
+        assert!(whole.count.iter().filter(|&&n| n > 0).count() > 500);
+        assert_eq!(added.count, whole.count);
+        assert_eq!(added.occluded, whole.occluded);
+        assert_eq!(added.facing_away, whole.facing_away);
+        for (a, b) in added.best_gsd_cm.iter().zip(&whole.best_gsd_cm) {
+            assert!(a == b || (a.is_nan() && b.is_nan()), "{a} {b}");
+        }
     }
 
     #[test]
