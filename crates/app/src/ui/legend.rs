@@ -111,7 +111,11 @@ fn snr_bar(threshold_db: f64, down_links: bool) -> ColourBar {
     }
 }
 
-fn colour_bar_ui(ui: &mut egui::Ui, bar: &ColourBar) {
+/// Below this free height (points) the legend shows its bars alone: with the Training panel
+/// open at 1280 x 720 the whole legend covered half the scene.
+const COMPACT_BELOW_PT: f32 = 480.0;
+
+fn colour_bar_ui(ui: &mut egui::Ui, bar: &ColourBar, swatches: bool) {
     ui.label(egui::RichText::new(&bar.title).strong());
     let (rect, _) = ui.allocate_exact_size(
         egui::vec2(BAR_WIDTH_PT, BAR_HEIGHT_PT + 14.0),
@@ -154,7 +158,7 @@ fn colour_bar_ui(ui: &mut egui::Ui, bar: &ColourBar) {
             text,
         );
     }
-    for (colour, meaning) in &bar.swatches {
+    for (colour, meaning) in bar.swatches.iter().filter(|_| swatches) {
         ui.horizontal(|ui| {
             let (r, _) = ui.allocate_exact_size(egui::vec2(14.0, 10.0), egui::Sense::hover());
             ui.painter().rect_filled(r, 1.0, *colour);
@@ -198,6 +202,7 @@ pub fn legend_ui(
     let ctx = contexts.ctx_mut()?.clone();
     let ppp = ctx.pixels_per_point();
     let corner = egui::pos2(free.rect_px[0] / ppp + 8.0, free.rect_px[1] / ppp + 8.0);
+    let whole = (free.rect_px[3] - free.rect_px[1]) / ppp >= COMPACT_BELOW_PT;
     let heatmap = heatmap_bar(scene.heatmap, scene.survey_planned, &mission);
     let links = overlays.links.then(|| {
         snr_bar(
@@ -215,13 +220,15 @@ pub fn legend_ui(
                 .fill(egui::Color32::from_black_alpha(225))
                 .show(ui, |ui| {
                     ui.spacing_mut().item_spacing.y = 2.0;
-                    colour_bar_ui(ui, &heatmap);
+                    colour_bar_ui(ui, &heatmap, whole);
                     if let Some(links) = &links {
                         ui.add_space(4.0);
-                        colour_bar_ui(ui, links);
+                        colour_bar_ui(ui, links, whole);
                     }
-                    ui.add_space(4.0);
-                    vehicles_key_ui(ui);
+                    if whole {
+                        ui.add_space(4.0);
+                        vehicles_key_ui(ui);
+                    }
                 });
         });
     Ok(())

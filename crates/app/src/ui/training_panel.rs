@@ -493,13 +493,15 @@ fn curves_ui(ui: &mut egui::Ui, status: &TrainingStatus) {
                 p.line(Line::new("coverage", series(&|r| Some(r.coverage))));
                 changes(p);
             });
-        plot("training completion").show(ui, |p| {
-            p.line(Line::new(
-                "completion (s)",
-                series(&|r| r.completion_time_s),
-            ));
-            changes(p);
-        });
+        plot("training completion")
+            .y_axis_label("completion (s)")
+            .show(ui, |p| {
+                p.line(Line::new(
+                    "completion (s)",
+                    series(&|r| r.completion_time_s),
+                ));
+                changes(p);
+            });
         plot("training losses").show(ui, |p| {
             p.line(Line::new("critic loss", series(&|r| r.critic_loss)));
             p.line(Line::new("actor loss", series(&|r| r.actor_loss)));
