@@ -591,6 +591,52 @@ fn sync_uav_transforms(
     }
 }
 
+/// A UAV's state as a ground station shows it (the app's vehicle markers, `bench app`'s
+/// report).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VehicleState {
+    /// Climbing or surveying.
+    Flying,
+    /// Flying home or coming down onto its pad.
+    Returning,
+    /// On its pad (a battery swap, the mission done) or out of battery.
+    Landed,
+    /// Lost (a failure).
+    Lost,
+}
+
+impl VehicleState {
+    pub fn of(uav: &terrasweep_core::sim::UavState) -> VehicleState {
+        use terrasweep_core::sim::sortie::Phase;
+        if uav.failed_at_s.is_some() {
+            VehicleState::Lost
+        } else if !uav.active || uav.phase.grounded() {
+            VehicleState::Landed
+        } else if matches!(uav.phase, Phase::Returning | Phase::Landing) {
+            VehicleState::Returning
+        } else {
+            VehicleState::Flying
+        }
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            VehicleState::Flying => "flying",
+            VehicleState::Returning => "returning",
+            VehicleState::Landed => "landed",
+            VehicleState::Lost => "lost",
+        }
+    }
+
+    pub const ALL: [VehicleState; 4] = [
+        VehicleState::Flying,
+        VehicleState::Returning,
+        VehicleState::Landed,
+        VehicleState::Lost,
+    ];
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,7 +27,7 @@ pub struct RunData {
 pub struct VehicleMarker {
     pub uav: usize,
     pub px: [f32; 2],
-    pub state: crate::ui::VehicleState,
+    pub state: crate::mission::VehicleState,
 }
 
 /// Where the scene lies in the picture: the part the panels leave free and the task space's

@@ -5,12 +5,13 @@
 
 use crate::camera::FreeView;
 use crate::mission::LiveMission;
+use crate::mission::VehicleState;
 use crate::overlays::{OverlaySettings, snr_colour};
 use crate::scene::{
     HeatmapView, OUTSIDE_RGB, SHORT_RGB, SceneSettings, UNSEEN_RGB, gsd_rgb, photos_rgb,
     quality_rgb,
 };
-use crate::ui::vehicle_markers::{ARROW_PT, VehicleState, draw_marker};
+use crate::ui::vehicle_markers::{ARROW_PT, draw_marker};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 

@@ -31,7 +31,7 @@ mod tile_picker;
 mod training_panel;
 mod vehicle_markers;
 pub use training_panel::TrainingForm;
-pub use vehicle_markers::{SelectedUav, VehicleState};
+pub use vehicle_markers::SelectedUav;
 
 use crate::UAV_COLOURS;
 use crate::camera::FreeView;

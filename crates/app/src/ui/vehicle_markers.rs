@@ -10,11 +10,10 @@
 use crate::WorldFrame;
 use crate::camera::{FreeView, OrbitCamera};
 use crate::capture::{RunRecord, VehicleMarker};
-use crate::mission::LiveMission;
+use crate::mission::{LiveMission, VehicleState};
 use crate::ui::egui_colour;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
-use terrasweep_core::sim::UavState;
 
 /// The UAV the operator picked, highlighted over the scene and in the Fleet table.
 #[derive(Resource, Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -27,59 +26,15 @@ impl SelectedUav {
     }
 }
 
-/// A UAV's state as the markers draw it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum VehicleState {
-    /// Climbing or surveying.
-    Flying,
-    /// Flying home or coming down onto its pad.
-    Returning,
-    /// On its pad (a battery swap, the mission done) or out of battery.
-    Landed,
-    /// Lost (a failure).
-    Lost,
-}
-
-impl VehicleState {
-    pub fn of(uav: &UavState) -> VehicleState {
-        use terrasweep_core::sim::sortie::Phase;
-        if uav.failed_at_s.is_some() {
-            VehicleState::Lost
-        } else if !uav.active || uav.phase.grounded() {
-            VehicleState::Landed
-        } else if matches!(uav.phase, Phase::Returning | Phase::Landing) {
-            VehicleState::Returning
-        } else {
-            VehicleState::Flying
-        }
+/// The outline's colour of a marker in `state`: white flying, amber returning, grey landed,
+/// red lost.
+pub fn state_colour(state: VehicleState) -> egui::Color32 {
+    match state {
+        VehicleState::Flying => egui::Color32::WHITE,
+        VehicleState::Returning => egui::Color32::from_rgb(255, 176, 0),
+        VehicleState::Landed => egui::Color32::from_rgb(150, 150, 150),
+        VehicleState::Lost => egui::Color32::from_rgb(255, 40, 40),
     }
-
-    pub fn label(self) -> &'static str {
-        match self {
-            VehicleState::Flying => "flying",
-            VehicleState::Returning => "returning",
-            VehicleState::Landed => "landed",
-            VehicleState::Lost => "lost",
-        }
-    }
-
-    /// The outline's colour: white flying, amber returning, grey landed, red lost.
-    pub fn colour(self) -> egui::Color32 {
-        match self {
-            VehicleState::Flying => egui::Color32::WHITE,
-            VehicleState::Returning => egui::Color32::from_rgb(255, 176, 0),
-            VehicleState::Landed => egui::Color32::from_rgb(150, 150, 150),
-            VehicleState::Lost => egui::Color32::from_rgb(255, 40, 40),
-        }
-    }
-
-    pub const ALL: [VehicleState; 4] = [
-        VehicleState::Flying,
-        VehicleState::Returning,
-        VehicleState::Landed,
-        VehicleState::Lost,
-    ];
 }
 
 /// The arrow's length from tip to tail, points.
@@ -186,7 +141,7 @@ pub(super) fn draw_marker(
     number: Option<usize>,
     selected: bool,
 ) {
-    let outline = egui::Stroke::new(1.5, state.colour());
+    let outline = egui::Stroke::new(1.5, state_colour(state));
     let dark = egui::Stroke::new(3.5, egui::Color32::from_black_alpha(200));
     if selected {
         painter.circle_stroke(centre, ARROW_PT * 0.85, dark);
@@ -227,7 +182,7 @@ pub(super) fn draw_marker(
         ] {
             painter.line_segment(
                 [centre + a, centre + b],
-                egui::Stroke::new(3.0, state.colour()),
+                egui::Stroke::new(3.0, state_colour(state)),
             );
         }
     }

@@ -21,6 +21,9 @@ use serde::Serialize;
 
 /// Cells along a row, rounded up to whole vectors; padding cells always fail.
 const ROW_CAPACITY: usize = MAX_GRID.next_multiple_of(8);
+/// The rows of a grid up to the paper's 100 cells: a scan sized for the largest grid set up
+/// some 30 kB of rows for every DP (a sixth of the simulator's instructions went to memset).
+const SMALL_ROW_CAPACITY: usize = 104;
 /// Far enough that a padding cell is never within range.
 const PADDING_OFFSET_M: f32 = 1e9;
 
@@ -126,9 +129,19 @@ impl Detector {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn evaluate_avx2(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: Point3) -> CellCounts {
-        self.scan(terrain, plot, uav_m, 8, |row, len, v, ry, test, pass| {
-            test_row_avx2(row, len, v, ry, test, pass)
-        })
+        if self.grid <= SMALL_ROW_CAPACITY {
+            self.scan::<SMALL_ROW_CAPACITY>(
+                terrain,
+                plot,
+                uav_m,
+                8,
+                |row, len, v, ry, test, pass| test_row_avx2(row, len, v, ry, test, pass),
+            )
+        } else {
+            self.scan::<ROW_CAPACITY>(terrain, plot, uav_m, 8, |row, len, v, ry, test, pass| {
+                test_row_avx2(row, len, v, ry, test, pass)
+            })
+        }
     }
 
     fn evaluate_portable(
@@ -137,17 +150,28 @@ impl Detector {
         plot: [usize; 2],
         uav_m: Point3,
     ) -> CellCounts {
-        self.scan(terrain, plot, uav_m, 1, test_row)
+        if self.grid <= SMALL_ROW_CAPACITY {
+            self.scan::<SMALL_ROW_CAPACITY>(terrain, plot, uav_m, 1, test_row)
+        } else {
+            self.scan::<ROW_CAPACITY>(terrain, plot, uav_m, 1, test_row)
+        }
     }
 
     #[inline(always)]
-    fn scan(
+    fn scan<const CAP: usize>(
         &self,
         terrain: &TaskTerrain,
         plot: [usize; 2],
         uav_m: Point3,
         lanes: usize,
-        test_row: impl Fn(&RowCoefficients, usize, f32, f32, CellTest, Option<&mut Marks>) -> (u32, u32),
+        test_row: impl Fn(
+            &RowCoefficients<CAP>,
+            usize,
+            f32,
+            f32,
+            CellTest,
+            Option<&mut Marks<CAP>>,
+        ) -> (u32, u32),
     ) -> CellCounts {
         let hf = &terrain.heightfield;
         let n = self.grid;
@@ -164,9 +188,11 @@ impl Detector {
 
         // Per column of cells: offset from the UAV and fraction across its DEM cell, and the
         // runs of columns [start, end) that share the DEM post columns `col`, `col + 1`.
-        let mut rx = [PADDING_OFFSET_M; ROW_CAPACITY];
-        let mut u = [0f32; ROW_CAPACITY];
-        let mut column_runs = [(0usize, 0usize, 0usize); ROW_CAPACITY];
+        let mut rx = [PADDING_OFFSET_M; CAP];
+        let mut u = [0f32; CAP];
+        // (DEM post column, first cell, one past the last) in u32s: 12 bytes a run to clear,
+        // not 24.
+        let mut column_runs = [(0u32, 0u32, 0u32); CAP];
         let mut column_run_count = 0;
         for l in 0..n {
             let x = plot_origin[0] + (l as f64 + 0.5) * cell_m;
@@ -174,14 +200,19 @@ impl Detector {
             rx[l] = (uav_m[0] - x) as f32;
             u[l] = at.u as f32;
             match column_runs[..column_run_count].last_mut() {
-                Some(run) if run.0 == at.col => run.2 = l + 1,
+                Some(run) if run.0 as usize == at.col => run.2 = l as u32 + 1,
                 _ => {
-                    column_runs[column_run_count] = (at.col, l, l + 1);
+                    column_runs[column_run_count] = (at.col as u32, l as u32, l as u32 + 1);
                     column_run_count += 1;
                 }
             }
         }
         let column_runs = &column_runs[..column_run_count];
+        // rx^2 once per DP rather than once per row of cells: the same f32 product.
+        let mut rx2 = [0f32; CAP];
+        for (r2, r) in rx2.iter_mut().zip(&rx).take(padded) {
+            *r2 = r * r;
+        }
 
         // Within one DEM row the bilinear surface at a column of cells is linear in the
         // fraction v across that row: rz = a + v b and dz/dx = c + v d, while dz/dy is fixed.
@@ -189,14 +220,15 @@ impl Detector {
         // pure arithmetic.
         let mut row = RowCoefficients {
             rx,
-            a: [0.0; ROW_CAPACITY],
-            b: [0.0; ROW_CAPACITY],
-            c: [0.0; ROW_CAPACITY],
-            d: [0.0; ROW_CAPACITY],
-            gy: [0.0; ROW_CAPACITY],
-            m0: [1.0; ROW_CAPACITY],
+            rx2,
+            a: [0.0; CAP],
+            b: [0.0; CAP],
+            c: [0.0; CAP],
+            d: [0.0; CAP],
+            gy: [0.0; CAP],
+            m0: [1.0; CAP],
         };
-        let mut pass = [false; ROW_CAPACITY];
+        let mut pass = [false; CAP];
         let mut counts = CellCounts {
             cells: (n * n) as u32,
             ..CellCounts::default()
@@ -208,6 +240,7 @@ impl Detector {
             if at.row != dem_row {
                 dem_row = at.row;
                 for &(col, start, end) in column_runs {
+                    let (col, start, end) = (col as usize, start as usize, end as usize);
                     let z00 = hf.post(col, dem_row);
                     let z10 = hf.post(col + 1, dem_row);
                     let z01 = hf.post(col, dem_row + 1);
@@ -235,6 +268,7 @@ impl Detector {
             counts.too_oblique += near - passed;
             if let Some(clearance) = self.occlusion_clearance_m {
                 for &(col, start, end) in column_runs {
+                    let (col, start, end) = (col as usize, start as usize, end as usize);
                     // The collider splits each DEM cell into two triangles, which stand off the
                     // bilinear surface by up to a quarter of the cell's twist: the ray starts
                     // above both, so a cell never hides behind its own ground.
@@ -257,32 +291,34 @@ impl Detector {
     }
 }
 
-/// Per column of cells within one DEM row: offset rx from the cell to the UAV, rz = a + v b
-/// (UAV height over the cell), dz/dx = c + v d, dz/dy = gy, and m0 = 1 + gy^2.
-struct RowCoefficients {
-    rx: [f32; ROW_CAPACITY],
-    a: [f32; ROW_CAPACITY],
-    b: [f32; ROW_CAPACITY],
-    c: [f32; ROW_CAPACITY],
-    d: [f32; ROW_CAPACITY],
-    gy: [f32; ROW_CAPACITY],
-    m0: [f32; ROW_CAPACITY],
+/// Per column of cells within one DEM row: offset rx from the cell to the UAV (and its
+/// square), rz = a + v b (UAV height over the cell), dz/dx = c + v d, dz/dy = gy, and
+/// m0 = 1 + gy^2; `CAP` cells a row at most.
+struct RowCoefficients<const CAP: usize> {
+    rx: [f32; CAP],
+    rx2: [f32; CAP],
+    a: [f32; CAP],
+    b: [f32; CAP],
+    c: [f32; CAP],
+    d: [f32; CAP],
+    gy: [f32; CAP],
+    m0: [f32; CAP],
 }
 
-type Marks = [bool; ROW_CAPACITY];
+type Marks<const CAP: usize> = [bool; CAP];
 
 /// The cell test over the first `len` cells of a row at fraction `v` across its DEM row and
 /// offset `ry`: returns (cells passing, cells within range), and marks the passing cells when
 /// given `marks`. With r the offset from the cell to the UAV and m = (-dz/dx, -dz/dy, 1) the
 /// unnormalised normal, the angle test cos(angle) >= cos(theta_f) is m.r >= 0 and
 /// (m.r)^2 >= cos^2(theta_f) |m|^2 |r|^2: no square root, no division.
-fn test_row(
-    row: &RowCoefficients,
+fn test_row<const CAP: usize>(
+    row: &RowCoefficients<CAP>,
     len: usize,
     v: f32,
     ry: f32,
     test: CellTest,
-    mut marks: Option<&mut Marks>,
+    mut marks: Option<&mut Marks<CAP>>,
 ) -> (u32, u32) {
     let mut passed = 0u32;
     let mut near = 0u32;
@@ -299,11 +335,17 @@ fn test_row(
 
 /// One cell: (within range, facing the UAV closely enough).
 #[inline(always)]
-fn cell_test(row: &RowCoefficients, l: usize, v: f32, ry: f32, test: CellTest) -> (bool, bool) {
+fn cell_test<const CAP: usize>(
+    row: &RowCoefficients<CAP>,
+    l: usize,
+    v: f32,
+    ry: f32,
+    test: CellTest,
+) -> (bool, bool) {
     let rx = row.rx[l];
     let rz = row.a[l] + v * row.b[l];
     let gx = row.c[l] + v * row.d[l];
-    let d2 = rx * rx + ry * ry + rz * rz;
+    let d2 = row.rx2[l] + ry * ry + rz * rz;
     let dot = rz - gx * rx - row.gy[l] * ry;
     let m2 = row.m0[l] + gx * gx;
     (
@@ -316,17 +358,17 @@ fn cell_test(row: &RowCoefficients, l: usize, v: f32, ry: f32, test: CellTest) -
 /// (no fused multiply-add), so the counts are identical.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn test_row_avx2(
-    row: &RowCoefficients,
+fn test_row_avx2<const CAP: usize>(
+    row: &RowCoefficients<CAP>,
     len: usize,
     v: f32,
     ry: f32,
     test: CellTest,
-    mut marks: Option<&mut Marks>,
+    mut marks: Option<&mut Marks<CAP>>,
 ) -> (u32, u32) {
     use std::arch::x86_64::*;
     const LANES: usize = 8;
-    debug_assert!(len.is_multiple_of(LANES) && len <= ROW_CAPACITY);
+    debug_assert!(len.is_multiple_of(LANES) && len <= CAP && CAP.is_multiple_of(LANES));
     let v8 = _mm256_set1_ps(v);
     let ry8 = _mm256_set1_ps(ry);
     let ry2 = _mm256_set1_ps(ry * ry);
@@ -335,11 +377,15 @@ fn test_row_avx2(
     let zero = _mm256_setzero_ps();
     let mut passed = _mm256_setzero_si256();
     let mut near = _mm256_setzero_si256();
-    for l in (0..len.min(ROW_CAPACITY)).step_by(LANES) {
-        // SAFETY: l + LANES <= ROW_CAPACITY (a multiple of LANES), inside every array.
-        let load = |a: &[f32; ROW_CAPACITY]| unsafe { _mm256_loadu_ps(a.as_ptr().add(l)) };
-        let (rx, a, b, c, d, gy, m0) = (
+    // Whole vectors only: CAP is a multiple of LANES for both scans (SMALL_ROW_CAPACITY,
+    // ROW_CAPACITY), and a vector past CAP is never loaded.
+    let whole = (len.min(CAP) / LANES) * LANES;
+    for l in (0..whole).step_by(LANES) {
+        // SAFETY: l + LANES <= whole <= CAP, inside every array.
+        let load = |a: &[f32; CAP]| unsafe { _mm256_loadu_ps(a.as_ptr().add(l)) };
+        let (rx, rx2, a, b, c, d, gy, m0) = (
             load(&row.rx),
+            load(&row.rx2),
             load(&row.a),
             load(&row.b),
             load(&row.c),
@@ -349,10 +395,7 @@ fn test_row_avx2(
         );
         let rz = _mm256_add_ps(a, _mm256_mul_ps(v8, b));
         let gx = _mm256_add_ps(c, _mm256_mul_ps(v8, d));
-        let d2 = _mm256_add_ps(
-            _mm256_add_ps(_mm256_mul_ps(rx, rx), ry2),
-            _mm256_mul_ps(rz, rz),
-        );
+        let d2 = _mm256_add_ps(_mm256_add_ps(rx2, ry2), _mm256_mul_ps(rz, rz));
         let dot = _mm256_sub_ps(
             _mm256_sub_ps(rz, _mm256_mul_ps(gx, rx)),
             _mm256_mul_ps(gy, ry8),
