@@ -215,3 +215,102 @@ fn every_readme_command_line_parses() {
         "README command lines that do not parse: {refused:#?}"
     );
 }
+
+/// Why a README command line is not run by [`the_readmes_quick_command_lines_run`] (None: it
+/// is run): each is run elsewhere, or needs what a test cannot hold for it.
+fn not_run_because(words: &[String]) -> Option<&'static str> {
+    let has = |flag: &str| words.iter().any(|w| w == flag);
+    let first = words.first().map(String::as_str).unwrap_or("");
+    let second = words.get(1).map(String::as_str).unwrap_or("");
+    match first {
+        "" => Some("the app's window (tests/it/app.rs runs one under Xvfb)"),
+        "app" if !has("offscreen") => Some("a window (tests/it/app.rs runs one under Xvfb)"),
+        "bench" => Some("a measurement (results/measured), not a check"),
+        "train" | "pretrain" => Some("a training (tests/it/learn.rs trains)"),
+        "experiment" if !has("--dry-run") => Some("an experiment (tests/it/experiments.rs)"),
+        "upload" => Some("a vehicle to upload to (tests/it/mavlink.rs flies one)"),
+        "terrain" if second == "info" && words.iter().any(|w| w == "some_dem.tif") => {
+            Some("a placeholder DEM's name")
+        }
+        _ if has("--train") => Some("a training (tests/it/app.rs trains in the app)"),
+        _ if has("--realtime") || has("--mavlink") => {
+            Some("real time over MAVLink (tests/it/mavlink.rs)")
+        }
+        _ if words
+            .iter()
+            .any(|w| w.contains("runs/fa") || w.contains("runs/exp")) =>
+        {
+            Some("a training's output")
+        }
+        _ => None,
+    }
+}
+
+#[test]
+fn the_readmes_quick_command_lines_run() {
+    // The rule: every README command line that a test can run here runs, as written, to a
+    // success, within a short budget (those that need a window, a vehicle or a training are
+    // left to the tests that have them, each with its reason). Files one writes and another
+    // reads (flight.csv, survey.csv) are made first: exports run last.
+    let dir = crate::common::Scratch::new("readme-run");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for shared in ["scenarios", "results", "terrain", "assets"] {
+        std::os::unix::fs::symlink(root.join(shared), dir.path(shared)).unwrap();
+    }
+    let lines = readme_command_lines();
+    let (exports, others): (Vec<_>, Vec<_>) = lines
+        .into_iter()
+        .filter(|w| not_run_because(w).is_none())
+        .partition(|w| w.first().is_some_and(|c| c == "export"));
+    assert!(
+        others.len() >= 10 && exports.len() >= 3,
+        "{} lines to run, {} exports",
+        others.len(),
+        exports.len()
+    );
+    const BUDGET: std::time::Duration = std::time::Duration::from_secs(240);
+    let mut failed = Vec::new();
+    for words in others.iter().chain(&exports) {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_terrasweep"))
+            .args(words)
+            .current_dir(dir.path(""))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let started = std::time::Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break Some(status);
+            }
+            if started.elapsed() > BUDGET {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        };
+        let mut err = String::new();
+        if let Some(mut e) = child.stderr.take() {
+            use std::io::Read;
+            let _ = e.read_to_string(&mut err);
+        }
+        match status {
+            Some(s) if s.success() => {}
+            Some(s) => failed.push(format!(
+                "terrasweep {}: {s}: {}",
+                words.join(" "),
+                err.lines().last().unwrap_or_default()
+            )),
+            None => failed.push(format!(
+                "terrasweep {}: still running after {} s",
+                words.join(" "),
+                BUDGET.as_secs()
+            )),
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "README command lines that fail: {failed:#?}"
+    );
+}

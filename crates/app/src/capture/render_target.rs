@@ -82,7 +82,8 @@ pub fn add_render_plugins(app: &mut App, options: &AppOptions, adapter: &Adapter
         })
         .set(LogPlugin {
             // winit warns of what Xvfb lacks (XSETTINGS, a screen size in mm): nothing to act on.
-            filter: "warn,wgpu=error,naga=warn,bevy_render=error,bevy_egui=error,winit=error".into(),
+            filter: "warn,wgpu=error,naga=warn,bevy_render=error,bevy_egui=error,winit=error"
+                .into(),
             ..default()
         });
     if offscreen {
