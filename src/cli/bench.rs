@@ -44,6 +44,20 @@ struct SimBench {
     /// DPs in the task space, and those surveyed (inside the area, outside the zones).
     pub plots: usize,
     pub surveyed_plots: usize,
+    /// Where a step's time goes, part by part (`sim::timing`), on one thread with the lap
+    /// clock on; the safety stop is the pilots' (`sim::control`), not in this workload of
+    /// random actions.
+    pub parts: Vec<PartShare>,
+    /// The one-thread rate the parts were timed at (the clock's reads cost some).
+    pub timed_uav_steps_per_s_1thread: f64,
+}
+
+/// One part of a step: its time per UAV-step and its share of the step.
+#[derive(Debug, Serialize)]
+pub struct PartShare {
+    pub part: terrasweep_core::sim::timing::StepPart,
+    pub ns_per_uav_step: f64,
+    pub share: f64,
 }
 
 pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
@@ -52,17 +66,32 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
     let mission = crate::cli::mission::load_mission(&args.mission, |s| s.fleet.uavs = args.uavs)?;
     let threads = rayon::current_num_threads();
 
-    let bar = super::progress(args.steps + args.steps / 4, "benchmarking");
-    let all = run_batch(&mission, args.envs, args.steps, &|done| {
+    let bar = super::progress(args.steps + args.steps / 2, "benchmarking");
+    let (all, _) = run_batch(&mission, args.envs, args.steps, false, &|done| {
         bar.set_position(done)
     })?;
     let one_pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let one = one_pool.install(|| {
-        run_batch(&mission, args.envs, args.steps / 4, &|done| {
+    let (one, _) = one_pool.install(|| {
+        run_batch(&mission, args.envs, args.steps / 4, false, &|done| {
             bar.set_position(args.steps + done)
         })
     })?;
+    let (timed, times) = one_pool.install(|| {
+        run_batch(&mission, args.envs, args.steps / 4, true, &|done| {
+            bar.set_position(args.steps + args.steps / 4 + done)
+        })
+    })?;
     bar.finish_and_clear();
+    let uav_steps = (args.steps / 4 * (args.envs * args.uavs) as u64) as f64;
+    let total_s = times.total_s().max(f64::MIN_POSITIVE);
+    let parts: Vec<PartShare> = terrasweep_core::sim::timing::StepPart::ALL
+        .into_iter()
+        .map(|part| PartShare {
+            part,
+            ns_per_uav_step: times.of(part) * 1e9 / uav_steps,
+            share: times.of(part) / total_s,
+        })
+        .collect();
     let dp_eval_us = dp_eval_us(&mission);
 
     let report = SimBench {
@@ -76,6 +105,8 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
         terrain: mission.terrain.name.clone(),
         plots: mission.surveyed_plots().len(),
         surveyed_plots: mission.surveyed_count(),
+        parts,
+        timed_uav_steps_per_s_1thread: timed,
     };
     if args.json {
         return print_json(&report);
@@ -97,17 +128,38 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
         100 * 100,
         report.dp_eval_us
     );
+    println!(
+        "  a step's parts, one thread, timed ({:.0} UAV-steps/s with the clock on):",
+        report.timed_uav_steps_per_s_1thread
+    );
+    for p in &report.parts {
+        println!(
+            "    {:<20} {:>8.0} ns per UAV-step  {:>5.1} %",
+            serde_json::to_value(p.part)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
+            p.ns_per_uav_step,
+            100.0 * p.share
+        );
+    }
+    println!("    (the safety stop is the pilots': not in this workload of random actions)");
     Ok(())
 }
 
-/// Steps a batch with random actions redrawn every detection cycle; UAV-steps per second.
+/// Steps a batch with random actions redrawn every detection cycle: UAV-steps per second, and
+/// the time of each part of the steps when `timed`.
 fn run_batch(
     mission: &Arc<Mission>,
     envs: usize,
     steps: u64,
+    timed: bool,
     progress: &dyn Fn(u64),
-) -> anyhow::Result<f64> {
+) -> anyhow::Result<(f64, terrasweep_core::sim::timing::PartTimes)> {
     let mut batch = EnvBatch::new(mission.clone(), envs, 0);
+    for env in batch.envs_mut() {
+        env.time_parts(timed);
+    }
     let uavs = mission.scenario.fleet.uavs;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut actions = vec![[0.0; 3]; envs * uavs];
@@ -122,7 +174,12 @@ fn run_batch(
         batch.step(&actions)?;
         batch.reset_finished();
     }
-    Ok((steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64())
+    let rate = (steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64();
+    let mut times = terrasweep_core::sim::timing::PartTimes::default();
+    for env in batch.envs() {
+        times.add(&env.part_times());
+    }
+    Ok((rate, times))
 }
 
 /// Mean time of one exact DP evaluation at random positions over the mission's terrain.

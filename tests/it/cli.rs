@@ -197,6 +197,24 @@ fn bench_sim_reports_throughput_and_dp_cost() {
     for key in ["uav_steps_per_s", "uav_steps_per_s_1thread", "dp_eval_us"] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}: {v}");
     }
+    // Issue 37 item 1: the step's time split part by part; the shares add up to the whole,
+    // and the detection cycle and the observations, which every step of this workload has
+    // some of, take time.
+    let parts = v["parts"].as_array().expect("parts");
+    assert_eq!(parts.len(), 9, "{v}");
+    let share = |name: &str| {
+        parts
+            .iter()
+            .find(|p| p["part"] == name)
+            .and_then(|p| p["share"].as_f64())
+            .unwrap_or_else(|| panic!("no part {name}: {v}"))
+    };
+    let sum: f64 = parts.iter().map(|p| p["share"].as_f64().unwrap()).sum();
+    assert!((sum - 1.0).abs() < 1e-9, "{sum}");
+    assert!(
+        share("detection") > 0.0 && share("observation") > 0.0,
+        "{v}"
+    );
 }
 
 #[test]

@@ -28,6 +28,7 @@ pub mod reward;
 pub mod sensing;
 pub mod sortie;
 mod state;
+pub mod timing;
 
 use crate::geometry::{Point3, Vector3, distance};
 use crate::scenario::FlightBand;
@@ -161,6 +162,8 @@ impl Constants {
 /// A simulated mission.
 #[derive(Debug, Clone)]
 pub struct Env {
+    /// Where each step's time goes, when `time_parts` asks (bench sim).
+    clock: timing::LapClock,
     mission: Arc<Mission>,
     k: Constants,
     /// The reward's weights and rules; the scenario's at first, changeable while flying.
@@ -234,6 +237,7 @@ impl Env {
         let network = network_for(&mission, &k);
         let observation_len = k.observation_len;
         let mut env = Env {
+            clock: timing::LapClock::default(),
             reward: s.reward,
             seed,
             step: 0,
@@ -391,6 +395,7 @@ impl Env {
         if self.outcome.is_done() {
             return Ok(self.outcome);
         }
+        self.clock.start();
         let mission = Arc::clone(&self.mission);
         let (s, terrain) = (&mission.scenario, &*mission.terrain);
         self.step += 1;
@@ -411,6 +416,7 @@ impl Env {
 
         let limits = self.k.limits;
         let done_surveying = self.coverage_reached;
+        self.clock.lap(timing::StepPart::Start);
         for (i, (uav, &action)) in self.uavs.iter_mut().zip(actions).enumerate() {
             if !uav.active {
                 uav.velocity_mps = Vector3::zeros();
@@ -458,6 +464,7 @@ impl Env {
                     uav.phase,
                 ),
             };
+            self.clock.lap(timing::StepPart::Kinematics);
             let accel_mps2 = (moved.velocity_mps - uav.velocity_mps) / self.k.step_s;
             // The battery cannot give more than it holds; empty, the UAV stops at once (no
             // detection in this step).
@@ -473,6 +480,7 @@ impl Env {
                     .step_terms(moved.velocity_mps, accel_mps2, self.k.step_s);
                 self.energy_terms[i].scaled_add(&terms, energy_j / drawn_j);
             }
+            self.clock.lap(timing::StepPart::Energy);
             let surveyed = uav.phase.surveys();
             uav.position_m = moved.position_m;
             uav.velocity_mps = moved.velocity_mps;
@@ -524,11 +532,14 @@ impl Env {
             if has_zones && mission.area.in_no_fly_zone(p.xy()) {
                 self.counters.nofly_steps += 1;
             }
+            self.clock.lap(timing::StepPart::Sorties);
         }
         self.sync_nodes();
+        self.clock.lap(timing::StepPart::Sorties);
 
         if self.step.is_multiple_of(self.k.detection_every) {
             self.detect();
+            self.clock.lap(timing::StepPart::Detection);
             for d in 0..self.detections.len() {
                 let uav = self.detections[d].uav;
                 self.network.send_record(terrain, &self.nodes, uav);
@@ -540,6 +551,7 @@ impl Env {
             self.detections.clear();
         }
         self.network.process_retries(terrain, &self.nodes);
+        self.clock.lap(timing::StepPart::Communication);
 
         std::mem::swap(&mut self.nearest_m, &mut self.previous_nearest_m);
         self.update_nearest();
@@ -555,6 +567,7 @@ impl Env {
             self.counters.near_events += near as u64;
             self.counters.collisions += collided as u64;
         }
+        self.clock.lap(timing::StepPart::Proximity);
         let uavs = &self.uavs;
         self.ledger.close_step(&self.reward, |i, terms| {
             uavs[i].active || terms.energy_j > 0.0
@@ -591,8 +604,21 @@ impl Env {
         if self.outcome.is_done() {
             self.network.finish();
         }
+        self.clock.lap(timing::StepPart::RewardAndCoverage);
         self.write_observations();
+        self.clock.lap(timing::StepPart::Observation);
         Ok(self.outcome)
+    }
+
+    /// Times each part of every step from now on (`on`), or stops; the times add up across
+    /// episodes ([`Env::part_times`]).
+    pub fn time_parts(&mut self, on: bool) {
+        self.clock.set_on(on);
+    }
+
+    /// Seconds spent in each part of the steps timed so far.
+    pub fn part_times(&self) -> timing::PartTimes {
+        self.clock.times()
     }
 
     /// Every active UAV evaluates the DP under it and samples terrain points inside it; when
