@@ -86,7 +86,7 @@ pub struct SceneSettings {
     pub heatmap: HeatmapView,
     /// A survey's heatmaps show every photo its plan has instead of the photos taken so far.
     pub survey_planned: bool,
-    /// The legend in the scene's lower left corner.
+    /// The legend in the scene's upper left corner.
     pub show_legend: bool,
 }
 
@@ -117,21 +117,19 @@ struct TerrainView {
     painted: Option<(u64, u64)>,
     /// The tile's material, whose texture is the heatmap shown.
     tile_material: Handle<StandardMaterial>,
-    /// A survey heatmap, and what it shows.
-    survey_heatmap: Option<(Handle<Image>, SurveyHeatmapKey)>,
+    /// A survey heatmap, what it shows, and the simulated time it was painted at.
+    survey_heatmap: Option<(Handle<Image>, SurveyHeatmapKey, f64)>,
     /// The photos a survey has taken so far, counted per cell.
     survey_progress: Option<SurveyProgress>,
 }
 
 /// What a survey heatmap shows: its plan's verification (by address), the view, and the
 /// photos taken it counts (None: every photo the plan has).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct SurveyHeatmapKey {
     verification: usize,
     view: HeatmapView,
     taken: Option<usize>,
-    /// Simulated time it was painted at.
-    painted_at_s: f64,
 }
 
 /// A survey's photos counted per cell as they are taken (on its plan's cells).
@@ -571,50 +569,31 @@ fn show_heatmap(
     let Some(mut view) = view else { return };
     let survey = mission.survey();
     let now_s = mission.env.time_s();
-    let current = view.survey_heatmap.as_ref().map(|(_, k)| *k);
+    let current = view.survey_heatmap.as_ref().map(|(_, k, at)| (*k, *at));
     let wanted = match (settings.heatmap, survey) {
         (HeatmapView::Coverage, _) | (_, None) => None,
         (v, Some(s)) => {
-            let verification = Arc::as_ptr(&s.start.verification) as usize;
-            let taken = match (&view.survey_progress, settings.survey_planned) {
-                (_, true) => None,
-                (Some(p), false) => Some(p.counted),
-                (None, false) => Some(0),
-            };
             let key = SurveyHeatmapKey {
-                verification,
+                verification: Arc::as_ptr(&s.start.verification) as usize,
                 view: v,
-                taken,
-                painted_at_s: now_s,
+                taken: (!settings.survey_planned)
+                    .then(|| view.survey_progress.as_ref().map_or(0, |p| p.counted)),
             };
-            // New photos wait for the next repaint, unless the survey is done.
-            let same_but_photos = current.filter(|c| {
+            // Photos taken since the last paint wait for the next repaint, unless the survey
+            // is done (or time went back: a reset).
+            let painted_lately = current.filter(|(c, at)| {
                 c.verification == key.verification
                     && c.view == key.view
                     && c.taken.is_some()
                     && key.taken.is_some()
+                    && (0.0..PROGRESS_REPAINT_S).contains(&(now_s - at))
+                    && !s.pilot.is_finished(&mission.env)
             });
-            match same_but_photos {
-                Some(c)
-                    if c.taken == key.taken
-                        || (now_s - c.painted_at_s < PROGRESS_REPAINT_S
-                            && now_s >= c.painted_at_s
-                            && !s.pilot.is_finished(&mission.env)) =>
-                {
-                    Some(c)
-                }
-                _ => Some(key),
-            }
+            Some(painted_lately.map_or(key, |(c, _)| c))
         }
-    };
-    let same = |a: Option<SurveyHeatmapKey>, b: Option<SurveyHeatmapKey>| match (a, b) {
-        (Some(a), Some(b)) => {
-            a.verification == b.verification && a.view == b.view && a.taken == b.taken
-        }
-        (a, b) => a.is_none() && b.is_none(),
     };
     let texture = match (wanted, survey) {
-        (Some(key), Some(s)) if !same(current, Some(key)) => {
+        (Some(key), Some(s)) if current.map(|(c, _)| c) != Some(key) => {
             let v = &s.start.verification;
             let coverage = match (key.taken, &view.survey_progress) {
                 (Some(_), Some(p)) => &p.coverage,
@@ -629,7 +608,7 @@ fn show_heatmap(
                 key.view,
             );
             let handle = images.add(image);
-            view.survey_heatmap = Some((handle.clone(), key));
+            view.survey_heatmap = Some((handle.clone(), key, now_s));
             Some(handle)
         }
         (Some(_), _) => return,

@@ -11,6 +11,7 @@ use crate::scene::{
     HeatmapView, OUTSIDE_RGB, SHORT_RGB, SceneSettings, UNSEEN_RGB, gsd_rgb, photos_rgb,
     quality_rgb,
 };
+use crate::ui::free_rect_pt;
 use crate::ui::vehicle_markers::{ARROW_PT, draw_marker};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
@@ -202,8 +203,9 @@ pub fn legend_ui(
     }
     let ctx = contexts.ctx_mut()?.clone();
     let ppp = ctx.pixels_per_point();
-    let corner = egui::pos2(free.rect_px[0] / ppp + 8.0, free.rect_px[1] / ppp + 8.0);
-    let whole = (free.rect_px[3] - free.rect_px[1]) / ppp >= COMPACT_BELOW_PT;
+    let free_rect = free_rect_pt(&free, ppp);
+    let corner = free_rect.left_top() + egui::vec2(8.0, 8.0);
+    let whole = free_rect.height() >= COMPACT_BELOW_PT;
     let heatmap = heatmap_bar(scene.heatmap, scene.survey_planned, &mission);
     let links = overlays.links.then(|| {
         snr_bar(

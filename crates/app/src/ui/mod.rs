@@ -151,6 +151,13 @@ fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut view: ResMut<FreeVie
     }
 }
 
+/// The part of the picture the panels leave to the scene, in egui's points (FreeView keeps it
+/// in physical pixels, as the camera's viewport wants it).
+fn free_rect_pt(free: &FreeView, pixels_per_point: f32) -> egui::Rect {
+    let [x0, y0, x1, y1] = free.rect_px.map(|v| v / pixels_per_point);
+    egui::Rect::from_min_max(egui::pos2(x0, y0), egui::pos2(x1, y1))
+}
+
 /// A UAV's colour, as egui wants it.
 fn egui_colour(i: usize) -> egui::Color32 {
     let [r, g, b] = UAV_COLOURS[i % UAV_COLOURS.len()];

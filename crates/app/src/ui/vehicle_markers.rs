@@ -11,7 +11,7 @@ use crate::WorldFrame;
 use crate::camera::{FreeView, OrbitCamera};
 use crate::capture::{RunRecord, VehicleMarker};
 use crate::mission::{LiveMission, VehicleState};
-use crate::ui::egui_colour;
+use crate::ui::{egui_colour, free_rect_pt};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 
@@ -59,19 +59,16 @@ pub fn vehicle_markers_ui(
         return Ok(());
     };
     let global = GlobalTransform::from(*transform);
+    let ppp = ctx.pixels_per_point();
     // world_to_viewport answers in logical pixels; egui draws in points.
-    let pt_per_logical = camera.target_scaling_factor().unwrap_or(1.0) / ctx.pixels_per_point();
+    let pt_per_logical = camera.target_scaling_factor().unwrap_or(1.0) / ppp;
     let to_screen = |p: Vec3| {
         camera
             .world_to_viewport(&global, p)
             .ok()
             .map(|v| egui::pos2(v.x * pt_per_logical, v.y * pt_per_logical))
     };
-    let ppp = ctx.pixels_per_point();
-    let free_rect = egui::Rect::from_min_max(
-        egui::pos2(free.rect_px[0] / ppp, free.rect_px[1] / ppp),
-        egui::pos2(free.rect_px[2] / ppp, free.rect_px[3] / ppp),
-    );
+    let free_rect = free_rect_pt(&free, ppp);
     let painter = ctx
         .layer_painter(egui::LayerId::new(
             egui::Order::Background,

@@ -147,15 +147,24 @@ impl CellGrid {
     /// The cell a local point lies in (None outside the grid), through the grid's CRS: what
     /// draws a verification over the task space.
     pub fn cell_at(&self, georef: Option<&crate::terrain::Georef>, p: Point2) -> Option<usize> {
+        let (col, row) = self.col_row(georef, p)?;
+        let (col, row) = (col.floor(), row.floor());
+        let inside =
+            col >= 0.0 && row >= 0.0 && col < self.width as f64 && row < self.height as f64;
+        inside.then(|| row as usize * self.width + col as usize)
+    }
+
+    /// A local point's column and row in the grid, fractional (through the grid's CRS; None
+    /// where the CRS cannot take it).
+    fn col_row(&self, georef: Option<&crate::terrain::Georef>, p: Point2) -> Option<(f64, f64)> {
         let q = match (georef, &self.crs) {
             (Some(g), Some(c)) => c.xy_from_lonlat(g.lonlat_from_local(p)).ok()?,
             _ => p,
         };
-        let col = ((q.x - self.top_left.x) / self.step.x).floor();
-        let row = ((self.top_left.y - q.y) / self.step.y).floor();
-        let inside =
-            col >= 0.0 && row >= 0.0 && col < self.width as f64 && row < self.height as f64;
-        inside.then(|| row as usize * self.width + col as usize)
+        Some((
+            (q.x - self.top_left.x) / self.step.x,
+            (self.top_left.y - q.y) / self.step.y,
+        ))
     }
 
     /// The cells whose centres lie in the local box from `min` to `max`.
@@ -179,15 +188,9 @@ impl CellGrid {
             max,
             Point2::new(min.x, max.y),
         ] {
-            let q = match (georef, &self.crs) {
-                (Some(g), Some(c)) => match c.xy_from_lonlat(g.lonlat_from_local(p)) {
-                    Ok(q) => q,
-                    Err(_) => return Vec::new(),
-                },
-                _ => p,
+            let Some((col, row)) = self.col_row(georef, p) else {
+                return Vec::new();
             };
-            let col = (q.x - self.top_left.x) / self.step.x;
-            let row = (self.top_left.y - q.y) / self.step.y;
             (c0, c1, r0, r1) = (c0.min(col), c1.max(col), r0.min(row), r1.max(row));
         }
         let span = |lo: f64, hi: f64, n: usize| {
