@@ -173,7 +173,7 @@ fn route(c: &mut Criterion) {
         env.step(&actions).expect("one action per UAV");
     }
     group.bench_function("replan_after_a_loss", |b| {
-        b.iter(|| plan_from(black_box(&env)).expect("a plan for the survivors"))
+        b.iter(|| plan_from(black_box(&env), true).expect("a plan for the survivors"))
     });
     // What the flying pilot does after a loss: the candidates flown from the state it is in.
     group.bench_function("replan_after_a_loss_candidates_flown", |b| {

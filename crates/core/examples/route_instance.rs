@@ -41,7 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|v| dps.iter().map(|&p| model.arrival_step(v, p)).collect())
         .collect();
-    let plan = plan_from(&env).ok_or("the route planner has no plan for this episode")?;
+    let plan = plan_from(&env, false).ok_or("the route planner has no plan for this episode")?;
     let out = serde_json::json!({
         "tile": tile,
         "seed": seed,

@@ -16,6 +16,9 @@ const HORIZON_STEPS: usize = 30;
 const LOOKAHEAD_WAYPOINTS: usize = 3;
 /// A UAV within this of a waypoint's centre is over it.
 const ARRIVED_M: f64 = 0.5;
+/// The least coverage a helper's detection must be able to add to a DP (its quality from
+/// over the centre less what is believed) for the DP to be worth helping with.
+const HELP_MIN_GAIN: f64 = 0.02;
 
 /// Every UAV's route of DPs (columns and rows), flown in order.
 #[derive(Debug, Clone, Default)]
@@ -27,6 +30,23 @@ pub struct RouteFollower {
     /// UAV before it in the fleet's order holds where it is for that step (the
     /// route planner's; the lawnmower flies without it, as it always has).
     pub keep_apart: bool,
+    /// Whether each DP is detected from the best of its sightings (`Mission::sightings`) that
+    /// keeps the route's timing, instead of from over its centre (the route planner's; the
+    /// lawnmower flies centre to centre, as it always has).
+    pub sightings: bool,
+    /// Per UAV, the sightings last aimed at ([`aim`]).
+    aims: Vec<Option<Aim>>,
+}
+
+/// The sightings chosen for a look-ahead of a route: valid while the route's next DPs and the
+/// detection step the first is due at stay the same and its sighting is still in reach (what
+/// is in reach then only shrinks, so the choice made stays the best: the same as choosing
+/// again, at a step's cost instead of a search's).
+#[derive(Debug, Clone)]
+struct Aim {
+    dps: Vec<[usize; 2]>,
+    due_step: u64,
+    targets: Vec<(Point2, f64)>,
 }
 
 impl RouteFollower {
@@ -35,6 +55,8 @@ impl RouteFollower {
             routes,
             detection_height_m: env.mission().detection_heights_m().to_vec(),
             keep_apart: false,
+            sightings: false,
+            aims: Vec::new(),
         }
     }
 
@@ -106,8 +128,13 @@ impl RouteFollower {
             let belief = env.network().belief_map(i);
             let sensed = |plot: [usize; 2]| belief[plots.index(plot)] >= q_th;
             let route = &mut self.routes[i];
+            let sightings = self.sightings;
             while let Some(&next) = route.front() {
-                let over = distance(&plots.centre_m(next), &p.xy()) <= ARRIVED_M;
+                let over = if sightings {
+                    plots.plot_at(p.x, p.y) == next
+                } else {
+                    distance(&plots.centre_m(next), &p.xy()) <= ARRIVED_M
+                };
                 if sensed(next) || (over && just_detected) {
                     route.pop_front();
                 } else {
@@ -133,9 +160,16 @@ impl RouteFollower {
                         planned[plots.index(plot)] = true;
                     }
                 }
+                // Only where a detection can still add (a DP whose best is below the
+                // threshold stays unsensed for good: helpers went back to it for ever).
+                let best = env.mission().best_qualities();
+                let can_add = |plot: [usize; 2]| {
+                    let k = plots.index(plot);
+                    best[k] - f64::from(belief[k]) > HELP_MIN_GAIN
+                };
                 let nearest = plots
                     .plots()
-                    .filter(|&plot| !sensed(plot))
+                    .filter(|&plot| !sensed(plot) && can_add(plot))
                     .filter_map(|plot| {
                         let k = plots.index(plot);
                         let d = (plots.centre_m(plot) - p.xy()).abs().max();
@@ -148,16 +182,21 @@ impl RouteFollower {
                 }
             }
             let route = &self.routes[i];
-            let mut targets: Vec<(Point2, f64)> = route
-                .iter()
-                .take(LOOKAHEAD_WAYPOINTS)
-                .map(|&plot| {
-                    (
-                        plots.centre_m(plot),
-                        self.detection_height_m[plots.index(plot)],
-                    )
-                })
-                .collect();
+            let mut targets: Vec<(Point2, f64)> = if self.sightings {
+                self.aims.resize(env.uav_count(), None);
+                aim(env, p.xy(), route, &mut self.aims[i])
+            } else {
+                route
+                    .iter()
+                    .take(LOOKAHEAD_WAYPOINTS)
+                    .map(|&plot| {
+                        (
+                            plots.centre_m(plot),
+                            self.detection_height_m[plots.index(plot)],
+                        )
+                    })
+                    .collect()
+            };
             // Coming from a pad, UAVs share the way out: a transit longer than a DP flies at
             // the UAV's own height (as the returns do) so they pass above each other. Only
             // with takeoff sites, so the paper's missions fly as they always have.
@@ -187,6 +226,118 @@ impl RouteFollower {
             keep_apart(env, actions);
         }
     }
+}
+
+/// The points (and heights above their ground) to detect the route's next DPs from: for the
+/// look-ahead's DPs, the sightings of most quality in all (`Mission::sightings`) such that each
+/// is reached by the detection step that flying centre to centre would reach it by, and the DP
+/// after them still by its own, so the route's timing holds whatever is chosen (the centres
+/// themselves always qualify). A first DP round a no-fly zone is aimed at its centre.
+fn aim(
+    env: &Env,
+    p: Point2,
+    route: &VecDeque<[usize; 2]>,
+    last: &mut Option<Aim>,
+) -> Vec<(Point2, f64)> {
+    let s = env.scenario();
+    let plots = env.plot_grid();
+    let mission = env.mission();
+    let every = env.detection_every().max(1) as usize;
+    let max_step_m = s.flight.max_speed_horizontal_mps * s.time.step_s;
+    let steps_to = |d_m: f64| (d_m / max_step_m - 1e-9).ceil().max(0.0) as usize;
+    let window: Vec<[usize; 2]> = route.iter().take(LOOKAHEAD_WAYPOINTS).copied().collect();
+    let Some(&first) = window.first() else {
+        return Vec::new();
+    };
+    let centre = |plot: [usize; 2]| plots.centre_m(plot);
+    let at = |plot: [usize; 2], k: usize| {
+        let w = mission.sightings(plot)[k];
+        (centre(plot) + w.offset_m, w.height_m)
+    };
+    let centre_aim = |plot: [usize; 2]| at(plot, mission.sightings(plot).len() - 1);
+    let airspace = &mission.area.airspace;
+    if !airspace.is_empty()
+        && airspace
+            .path(p, centre(first))
+            .is_some_and(|path| path.len() > 1)
+    {
+        *last = None;
+        return window.iter().map(|&plot| centre_aim(plot)).collect();
+    }
+    // The steps to the first DP's detection: the first detection step at or after the
+    // centre's arrival.
+    let now = env.step_index() as usize;
+    let arrive = steps_to((centre(first) - p).abs().max()).max(1);
+    let first_steps = arrive + (every - (now + arrive) % every) % every;
+    // Between two DPs of the route: whole cycles, as the centres are apart.
+    let leg_steps = |a: [usize; 2], b: [usize; 2]| {
+        steps_to((centre(b) - centre(a)).abs().max())
+            .div_ceil(every)
+            .max(1)
+            * every
+    };
+    let reach = |from: Point2, to: Point2, steps: usize| {
+        (to - from).abs().max() <= steps as f64 * max_step_m + 1e-6
+    };
+    let n = window.len();
+    let dps: Vec<[usize; 2]> = route.iter().take(n + 1).copied().collect();
+    let due_step = (now + first_steps) as u64;
+    if let Some(a) = last.as_ref()
+        && a.due_step == due_step
+        && a.dps == dps
+        && reach(p, a.targets[0].0, first_steps)
+    {
+        return a.targets.clone();
+    }
+    // Best total quality from each sighting of window DP k to the window's end, and the
+    // sighting it goes on to.
+    let mut value: Vec<Vec<f64>> = vec![Vec::new(); n];
+    let mut next: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for k in (0..n).rev() {
+        let ws = mission.sightings(window[k]);
+        value[k] = vec![f64::NEG_INFINITY; ws.len()];
+        next[k] = vec![0; ws.len()];
+        for (a, w) in ws.iter().enumerate() {
+            let (pa, _) = at(window[k], a);
+            if k + 1 == n {
+                // The DP after the window stays reachable by its centre.
+                let ok = route
+                    .get(n)
+                    .is_none_or(|&after| reach(pa, centre(after), leg_steps(window[k], after)));
+                if ok {
+                    value[k][a] = w.quality;
+                }
+                continue;
+            }
+            let steps = leg_steps(window[k], window[k + 1]);
+            for b in 0..value[k + 1].len() {
+                let (pb, _) = at(window[k + 1], b);
+                let v = w.quality + value[k + 1][b];
+                if v > value[k][a] && reach(pa, pb, steps) {
+                    value[k][a] = v;
+                    next[k][a] = b;
+                }
+            }
+        }
+    }
+    let best_first = (0..value[0].len())
+        .filter(|&a| reach(p, at(first, a).0, first_steps))
+        .max_by(|&a, &b| value[0][a].total_cmp(&value[0][b]).then(b.cmp(&a)));
+    let Some(mut a) = best_first.filter(|&a| value[0][a].is_finite()) else {
+        *last = None;
+        return window.iter().map(|&plot| centre_aim(plot)).collect();
+    };
+    let mut targets = Vec::with_capacity(n);
+    for k in 0..n {
+        targets.push(at(window[k], a));
+        a = next[k][a];
+    }
+    *last = Some(Aim {
+        dps,
+        due_step,
+        targets: targets.clone(),
+    });
+    targets
 }
 
 /// Holds where it is, for this step, each UAV whose next position would come within twice

@@ -6,7 +6,9 @@ use crate::geometry::{Point3, distance};
 use crate::scenario::CommSection;
 use crate::sim::energy::EnergyModel;
 use crate::terrain::TaskTerrain;
+use crate::terrain::horizon::Horizon;
 use serde::Serialize;
+use std::sync::Arc;
 
 /// Broadcast cycles without news after which another UAV's position is no longer believed
 /// (the observations' nearest UAV and the map pilots' map both follow it).
@@ -94,10 +96,30 @@ impl LinkModel {
         self.link(terrain, uav.position_m, base_station_m, uav.height_agl_m)
     }
 
+    /// [`LinkModel::base_link`] where `horizon` (the base station's) can tell the UAV is in
+    /// sight without the ray cast: the same link, decided by a table look-up.
+    pub fn base_link_seen(
+        &self,
+        terrain: &TaskTerrain,
+        uav: &Node,
+        base_station_m: Point3,
+        horizon: &Horizon,
+    ) -> Link {
+        if horizon.clears(uav.position_m) {
+            self.link_of(uav.position_m, base_station_m, uav.height_agl_m, true)
+        } else {
+            self.base_link(terrain, uav, base_station_m)
+        }
+    }
+
     /// The link between two points (local metres); blocked by terrain means NLoS.
     pub fn link(&self, terrain: &TaskTerrain, a: Point3, b: Point3, aerial_height_m: f64) -> Link {
+        self.link_of(a, b, aerial_height_m, !terrain.collider.blocks(a, b))
+    }
+
+    /// The link between two points given whether the terrain leaves them in sight.
+    fn link_of(&self, a: Point3, b: Point3, aerial_height_m: f64, line_of_sight: bool) -> Link {
         let distance_m = distance(&a, &b);
-        let line_of_sight = !terrain.collider.blocks(a, b);
         let path_loss_db = self.path_loss_db(distance_m, line_of_sight, aerial_height_m);
         let snr_db = self.snr_db(path_loss_db);
         Link {
@@ -187,6 +209,9 @@ pub struct Network {
     pair_up: Vec<(u64, bool)>,
     base_links: Vec<(u64, Link)>,
     step: u64,
+    /// The base station's view over the terrain, where the mission made one
+    /// ([`Network::with_base_horizon`]): links it shows in sight skip the ray cast.
+    base_horizon: Option<Arc<Horizon>>,
 }
 
 /// What the network needs to know of a UAV.
@@ -236,7 +261,17 @@ impl Network {
             pair_up: vec![(u64::MAX, false); uavs * uavs],
             base_links: vec![(u64::MAX, NO_LINK); uavs],
             step: 0,
+            base_horizon: None,
         }
+    }
+
+    /// The same network with the base station's view over the terrain (its eye must be this
+    /// network's base station), so links in sight need no ray cast; every link is the same.
+    pub fn with_base_horizon(mut self, horizon: Arc<Horizon>) -> Network {
+        if horizon.eye_m() == self.base_station_m {
+            self.base_horizon = Some(horizon);
+        }
+        self
     }
 
     /// Back to the start of an episode: every belief the prior (0 over a surveyed DP, 1 over
@@ -331,10 +366,13 @@ impl Network {
     pub fn base_link(&mut self, terrain: &TaskTerrain, nodes: &[Node], i: usize) -> Link {
         if self.base_links[i].0 != self.step {
             let n = nodes[i];
-            self.base_links[i] = (
-                self.step,
-                self.model.base_link(terrain, &n, self.base_station_m),
-            );
+            let link = match &self.base_horizon {
+                Some(h) => self
+                    .model
+                    .base_link_seen(terrain, &n, self.base_station_m, h),
+                None => self.model.base_link(terrain, &n, self.base_station_m),
+            };
+            self.base_links[i] = (self.step, link);
         }
         self.base_links[i].1
     }
@@ -660,6 +698,56 @@ mod tests {
             branches.iter().all(|&n| n > 50),
             "branches reached: {branches:?}"
         );
+    }
+
+    #[test]
+    fn the_base_stations_horizon_changes_no_link() {
+        // The rule: a network with the base station's horizon table gives every UAV the very
+        // link the ray cast alone gives (line of sight, SNR, up), on rough procedural terrain
+        // from a base in a valley and one on a slope; and the table decides most of those in
+        // sight, or it would save nothing.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let comm = CommSection::default();
+        let model = LinkModel::new(&comm, &EnergyModel::new(&EnergySection::default(), &comm));
+        let (mut in_sight, mut told) = (0, 0);
+        for seed in 1..=3 {
+            let spec = TerrainSpec::Procedural {
+                seed,
+                relief_m: 300.0,
+            };
+            let t = TaskTerrain::load(&spec, 2000.0, Path::new(".")).unwrap();
+            for (bx, by) in [(1000.0, 1000.0), (150.0, 1700.0)] {
+                let base = Point3::new(bx, by, t.elevation_m(bx, by) + 10.0);
+                let posts = t.heightfield.window(
+                    crate::geometry::Point2::origin(),
+                    crate::geometry::Point2::new(2000.0, 2000.0),
+                );
+                let horizon = Arc::new(Horizon::new(&posts, base));
+                let nodes: Vec<Node> = (0..400)
+                    .map(|_| {
+                        let (x, y) = (rng.random_range(0.0..2000.0), rng.random_range(0.0..2000.0));
+                        let h = rng.random_range(50.0..100.0);
+                        Node {
+                            position_m: Point3::new(x, y, t.elevation_m(x, y) + h),
+                            height_agl_m: h,
+                            active: true,
+                        }
+                    })
+                    .collect();
+                let mut plain = Network::new(model, &comm, 1.0, nodes.len(), 4, base);
+                let mut seen = Network::new(model, &comm, 1.0, nodes.len(), 4, base)
+                    .with_base_horizon(horizon.clone());
+                for i in 0..nodes.len() {
+                    let link = plain.base_link(&t, &nodes, i);
+                    assert_eq!(seen.base_link(&t, &nodes, i), link, "{:?}", nodes[i]);
+                    in_sight += usize::from(link.line_of_sight);
+                    told += usize::from(horizon.clears(nodes[i].position_m));
+                }
+            }
+        }
+        assert!(in_sight > 500, "{in_sight} in sight");
+        assert!(told * 10 > in_sight * 6, "{told} of {in_sight} told");
     }
 
     #[test]

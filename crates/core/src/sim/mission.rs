@@ -3,11 +3,12 @@
 //! environment that flies it.
 
 use crate::area::{self, AreaError, SourcedPolygon, SurveyArea};
-use crate::geometry::Point3;
+use crate::geometry::{Point2, Point3, Vector2};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::detection::Detector;
 use crate::sim::dqpn::{DqpnDetector, DqpnError, DqpnModel};
 use crate::sim::plots::PlotGrid;
+use crate::terrain::horizon::Horizon;
 use crate::terrain::{TaskTerrain, TerrainError};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
@@ -17,6 +18,11 @@ pub const BAND_MARGIN_M: f64 = 1.0;
 /// Evenly spaced heights above ground tried for each DP, between the band's edges (mid-band
 /// too).
 const HEIGHT_CHOICES: usize = 11;
+/// Points tried along each side of a DP for its sightings (offsets of -0.4, -0.2, 0, 0.2 and
+/// 0.4 of its side from the centre), each at the flyable band's floor and ceiling. Measured on
+/// Fuji 8 (issue 34): the best of these sum to 397.95 of its 400 DPs, 9 x 9 points at 11
+/// heights to 398.45, the centre at its best height to 389.42.
+const SIGHTING_STEPS: usize = 5;
 
 #[derive(Debug, thiserror::Error)]
 pub enum MissionError {
@@ -59,6 +65,19 @@ pub struct Mission {
     best_detections: OnceLock<BestDetections>,
     /// [`Mission::passable_plots`] and [`Mission::plot_ground_m`], computed on first use.
     plot_facts: OnceLock<PlotFacts>,
+    /// [`Mission::sightings`] per DP (row-major), each computed on first use.
+    sightings: Vec<OnceLock<Vec<Sighting>>>,
+    /// [`Mission::base_horizon`], made on first use.
+    base_horizon: OnceLock<Arc<Horizon>>,
+}
+
+/// A point to detect a DP from: its offset from the DP's centre, the height above the ground
+/// there, and the quality the exact model sees from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sighting {
+    pub offset_m: Vector2,
+    pub height_m: f64,
+    pub quality: f64,
 }
 
 /// Per DP (row-major): whether its centre lies outside every keep-out, and the ground height
@@ -220,6 +239,7 @@ impl Mission {
             .map(|p| survey_area.surveys(plots.centre_m(p)))
             .collect();
         let surveyed_count = surveyed.iter().filter(|&&s| s).count();
+        let plot_count = surveyed.len();
         let initial_visitation = surveyed
             .iter()
             .map(|&s| if s { 0.0 } else { 1.0 })
@@ -264,6 +284,8 @@ impl Mission {
             base_dir: base_dir.to_path_buf(),
             best_detections: OnceLock::new(),
             plot_facts: OnceLock::new(),
+            sightings: (0..plot_count).map(|_| OnceLock::new()).collect(),
+            base_horizon: OnceLock::new(),
         })
     }
 
@@ -294,9 +316,79 @@ impl Mission {
     }
 
     /// For every DP (row-major), the quality the exact model sees it with from over its
-    /// centre at [`Mission::detection_heights_m`]'s height: the most a detection there gives.
+    /// centre at [`Mission::detection_heights_m`]'s height (a point off the centre may see
+    /// more: [`Mission::sightings`]).
     pub fn best_qualities(&self) -> &[f64] {
         &self.best_detections().qualities
+    }
+
+    /// The base station's view over the collider's terrain, from `eye_m` (its antenna), made
+    /// once per mission (a few milliseconds for the 10 km area's 30 m posts).
+    pub fn base_horizon(&self, eye_m: Point3) -> Arc<Horizon> {
+        self.base_horizon
+            .get_or_init(|| {
+                let size = self.scenario.terrain.size_m;
+                let posts = self
+                    .terrain
+                    .heightfield
+                    .window(Point2::origin(), Point2::new(size, size));
+                Arc::new(Horizon::new(&posts, eye_m))
+            })
+            .clone()
+    }
+
+    /// The points over DP `plot` that see it better than its centre at its best height does,
+    /// best first, outside the keep-outs, then the centre itself (offset 0, at
+    /// [`Mission::detection_heights_m`]'s height): always at least that one. Computed on first
+    /// use per DP (the centre's quality 1 needs no search; otherwise 50 exact evaluations).
+    pub fn sightings(&self, plot: [usize; 2]) -> &[Sighting] {
+        let plots = PlotGrid::new(
+            self.scenario.terrain.size_m,
+            self.scenario.detection.plot_size_m,
+        );
+        let j = plots.index(plot);
+        self.sightings[j].get_or_init(|| {
+            let centre = Sighting {
+                offset_m: Vector2::zeros(),
+                height_m: self.detection_heights_m()[j],
+                quality: self.best_qualities()[j],
+            };
+            if centre.quality >= 1.0 {
+                return vec![centre];
+            }
+            let flyable = self.scenario.flight.band().shrunk(BAND_MARGIN_M);
+            let side_m = plots.plot_size_m();
+            let c = plots.centre_m(plot);
+            let mut found = Vec::new();
+            for a in 0..SIGHTING_STEPS {
+                for b in 0..SIGHTING_STEPS {
+                    let at = |k: usize| side_m * ((k as f64 + 0.5) / SIGHTING_STEPS as f64 - 0.5);
+                    let offset_m = Vector2::new(at(a), at(b));
+                    let p = c + offset_m;
+                    if self.area.airspace.in_keep_out(p) {
+                        continue;
+                    }
+                    let ground = self.terrain.elevation_m(p.x, p.y);
+                    for height_m in [flyable.min_m, flyable.max_m] {
+                        let quality = self.detector.quality(
+                            &self.terrain,
+                            plot,
+                            Point3::new(p.x, p.y, ground + height_m),
+                        );
+                        if quality > centre.quality {
+                            found.push(Sighting {
+                                offset_m,
+                                height_m,
+                                quality,
+                            });
+                        }
+                    }
+                }
+            }
+            found.sort_by(|x, y| y.quality.total_cmp(&x.quality));
+            found.push(centre);
+            found
+        })
     }
 
     /// For every DP (row-major), whether its centre lies outside every no-fly zone's
@@ -362,5 +454,52 @@ impl Mission {
                 qualities,
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dps_sightings_see_what_the_detector_sees_from_them_best_first_down_to_its_centre() {
+        // The rule: every sighting's quality is the exact model's from its point, they come
+        // best first, each before the last sees more than the centre, the last is the centre
+        // at its best height, and none lies in a keep-out.
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let m = Mission::new(s, Path::new(".")).unwrap();
+        let plots = PlotGrid::new(m.scenario.terrain.size_m, m.scenario.detection.plot_size_m);
+        let (mut centre_sum, mut best_sum, mut searched) = (0.0, 0.0, 0);
+        for plot in plots.plots().step_by(7) {
+            let j = plots.index(plot);
+            let ws = m.sightings(plot);
+            let centre = ws[ws.len() - 1];
+            assert_eq!(centre.offset_m, Vector2::zeros());
+            assert_eq!(centre.height_m, m.detection_heights_m()[j]);
+            assert_eq!(centre.quality, m.best_qualities()[j]);
+            for pair in ws.windows(2) {
+                assert!(pair[0].quality >= pair[1].quality, "{plot:?}: {ws:?}");
+            }
+            for w in &ws[..ws.len() - 1] {
+                assert!(w.quality > centre.quality, "{plot:?}: {w:?}");
+                let p = plots.centre_m(plot) + w.offset_m;
+                assert_eq!(plots.plot_at(p.x, p.y), plot);
+                assert!(!m.area.airspace.in_keep_out(p));
+                let z = m.terrain.elevation_m(p.x, p.y) + w.height_m;
+                let q = m
+                    .detector
+                    .quality(&m.terrain, plot, Point3::new(p.x, p.y, z));
+                assert_eq!(q, w.quality, "{plot:?}: {w:?}");
+            }
+            searched += usize::from(centre.quality < 1.0);
+            centre_sum += centre.quality;
+            best_sum += ws[0].quality;
+        }
+        assert!(searched > 10, "{searched} DPs searched");
+        assert!(
+            best_sum > centre_sum + 1.0,
+            "{best_sum} against {centre_sum}"
+        );
     }
 }

@@ -220,6 +220,7 @@ fn network_for(mission: &Mission, k: &Constants) -> Network {
         k.plots.count(),
         base_station_m(mission),
     )
+    .with_base_horizon(mission.base_horizon(base_station_m(mission)))
 }
 
 impl Env {

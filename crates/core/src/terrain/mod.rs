@@ -15,6 +15,7 @@ pub mod geotiff;
 pub mod heightfield;
 pub mod hgt;
 pub mod hillshade;
+pub mod horizon;
 pub mod procedural;
 pub mod raster;
 

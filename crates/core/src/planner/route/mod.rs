@@ -74,6 +74,9 @@ pub struct PlanReport {
     pub cut_by_clock: bool,
     /// Candidates flown in the simulator to choose among (0 for a replanning).
     pub candidates_flown: usize,
+    /// Whether its DPs are detected from their best sightings (`Mission::sightings`) instead
+    /// of from over their centres.
+    pub sightings: bool,
 }
 
 /// A plan: the routes and how it was found.
@@ -91,14 +94,23 @@ pub struct Plan {
 struct Wanted {
     gains: Vec<f64>,
     needed: f64,
+    /// Whether the gains are the best sightings' (else the centres' at their best height).
+    sightings: bool,
 }
 
 impl Wanted {
-    fn of(env: &Env, fleet: &[usize]) -> Wanted {
+    fn of(env: &Env, fleet: &[usize], sightings: bool) -> Wanted {
         let m = env.mission();
         let surveyed = m.surveyed_plots();
         let passable = m.passable_plots();
-        let best = m.best_qualities();
+        let plots = env.plot_grid();
+        let best: Vec<f64> = if sightings {
+            (0..m.best_qualities().len())
+                .map(|j| m.sightings(plots.plot(j))[0].quality)
+                .collect()
+        } else {
+            m.best_qualities().to_vec()
+        };
         let q_th = env.scenario().detection.quality_threshold;
         let believed: Vec<f64> = (0..best.len())
             .map(|j| {
@@ -123,7 +135,11 @@ impl Wanted {
             .sum();
         let needed =
             env.scenario().detection.coverage_threshold * m.surveyed_count() as f64 - covered;
-        Wanted { gains, needed }
+        Wanted {
+            gains,
+            needed,
+            sightings,
+        }
     }
 
     /// The snake `lanes` lay through what is wanted, for a plan that flies `target` of gain:
@@ -153,15 +169,16 @@ impl Wanted {
 }
 
 /// One candidate over `snake` (its `lanes`): `margin_dp` beyond the threshold,
-/// counted by `model`.
+/// counted by `model`, its DPs detected as `wanted` counts them.
 fn plan_one(
     env: &Env,
     model: &Model,
     snake: &Snake,
-    needed: f64,
+    wanted: &Wanted,
     lanes: Lanes,
     margin_dp: f64,
 ) -> Option<Plan> {
+    let needed = wanted.needed;
     let available = snake.run_gain(0, snake.len());
     let target = (needed + margin_dp).min(available).max(0.0);
     if model.vehicles.is_empty() || snake.is_empty() {
@@ -207,6 +224,7 @@ fn plan_one(
             evaluations: report.evaluations,
             cut_by_clock: report.cut_by_clock,
             candidates_flown: 0,
+            sightings: wanted.sightings,
         },
     })
 }
@@ -224,16 +242,17 @@ fn fleet_now(env: &Env) -> Vec<usize> {
 }
 
 /// What the planner would fly from the state `env` is in, by its counts alone (no candidate
-/// flown): the survivors' routes after a loss, or a teacher's answer for any mid-mission state.
-pub fn plan_from(env: &Env) -> Option<Plan> {
+/// flown), its DPs detected from their best sightings or (`sightings` false) from over their
+/// centres: the survivors' routes after a loss, or a teacher's answer for any mid-mission state.
+pub fn plan_from(env: &Env, sightings: bool) -> Option<Plan> {
     let fleet = fleet_now(env);
     let model = Model::new(env, &fleet);
-    let wanted = Wanted::of(env, &fleet);
+    let wanted = Wanted::of(env, &fleet, sightings);
     Lanes::candidates(&model)
         .into_iter()
         .filter_map(|lanes| {
             let snake = wanted.snake(&model, lanes, wanted.needed);
-            plan_one(env, &model, &snake, wanted.needed, lanes, 0.0)
+            plan_one(env, &model, &snake, &wanted, lanes, 0.0)
         })
         .min_by(|a, b| {
             a.report
@@ -254,42 +273,47 @@ pub fn plan_judged_by(
 ) -> Option<Plan> {
     let fleet = fleet_now(env);
     let model = Model::new(env, &fleet);
-    let wanted = Wanted::of(env, &fleet);
     let surveyed = env.mission().surveyed_count() as f64;
     let mut judged: Vec<((f64, f64), Plan)> = Vec::new();
-    // Each kind of lanes' plain candidate, by the counts (the snake's tables do not depend on
-    // the power: lanes serve every candidate with one snake, petals keep what each margin
-    // needs).
-    let plains: Vec<(Lanes, Snake, Plan)> = Lanes::candidates(&model)
-        .into_iter()
-        .filter_map(|lanes| {
-            let snake = wanted.snake(&model, lanes, wanted.needed);
-            let plain = plan_one(env, &model, &snake, wanted.needed, lanes, 0.0)?;
-            Some((lanes, snake, plain))
-        })
-        .collect();
-    let best_planned_s = plains
-        .iter()
-        .map(|p| p.2.report.planned_makespan_s)
-        .fold(f64::INFINITY, f64::min);
-    for (lanes, snake, plain) in plains {
-        // A kind whose count is far behind the best is not flown (survey areas' lanes behind
-        // the petals: 2668-3300 s counted against 1980 on survey-fuji, flown 2603-3043
-        // against 1876).
-        if plain.report.planned_makespan_s > PLANNED_SHARE * best_planned_s {
-            continue;
-        }
-        // One flight of the plain candidate measures the power; the rest plan with it.
-        let flight = Flight::of(env, &plain);
-        let measured = model.clone().with_survey_power_w(flight.survey_w);
-        judged.push((judge(&plain, Some(&flight)), plain));
-        for margin in MARGINS.map(|share| share * surveyed) {
-            let snake = match lanes {
-                Lanes::Petals { .. } => &wanted.snake(&model, lanes, wanted.needed + margin),
-                _ => &snake,
-            };
-            if let Some(plan) = plan_one(env, &measured, snake, wanted.needed, lanes, margin) {
-                judged.push((judge(&plan, None), plan));
+    // Detected from over the centres, and from the best sightings: neither wins everywhere
+    // (sightings gain a cycle in ten on the paper's square; on survey-fuji their wider
+    // moves cost a third sortie), so both are flown.
+    for sightings in [false, true] {
+        let wanted = Wanted::of(env, &fleet, sightings);
+        // Each kind of lanes' plain candidate, by the counts (the snake's tables do not depend
+        // on the power: lanes serve every candidate with one snake, petals keep what each
+        // margin needs).
+        let plains: Vec<(Lanes, Snake, Plan)> = Lanes::candidates(&model)
+            .into_iter()
+            .filter_map(|lanes| {
+                let snake = wanted.snake(&model, lanes, wanted.needed);
+                let plain = plan_one(env, &model, &snake, &wanted, lanes, 0.0)?;
+                Some((lanes, snake, plain))
+            })
+            .collect();
+        let best_planned_s = plains
+            .iter()
+            .map(|p| p.2.report.planned_makespan_s)
+            .fold(f64::INFINITY, f64::min);
+        for (lanes, snake, plain) in plains {
+            // A kind whose count is far behind the best is not flown (survey areas' lanes
+            // behind the petals: 2668-3300 s counted against 1980 on survey-fuji, flown
+            // 2603-3043 against 1876).
+            if plain.report.planned_makespan_s > PLANNED_SHARE * best_planned_s {
+                continue;
+            }
+            // One flight of the plain candidate measures the power; the rest plan with it.
+            let flight = Flight::of(env, &plain);
+            let measured = model.clone().with_survey_power_w(flight.survey_w);
+            judged.push((judge(&plain, Some(&flight)), plain));
+            for margin in MARGINS.map(|share| share * surveyed) {
+                let snake = match lanes {
+                    Lanes::Petals { .. } => &wanted.snake(&model, lanes, wanted.needed + margin),
+                    _ => &snake,
+                };
+                if let Some(plan) = plan_one(env, &measured, snake, &wanted, lanes, margin) {
+                    judged.push((judge(&plan, None), plan));
+                }
             }
         }
     }
@@ -351,8 +375,8 @@ pub struct RoutePlanner {
     follower: RouteFollower,
     flying: Vec<bool>,
     /// Routes to fly as they are at the next reset (a candidate being judged), with their
-    /// sortie ends.
-    fixed: Option<(Routes, SortieEnds)>,
+    /// sortie ends and whether to detect from the sightings.
+    fixed: Option<(Routes, SortieEnds, bool)>,
     /// A candidate's flight being judged: a loss in it is planned for by the counts alone
     /// (judging those plans by flights of their own would nest flights without end).
     judging: bool,
@@ -376,7 +400,11 @@ impl RoutePlanner {
     /// changes or a UAV is flown off its route).
     pub fn flying(plan: &Plan) -> RoutePlanner {
         RoutePlanner {
-            fixed: Some((plan.routes.clone(), plan.sortie_ends.clone())),
+            fixed: Some((
+                plan.routes.clone(),
+                plan.sortie_ends.clone(),
+                plan.report.sightings,
+            )),
             judging: true,
             ..RoutePlanner::default()
         }
@@ -404,7 +432,7 @@ impl RoutePlanner {
         let flying = flying_now(env);
         if flying != self.flying || strayed {
             self.off_route_replans += usize::from(strayed);
-            let plan = plan_from(env);
+            let plan = plan_from(env, self.follower.sightings);
             self.take(env, plan);
         }
         (0..env.uav_count())
@@ -432,10 +460,20 @@ impl RoutePlanner {
                 continue;
             };
             // Along the way round the keep-outs the follower flies (the straight line to the
-            // DP can grow while it goes round one).
-            let d = airspace.along_path(u.position_m.xy(), plots.centre_m(next), |a, b| {
-                crate::geometry::distance(&a, &b)
-            });
+            // DP can grow while it goes round one); on a clear line, to the nearest point of
+            // the DP, as it flies to a sighting anywhere over it (the way to the DP's square
+            // only shrinks on a straight line to a point in it; the way to its centre can
+            // grow).
+            let p = u.position_m.xy();
+            let centre = plots.centre_m(next);
+            let d = if airspace.is_clear(p, centre) {
+                let half_m = 0.5 * plots.plot_size_m();
+                let out = ((p - centre).abs() - crate::geometry::Vector2::repeat(half_m))
+                    .map(|c| c.max(0.0));
+                out.norm()
+            } else {
+                airspace.along_path(p, centre, |a, b| crate::geometry::distance(&a, &b))
+            };
             *leg = match *leg {
                 Some((to, nearest)) if to == next => {
                     off |= d > nearest + OFF_ROUTE_M;
@@ -462,21 +500,24 @@ impl RoutePlanner {
     }
 
     fn take(&mut self, env: &Env, plan: Option<Plan>) {
+        let sightings = self.follower.sightings;
         let (routes, ends, report) = match plan {
             Some(p) => (p.routes, p.sortie_ends, Some(p.report)),
             None => (vec![VecDeque::new(); env.uav_count()], Vec::new(), None),
         };
-        self.fly(env, routes, ends);
+        let sightings = report.as_ref().map_or(sightings, |r| r.sightings);
+        self.fly(env, routes, ends, sightings);
         self.report = report;
     }
 
     /// Flies `routes` from now, ending sorties at `ends`, keeping the UAVs apart, for the
-    /// fleet flying now.
-    fn fly(&mut self, env: &Env, routes: Routes, mut ends: SortieEnds) {
+    /// fleet flying now, detecting from the sightings or over the centres.
+    fn fly(&mut self, env: &Env, routes: Routes, mut ends: SortieEnds, sightings: bool) {
         ends.resize(env.uav_count(), VecDeque::new());
         self.sortie_ends = ends;
         self.follower = RouteFollower::new(env, routes);
         self.follower.keep_apart = true;
+        self.follower.sightings = sightings;
         self.flying = flying_now(env);
         // The legs were those of the old routes.
         self.legs.clear();
@@ -487,7 +528,7 @@ impl Pilot for RoutePlanner {
     fn reset(&mut self, env: &Env) {
         self.off_route_replans = 0;
         match self.fixed.take() {
-            Some((routes, ends)) => self.fly(env, routes, ends),
+            Some((routes, ends, sightings)) => self.fly(env, routes, ends, sightings),
             None => {
                 let plan = Self::plan_judged(env);
                 self.take(env, plan);
@@ -508,7 +549,7 @@ impl Pilot for RoutePlanner {
         if flying != self.flying || off_route {
             self.off_route_replans += usize::from(off_route);
             let plan = if off_route || self.judging {
-                plan_from(env)
+                plan_from(env, self.follower.sightings)
             } else {
                 Self::plan_judged(env)
             };
@@ -548,9 +589,18 @@ impl Pilot for RoutePlanner {
             return vec!["no plan: nothing left to fly".into()];
         };
         let mut line = format!(
-            "planned makespan {:.0} s ({}, {:.0} DP margin), {} evaluations, best of {} \
-             candidates flown",
-            r.planned_makespan_s, r.lanes, r.margin_dp, r.evaluations, r.candidates_flown
+            "planned makespan {:.0} s ({}, {:.0} DP margin, detected {}), {} evaluations, best \
+             of {} candidates flown",
+            r.planned_makespan_s,
+            r.lanes,
+            r.margin_dp,
+            if r.sightings {
+                "from the best sightings"
+            } else {
+                "over the centres"
+            },
+            r.evaluations,
+            r.candidates_flown
         );
         if r.cut_by_clock {
             line.push_str(&format!(
@@ -614,6 +664,56 @@ mod tests {
             "no UAV was flown off its route"
         );
         (pilot, lowest_j)
+    }
+
+    #[test]
+    fn detecting_from_the_sightings_finishes_sooner_than_from_the_centres_on_the_same_routes() {
+        // The rule: the same routes flown from the DPs' best sightings hold the routes' timing
+        // (as many detections by each step) and see more of the DPs than from over their
+        // centres (Fuji 8: 389 of 400 DPs' worth at best from the centres), so the fleet
+        // reaches the threshold sooner over a few episodes.
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let m = mission(s);
+        let mut total_s = [0.0; 2];
+        for seed in 1_000_000..1_000_005 {
+            let start = Env::with_seed(m.clone(), seed);
+            let plan = plan_from(&start, true).unwrap();
+            let mut detections_by_600_s = [0; 2];
+            for (k, sightings) in [false, true].into_iter().enumerate() {
+                let mut plan = plan.clone();
+                plan.report.sightings = sightings;
+                let mut pilot = RoutePlanner::flying(&plan);
+                let mut env = start.clone();
+                fly(&mut env, &mut pilot, |env| {
+                    if env.step_index() == 600 {
+                        detections_by_600_s[k] = env.metrics().detections;
+                    }
+                });
+                total_s[k] += env.metrics().completion_time_s.unwrap();
+            }
+            assert_eq!(
+                detections_by_600_s[0], detections_by_600_s[1],
+                "seed {seed}"
+            );
+        }
+        assert!(total_s[1] < total_s[0], "{total_s:?}");
+    }
+
+    #[test]
+    fn helpers_never_circle_a_dp_that_no_detection_can_add_to() {
+        // The bug: a plan counted with the sightings' qualities, flown over the centres, left
+        // the fleet short of the threshold with only DPs whose best from the centre is below
+        // Q_th unsensed; the helpers went back to the nearest of them for ever, and the
+        // episode ran to its end at coverage 0.8387 (Fuji 8, seed 1,000,001).
+        let mut s = Scenario::default();
+        s.terrain.source = "fuji:8".into();
+        let mut env = Env::with_seed(mission(s), 1_000_001);
+        let mut plan = plan_from(&env, true).unwrap();
+        plan.report.sightings = false;
+        fly(&mut env, &mut RoutePlanner::flying(&plan), |_| {});
+        let m = env.metrics();
+        assert!(m.completion_time_s.is_some_and(|t| t < 1000.0), "{m:?}");
     }
 
     #[test]
@@ -715,7 +815,7 @@ mod tests {
             report.planned_makespan_s > t0,
             "{report:?}, {t0} s without the loss"
         );
-        assert!(plan_from(&env).is_none() || env.is_done());
+        assert!(plan_from(&env, true).is_none() || env.is_done());
     }
 
     #[test]
@@ -752,7 +852,15 @@ mod tests {
                     inwards
                 };
                 let dir = dir / dir.norm().max(1e-9);
-                actions[1] = [dir.x, dir.y, 0.0];
+                // Holding mid-band over the ground ahead, as a pilot on the stick would (the
+                // hand's own fly-outs are not the planner's).
+                let f = &env.scenario().flight;
+                let ahead = p + dir * f.max_speed_horizontal_mps;
+                let ground = env.terrain().elevation_m(ahead.x, ahead.y);
+                let z = env.uavs()[1].position_m.z;
+                let climb =
+                    ((ground + f.band().mid_m() - z) / f.max_speed_vertical_mps).clamp(-1.0, 1.0);
+                actions[1] = [dir.x, dir.y, climb];
             }
             if t == 220 {
                 replans_when_released = Some(pilot.off_route_replans());
@@ -789,7 +897,7 @@ mod tests {
             pilot.act(&env, &mut actions);
             env.step(&actions).unwrap();
         }
-        let plan = plan_from(&env).unwrap();
+        let plan = plan_from(&env, true).unwrap();
         let q_th = env.scenario().detection.quality_threshold as f32;
         let plots = env.plot_grid();
         for p in plan.routes.iter().flatten() {
