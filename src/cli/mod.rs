@@ -131,7 +131,8 @@ pub struct AppBenchArgs {
     pub view: ViewArg,
     /// Prints, beside the figures, where the scene lay in the last frame (`layout`: the part
     /// the panels leave free and the task space's box, in pixels; `vehicles`: each UAV's
-    /// marker, its centre in pixels and the state it shows).
+    /// marker, its centre in pixels and the state it shows; `panels`: each panel's rectangle,
+    /// the part where its content scrolls and that content's height).
     #[arg(long)]
     pub json: bool,
     /// Writes the last frame here as PNG (the frame `--json` describes).

@@ -725,3 +725,89 @@ fn every_view_keeps_the_task_space_clear_of_the_panels() {
         }
     }
 }
+
+#[test]
+fn issue_36_every_panels_content_is_reachable_at_720p_and_1080p_with_the_training_panel_open_or_closed()
+ {
+    // Every panel lies inside the picture and beside the others, and what it holds is
+    // reachable: its content shows in a part of it at least 120 px tall that scrolls (the
+    // controls, the telemetry, the training settings), or fits where it is drawn (the
+    // training curves). At 1280 x 720 with the Training panel open the left panel was cut off
+    // below "Pause Step Reset".
+    for size in ["1280x720", "1920x1080"] {
+        let [w, h]: [f64; 2] = {
+            let (w, h) = size.split_once('x').unwrap();
+            [w.parse().unwrap(), h.parse().unwrap()]
+        };
+        for training in [false, true] {
+            let dir = Scratch::new(&format!("panels-{size}-{training}"));
+            let run = dir.path("run");
+            let mut args = vec![
+                "bench",
+                "app",
+                "--render",
+                "offscreen",
+                "--size",
+                size,
+                "--frames",
+                "4",
+                "--uavs",
+                "4",
+                "--json",
+            ];
+            if training {
+                args.extend([
+                    "--train",
+                    "--preset",
+                    "tests/data/tiny-preset.toml",
+                    "--train-out",
+                    run.to_str().unwrap(),
+                ]);
+            }
+            let v = crate::common::terrasweep_json(&args);
+            let panels = v["panels"].as_array().expect("panels in the report");
+            let names: Vec<&str> = panels
+                .iter()
+                .map(|p| p["panel"].as_str().unwrap())
+                .collect();
+            let mut wanted = vec!["controls", "telemetry"];
+            if training {
+                wanted.extend(["training", "training curves"]);
+            }
+            for name in &wanted {
+                assert!(names.contains(name), "{size} {training}: {names:?}");
+            }
+            let rect = |p: &serde_json::Value, key: &str| crate::common::floats(&p[key]);
+            let inside = |a: &[f64], b: &[f64]| {
+                a[0] >= b[0] - 1.0 && a[1] >= b[1] - 1.0 && a[2] <= b[2] + 1.0 && a[3] <= b[3] + 1.0
+            };
+            let window = [0.0, 0.0, w, h];
+            for p in panels {
+                let what = format!("{size}, training {training}: {p}");
+                let (panel, view) = (rect(p, "panel_px"), rect(p, "view_px"));
+                let content = p["content_height_px"].as_f64().unwrap();
+                assert!(inside(&panel, &window), "outside the picture: {what}");
+                assert!(inside(&view, &panel), "content outside its panel: {what}");
+                assert!(view[3] - view[1] >= 120.0, "too little room: {what}");
+                assert!(view[2] - view[0] >= 200.0, "too narrow: {what}");
+                if p["panel"] == "training curves" {
+                    assert!(content <= view[3] - view[1] + 1.0, "curves cut off: {what}");
+                }
+            }
+            // The side panels end where the Training panel begins.
+            if training {
+                let bottom = panels.iter().find(|p| p["panel"] == "training").unwrap();
+                let top = rect(bottom, "panel_px")[1];
+                for p in panels
+                    .iter()
+                    .filter(|p| ["controls", "telemetry"].contains(&p["panel"].as_str().unwrap()))
+                {
+                    assert!(
+                        rect(p, "panel_px")[3] <= top + 1.0,
+                        "{size}: {p} runs under the Training panel"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -109,6 +109,9 @@ pub struct RunReport {
     pub layout: Option<capture::ViewLayout>,
     /// The UAVs' markers in the last frame: where each was drawn and the state it showed.
     pub vehicles: Vec<capture::VehicleMarker>,
+    /// How each panel of the last frame fitted: its rectangle, where its content scrolls and
+    /// that content's height.
+    pub panels: Vec<capture::PanelFit>,
 }
 
 /// Builds and runs the app until it exits.
@@ -165,6 +168,7 @@ pub fn run(options: AppOptions) -> anyhow::Result<RunReport> {
         AppExit::Success => Ok(RunReport {
             layout: data.layout,
             vehicles: data.vehicles,
+            panels: data.panels,
             ..data
                 .stats
                 .map(|s| s.report(&adapter))

@@ -20,6 +20,19 @@ pub struct RunData {
     pub layout: Option<ViewLayout>,
     /// The vehicles' markers as the last frame drew them.
     pub vehicles: Vec<VehicleMarker>,
+    /// How each panel shown in the last frame fitted the picture.
+    pub panels: Vec<PanelFit>,
+}
+
+/// A panel as the last frame laid it out, in physical pixels `[x0, y0, x1, y1]`: the panel,
+/// the part of it its scrolling content shows (everything it holds is reached by scrolling
+/// there), and that content's whole height.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PanelFit {
+    pub panel: String,
+    pub panel_px: [f32; 4],
+    pub view_px: [f32; 4],
+    pub content_height_px: f32,
 }
 
 /// A UAV's marker over the scene: its centre in physical pixels and the state it shows.
@@ -89,6 +102,7 @@ impl FrameStats {
             peak_rss_mib: peak_rss_mib(),
             layout: None,
             vehicles: Vec::new(),
+            panels: Vec::new(),
         }
     }
 }

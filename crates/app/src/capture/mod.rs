@@ -20,7 +20,7 @@ mod recording;
 mod render_target;
 mod snapshot;
 
-pub use frame_stats::{FrameStats, RunData, RunRecord, VehicleMarker, ViewLayout};
+pub use frame_stats::{FrameStats, PanelFit, RunData, RunRecord, VehicleMarker, ViewLayout};
 pub(crate) use frame_stats::{heap_in_use_mib, process_status_field};
 pub use recording::{Recording, check_ffmpeg, find_on_path};
 pub use render_target::{

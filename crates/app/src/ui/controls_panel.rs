@@ -112,13 +112,13 @@ pub fn controls_panel_ui(
         state.seed = s.fleet.seed;
         state.initialised = true;
     }
-    let Some(root) = root.get() else {
+    let Some(root_ui) = root.get() else {
         return;
     };
-    egui::Panel::left("controls")
+    let shown = egui::Panel::left("controls")
         .default_size(290.0)
         .resizable(true)
-        .show(root, |ui| {
+        .show(root_ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 mission_ui(
                     ui,
@@ -150,8 +150,17 @@ pub fn controls_panel_ui(
                     &mut upload,
                 );
                 worker_ui(ui, &mut worker_status, &worker, &mut training);
-            });
+            })
         });
+    let ppp = shown.response.ctx.pixels_per_point();
+    let scroll = &shown.inner;
+    root.fit(
+        "controls",
+        shown.response.rect,
+        scroll.inner_rect,
+        scroll.content_size.y,
+        ppp,
+    );
 }
 
 fn mission_ui(

@@ -35,6 +35,7 @@ pub use vehicle_markers::SelectedUav;
 
 use crate::UAV_COLOURS;
 use crate::camera::FreeView;
+use crate::capture::{PanelFit, RunRecord};
 use bevy::diagnostic::FrameTimeDiagnosticsPlugin;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, egui};
@@ -79,12 +80,35 @@ impl Plugin for UiPlugin {
 /// [`shift_view_into_free_space`] in each egui pass. It is shared because each panel takes its
 /// side of what the panels shown before it left, and egui knows what is left only in this `Ui`.
 #[derive(Resource, Default)]
-struct RootUi(Option<egui::Ui>);
+struct RootUi {
+    ui: Option<egui::Ui>,
+    /// How each panel shown in this pass fits the window, for the run's report.
+    fits: Vec<PanelFit>,
+}
 
 impl RootUi {
     /// The open root `Ui`; none outside the panels' part of the pass.
     fn get(&mut self) -> Option<&mut egui::Ui> {
-        self.0.as_mut()
+        self.ui.as_mut()
+    }
+
+    /// Keeps how panel `name` fits: the panel's rectangle, and the part of it where its
+    /// scrolling content shows and that content's height (egui's points, reported in pixels).
+    fn fit(
+        &mut self,
+        name: &str,
+        panel: egui::Rect,
+        view: egui::Rect,
+        content_height: f32,
+        pixels_per_point: f32,
+    ) {
+        let px = |r: egui::Rect| [r.min.x, r.min.y, r.max.x, r.max.y].map(|v| v * pixels_per_point);
+        self.fits.push(PanelFit {
+            panel: name.to_string(),
+            panel_px: px(panel),
+            view_px: px(view),
+            content_height_px: content_height * pixels_per_point,
+        });
     }
 }
 
@@ -98,7 +122,8 @@ fn open_root_ui(
         *passes += 1;
         fill_glyph_atlas(&ctx);
     }
-    root.0 = Some(egui::Ui::new(
+    root.fits.clear();
+    root.ui = Some(egui::Ui::new(
         ctx.clone(),
         "terrasweep-root".into(),
         egui::UiBuilder::new()
@@ -131,8 +156,17 @@ fn fill_glyph_atlas(ctx: &egui::Context) {
 
 /// The scene centres in, and fits, what the panels leave free. Closes the root `Ui`: the
 /// panels are done.
-fn shift_view_into_free_space(mut root: ResMut<RootUi>, mut view: ResMut<FreeView>) {
-    let Some(root) = root.0.take() else {
+fn shift_view_into_free_space(
+    mut root: ResMut<RootUi>,
+    mut view: ResMut<FreeView>,
+    record: Option<Res<RunRecord>>,
+) {
+    if let Some(record) = record
+        && let Ok(mut data) = record.0.lock()
+    {
+        data.panels = std::mem::take(&mut root.fits);
+    }
+    let Some(root) = root.ui.take() else {
         return;
     };
     let full = root.ctx().viewport_rect();

@@ -18,19 +18,28 @@ pub fn telemetry_panel_ui(
     mut selected: ResMut<SelectedUav>,
 ) {
     let (fleet_link, heard) = links;
-    let Some(root) = root.get() else {
+    let Some(root_ui) = root.get() else {
         return;
     };
-    egui::Panel::right("telemetry")
+    let shown = egui::Panel::right("telemetry")
         .default_size(380.0)
         .resizable(true)
-        .show(root, |ui| {
+        .show(root_ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 telemetry_ui(ui, &mission, &mut selected);
                 mavlink_ui(ui, &mission, &fleet_link, &heard);
                 plots_ui(ui, &mission, &worker_status);
-            });
+            })
         });
+    let ppp = shown.response.ctx.pixels_per_point();
+    let scroll = &shown.inner;
+    root.fit(
+        "telemetry",
+        shown.response.rect,
+        scroll.inner_rect,
+        scroll.content_size.y,
+        ppp,
+    );
 }
 
 /// The Fleet table: a row per UAV, the one picked (its number clicked here or its marker over

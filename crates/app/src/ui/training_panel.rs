@@ -162,37 +162,46 @@ pub fn training_panel_ui(
     if !form.open {
         return;
     }
-    let Some(root) = root.get() else {
+    let Some(root_ui) = root.get() else {
         return;
     };
-    egui::Panel::bottom("training")
+    let shown = egui::Panel::bottom("training")
         .default_size(300.0)
         .resizable(true)
-        .show(root, |ui| {
+        .show(root_ui, |ui| {
             ui.horizontal_top(|ui| {
-                ui.vertical(|ui| {
-                    ui.set_width(300.0);
-                    egui::ScrollArea::vertical().show(ui, |ui| {
-                        run_ui(
-                            ui,
-                            &mut form,
-                            &mut status,
-                            &mut files,
-                            &mission,
-                            &rewards,
-                            &mut commands,
-                        );
-                        elite_ui(ui, &mut form, &status, &mut commands);
-                        teacher_ui(ui, &mut form, &status, &mut commands);
-                        if let Some(mut pacing) = pacing {
-                            pacing_ui(ui, &mut pacing);
-                        }
-                    });
-                });
+                let settings = ui
+                    .vertical(|ui| {
+                        ui.set_width(300.0);
+                        egui::ScrollArea::vertical().show(ui, |ui| {
+                            run_ui(
+                                ui,
+                                &mut form,
+                                &mut status,
+                                &mut files,
+                                &mission,
+                                &rewards,
+                                &mut commands,
+                            );
+                            elite_ui(ui, &mut form, &status, &mut commands);
+                            teacher_ui(ui, &mut form, &status, &mut commands);
+                            if let Some(mut pacing) = pacing {
+                                pacing_ui(ui, &mut pacing);
+                            }
+                        })
+                    })
+                    .inner;
                 ui.separator();
-                curves_ui(ui, &status);
-            });
+                let curves = ui.scope(|ui| curves_ui(ui, &status)).response.rect;
+                (settings.inner_rect, settings.content_size.y, curves)
+            })
+            .inner
         });
+    let ppp = shown.response.ctx.pixels_per_point();
+    let (view, content_height, curves) = shown.inner;
+    let panel = shown.response.rect;
+    root.fit("training", panel, view, content_height, ppp);
+    root.fit("training curves", panel, curves, curves.height(), ppp);
 }
 
 fn run_ui(
