@@ -19,11 +19,12 @@ use crate::sim::plots::{self, PlotGrid};
 use crate::terrain::TaskTerrain;
 use serde::Serialize;
 
-/// Cells along a row, rounded up to whole vectors; padding cells always fail.
-const ROW_CAPACITY: usize = MAX_GRID.next_multiple_of(8);
+/// Cells along a row, rounded up to whole vectors (of 16 lanes, AVX-512's); padding cells
+/// always fail.
+const ROW_CAPACITY: usize = MAX_GRID.next_multiple_of(16);
 /// The rows of a grid up to the paper's 100 cells: a scan sized for the largest grid set up
 /// some 30 kB of rows for every DP (a sixth of the simulator's instructions went to memset).
-const SMALL_ROW_CAPACITY: usize = 104;
+const SMALL_ROW_CAPACITY: usize = 112;
 /// Far enough that a padding cell is never within range.
 const PADDING_OFFSET_M: f32 = 1e9;
 
@@ -118,12 +119,39 @@ impl Detector {
     pub fn evaluate(&self, terrain: &TaskTerrain, plot: [usize; 2], uav_m: Point3) -> CellCounts {
         #[cfg(target_arch = "x86_64")]
         {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, checked just above.
+                return unsafe { self.evaluate_avx512(terrain, plot, uav_m) };
+            }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
                 return unsafe { self.evaluate_avx2(terrain, plot, uav_m) };
             }
         }
         self.evaluate_portable(terrain, plot, uav_m)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn evaluate_avx512(
+        &self,
+        terrain: &TaskTerrain,
+        plot: [usize; 2],
+        uav_m: Point3,
+    ) -> CellCounts {
+        if self.grid <= SMALL_ROW_CAPACITY {
+            self.scan::<SMALL_ROW_CAPACITY>(
+                terrain,
+                plot,
+                uav_m,
+                16,
+                |row, len, v, ry, test, pass| test_row_avx512(row, len, v, ry, test, pass),
+            )
+        } else {
+            self.scan::<ROW_CAPACITY>(terrain, plot, uav_m, 16, |row, len, v, ry, test, pass| {
+                test_row_avx512(row, len, v, ry, test, pass)
+            })
+        }
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -433,6 +461,77 @@ fn test_row_avx2<const CAP: usize>(
     (passed, lanes.iter().sum())
 }
 
+/// [`test_row`] sixteen cells at a time with AVX-512, the same IEEE operations in the same
+/// order (no fused multiply-add), so the counts are identical; the lanes' outcomes are masks,
+/// counted by masked adds into per-lane counters (a popcount of each mask compiled to a
+/// nibble table without the popcnt feature and took a third of the scan).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn test_row_avx512<const CAP: usize>(
+    row: &RowCoefficients<CAP>,
+    len: usize,
+    v: f32,
+    ry: f32,
+    test: CellTest,
+    mut marks: Option<&mut Marks<CAP>>,
+) -> (u32, u32) {
+    use std::arch::x86_64::*;
+    const LANES: usize = 16;
+    debug_assert!(len.is_multiple_of(LANES) && len <= CAP && CAP.is_multiple_of(LANES));
+    let v16 = _mm512_set1_ps(v);
+    let ry16 = _mm512_set1_ps(ry);
+    let ry2 = _mm512_set1_ps(ry * ry);
+    let max_d2 = _mm512_set1_ps(test.max_distance_sq);
+    let cos2 = _mm512_set1_ps(test.cos_fov_sq);
+    let zero = _mm512_setzero_ps();
+    let one = _mm512_set1_epi32(1);
+    let mut passed = _mm512_setzero_si512();
+    let mut near = _mm512_setzero_si512();
+    // Whole vectors only: CAP is a multiple of LANES for both scans, and a vector past CAP is
+    // never loaded.
+    let whole = (len.min(CAP) / LANES) * LANES;
+    for l in (0..whole).step_by(LANES) {
+        // SAFETY: l + LANES <= whole <= CAP, inside every array.
+        let load = |a: &[f32; CAP]| unsafe { _mm512_loadu_ps(a.as_ptr().add(l)) };
+        let (rx, rx2, a, b, c, d, gy, m0) = (
+            load(&row.rx),
+            load(&row.rx2),
+            load(&row.a),
+            load(&row.b),
+            load(&row.c),
+            load(&row.d),
+            load(&row.gy),
+            load(&row.m0),
+        );
+        let rz = _mm512_add_ps(a, _mm512_mul_ps(v16, b));
+        let gx = _mm512_add_ps(c, _mm512_mul_ps(v16, d));
+        let d2 = _mm512_add_ps(_mm512_add_ps(rx2, ry2), _mm512_mul_ps(rz, rz));
+        let dot = _mm512_sub_ps(
+            _mm512_sub_ps(rz, _mm512_mul_ps(gx, rx)),
+            _mm512_mul_ps(gy, ry16),
+        );
+        let m2 = _mm512_add_ps(m0, _mm512_mul_ps(gx, gx));
+        let within = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(d2, max_d2);
+        let facing = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(dot, zero)
+            & _mm512_cmp_ps_mask::<_CMP_GE_OQ>(
+                _mm512_mul_ps(dot, dot),
+                _mm512_mul_ps(_mm512_mul_ps(cos2, m2), d2),
+            );
+        let pass = within & facing;
+        passed = _mm512_mask_add_epi32(passed, pass, passed, one);
+        near = _mm512_mask_add_epi32(near, within, near, one);
+        if let Some(m) = marks.as_deref_mut() {
+            for i in 0..LANES {
+                m[l + i] = pass >> i & 1 == 1;
+            }
+        }
+    }
+    (
+        _mm512_reduce_add_epi32(passed) as u32,
+        _mm512_reduce_add_epi32(near) as u32,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -605,16 +704,20 @@ mod tests {
         // portable one, cell for cell: real and synthetic slopes, several positions and heights,
         // with and without occlusion.
         #[cfg(target_arch = "x86_64")]
-        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        let (avx2, avx512) = (
+            std::arch::is_x86_feature_detected!("avx2"),
+            std::arch::is_x86_feature_detected!("avx512f"),
+        );
         #[cfg(not(target_arch = "x86_64"))]
-        let avx2 = false;
+        let (avx2, avx512) = (false, false);
         eprintln!(
-            "kernels compared with the portable one: dispatched{}",
+            "kernels compared with the portable one: dispatched{}{}",
             if avx2 {
                 ", AVX2"
             } else {
-                " only (this CPU has no AVX2)"
-            }
+                " (this CPU has no AVX2)"
+            },
+            if avx512 { ", AVX-512" } else { " (no AVX-512)" }
         );
         for spec in ["fuji:5", "fuji:9", "plane:35", "procedural:3:500"] {
             let t = terrain(spec);
@@ -642,6 +745,12 @@ mod tests {
                         // SAFETY: the CPU has AVX2, checked above.
                         let fast = unsafe { d.evaluate_avx2(&t, plot, uav) };
                         assert_eq!(fast, portable, "{what}: AVX2");
+                    }
+                    #[cfg(target_arch = "x86_64")]
+                    if avx512 {
+                        // SAFETY: the CPU has AVX-512F, checked above.
+                        let fast = unsafe { d.evaluate_avx512(&t, plot, uav) };
+                        assert_eq!(fast, portable, "{what}: AVX-512");
                     }
                 }
             }
