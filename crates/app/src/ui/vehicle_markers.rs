@@ -111,13 +111,9 @@ pub fn vehicle_markers_ui(
     if ctx.input(|input| input.pointer.primary_clicked())
         && let Some(at) = ctx.input(|input| input.pointer.interact_pos())
         && free_rect.contains(at)
-        && let Some(nearest) = markers
-            .iter()
-            .map(|m| (m.uav, egui::pos2(m.px[0] / ppp, m.px[1] / ppp).distance(at)))
-            .filter(|&(_, d)| d <= PICK_RADIUS_PT)
-            .min_by(|a, b| a.1.total_cmp(&b.1))
+        && let Some(nearest) = picked(&markers, at, ppp)
     {
-        selected.toggle(nearest.0);
+        selected.toggle(nearest);
     }
     if let Some(record) = record
         && let Ok(mut data) = record.0.lock()
@@ -125,6 +121,20 @@ pub fn vehicle_markers_ui(
         data.vehicles = markers;
     }
     Ok(())
+}
+
+/// The UAV a click at `at` (points) picks: the nearest marker within [`PICK_RADIUS_PT`] of it,
+/// none farther (markers are in physical pixels, `pixels_per_point` of them a point).
+fn picked(markers: &[VehicleMarker], at: egui::Pos2, pixels_per_point: f32) -> Option<usize> {
+    markers
+        .iter()
+        .map(|m| {
+            let centre = egui::pos2(m.px[0] / pixels_per_point, m.px[1] / pixels_per_point);
+            (m.uav, centre.distance(at))
+        })
+        .filter(|&(_, d)| d <= PICK_RADIUS_PT)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(uav, _)| uav)
 }
 
 /// One vehicle: an arrow along `heading` (a disc without one), its number beside it (none for
@@ -221,6 +231,31 @@ mod tests {
         assert_eq!(VehicleState::of(&uav), VehicleState::Landed);
         uav.failed_at_s = Some(300.0);
         assert_eq!(VehicleState::of(&uav), VehicleState::Lost);
+    }
+
+    #[test]
+    fn a_click_picks_the_nearest_marker_within_reach_and_none_beyond() {
+        // The rule: a click picks the marker nearest to it if that lies within 14 points,
+        // whatever the display's scale, and nothing where every marker is farther.
+        let marker = |uav: usize, px: [f32; 2]| VehicleMarker {
+            uav,
+            px,
+            state: VehicleState::Flying,
+        };
+        for ppp in [1.0f32, 2.0] {
+            let markers = [
+                marker(0, [100.0 * ppp, 100.0 * ppp]),
+                marker(3, [120.0 * ppp, 100.0 * ppp]),
+                marker(5, [400.0 * ppp, 300.0 * ppp]),
+            ];
+            let at = |x: f32, y: f32| egui::pos2(x, y);
+            assert_eq!(picked(&markers, at(104.0, 101.0), ppp), Some(0), "{ppp}");
+            assert_eq!(picked(&markers, at(113.0, 100.0), ppp), Some(3), "{ppp}");
+            assert_eq!(picked(&markers, at(400.0, 313.0), ppp), Some(5), "{ppp}");
+            assert_eq!(picked(&markers, at(400.0, 315.0), ppp), None, "{ppp}");
+            assert_eq!(picked(&markers, at(250.0, 200.0), ppp), None, "{ppp}");
+            assert_eq!(picked(&[], at(100.0, 100.0), ppp), None, "{ppp}");
+        }
     }
 
     #[test]
