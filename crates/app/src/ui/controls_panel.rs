@@ -152,15 +152,7 @@ pub fn controls_panel_ui(
                 worker_ui(ui, &mut worker_status, &worker, &mut training);
             })
         });
-    let ppp = shown.response.ctx.pixels_per_point();
-    let scroll = &shown.inner;
-    root.fit(
-        "controls",
-        shown.response.rect,
-        scroll.inner_rect,
-        scroll.content_size.y,
-        ppp,
-    );
+    root.fit_scrolled("controls", &shown);
 }
 
 fn mission_ui(

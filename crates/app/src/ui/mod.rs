@@ -92,6 +92,22 @@ impl RootUi {
         self.ui.as_mut()
     }
 
+    /// [`RootUi::fit`] for a panel that shows one scroll area.
+    fn fit_scrolled<R>(
+        &mut self,
+        name: &str,
+        shown: &egui::InnerResponse<egui::scroll_area::ScrollAreaOutput<R>>,
+    ) {
+        let scroll = &shown.inner;
+        self.fit(
+            name,
+            shown.response.rect,
+            scroll.inner_rect,
+            scroll.content_size.y,
+            shown.response.ctx.pixels_per_point(),
+        );
+    }
+
     /// Keeps how panel `name` fits: the panel's rectangle, and the part of it where its
     /// scrolling content shows and that content's height (egui's points, reported in pixels).
     fn fit(

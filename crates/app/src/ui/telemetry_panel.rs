@@ -31,15 +31,7 @@ pub fn telemetry_panel_ui(
                 plots_ui(ui, &mission, &worker_status);
             })
         });
-    let ppp = shown.response.ctx.pixels_per_point();
-    let scroll = &shown.inner;
-    root.fit(
-        "telemetry",
-        shown.response.rect,
-        scroll.inner_rect,
-        scroll.content_size.y,
-        ppp,
-    );
+    root.fit_scrolled("telemetry", &shown);
 }
 
 /// The Fleet table: a row per UAV, the one picked (its number clicked here or its marker over
