@@ -1,8 +1,10 @@
 //! Flying planned routes of DPs (the lawnmower's and the route planner's): each UAV flies from
-//! DP centre to DP centre, arriving on a detection step, at the height that sees the next DP
-//! best (held within the band under the vertical speed limit over the next legs, slowing down
-//! where even that cannot work); DPs its belief already shows as sensed are skipped, and with
-//! its route done it helps with the nearest DP it believes unsensed that nobody is heading for.
+//! DP centre to DP centre (or, for the route planner's plans that choose it, from sighting to
+//! sighting: the point over each DP that sees it best and keeps the route's timing), arriving
+//! on a detection step, at the height that sees the next DP best (held within the band under
+//! the vertical speed limit over the next legs, slowing down where even that cannot work); DPs
+//! its belief already shows as sensed are skipped, and with its route done it helps with the
+//! nearest DP it believes unsensed, where a detection can still add, that nobody is heading for.
 
 use crate::geometry::{Point2, Point3, Vector2, distance};
 use crate::sim::Env;

@@ -323,7 +323,7 @@ impl Mission {
     }
 
     /// The base station's view over the collider's terrain, from `eye_m` (its antenna), made
-    /// once per mission (a few milliseconds for the 10 km area's 30 m posts).
+    /// once per mission (every environment of it shares the table).
     pub fn base_horizon(&self, eye_m: Point3) -> Arc<Horizon> {
         self.base_horizon
             .get_or_init(|| {

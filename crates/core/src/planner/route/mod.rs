@@ -23,8 +23,11 @@
 //! there; [`plan_from`] does it by the counts alone (a UAV flown off its route, and "what would
 //! the planner do from here" for a learner's teacher).
 //!
-//! Routes are flown by `planner::follow` (as the lawnmower's): centre to centre on detection
-//! steps, at the best height, skipping what the belief shows sensed, helping at the end.
+//! Routes are flown by `planner::follow` (as the lawnmower's): on detection steps at the best
+//! height, skipping what the belief shows sensed, helping at the end. Each candidate is flown
+//! twice, over the DPs' centres and from their sightings (`Mission::sightings`: a point off the
+//! centre often sees more, and the plan then counts those qualities); neither wins everywhere
+//! (survey-fuji's sightings cost a third sortie), so the quicker is kept ([`PlanReport::sightings`]).
 
 pub mod model;
 pub mod split;
