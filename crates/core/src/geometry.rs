@@ -24,9 +24,26 @@ pub fn square_outline(side: f64, per_side: usize) -> impl Iterator<Item = Vector
     })
 }
 
+/// The distance from `p` to the rectangle `[lo, hi]` (0 inside it): to a DP's square, a DEM
+/// cell's.
+pub fn distance_to_rect_m(p: Point2, lo: Point2, hi: Point2) -> f64 {
+    let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+    let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+    dx.hypot(dy)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_points_distance_to_a_rectangle_is_to_its_nearest_edge_or_corner() {
+        let (lo, hi) = (Point2::new(0.0, 0.0), Point2::new(10.0, 20.0));
+        assert_eq!(distance_to_rect_m(Point2::new(5.0, 5.0), lo, hi), 0.0);
+        assert_eq!(distance_to_rect_m(Point2::new(13.0, 5.0), lo, hi), 3.0);
+        assert_eq!(distance_to_rect_m(Point2::new(5.0, -4.0), lo, hi), 4.0);
+        assert_eq!(distance_to_rect_m(Point2::new(13.0, 24.0), lo, hi), 5.0);
+    }
 
     #[test]
     fn a_square_outline_walks_every_side_and_reaches_every_corner() {

@@ -11,7 +11,7 @@
 //! cast alone decided, at a table look-up's cost where the UAV is in sight (issue 37: the base
 //! station's ray casts were 56 % of a UAV-step over the 10 km area).
 
-use crate::geometry::{Point2, Point3};
+use crate::geometry::{Point2, Point3, distance_to_rect_m};
 use crate::terrain::heightfield::Heightfield;
 use std::f64::consts::TAU;
 
@@ -52,10 +52,8 @@ impl Horizon {
         // The cell holding the eye and its neighbours: the terrain there rises from below the
         // eye (its cell's highest post) no faster than the block's steepest triangle, so its
         // slope from the eye stays below that gradient.
-        let eye_cell = [
-            (((eye.x - lo.x) / spacing.x).floor().max(0.0) as usize).min(cols - 2),
-            (((eye.y - lo.y) / spacing.y).floor().max(0.0) as usize).min(rows - 2),
-        ];
+        let eye_at = hf.locate(eye.x, eye.y);
+        let eye_cell = [eye_at.col, eye_at.row];
         let near =
             |c: usize, r: usize| c.abs_diff(eye_cell[0]) <= 1 && r.abs_diff(eye_cell[1]) <= 1;
         let posts = |c: usize, r: usize| {
@@ -89,9 +87,7 @@ impl Horizon {
                 let corner = hf.post_xy(c, r);
                 let cell_lo = corner - Point2::new(CELL_GROWTH_M, CELL_GROWTH_M).coords;
                 let cell_hi = corner + spacing + Point2::new(CELL_GROWTH_M, CELL_GROWTH_M).coords;
-                let dx = (cell_lo.x - eye.x).max(eye.x - cell_hi.x).max(0.0);
-                let dy = (cell_lo.y - eye.y).max(eye.y - cell_hi.y).max(0.0);
-                let d_min = dx.hypot(dy);
+                let d_min = distance_to_rect_m(eye, cell_lo, cell_hi);
                 let corners = [
                     cell_lo,
                     Point2::new(cell_hi.x, cell_lo.y),

@@ -470,10 +470,9 @@ impl RoutePlanner {
             let p = u.position_m.xy();
             let centre = plots.centre_m(next);
             let d = if airspace.is_clear(p, centre) {
-                let half_m = 0.5 * plots.plot_size_m();
-                let out = ((p - centre).abs() - crate::geometry::Vector2::repeat(half_m))
-                    .map(|c| c.max(0.0));
-                out.norm()
+                let corner = plots.corner_m(next);
+                let side = crate::geometry::Vector2::repeat(plots.plot_size_m());
+                crate::geometry::distance_to_rect_m(p, corner, corner + side)
             } else {
                 airspace.along_path(p, centre, |a, b| crate::geometry::distance(&a, &b))
             };
