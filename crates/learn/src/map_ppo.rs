@@ -205,27 +205,36 @@ impl MapPpo {
         if self.storage.len() != r.decided.len() {
             self.storage = vec![EnvSteps::default(); r.decided.len()];
         }
-        for (e, &decided) in r.decided.iter().enumerate() {
-            if !decided {
-                continue;
-            }
+        let decided: Vec<usize> = (0..r.decided.len()).filter(|&e| r.decided[e]).collect();
+        if decided.is_empty() {
+            return;
+        }
+        // One network call for every deciding environment's UAVs (issue 37): the rows of the
+        // record's one buffer where every environment decided, else theirs gathered.
+        let rows_of = |e: usize| e * n * ol..(e + 1) * n * ol;
+        let gathered: Vec<f32>;
+        let batch_obs: &[f32] = if decided.len() == r.decided.len() {
+            &r.obs
+        } else {
+            gathered = decided
+                .iter()
+                .flat_map(|&e| r.obs[rows_of(e)].iter().copied())
+                .collect();
+            &gathered
+        };
+        let batch_choices: Vec<i64> = decided
+            .iter()
+            .flat_map(|&e| e * n..(e + 1) * n)
+            .map(|i| choice::decode(r.decisions[i * 3] as f64).unwrap_or(0) as i64)
+            .collect();
+        let (batch_log_prob, batch_value) = self.log_probs_and_values(batch_obs, &batch_choices);
+        for (k, &e) in decided.iter().enumerate() {
             let u = e * n..(e + 1) * n;
             let obs = &r.obs[u.start * ol..u.end * ol];
-            let choices: Vec<i64> = u
-                .clone()
-                .map(|i| choice::decode(r.decisions[i * 3] as f64).unwrap_or(0) as i64)
-                .collect();
-            let x = map_net::obs_tensor(obs, ol, self.device);
+            let choices = batch_choices[k * n..(k + 1) * n].to_vec();
+            let log_prob = batch_log_prob[k * n..(k + 1) * n].to_vec();
+            let value = batch_value[k * n..(k + 1) * n].to_vec();
             let mask_values = map_net::masks_of(obs, ol);
-            let (log_prob, value) = tch::no_grad(|| {
-                let mask = map_net::choice_mask(&x);
-                let lp = masked_log_probs(&self.actor.forward(&x), &mask);
-                let idx = Tensor::from_slice(&choices)
-                    .to_device(self.device)
-                    .unsqueeze(1);
-                let lp = lp.gather(1, &idx, false).squeeze_dim(1);
-                (nn::values(&lp), self.denormalised(&self.critic.forward(&x)))
-            });
             let chose: Vec<f32> = (0..n)
                 .map(|i| {
                     let any = mask_values[i * CHOICES..(i + 1) * CHOICES]
@@ -288,6 +297,21 @@ impl MapPpo {
             env.next_obs
                 .extend_from_slice(&r.next_obs[u.start * ol..u.end * ol]);
         }
+    }
+
+    /// Each row's log-probability of `choices` under the masked actor and its value
+    /// (denormalised), from one call of each network for every row.
+    fn log_probs_and_values(&self, obs: &[f32], choices: &[i64]) -> (Vec<f32>, Vec<f32>) {
+        let x = map_net::obs_tensor(obs, self.layout.obs_len, self.device);
+        tch::no_grad(|| {
+            let mask = map_net::choice_mask(&x);
+            let lp = masked_log_probs(&self.actor.forward(&x), &mask);
+            let idx = Tensor::from_slice(choices)
+                .to_device(self.device)
+                .unsqueeze(1);
+            let lp = lp.gather(1, &idx, false).squeeze_dim(1);
+            (nn::values(&lp), self.denormalised(&self.critic.forward(&x)))
+        })
     }
 
     fn denormalised(&self, v: &Tensor) -> Vec<f32> {
@@ -444,14 +468,15 @@ impl MapPpo {
                     let cross_entropy = -critic::masked_mean(&teacher_log_prob, &pick(&taught));
                     actor_loss += cross_entropy * self.teacher_weight;
                 }
-                Adam::zero_grad(&self.actor_params);
-                actor_loss.backward();
-                self.actor_opt.step(&self.actor_params);
-
                 let v = self.critic.forward(&x).squeeze_dim(1);
                 let value_loss = critic::masked_mean(&(v - pick(&ret)).square(), &pick(&active));
+                // One backward pass for both losses: the networks share no parameter, so each
+                // one's gradients are its own loss's, as with a pass each (issue 37: the
+                // round's update is most of a training's time).
+                Adam::zero_grad(&self.actor_params);
                 Adam::zero_grad(&self.critic_params);
-                value_loss.backward();
+                (&actor_loss + &value_loss).backward();
+                self.actor_opt.step(&self.actor_params);
                 self.critic_opt.step(&self.critic_params);
                 self.updates += 1;
                 stats.push(UpdateStats {
@@ -513,6 +538,7 @@ impl MapPpo {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use terrasweep_core::sim::StepOutcome;
     use terrasweep_core::sim::egocentric::{CHANNELS, MAPS_OFFSET, SCALES};
 
     fn learner(lr_decay: bool) -> MapPpo {
@@ -556,5 +582,76 @@ mod tests {
         let mut steady = learner(false);
         steady.finish_round(&mut rng, 0.75);
         assert_eq!((steady.actor_opt.lr, steady.critic_opt.lr), (actor, critic));
+    }
+
+    /// A record of `envs` environments of the test layout, `decided` saying which decided,
+    /// with random maps, masks allowing a few choices, and the first allowed choice flown.
+    fn record(l: &MapPpo, decided: &[bool], seed: u64) -> DecisionRecord {
+        let (n, ol) = (l.layout.agents, l.layout.obs_len);
+        let uavs = decided.len() * n;
+        let mut rng = nn::rng(seed, 2);
+        let mut obs: Vec<f32> = (0..uavs * ol).map(|_| rng.random_range(0.0..1.0)).collect();
+        let mut decisions = vec![0.0f32; uavs * 3];
+        for u in 0..uavs {
+            let mask = &mut obs[u * ol..u * ol + CHOICES];
+            for (k, m) in mask.iter_mut().enumerate() {
+                *m = ((k + u) % 3 == 0) as u8 as f32;
+            }
+            let first = (0..CHOICES).find(|&k| mask[k] > 0.5).unwrap_or(0);
+            decisions[u * 3] = choice::encode(first) as f32;
+        }
+        let next_obs = obs.iter().map(|x| 1.0 - x).collect();
+        DecisionRecord {
+            decided: decided.to_vec(),
+            obs,
+            active: vec![1.0; uavs],
+            decisions,
+            rewards: (0..uavs).map(|u| u as f32).collect(),
+            next_obs,
+            outcomes: vec![StepOutcome::default(); decided.len()],
+            discounts: vec![0.99; decided.len()],
+            ..DecisionRecord::default()
+        }
+    }
+
+    #[test]
+    fn observing_every_environment_in_one_call_stores_what_one_environment_at_a_time_does() {
+        // The rule (issue 37): one network call for every deciding environment's UAVs stores
+        // each decision's log-probability and value as a call per environment does (to 1e-6,
+        // the batch may order the float operations differently), and the rest exactly; an
+        // environment that did not decide stores nothing.
+        let decided = [true, false, true];
+        let mut batched = learner(false);
+        let mut alone = learner(false);
+        for seed in 0..3 {
+            let r = record(&batched, &decided, seed);
+            batched.observe(&r);
+            for e in (0..decided.len()).filter(|&e| decided[e]) {
+                let only: Vec<bool> = (0..decided.len()).map(|k| k == e).collect();
+                alone.observe(&DecisionRecord {
+                    decided: only,
+                    ..r.clone()
+                });
+            }
+        }
+        assert_eq!(batched.storage.len(), decided.len());
+        for (b, a) in batched.storage.iter().zip(&alone.storage) {
+            assert_eq!(b.steps.len(), a.steps.len());
+            assert_eq!(b.next_obs, a.next_obs);
+            for (sb, sa) in b.steps.iter().zip(&a.steps) {
+                assert_eq!(
+                    (&sb.obs, &sb.choice, &sb.reward, &sb.chose, &sb.teacher),
+                    (&sa.obs, &sa.choice, &sa.reward, &sa.chose, &sa.teacher)
+                );
+                for (x, y) in sb.log_prob.iter().zip(&sa.log_prob) {
+                    assert!((x - y).abs() <= 1e-6, "log-probability {x} against {y}");
+                }
+                for (x, y) in sb.value.iter().zip(&sa.value) {
+                    assert!((x - y).abs() <= 1e-6, "value {x} against {y}");
+                }
+            }
+        }
+        assert!(batched.storage[1].steps.is_empty());
+        assert_eq!(batched.storage[0].steps.len(), 3);
     }
 }
