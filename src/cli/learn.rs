@@ -44,9 +44,10 @@ pub struct TrainArgs {
     pub scenario: Option<PathBuf>,
     /// quick, paper, sweep, map-ppo, map-dqn, or a preset file; without it, `best`: the
     /// design with the best held-out figures measured so far
-    /// (results/experiments/sweep/README.md).
-    #[arg(long, default_value = "best")]
-    pub preset: String,
+    /// (results/experiments/sweep/README.md); with --resume and no --algo, the run's own
+    /// (its run.json).
+    #[arg(long)]
+    pub preset: Option<String>,
     /// Train this many episodes in all (the preset's number otherwise).
     #[arg(long)]
     pub episodes: Option<u64>,

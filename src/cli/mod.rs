@@ -354,7 +354,7 @@ impl Default for AppTrainArgs {
         AppTrainArgs {
             train: false,
             algo: None,
-            preset: "best".into(),
+            preset: None,
             train_tiles: None,
             train_out: None,
             train_seed: 0,
@@ -384,9 +384,10 @@ pub struct AppTrainArgs {
     #[arg(long, requires = "train")]
     pub algo: Option<String>,
     /// quick, paper, sweep, map-ppo, map-dqn, best (the design measured best, as `train`
-    /// trains without --preset), or a preset file.
-    #[arg(long, default_value = "best", requires = "train")]
-    pub preset: String,
+    /// trains without --preset), or a preset file; with --resume and no --algo, the run's
+    /// own (its run.json).
+    #[arg(long, requires = "train")]
+    pub preset: Option<String>,
     /// Fuji task spaces to train on instead of the preset's.
     #[arg(long, value_delimiter = ',', requires = "train")]
     pub train_tiles: Option<Vec<usize>>,

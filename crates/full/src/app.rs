@@ -9,6 +9,7 @@ use terrasweep_app::worker::training::TrainingRequest;
 use terrasweep_app::{AppOptions, RenderMode};
 use terrasweep_core::planner::{PilotChoice, PlannerKind};
 use terrasweep_core::scenario::Scenario;
+use terrasweep_learn::preset::Preset;
 use terrasweep_learn::train::run_folder;
 
 fn render_mode(r: RenderArg) -> RenderMode {
@@ -41,15 +42,48 @@ fn training_request(
     // Without --train-out, a new folder under runs/training for each run (or the latest one
     // there to resume), said before the app opens.
     // The same defaults as `train`: the preset's own algorithm, `best`'s for `best`.
-    let (algorithm, _) = crate::learn::algorithm_and_preset(args.algo.as_deref(), &args.preset)?;
     let out = run_folder(args.train_out.as_deref(), args.resume)?;
+    let (algorithm, preset) = crate::learn::algorithm_and_preset_to_train(
+        args.algo.as_deref(),
+        args.preset.as_deref(),
+        args.resume.then_some(out.as_path()),
+    )?;
+    // The worker loads its preset by name: a resumed run's own must still be what its name
+    // (and its task spaces) give.
+    let (preset_name, tiles) = match &args.preset {
+        Some(name) => (name.clone(), args.train_tiles.clone()),
+        None if !args.resume || args.algo.is_some() => {
+            ("best".to_string(), args.train_tiles.clone())
+        }
+        None => {
+            let named = Preset::named(&preset.name).ok();
+            let tiles = args.train_tiles.clone().or_else(|| {
+                (named.as_ref()?.train_tiles != preset.train_tiles)
+                    .then(|| preset.train_tiles.clone())
+            });
+            let given = match (&named, &tiles) {
+                (Some(n), Some(t)) => n.clone().with_train_tiles(t.clone()).ok(),
+                (n, None) => n.clone(),
+                (None, Some(_)) => None,
+            };
+            anyhow::ensure!(
+                given.as_ref() == Some(&preset),
+                "--resume: {} was started with a preset {:?} that `--preset {}` no longer \
+                 gives (a preset file, or one changed since): name it with --preset",
+                out.display(),
+                preset.name,
+                preset.name
+            );
+            (preset.name.clone(), tiles)
+        }
+    };
     if args.train_out.is_none() {
         println!("training in {}", out.display());
     }
     Ok(Some(TrainingRequest {
         algorithm,
-        preset: args.preset.clone(),
-        tiles: args.train_tiles.clone(),
+        preset: preset_name,
+        tiles,
         seed: args.train_seed,
         out: Some(out),
         resume: args.resume,
@@ -258,11 +292,18 @@ mod tests {
         else {
             panic!("not train")
         };
-        let from_app =
-            crate::learn::algorithm_and_preset(app.train.algo.as_deref(), &app.train.preset)
-                .unwrap();
-        let from_train =
-            crate::learn::algorithm_and_preset(train.algo.as_deref(), &train.preset).unwrap();
+        let from_app = crate::learn::algorithm_and_preset_to_train(
+            app.train.algo.as_deref(),
+            app.train.preset.as_deref(),
+            None,
+        )
+        .unwrap();
+        let from_train = crate::learn::algorithm_and_preset_to_train(
+            train.algo.as_deref(),
+            train.preset.as_deref(),
+            None,
+        )
+        .unwrap();
         assert_eq!(from_app.0, from_train.0);
         assert_eq!(from_app.1.name, from_train.1.name);
         assert_eq!(from_app.0, terrasweep_learn::preset::best_algorithm());
@@ -282,10 +323,80 @@ mod tests {
         else {
             panic!("not the app")
         };
-        let (algorithm, preset) =
-            crate::learn::algorithm_and_preset(app.train.algo.as_deref(), &app.train.preset)
-                .unwrap();
+        let (algorithm, preset) = crate::learn::algorithm_and_preset_to_train(
+            app.train.algo.as_deref(),
+            app.train.preset.as_deref(),
+            None,
+        )
+        .unwrap();
         assert_eq!(algorithm.name(), "matd3");
         assert_eq!(preset.name, "quick");
+    }
+
+    #[test]
+    fn issue_36_a_resume_that_names_no_preset_goes_on_with_the_runs_own() {
+        // README: `app --train --preset quick --train-out runs/live`, then `app --train
+        // --train-out runs/live --resume` (no preset): the app resumed with `best`'s MADDPG
+        // and stopped on the checkpoint's algorithm. `train --out DIR --resume` the same.
+        let dir = std::env::temp_dir().join(format!("terrasweep-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let quick = terrasweep_learn::preset::Preset::named("quick").unwrap();
+        let run = serde_json::json!({ "algorithm": "fa-eimarl", "seed": 0, "preset": quick });
+        std::fs::write(dir.join("run.json"), run.to_string()).unwrap();
+        let folder = dir.to_str().unwrap();
+        let parse = |words: &[&str]| -> super::AppTrainArgs {
+            let argv = ["terrasweep", "app", "--train", "--train-out", folder];
+            match Cli::try_parse_from(argv.iter().chain(words))
+                .unwrap()
+                .command
+            {
+                Some(Command::App(app)) => app.train,
+                _ => panic!("not the app"),
+            }
+        };
+        let scenario = terrasweep_core::scenario::Scenario::default();
+        let resumed = super::training_request(&parse(&["--resume"]), &scenario)
+            .unwrap()
+            .unwrap();
+        assert_eq!(
+            (resumed.algorithm.name(), resumed.preset.as_str()),
+            ("fa-eimarl", "quick")
+        );
+        assert_eq!(resumed.tiles, None);
+        // Named, the preset and algorithm are what they say, resumed or not.
+        let named =
+            super::training_request(&parse(&["--resume", "--preset", "map-ppo"]), &scenario)
+                .unwrap()
+                .unwrap();
+        assert_eq!(
+            (named.algorithm.name(), named.preset.as_str()),
+            ("map-ppo", "map-ppo")
+        );
+        let fresh = super::training_request(&parse(&[]), &scenario)
+            .unwrap()
+            .unwrap();
+        assert_eq!(fresh.preset, "best");
+        let Some(Command::Train(train)) =
+            Cli::try_parse_from(["terrasweep", "train", "--out", folder, "--resume"])
+                .unwrap()
+                .command
+        else {
+            panic!("not train")
+        };
+        let (algorithm, preset) = crate::learn::algorithm_and_preset_to_train(
+            train.algo.as_deref(),
+            train.preset.as_deref(),
+            Some(dir.as_path()),
+        )
+        .unwrap();
+        assert_eq!((algorithm.name(), preset), ("fa-eimarl", quick));
+        // A run description that is not one says so.
+        std::fs::write(dir.join("run.json"), "{}").unwrap();
+        let err = super::training_request(&parse(&["--resume"]), &scenario).unwrap_err();
+        assert!(
+            format!("{err:#}").contains("not a training's run description"),
+            "{err:#}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,7 +1,7 @@
 //! `terrasweep pretrain`, `train` and `bench policy`: the learners on the command line.
 
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use terrasweep::cli::MissionArgs;
@@ -26,6 +26,22 @@ fn algorithm_of(text: &str) -> anyhow::Result<Algorithm> {
 
 /// The preset asked for and the algorithm to train on it: `--algo`, else the preset's own
 /// (`best`'s for `best`). `train` and `app --train` both choose so.
+/// The algorithm and preset a training trains: those asked for (`best` without a preset); a
+/// resumed run (`resume_from`) asked for neither goes on with its own, as its run.json
+/// says (so `--resume` needs no more than the folder).
+pub fn algorithm_and_preset_to_train(
+    algo: Option<&str>,
+    preset: Option<&str>,
+    resume_from: Option<&Path>,
+) -> anyhow::Result<(Algorithm, Preset)> {
+    if let (None, None, Some(out)) = (algo, preset, resume_from)
+        && let Some(started) = terrasweep_learn::train::started_with(out)?
+    {
+        return Ok(started);
+    }
+    algorithm_and_preset(algo, preset.unwrap_or("best"))
+}
+
 pub fn algorithm_and_preset(
     algo: Option<&str>,
     preset: &str,
@@ -145,7 +161,11 @@ fn catch_interrupts() {
 }
 
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
-    let (algorithm, preset) = algorithm_and_preset(args.algo.as_deref(), &args.preset)?;
+    let (algorithm, preset) = algorithm_and_preset_to_train(
+        args.algo.as_deref(),
+        args.preset.as_deref(),
+        args.resume.then_some(args.out.as_path()),
+    )?;
     let episodes = args.episodes.unwrap_or(preset.episodes);
     anyhow::ensure!(episodes >= 1, "--episodes must be at least 1");
     // A round flies one episode in every environment: say so where that trains more.

@@ -4,8 +4,10 @@
 //! name theirs), so a second run never meets the first; and `--resume` without a folder
 //! continues the latest of them.
 
-use super::CHECKPOINT;
+use super::{CHECKPOINT, RUN_DESCRIPTION};
 use crate::clock::UtcTime;
+use crate::config::Algorithm;
+use crate::preset::Preset;
 use anyhow::{Context, bail};
 use std::path::{Path, PathBuf};
 
@@ -92,6 +94,31 @@ pub fn latest_run(parent: &Path) -> anyhow::Result<PathBuf> {
          --resume, or name its folder)",
         parent.display()
     )
+}
+
+/// The algorithm and the preset (as it was then) the run in `out` started with, from the
+/// run.json it wrote: what a `--resume` naming neither goes on with. None where `out` holds no
+/// run.json.
+pub fn started_with(out: &Path) -> anyhow::Result<Option<(Algorithm, Preset)>> {
+    #[derive(serde::Deserialize)]
+    struct Started {
+        algorithm: Algorithm,
+        preset: Preset,
+    }
+    let path = out.join(RUN_DESCRIPTION);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = terrasweep_core::io::read_text(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let started: Started = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: not a training's run description (name the preset and algorithm with \
+             --preset and --algo)",
+            path.display()
+        )
+    })?;
+    Ok(Some((started.algorithm, started.preset)))
 }
 
 #[cfg(test)]

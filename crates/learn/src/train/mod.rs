@@ -32,7 +32,11 @@ use terrasweep_core::sim::batch::FinishedEpisode;
 
 mod folder;
 mod resume;
-pub use folder::{TRAINING_DIR, latest_run, new_run, run_folder};
+pub use folder::{TRAINING_DIR, latest_run, new_run, run_folder, started_with};
+
+/// The file in a run's folder that says what it trained: algorithm, seed, episodes, preset,
+/// scenario, task spaces.
+pub const RUN_DESCRIPTION: &str = "run.json";
 pub use resume::CHECKPOINT;
 
 /// What a training run is.
@@ -694,7 +698,7 @@ impl Trainer {
             "scenario": scenario,
             "train_tiles": self.tile_names,
         });
-        let path = o.out.join("run.json");
+        let path = o.out.join(RUN_DESCRIPTION);
         terrasweep_core::io::write_atomically(
             &path,
             serde_json::to_string_pretty(&description)?.as_bytes(),
