@@ -50,6 +50,13 @@ struct SimBench {
     pub parts: Vec<PartShare>,
     /// The one-thread rate the parts were timed at (the clock's reads cost some).
     pub timed_uav_steps_per_s_1thread: f64,
+    /// What the workload met, counted in the timed run (issue 37: an area's bench covers its
+    /// zones and sorties): the mission's no-fly zones, the UAV-steps inside one (or its
+    /// margin), and the
+    /// sorties begun after a battery swap.
+    pub no_fly_zones: usize,
+    pub uav_steps_in_zones: u64,
+    pub sorties_after_swaps: u64,
 }
 
 /// One part of a step: its time per UAV-step and its share of the step.
@@ -67,16 +74,16 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
     let threads = rayon::current_num_threads();
 
     let bar = super::progress(args.steps + args.steps / 2, "benchmarking");
-    let (all, _) = run_batch(&mission, args.envs, args.steps, false, &|done| {
+    let (all, _, _) = run_batch(&mission, args.envs, args.steps, false, &|done| {
         bar.set_position(done)
     })?;
     let one_pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let (one, _) = one_pool.install(|| {
+    let (one, _, _) = one_pool.install(|| {
         run_batch(&mission, args.envs, args.steps / 4, false, &|done| {
             bar.set_position(args.steps + done)
         })
     })?;
-    let (timed, times) = one_pool.install(|| {
+    let (timed, times, met) = one_pool.install(|| {
         run_batch(&mission, args.envs, args.steps / 4, true, &|done| {
             bar.set_position(args.steps + args.steps / 4 + done)
         })
@@ -107,6 +114,9 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
         surveyed_plots: mission.surveyed_count(),
         parts,
         timed_uav_steps_per_s_1thread: timed,
+        no_fly_zones: mission.area.no_fly.len(),
+        uav_steps_in_zones: met.uav_steps_in_zones,
+        sorties_after_swaps: met.sorties_after_swaps,
     };
     if args.json {
         return print_json(&report);
@@ -144,18 +154,29 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
         );
     }
     println!("    (the safety stop is the pilots': not in this workload of random actions)");
+    println!(
+        "  met in the timed run: {} no-fly zones ({} UAV-steps inside), {} sorties after swaps",
+        report.no_fly_zones, report.uav_steps_in_zones, report.sorties_after_swaps
+    );
     Ok(())
 }
 
+/// What a timed run's workload met (the untimed runs count nothing, so as not to slow them).
+#[derive(Debug, Default)]
+struct Met {
+    uav_steps_in_zones: u64,
+    sorties_after_swaps: u64,
+}
+
 /// Steps a batch with random actions redrawn every detection cycle: UAV-steps per second, and
-/// the time of each part of the steps when `timed`.
+/// the time of each part of the steps and what the workload met when `timed`.
 fn run_batch(
     mission: &Arc<Mission>,
     envs: usize,
     steps: u64,
     timed: bool,
     progress: &dyn Fn(u64),
-) -> anyhow::Result<(f64, terrasweep_core::sim::timing::PartTimes)> {
+) -> anyhow::Result<(f64, terrasweep_core::sim::timing::PartTimes, Met)> {
     let mut batch = EnvBatch::new(mission.clone(), envs, 0);
     for env in batch.envs_mut() {
         env.time_parts(timed);
@@ -163,6 +184,8 @@ fn run_batch(
     let uavs = mission.scenario.fleet.uavs;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut actions = vec![[0.0; 3]; envs * uavs];
+    let mut met = Met::default();
+    let mut sorties: Vec<u32> = Vec::new();
     let start = Instant::now();
     for k in 0..steps {
         if k % 10 == 0 {
@@ -172,6 +195,17 @@ fn run_batch(
             progress(k);
         }
         batch.step(&actions)?;
+        if timed {
+            let airspace = &mission.area.airspace;
+            let now = batch.envs().iter().flat_map(|e| e.uavs());
+            sorties.resize(envs * uavs, 1);
+            for (seen, u) in sorties.iter_mut().zip(now) {
+                met.sorties_after_swaps += u64::from(u.sorties.saturating_sub(*seen));
+                *seen = u.sorties;
+                met.uav_steps_in_zones +=
+                    u64::from(u.active && airspace.in_keep_out(u.position_m.xy()));
+            }
+        }
         batch.reset_finished();
     }
     let rate = (steps * (envs * uavs) as u64) as f64 / start.elapsed().as_secs_f64();
@@ -179,7 +213,7 @@ fn run_batch(
     for env in batch.envs() {
         times.add(&env.part_times());
     }
-    Ok((rate, times))
+    Ok((rate, times, met))
 }
 
 /// Mean time of one exact DP evaluation at random positions over the mission's terrain.

@@ -218,6 +218,41 @@ fn bench_sim_reports_throughput_and_dp_cost() {
 }
 
 #[test]
+fn issue_37_the_area_bench_meets_its_zones_and_ends_sorties() {
+    // The rule: the 10 km area's bench workload (scenarios/fuji-10km-bench.toml, what README's
+    // area row measures) flies into its no-fly zones and swaps batteries, so their models'
+    // costs are in the rate it reports; the paper's square has neither.
+    let v = terrasweep_json(&[
+        "bench",
+        "sim",
+        "--scenario",
+        "scenarios/fuji-10km-bench.toml",
+        "--uavs",
+        "15",
+        "--envs",
+        "2",
+        "--steps",
+        "4000",
+        "--json",
+    ]);
+    assert_eq!(v["no_fly_zones"], 2, "{v}");
+    assert!(v["uav_steps_in_zones"].as_u64().unwrap() > 0, "{v}");
+    assert!(v["sorties_after_swaps"].as_u64().unwrap() > 0, "{v}");
+    assert!(
+        v["surveyed_plots"].as_u64().unwrap() < 9999,
+        "the zones' DPs: {v}"
+    );
+    let square = terrasweep_json(&["bench", "sim", "--envs", "2", "--steps", "40", "--json"]);
+    assert_eq!(
+        (
+            square["no_fly_zones"].as_u64(),
+            square["sorties_after_swaps"].as_u64()
+        ),
+        (Some(0), Some(0))
+    );
+}
+
+#[test]
 fn a_dem_file_can_be_flown_over() {
     // A 6 km x 7 km geographic DEM, a ramp rising 1 m per post eastwards.
     let dir = Scratch::new("dem-terrain");
