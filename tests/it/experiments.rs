@@ -85,6 +85,24 @@ fn an_experiment_trains_every_algorithm_builds_its_products_and_reuses_complete_
     let metrics = scratch.path("runs/mappo/seed-0/metrics.csv");
     let before = std::fs::read_to_string(&metrics).unwrap();
 
+    // Collected for a budget its runs were not trained to, it names the one they hold (the
+    // README walk's `experiment fig7 --collect runs/exp` after a bounded table3 said only
+    // "no complete run").
+    let err = terrasweep_fails(&[
+        "experiment",
+        "fig7",
+        "--preset",
+        TINY,
+        "--collect",
+        out,
+        "--episodes",
+        "3",
+    ]);
+    assert!(
+        err.contains("complete for 3 episodes: its runs hold 2") && err.contains("--episodes 2"),
+        "{err}"
+    );
+
     // Again: nothing to train, the same runs, the same table (but for its date).
     let second = ok(&args);
     assert!(second.contains("0 still to train"), "{second}");

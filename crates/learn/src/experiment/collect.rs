@@ -152,17 +152,42 @@ impl<'a> Collector<'a> {
             }
         }
         if out.is_empty() {
-            bail!(
-                "{} holds no complete run of {} yet: train them first (`terrasweep experiment \
-                 ... --out {}`)",
-                self.out().display(),
-                algorithms
-                    .iter()
-                    .map(|a| a.name())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                self.out().display()
-            );
+            // Runs of a smaller budget (`--episodes` at training) are there but not complete
+            // for this one: say which budget they hold (their policies' episodes).
+            let held = algorithms
+                .iter()
+                .flat_map(|&algorithm| {
+                    let spec = RunSpec {
+                        algorithm,
+                        uavs: self.fleet,
+                        seed: 0,
+                        preset_fleet: true,
+                    };
+                    spec.seeds_present(self.out())
+                        .into_iter()
+                        .map(move |seed| RunSpec { seed, ..spec })
+                })
+                .filter_map(|spec| Policy::read_meta(&spec.dir(self.out())))
+                .map(|meta| meta.episodes_trained)
+                .filter(|&n| n > 0)
+                .max();
+            let names = algorithms
+                .iter()
+                .map(|a| a.name())
+                .collect::<Vec<_>>()
+                .join(", ");
+            let dir = self.out().display();
+            match held {
+                Some(n) => bail!(
+                    "{dir} holds no run of {names} complete for {} episodes: its runs hold {n} \
+                     (collect them with --episodes {n}, or train them on with --resume)",
+                    self.options.episodes
+                ),
+                None => bail!(
+                    "{dir} holds no complete run of {names} yet: train them first (`terrasweep \
+                     experiment ... --out {dir}`)"
+                ),
+            }
         }
         Ok(out)
     }
