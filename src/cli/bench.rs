@@ -50,10 +50,9 @@ struct SimBench {
     pub parts: Vec<PartShare>,
     /// The one-thread rate the parts were timed at (the clock's reads cost some).
     pub timed_uav_steps_per_s_1thread: f64,
-    /// What the workload met, counted in the timed run (issue 37: an area's bench covers its
-    /// zones and sorties): the mission's no-fly zones, the UAV-steps inside one (or its
-    /// margin), and the
-    /// sorties begun after a battery swap.
+    /// What the workload met in the timed run, by the episodes' own metrics (issue 37: an
+    /// area's bench covers its zones and sorties): the mission's no-fly zones, the UAV-steps
+    /// ended inside one, and the sorties begun after a battery swap.
     pub no_fly_zones: usize,
     pub uav_steps_in_zones: u64,
     pub sorties_after_swaps: u64,
@@ -161,7 +160,7 @@ pub fn sim(args: SimBenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What a timed run's workload met (the untimed runs count nothing, so as not to slow them).
+/// What a timed run's workload met (the untimed runs count nothing).
 #[derive(Debug, Default)]
 struct Met {
     uav_steps_in_zones: u64,
@@ -185,7 +184,15 @@ fn run_batch(
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut actions = vec![[0.0; 3]; envs * uavs];
     let mut met = Met::default();
-    let mut sorties: Vec<u32> = Vec::new();
+    let step_s = mission.scenario.time.step_s;
+    let mut count = |m: &terrasweep_core::sim::metrics::EpisodeMetrics| {
+        met.uav_steps_in_zones += (m.nofly_violations_s / step_s).round() as u64;
+        met.sorties_after_swaps += m
+            .sorties
+            .iter()
+            .map(|&k| u64::from(k.saturating_sub(1)))
+            .sum::<u64>();
+    };
     let start = Instant::now();
     for k in 0..steps {
         if k % 10 == 0 {
@@ -196,15 +203,7 @@ fn run_batch(
         }
         batch.step(&actions)?;
         if timed {
-            let airspace = &mission.area.airspace;
-            let now = batch.envs().iter().flat_map(|e| e.uavs());
-            sorties.resize(envs * uavs, 1);
-            for (seen, u) in sorties.iter_mut().zip(now) {
-                met.sorties_after_swaps += u64::from(u.sorties.saturating_sub(*seen));
-                *seen = u.sorties;
-                met.uav_steps_in_zones +=
-                    u64::from(u.active && airspace.in_keep_out(u.position_m.xy()));
-            }
+            batch.finished().iter().for_each(|f| count(&f.metrics));
         }
         batch.reset_finished();
     }
@@ -212,6 +211,9 @@ fn run_batch(
     let mut times = terrasweep_core::sim::timing::PartTimes::default();
     for env in batch.envs() {
         times.add(&env.part_times());
+        if timed {
+            count(&env.metrics());
+        }
     }
     Ok((rate, times, met))
 }
