@@ -122,16 +122,8 @@ impl<'a> Collector<'a> {
     /// The complete runs of `algorithm` with `uavs` UAVs, by seed (every seed there is, not
     /// only the plan's).
     fn runs(&self, algorithm: Algorithm, uavs: usize) -> anyhow::Result<Vec<RunData>> {
-        let spec = RunSpec {
-            algorithm,
-            uavs,
-            seed: 0,
-            preset_fleet: uavs == self.fleet,
-        };
-        let seeds = spec.seeds_present(self.out());
         let mut out = Vec::new();
-        for seed in seeds {
-            let spec = RunSpec { seed, ..spec };
+        for spec in self.runs_present(algorithm, uavs) {
             let dir = spec.dir(self.out());
             if super::run_state(&dir, self.options.episodes) != RunState::Complete {
                 continue;
@@ -141,6 +133,20 @@ impl<'a> Collector<'a> {
             out.push(RunData { spec, dir, rows });
         }
         Ok(out)
+    }
+
+    /// The runs of `algorithm` with `uavs` UAVs the folder holds, complete or not, by seed.
+    fn runs_present(&self, algorithm: Algorithm, uavs: usize) -> Vec<RunSpec> {
+        let spec = RunSpec {
+            algorithm,
+            uavs,
+            seed: 0,
+            preset_fleet: uavs == self.fleet,
+        };
+        spec.seeds_present(self.out())
+            .into_iter()
+            .map(|seed| RunSpec { seed, ..spec })
+            .collect()
     }
 
     fn runs_of(&self, algorithms: &[Algorithm]) -> anyhow::Result<Vec<(Algorithm, Vec<RunData>)>> {
@@ -156,17 +162,7 @@ impl<'a> Collector<'a> {
             // for this one: say which budget they hold (their policies' episodes).
             let held = algorithms
                 .iter()
-                .flat_map(|&algorithm| {
-                    let spec = RunSpec {
-                        algorithm,
-                        uavs: self.fleet,
-                        seed: 0,
-                        preset_fleet: true,
-                    };
-                    spec.seeds_present(self.out())
-                        .into_iter()
-                        .map(move |seed| RunSpec { seed, ..spec })
-                })
+                .flat_map(|&algorithm| self.runs_present(algorithm, self.fleet))
                 .filter_map(|spec| Policy::read_meta(&spec.dir(self.out())))
                 .map(|meta| meta.episodes_trained)
                 .filter(|&n| n > 0)
